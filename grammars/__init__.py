@@ -1,0 +1,1 @@
+"""The .hitab grammar, shipped as package data."""

@@ -1,0 +1,46 @@
+"""The front door of the front end: load a spec with its includes, then validate it."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from .catalog import Catalog
+from .errors import Diagnostic, SpecError
+from .model import Program, load_program, validate
+
+
+_UNREADABLE = frozenset({"E001", "E002", "E003", "E004", "E005", "E006", "E010", "E011", "E033"})
+
+
+@dataclass
+class CheckResult:
+    program: Program
+    diagnostics: list[Diagnostic]
+    sources: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def errors(self) -> list[Diagnostic]:
+        return [d for d in self.diagnostics if d.is_error]
+
+    @property
+    def ok(self) -> bool:
+        return not self.errors
+
+
+def check(paths: Iterable[str], catalog: Catalog | None = None) -> CheckResult:
+    """Load and validate; every diagnostic of every phase, sorted by position."""
+    program, diags, sources = load_program(paths, catalog)
+    # A file that did not load leaves holes; validating the rest would mostly echo them.
+    if not any(d.code in _UNREADABLE for d in diags):
+        diags = diags + validate(program)
+    diags = sorted(set(diags), key=Diagnostic.sort_key)
+    return CheckResult(program, diags, sources)
+
+
+def load_valid(paths: Iterable[str], catalog: Catalog | None = None) -> CheckResult:
+    """As check(), but raise SpecError when there is any error."""
+    result = check(paths, catalog)
+    if not result.ok:
+        raise SpecError(result.errors)
+    return result

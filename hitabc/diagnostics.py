@@ -1,0 +1,48 @@
+"""Rendering diagnostics for people (gcc style, with the source line and a caret) and for
+tools (JSON)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+
+from .errors import Diagnostic
+
+
+def _caret_line(source_line: str, col: int, end_col: int, same_line: bool) -> str:
+    # Keep tabs from the source so the caret lines up in any terminal.
+    prefix = "".join(c if c == "\t" else " " for c in source_line[: max(col - 1, 0)])
+    width = max(end_col - col, 1) if same_line and end_col > col else 1
+    width = min(width, max(len(source_line) - col + 1, 1))
+    return prefix + "^" + "~" * (width - 1)
+
+
+def render_one(d: Diagnostic, sources: Mapping[str, str]) -> str:
+    out = [d.headline()]
+    text = sources.get(d.span.file)
+    if text is not None and d.span.line > 0:
+        lines = text.split("\n")
+        if d.span.line <= len(lines):
+            src = lines[d.span.line - 1]
+            gutter = f"{d.span.line:>4} | "
+            same = d.span.end_line in (0, d.span.line)
+            out.append(gutter + src)
+            out.append(" " * (len(gutter) - 2) + "| " + _caret_line(src, d.span.col,
+                                                                      d.span.end_col, same))
+    if d.hint:
+        out.append(f"     = hint: {d.hint}")
+    return "\n".join(out)
+
+
+def render_text(diags: Sequence[Diagnostic], sources: Mapping[str, str]) -> str:
+    body = "\n".join(render_one(d, sources) for d in diags)
+    errors = sum(d.is_error for d in diags)
+    warnings = len(diags) - errors
+    summary = f"{errors} error(s), {warnings} warning(s)"
+    return f"{body}\n{summary}" if body else summary
+
+
+def render_json(diags: Sequence[Diagnostic]) -> str:
+    errors = sum(d.is_error for d in diags)
+    return json.dumps({"errors": errors, "warnings": len(diags) - errors,
+                       "diagnostics": [d.to_json() for d in diags]}, indent=2)

@@ -1,0 +1,124 @@
+"""Reading a spec and everything it includes, in dependency order, into one Program."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+from ..catalog import Catalog
+from ..errors import Diagnostic, SourceError, Span
+from ..syntax import ast, decode_source, parse_source
+from .program import Program
+
+MAX_INCLUDE_DEPTH = 32
+
+
+class _Loader:
+    def __init__(self, catalog: Catalog) -> None:
+        self.program = Program(catalog)
+        self.diagnostics: list[Diagnostic] = []
+        self.sources: dict[str, str] = {}
+        self._loaded: set[Path] = set()
+        self._stack: list[Path] = []
+
+    def load(self, display: str, use: ast.Use | None, depth: int) -> None:
+        real = Path(display).resolve()
+        if real in self._stack:
+            assert use is not None
+            chain = " -> ".join(p.name for p in [*self._stack[self._stack.index(real):], real])
+            self._error("E011", f"include cycle: {chain}", use.span)
+            return
+        if real in self._loaded:
+            return
+        if depth > MAX_INCLUDE_DEPTH:
+            assert use is not None
+            self._error("E033", f"includes nested deeper than {MAX_INCLUDE_DEPTH}", use.span)
+            return
+        data = self._read(real, display, use)
+        if data is None:
+            return
+        self._loaded.add(real)
+        try:
+            text = decode_source(data, display)
+            self.sources[display] = text
+            src = parse_source(text, display)
+        except SourceError as e:
+            self.diagnostics.extend(e.diagnostics)
+            return
+        self._stack.append(real)
+        for u in src.uses:
+            self.load(os.path.normpath(os.path.join(os.path.dirname(display), u.path)), u,
+                      depth + 1)
+        self._stack.pop()
+        self.program.files.append(src)
+
+    def _read(self, real: Path, display: str, use: ast.Use | None) -> bytes | None:
+        try:
+            return real.read_bytes()
+        except FileNotFoundError:
+            if use is None:
+                self._error("E006", "no such file", Span(display, 0, 0))
+            else:
+                self._error("E010", f"included file '{use.path}' not found", use.span,
+                            hint=f"looked for {display}")
+        except IsADirectoryError:
+            span = use.span if use else Span(display, 0, 0)
+            self._error("E006" if use is None else "E010", f"'{display}' is a directory", span)
+        except OSError as e:
+            span = use.span if use else Span(display, 0, 0)
+            self._error("E006", f"cannot read '{display}': {e.strerror}", span)
+        return None
+
+    def _error(self, code: str, message: str, span: Span, hint: str = "") -> None:
+        self.diagnostics.append(Diagnostic(code, message, span, hint=hint))
+
+
+def register_declarations(program: Program) -> list[Diagnostic]:
+    """Fill the program's symbol tables; report names defined twice (E016)."""
+    diags: list[Diagnostic] = []
+    seen: dict[str, ast.Name] = {}
+    tables = {
+        ast.AgentDecl: program.agents, ast.TargetDecl: program.targets,
+        ast.BehaviorDecl: program.hfas, ast.AliasDecl: program.aliases,
+        ast.ControllerDecl: program.controllers, ast.JointDecl: program.joints,
+        ast.GroupFeatureDecl: program.group_features,
+    }
+    for src in program.files:
+        for decl in src.decls:
+            name = decl.name
+            first = seen.get(name.text)
+            if first is not None:
+                diags.append(Diagnostic(
+                    "E016", f"'{name.text}' is already defined", name.span,
+                    hint=f"first defined at {first.span}", related=(("first", first.span),)))
+                continue
+            seen[name.text] = name
+            tables[type(decl)][name.text] = decl
+    return diags
+
+
+def load_program(paths: Iterable[str], catalog: Catalog | None = None,
+                 ) -> tuple[Program, list[Diagnostic], dict[str, str]]:
+    """Load the given root files and their includes. Returns the program, the diagnostics of
+    reading, parsing and registration, and the source text of every file (for carets)."""
+    loader = _Loader(catalog or Catalog.builtin())
+    roots = list(paths)
+    for path in roots:
+        loader.load(os.path.normpath(path), None, 0)
+    loader.program.root_files = {os.path.normpath(p) for p in roots}
+    diags = loader.diagnostics + register_declarations(loader.program)
+    return loader.program, diags, loader.sources
+
+
+def load_text(text: str, path: str = "<string>", catalog: Catalog | None = None) -> Program:
+    """Parse and register a single self-contained source text (no includes). For tests."""
+    program = Program(catalog or Catalog.builtin())
+    program.files.append(parse_source(text, path))
+    program.root_files = {path}
+    diags = register_declarations(program)
+    if diags:
+        from ..errors import SpecError
+
+        raise SpecError(diags)
+    return program

@@ -1,0 +1,82 @@
+"""The program model: every declaration of a spec and its includes in one namespace, with
+symbol tables by kind and a dependency graph (networkx)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import networkx as nx
+
+from ..catalog import DONE, Catalog, PrimitiveKind
+from ..syntax import ast
+
+AGGREGATORS = ("Max", "Min", "Average", "Range", "Sum")
+
+
+@dataclass
+class Program:
+    """All declarations of a spec, by kind. Names are unique across behaviors and joints."""
+
+    catalog: Catalog
+    files: list[ast.SourceFile] = field(default_factory=list)
+    root_files: set[str] = field(default_factory=set)
+    agents: dict[str, ast.AgentDecl] = field(default_factory=dict)
+    targets: dict[str, ast.TargetDecl] = field(default_factory=dict)
+    hfas: dict[str, ast.BehaviorDecl] = field(default_factory=dict)
+    aliases: dict[str, ast.AliasDecl] = field(default_factory=dict)
+    controllers: dict[str, ast.ControllerDecl] = field(default_factory=dict)
+    joints: dict[str, ast.JointDecl] = field(default_factory=dict)
+    group_features: dict[str, ast.GroupFeatureDecl] = field(default_factory=dict)
+    graph: nx.DiGraph = field(default_factory=nx.DiGraph)
+
+    # -- lookups ------------------------------------------------------------------------
+    def owner_kind(self, name: str) -> str | None:
+        """'agent' or 'controller' for an owner name, else None."""
+        if name in self.agents:
+            return "agent"
+        if name in self.controllers:
+            return "controller"
+        return None
+
+    def agent_primitives(self, agent: str, kind: PrimitiveKind) -> dict[str, ast.PrimDecl]:
+        decl = self.agents.get(agent)
+        if decl is None:
+            return {}
+        return {p.name.text: p for p in decl.primitives if p.kind == kind.value}
+
+    def behavior_params(self, name: str) -> tuple[str, ...] | None:
+        """Parameter names of a behavior-like name (HFA, alias, joint), or None."""
+        for table in (self.hfas, self.aliases, self.joints):
+            if name in table:
+                return tuple(p.text for p in table[name].params)
+        if name == DONE:
+            return ()
+        return None
+
+    def behavior_owner(self, name: str, _seen: frozenset[str] = frozenset()) -> str | None:
+        """The agent type or controller a behavior runs on (an alias: its base's owner)."""
+        if name in self.hfas:
+            return self.hfas[name].owner.text
+        if name in self.joints:
+            return self.joints[name].controller.text
+        if name in self.aliases and name not in _seen:
+            return self.behavior_owner(self.aliases[name].call.name.text, _seen | {name})
+        return None
+
+    def group_index(self, controller: str, ref: str) -> int | None:
+        decl = self.controllers.get(controller)
+        if decl is None:
+            return None
+        for g in decl.groups:
+            if g.name.text == ref:
+                return g.index
+        return None
+
+    def behavior_names(self) -> list[str]:
+        return sorted({*self.hfas, *self.aliases, *self.joints})
+
+    def feature_names(self) -> list[str]:
+        names = {DONE, *self.group_features}
+        for a in self.agents.values():
+            names |= {p.name.text for p in a.primitives if p.kind == "feature"}
+        return sorted(names)

@@ -1,0 +1,242 @@
+"""AST dataclasses for .hitab files. Every node keeps the span it was parsed from, so later
+phases can point at the exact token."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Union
+
+from ..errors import Span
+
+
+@dataclass(frozen=True)
+class Name:
+    text: str
+    span: Span
+
+    def __str__(self) -> str:
+        return self.text
+
+
+@dataclass(frozen=True)
+class Arg:
+    """A call argument: positional (`H`) or keyword (`X: H`)."""
+
+    value: Name
+    key: Name | None = None
+
+    def __str__(self) -> str:
+        return f"{self.key}: {self.value}" if self.key else str(self.value)
+
+
+@dataclass(frozen=True)
+class Call:
+    """`Name` or `Name(args)`: a reference to a behavior, feature or primitive."""
+
+    name: Name
+    args: tuple[Arg, ...]
+    span: Span
+    has_parens: bool = False
+
+    def __str__(self) -> str:
+        if not self.args and not self.has_parens:
+            return self.name.text
+        return f"{self.name}({', '.join(str(a) for a in self.args)})"
+
+
+# ---- conditions ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Number:
+    value: float
+    span: Span
+
+
+@dataclass(frozen=True)
+class FeatureRef:
+    call: Call
+    span: Span
+
+
+@dataclass(frozen=True)
+class Unary:
+    op: str  # "-" or "not"
+    operand: Expr
+    span: Span
+
+
+@dataclass(frozen=True)
+class Binary:
+    op: str  # + - * / < <= > >= == != and or
+    left: Expr
+    right: Expr
+    span: Span
+
+
+Expr = Union[Number, FeatureRef, Unary, Binary]
+
+
+# ---- declarations -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Use:
+    path: str
+    span: Span
+
+
+@dataclass(frozen=True)
+class PrimDecl:
+    kind: str  # "atomic" | "feature"
+    name: Name
+    params: tuple[Name, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class AgentDecl:
+    name: Name
+    primitives: tuple[PrimDecl, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class TargetExpr:
+    """marker "X" | self | associated | closest/second_closest(group n | my group | parent)."""
+
+    kind: str  # marker | self | associated | closest
+    span: Span
+    marker: str = ""
+    rank: int = 1
+    scope: str = ""  # group | mine | parent
+    group: Name | int | None = None
+    group_span: Span | None = None
+
+    def __str__(self) -> str:
+        if self.kind == "marker":
+            return f'marker "{self.marker}"'
+        if self.kind in ("self", "associated"):
+            return self.kind
+        word = "closest" if self.rank == 1 else "second_closest"
+        inner = {"mine": "my group", "parent": "parent"}.get(self.scope, f"group {self.group}")
+        return f"{word}({inner})"
+
+
+@dataclass(frozen=True)
+class TargetDecl:
+    name: Name
+    expr: TargetExpr
+    span: Span
+
+
+@dataclass(frozen=True)
+class StateDecl:
+    label: Name
+    call: Call
+    span: Span
+
+
+@dataclass(frozen=True)
+class Rule:
+    source: Name
+    target: Name
+    condition: Expr | None
+    span: Span
+
+
+@dataclass(frozen=True)
+class BehaviorDecl:
+    name: Name
+    params: tuple[Name, ...]
+    owner: Name  # agent type or controller it runs on
+    states: tuple[StateDecl, ...]
+    features: tuple[Call, ...]
+    start: Name | None
+    rules: tuple[Rule, ...]
+    span: Span
+    has_transitions: bool = False
+
+
+@dataclass(frozen=True)
+class AliasDecl:
+    name: Name
+    params: tuple[Name, ...]
+    call: Call
+    span: Span
+
+
+@dataclass(frozen=True)
+class GroupDecl:
+    index: int
+    name: Name
+    type: Name
+    span: Span
+
+
+@dataclass(frozen=True)
+class ControllerDecl:
+    name: Name
+    groups: tuple[GroupDecl, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class Member:
+    call: Call | None  # None: continuation `_`
+    span: Span
+
+
+@dataclass(frozen=True)
+class Requirement:
+    group: Name
+    param: Name
+    target: Name
+    span: Span
+
+
+@dataclass(frozen=True)
+class JointDecl:
+    name: Name
+    params: tuple[Name, ...]
+    controller: Name
+    members: tuple[Member, ...]
+    requires: tuple[Requirement, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class GroupScope:
+    kind: str  # index | name | all
+    span: Span
+    index: int = -1
+    name: str = ""
+
+    def __str__(self) -> str:
+        return {"index": str(self.index), "name": self.name}.get(self.kind, "all")
+
+
+@dataclass(frozen=True)
+class GroupFeatureDecl:
+    name: Name
+    params: tuple[Name, ...]
+    controller: Name
+    scope: GroupScope
+    aggregator: Name
+    feature: Call
+    span: Span
+
+
+Decl = Union[AgentDecl, TargetDecl, BehaviorDecl, AliasDecl, ControllerDecl, JointDecl,
+             GroupFeatureDecl]
+
+
+@dataclass
+class SourceFile:
+    """One parsed .hitab file."""
+
+    path: str
+    version: int
+    version_span: Span
+    uses: list[Use] = field(default_factory=list)
+    decls: list[Decl] = field(default_factory=list)

@@ -1,0 +1,440 @@
+"""The .hitab parser: Lark LALR with an inline transformer that builds AST nodes carrying
+their source spans, and syntax errors rendered as diagnostics."""
+
+from __future__ import annotations
+
+import functools
+from importlib import resources
+
+from lark import Lark, Token, Transformer
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from ..errors import Diagnostic, SourceError, Span
+from . import ast
+
+SUPPORTED_VERSIONS = (1,)
+MAX_SOURCE_BYTES = 8 * 1024 * 1024
+
+# Human names for terminals, used in "expected ..." lists.
+_TERMINAL_NAMES = {
+    "NAME": "a name",
+    "INT": "an integer",
+    "NUMBER": "a number",
+    "STRING": "a quoted string",
+    "LBRACE": "'{'",
+    "RBRACE": "'}'",
+    "LPAR": "'('",
+    "RPAR": "')'",
+    "COMMA": "','",
+    "COLON": "':'",
+    "EQUAL": "'='",
+    "RANK": "'closest' or 'second_closest'",
+    "COMP": "a comparison",
+    "$END": "end of file",
+}
+
+
+def _extent(node: object) -> tuple[int, int, int, int] | None:
+    """(line, col, end_line, end_col) of a token, an AST node, or a sequence of them."""
+    if isinstance(node, Token):
+        return node.line or 0, node.column or 0, node.end_line or 0, node.end_column or 0
+    span = getattr(node, "span", None)
+    if isinstance(span, Span):
+        return span.line, span.col, span.end_line, span.end_col
+    if isinstance(node, (list, tuple)):
+        parts = [e for e in map(_extent, node) if e is not None]
+        if parts:
+            first = min(parts)
+            last = max(parts, key=lambda e: (e[2], e[3]))
+            return first[0], first[1], last[2], last[3]
+    return None
+
+
+def _tok_span(path: str, tok: Token) -> Span:
+    return Span(path, tok.line or 0, tok.column or 0, tok.end_line or 0, tok.end_column or 0)
+
+
+class _Builder(Transformer):
+    """Turns parse-tree nodes into AST dataclasses as the LALR parser reduces them."""
+
+    def __init__(self, path: str) -> None:
+        super().__init__()
+        self.path = path
+
+    def _cover(self, children: object) -> Span:
+        ext = _extent(children)
+        return Span(self.path, *ext) if ext else Span(self.path, 0, 0)
+
+    def _name(self, tok: Token) -> ast.Name:
+        return ast.Name(str(tok), _tok_span(self.path, tok))
+
+    # -- file structure ---------------------------------------------------------------
+    def start(self, children):
+        header, *items = children
+        src = ast.SourceFile(self.path, header[0], header[1])
+        for item in items:
+            (src.uses if isinstance(item, ast.Use) else src.decls).append(item)
+        return src
+
+    def header(self, children):
+        (tok,) = children
+        return int(tok), _tok_span(self.path, tok)
+
+    def use(self, children):
+        (tok,) = children
+        return ast.Use(str(tok)[1:-1], _tok_span(self.path, tok))
+
+    # -- agents ---------------------------------------------------------------------
+    def agent(self, children):
+        name, *lines = children
+        prims = tuple(p for line in lines for p in line)
+        return ast.AgentDecl(self._name(name), prims, self._cover(children))
+
+    def agent_line(self, children):
+        kind, *decls = children
+        return [ast.PrimDecl(str(kind), d[0], d[1], d[2]) for d in decls]
+
+    def prim_decl(self, children):
+        name = self._name(children[0])
+        params = children[1] if len(children) > 1 else ()
+        return name, params, self._cover(children)
+
+    def param_list(self, children):
+        return tuple(self._name(t) for t in children if t is not None)
+
+    # -- targets --------------------------------------------------------------------
+    def target(self, children):
+        name, expr = children
+        return ast.TargetDecl(self._name(name), expr, self._cover(children))
+
+    def marker_target(self, children):
+        return ast.TargetExpr("marker", self._cover(children), marker=str(children[0])[1:-1])
+
+    def self_target(self, children):
+        return ast.TargetExpr("self", self._cover(children))
+
+    def associated_target(self, children):
+        return ast.TargetExpr("associated", self._cover(children))
+
+    def closest_target(self, children):
+        rank_tok, (scope, group, group_span) = children
+        rank = 1 if str(rank_tok) == "closest" else 2
+        return ast.TargetExpr(
+            "closest", self._cover(children), rank=rank, scope=scope, group=group,
+            group_span=group_span,
+        )
+
+    def group_scope(self, children):
+        (ref,) = children
+        return "group", ref[0], ref[1]
+
+    def mine_scope(self, children):
+        return "mine", None, None
+
+    def parent_scope(self, children):
+        return "parent", None, None
+
+    def group_ref(self, children):
+        (tok,) = children
+        span = _tok_span(self.path, tok)
+        return (int(tok), span) if tok.type == "INT" else (self._name(tok), span)
+
+    # -- behaviors ------------------------------------------------------------------
+    def behavior(self, children):
+        name = self._name(children[0])
+        rest = list(children[1:])
+        params: tuple[ast.Name, ...] = ()
+        if rest and isinstance(rest[0], tuple):
+            params = rest.pop(0)
+        owner = self._name(rest.pop(0))
+        states: list[ast.StateDecl] = []
+        features: list[ast.Call] = []
+        starts: list[ast.Name] = []
+        rules: list[ast.Rule] = []
+        has_transitions = False
+        for kind, value in rest:
+            if kind == "states":
+                states.extend(value)
+            elif kind == "features":
+                features.extend(value)
+            elif kind == "start":
+                starts.append(value)
+            else:
+                has_transitions = True
+                rules.extend(value)
+        return ast.BehaviorDecl(
+            name, params, owner, tuple(states), tuple(features),
+            starts[0] if starts else None, tuple(rules), self._cover(children),
+            has_transitions,
+        )
+
+    def states_line(self, children):
+        return "states", children
+
+    def features_line(self, children):
+        return "features", children
+
+    def start_line(self, children):
+        return "start", self._name(children[0])
+
+    def transitions_block(self, children):
+        return "transitions", children
+
+    def state_plain(self, children):
+        (call,) = children
+        return ast.StateDecl(call.name, call, self._cover(children))
+
+    def state_labelled(self, children):
+        label, call = children
+        return ast.StateDecl(self._name(label), call, self._cover(children))
+
+    def rule(self, children):
+        source, target, *cond = children
+        return ast.Rule(
+            self._name(source), self._name(target), cond[0] if cond else None,
+            self._cover(children),
+        )
+
+    def alias(self, children):
+        name = self._name(children[0])
+        params = children[1] if len(children) == 3 else ()
+        return ast.AliasDecl(name, params, children[-1], self._cover(children))
+
+    def call(self, children):
+        name = self._name(children[0])
+        args = children[1] if len(children) > 1 else None
+        return ast.Call(name, tuple(args or ()), self._cover(children), args is not None)
+
+    def call_args(self, children):
+        return [a for a in children if a is not None]
+
+    def pos_arg(self, children):
+        return ast.Arg(self._name(children[0]))
+
+    def kw_arg(self, children):
+        return ast.Arg(self._name(children[1]), self._name(children[0]))
+
+    # -- controllers ----------------------------------------------------------------
+    def controller(self, children):
+        name, *groups = children
+        return ast.ControllerDecl(self._name(name), tuple(groups), self._cover(children))
+
+    def group_decl(self, children):
+        index, name, type_ = children
+        return ast.GroupDecl(int(index), self._name(name), self._name(type_),
+                             self._cover(children))
+
+    def joint(self, children):
+        name = self._name(children[0])
+        rest = list(children[1:])
+        params: tuple[ast.Name, ...] = ()
+        if rest and isinstance(rest[0], tuple):
+            params = rest.pop(0)
+        controller = self._name(rest.pop(0))
+        requires: tuple[ast.Requirement, ...] = ()
+        if rest and isinstance(rest[-1], list):
+            requires = tuple(rest.pop())
+        return ast.JointDecl(name, params, controller, tuple(rest), requires,
+                             self._cover(children))
+
+    def member_call(self, children):
+        return ast.Member(children[0], self._cover(children))
+
+    def member_continue(self, children):
+        return ast.Member(None, self._cover(children))
+
+    def requires(self, children):
+        return list(children)
+
+    def requirement(self, children):
+        group, param, target = (self._name(t) for t in children)
+        return ast.Requirement(group, param, target, self._cover(children))
+
+    def group_feature(self, children):
+        name = self._name(children[0])
+        rest = list(children[1:])
+        params: tuple[ast.Name, ...] = ()
+        if rest and isinstance(rest[0], tuple):
+            params = rest.pop(0)
+        controller, scope, aggregator, feature = rest
+        return ast.GroupFeatureDecl(
+            name, params, self._name(controller), scope, self._name(aggregator), feature,
+            self._cover(children),
+        )
+
+    def gf_group_index(self, children):
+        (tok,) = children
+        return ast.GroupScope("index", _tok_span(self.path, tok), index=int(tok))
+
+    def gf_group_name(self, children):
+        (tok,) = children
+        return ast.GroupScope("name", _tok_span(self.path, tok), name=str(tok))
+
+    def gf_all(self, children):
+        return ast.GroupScope("all", self._cover(children))
+
+    # -- conditions -----------------------------------------------------------------
+    def _fold(self, op: str, children):
+        expr = children[0]
+        for right in children[1:]:
+            expr = ast.Binary(op, expr, right, self._cover([expr, right]))
+        return expr
+
+    def or_(self, children):
+        return self._fold("or", children)
+
+    def and_(self, children):
+        return self._fold("and", children)
+
+    def not_(self, children):
+        return ast.Unary("not", children[0], self._cover(children))
+
+    def neg(self, children):
+        return ast.Unary("-", children[0], self._cover(children))
+
+    def compare(self, children):
+        left, op, right = children
+        return ast.Binary(str(op), left, right, self._cover(children))
+
+    def _arith(op: str):  # noqa: N805 - a factory used while the class body is built
+        def build(self, children):
+            left, right = children
+            return ast.Binary(op, left, right, self._cover(children))
+
+        return build
+
+    add = _arith("+")
+    sub = _arith("-")
+    mul = _arith("*")
+    div = _arith("/")
+
+    def number(self, children):
+        return ast.Number(float(children[0]), self._cover(children))
+
+    def true_(self, children):
+        return ast.Number(1.0, self._cover(children))
+
+    def false_(self, children):
+        return ast.Number(0.0, self._cover(children))
+
+    def feature_ref(self, children):
+        return ast.FeatureRef(children[0], self._cover(children))
+
+
+@functools.cache
+def grammar_text() -> str:
+    return resources.files("hitabc.grammars").joinpath("hitab.lark").read_text("utf-8")
+
+
+_BUILDER = _Builder("<string>")
+
+
+@functools.cache
+def _parser() -> Lark:
+    # One parser per process with the AST builder inlined into the LALR reductions (faster
+    # and a quarter of the memory of parse-then-transform); the builder's path is set per file.
+    return Lark(grammar_text(), parser="lalr", propagate_positions=True,
+                maybe_placeholders=True, transformer=_BUILDER)
+
+
+def decode_source(data: bytes, path: str) -> str:
+    """Decode UTF-8 (an optional byte-order mark is dropped); report the first bad byte."""
+    if len(data) > MAX_SOURCE_BYTES:
+        raise SourceError(Diagnostic(
+            "E004", f"file is {len(data)} bytes; the limit is {MAX_SOURCE_BYTES}",
+            Span(path, 1, 1)))
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        before = data[: e.start]
+        line = before.count(b"\n") + 1
+        col = e.start - (before.rfind(b"\n") + 1) + 1
+        raise SourceError(Diagnostic(
+            "E003", f"file is not UTF-8: byte 0x{data[e.start]:02x} cannot be decoded",
+            Span(path, line, col, line, col + 1), hint="save the file as UTF-8")) from e
+
+
+def parse_source(text: str, path: str = "<string>") -> ast.SourceFile:
+    """Parse one file's text into a SourceFile, or raise SourceError with one diagnostic."""
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    lark = _parser()
+    _BUILDER.path = path
+    try:
+        result = lark.parse(text)
+    except UnexpectedInput as e:
+        raise SourceError(_syntax_diagnostic(e, text, path)) from None
+    if result.version not in SUPPORTED_VERSIONS:
+        raise SourceError(Diagnostic(
+            "E005", f"unsupported language version {result.version}",
+            result.version_span, hint=f"this hitabc reads version(s) {SUPPORTED_VERSIONS}"))
+    return result
+
+
+def _expected(e: UnexpectedInput) -> list[str]:
+    names = getattr(e, "expected", None) or getattr(e, "allowed", None) or set()
+    out = set()
+    for n in names:
+        if n in _TERMINAL_NAMES:
+            out.add(_TERMINAL_NAMES[n])
+            continue
+        pattern = _parser().get_terminal(n).pattern if n in _terminal_names() else None
+        value = getattr(pattern, "value", None)
+        out.add(f"'{value}'" if pattern is not None and pattern.type == "str" else n.lower())
+    return sorted(out)
+
+
+@functools.cache
+def _terminal_names() -> frozenset[str]:
+    return frozenset(t.name for t in _parser().terminals)
+
+
+def _syntax_diagnostic(e: UnexpectedInput, text: str, path: str) -> Diagnostic:
+    expected = _expected(e)
+    tail = f"; expected {_join(expected)}" if expected else ""
+    if isinstance(e, UnexpectedCharacters):
+        ch = text[e.pos_in_stream] if e.pos_in_stream < len(text) else ""
+        line, col = e.line, e.column
+        return Diagnostic("E002", f"unexpected character {ch!r}{tail}",
+                          Span(path, line, col, line, col + 1))
+    if isinstance(e, UnexpectedEOF) or (isinstance(e, UnexpectedToken)
+                                        and e.token.type == "$END"):
+        lines = text.split("\n")
+        line = len(lines)
+        col = len(lines[-1]) + 1
+        return Diagnostic("E001", f"unexpected end of file{tail}", Span(path, line, col),
+                          hint=_hint_for_eof(text))
+    assert isinstance(e, UnexpectedToken)
+    tok = e.token
+    word = str(tok)
+    message = f"unexpected {_describe(tok)}{tail}"
+    return Diagnostic("E001", message, _tok_span(path, tok), hint=_hint_for(word, expected))
+
+
+def _describe(tok: Token) -> str:
+    if tok.type == "NAME":
+        return f"name '{tok}'"
+    return f"'{tok}'"
+
+
+def _join(items: list[str]) -> str:
+    if len(items) <= 1:
+        return "".join(items)
+    if len(items) > 8:
+        return ", ".join(items[:8]) + ", ..."
+    return ", ".join(items[:-1]) + " or " + items[-1]
+
+
+def _hint_for_eof(text: str) -> str:
+    if text.count("{") > text.count("}"):
+        return "a '{' is never closed"
+    if text.count("(") > text.count(")"):
+        return "a '(' is never closed"
+    return ""
+
+
+def _hint_for(word: str, expected: list[str]) -> str:
+    if word in ("states", "features", "start", "transitions") and "'}'" in expected:
+        return "a 'behavior' body line must be inside the braces of a behavior"
+    if word == "=" and "'->'" in expected:
+        return "a transition is written 'From -> To when condition'"
+    return ""

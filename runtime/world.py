@@ -1,0 +1,293 @@
+"""The 2D world as arrays of agents: positions, headings, hierarchy membership and
+associations, with one vectorised motion step and a per-tick neighbour cache."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from hitabc.errors import RunError
+
+#: Golden angle: spreads the push-apart directions of exactly coincident bodies.
+GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
+
+#: Extra separation added to every push so resolved pairs do not re-touch at 2 * radius.
+PUSH_SLACK = 1e-9
+
+
+@dataclass(frozen=True)
+class WorldParams:
+    """Physical constants of the world. Angles are stored in radians."""
+
+    width: float = 100.0
+    height: float = 100.0
+    speed: float = 0.5
+    turn_rate: float = math.radians(15.0)
+    radius: float = 0.5
+    sense_range: float = 3.0
+    sense_cone: float = math.radians(30.0)
+    #: Largest deflection, at contact, that avoidance adds to a steering direction.
+    avoid_gain: float = math.radians(45.0)
+    #: Steering moves at full speed only while the heading error is below this.
+    facing_tolerance: float = math.radians(45.0)
+    #: Relaxation passes of the collision resolver per tick (it stops early when clean).
+    collision_passes: int = 4
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Wrap radians into (-pi, pi]."""
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def sort_ties(index: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Reorder k-d tree rows (already by distance) so equal distances go by lower index."""
+    if dist.shape[1] < 2 or not np.any(dist[:, 1:] == dist[:, :-1]):
+        return index, dist
+    order = np.lexsort((index, dist), axis=-1)
+    return np.take_along_axis(index, order, axis=1), np.take_along_axis(dist, order, axis=1)
+
+
+def _empty_obstacles() -> np.ndarray:
+    return np.zeros((0, 3))
+
+
+@dataclass(eq=False)
+class World:
+    """Struct-of-arrays state of N agents; every per-agent array has length N."""
+
+    pos: np.ndarray
+    heading: np.ndarray
+    agent_type: np.ndarray
+    controller: np.ndarray
+    group: np.ndarray
+    assoc_agent: np.ndarray
+    assoc_point: np.ndarray
+    assoc_valid: np.ndarray
+    memory: np.ndarray
+    params: WorldParams = field(default_factory=WorldParams)
+    markers: dict[str, tuple[float, float]] = field(default_factory=dict)
+    obstacles: np.ndarray = field(default_factory=_empty_obstacles)
+    #: Incremented by every motion step; caches (here and in resolvers) key on it.
+    tick: int = 0
+    _tree: cKDTree | None = field(default=None, init=False, repr=False)
+    _knn: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False)
+    _knn_k: int = field(default=2, init=False, repr=False)
+
+    # -- construction -------------------------------------------------------------------
+
+    @classmethod
+    def from_arrays(
+        cls,
+        pos: np.ndarray,
+        heading: np.ndarray | None = None,
+        agent_type: np.ndarray | None = None,
+        controller: np.ndarray | None = None,
+        group: np.ndarray | None = None,
+        params: WorldParams | None = None,
+        markers: Mapping[str, tuple[float, float]] | None = None,
+        obstacles: np.ndarray | None = None,
+    ) -> World:
+        """A world from positions; unspecified arrays get neutral values (no hierarchy)."""
+        pos = np.array(pos, dtype=np.float64).reshape(-1, 2)
+        n = len(pos)
+
+        def ints(a: np.ndarray | None, default: int) -> np.ndarray:
+            return np.full(n, default, dtype=np.int64) if a is None else np.array(a, np.int64)
+
+        obst = _empty_obstacles() if obstacles is None else np.array(obstacles, np.float64)
+        return cls(
+            pos=pos,
+            heading=np.zeros(n) if heading is None else np.array(heading, dtype=np.float64),
+            agent_type=ints(agent_type, 0),
+            controller=ints(controller, -1),
+            group=ints(group, -1),
+            assoc_agent=np.full(n, -1, dtype=np.int64),
+            assoc_point=np.zeros((n, 2)),
+            assoc_valid=np.zeros(n, dtype=bool),
+            memory=np.zeros(n),
+            params=params or WorldParams(),
+            markers={k: (float(v[0]), float(v[1])) for k, v in (markers or {}).items()},
+            obstacles=obst.reshape(-1, 3),
+        )
+
+    @classmethod
+    def scatter(
+        cls,
+        counts_per_type: Sequence[int],
+        rng: np.random.Generator,
+        params: WorldParams | None = None,
+        margin: float = 1.0,
+        markers: Mapping[str, tuple[float, float]] | None = None,
+        obstacles: np.ndarray | None = None,
+        max_rounds: int = 200,
+    ) -> World:
+        """Agents of type t (counts_per_type[t] of them) placed uniformly at random, at least
+        `margin` from the field edges, touching neither each other nor obstacles."""
+        params = params or WorldParams()
+        n = int(sum(counts_per_type))
+        agent_type = np.repeat(np.arange(len(counts_per_type)), counts_per_type)
+        world = cls.from_arrays(
+            np.zeros((n, 2)), agent_type=agent_type, params=params, markers=markers,
+            obstacles=obstacles,
+        )
+        lo = np.array([margin + params.radius] * 2)
+        hi = np.array([params.width, params.height]) - lo
+        if np.any(hi < lo):
+            raise RunError(f"field {params.width} x {params.height} too small for margin {margin}")
+        redo = np.arange(n)
+        for _ in range(max_rounds):
+            world.pos[redo] = rng.uniform(lo, hi, size=(len(redo), 2))
+            redo = world._overlapping_bodies()
+            if len(redo) == 0:
+                break
+        else:
+            raise RunError(f"cannot place {n} agents without overlap: the field is too crowded")
+        world.heading[:] = wrap_angle(rng.uniform(-np.pi, np.pi, size=n))
+        return world
+
+    def _overlapping_bodies(self) -> np.ndarray:
+        """Indices to re-place: the higher index of each touching pair, and agents in obstacles."""
+        r = self.params.radius
+        pairs = cKDTree(self.pos).query_pairs(2.0 * r, output_type="ndarray")
+        bad = np.zeros(self.n, dtype=bool)
+        if len(pairs):
+            bad[pairs.max(axis=1)] = True
+        if len(self.obstacles):
+            d = np.hypot(*(self.pos[:, None, :] - self.obstacles[None, :, :2]).transpose(2, 0, 1))
+            bad |= np.any(d <= self.obstacles[None, :, 2] + r, axis=1)
+        return np.flatnonzero(bad)
+
+    @property
+    def n(self) -> int:
+        return len(self.pos)
+
+    # -- neighbour cache ----------------------------------------------------------------
+
+    def invalidate(self) -> None:
+        """Drop per-tick caches; call after changing `pos` or hierarchy arrays by hand."""
+        self._tree = None
+        self._knn = None
+        self.tick += 1
+
+    def tree(self) -> cKDTree:
+        """A k-d tree of all agent positions, built at most once per tick."""
+        if self._tree is None:
+            self._tree = cKDTree(self.pos, balanced_tree=False, compact_nodes=False)
+        return self._tree
+
+    def want_neighbours(self, k: int) -> None:
+        """Declare that up to k nearest agents (self included) will be asked for, so the one
+        shared query per tick fetches enough columns for every user."""
+        if k > self._knn_k:
+            self._knn_k = k
+            self._knn = None
+
+    def neighbours(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(index (N, k), distance (N, k)): each agent's k nearest agents, self included, by
+        distance then lower index; missing columns are index -1, distance inf."""
+        if k > self._knn_k:
+            self.want_neighbours(k)
+        if self._knn is None:
+            self._knn = self._query_neighbours(self._knn_k)
+        index, dist = self._knn
+        return index[:, :k], dist[:, :k]
+
+    def _query_neighbours(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        kq = min(k, self.n)
+        dist, index = self.tree().query(self.pos, k=kq, workers=-1 if self.n > 2000 else 1)
+        index, dist = sort_ties(index.reshape(self.n, kq), dist.reshape(self.n, kq))
+        if kq < k:
+            index = np.hstack([index, np.full((self.n, k - kq), -1, dtype=index.dtype)])
+            dist = np.hstack([dist, np.full((self.n, k - kq), np.inf)])
+        return index, dist
+
+    def nearest_neighbour(self) -> tuple[np.ndarray, np.ndarray]:
+        """(index (N,), distance (N,)) of each agent's nearest other agent; -1 and inf when
+        alone. One k-d tree query per tick serves every caller."""
+        index, dist = self.neighbours(2)
+        # Self is normally column 0; a body exactly on top of a lower-indexed one is not.
+        first_is_self = index[:, 0] == np.arange(self.n)
+        nn = np.where(first_is_self, index[:, 1], index[:, 0])
+        nd = np.where(first_is_self, dist[:, 1], dist[:, 0])
+        return nn, nd
+
+    # -- motion -------------------------------------------------------------------------
+
+    def step_motion(self, speed_cmd: np.ndarray, turn_cmd: np.ndarray) -> None:
+        """Advance every agent one tick: turn (clipped to the turn rate), then move along the
+        new heading (speed clipped to +-speed), stay in the field, and separate overlaps."""
+        p = self.params
+        turn = np.clip(np.asarray(turn_cmd, dtype=np.float64), -p.turn_rate, p.turn_rate)
+        speed = np.clip(np.asarray(speed_cmd, dtype=np.float64), -p.speed, p.speed)
+        self.heading = wrap_angle(self.heading + turn)
+        self.pos = self.pos + speed[:, None] * np.column_stack(
+            (np.cos(self.heading), np.sin(self.heading))
+        )
+        self.invalidate()
+        self._keep_in_bounds()
+        self._resolve_collisions()
+
+    def _keep_in_bounds(self) -> None:
+        self._push_out_of_obstacles()
+        self._clamp_to_field()
+
+    def _clamp_to_field(self) -> None:
+        r = self.params.radius
+        np.clip(self.pos[:, 0], r, self.params.width - r, out=self.pos[:, 0])
+        np.clip(self.pos[:, 1], r, self.params.height - r, out=self.pos[:, 1])
+
+    def _resolve_collisions(self) -> None:
+        """Relaxation: each pass pushes every touching pair apart symmetrically. A pass that
+        finds nothing leaves its tree valid for the final positions, so it becomes the
+        tick's shared tree."""
+        if self.n < 2:
+            return
+        r = self.params.radius
+        for _ in range(self.params.collision_passes):
+            tree = cKDTree(self.pos, balanced_tree=False, compact_nodes=False)
+            pairs = tree.query_pairs(2.0 * r, output_type="ndarray")
+            if len(pairs) == 0:
+                self._tree = tree
+                return
+            self._separate_pairs(pairs)
+            self._keep_in_bounds()
+
+    def _separate_pairs(self, pairs: np.ndarray) -> None:
+        i, j = pairs[:, 0], pairs[:, 1]
+        d = self.pos[j] - self.pos[i]
+        dist = np.hypot(d[:, 0], d[:, 1])
+        coincident = dist == 0.0
+        if np.any(coincident):
+            a = i[coincident] * GOLDEN_ANGLE
+            d[coincident] = np.column_stack((np.cos(a), np.sin(a)))
+            dist[coincident] = 1.0
+        half = (2.0 * self.params.radius - np.where(coincident, 0.0, dist)) / 2.0 + PUSH_SLACK
+        push = d * (half / dist)[:, None]
+        n = self.n
+        for axis in (0, 1):
+            # bincount is the fast, deterministic scatter-add (same as np.add.at).
+            self.pos[:, axis] += np.bincount(j, push[:, axis], minlength=n) - np.bincount(
+                i, push[:, axis], minlength=n
+            )
+
+    def _push_out_of_obstacles(self) -> None:
+        """Agents inside an obstacle circle move radially onto its rim (O(N * M))."""
+        if len(self.obstacles) == 0:
+            return
+        r = self.params.radius
+        for cx, cy, cr in self.obstacles:
+            d = self.pos - (cx, cy)
+            dist = np.hypot(d[:, 0], d[:, 1])
+            inside = np.flatnonzero(dist < cr + r)
+            if len(inside) == 0:
+                continue
+            di, ri = d[inside], dist[inside]
+            zero = ri == 0.0
+            a = inside[zero] * GOLDEN_ANGLE
+            di[zero] = np.column_stack((np.cos(a), np.sin(a)))
+            ri[zero] = 1.0
+            self.pos[inside] = (cx, cy) + di * ((cr + r + PUSH_SLACK) / ri)[:, None]

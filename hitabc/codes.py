@@ -43,6 +43,8 @@ CODES: dict[str, str] = {
     "E041": "binding of the wrong kind",
     "E042": "parameter conflict in a joint behavior",
     "E043": "unknown behavior to compile or run",
+    # library files
+    "E050": "malformed or unsupported library file",
     # lints
     "W101": "unreachable state",
     "W102": "state with no way out",

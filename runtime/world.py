@@ -15,8 +15,13 @@ from hitabc.errors import RunError
 #: Golden angle: spreads the push-apart directions of exactly coincident bodies.
 GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 
-#: Extra separation added to every push so resolved pairs do not re-touch at 2 * radius.
-PUSH_SLACK = 1e-9
+#: Most rounds of putting jammed agents back; each round is one k-d tree pass.
+REVERT_ROUNDS = 32
+
+#: Pushes separate a pair to (2 + PUSH_MARGIN) * radius, not just 2 * radius: an agent with
+#: several contacts gets partly cancelling pushes, and the margin absorbs that residue, so
+#: a typical tick settles in one or two passes instead of creeping toward contact.
+PUSH_MARGIN = 0.02
 
 
 @dataclass(frozen=True)
@@ -35,7 +40,7 @@ class WorldParams:
     #: Steering moves at full speed only while the heading error is below this.
     facing_tolerance: float = math.radians(45.0)
     #: Relaxation passes of the collision resolver per tick (it stops early when clean).
-    collision_passes: int = 4
+    collision_passes: int = 3
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -223,13 +228,14 @@ class World:
         p = self.params
         turn = np.clip(np.asarray(turn_cmd, dtype=np.float64), -p.turn_rate, p.turn_rate)
         speed = np.clip(np.asarray(speed_cmd, dtype=np.float64), -p.speed, p.speed)
+        before = self.pos
         self.heading = wrap_angle(self.heading + turn)
         self.pos = self.pos + speed[:, None] * np.column_stack(
             (np.cos(self.heading), np.sin(self.heading))
         )
         self.invalidate()
         self._keep_in_bounds()
-        self._resolve_collisions()
+        self._resolve_collisions(before)
 
     def _keep_in_bounds(self) -> None:
         self._push_out_of_obstacles()
@@ -240,21 +246,36 @@ class World:
         np.clip(self.pos[:, 0], r, self.params.width - r, out=self.pos[:, 0])
         np.clip(self.pos[:, 1], r, self.params.height - r, out=self.pos[:, 1])
 
-    def _resolve_collisions(self) -> None:
-        """Relaxation: each pass pushes every touching pair apart symmetrically. A pass that
-        finds nothing leaves its tree valid for the final positions, so it becomes the
-        tick's shared tree."""
+    def _touching_pairs(self) -> np.ndarray:
+        """Pairs (i < j) at most 2 * radius apart. The tree is kept as the tick's shared
+        tree; anything that moves an agent afterwards drops it again."""
+        self._tree = cKDTree(self.pos, balanced_tree=False, compact_nodes=False)
+        return self._tree.query_pairs(2.0 * self.params.radius, output_type="ndarray")
+
+    def _resolve_collisions(self, before: np.ndarray) -> None:
+        """Relaxation passes push every touching pair apart symmetrically, which lets agents
+        slide past each other. In a jam the passes cannot keep up; agents still touching
+        after them are put back where they started the tick (a clean state), repeatedly,
+        until no pair touches: a blocked agent simply does not move this tick."""
         if self.n < 2:
             return
-        r = self.params.radius
         for _ in range(self.params.collision_passes):
-            tree = cKDTree(self.pos, balanced_tree=False, compact_nodes=False)
-            pairs = tree.query_pairs(2.0 * r, output_type="ndarray")
+            pairs = self._touching_pairs()
             if len(pairs) == 0:
-                self._tree = tree
                 return
             self._separate_pairs(pairs)
+            self._tree = None
             self._keep_in_bounds()
+        for _ in range(REVERT_ROUNDS):
+            pairs = self._touching_pairs()
+            if len(pairs) == 0:
+                return
+            stuck = np.unique(pairs)
+            stuck = stuck[np.any(self.pos[stuck] != before[stuck], axis=1)]
+            if len(stuck) == 0:
+                return  # the tick started with touching bodies (built by hand); leave them
+            self.pos[stuck] = before[stuck]
+            self._tree = None
 
     def _separate_pairs(self, pairs: np.ndarray) -> None:
         i, j = pairs[:, 0], pairs[:, 1]
@@ -265,7 +286,8 @@ class World:
             a = i[coincident] * GOLDEN_ANGLE
             d[coincident] = np.column_stack((np.cos(a), np.sin(a)))
             dist[coincident] = 1.0
-        half = (2.0 * self.params.radius - np.where(coincident, 0.0, dist)) / 2.0 + PUSH_SLACK
+        gap = (2.0 + PUSH_MARGIN) * self.params.radius
+        half = (gap - np.where(coincident, 0.0, dist)) / 2.0
         push = d * (half / dist)[:, None]
         n = self.n
         for axis in (0, 1):
@@ -290,4 +312,4 @@ class World:
             a = inside[zero] * GOLDEN_ANGLE
             di[zero] = np.column_stack((np.cos(a), np.sin(a)))
             ri[zero] = 1.0
-            self.pos[inside] = (cx, cy) + di * ((cr + r + PUSH_SLACK) / ri)[:, None]
+            self.pos[inside] = (cx, cy) + di * ((cr + (1.0 + PUSH_MARGIN) * r) / ri)[:, None]

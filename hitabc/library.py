@@ -1,0 +1,134 @@
+"""Compiled and trained library files: versioned JSON, checked on load against the shape in
+docs/library-format.md (and hitabc/schemas/library.schema.json). Loading never runs code:
+plain JSON only, with limits on size and nesting."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from .compile import LIBRARY_FORMAT, LIBRARY_VERSION
+from .errors import Diagnostic, LibraryError, Span
+from .fileio import write_text
+
+MAX_LIBRARY_BYTES = 256 * 1024 * 1024
+MAX_DEPTH = 200
+KINDS = ("compiled", "trained")
+_REQUIRED = {
+    "format": str, "version": int, "kind": str, "agent_types": dict, "controllers": dict,
+    "targets": dict, "targets_used": list, "behaviors": dict, "joints": dict,
+    "group_features": dict, "entries": dict, "instances": list,
+}
+
+
+def dumps(library: dict[str, Any]) -> str:
+    """Canonical text: the same library always gives the same bytes."""
+    return json.dumps(library, indent=1, sort_keys=True, ensure_ascii=False) + "\n"
+
+
+def save_library(library: dict[str, Any], path: str | Path) -> None:
+    write_text(path, dumps(library))
+
+
+def _error(path: str, message: str, hint: str = "") -> LibraryError:
+    return LibraryError(Diagnostic("E050", message, Span(path, 1, 1), hint=hint))
+
+
+def _depth(doc: Any) -> int:
+    deepest, stack = 0, [(doc, 1)]
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        if d > MAX_DEPTH:
+            return d
+        if isinstance(node, dict):
+            stack.extend((v, d + 1) for v in node.values())
+        elif isinstance(node, list):
+            stack.extend((v, d + 1) for v in node)
+    return deepest
+
+
+def parse_library(text: str, path: str = "<library>") -> dict[str, Any]:
+    try:
+        doc = json.loads(text, parse_constant=_reject_constant)
+    except RecursionError:
+        raise _error(path, f"library nests deeper than {MAX_DEPTH} levels") from None
+    except (json.JSONDecodeError, ValueError) as e:
+        line, col = getattr(e, "lineno", 1), getattr(e, "colno", 1)
+        raise LibraryError(Diagnostic("E050", f"not valid JSON: {getattr(e, 'msg', e)}",
+                                      Span(path, line, col))) from None
+    check_library(doc, path)
+    return doc
+
+
+def _reject_constant(name: str) -> float:
+    raise ValueError(f"{name} is not allowed in a library")
+
+
+def check_library(doc: Any, path: str = "<library>") -> None:
+    """Structural checks that let the runtime trust the document's shape."""
+    if not isinstance(doc, dict):
+        raise _error(path, "a library is a JSON object")
+    if doc.get("format") != LIBRARY_FORMAT:
+        raise _error(path, f"not a hitabc library (format is {doc.get('format')!r})",
+                     hint="compile a spec with 'hitabc compile SPEC -o LIB.json'")
+    version = doc.get("version")
+    if version != LIBRARY_VERSION:
+        raise _error(path, f"library format version {version!r} is not supported; this "
+                     f"hitabc reads version {LIBRARY_VERSION}", hint="recompile the spec")
+    if _depth(doc) > MAX_DEPTH:
+        raise _error(path, f"library nests deeper than {MAX_DEPTH} levels")
+    for key, kind in _REQUIRED.items():
+        if not isinstance(doc.get(key), kind):
+            raise _error(path, f"field '{key}' is missing or not a {kind.__name__}")
+    if doc["kind"] not in KINDS:
+        raise _error(path, f"unknown library kind {doc['kind']!r}")
+    _check_instances(doc, path)
+
+
+def _check_instances(doc: dict[str, Any], path: str) -> None:
+    n = len(doc["instances"])
+    for i, inst in enumerate(doc["instances"]):
+        where = f"instances[{i}]"
+        if not isinstance(inst, dict) or inst.get("id") != i:
+            raise _error(path, f"{where}: id must equal its position")
+        if not isinstance(inst.get("states"), list) or not isinstance(inst.get("features"),
+                                                                        list):
+            raise _error(path, f"{where}: states and features must be lists")
+        for s in inst["states"]:
+            if not isinstance(s, dict) or "kind" not in s or "name" not in s:
+                raise _error(path, f"{where}: a state needs a name and a kind")
+            refs = [s.get("instance")] if s["kind"] == "behavior" else [
+                m for m in s.get("members", []) if isinstance(m, int)]
+            for r in refs:
+                if not isinstance(r, int) or not 0 <= r < n:
+                    raise _error(path, f"{where}: state '{s['name']}' refers to instance "
+                                 f"{r!r}, which does not exist")
+        behavior = inst.get("behavior")
+        if behavior is not None and behavior not in doc["behaviors"]:
+            raise _error(path, f"{where}: unknown behavior {behavior!r}")
+    for name, iid in doc["entries"].items():
+        if not isinstance(iid, int) or not 0 <= iid < n:
+            raise _error(path, f"entry '{name}' refers to a missing instance")
+
+
+def load_library(path: str | Path) -> dict[str, Any]:
+    p = Path(path)
+    try:
+        size = p.stat().st_size
+        if size > MAX_LIBRARY_BYTES:
+            raise _error(str(p), f"library is {size} bytes; the limit is {MAX_LIBRARY_BYTES}")
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise LibraryError(Diagnostic("E006", "no such file", Span(str(p), 0, 0))) from None
+    except IsADirectoryError:
+        raise LibraryError(Diagnostic("E006", "is a directory", Span(str(p), 0, 0))) from None
+    except OSError as e:
+        raise LibraryError(Diagnostic("E006", f"cannot read: {e.strerror}",
+                                      Span(str(p), 0, 0))) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise _error(str(p), "library is not UTF-8 text") from None
+    return parse_library(text, str(p))

@@ -1,0 +1,428 @@
+"""Vectorised implementations of every feature and atomic behavior in the primitive
+catalogue, and the registry through which a user module adds its own primitives."""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from hitabc.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind, PrimitiveSpec
+from hitabc.errors import HitabError, RunError
+
+from .targets import Resolved
+from .world import World, wrap_angle
+
+#: f(world, idx, *targets) -> (k,) float64
+Feature = Callable[..., np.ndarray]
+#: a(world, idx, entered, *targets) -> (speed (k,), turn (k,))
+Action = Callable[..., tuple[np.ndarray, np.ndarray]]
+
+FEATURES: dict[str, Feature] = {}
+ACTIONS: dict[str, Action] = {}
+
+#: Specs of primitives registered at run time, by name, in registration order.
+USER_SPECS: dict[str, PrimitiveSpec] = {}
+_SPECS_BY_MODULE: dict[str, list[PrimitiveSpec]] = {}
+
+_BUILTIN_NAMES = frozenset(p.name for p in BUILTIN_PRIMITIVES)
+
+
+def _builtin_feature(fn: Feature) -> Feature:
+    FEATURES[fn.__name__] = fn
+    return fn
+
+
+def _builtin_action(fn: Action) -> Action:
+    ACTIONS[fn.__name__] = fn
+    return fn
+
+
+# -- shared geometry ----------------------------------------------------------------------
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    return np.hypot(v[:, 0], v[:, 1])
+
+
+def _direction(v: np.ndarray) -> np.ndarray:
+    """World angle of each vector in radians; 0 for a zero vector."""
+    return np.arctan2(v[:, 1], v[:, 0])
+
+
+def _all_valid(*targets: Resolved) -> np.ndarray:
+    valid = targets[0].valid.copy()
+    for t in targets[1:]:
+        valid &= t.valid
+    return valid
+
+
+def _bearing_of(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """Angle of v relative to the heading, in (-pi, pi]; 0 for a zero vector."""
+    return np.where(_norm(v) > 0.0, wrap_angle(_direction(v) - heading), 0.0)
+
+
+def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Nearest point of each segment ab to p, and its parameter t in [0, 1] (0 if a == b)."""
+    ab = b - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    t = np.einsum("ij,ij->i", p - a, ab) / np.where(length2 > 0.0, length2, 1.0)
+    t = np.clip(np.where(length2 > 0.0, t, 0.0), 0.0, 1.0)
+    return a + t[:, None] * ab, t
+
+
+def sense_ahead(world: World, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The nearest thing in each agent's sensing cone: (distance, bearing in radians, agent
+    index or -1 for an obstacle circle). Distance is inf when nothing is sensed. Only the
+    nearest other agent is considered (one shared k-d tree query per tick), at centre
+    distance; obstacle circles at surface distance, seen if any part is in the cone."""
+    p, h = world.pos[idx], world.heading[idx]
+    reach, cone = world.params.sense_range, world.params.sense_cone
+    nn, nd = world.nearest_neighbour()
+    j, d = nn[idx], nd[idx]
+    bearing = _bearing_of(world.pos[np.maximum(j, 0)] - p, h)
+    seen = (j >= 0) & (d <= reach) & (np.abs(bearing) <= cone)
+    dist = np.where(seen, d, np.inf)
+    bearing = np.where(seen, bearing, 0.0)
+    who = np.where(seen, j, -1)
+    if len(world.obstacles):
+        dist, bearing, who = _sense_obstacles(world, p, h, dist, bearing, who)
+    return dist, bearing, who
+
+
+def _sense_obstacles(world: World, p: np.ndarray, h: np.ndarray, dist: np.ndarray,
+                     bearing: np.ndarray, who: np.ndarray) -> tuple[np.ndarray, ...]:
+    reach, cone = world.params.sense_range, world.params.sense_cone
+    centre, r = world.obstacles[None, :, :2], world.obstacles[None, :, 2]
+    v = centre - p[:, None, :]
+    dc = np.hypot(v[..., 0], v[..., 1])
+    surface = dc - r
+    half_width = np.where(dc > 0.0, np.arcsin(np.clip(r / np.where(dc > 0.0, dc, 1.0), 0, 1)),
+                          np.pi / 2.0)
+    b = wrap_angle(np.arctan2(v[..., 1], v[..., 0]) - h[:, None])
+    seen = (surface <= reach) & (np.abs(b) <= cone + half_width)
+    surface = np.where(seen, surface, np.inf)
+    m = np.argmin(surface, axis=1)
+    rows = np.arange(len(p))
+    nearer = surface[rows, m] < dist
+    return (np.where(nearer, surface[rows, m], dist), np.where(nearer, b[rows, m], bearing),
+            np.where(nearer, -1, who))
+
+
+# -- features -----------------------------------------------------------------------------
+# Every feature reads 0.0 when any of its targets is missing (Resolved.valid False).
+
+
+@_builtin_feature
+def DistanceTo(world: World, idx: np.ndarray, x: Resolved) -> np.ndarray:
+    return np.where(x.valid, _norm(x.pos - world.pos[idx]), 0.0)
+
+
+@_builtin_feature
+def AngleTo(world: World, idx: np.ndarray, x: Resolved) -> np.ndarray:
+    angle = _bearing_of(x.pos - world.pos[idx], world.heading[idx])
+    return np.where(x.valid, np.degrees(angle), 0.0)
+
+
+@_builtin_feature
+def HeadingDiff(world: World, idx: np.ndarray, x: Resolved) -> np.ndarray:
+    return np.where(x.valid, np.degrees(wrap_angle(x.heading - world.heading[idx])), 0.0)
+
+
+@_builtin_feature
+def DirectionSimilarity(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> np.ndarray:
+    p = world.pos[idx]
+    va, vb = a.pos - p, b.pos - p
+    scale = _norm(va) * _norm(vb)
+    cos = np.einsum("ij,ij->i", va, vb) / np.where(scale > 0.0, scale, 1.0)
+    return np.where(_all_valid(a, b) & (scale > 0.0), np.clip(cos, -1.0, 1.0), 0.0)
+
+
+@_builtin_feature
+def Between(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> np.ndarray:
+    # The same agent or point gives da == db exactly, hence 0, without a special case.
+    p = world.pos[idx]
+    da, db = _norm(a.pos - p), _norm(b.pos - p)
+    total = da + db
+    value = (da - db) / np.where(total > 0.0, total, 1.0)
+    return np.where(_all_valid(a, b), value, 0.0)
+
+
+@_builtin_feature
+def DistanceBetween(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> np.ndarray:
+    p = world.pos[idx]
+    nearest, _ = _closest_on_segment(p, a.pos, b.pos)
+    return np.where(_all_valid(a, b), _norm(p - nearest), 0.0)
+
+
+@_builtin_feature
+def RelativeDirection(world: World, idx: np.ndarray, a: Resolved, b: Resolved,
+                      c: Resolved) -> np.ndarray:
+    # atan2(|u x v|, u . v) stays accurate near 0 and 180 degrees, unlike acos of a cosine.
+    u, v = b.pos - a.pos, c.pos - a.pos
+    cross = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+    dot = np.einsum("ij,ij->i", u, v)
+    return np.where(_all_valid(a, b, c), np.degrees(np.arctan2(cross, dot)), 0.0)
+
+
+@_builtin_feature
+def Obstacle(world: World, idx: np.ndarray) -> np.ndarray:
+    dist, _, _ = sense_ahead(world, idx)
+    return np.isfinite(dist).astype(np.float64)
+
+
+# -- steering helpers ---------------------------------------------------------------------
+
+
+def _steer(world: World, idx: np.ndarray, desired: np.ndarray,
+           speed: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """Turn toward the desired direction (at most the turn rate) and move at `speed` only
+    while the heading is within the facing tolerance of it; otherwise turn in place."""
+    p = world.params
+    error = wrap_angle(desired - world.heading[idx])
+    facing = np.abs(error) < p.facing_tolerance
+    speed = np.broadcast_to(np.asarray(speed, dtype=np.float64), error.shape)
+    return np.where(facing, speed, 0.0), np.clip(error, -p.turn_rate, p.turn_rate)
+
+
+def _turn_only(world: World, error: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    tr = world.params.turn_rate
+    return np.zeros(len(error)), np.clip(error, -tr, tr)
+
+
+def _avoid(world: World, idx: np.ndarray, desired: np.ndarray, goal_dist: np.ndarray | float,
+           ignore: Sequence[np.ndarray] = ()) -> np.ndarray:
+    """Deflect the desired direction away from the nearest thing sensed ahead, when it is
+    nearer than the goal and is not one of the agents in `ignore` (the goals themselves).
+    The deflection grows linearly from 0 at sense_range to avoid_gain at contact."""
+    dist, bearing, who = sense_ahead(world, idx)
+    p = world.params
+    act = np.isfinite(dist) & (dist < goal_dist)
+    for agents in ignore:
+        act &= ~((who >= 0) & (who == agents))
+    strength = np.clip(1.0 - dist / p.sense_range, 0.0, 1.0)
+    side = np.where(bearing > 0.0, -1.0, 1.0)
+    return np.where(act, desired + side * p.avoid_gain * strength, desired)
+
+
+def _stop_unless(ok: np.ndarray, speed: np.ndarray,
+                 turn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return np.where(ok, speed, 0.0), np.where(ok, turn, 0.0)
+
+
+def _go_to(world: World, idx: np.ndarray, goal: np.ndarray, goal_agent: np.ndarray,
+           ok: np.ndarray, ignore: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Steer to a goal point with avoidance; stop within `radius` of it. When the goal is an
+    agent's body (goal_agent >= 0), stop at 3 * radius instead: bodies cannot overlap, and
+    pressing on would only jitter against the collision resolver."""
+    p = world.params
+    v = goal - world.pos[idx]
+    d = _norm(v)
+    body = goal_agent >= 0
+    touch = np.where(body, 2.0 * p.radius, 0.0)
+    arrive = np.where(body, 3.0 * p.radius, p.radius)
+    desired = _avoid(world, idx, _direction(v), d, ignore)
+    speed, turn = _steer(world, idx, desired, np.minimum(p.speed, np.maximum(d - touch, 0.0)))
+    return _stop_unless(ok & (d > arrive), speed, turn)
+
+
+def _orbit(world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved,
+           sense: float) -> tuple[np.ndarray, np.ndarray]:
+    """Circle x (sense +1 counter-clockwise, -1 clockwise) at the radius recorded on entry.
+    The heading aims at the chord that lands back on the circle after one step, corrected
+    toward the radius by atan(error / (2 * speed))."""
+    p = world.params
+    out = world.pos[idx] - x.pos
+    d = _norm(out)
+    world.memory[idx[entered]] = d[entered]
+    radius = world.memory[idx]
+    chord = np.arcsin(np.clip(p.speed / np.where(radius > 0.0, 2.0 * radius, 1.0), 0.0, 1.0))
+    correction = np.arctan((d - radius) / (2.0 * p.speed))
+    desired = _direction(out) + sense * (np.pi / 2.0 + chord + correction)
+    desired = _avoid(world, idx, desired, np.inf, (x.index,))
+    speed, turn = _steer(world, idx, desired, p.speed)
+    return _stop_unless(x.valid & (radius > 1e-9) & (d > 0.0), speed, turn)
+
+
+# -- atomic behaviors ---------------------------------------------------------------------
+# An action whose target is missing stops (speed 0, turn 0); Associate then clears.
+
+
+@_builtin_action
+def Forward(world: World, idx: np.ndarray, entered: np.ndarray) -> tuple[np.ndarray, ...]:
+    return np.full(len(idx), world.params.speed), np.zeros(len(idx))
+
+
+@_builtin_action
+def Backward(world: World, idx: np.ndarray, entered: np.ndarray) -> tuple[np.ndarray, ...]:
+    return np.full(len(idx), -0.5 * world.params.speed), np.zeros(len(idx))
+
+
+@_builtin_action
+def RotateLeft(world: World, idx: np.ndarray, entered: np.ndarray) -> tuple[np.ndarray, ...]:
+    return np.zeros(len(idx)), np.full(len(idx), world.params.turn_rate)
+
+
+@_builtin_action
+def RotateRight(world: World, idx: np.ndarray, entered: np.ndarray) -> tuple[np.ndarray, ...]:
+    return np.zeros(len(idx)), np.full(len(idx), -world.params.turn_rate)
+
+
+@_builtin_action
+def Stop(world: World, idx: np.ndarray, entered: np.ndarray) -> tuple[np.ndarray, ...]:
+    return np.zeros(len(idx)), np.zeros(len(idx))
+
+
+@_builtin_action
+def TurnToward(world: World, idx: np.ndarray, entered: np.ndarray,
+               x: Resolved) -> tuple[np.ndarray, ...]:
+    speed, turn = _turn_only(world, _bearing_of(x.pos - world.pos[idx], world.heading[idx]))
+    return _stop_unless(x.valid, speed, turn)
+
+
+@_builtin_action
+def TurnAway(world: World, idx: np.ndarray, entered: np.ndarray,
+             x: Resolved) -> tuple[np.ndarray, ...]:
+    v = world.pos[idx] - x.pos
+    speed, turn = _turn_only(world, _bearing_of(v, world.heading[idx]))
+    return _stop_unless(x.valid, speed, turn)
+
+
+@_builtin_action
+def AlignWith(world: World, idx: np.ndarray, entered: np.ndarray,
+              x: Resolved) -> tuple[np.ndarray, ...]:
+    speed, turn = _turn_only(world, wrap_angle(x.heading - world.heading[idx]))
+    return _stop_unless(x.valid, speed, turn)
+
+
+@_builtin_action
+def MoveToward(world: World, idx: np.ndarray, entered: np.ndarray,
+               x: Resolved) -> tuple[np.ndarray, ...]:
+    return _go_to(world, idx, x.pos, x.index, x.valid, (x.index,))
+
+
+@_builtin_action
+def MoveAway(world: World, idx: np.ndarray, entered: np.ndarray,
+             x: Resolved) -> tuple[np.ndarray, ...]:
+    v = world.pos[idx] - x.pos
+    # Standing on X there is no "away": keep the current heading.
+    desired = np.where(_norm(v) > 0.0, _direction(v), world.heading[idx])
+    desired = _avoid(world, idx, desired, np.inf, (x.index,))
+    speed, turn = _steer(world, idx, desired, world.params.speed)
+    return _stop_unless(x.valid, speed, turn)
+
+
+@_builtin_action
+def Orbit(world: World, idx: np.ndarray, entered: np.ndarray,
+          x: Resolved) -> tuple[np.ndarray, ...]:
+    return _orbit(world, idx, entered, x, -1.0)
+
+
+@_builtin_action
+def OrbitNeg(world: World, idx: np.ndarray, entered: np.ndarray,
+             x: Resolved) -> tuple[np.ndarray, ...]:
+    return _orbit(world, idx, entered, x, 1.0)
+
+
+@_builtin_action
+def MoveToLine(world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved,
+               y: Resolved) -> tuple[np.ndarray, ...]:
+    goal, t = _closest_on_segment(world.pos[idx], x.pos, y.pos)
+    at_body = np.where(t <= 0.0, x.index, np.where(t >= 1.0, y.index, -1))
+    return _go_to(world, idx, goal, at_body, _all_valid(x, y), (x.index, y.index))
+
+
+@_builtin_action
+def MoveToMidpoint(world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved,
+                   y: Resolved) -> tuple[np.ndarray, ...]:
+    at_body = np.where(x.index == y.index, x.index, -1)
+    return _go_to(world, idx, 0.5 * (x.pos + y.pos), at_body, _all_valid(x, y),
+                  (x.index, y.index))
+
+
+@_builtin_action
+def Associate(world: World, idx: np.ndarray, entered: np.ndarray,
+              x: Resolved) -> tuple[np.ndarray, ...]:
+    # An agent is remembered by index (it is followed); anything else as a fixed point.
+    world.assoc_valid[idx] = x.valid
+    world.assoc_agent[idx] = np.where(x.valid, x.index, -1)
+    world.assoc_point[idx] = x.pos
+    return np.zeros(len(idx)), np.zeros(len(idx))
+
+
+# -- user primitives ----------------------------------------------------------------------
+
+
+def _register(spec: PrimitiveSpec, fn: Callable[..., object]) -> PrimitiveSpec:
+    if not spec.name.isidentifier():
+        raise RunError(f"primitive name {spec.name!r} is not an identifier")
+    if spec.name in _BUILTIN_NAMES or spec.name in USER_SPECS:
+        raise RunError(f"primitive {spec.name!r} is already defined")
+    if not callable(fn):
+        raise RunError(f"primitive {spec.name!r}: implementation is not callable")
+    USER_SPECS[spec.name] = spec
+    _SPECS_BY_MODULE.setdefault(getattr(fn, "__module__", None) or "", []).append(spec)
+    return spec
+
+
+def register_feature(name: str, params: Sequence[str], fn: Feature, doc: str = "",
+                     units: str = "") -> PrimitiveSpec:
+    """Add a feature `fn(world, idx, *targets) -> (k,) float64`; returns its spec."""
+    spec = _register(PrimitiveSpec(name, PrimitiveKind.FEATURE, tuple(params), doc, units), fn)
+    FEATURES[name] = fn
+    return spec
+
+
+def register_action(name: str, params: Sequence[str], fn: Action,
+                    doc: str = "") -> PrimitiveSpec:
+    """Add an atomic behavior `fn(world, idx, entered, *targets) -> (speed, turn)`."""
+    spec = _register(PrimitiveSpec(name, PrimitiveKind.ATOMIC, tuple(params), doc), fn)
+    ACTIONS[name] = fn
+    return spec
+
+
+def unregister(name: str) -> None:
+    """Remove a user primitive (tests, interactive sessions); built-ins cannot be removed."""
+    if name not in USER_SPECS:
+        raise RunError(f"{name!r} is not a user primitive")
+    del USER_SPECS[name]
+    FEATURES.pop(name, None)
+    ACTIONS.pop(name, None)
+    for specs in _SPECS_BY_MODULE.values():
+        specs[:] = [s for s in specs if s.name != name]
+
+
+def load_user_module(module_name: str) -> list[PrimitiveSpec]:
+    """Import the module the user named (the only dynamic import in hitabc) and return the
+    specs it registers, to extend a validator Catalog with `Catalog.add`."""
+    before = set(USER_SPECS)
+    try:
+        importlib.import_module(module_name)
+    except HitabError:
+        raise
+    except Exception as e:
+        raise RunError(f"cannot load primitives module {module_name!r}: {e}") from e
+    mine = {s.name for s in _SPECS_BY_MODULE.get(module_name, [])}
+    return [s for n, s in USER_SPECS.items() if n not in before or n in mine]
+
+
+def catalog_with_user_primitives() -> Catalog:
+    """The built-in catalogue plus every primitive registered so far."""
+    catalog = Catalog.builtin()
+    for spec in USER_SPECS.values():
+        catalog.add(spec)
+    return catalog
+
+
+def unimplemented() -> tuple[list[str], list[str]]:
+    """(catalogue entries without an implementation, implementations without an entry)."""
+    specs = {p.name: p.kind for p in BUILTIN_PRIMITIVES} | {
+        n: s.kind for n, s in USER_SPECS.items()
+    }
+    impls = {n: PrimitiveKind.FEATURE for n in FEATURES} | {
+        n: PrimitiveKind.ATOMIC for n in ACTIONS
+    }
+    missing = sorted(n for n, k in specs.items() if impls.get(n) is not k)
+    extra = sorted(n for n, k in impls.items() if specs.get(n) is not k)
+    return missing, extra

@@ -1,0 +1,331 @@
+"""The test oracle: target resolution, features, atomic behaviors and motion written per
+agent with brute-force loops and the math module, for obviousness rather than speed."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .targets import target_key
+from .world import GOLDEN_ANGLE, PUSH_MARGIN, World
+
+
+@dataclass(frozen=True)
+class RefTarget:
+    """One resolved target; a missing one has valid False and the querier's own pose."""
+
+    x: float
+    y: float
+    heading: float
+    valid: bool
+    index: int
+
+
+def wrap(a: float) -> float:
+    """Wrap radians into (-pi, pi]."""
+    return math.pi - (math.pi - a) % (2.0 * math.pi)
+
+
+def clip(v: float, lo: float, hi: float) -> float:
+    return max(lo, min(hi, v))
+
+
+def xy(world: World, i: int) -> tuple[float, float]:
+    return float(world.pos[i, 0]), float(world.pos[i, 1])
+
+
+def _squared_distance(world: World, i: int, j: int) -> float:
+    dx = float(world.pos[j, 0]) - float(world.pos[i, 0])
+    dy = float(world.pos[j, 1]) - float(world.pos[i, 1])
+    return dx * dx + dy * dy
+
+
+def _agent_target(world: World, i: int, j: int) -> RefTarget:
+    if j < 0:
+        return RefTarget(*xy(world, i), float(world.heading[i]), False, -1)
+    return RefTarget(*xy(world, j), float(world.heading[j]), True, j)
+
+
+# -- targets ------------------------------------------------------------------------------
+
+
+def closest_ref(world: World, i: int, scope: str, group: int, rank: int) -> int:
+    """The rank-th closest candidate of agent i in the scope, by distance then lower index."""
+    ctrl = int(world.controller[i])
+    if ctrl < 0 or (scope == "mine" and int(world.group[i]) < 0):
+        return -1
+    candidates = []
+    for j in range(world.n):
+        if j == i or int(world.controller[j]) != ctrl:
+            continue
+        if scope == "mine" and int(world.group[j]) != int(world.group[i]):
+            continue
+        if scope == "group" and int(world.group[j]) != group:
+            continue
+        candidates.append((_squared_distance(world, i, j), j))
+    candidates.sort()
+    return candidates[rank - 1][1] if len(candidates) >= rank else -1
+
+
+def resolve_ref(world: World, expr: Mapping[str, Any], i: int) -> RefTarget:
+    key = target_key(expr)
+    if key[0] == "self":
+        return _agent_target(world, i, i)
+    if key[0] == "marker":
+        if key[1] not in world.markers:
+            return _agent_target(world, i, -1)
+        mx, my = world.markers[key[1]]
+        return RefTarget(float(mx), float(my), 0.0, True, -1)
+    if key[0] == "associated":
+        if not world.assoc_valid[i]:
+            return _agent_target(world, i, -1)
+        j = int(world.assoc_agent[i])
+        if j >= 0:
+            return _agent_target(world, i, j)
+        return RefTarget(float(world.assoc_point[i, 0]), float(world.assoc_point[i, 1]), 0.0,
+                         True, -1)
+    return _agent_target(world, i, closest_ref(world, i, key[1], key[2], key[3]))
+
+
+def nearest_neighbour_ref(world: World, i: int) -> tuple[int, float]:
+    best, best_d2 = -1, math.inf
+    for j in range(world.n):
+        if j != i:
+            d2 = _squared_distance(world, i, j)
+            if d2 < best_d2:
+                best, best_d2 = j, d2
+    return best, math.sqrt(best_d2)
+
+
+def sense_ahead_ref(world: World, i: int) -> tuple[float, float, int]:
+    """(distance, bearing, agent index or -1): nearest agent or obstacle in the cone."""
+    px, py = xy(world, i)
+    h = float(world.heading[i])
+    reach, cone = world.params.sense_range, world.params.sense_cone
+    best = (math.inf, 0.0, -1)
+    j, d = nearest_neighbour_ref(world, i)
+    if j >= 0:
+        b = _bearing(float(world.pos[j, 0]) - px, float(world.pos[j, 1]) - py, h)
+        if d <= reach and abs(b) <= cone:
+            best = (d, b, j)
+    for cx, cy, cr in world.obstacles:
+        vx, vy = float(cx) - px, float(cy) - py
+        dc = math.hypot(vx, vy)
+        surface = dc - float(cr)
+        half = math.asin(clip(float(cr) / dc, 0.0, 1.0)) if dc > 0 else math.pi / 2
+        b = wrap(math.atan2(vy, vx) - h)
+        if surface <= reach and abs(b) <= cone + half and surface < best[0]:
+            best = (surface, b, -1)
+    return best
+
+
+# -- features -----------------------------------------------------------------------------
+
+
+def _bearing(vx: float, vy: float, heading: float) -> float:
+    if math.hypot(vx, vy) == 0.0:
+        return 0.0
+    return wrap(math.atan2(vy, vx) - heading)
+
+
+def _segment_point(px: float, py: float, a: RefTarget, b: RefTarget) -> tuple[float, ...]:
+    abx, aby = b.x - a.x, b.y - a.y
+    length2 = abx * abx + aby * aby
+    t = 0.0 if length2 == 0.0 else clip(((px - a.x) * abx + (py - a.y) * aby) / length2, 0, 1)
+    return a.x + t * abx, a.y + t * aby, t
+
+
+def feature_ref(name: str, world: World, i: int, *targets: RefTarget) -> float:
+    """The feature `name` for agent i; 0.0 when any target is missing."""
+    if any(not t.valid for t in targets):
+        return 0.0
+    px, py = xy(world, i)
+    h = float(world.heading[i])
+    if name == "DistanceTo":
+        return math.hypot(targets[0].x - px, targets[0].y - py)
+    if name == "AngleTo":
+        return math.degrees(_bearing(targets[0].x - px, targets[0].y - py, h))
+    if name == "HeadingDiff":
+        return math.degrees(wrap(targets[0].heading - h))
+    if name == "DirectionSimilarity":
+        a, b = targets
+        ax, ay, bx, by = a.x - px, a.y - py, b.x - px, b.y - py
+        scale = math.hypot(ax, ay) * math.hypot(bx, by)
+        return 0.0 if scale == 0.0 else clip((ax * bx + ay * by) / scale, -1.0, 1.0)
+    if name == "Between":
+        da = math.hypot(targets[0].x - px, targets[0].y - py)
+        db = math.hypot(targets[1].x - px, targets[1].y - py)
+        return 0.0 if da + db == 0.0 else (da - db) / (da + db)
+    if name == "DistanceBetween":
+        qx, qy, _ = _segment_point(px, py, *targets)
+        return math.hypot(px - qx, py - qy)
+    if name == "RelativeDirection":
+        a, b, c = targets
+        ux, uy, vx, vy = b.x - a.x, b.y - a.y, c.x - a.x, c.y - a.y
+        return math.degrees(math.atan2(abs(ux * vy - uy * vx), ux * vx + uy * vy))
+    if name == "Obstacle":
+        return 1.0 if math.isfinite(sense_ahead_ref(world, i)[0]) else 0.0
+    raise KeyError(name)
+
+
+# -- actions ------------------------------------------------------------------------------
+
+
+def _steer(world: World, i: int, desired: float, speed: float) -> tuple[float, float]:
+    p = world.params
+    error = wrap(desired - float(world.heading[i]))
+    moving = speed if abs(error) < p.facing_tolerance else 0.0
+    return moving, clip(error, -p.turn_rate, p.turn_rate)
+
+
+def _avoid(world: World, i: int, desired: float, goal_dist: float, ignore: tuple[int, ...]) -> float:
+    dist, bearing, who = sense_ahead_ref(world, i)
+    if not math.isfinite(dist) or dist >= goal_dist or (who >= 0 and who in ignore):
+        return desired
+    p = world.params
+    strength = clip(1.0 - dist / p.sense_range, 0.0, 1.0)
+    side = -1.0 if bearing > 0 else 1.0
+    return desired + side * p.avoid_gain * strength
+
+
+def _go_to(world: World, i: int, gx: float, gy: float, body: int,
+           ignore: tuple[int, ...]) -> tuple[float, float]:
+    p = world.params
+    px, py = xy(world, i)
+    d = math.hypot(gx - px, gy - py)
+    touch, arrive = (2 * p.radius, 3 * p.radius) if body >= 0 else (0.0, p.radius)
+    if d <= arrive:
+        return 0.0, 0.0
+    desired = _avoid(world, i, math.atan2(gy - py, gx - px), d, ignore)
+    return _steer(world, i, desired, min(p.speed, max(d - touch, 0.0)))
+
+
+def _orbit(world: World, i: int, entered: bool, x: RefTarget, sense: float) -> tuple[float, ...]:
+    p = world.params
+    px, py = xy(world, i)
+    ox, oy = px - x.x, py - x.y
+    d = math.hypot(ox, oy)
+    if entered:
+        world.memory[i] = d
+    radius = float(world.memory[i])
+    if not x.valid or radius <= 1e-9 or d == 0.0:
+        return 0.0, 0.0
+    chord = math.asin(clip(p.speed / (2 * radius), 0.0, 1.0))
+    correction = math.atan((d - radius) / (2 * p.speed))
+    desired = math.atan2(oy, ox) + sense * (math.pi / 2 + chord + correction)
+    desired = _avoid(world, i, desired, math.inf, (x.index,))
+    return _steer(world, i, desired, p.speed)
+
+
+def action_ref(name: str, world: World, i: int, entered: bool,
+               *targets: RefTarget) -> tuple[float, float]:
+    """(speed, turn) of the atomic behavior `name` for agent i. Associate and Orbit write
+    the agent's association and memory as the vectorised versions do."""
+    p = world.params
+    simple = {"Forward": (p.speed, 0.0), "Backward": (-0.5 * p.speed, 0.0),
+              "RotateLeft": (0.0, p.turn_rate), "RotateRight": (0.0, -p.turn_rate),
+              "Stop": (0.0, 0.0)}
+    if name in simple:
+        return simple[name]
+    if name == "Associate":
+        x = targets[0]
+        world.assoc_valid[i] = x.valid
+        world.assoc_agent[i] = x.index if x.valid else -1
+        world.assoc_point[i] = (x.x, x.y)
+        return 0.0, 0.0
+    if name in ("Orbit", "OrbitNeg"):
+        return _orbit(world, i, entered, targets[0], -1.0 if name == "Orbit" else 1.0)
+    if any(not t.valid for t in targets):
+        return 0.0, 0.0
+    return _steering_action(name, world, i, *targets)
+
+
+def _steering_action(name: str, world: World, i: int, *targets: RefTarget) -> tuple[float, float]:
+    p = world.params
+    px, py = xy(world, i)
+    h = float(world.heading[i])
+    x = targets[0]
+    if name == "TurnToward":
+        return 0.0, clip(_bearing(x.x - px, x.y - py, h), -p.turn_rate, p.turn_rate)
+    if name == "TurnAway":
+        return 0.0, clip(_bearing(px - x.x, py - x.y, h), -p.turn_rate, p.turn_rate)
+    if name == "AlignWith":
+        return 0.0, clip(wrap(x.heading - h), -p.turn_rate, p.turn_rate)
+    if name == "MoveToward":
+        return _go_to(world, i, x.x, x.y, x.index, (x.index,))
+    if name == "MoveAway":
+        vx, vy = px - x.x, py - x.y
+        desired = math.atan2(vy, vx) if math.hypot(vx, vy) > 0 else h
+        return _steer(world, i, _avoid(world, i, desired, math.inf, (x.index,)), p.speed)
+    y = targets[1]
+    if name == "MoveToLine":
+        gx, gy, t = _segment_point(px, py, x, y)
+        body = x.index if t <= 0.0 else (y.index if t >= 1.0 else -1)
+        return _go_to(world, i, gx, gy, body, (x.index, y.index))
+    if name == "MoveToMidpoint":
+        body = x.index if x.index == y.index else -1
+        return _go_to(world, i, 0.5 * (x.x + y.x), 0.5 * (x.y + y.y), body, (x.index, y.index))
+    raise KeyError(name)
+
+
+# -- motion -------------------------------------------------------------------------------
+
+
+def step_motion_ref(world: World, speeds: list[float], turns: list[float]) -> None:
+    """World.step_motion, one agent and one pair at a time."""
+    p = world.params
+    for i in range(world.n):
+        turn = clip(float(turns[i]), -p.turn_rate, p.turn_rate)
+        speed = clip(float(speeds[i]), -p.speed, p.speed)
+        h = wrap(float(world.heading[i]) + turn)
+        world.heading[i] = h
+        world.pos[i, 0] += speed * math.cos(h)
+        world.pos[i, 1] += speed * math.sin(h)
+    world.invalidate()
+    _keep_in_bounds_ref(world)
+    for _ in range(p.collision_passes):
+        pairs = [(i, j) for i in range(world.n) for j in range(i + 1, world.n)
+                 if _squared_distance(world, i, j) <= (2 * p.radius) ** 2]
+        if not pairs:
+            return
+        _separate_ref(world, pairs)
+        _keep_in_bounds_ref(world)
+
+
+def _separate_ref(world: World, pairs: list[tuple[int, int]]) -> None:
+    gap = (2 + PUSH_MARGIN) * world.params.radius
+    delta = [[0.0, 0.0] for _ in range(world.n)]
+    for i, j in pairs:
+        dx = float(world.pos[j, 0]) - float(world.pos[i, 0])
+        dy = float(world.pos[j, 1]) - float(world.pos[i, 1])
+        dist = math.hypot(dx, dy)
+        if dist == 0.0:
+            dx, dy, dist, overlap = math.cos(i * GOLDEN_ANGLE), math.sin(i * GOLDEN_ANGLE), 1.0, gap
+        else:
+            overlap = gap - dist
+        half = overlap / 2
+        for k, v in ((0, dx), (1, dy)):
+            delta[i][k] -= v * half / dist
+            delta[j][k] += v * half / dist
+    for i in range(world.n):
+        world.pos[i, 0] += delta[i][0]
+        world.pos[i, 1] += delta[i][1]
+
+
+def _keep_in_bounds_ref(world: World) -> None:
+    p = world.params
+    r = p.radius
+    for cx, cy, cr in world.obstacles:
+        for i in range(world.n):
+            dx, dy = float(world.pos[i, 0]) - cx, float(world.pos[i, 1]) - cy
+            dist = math.hypot(dx, dy)
+            if dist < cr + r:
+                if dist == 0.0:
+                    dx, dy, dist = math.cos(i * GOLDEN_ANGLE), math.sin(i * GOLDEN_ANGLE), 1.0
+                world.pos[i] = (cx + dx * (cr + (1 + PUSH_MARGIN) * r) / dist,
+                                cy + dy * (cr + (1 + PUSH_MARGIN) * r) / dist)
+    for i in range(world.n):
+        world.pos[i, 0] = clip(float(world.pos[i, 0]), r, p.width - r)
+        world.pos[i, 1] = clip(float(world.pos[i, 1]), r, p.height - r)

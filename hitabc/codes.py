@@ -45,6 +45,17 @@ CODES: dict[str, str] = {
     "E043": "unknown behavior to compile or run",
     # library files
     "E050": "malformed or unsupported library file",
+    # demonstrations
+    "E060": "no demonstrations",
+    "E061": "bad demonstration header",
+    "E062": "demonstrations for an unknown behavior",
+    "E063": "demonstration file mixes behaviors",
+    "E064": "unknown state in a demonstration",
+    "E065": "feature column missing or not declared",
+    "E066": "feature value is not a usable number",
+    "E067": "bad sample kind",
+    "E068": "bad episode, step or agent",
+    "E069": "malformed CSV row",
     # lints
     "W101": "unreachable state",
     "W102": "state with no way out",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Iterable
 from pathlib import Path
@@ -84,8 +85,12 @@ def register_declarations(program: Program) -> list[Diagnostic]:
         ast.ControllerDecl: program.controllers, ast.JointDecl: program.joints,
         ast.GroupFeatureDecl: program.group_features,
     }
+    overlays: list[ast.TransitionsFor] = []
     for src in program.files:
         for decl in src.decls:
+            if isinstance(decl, ast.TransitionsFor):
+                overlays.append(decl)
+                continue
             name = decl.name
             first = seen.get(name.text)
             if first is not None:
@@ -95,6 +100,26 @@ def register_declarations(program: Program) -> list[Diagnostic]:
                 continue
             seen[name.text] = name
             tables[type(decl)][name.text] = decl
+    return diags + attach_transitions(program, overlays)
+
+
+def attach_transitions(program: Program, overlays: list[ast.TransitionsFor]
+                       ) -> list[Diagnostic]:
+    """Give each behavior named by a `transitions for` block that block's rules."""
+    diags: list[Diagnostic] = []
+    for t in overlays:
+        b = program.hfas.get(t.name.text)
+        if b is None:
+            from .validate import did_you_mean
+
+            diags.append(Diagnostic("E012", f"transitions for unknown behavior '{t.name}'"
+                                    + did_you_mean(t.name.text, program.hfas), t.name.span))
+        elif b.has_transitions:
+            diags.append(Diagnostic("E016", f"behavior '{t.name}' already has transitions",
+                                    t.name.span, hint=f"they are declared in {b.span.file}"))
+        else:
+            program.hfas[t.name.text] = dataclasses.replace(b, rules=t.rules,
+                                                            has_transitions=True)
     return diags
 
 

@@ -142,7 +142,9 @@ class Validator:
         for t in self.p.targets.values():
             self.graph.add_node(t.name.text, kind="target")
             expr = t.expr
-            if expr.kind != "closest" or expr.scope != "group":
+            # With no controller anywhere this is a library of targets for agents whose
+            # controllers live in the files that include it: nothing to check against yet.
+            if expr.kind != "closest" or expr.scope != "group" or not self.p.controllers:
                 continue
             assert expr.group_span is not None
             if isinstance(expr.group, int):
@@ -252,7 +254,9 @@ class Validator:
         else:
             if params is not None:
                 sub_owner = self.p.behavior_owner(name)
-                if sub_owner is not None and sub_owner != owner:
+                # An unknown owner was reported where it was declared (E015).
+                if (sub_owner is not None and sub_owner != owner
+                        and self.p.owner_kind(sub_owner) is not None):
                     self.error("E029", f"'{name}' runs on '{sub_owner}', not on controller "
                                f"'{owner}'", call.name.span)
                     return
@@ -392,8 +396,8 @@ class Validator:
             return
         for node, depth in walk_expr(rule.condition):
             if depth > MAX_EXPR_DEPTH:
-                self.error("E034", f"condition nested deeper than {MAX_EXPR_DEPTH}",
-                           rule.span)
+                self.error("E034", f"condition of '{rule.source} -> {rule.target}' is "
+                           f"nested deeper than {MAX_EXPR_DEPTH}", rule.span)
                 return
             if isinstance(node, ast.FeatureRef) and str(node.call) not in features:
                 text = str(node.call)
@@ -473,21 +477,26 @@ class Validator:
         return found[:1]
 
     # -- the hierarchy --------------------------------------------------------------------
-    def _behavior_edges(self) -> nx.DiGraph:
-        kinds = {"behavior", "alias", "joint"}
+    def _edges_among(self, kinds: set[str]) -> nx.DiGraph:
         nodes = [n for n, k in self.graph.nodes(data="kind") if k in kinds]
         return self.graph.subgraph(nodes)
 
     def _validate_cycles(self) -> None:
-        sub = self._behavior_edges()
-        for cycle in nx.simple_cycles(sub):
-            first = min(cycle)  # report each cycle once, at its smallest name
-            i = cycle.index(first)
-            cycle = cycle[i:] + cycle[:i]
-            span = sub.edges[cycle[0], cycle[1 % len(cycle)]]["span"]
-            chain = " -> ".join([*cycle, cycle[0]])
-            self.error("E023", f"cyclic behavior hierarchy: {chain}", span,
-                       hint="a behavior cannot contain itself, directly or through others")
+        for kinds, what, hint in (
+            ({"behavior", "alias", "joint"}, "behavior",
+             "a behavior cannot contain itself, directly or through others"),
+            # A controller among its own groups would make an infinitely deep team.
+            ({"controller"}, "controller",
+             "a controller cannot be a group of itself, directly or through others"),
+        ):
+            sub = self._edges_among(kinds)
+            for cycle in nx.simple_cycles(sub):
+                first = min(cycle)  # report each cycle once, at its smallest name
+                i = cycle.index(first)
+                cycle = cycle[i:] + cycle[:i]
+                span = sub.edges[cycle[0], cycle[1 % len(cycle)]]["span"]
+                chain = " -> ".join([*cycle, cycle[0]])
+                self.error("E023", f"cyclic {what} hierarchy: {chain}", span, hint=hint)
 
     def needs(self, name: str, seen: frozenset[str] = frozenset()) -> dict[str, tuple[str, Span]]:
         """Primitives (name -> (kind, where first used)) a behavior needs, transitively."""
@@ -553,6 +562,8 @@ class Validator:
             if not b.has_transitions or not self._in_root(b.span):
                 continue
             labels = [s.label.text for s in b.states]
+            if b.start is not None and b.start.text not in labels:
+                continue  # an unknown start state is an error (E026); reachability is moot
             start = b.start.text if b.start else START
             out: dict[str, set[str]] = {}
             for r in b.rules:
@@ -583,8 +594,8 @@ class Validator:
 
     def _lint_unused(self) -> None:
         used = {dst for _, dst in self.graph.edges}
-        for table, what in ((self.p.targets, "target"), (self.p.aliases, "behavior"),
-                            (self.p.joints, "joint behavior"),
+        # Behaviors (HFAs and bound aliases) are exempt: an unused one is a top-level behavior.
+        for table, what in ((self.p.targets, "target"), (self.p.joints, "joint behavior"),
                             (self.p.group_features, "group feature")):
             for name, decl in table.items():
                 if name not in used and self._in_root(decl.span) and not self._used_as_value(name):
@@ -610,7 +621,8 @@ class Validator:
             vals |= {r.target.text for r in j.requires}
         calls += [g.feature for g in self.p.group_features.values()]
         for c in calls:
-            vals |= {a.value.text for a in c.args}
+            # A name referenced where it does not fit was reported as an error; not unused.
+            vals |= {c.name.text, *(a.value.text for a in c.args)}
         return vals
 
     def _lint_done_reachable(self) -> None:

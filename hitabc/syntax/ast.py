@@ -159,6 +159,16 @@ class BehaviorDecl:
 
 
 @dataclass(frozen=True)
+class TransitionsFor:
+    """`transitions for B { ... }`: authored transitions attached to a behavior declared
+    elsewhere, so a trainer's script can live apart from the behavior library."""
+
+    name: Name
+    rules: tuple[Rule, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
 class AliasDecl:
     name: Name
     params: tuple[Name, ...]
@@ -228,7 +238,7 @@ class GroupFeatureDecl:
 
 
 Decl = Union[AgentDecl, TargetDecl, BehaviorDecl, AliasDecl, ControllerDecl, JointDecl,
-             GroupFeatureDecl]
+             GroupFeatureDecl, TransitionsFor]
 
 
 @dataclass

@@ -195,6 +195,10 @@ class _Builder(Transformer):
             self._cover(children),
         )
 
+    def transitions_for(self, children):
+        name, *rules = children
+        return ast.TransitionsFor(self._name(name), tuple(rules), self._cover(children))
+
     def alias(self, children):
         name = self._name(children[0])
         params = children[1] if len(children) == 3 else ()

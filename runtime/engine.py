@@ -1,0 +1,299 @@
+"""The vectorised executor: every agent's and controller's HFA stack as arrays, and one tick
+that acts, transits and moves whole groups of agents at once (docs/execution.md)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+
+from hitabc.errors import LibraryError
+
+from .primitives import ACTIONS, FEATURES
+from .program import ATOMIC, BEHAVIOR, JOINT, Instance, RuntimeProgram
+from .scenario import Scenario
+from .targets import Resolved, TargetResolver
+from .world import World
+
+
+class Stacks:
+    """HFA stacks of n nodes: instance and state per level, the Done flag of every level, the
+    number of levels in use, and whether the leaf state was entered since it last acted."""
+
+    def __init__(self, n: int, depth: int) -> None:
+        self.inst = np.full((n, depth + 1), -1, dtype=np.int64)
+        self.state = np.zeros((n, depth + 1), dtype=np.int64)
+        self.done = np.zeros((n, depth + 2), dtype=bool)
+        self.depth = np.zeros(n, dtype=np.int64)
+        self.entered = np.zeros(n, dtype=bool)
+
+    @property
+    def levels(self) -> int:
+        return self.inst.shape[1]
+
+
+def group_by(keys: np.ndarray, idx: np.ndarray) -> Iterator[tuple[int, np.ndarray]]:
+    """(key, the idx rows with that key) for each distinct key, keys ascending."""
+    if len(idx) == 0:
+        return
+    order = np.argsort(keys, kind="stable")
+    sk = keys[order]
+    cuts = np.flatnonzero(sk[1:] != sk[:-1]) + 1
+    for chunk in np.split(order, cuts):
+        yield int(keys[chunk[0]]), idx[chunk]
+
+
+def controller_levels(scenario: Scenario) -> np.ndarray:
+    """0 for controllers of basic agents, 1 + the highest sub-controller's level otherwise."""
+    h = scenario.hierarchy
+    level = np.zeros(h.n, dtype=np.int64)
+    for c in reversed(range(h.n)):  # sub-controllers are created after their parents
+        p = h.ctl_parent[c]
+        if p >= 0:
+            level[p] = max(level[p], level[c] + 1)
+    return level
+
+
+class Engine:
+    """Runs a RuntimeProgram in a Scenario, one synchronous tick at a time."""
+
+    def __init__(self, program: RuntimeProgram, scenario: Scenario) -> None:
+        self.program = program
+        self.scenario = scenario
+        self.world: World = scenario.world
+        h = scenario.hierarchy
+        self.ctl_parent = np.asarray(h.ctl_parent, dtype=np.int64)
+        self.ctl_group = np.asarray(h.ctl_group, dtype=np.int64)
+        self.agents = Stacks(self.world.n, program.depth)
+        self.ctls = Stacks(h.n, program.depth)
+        self.resolver = TargetResolver(self.world, [program.targets[t]
+                                                    for t in program.targets_used])
+        self._target_exprs = program.targets
+        self.tick = 0
+        n_groups = 1 + max([int(self.world.group.max(initial=-1))]
+                           + [int(self.ctl_group.max(initial=-1))])
+        has_ctl = self.world.controller >= 0
+        self.agent_members = [np.flatnonzero(has_ctl & (self.world.group == g))
+                              for g in range(n_groups)]
+        self.ctl_members = [np.flatnonzero((self.ctl_parent >= 0) & (self.ctl_group == g))
+                            for g in range(n_groups)]
+        levels = controller_levels(scenario)
+        self.ctl_by_level = [np.flatnonzero(levels == lv) for lv in range(int(levels.max(
+            initial=-1)) + 1)]
+        self._state_stride = 1 + max((len(i.states) for i in program.instances), default=1)
+        self._start(scenario.entry)
+
+    # -- set-up ---------------------------------------------------------------------------
+    def _start(self, entry: Instance) -> None:
+        if entry.owner_kind == "agent":
+            top = np.flatnonzero(self.world.controller < 0)
+            self._start_top(self.agents, top, entry.id)
+        else:
+            top = np.flatnonzero(self.ctl_parent < 0)
+            self._start_top(self.ctls, top, entry.id)
+
+    def _start_top(self, stacks: Stacks, nodes: np.ndarray, iid: int) -> None:
+        if len(nodes) == 0:
+            return
+        stacks.done[nodes] = False
+        stacks.inst[nodes] = -1
+        stacks.inst[nodes, 0] = iid
+        self._enter(stacks, nodes, 0, iid, self.program.instances[iid].start)
+
+    def _enter(self, stacks: Stacks, nodes: np.ndarray, level: int, iid: int, s: int) -> None:
+        """Nodes (all running instance iid at `level`) enter state s: lower levels are
+        dropped, a sub-behavior starts at its start state, a joint directs the groups."""
+        inst = self.program.instances[iid]
+        stacks.state[nodes, level] = s
+        stacks.depth[nodes] = level + 1
+        stacks.done[nodes, level + 1:] = False
+        stacks.inst[nodes, level + 1:] = -1
+        stacks.entered[nodes] = True
+        st = inst.states[s]
+        if st.kind == BEHAVIOR:
+            if level + 1 >= stacks.levels:
+                raise LibraryError(f"behavior hierarchy deeper than {stacks.levels} levels")
+            stacks.inst[nodes, level + 1] = st.child
+            self._enter(stacks, nodes, level + 1, st.child,
+                        self.program.instances[st.child].start)
+        elif st.kind == JOINT:
+            self._direct(nodes, st.members)
+
+    def _direct(self, ctl_nodes: np.ndarray, members: tuple[int | str | None, ...]) -> None:
+        """Every agent (or sub-controller) of each group switches to that group's member."""
+        directing = np.zeros(len(self.ctl_parent), dtype=bool)
+        directing[ctl_nodes] = True
+        for g, member in enumerate(members):
+            if member is None or g >= len(self.agent_members):
+                continue
+            agents = self.agent_members[g]
+            agents = agents[directing[self.world.controller[agents]]]
+            subs = self.ctl_members[g]
+            subs = subs[directing[self.ctl_parent[subs]]]
+            for stacks, nodes in ((self.agents, agents), (self.ctls, subs)):
+                if member == "done":
+                    stacks.depth[nodes] = 0
+                    stacks.inst[nodes] = -1
+                    stacks.done[nodes] = False
+                    stacks.done[nodes, 0] = True
+                else:
+                    self._start_top(stacks, nodes, int(member))
+
+    # -- one tick -------------------------------------------------------------------------
+    def step(self) -> None:
+        speed, turn = self._act()
+        self._transit(self.agents, np.arange(self.world.n), is_agent=True)
+        for ctls in self.ctl_by_level:
+            self._transit(self.ctls, ctls, is_agent=False)
+        self.world.step_motion(speed, turn)
+        self.tick += 1
+
+    def run(self, steps: int) -> None:
+        for _ in range(steps):
+            self.step()
+
+    def _act(self) -> tuple[np.ndarray, np.ndarray]:
+        n = self.world.n
+        speed, turn = np.zeros(n), np.zeros(n)
+        a = self.agents
+        active = np.flatnonzero(a.depth > 0)
+        leaf = a.depth[active] - 1
+        keys = a.inst[active, leaf] * self._state_stride + a.state[active, leaf]
+        for key, idx in group_by(keys, active):
+            inst = self.program.instances[key // self._state_stride]
+            st = inst.states[key % self._state_stride]
+            if st.kind != ATOMIC:
+                continue
+            targets = [self.resolve(t, idx) for t in st.targets]
+            sp, tu = ACTIONS[st.primitive](self.world, idx, a.entered[idx], *targets)
+            speed[idx], turn[idx] = sp, tu
+        a.entered[:] = False
+        return speed, turn
+
+    def resolve(self, target: str, idx: np.ndarray) -> Resolved:
+        return self.resolver.resolve(self._target_exprs[target], idx)
+
+    def _transit(self, stacks: Stacks, nodes: np.ndarray, is_agent: bool) -> None:
+        """Transition functions, deepest level first, so a child's Done is seen by its
+        parent in the same tick."""
+        for level in reversed(range(stacks.levels)):
+            idx = nodes[stacks.depth[nodes] > level]
+            if len(idx) == 0:
+                continue
+            keys = stacks.inst[idx, level] * self._state_stride + stacks.state[idx, level]
+            for key, sub in group_by(keys, idx):
+                self._transit_group(stacks, sub, level, key // self._state_stride,
+                                    key % self._state_stride, is_agent)
+
+    def _transit_group(self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int,
+                       is_agent: bool) -> None:
+        inst = self.program.instances[iid]
+        fn = inst.transitions[s]
+        if fn is None:
+            return
+        X = self.features(stacks, inst, level, idx, is_agent)
+        choice = fn.next_states(X)
+        mapping = np.asarray(inst.label_index[s] + [-1], dtype=np.int64)
+        nxt = mapping[np.where(choice >= 0, choice, -1)]
+        for t, sub in group_by(nxt, idx):
+            if t < 0 or (t == s and t != inst.done_index):
+                continue
+            if t == inst.done_index:
+                stacks.done[sub, level] = True
+                t = inst.start
+            self._enter(stacks, sub, level, iid, t)
+
+    # -- features -------------------------------------------------------------------------
+    def features(self, stacks: Stacks, inst: Instance, level: int, idx: np.ndarray,
+                 is_agent: bool) -> np.ndarray:
+        X = np.zeros((len(idx), len(inst.features)))
+        for j, f in enumerate(inst.features):
+            if f["kind"] == "done":
+                X[:, j] = stacks.done[idx, level + 1]
+            elif is_agent:
+                X[:, j] = self.agent_feature(f, idx)
+            else:
+                X[:, j] = self.group_feature(f, idx)
+        return X
+
+    def agent_feature(self, f: dict[str, Any], idx: np.ndarray) -> np.ndarray:
+        if f["kind"] == "done":
+            return self.agents.done[idx, 0].astype(np.float64)
+        targets = [self.resolve(t, idx) for t in f["targets"]]
+        return FEATURES[f["primitive"]](self.world, idx, *targets)
+
+    def controller_feature(self, f: dict[str, Any], idx: np.ndarray) -> np.ndarray:
+        if f["kind"] == "done":
+            return self.ctls.done[idx, 0].astype(np.float64)
+        return self.group_feature(f, idx)
+
+    def group_feature(self, f: dict[str, Any], ctl_idx: np.ndarray) -> np.ndarray:
+        """Aggregate a feature over each controller's members of the feature's groups; an
+        empty group aggregates to 0."""
+        agg = f["aggregator"]
+        n = len(self.ctl_parent)
+        wanted = np.zeros(n, dtype=bool)
+        wanted[ctl_idx] = True
+        values: list[np.ndarray] = []
+        owners: list[np.ndarray] = []
+        for g in f["groups"]:
+            spec = f["per_group"][str(g)]
+            if g < len(self.agent_members):
+                ag = self.agent_members[g]
+                ag = ag[wanted[self.world.controller[ag]]]
+                if len(ag):
+                    values.append(self.agent_feature(spec, ag))
+                    owners.append(self.world.controller[ag])
+                cm = self.ctl_members[g]
+                cm = cm[wanted[self.ctl_parent[cm]]]
+                if len(cm):
+                    values.append(self.controller_feature(spec, cm))
+                    owners.append(self.ctl_parent[cm])
+        if not values:
+            return np.zeros(len(ctl_idx))
+        return aggregate(agg, np.concatenate(values), np.concatenate(owners), n)[ctl_idx]
+
+    # -- inspection -----------------------------------------------------------------------
+    def leaf_names(self) -> tuple[list[str], list[str]]:
+        """Per agent: the instance name and state name at the bottom of its stack."""
+        a = self.agents
+        behaviors, states = [], []
+        for i in range(self.world.n):
+            d = int(a.depth[i])
+            if d == 0:
+                behaviors.append("Done" if a.done[i, 0] else "-")
+                states.append("-")
+                continue
+            inst = self.program.instances[int(a.inst[i, d - 1])]
+            behaviors.append(inst.name)
+            states.append(inst.states[int(a.state[i, d - 1])].name)
+        return behaviors, states
+
+    def top_done(self) -> bool:
+        """True when every top-level node's behavior has finished."""
+        if self.scenario.entry.owner_kind == "agent":
+            top = self.world.controller < 0
+            return bool(np.all(self.agents.done[top, 0]))
+        top = self.ctl_parent < 0
+        return bool(np.all(self.ctls.done[top, 0]))
+
+
+def aggregate(agg: str, values: np.ndarray, owners: np.ndarray, n: int) -> np.ndarray:
+    """Max, Min, Average, Range or Sum of values per owner (0..n-1); 0 for an owner with none."""
+    count = np.bincount(owners, minlength=n)
+    if agg in ("Average", "Sum"):
+        total = np.bincount(owners, weights=values, minlength=n)
+        if agg == "Sum":
+            return total
+        return np.divide(total, count, out=np.zeros(n), where=count > 0)
+    hi = np.full(n, -np.inf)
+    lo = np.full(n, np.inf)
+    if agg in ("Max", "Range"):
+        np.maximum.at(hi, owners, values)
+    if agg in ("Min", "Range"):
+        np.minimum.at(lo, owners, values)
+    out = {"Max": hi, "Min": lo}.get(agg)
+    if out is None:
+        out = hi - lo
+    return np.where(count > 0, out, 0.0)

@@ -1,0 +1,100 @@
+"""The runtime's view of a (compiled or trained) library: instances with their states,
+features and transition functions resolved to indices, ready for execution."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hitabc.errors import LibraryError, RunError
+
+from .transitions import TransitionFunction, transition_function
+
+IDLE, ATOMIC, BEHAVIOR, JOINT = "start", "atomic", "behavior", "joint"
+
+
+@dataclass
+class State:
+    name: str
+    kind: str  # start | atomic | behavior | joint | done
+    primitive: str = ""
+    targets: tuple[str, ...] = ()
+    child: int = -1
+    members: tuple[int | str | None, ...] = ()
+
+
+@dataclass
+class Instance:
+    """One specialised behavior: a base HFA with its parameters bound to targets."""
+
+    id: int
+    name: str
+    behavior: str | None
+    owner: str
+    owner_kind: str
+    states: list[State]
+    features: list[dict[str, Any]]
+    start: int
+    done_index: int
+    transitions: list[TransitionFunction | None] = field(default_factory=list)
+    #: transitions[s] labels mapped to this instance's state indices
+    label_index: list[list[int]] = field(default_factory=list)
+
+    def depth(self, instances: list[Instance], seen: frozenset[int] = frozenset()) -> int:
+        if self.id in seen:
+            raise LibraryError(f"instance {self.name} contains itself")
+        subs = [instances[s.child].depth(instances, seen | {self.id})
+                for s in self.states if s.kind == BEHAVIOR]
+        return 1 + max(subs, default=0)
+
+
+class RuntimeProgram:
+    """Instances, targets and controllers of a library, checked for what execution needs."""
+
+    def __init__(self, library: dict[str, Any]) -> None:
+        self.library = library
+        self.targets: dict[str, dict[str, Any]] = library["targets"]
+        self.controllers: dict[str, Any] = library["controllers"]
+        self.agent_types: list[str] = sorted(library["agent_types"])
+        self.instances = [self._instance(d) for d in library["instances"]]
+        self.depth = max((i.depth(self.instances) for i in self.instances), default=1)
+        self.targets_used = [t for t in library.get("targets_used", []) if t in self.targets]
+
+    def _instance(self, d: dict[str, Any]) -> Instance:
+        states = [State(s["name"], s["kind"], s.get("primitive", ""),
+                        tuple(s.get("targets", ())), s.get("instance", -1),
+                        tuple(s.get("members", ()))) for s in d["states"]]
+        names = [s.name for s in states]
+        base = self.library["behaviors"].get(d["behavior"]) if d.get("behavior") else None
+        start_label = base["start"] if base else "Start"
+        done_index = names.index("Done") if "Done" in names else -1
+        inst = Instance(d["id"], d["name"], d.get("behavior"), d["owner"],
+                        d.get("owner_kind", "agent"), states, d["features"],
+                        names.index(start_label) if start_label in names else 0, done_index)
+        for s, state in enumerate(states):
+            slot = base["transitions"].get(state.name) if base else None
+            where = f"behavior {d.get('behavior')}, state {state.name}"
+            fn = transition_function(slot, where) if slot else None
+            if slot is None and base is None and s == 0 and len(states) > 1:
+                fn = TransitionFunction([states[1].name], _always_first, "implicit")
+            inst.transitions.append(fn)
+            labels = fn.labels if fn else []
+            unknown = [x for x in labels if x not in names]
+            if unknown:
+                raise LibraryError(f"{where}: transition to unknown state {unknown[0]!r}")
+            inst.label_index.append([names.index(x) for x in labels])
+        return inst
+
+    def entry(self, name: str) -> Instance:
+        entries = self.library["entries"]
+        if name not in entries:
+            close = sorted(entries)
+            raise RunError(f"no entry behavior '{name}' in the library; entries are: "
+                           + ", ".join(close))
+        return self.instances[entries[name]]
+
+
+def _always_first(X: Any) -> Any:
+    import numpy as np
+
+    return np.zeros(len(X), dtype=np.int64)

@@ -1,0 +1,122 @@
+"""Setting up a run: the agents and virtual controllers a library's entry behavior needs,
+placed at random in a field sized for their number, with the markers its targets name."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hitabc.errors import RunError
+
+from .program import Instance, RuntimeProgram
+from .world import World, WorldParams
+
+#: Field area per agent at default density (world units squared).
+AREA_PER_AGENT = 16.0
+
+
+@dataclass
+class Hierarchy:
+    """Virtual controllers: their type, parent controller and group within the parent."""
+
+    ctl_type: list[str] = field(default_factory=list)
+    ctl_parent: list[int] = field(default_factory=list)
+    ctl_group: list[int] = field(default_factory=list)
+
+    @property
+    def n(self) -> int:
+        return len(self.ctl_type)
+
+    def add(self, type_: str, parent: int, group: int) -> int:
+        self.ctl_type.append(type_)
+        self.ctl_parent.append(parent)
+        self.ctl_group.append(group)
+        return self.n - 1
+
+
+@dataclass
+class Scenario:
+    world: World
+    hierarchy: Hierarchy
+    entry: Instance
+    #: per agent: index into program.agent_types
+    type_names: list[str]
+
+
+def parse_counts(text: str) -> dict[str, int]:
+    """'Head=1,Tail=1,Mid=10' -> {'Head': 1, 'Tail': 1, 'Mid': 10}; a bare '12' -> {'*': 12}."""
+    out: dict[str, int] = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, eq, value = part.partition("=")
+        if not eq:
+            name, value = "*", name
+        try:
+            count = int(value)
+        except ValueError:
+            raise RunError(f"agent count '{part}': '{value}' is not a whole number") from None
+        if count < 0:
+            raise RunError(f"agent count '{part}' is negative")
+        out[name.strip()] = count
+    return out
+
+
+def build_scenario(program: RuntimeProgram, entry_name: str, counts: dict[str, int],
+                   rng: np.random.Generator, teams: int = 1,
+                   params: WorldParams | None = None, spacing: float | None = None,
+                   ) -> Scenario:
+    entry = program.entry(entry_name)
+    hierarchy = Hierarchy()
+    agents: list[tuple[str, int, int]] = []  # (type, controller, group)
+    if entry.owner_kind == "agent":
+        n = counts.get("*", counts.get(entry.owner, 1))
+        agents = [(entry.owner, -1, -1)] * (n * teams)
+    else:
+        known = _group_names(program, entry.owner)
+        unknown = sorted(set(counts) - known - {"*"})
+        if unknown:
+            raise RunError(f"'{unknown[0]}' is not a group of controller '{entry.owner}' "
+                           f"or its subordinates; groups are: {', '.join(sorted(known))}")
+        for _ in range(teams):
+            _add_controller(program, entry.owner, -1, -1, counts, hierarchy, agents)
+    if not agents:
+        raise RunError("the run has no agents")
+    type_names = [a[0] for a in agents]
+    n = len(agents)
+    side = max(60.0, math.sqrt(n * (spacing or AREA_PER_AGENT)))
+    base = params or WorldParams()
+    params = WorldParams(**{**base.__dict__, "width": side, "height": side})
+    markers = {t["name"]: (side / 2, side / 2) for t in program.targets.values()
+               if t["kind"] == "marker"}
+    types = sorted(set(type_names))
+    counts_per_type = [type_names.count(t) for t in types]
+    world = World.scatter(counts_per_type, rng, params, markers=markers)
+    # scatter orders agents by type; map our (type, controller, group) rows onto that order
+    order = sorted(range(n), key=lambda i: (types.index(type_names[i]), i))
+    world.controller[:] = [agents[i][1] for i in order]
+    world.group[:] = [agents[i][2] for i in order]
+    return Scenario(world, hierarchy, entry, [type_names[i] for i in order])
+
+
+def _group_names(program: RuntimeProgram, ctl: str, seen: frozenset[str] = frozenset()
+                 ) -> set[str]:
+    out: set[str] = set()
+    for g in program.controllers[ctl]["groups"]:
+        out.add(g["name"])
+        if g["type_kind"] == "controller" and g["type"] not in seen:
+            out |= _group_names(program, g["type"], seen | {ctl})
+    return out
+
+
+def _add_controller(program: RuntimeProgram, ctl: str, parent: int, group: int,
+                    counts: dict[str, int], hierarchy: Hierarchy,
+                    agents: list[tuple[str, int, int]]) -> None:
+    cid = hierarchy.add(ctl, parent, group)
+    for g in program.controllers[ctl]["groups"]:
+        count = counts.get(g["name"], 1)
+        for _ in range(count):
+            if g["type_kind"] == "agent":
+                agents.append((g["type"], cid, g["index"]))
+            else:
+                _add_controller(program, g["type"], cid, g["index"], counts, hierarchy, agents)

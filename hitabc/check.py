@@ -9,7 +9,6 @@ from .catalog import Catalog
 from .errors import Diagnostic, SpecError
 from .model import Program, load_program, validate
 
-
 _UNREADABLE = frozenset({"E001", "E002", "E003", "E004", "E005", "E006", "E010", "E011", "E033"})
 
 

@@ -5,6 +5,7 @@ plain JSON only, with limits on size and nesting."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,7 @@ _REQUIRED = {
     "targets": dict, "targets_used": list, "behaviors": dict, "joints": dict,
     "group_features": dict, "entries": dict, "instances": list,
 }
+_JSON_TYPE = {dict: "an object", list: "an array", str: "a string", int: "an integer"}
 
 
 def dumps(library: dict[str, Any]) -> str:
@@ -51,7 +53,7 @@ def _depth(doc: Any) -> int:
 
 def parse_library(text: str, path: str = "<library>") -> dict[str, Any]:
     try:
-        doc = json.loads(text, parse_constant=_reject_constant)
+        doc = json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float)
     except RecursionError:
         raise _error(path, f"library nests deeper than {MAX_DEPTH} levels") from None
     except (json.JSONDecodeError, ValueError) as e:
@@ -66,6 +68,18 @@ def _reject_constant(name: str) -> float:
     raise ValueError(f"{name} is not allowed in a library")
 
 
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"{text} is not finite; it is not allowed in a library")
+    return value
+
+
+def _is_index(value: Any, n: int) -> bool:
+    """An instance id: an int in range (JSON true is not 1 here)."""
+    return type(value) is int and 0 <= value < n
+
+
 def check_library(doc: Any, path: str = "<library>") -> None:
     """Structural checks that let the runtime trust the document's shape."""
     if not isinstance(doc, dict):
@@ -74,14 +88,16 @@ def check_library(doc: Any, path: str = "<library>") -> None:
         raise _error(path, f"not a hitabc library (format is {doc.get('format')!r})",
                      hint="compile a spec with 'hitabc compile SPEC -o LIB.json'")
     version = doc.get("version")
-    if version != LIBRARY_VERSION:
+    if type(version) is not int or version != LIBRARY_VERSION:
         raise _error(path, f"library format version {version!r} is not supported; this "
-                     f"hitabc reads version {LIBRARY_VERSION}", hint="recompile the spec")
+                     f"hitabc reads version {LIBRARY_VERSION}",
+                     hint="recompile the spec with this hitabc ('hitabc compile SPEC -o "
+                     "LIB.json'), then train it again")
     if _depth(doc) > MAX_DEPTH:
         raise _error(path, f"library nests deeper than {MAX_DEPTH} levels")
     for key, kind in _REQUIRED.items():
         if not isinstance(doc.get(key), kind):
-            raise _error(path, f"field '{key}' is missing or not a {kind.__name__}")
+            raise _error(path, f"field '{key}' is missing or not {_JSON_TYPE[kind]}")
     if doc["kind"] not in KINDS:
         raise _error(path, f"unknown library kind {doc['kind']!r}")
     _check_instances(doc, path)
@@ -91,25 +107,30 @@ def _check_instances(doc: dict[str, Any], path: str) -> None:
     n = len(doc["instances"])
     for i, inst in enumerate(doc["instances"]):
         where = f"instances[{i}]"
-        if not isinstance(inst, dict) or inst.get("id") != i:
+        if not isinstance(inst, dict) or type(inst.get("id")) is not int or inst["id"] != i:
             raise _error(path, f"{where}: id must equal its position")
         if not isinstance(inst.get("states"), list) or not isinstance(inst.get("features"),
                                                                         list):
             raise _error(path, f"{where}: states and features must be lists")
         for s in inst["states"]:
-            if not isinstance(s, dict) or "kind" not in s or "name" not in s:
+            if not isinstance(s, dict) or not isinstance(s.get("kind"), str) or "name" not in s:
                 raise _error(path, f"{where}: a state needs a name and a kind")
+            members = s.get("members", [])
+            if not isinstance(members, list):
+                raise _error(path, f"{where}: the members of state '{s['name']}' must be a list")
+            # A joint member is an instance, "done" or null (continue).
             refs = [s.get("instance")] if s["kind"] == "behavior" else [
-                m for m in s.get("members", []) if isinstance(m, int)]
+                m for m in members if m is not None and m != "done"]
             for r in refs:
-                if not isinstance(r, int) or not 0 <= r < n:
+                if not _is_index(r, n):
                     raise _error(path, f"{where}: state '{s['name']}' refers to instance "
                                  f"{r!r}, which does not exist")
         behavior = inst.get("behavior")
-        if behavior is not None and behavior not in doc["behaviors"]:
+        if behavior is not None and (not isinstance(behavior, str)
+                                     or behavior not in doc["behaviors"]):
             raise _error(path, f"{where}: unknown behavior {behavior!r}")
     for name, iid in doc["entries"].items():
-        if not isinstance(iid, int) or not 0 <= iid < n:
+        if not _is_index(iid, n):
             raise _error(path, f"entry '{name}' refers to a missing instance")
 
 

@@ -265,8 +265,12 @@ class Compiler:
             value = args.get(q, q)
             binds.append(f"{q}: {wanted.get(value, jenv.get(value, value))}")
         alias = f"{member.name}For{g.name}"
+        # The alias takes no arguments, so the group's requirements no longer apply (E031).
+        reqs = [f"{r.group}.{r.param} = {r.target}" for r in j.requires
+                if r.group.text == g.name.text]
         return (f"resolve it with a bound alias: 'behavior {alias} = {member.name}("
-                f"{', '.join(binds)})', and use {alias} as the {g.name} member of {j.name}")
+                f"{', '.join(binds)})', use {alias} as the {g.name} member of {j.name}, and "
+                f"drop the requirement{'s' if len(reqs) > 1 else ''} '{', '.join(reqs)}'")
 
     # -- emit -----------------------------------------------------------------------------
     def emit(self, entry_ids: dict[str, int]) -> dict[str, Any]:

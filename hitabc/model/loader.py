@@ -10,6 +10,7 @@ from pathlib import Path
 from ..catalog import Catalog
 from ..errors import Diagnostic, SourceError, Span
 from ..syntax import ast, decode_source, parse_source
+from ..syntax.parser import MAX_SOURCE_BYTES
 from .program import Program
 
 MAX_INCLUDE_DEPTH = 32
@@ -24,7 +25,12 @@ class _Loader:
         self._stack: list[Path] = []
 
     def load(self, display: str, use: ast.Use | None, depth: int) -> None:
-        real = Path(display).resolve()
+        try:
+            real = Path(display).resolve()
+        except (OSError, ValueError) as e:  # ValueError: a NUL character in the path
+            self._error("E006" if use is None else "E010", f"cannot read '{display}': {e}",
+                        use.span if use else Span(display, 0, 0))
+            return
         if real in self._stack:
             assert use is not None
             chain = " -> ".join(p.name for p in [*self._stack[self._stack.index(real):], real])
@@ -56,7 +62,10 @@ class _Loader:
 
     def _read(self, real: Path, display: str, use: ast.Use | None) -> bytes | None:
         try:
-            return real.read_bytes()
+            with real.open("rb") as f:
+                # At most one byte over the limit: decode_source reports E004, and a device
+                # that never ends (/dev/zero) cannot exhaust memory.
+                return f.read(MAX_SOURCE_BYTES + 1)
         except FileNotFoundError:
             if use is None:
                 self._error("E006", "no such file", Span(display, 0, 0))
@@ -66,9 +75,10 @@ class _Loader:
         except IsADirectoryError:
             span = use.span if use else Span(display, 0, 0)
             self._error("E006" if use is None else "E010", f"'{display}' is a directory", span)
-        except OSError as e:
+        except (OSError, ValueError) as e:
             span = use.span if use else Span(display, 0, 0)
-            self._error("E006", f"cannot read '{display}': {e.strerror}", span)
+            reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
+            self._error("E006", f"cannot read '{display}': {reason}", span)
         return None
 
     def _error(self, code: str, message: str, span: Span, hint: str = "") -> None:

@@ -42,7 +42,8 @@ class Program:
         decl = self.agents.get(agent)
         if decl is None:
             return {}
-        return {p.name.text: p for p in decl.primitives if p.kind == kind.value}
+        wanted = kind.value  # read once: an enum member's .value is slow in a hot loop
+        return {p.name.text: p for p in decl.primitives if p.kind == wanted}
 
     def behavior_params(self, name: str) -> tuple[str, ...] | None:
         """Parameter names of a behavior-like name (HFA, alias, joint), or None."""
@@ -53,14 +54,17 @@ class Program:
             return ()
         return None
 
-    def behavior_owner(self, name: str, _seen: frozenset[str] = frozenset()) -> str | None:
+    def behavior_owner(self, name: str) -> str | None:
         """The agent type or controller a behavior runs on (an alias: its base's owner)."""
+        seen: set[str] = set()
+        # A loop rather than recursion: a chain of aliases may be longer than the stack.
+        while name in self.aliases and name not in seen:
+            seen.add(name)
+            name = self.aliases[name].call.name.text
         if name in self.hfas:
             return self.hfas[name].owner.text
         if name in self.joints:
             return self.joints[name].controller.text
-        if name in self.aliases and name not in _seen:
-            return self.behavior_owner(self.aliases[name].call.name.text, _seen | {name})
         return None
 
     def group_index(self, controller: str, ref: str) -> int | None:

@@ -142,13 +142,13 @@ class Validator:
         for t in self.p.targets.values():
             self.graph.add_node(t.name.text, kind="target")
             expr = t.expr
-            # With no controller anywhere this is a library of targets for agents whose
-            # controllers live in the files that include it: nothing to check against yet.
-            if expr.kind != "closest" or expr.scope != "group" or not self.p.controllers:
+            if expr.kind != "closest" or expr.scope != "group":
                 continue
             assert expr.group_span is not None
             if isinstance(expr.group, int):
-                if expr.group >= max_groups:
+                # With no controller at all, this is a library of targets for agents whose
+                # controllers live in the files that include it: nothing to check yet.
+                if expr.group >= max_groups and self.p.controllers:
                     self.error("E019", f"group {expr.group} is outside every controller "
                                f"(the largest has {max_groups} group(s))", expr.group_span)
                 else:
@@ -498,28 +498,41 @@ class Validator:
                 chain = " -> ".join([*cycle, cycle[0]])
                 self.error("E023", f"cyclic {what} hierarchy: {chain}", span, hint=hint)
 
-    def needs(self, name: str, seen: frozenset[str] = frozenset()) -> dict[str, tuple[str, Span]]:
-        """Primitives (name -> (kind, where first used)) a behavior needs, transitively."""
-        if name in seen:
-            return {}
-        seen = seen | {name}
+    def needs(self, name: str) -> dict[str, tuple[str, Span]]:
+        """Primitives (name -> (kind, where first used)) a behavior needs, transitively.
+        Depth first in declaration order, with an explicit stack: hierarchies may be deep."""
         out: dict[str, tuple[str, Span]] = {}
+        seen = {name}
+        stack = [iter(self._direct_needs(name))]
+        while stack:
+            item = next(stack[-1], None)
+            if item is None:
+                stack.pop()
+            elif item[0] != "behavior":
+                out.setdefault(item[1], (item[0], item[2]))
+            elif item[1] not in seen:
+                seen.add(item[1])
+                stack.append(iter(self._direct_needs(item[1])))
+        return out
+
+    def _direct_needs(self, name: str) -> list[tuple[str, str, Span]]:
+        """(kind, name, span) of what a behavior runs and reads; kind 'behavior' for a sub-HFA
+        or alias, else 'atomic' or 'feature'."""
         b = self.p.hfas.get(name)
         if b is not None and self.p.owner_kind(b.owner.text) == "agent":
+            items = []
             for s in b.states:
                 n = s.call.name.text
                 if n in self.p.hfas or n in self.p.aliases:
-                    for k, v in self.needs(n, seen).items():
-                        out.setdefault(k, v)
+                    items.append(("behavior", n, s.call.name.span))
                 elif n != DONE:
-                    out.setdefault(n, ("atomic", s.call.name.span))
-            for f in b.features:
-                if f.name.text != DONE:
-                    out.setdefault(f.name.text, ("feature", f.name.span))
+                    items.append(("atomic", n, s.call.name.span))
+            return items + [("feature", f.name.text, f.name.span) for f in b.features
+                            if f.name.text != DONE]
         alias = self.p.aliases.get(name)
         if alias is not None:
-            out.update(self.needs(alias.call.name.text, seen))
-        return out
+            return [("behavior", alias.call.name.text, alias.call.name.span)]
+        return []
 
     def _missing_for(self, behavior: str, agent: str) -> list[tuple[str, str]]:
         have = {p.name.text for p in self.p.agents[agent].primitives}
@@ -635,18 +648,27 @@ class Validator:
                 self.warn("W104", f"'{b.name}' reads Done, but none of its states can finish",
                           span, hint="a sub-behavior needs a Done state")
 
-    def _can_finish(self, name: str, seen: frozenset[str] = frozenset()) -> bool:
-        if name in seen:
-            return False
-        seen = seen | {name}
-        if name in self.p.hfas:
-            return any(s.label.text == DONE for s in self.p.hfas[name].states)
-        if name in self.p.aliases:
-            return self._can_finish(self.p.aliases[name].call.name.text, seen)
-        if name in self.p.joints:
-            return any(m.call is not None and (m.call.name.text == DONE
-                                               or self._can_finish(m.call.name.text, seen))
-                       for m in self.p.joints[name].members)
+    def _can_finish(self, name: str) -> bool:
+        """Whether running `name` can set the Done flag: an HFA with a Done state, or an alias
+        or joint behavior that reaches one (a worklist: hierarchies may be deep)."""
+        seen: set[str] = set()
+        todo = [name]
+        while todo:
+            n = todo.pop()
+            if n in seen:
+                continue
+            seen.add(n)
+            if n in self.p.hfas:
+                if any(s.label.text == DONE for s in self.p.hfas[n].states):
+                    return True
+            elif n in self.p.aliases:
+                todo.append(self.p.aliases[n].call.name.text)
+            elif n in self.p.joints:
+                for m in self.p.joints[n].members:
+                    if m.call is not None:
+                        if m.call.name.text == DONE:
+                            return True
+                        todo.append(m.call.name.text)
         return False
 
 

@@ -4,7 +4,6 @@ phases can point at the exact token."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Union
 
 from ..errors import Span
 
@@ -74,7 +73,7 @@ class Binary:
     span: Span
 
 
-Expr = Union[Number, FeatureRef, Unary, Binary]
+Expr = Number | FeatureRef | Unary | Binary
 
 
 # ---- declarations -------------------------------------------------------------------------
@@ -237,8 +236,8 @@ class GroupFeatureDecl:
     span: Span
 
 
-Decl = Union[AgentDecl, TargetDecl, BehaviorDecl, AliasDecl, ControllerDecl, JointDecl,
-             GroupFeatureDecl, TransitionsFor]
+Decl = (AgentDecl | TargetDecl | BehaviorDecl | AliasDecl | ControllerDecl | JointDecl
+        | GroupFeatureDecl | TransitionsFor)
 
 
 @dataclass

@@ -206,11 +206,14 @@ class _Builder(Transformer):
 
     def call(self, children):
         name = self._name(children[0])
-        args = children[1] if len(children) > 1 else None
-        return ast.Call(name, tuple(args or ()), self._cover(children), args is not None)
+        if len(children) == 1:
+            return ast.Call(name, (), name.span)
+        args, close = children[1]
+        return ast.Call(name, args, self._cover([children[0], close]), True)
 
     def call_args(self, children):
-        return [a for a in children if a is not None]
+        # The rule keeps its parentheses, so a call's span runs from its name to its ')'.
+        return tuple(a for a in children if isinstance(a, ast.Arg)), children[-1]
 
     def pos_arg(self, children):
         return ast.Arg(self._name(children[0]))
@@ -345,16 +348,20 @@ def decode_source(data: bytes, path: str) -> str:
     """Decode UTF-8 (an optional byte-order mark is dropped); report the first bad byte."""
     if len(data) > MAX_SOURCE_BYTES:
         raise SourceError(Diagnostic(
-            "E004", f"file is {len(data)} bytes; the limit is {MAX_SOURCE_BYTES}",
+            "E004", f"file is larger than the limit of {MAX_SOURCE_BYTES} bytes",
             Span(path, 1, 1)))
     try:
-        return data.decode("utf-8-sig")
+        # Newlines are normalised here, not in the parser, so the text kept for carets has
+        # the same lines as the text parsed (a lone '\r' ends a line too).
+        return data.decode("utf-8-sig").replace("\r\n", "\n").replace("\r", "\n")
     except UnicodeDecodeError as e:
-        before = data[: e.start]
-        line = before.count(b"\n") + 1
-        col = e.start - (before.rfind(b"\n") + 1) + 1
+        raw = bytes(e.object)  # without the byte-order mark: e.start does not count it
+        # Line and column in characters, as the parser counts them.
+        before = raw[: e.start].decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")
+        line = before.count("\n") + 1
+        col = len(before) - (before.rfind("\n") + 1) + 1
         raise SourceError(Diagnostic(
-            "E003", f"file is not UTF-8: byte 0x{data[e.start]:02x} cannot be decoded",
+            "E003", f"file is not UTF-8: byte 0x{raw[e.start]:02x} cannot be decoded",
             Span(path, line, col, line, col + 1), hint="save the file as UTF-8")) from e
 
 
@@ -370,7 +377,8 @@ def parse_source(text: str, path: str = "<string>") -> ast.SourceFile:
     if result.version not in SUPPORTED_VERSIONS:
         raise SourceError(Diagnostic(
             "E005", f"unsupported language version {result.version}",
-            result.version_span, hint=f"this hitabc reads version(s) {SUPPORTED_VERSIONS}"))
+            result.version_span, hint="this hitabc reads version(s) "
+            + ", ".join(map(str, SUPPORTED_VERSIONS))))
     return result
 
 
@@ -437,7 +445,9 @@ def _hint_for_eof(text: str) -> str:
 
 
 def _hint_for(word: str, expected: list[str]) -> str:
-    if word in ("states", "features", "start", "transitions") and "'}'" in expected:
+    # Inside another body ('}' expected) or after a behavior's brace closed too early.
+    if word in ("states", "features", "start", "transitions") and (
+            "'}'" in expected or "'behavior'" in expected):
         return "a 'behavior' body line must be inside the braces of a behavior"
     if word == "=" and "'->'" in expected:
         return "a transition is written 'From -> To when condition'"

@@ -1,0 +1,233 @@
+"""The commands that execute behaviors: `hitabc run` and `hitabc demonstrate`. They are the
+only part of hitabc that imports the runtime."""
+
+from __future__ import annotations
+
+import math
+
+import click
+
+from .cli import cli, command, load_catalog, primitives_option
+from .errors import RunError, UsageError
+from .pipeline import library_from
+
+
+def _positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
+    if value is not None and value < 1:
+        raise click.BadParameter("must be at least 1")
+    return value
+
+
+def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime types
+    if entry.owner_kind == "agent":
+        return {-1: entry.owner}
+    names: dict[int, str] = {}
+    for ctl in program.controllers.values():
+        for g in ctl["groups"]:
+            if g["type_kind"] == "agent":
+                names.setdefault(g["index"], g["name"])
+    return names
+
+
+@cli.command()
+@click.argument("library", type=click.Path(dir_okay=False))
+@click.option("--behavior", "-b", required=True, help="Entry behavior to run (see 'tree').")
+@click.option("--agents", "agents", default="", metavar="GROUP=N,...",
+              help="Agents per group, e.g. Head=1,Tail=1,Mid=10 (unnamed groups get 1); "
+                   "for a behavior of basic agents, just a count.")
+@click.option("--teams", default=1, show_default=True, callback=_positive,
+              help="Independent copies of the controller hierarchy.")
+@click.option("--steps", default=2000, show_default=True, callback=_positive,
+              help="Most ticks to run.")
+@click.option("--seed", default=0, show_default=True, help="Random seed of the placement.")
+@click.option("--until-done/--no-until-done", default=True, show_default=True,
+              help="Stop as soon as the top-level behavior is Done.")
+@click.option("--trace", type=click.Path(dir_okay=False), help="Per-tick CSV (.jsonl: JSON).")
+@click.option("--trace-every", default=1, show_default=True, callback=_positive)
+@click.option("--plot", type=click.Path(dir_okay=False), help="PNG of start and end.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+@primitives_option
+@command
+def run(library: str, behavior: str, agents: str, teams: int, steps: int, seed: int,
+        until_done: bool, trace: str | None, trace_every: int, plot: str | None, quiet: bool,
+        primitives: tuple[str, ...]) -> None:
+    """Run BEHAVIOR of LIBRARY (a compiled or trained .json, or a .hitab spec)."""
+    from .runtime.program import RuntimeProgram
+    from .runtime.scenario import parse_counts
+    from .runtime.simulate import simulate
+
+    lib = library_from(library, load_catalog(primitives))
+    program = RuntimeProgram(lib)
+    counts = parse_counts(agents)
+    writer = None
+    if trace:
+        from .runtime.trace import TraceWriter
+
+        writer = TraceWriter(trace, trace_every)
+    bar = None
+    if not quiet and steps >= 200:
+        bar = click.progressbar(length=steps, label="running", file=click.get_text_stream(
+            "stderr"))
+        bar.__enter__()
+
+    def on_tick(engine) -> None:  # noqa: ANN001
+        if writer is not None:
+            writer.record(engine)
+        if bar is not None:
+            bar.update(1)
+
+    ok = False
+    try:
+        result = simulate(program, behavior, counts, steps, seed=seed, teams=teams,
+                          until_done=until_done, keep_trajectory=bool(plot),
+                          every=max(1, steps // 400), on_tick=on_tick)
+        ok = True
+    finally:
+        if bar is not None:
+            bar.__exit__(None, None, None)
+        if writer is not None:
+            writer.close(ok)
+    engine = result.engine
+    world = engine.world
+    if plot:
+        from .runtime.plot import plot_run
+
+        plot_run(plot, result.start_pos, result.start_heading, world.pos, world.heading,
+                 world.group, _group_names(program, engine.scenario.entry), world.markers,
+                 result.trajectory, title=f"{behavior}: {world.n} agents, seed {seed}",
+                 subtitle=f"after {result.steps} ticks" + (" (done)" if result.done else ""))
+    status = "done" if result.done else "not done"
+    rate = result.agent_steps_per_s
+    click.echo(f"{behavior}: {status} after {result.steps} ticks; {world.n} agents; "
+               f"{result.seconds:.2f} s ({rate:,.0f} agent-steps/s)"
+               if math.isfinite(rate) else f"{behavior}: {status} after {result.steps} ticks")
+    for line in _summary_lines(engine):
+        click.echo(line)
+
+
+@cli.command()
+@click.argument("trainer", type=click.Path(dir_okay=False))
+@click.option("--behavior", "-b", required=True, help="The behavior to demonstrate.")
+@click.option("--entry", "-e", required=True,
+              help="The entry behavior whose runs the demonstration watches (e.g. Column).")
+@click.option("--agents", default="Mid=3", show_default=True, metavar="GROUP=N,...")
+@click.option("--episodes", default=4, show_default=True, callback=_positive,
+              help="Episodes per round.")
+@click.option("--rounds", default=8, show_default=True, callback=_positive,
+              help="Most rounds of demonstrate-then-correct.")
+@click.option("--steps", default=3000, show_default=True, callback=_positive,
+              help="Most ticks per episode.")
+@click.option("--seed", default=0, show_default=True)
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="The demonstration CSV to write.")
+@primitives_option
+@command
+def demonstrate(trainer: str, behavior: str, entry: str, agents: str, episodes: int,
+                rounds: int, steps: int, seed: int, output: str,
+                primitives: tuple[str, ...]) -> None:
+    """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
+    import csv
+
+    from .fileio import atomic_open
+    from .runtime.demonstrate import Demonstrator, DemoPlan
+    from .runtime.program import RuntimeProgram
+    from .runtime.scenario import parse_counts
+
+    program = RuntimeProgram(library_from(trainer, load_catalog(primitives)))
+    plan = DemoPlan(behavior, entry, parse_counts(agents), episodes=episodes, rounds=rounds,
+                    steps=steps, seed=seed)
+    demo = Demonstrator(program, plan)
+
+    def progress(rnd: int, n: int) -> None:
+        click.echo(f"  round {rnd}: {n} samples", err=True)
+
+    demo.run(progress)
+    header, rows = demo.csv_rows()
+    with atomic_open(output, "w") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header)
+        w.writerows(rows)
+    click.echo(f"{behavior}: {len(rows)} samples in {demo.rounds_run} round(s) -> {output}")
+
+
+def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[int]:
+    try:
+        out = [int(v) for v in value.split(",") if v.strip()]
+    except ValueError:
+        raise click.BadParameter(f"'{value}' is not a comma-separated list of numbers") from None
+    if not out or any(v < 0 for v in out):
+        raise click.BadParameter("give one or more counts, none negative")
+    return out
+
+
+@cli.command(name="eval")
+@click.argument("library", type=click.Path(dir_okay=False))
+@click.option("--formation", "formations", default="column,row,echelon_left,echelon_right",
+              show_default=True, help="Comma-separated formations.")
+@click.option("--mids", default="1,3,10", show_default=True, callback=_int_list,
+              help="Comma-separated Mid counts.")
+@click.option("--seeds", default=20, show_default=True, callback=_positive)
+@click.option("--first-seed", default=0, show_default=True)
+@click.option("--steps", default=6000, show_default=True, callback=_positive,
+              help="Step limit of one run.")
+@click.option("--jobs", "-j", default=1, show_default=True, callback=_positive)
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Send the runs to this dask.distributed scheduler instead of joblib.")
+@click.option("-o", "--output", default="out/eval", show_default=True,
+              type=click.Path(file_okay=False), help="Folder for runs.csv, summary.md, plots.")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
+@click.option("--quiet", "-q", is_flag=True)
+@command
+def evaluate(library: str, formations: str, mids: list[int], seeds: int, first_seed: int,
+             steps: int, jobs: int, scheduler: str | None, output: str, as_json: bool,
+             quiet: bool) -> None:
+    """Run formations x Mid counts x seeds and report success, steps and deviation."""
+    import csv
+    import io
+    import json
+    from pathlib import Path
+
+    from .fileio import write_text
+    from .runtime.evaluate import RUN_COLUMNS, EvalPlan, markdown_table, plot_summary, summarise
+    from .runtime.evaluate import evaluate as run_eval
+
+    lib = library_from(library)
+    plan = EvalPlan([f.strip() for f in formations.split(",") if f.strip()], mids, seeds,
+                    first_seed, steps, jobs, scheduler)
+    total = len(plan.job_list())
+    out = Path(output)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"cannot create the output folder '{out}': {e.strerror}") from e
+    if quiet or as_json or scheduler:
+        rows = run_eval(lib, plan)
+    else:
+        with click.progressbar(length=total, label="evaluating",
+                               file=click.get_text_stream("stderr")) as bar:
+            rows = run_eval(lib, plan, bar.update)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, RUN_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    write_text(out / "runs.csv", buf.getvalue())
+    summary = summarise(rows)
+    table = markdown_table(summary)
+    write_text(out / "summary.md", table)
+    plot_summary(summary, str(out / "success.png"), str(out / "steps.png"))
+    if as_json:
+        click.echo(json.dumps({"runs": len(rows), "summary": summary}, indent=1))
+    else:
+        click.echo(table, nl=False)
+        click.echo(f"{len(rows)} runs; results in {out}/")
+
+
+def _summary_lines(engine) -> list[str]:  # noqa: ANN001
+    behaviors, states = engine.leaf_names()
+    tally: dict[tuple[str, str], int] = {}
+    for b, s in zip(behaviors, states, strict=True):
+        tally[(b, s)] = tally.get((b, s), 0) + 1
+    return [f"  {n:>6} agents in {b} / {s}" for (b, s), n in sorted(tally.items())]
+
+
+__all__ = ["run", "RunError", "UsageError"]

@@ -1,0 +1,241 @@
+"""Reading transitions back to the trainer: each state's learned (or authored) transition as
+if/else rules over the behavior's feature labels, and as labelled edges for the DOT renderer.
+Works on the library's plain data; nothing here runs a classifier."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from .demos import did_you_mean
+from .errors import Diagnostic, Span, UsageError
+
+DONE = "Done"
+_PRECEDENCE = {"or": 1, "and": 2, "<": 3, "<=": 3, ">": 3, ">=": 3, "==": 3, "!=": 3,
+               "+": 4, "-": 4, "*": 5, "/": 5}
+#: (lower bound, upper bound) of a tree input along a path: the path holds lo < x <= hi.
+Bounds = dict[int, tuple[float | None, float | None]]
+
+
+# -- numbers and intervals --------------------------------------------------------------------
+def _num(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def _deg(x: float) -> str:
+    return f"{x:.4g}"
+
+
+def _acos(c: float) -> float:
+    return math.degrees(math.acos(min(1.0, max(-1.0, c))))
+
+
+def _asin(s: float) -> float:
+    return math.degrees(math.asin(min(1.0, max(-1.0, s))))
+
+
+def _identity_text(name: str, ftype: str, lo: float | None, hi: float | None) -> str:
+    if ftype == "flag":
+        zero = (lo is None or lo < 0) and (hi is None or hi >= 0)
+        one = (lo is None or lo < 1) and (hi is None or hi >= 1)
+        if zero != one:
+            return name if one else f"not {name}"
+    if lo is not None and hi is not None:
+        return f"{_num(lo)} < {name} <= {_num(hi)}"
+    return f"{name} <= {_num(hi)}" if hi is not None else f"{name} > {_num(lo)}"
+
+
+def _cos_text(name: str, lo: float | None, hi: float | None) -> str:
+    # cos is decreasing in |angle| on [0, 180]: lo < cos(a) <= hi <=> acos(hi) <= |a| < acos(lo)
+    near, far = (_acos(hi) if hi is not None else None), (_acos(lo) if lo is not None else None)
+    if near is not None and far is not None:
+        return f"{_deg(near)} <= |{name}| < {_deg(far)}"
+    return f"|{name}| >= {_deg(near)}" if near is not None else f"|{name}| < {_deg(far)}"
+
+
+def _sin_text(name: str, lo: float | None, hi: float | None) -> str:
+    """A one-sided sine bound as an arc of angles in (-180, 180]; two-sided ones stay as sin."""
+    if lo is not None and hi is not None:
+        return f"{_num(lo)} < sin({name}) <= {_num(hi)}"
+    if hi is not None:  # sin(a) <= hi
+        a = _asin(hi)
+        if hi >= 0:
+            return f"({name} <= {_deg(a)} or {name} >= {_deg(180 - a)})"
+        return f"{_deg(-180 - a)} <= {name} <= {_deg(a)}"
+    assert lo is not None  # sin(a) > lo
+    a = _asin(lo)
+    if lo >= 0:
+        return f"{_deg(a)} < {name} < {_deg(180 - a)}"
+    return f"({name} > {_deg(a)} or {name} < {_deg(-180 - a)})"
+
+
+def input_text(spec: Mapping[str, Any], features: Sequence[str], feature_types:
+               Sequence[str] | None, lo: float | None, hi: float | None) -> str:
+    """The condition lo < input <= hi in the trainer's terms: angle inputs read as angles."""
+    i = spec["feature"]
+    name = features[i] if 0 <= i < len(features) else f"feature[{i}]"
+    ftype = feature_types[i] if feature_types and 0 <= i < len(feature_types) else "number"
+    transform = spec["transform"]
+    if transform == "cos":
+        return _cos_text(name, lo, hi)
+    if transform == "sin":
+        return _sin_text(name, lo, hi)
+    return _identity_text(name, ftype, lo, hi)
+
+
+# -- decision trees ---------------------------------------------------------------------------
+def _leaf_paths(slot: Mapping[str, Any]) -> list[tuple[int, Bounds]]:
+    """Every leaf with the bounds its path puts on each input, in left-to-right order."""
+    left, right = slot["children_left"], slot["children_right"]
+    out: list[tuple[int, Bounds]] = []
+    stack: list[tuple[int, Bounds]] = [(0, {})]
+    while stack:
+        node, bounds = stack.pop()
+        if left[node] < 0:
+            out.append((node, bounds))
+            continue
+        j, t = slot["feature"][node], slot["threshold"][node]
+        lo, hi = bounds.get(j, (None, None))
+        stack.append((right[node], {**bounds, j: (t if lo is None else max(lo, t), hi)}))
+        stack.append((left[node], {**bounds, j: (lo, t if hi is None else min(hi, t))}))
+    return out
+
+
+def _path_text(bounds: Bounds, slot: Mapping[str, Any], features: Sequence[str],
+               feature_types: Sequence[str] | None) -> str:
+    parts = [input_text(slot["inputs"][j], features, feature_types, lo, hi)
+             for j, (lo, hi) in sorted(bounds.items())]
+    return " and ".join(parts) if parts else "always"
+
+
+def _tree_lines(slot: Mapping[str, Any], features: Sequence[str],
+                feature_types: Sequence[str] | None, indent: int) -> list[str]:
+    left, right = slot["children_left"], slot["children_right"]
+    lines: list[str] = []
+    stack: list[tuple[int, int] | str] = [(0, indent)]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, str):
+            lines.append(item)
+            continue
+        node, depth = item
+        pad = "  " * depth
+        if left[node] < 0:
+            n = slot.get("node_samples", [None] * len(left))[node]
+            count = f"  ({n} sample{'s' if n != 1 else ''})" if n is not None else ""
+            lines.append(f"{pad}-> {slot['classes'][slot['node_class'][node]]}{count}")
+            continue
+        spec, t = slot["inputs"][slot["feature"][node]], slot["threshold"][node]
+        lines.append(f"{pad}if {input_text(spec, features, feature_types, None, t)}:")
+        stack += [(right[node], depth + 1), f"{pad}else:", (left[node], depth + 1)]
+    return lines
+
+
+# -- authored rules -------------------------------------------------------------------------
+def condition_text(expr: Mapping[str, Any] | None, features: Sequence[str]) -> str:
+    """An authored condition tree ({"const"}, {"feature"}, {"op", "args"}) as text."""
+    if expr is None:
+        return "always"
+    if "const" in expr:
+        return _num(float(expr["const"]))
+    if "feature" in expr:
+        return features[expr["feature"]]
+    op, args = expr["op"], expr["args"]
+    if op in ("not", "neg"):
+        inner = _operand(args[0], features, 6)
+        return f"not {inner}" if op == "not" else f"-{inner}"
+    level = _PRECEDENCE.get(op, 0)
+    return f"{_operand(args[0], features, level)} {op} {_operand(args[1], features, level)}"
+
+
+def _operand(expr: Mapping[str, Any], features: Sequence[str], parent: int) -> str:
+    text = condition_text(expr, features)
+    own = _PRECEDENCE.get(expr.get("op", ""), 9) if "op" in expr else 9
+    return f"({text})" if own <= parent and expr.get("op") not in ("not", "neg") else text
+
+
+# -- the two views ------------------------------------------------------------------------------
+def transition_edges(slot: Mapping[str, Any], features: Sequence[str],
+                     feature_types: Sequence[str] | None = None,
+                     state: str | None = None) -> list[tuple[str, str]]:
+    """(target state, condition) for each way out of a state: one edge per class of a trained
+    slot, one per authored rule, none for a slot still to be learned. Given `state`, the
+    edges that stay in it are left out."""
+    edges = _edges(slot, features, feature_types)
+    return edges if state is None else [(t, c) for t, c in edges if t != state]
+
+
+def _edges(slot: Mapping[str, Any], features: Sequence[str],
+           feature_types: Sequence[str] | None) -> list[tuple[str, str]]:
+    source = slot.get("source")
+    if source == "authored":
+        return [(r["to"], condition_text(r.get("when"), features)) for r in slot["rules"]]
+    if source != "trained":
+        return []
+    classes, learner = slot["classes"], slot["learner"]
+    if learner == "constant":
+        return [(classes[0], "always")]
+    if learner == "knn":
+        labels = slot["labels"]
+        return [(c, f"most of the {slot['k']} nearest of {slot['samples']} samples")
+                for i, c in enumerate(classes) if i in labels]
+    by_class: dict[int, list[str]] = {}
+    for leaf, bounds in _leaf_paths(slot):
+        by_class.setdefault(slot["node_class"][leaf], []).append(
+            _path_text(bounds, slot, features, feature_types))
+    edges = []
+    for c in sorted(by_class):
+        paths = by_class[c]
+        text = paths[0] if len(paths) == 1 else " or ".join(f"({p})" for p in paths)
+        edges.append((classes[c], text))
+    return edges
+
+
+def slot_lines(state: str, slot: Mapping[str, Any], features: Sequence[str],
+               feature_types: Sequence[str] | None = None) -> list[str]:
+    """One state's transition as indented if/else lines."""
+    source = slot.get("source")
+    if source == "learn":
+        return [f"state {state}: not trained (no samples); stays in {state}"]
+    if source == "authored":
+        lines = [f"state {state}: authored rules, the first that holds wins"]
+        lines += [f"  if {condition_text(r.get('when'), features)} -> {r['to']}"
+                  for r in slot["rules"]]
+        return lines + [f"  otherwise stay in {state}"]
+    learner, n = slot["learner"], slot["samples"]
+    samples = f"{n} sample{'s' if n != 1 else ''}"
+    if learner == "constant":
+        return [f"state {state}: always -> {slot['classes'][0]}  (constant, {samples})"]
+    if learner == "knn":
+        counts = ", ".join(f"{c} {slot['labels'].count(i)}" for i, c in
+                           enumerate(slot["classes"]))
+        return [f"state {state}: k-nearest neighbours: goes to the next state most of the "
+                f"{slot['k']} demonstrated samples nearest to the current features went to "
+                f"(features standardised; {samples}: {counts})"]
+    return [f"state {state}: decision tree from {samples}",
+            *_tree_lines(slot, features, feature_types, 1)]
+
+
+def explain(library: Mapping[str, Any], behavior: str) -> str:
+    """Every state of `behavior` with its transition as readable rules."""
+    behaviors = library.get("behaviors", {})
+    if behavior not in behaviors:
+        raise UsageError(Diagnostic(
+            "E043", f"unknown behavior '{behavior}'{did_you_mean(behavior, behaviors)}",
+            Span("<command line>", 0, 0)))
+    b = behaviors[behavior]
+    features, types = b["features"], b.get("feature_types")
+    declared = ", ".join(f"{f} ({t})" for f, t in zip(features, types or [], strict=False))
+    lines = [f"behavior {behavior}", f"  features: {declared or 'none'}"]
+    training = library.get("training", {})
+    counts = training.get("samples", {}).get(behavior)
+    if counts:
+        lines.append(f"  trained by {training.get('learner')} (seed {training.get('seed')}) "
+                     f"from {sum(counts.values())} samples")
+    for state in b["states"]:
+        if state == DONE:
+            continue  # Done returns to Start at once; it has no transition of its own
+        slot = b["transitions"].get(state, {"source": "learn"})
+        lines += ["  " + line for line in slot_lines(state, slot, features, types)]
+    return "\n".join(lines) + "\n"

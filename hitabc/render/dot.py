@@ -1,0 +1,376 @@
+"""Graphviz DOT for one HFA of a library or for its whole hierarchy, drawn as in the paper's
+Figure 6: joint behaviors and Done as hexagons, sub-behaviors and atomic behaviors as
+ellipses, bound targets in parentheses. Output is deterministic: ids are names, never
+addresses, and everything is emitted in declaration or sorted order."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+from .tree import (
+    Library,
+    aliases_to,
+    bound_call,
+    call_name,
+    find_instance,
+    instance_for,
+    instance_label,
+    joint_label,
+    root_instances,
+    unknown_name,
+)
+
+START, DONE = "Start", "Done"
+
+_GRAPH = ('fontname="Helvetica", fontsize=16, labelloc=t, nodesep=0.35, ranksep=0.45, '
+          'pad=0.25, bgcolor=white')
+_NODE = 'fontname="Helvetica", fontsize=13, penwidth=1.4, margin="0.12,0.06"'
+_EDGE = 'fontname="Helvetica", fontsize=11, penwidth=1.2, arrowsize=0.8'
+
+
+def _escape(text: str) -> str:
+    return text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
+
+
+def quote(text: str) -> str:
+    """A DOT string literal; a newline in `text` becomes a centred line break."""
+    return f'"{_escape(text)}"'
+
+
+def quote_left(lines: Sequence[str]) -> str:
+    """A DOT string literal of left-justified lines."""
+    return '"' + "".join(f"{_escape(line)}\\l" for line in lines) + '"'
+
+
+def _attrs(**attrs: str) -> str:
+    return ", ".join(f"{k}={quote(v)}" for k, v in attrs.items())
+
+
+# ---- conditions as text ------------------------------------------------------------------
+_PRECEDENCE = {"or": 1, "and": 2, "not": 3, "<": 4, "<=": 4, ">": 4, ">=": 4, "==": 4,
+               "!=": 4, "+": 5, "-": 5, "*": 6, "/": 6, "neg": 7}
+
+
+def _number(value: Any) -> str:
+    f = float(value)
+    return str(int(f)) if f.is_integer() and abs(f) < 1e15 else repr(f)
+
+
+def condition_text(expr: dict[str, Any], features: Sequence[str]) -> str:
+    """An authored condition tree (docs/library-format.md) back as spec text, with only the
+    parentheses the precedence needs."""
+    if "const" in expr:
+        return _number(expr["const"])
+    if "feature" in expr:
+        return features[expr["feature"]]
+    op, args = expr["op"], expr["args"]
+    prec = _PRECEDENCE[op]
+    if op in ("not", "neg"):
+        inner = _operand(args[0], features, prec, tight=False)
+        return f"not {inner}" if op == "not" else f"-{inner}"
+    # Chains are left-nested as the parser builds them; comparisons do not chain at all.
+    left = _operand(args[0], features, prec, tight=prec == 4)
+    right = _operand(args[1], features, prec, tight=True)
+    return f"{left} {op} {right}"
+
+
+def _operand(expr: dict[str, Any], features: Sequence[str], parent: int, tight: bool) -> str:
+    text = condition_text(expr, features)
+    prec = _PRECEDENCE.get(expr.get("op", ""), 8)
+    return f"({text})" if prec < parent or (tight and prec == parent) else text
+
+
+def wrap_condition(text: str, width: int = 32) -> str:
+    """A long condition on several lines, broken before `and` / `or`."""
+    if len(text) <= width:
+        return text
+    return re.sub(r" (and|or) ", lambda m: f"\n{m.group(1)} ", text)
+
+
+# ---- the ways out of a state --------------------------------------------------------------
+#: learner name -> f(slot, bound feature labels, state) -> [(target state, condition text)].
+EdgeRenderer = Callable[[dict[str, Any], Sequence[str], str], list[tuple[str, str]]]
+
+
+def _authored_edges(slot: dict[str, Any], features: Sequence[str],
+                    state: str) -> list[tuple[str, str]]:
+    """The first rule that holds wins, so rules are numbered when there are several."""
+    rules = slot.get("rules", [])
+    out = []
+    for i, r in enumerate(rules, 1):
+        cond = condition_text(r["when"], features) if r.get("when") else "always"
+        out.append((r["to"], f"{i}. {cond}" if len(rules) > 1 else cond))
+    return out
+
+
+def _constant_edges(slot: dict[str, Any], features: Sequence[str],
+                    state: str) -> list[tuple[str, str]]:
+    return [(str(c), "always") for c in slot.get("classes", [])[:1] if c != state]
+
+
+def _input_text(spec: dict[str, Any], features: Sequence[str]) -> str:
+    name = features[int(spec["feature"])]
+    transform = spec.get("transform", "identity")
+    return name if transform == "identity" else f"{transform}({name})"
+
+
+def _tree_edges(slot: dict[str, Any], features: Sequence[str],
+                state: str) -> list[tuple[str, str]]:
+    """A decision tree (runtime/learn.py's arrays; go left when input <= threshold): one edge
+    per next state, labelled with the paths to its leaves. Leaves that stay are not drawn."""
+    left, right = slot["children_left"], slot["children_right"]
+    paths: dict[str, list[str]] = {}
+    stack: list[tuple[int, list[str]]] = [(0, [])]
+    while stack:
+        node, path = stack.pop()
+        if left[node] < 0:
+            target = slot["classes"][slot["node_class"][node]]
+            if target != state:
+                paths.setdefault(target, []).append(" and ".join(path) or "always")
+            continue
+        what = _input_text(slot["inputs"][slot["feature"][node]], features)
+        limit = f"{float(slot['threshold'][node]):.4g}"
+        stack.append((right[node], [*path, f"{what} > {limit}"]))
+        stack.append((left[node], [*path, f"{what} <= {limit}"]))
+    return [(target, " or ".join(f"({p})" if " and " in p and len(ps) > 1 else p
+                                 for p in ps))
+            for target, ps in paths.items()]
+
+
+LEARNER_EDGES: dict[str, EdgeRenderer] = {"constant": _constant_edges, "tree": _tree_edges}
+
+
+def register_learner_edges(learner: str, renderer: EdgeRenderer) -> None:
+    """The extension point for trained slots: a learner says how its slot reads as edges.
+    A learner with no renderer is drawn as an edge to each state it can choose, labelled
+    with the learner's name."""
+    LEARNER_EDGES[learner] = renderer
+
+
+def slot_edges(slot: dict[str, Any], features: Sequence[str],
+               state: str = "") -> list[tuple[str, str]] | None:
+    """(target state, condition text) for each way out of `state`, in priority order; None
+    while the state's transitions are still to be learned. Staying put is never drawn."""
+    source = slot.get("source")
+    if source == "authored":
+        return _authored_edges(slot, features, state)
+    if source != "trained":
+        return None
+    learner = str(slot.get("learner"))
+    renderer = LEARNER_EDGES.get(learner)
+    try:
+        if renderer is not None:
+            return renderer(slot, features, state)
+    except (KeyError, IndexError, TypeError, ValueError):
+        pass  # a slot this renderer cannot read: fall back to the states it can choose
+    return [(str(c), f"learned ({learner})") for c in slot.get("classes", []) if c != state]
+
+
+# ---- one HFA ---------------------------------------------------------------------------
+def _state_shape(library: Library, label: str, written: str) -> str:
+    name = call_name(written)
+    if label == START:
+        return "circle"
+    if label == DONE or name == DONE or name in library["joints"]:
+        return "hexagon"
+    return "ellipse"
+
+
+def _state_label(label: str, written: str, env: dict[str, str]) -> str:
+    call = bound_call(written, env, sep=" ")
+    return call if call_name(written) == label else f"{label}\n{call}"
+
+
+def _behavior_and_env(library: Library, name: str) -> tuple[str, dict[str, str], str]:
+    """(behavior, bindings, title): an instance's bindings, or none for a behavior that is
+    drawn as declared (not compiled once, or with several bindings)."""
+    iid = find_instance(library, name)
+    if iid is not None:
+        inst = library["instances"][iid]
+        if inst.get("behavior") is not None:
+            return inst["behavior"], dict(inst["bindings"]), instance_label(library, inst)
+    if name in library["behaviors"]:
+        params = library["behaviors"][name]["params"]
+        return name, {}, f"{name} ({', '.join(params)})" if params else name
+    raise unknown_name(library, name)
+
+
+def render_behavior(library: Library, name: str) -> str:
+    """DOT for one HFA: its states and the edges of its transitions."""
+    behavior, env, title = _behavior_and_env(library, name)
+    decl = library["behaviors"][behavior]
+    features = [bound_call(f, env) for f in decl["features"]]
+    nodes, edges, untrained = [], [], []
+    for label in decl["states"]:
+        slot = decl["transitions"].get(label)
+        ways = slot_edges(slot, features, label) if slot is not None else []
+        if ways is None:
+            untrained.append(label)
+        for target, cond in ways or []:
+            edges.append(f"  {quote(label)} -> {quote(target)} "
+                         f"[{_attrs(label=wrap_condition(cond))}];")
+        nodes.append(_state_node(library, label, decl["state_calls"].get(label, label), env,
+                                 label in untrained))
+    return "\n".join([
+        f"digraph {quote(behavior)} {{",
+        f"  graph [{_GRAPH}, rankdir=TB, label={quote(title)}];",
+        f"  node [{_NODE}];", f"  edge [{_EDGE}];",
+        *nodes, *edges, *_untrained_notes(decl["states"], untrained, bool(edges)),
+        _features_note(features),
+        '  { rank=sink; "features"' + ('; "untrained"' if untrained else "") + " }", "}"]) + "\n"
+
+
+def _state_node(library: Library, label: str, written: str, env: dict[str, str],
+                untrained: bool) -> str:
+    shape = _state_shape(library, label, written)
+    attrs = {"shape": shape, "label": _state_label(label, written, env)}
+    if untrained:
+        attrs["style"] = "dashed"
+    extra = ", width=0.9, fixedsize=true" if shape == "circle" else ""
+    return f"  {quote(label)} [{_attrs(**attrs)}{extra}];"
+
+
+def _untrained_notes(states: Sequence[str], untrained: Sequence[str],
+                     has_edges: bool) -> Iterator[str]:
+    """States whose transitions are still to be learned get no edges (they are unknown) and
+    dashed outlines, and a note lists them. With no edges at all, invisible ones keep the
+    states in declaration order."""
+    if not untrained:
+        return
+    if not has_edges:
+        for a, b in zip(states, states[1:], strict=False):
+            yield f"  {quote(a)} -> {quote(b)} [style=invis];"
+    label = quote_left(["dashed: transitions to be", "learned from demonstration"])
+    yield f'  "untrained" [shape=note, style=dashed, fontsize=11, label={label}];'
+
+
+def _features_note(features: Sequence[str]) -> str:
+    label = quote_left(["features:", *(features or ["(none)"])])
+    return f'  "features" [shape=note, fontsize=11, label={label}];'
+
+
+# ---- the hierarchy ------------------------------------------------------------------------
+class _HierarchyBuilder:
+    """Behavior -> sub-behaviors, joint -> member per group, controller -> groups."""
+
+    def __init__(self, library: Library) -> None:
+        self.lib = library
+        self.nodes: dict[str, str] = {}
+        self.edges: dict[str, None] = {}  # ordered and without repeats
+        self.controllers: set[str] = set()
+
+    def node(self, key: str, **attrs: str) -> str:
+        self.nodes.setdefault(key, f"  {quote(key)} [{_attrs(**attrs)}];")
+        return key
+
+    def edge(self, src: str, dst: str, **attrs: str) -> None:
+        self.edges[f"  {quote(src)} -> {quote(dst)}"
+                   + (f" [{_attrs(**attrs)}]" if attrs else "") + ";"] = None
+
+    def instance_key(self, iid: int) -> str:
+        inst = self.lib["instances"][iid]
+        return f"i:{inst['name']}" if inst.get("behavior") else f"a:{inst['name']}"
+
+    def instance(self, iid: int) -> str:
+        inst = self.lib["instances"][iid]
+        key = self.instance_key(iid)
+        if key in self.nodes:
+            return key
+        self.node(key, shape="ellipse", label=instance_label(self.lib, inst))
+        if inst.get("owner_kind") == "controller":
+            self.controllers.add(inst["owner"])
+        if inst.get("behavior") is None:
+            return key
+        calls = self.lib["behaviors"][inst["behavior"]]["state_calls"]
+        for s in inst["states"]:
+            written = calls.get(s["name"], s["name"])
+            role = {"label": s["name"]} if s["name"] != call_name(written) else {}
+            if s["kind"] == "behavior":
+                self.edge(key, self.instance_key(s["instance"]), **role)
+                self.instance(s["instance"])
+            elif s["kind"] == "joint":
+                self.edge(key, f"j:{joint_label(s, self.lib)}", **role)
+                self.joint(s)
+        return key
+
+    def joint(self, state: dict[str, Any]) -> str:
+        key = f"j:{joint_label(state, self.lib)}"
+        if key in self.nodes:
+            return key
+        self.node(key, shape="hexagon", label=joint_label(state, self.lib, sep=" "))
+        joint = self.lib["joints"][state["joint"]]
+        groups = self.lib["controllers"][joint["controller"]]["groups"]
+        for g, m, written in zip(groups, state["members"], joint["members"], strict=False):
+            if m is None:
+                continue
+            name = call_name(written or "")
+            role = f"{g['name']}: {name}" if name in self.lib.get("aliases", {}) else g["name"]
+            if m == "done":
+                self.edge(key, self.node("done", shape="hexagon", label=DONE), label=role)
+            else:
+                self.edge(key, self.instance_key(m), label=role)
+                self.instance(m)
+        return key
+
+    def controller(self, name: str) -> None:
+        key = self.node(f"c:{name}", shape="box", style="rounded,bold",
+                        label=f"controller {name}")
+        for g in self.lib["controllers"][name]["groups"]:
+            group = self.node(f"g:{name}.{g['index']}", shape="box",
+                              label=f"group {g['index']} {g['name']}: {g['type']}")
+            self.edge(key, group)
+            if g.get("type_kind") == "controller":
+                self.edge(group, f"c:{g['type']}")
+                self.controller(g["type"])
+
+
+def render_hierarchy(library: Library, root: str | None = None) -> str:
+    """DOT for the hierarchy under `root` (an entry or instance name), or under every
+    instance nothing else runs."""
+    builder = _HierarchyBuilder(library)
+    roots = [instance_for(library, root)] if root is not None else root_instances(library)
+    for iid in roots:
+        builder.instance(iid)
+    for name in sorted(builder.controllers):
+        builder.controller(name)
+    for iid in roots:  # the controller a top behavior runs on
+        inst = library["instances"][iid]
+        if inst.get("owner_kind") == "controller":
+            builder.edge(f"c:{inst['owner']}", builder.instance(iid), label="runs",
+                         style="dashed")
+    title = root if root is not None else ", ".join(
+        ", ".join(aliases_to(library, i)) or library["instances"][i]["name"] for i in roots)
+    out = [f"digraph {quote(title)} {{",
+           f"  graph [{_GRAPH}, rankdir=LR, label={quote(title)}];",
+           f"  node [{_NODE}];", f"  edge [{_EDGE}];",
+           *builder.nodes.values(), *builder.edges, "}"]
+    return "\n".join(out) + "\n"
+
+
+# ---- images ---------------------------------------------------------------------------------
+class GraphvizError(Exception):
+    """Graphviz's `dot` is missing or failed."""
+
+
+def dot_available() -> bool:
+    return shutil.which("dot") is not None
+
+
+def to_image(dot: str, fmt: str, timeout: float = 60.0) -> bytes:
+    """Lay out DOT text with Graphviz and return the image (svg or png) bytes."""
+    exe = shutil.which("dot")
+    if exe is None:
+        raise GraphvizError("Graphviz's 'dot' program was not found on PATH; install Graphviz "
+                            "(e.g. 'apt-get install graphviz') or render with --format dot")
+    try:
+        done = subprocess.run([exe, f"-T{fmt}"], input=dot.encode("utf-8"), capture_output=True,
+                              timeout=timeout, check=False)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        raise GraphvizError(f"running Graphviz failed: {e}") from e
+    if done.returncode != 0:
+        raise GraphvizError("Graphviz failed: " + done.stderr.decode("utf-8", "replace").strip())
+    return done.stdout

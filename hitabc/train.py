@@ -1,0 +1,114 @@
+"""Training a compiled library from demonstration CSVs: one classifier per (behavior, state)
+with samples, written into a copy of the library as plain arrays (docs/learning.md).
+
+This is the one module of `hitabc` outside the CLI that imports `hitabc.runtime`: fitting and
+predicting share the learners in `hitabc.runtime.learn`, so that the arrays a trained library
+holds are read by exactly the code that wrote them. Training is a runtime capability; the
+parser and the compiler still never see the runtime."""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .demos import Demonstrations, load_demos
+from .errors import Diagnostic, Span, UsageError
+from .runtime.learn import LEARNERS, LearnOptions, fit_slot
+
+#: progress(done, total, "Behavior.State") after each slot is fitted.
+Progress = Callable[[int, int, str], None]
+
+
+def train_library(library: Mapping[str, Any], demo_paths: Iterable[str | Path],
+                  learner: str = "tree", *, max_depth: int | None = None,
+                  min_samples_leaf: int = 1, k: int = 1, seed: int = 0,
+                  progress: Progress | None = None) -> dict[str, Any]:
+    """The trained library: a copy of `library` whose slots with samples hold classifiers.
+    Raises DemoError listing every problem of every demonstration file."""
+    options = checked_options(learner, max_depth, min_samples_leaf, k)
+    demos = load_demos(demo_paths, library)
+    return train_from_demos(library, demos, learner, options, seed, progress)
+
+
+def checked_options(learner: str, max_depth: int | None, min_samples_leaf: int,
+                    k: int) -> LearnOptions:
+    where = Span("<command line>", 0, 0)
+    if learner not in LEARNERS:
+        raise UsageError(Diagnostic("E000", f"unknown learner '{learner}'; choose one of "
+                                    f"{', '.join(LEARNERS)}", where))
+    options = LearnOptions(max_depth=max_depth, min_samples_leaf=min_samples_leaf, k=k)
+    try:
+        options.check()
+    except ValueError as e:
+        raise UsageError(Diagnostic("E000", str(e), where)) from None
+    return options
+
+
+def train_from_demos(library: Mapping[str, Any], demos: Demonstrations, learner: str,
+                     options: LearnOptions, seed: int = 0,
+                     progress: Progress | None = None) -> dict[str, Any]:
+    """As train_library, from demonstrations already loaded and checked."""
+    trained = copy.deepcopy(dict(library))
+    forget_training(trained)
+    todo = [(b, s) for b in sorted(demos.samples) for s in _slot_order(trained, b, demos)]
+    for done, (behavior, state) in enumerate(todo, start=1):
+        _train_slot(trained["behaviors"][behavior], demos, behavior, state, learner,
+                    options, seed)
+        if progress is not None:
+            progress(done, len(todo), f"{behavior}.{state}")
+    trained["kind"] = "trained"
+    trained["hitabc_version"] = __version__
+    trained["training"] = {
+        "learner": learner, "options": options.for_learner(learner), "seed": seed,
+        "samples": demos.counts(), "sources": list(demos.files),
+    }
+    return trained
+
+
+def _slot_order(library: Mapping[str, Any], behavior: str, demos: Demonstrations) -> list[str]:
+    """The states of `behavior` that have samples, in the behavior's own order."""
+    have = set(demos.states(behavior))
+    return [s for s in library["behaviors"][behavior]["states"] if s in have]
+
+
+def _train_slot(b: dict[str, Any], demos: Demonstrations, behavior: str, state: str,
+                learner: str, options: LearnOptions, seed: int) -> None:
+    X, next_states = demos.for_state(behavior, state)
+    slot = fit_slot(X, next_states, b["states"], b["feature_types"], learner, options, seed)
+    old = b["transitions"].get(state, {"source": "learn"})
+    if old.get("source") == "authored":
+        slot["replaces"] = old  # kept so that retraining can start from the spec again
+    b["transitions"][state] = slot
+
+
+def forget_training(library: dict[str, Any]) -> None:
+    """Undo a previous training in place: trained slots go back to what the spec said."""
+    for b in library["behaviors"].values():
+        for state, slot in b["transitions"].items():
+            if slot.get("source") == "trained":
+                b["transitions"][state] = slot.get("replaces", {"source": "learn"})
+    library.pop("training", None)
+    library["kind"] = "compiled"
+
+
+def untrained_states(library: Mapping[str, Any]) -> dict[str, list[str]]:
+    """Per behavior, the states still waiting to be learned (they stay put at run time)."""
+    out: dict[str, list[str]] = {}
+    for name, b in sorted(library["behaviors"].items()):
+        waiting = [s for s, slot in b["transitions"].items() if slot.get("source") == "learn"]
+        if waiting:
+            out[name] = [s for s in b["states"] if s in waiting]
+    return out
+
+
+def replaced_authored(library: Mapping[str, Any]) -> dict[str, list[str]]:
+    """Per behavior, the states whose authored transitions training replaced."""
+    out: dict[str, list[str]] = {}
+    for name, b in sorted(library["behaviors"].items()):
+        replaced = [s for s in b["states"] if "replaces" in b["transitions"].get(s, {})]
+        if replaced:
+            out[name] = replaced
+    return out

@@ -1,0 +1,190 @@
+"""Scripted demonstrators: a trainer's rules (authored transitions in a trainer spec) play
+the human's part. First the trainer drives and a sample is recorded at every switch (plus the
+continuation sample the paper describes); then, round by round, the learned transitions drive
+and the trainer steps in only where they disagree, each correction one more sample, until a
+round needs none (the paper's train/test/correct loop). See docs/demonstrations.md."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hitabc.errors import RunError
+
+from .engine import Engine, Stacks, group_by
+from .learn import LearnOptions, fit_slot
+from .program import RuntimeProgram
+from .scenario import build_scenario
+from .transitions import TransitionFunction, transition_function
+
+SAMPLE_COLUMNS = ["behavior", "episode", "step", "agent", "state", "next_state", "kind"]
+
+
+@dataclass
+class Sample:
+    episode: int
+    step: int
+    agent: int
+    state: str
+    next_state: str
+    kind: str
+    features: list[float]
+
+
+@dataclass
+class DemoPlan:
+    behavior: str
+    entry: str
+    counts: dict[str, int]
+    episodes: int = 4
+    rounds: int = 8
+    steps: int = 3000
+    seed: int = 0
+    #: most corrections recorded per state in one episode (a trainer corrects, then watches)
+    corrections_per_episode: int = 2
+    learner: str = "tree"
+    options: LearnOptions = field(default_factory=LearnOptions)
+
+
+class _DemoEngine(Engine):
+    """An engine whose transitions of one behavior go through the demonstrator."""
+
+    def __init__(self, program: RuntimeProgram, scenario: Any, demo: Demonstrator,
+                 episode: int) -> None:
+        self.demo = demo
+        self.episode = episode
+        self.corrections: dict[str, int] = {}
+        #: per agent, the last switch recorded: sitting in Done (Start -> Done each tick)
+        #: is not a new action of the trainer, so a repeat is not recorded again
+        self.last_switch: dict[int, tuple[str, str]] = {}
+        super().__init__(program, scenario)
+
+    def _transit_group(self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int,
+                       is_agent: bool) -> None:
+        inst = self.program.instances[iid]
+        if inst.behavior != self.demo.plan.behavior:
+            super()._transit_group(stacks, idx, level, iid, s, is_agent)
+            return
+        X = self.features(stacks, inst, level, idx, is_agent)
+        trainer = self._choose(inst.transitions[s], inst.label_index[s], X, s)
+        label = inst.states[s].name
+        learned_fn = self.demo.learned.get(label)
+        if learned_fn is None:
+            self._record_switches(idx, X, inst, s, trainer)
+        else:
+            learned = self._choose(learned_fn, self.demo.label_index(inst, learned_fn), X, s)
+            self._record_corrections(idx, X, inst, s, trainer, learned)
+        for t, sub in group_by(trainer, idx):
+            if t == s and t != inst.done_index:
+                continue
+            if t == inst.done_index:
+                stacks.done[sub, level] = True
+                t = inst.start
+            self._enter(stacks, sub, level, iid, t)
+
+    @staticmethod
+    def _choose(fn: TransitionFunction | None, labels: list[int], X: np.ndarray,
+                s: int) -> np.ndarray:
+        if fn is None:
+            return np.full(len(X), s, dtype=np.int64)
+        choice = fn.next_states(X)
+        mapping = np.asarray(labels + [s], dtype=np.int64)
+        return mapping[np.where(choice >= 0, choice, len(labels))]
+
+    def _add(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str) -> None:
+        self.demo.samples.append(Sample(self.episode, self.tick, agent, inst.states[s].name,
+                                        inst.states[t].name, kind, [float(v) for v in X]))
+
+    def _record_switches(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
+                         trainer: np.ndarray) -> None:
+        for row in np.flatnonzero(trainer != s):
+            t = int(trainer[row])
+            agent = int(idx[row])
+            pair = (inst.states[s].name, inst.states[t].name)
+            if self.last_switch.get(agent) == pair:
+                continue
+            self.last_switch[agent] = pair
+            self._add(agent, X[row], inst, s, t, "switch")
+            if t != inst.done_index:
+                self._add(int(idx[row]), X[row], inst, t, t, "continuation")
+
+    def _record_corrections(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
+                            trainer: np.ndarray, learned: np.ndarray) -> None:
+        label = inst.states[s].name
+        for row in np.flatnonzero(trainer != learned):
+            if self.corrections.get(label, 0) >= self.demo.plan.corrections_per_episode:
+                return
+            self.corrections[label] = self.corrections.get(label, 0) + 1
+            t = int(trainer[row])
+            self._add(int(idx[row]), X[row], inst, s, t, "switch" if t != s else "continuation")
+
+
+class Demonstrator:
+    """Demonstrates one behavior of a trainer library in the scenario of an entry behavior."""
+
+    def __init__(self, program: RuntimeProgram, plan: DemoPlan) -> None:
+        self.program = program
+        self.plan = plan
+        base = program.library["behaviors"].get(plan.behavior)
+        if base is None:
+            raise RunError(f"'{plan.behavior}' is not a behavior of the trainer library")
+        if not any(s.get("source") == "authored" for s in base["transitions"].values()):
+            raise RunError(f"the trainer spec has no rules for '{plan.behavior}': write "
+                           f"'transitions for {plan.behavior} {{ ... }}' to demonstrate it")
+        if not any(i.behavior == plan.behavior for i in program.instances):
+            raise RunError(f"'{plan.behavior}' never runs under '{plan.entry}'")
+        self.base = base
+        self.samples: list[Sample] = []
+        self.learned: dict[str, TransitionFunction] = {}
+        self.rounds_run = 0
+
+    def label_index(self, inst: Any, fn: TransitionFunction) -> list[int]:
+        names = [st.name for st in inst.states]
+        return [names.index(x) for x in fn.labels]
+
+    def run(self, progress: Callable[[int, int], None] | None = None) -> list[Sample]:
+        plan = self.plan
+        for rnd in range(plan.rounds):
+            before = len(self.samples)
+            for ep in range(plan.episodes):
+                self._episode(rnd * plan.episodes + ep, plan.seed + 1000 * rnd + ep)
+            self.rounds_run = rnd + 1
+            if progress is not None:
+                progress(rnd + 1, len(self.samples))
+            if rnd > 0 and len(self.samples) == before:
+                break
+            self.learned = self._fit()
+        return self.samples
+
+    def _episode(self, episode: int, seed: int) -> None:
+        rng = np.random.default_rng(seed)
+        scenario = build_scenario(self.program, self.plan.entry, self.plan.counts, rng)
+        engine = _DemoEngine(self.program, scenario, self, episode)
+        for _ in range(self.plan.steps):
+            engine.step()
+            if engine.top_done():
+                break
+
+    def _fit(self) -> dict[str, TransitionFunction]:
+        states = self.base["states"]
+        out: dict[str, TransitionFunction] = {}
+        for label in states:
+            rows = [x for x in self.samples if x.state == label]
+            if not rows:
+                continue
+            slot = fit_slot(np.array([r.features for r in rows]), [r.next_state for r in rows],
+                            states, self.base["feature_types"], self.plan.learner,
+                            self.plan.options, self.plan.seed)
+            fn = transition_function(slot, f"{self.plan.behavior}.{label}")
+            if fn is not None:
+                out[label] = fn
+        return out
+
+    def csv_rows(self) -> tuple[list[str], list[list[Any]]]:
+        header = SAMPLE_COLUMNS + list(self.base["features"])
+        rows = [[self.plan.behavior, s.episode, s.step, s.agent, s.state, s.next_state, s.kind,
+                 *[repr(round(v, 6)) for v in s.features]] for s in self.samples]
+        return header, rows

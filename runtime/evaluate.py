@@ -1,0 +1,196 @@
+"""Evaluation of formations across Mid counts and seeds: independent runs fanned out with
+joblib, or to a dask.distributed cluster, summarised as a table and plots."""
+
+from __future__ import annotations
+
+import statistics
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hitabc.errors import RunError
+
+from .engine import Engine
+from .metrics import FORMATIONS, Thresholds, formation_metrics
+from .program import RuntimeProgram
+from .scenario import build_scenario
+
+RUN_COLUMNS = ["formation", "mids", "seed", "success", "steps", "done", "head_facing_deg",
+               "line_deviation", "line_angle_deg", "spacing_cv", "min_gap", "max_gap",
+               "orientation_deg", "tail_at_end", "seconds"]
+
+
+@dataclass(frozen=True)
+class EvalJob:
+    formation: str
+    mids: int
+    seed: int
+    steps: int
+    check_every: int = 10
+
+
+DEFAULT_THRESHOLDS = Thresholds()
+
+
+def run_job(library: dict[str, Any], job: EvalJob,
+            thresholds: Thresholds = DEFAULT_THRESHOLDS) -> dict[str, Any]:
+    """One run from a random placement; success as soon as every metric is within its
+    threshold (checked every `check_every` ticks and when the formation reports Done)."""
+    import time
+
+    entry, angle = FORMATIONS[job.formation]
+    program = RuntimeProgram(library)
+    rng = np.random.default_rng(job.seed)
+    scenario = build_scenario(program, entry, {"Mid": job.mids}, rng)
+    engine = Engine(program, scenario)
+    world = scenario.world
+    head = int(np.flatnonzero(world.group == 0)[0])
+    tail = int(np.flatnonzero(world.group == 1)[0])
+    goal = next(iter(world.markers.values()))
+    t0 = time.perf_counter()
+    metrics = formation_metrics(world.pos, world.heading, head, tail, goal, angle)
+    success, steps = False, job.steps
+    for k in range(1, job.steps + 1):
+        engine.step()
+        done = engine.top_done()
+        if k % job.check_every == 0 or done:
+            metrics = formation_metrics(world.pos, world.heading, head, tail, goal, angle)
+            if metrics.ok(thresholds):
+                success, steps = True, k
+                break
+            if done:
+                steps = k
+                break
+    return {"formation": job.formation, "mids": job.mids, "seed": job.seed,
+            "success": success, "steps": steps, "done": engine.top_done(),
+            **metrics.as_dict(), "seconds": round(time.perf_counter() - t0, 3)}
+
+
+@dataclass
+class EvalPlan:
+    formations: list[str]
+    mids: list[int]
+    seeds: int = 20
+    first_seed: int = 0
+    steps: int = 6000
+    jobs: int = 1
+    scheduler: str | None = None
+    thresholds: Thresholds = field(default_factory=Thresholds)
+
+    def job_list(self) -> list[EvalJob]:
+        unknown = [f for f in self.formations if f not in FORMATIONS]
+        if unknown:
+            raise RunError(f"unknown formation '{unknown[0]}'; formations are "
+                           + ", ".join(FORMATIONS))
+        return [EvalJob(f, m, s, self.steps) for f in self.formations for m in self.mids
+                for s in range(self.first_seed, self.first_seed + self.seeds)]
+
+
+def evaluate(library: dict[str, Any], plan: EvalPlan,
+             progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+    jobs = plan.job_list()
+    for f in plan.formations:
+        entry = FORMATIONS[f][0]
+        if entry not in library["entries"]:
+            raise RunError(f"the library has no entry '{entry}' for formation {f}")
+    if plan.scheduler:
+        rows = _on_dask(library, jobs, plan)
+    else:
+        rows = _on_joblib(library, jobs, plan, progress)
+    return sorted(rows, key=lambda r: (plan.formations.index(r["formation"]), r["mids"],
+                                       r["seed"]))
+
+
+def _on_joblib(library: dict[str, Any], jobs: list[EvalJob], plan: EvalPlan,
+               progress: Callable[[int], None] | None) -> list[dict[str, Any]]:
+    from joblib import Parallel, delayed
+
+    rows: list[dict[str, Any]] = []
+    if plan.jobs == 1:
+        for job in jobs:
+            rows.append(run_job(library, job, plan.thresholds))
+            if progress:
+                progress(1)
+        return rows
+    parallel = Parallel(n_jobs=plan.jobs, return_as="generator_unordered")
+    for row in parallel(delayed(run_job)(library, j, plan.thresholds) for j in jobs):
+        rows.append(row)
+        if progress:
+            progress(1)
+    return rows
+
+
+def _on_dask(library: dict[str, Any], jobs: list[EvalJob], plan: EvalPlan
+             ) -> list[dict[str, Any]]:
+    try:
+        from dask.distributed import Client
+    except ImportError as e:
+        raise RunError("--scheduler needs dask.distributed: pip install 'hitabc[dask]'") from e
+    try:
+        client = Client(plan.scheduler, timeout=10)
+    except OSError as e:
+        raise RunError(f"cannot reach the dask scheduler at {plan.scheduler}: {e}") from e
+    try:
+        lib = client.scatter(library, broadcast=True)
+        futures = client.map(run_job, [lib] * len(jobs), jobs,
+                             [plan.thresholds] * len(jobs), pure=False)
+        return list(client.gather(futures))
+    finally:
+        client.close()
+
+
+def summarise(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (formation, mids): runs, success rate, median steps of successes, worst
+    deviation from the line at the end."""
+    cells: dict[tuple[str, int], list[dict[str, Any]]] = {}
+    for r in rows:
+        cells.setdefault((r["formation"], r["mids"]), []).append(r)
+    out = []
+    for (f, m), rs in cells.items():
+        wins = [r for r in rs if r["success"]]
+        out.append({"formation": f, "mids": m, "runs": len(rs),
+                    "success_rate": len(wins) / len(rs),
+                    "median_steps": statistics.median(r["steps"] for r in wins) if wins
+                    else None,
+                    "worst_deviation": max(r["line_deviation"] for r in rs)})
+    return out
+
+
+def markdown_table(summary: list[dict[str, Any]]) -> str:
+    lines = ["| formation | Mids | runs | success | median steps | worst deviation |",
+             "|---|---:|---:|---:|---:|---:|"]
+    for s in summary:
+        steps = "-" if s["median_steps"] is None else f"{s['median_steps']:.0f}"
+        lines.append(f"| {s['formation']} | {s['mids']} | {s['runs']} | "
+                     f"{100 * s['success_rate']:.0f}% | {steps} | "
+                     f"{s['worst_deviation']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_summary(summary: list[dict[str, Any]], path_success: str, path_steps: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hitabc.fileio import write_with
+
+    formations = sorted({s["formation"] for s in summary})
+    for key, path, label in (("success_rate", path_success, "success rate"),
+                             ("median_steps", path_steps, "median ticks to form")):
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        for f in formations:
+            pts = sorted((s["mids"], s[key]) for s in summary
+                         if s["formation"] == f and s[key] is not None)
+            if pts:
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=f)
+        ax.set_xscale("log")
+        ax.set_xlabel("Mid agents")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        write_with(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=110, format="png"))
+        plt.close(fig)

@@ -74,9 +74,10 @@ def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np
 
 def sense_ahead(world: World, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The nearest thing in each agent's sensing cone: (distance, bearing in radians, agent
-    index or -1 for an obstacle circle). Distance is inf when nothing is sensed. Only the
-    nearest other agent is considered (one shared k-d tree query per tick), at centre
-    distance; obstacle circles at surface distance, seen if any part is in the cone."""
+    index, or -1 for an obstacle circle or nothing); distance is inf when nothing is sensed.
+    Only the nearest other agent is considered (one shared k-d tree query per tick), at
+    centre distance; obstacle circles at surface distance, when their angular extent
+    overlaps the cone."""
     p, h = world.pos[idx], world.heading[idx]
     reach, cone = world.params.sense_range, world.params.sense_cone
     nn, nd = world.nearest_neighbour()
@@ -91,23 +92,33 @@ def sense_ahead(world: World, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     return dist, bearing, who
 
 
-def _sense_obstacles(world: World, p: np.ndarray, h: np.ndarray, dist: np.ndarray,
-                     bearing: np.ndarray, who: np.ndarray) -> tuple[np.ndarray, ...]:
+def _sense_obstacles(
+    world: World,
+    p: np.ndarray,
+    h: np.ndarray,
+    dist: np.ndarray,
+    bearing: np.ndarray,
+    who: np.ndarray,
+) -> tuple[np.ndarray, ...]:
     reach, cone = world.params.sense_range, world.params.sense_cone
     centre, r = world.obstacles[None, :, :2], world.obstacles[None, :, 2]
     v = centre - p[:, None, :]
     dc = np.hypot(v[..., 0], v[..., 1])
     surface = dc - r
-    half_width = np.where(dc > 0.0, np.arcsin(np.clip(r / np.where(dc > 0.0, dc, 1.0), 0, 1)),
-                          np.pi / 2.0)
+    half_width = np.where(
+        dc > 0.0, np.arcsin(np.clip(r / np.where(dc > 0.0, dc, 1.0), 0, 1)), np.pi / 2.0
+    )
     b = wrap_angle(np.arctan2(v[..., 1], v[..., 0]) - h[:, None])
     seen = (surface <= reach) & (np.abs(b) <= cone + half_width)
     surface = np.where(seen, surface, np.inf)
     m = np.argmin(surface, axis=1)
     rows = np.arange(len(p))
     nearer = surface[rows, m] < dist
-    return (np.where(nearer, surface[rows, m], dist), np.where(nearer, b[rows, m], bearing),
-            np.where(nearer, -1, who))
+    return (
+        np.where(nearer, surface[rows, m], dist),
+        np.where(nearer, b[rows, m], bearing),
+        np.where(nearer, -1, who),
+    )
 
 
 # -- features -----------------------------------------------------------------------------
@@ -157,13 +168,16 @@ def DistanceBetween(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> 
 
 
 @_builtin_feature
-def RelativeDirection(world: World, idx: np.ndarray, a: Resolved, b: Resolved,
-                      c: Resolved) -> np.ndarray:
+def RelativeDirection(
+    world: World, idx: np.ndarray, a: Resolved, b: Resolved, c: Resolved
+) -> np.ndarray:
     # atan2(|u x v|, u . v) stays accurate near 0 and 180 degrees, unlike acos of a cosine.
     u, v = b.pos - a.pos, c.pos - a.pos
     cross = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
     dot = np.einsum("ij,ij->i", u, v)
-    return np.where(_all_valid(a, b, c), np.degrees(np.arctan2(cross, dot)), 0.0)
+    # A zero vector has no direction; without the guard atan2 would read the sign of a 0.0.
+    defined = (_norm(u) > 0.0) & (_norm(v) > 0.0)
+    return np.where(_all_valid(a, b, c) & defined, np.degrees(np.arctan2(cross, dot)), 0.0)
 
 
 @_builtin_feature
@@ -175,8 +189,9 @@ def Obstacle(world: World, idx: np.ndarray) -> np.ndarray:
 # -- steering helpers ---------------------------------------------------------------------
 
 
-def _steer(world: World, idx: np.ndarray, desired: np.ndarray,
-           speed: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+def _steer(
+    world: World, idx: np.ndarray, desired: np.ndarray, speed: np.ndarray | float
+) -> tuple[np.ndarray, np.ndarray]:
     """Turn toward the desired direction (at most the turn rate) and move at `speed` only
     while the heading is within the facing tolerance of it; otherwise turn in place."""
     p = world.params
@@ -191,8 +206,13 @@ def _turn_only(world: World, error: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return np.zeros(len(error)), np.clip(error, -tr, tr)
 
 
-def _avoid(world: World, idx: np.ndarray, desired: np.ndarray, goal_dist: np.ndarray | float,
-           ignore: Sequence[np.ndarray] = ()) -> np.ndarray:
+def _avoid(
+    world: World,
+    idx: np.ndarray,
+    desired: np.ndarray,
+    goal_dist: np.ndarray | float,
+    ignore: Sequence[np.ndarray] = (),
+) -> np.ndarray:
     """Deflect the desired direction away from the nearest thing sensed ahead, when it is
     nearer than the goal and is not one of the agents in `ignore` (the goals themselves).
     The deflection grows linearly from 0 at sense_range to avoid_gain at contact."""
@@ -206,13 +226,20 @@ def _avoid(world: World, idx: np.ndarray, desired: np.ndarray, goal_dist: np.nda
     return np.where(act, desired + side * p.avoid_gain * strength, desired)
 
 
-def _stop_unless(ok: np.ndarray, speed: np.ndarray,
-                 turn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _stop_unless(
+    ok: np.ndarray, speed: np.ndarray, turn: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     return np.where(ok, speed, 0.0), np.where(ok, turn, 0.0)
 
 
-def _go_to(world: World, idx: np.ndarray, goal: np.ndarray, goal_agent: np.ndarray,
-           ok: np.ndarray, ignore: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+def _go_to(
+    world: World,
+    idx: np.ndarray,
+    goal: np.ndarray,
+    goal_agent: np.ndarray,
+    ok: np.ndarray,
+    ignore: Sequence[np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
     """Steer to a goal point with avoidance; stop within `radius` of it. When the goal is an
     agent's body (goal_agent >= 0), stop at 3 * radius instead: bodies cannot overlap, and
     pressing on would only jitter against the collision resolver."""
@@ -227,8 +254,9 @@ def _go_to(world: World, idx: np.ndarray, goal: np.ndarray, goal_agent: np.ndarr
     return _stop_unless(ok & (d > arrive), speed, turn)
 
 
-def _orbit(world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved,
-           sense: float) -> tuple[np.ndarray, np.ndarray]:
+def _orbit(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, sense: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Circle x (sense +1 counter-clockwise, -1 clockwise) at the radius recorded on entry.
     The heading aims at the chord that lands back on the circle after one step, corrected
     toward the radius by atan(error / (2 * speed))."""
@@ -275,36 +303,41 @@ def Stop(world: World, idx: np.ndarray, entered: np.ndarray) -> tuple[np.ndarray
 
 
 @_builtin_action
-def TurnToward(world: World, idx: np.ndarray, entered: np.ndarray,
-               x: Resolved) -> tuple[np.ndarray, ...]:
+def TurnToward(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
+) -> tuple[np.ndarray, ...]:
     speed, turn = _turn_only(world, _bearing_of(x.pos - world.pos[idx], world.heading[idx]))
     return _stop_unless(x.valid, speed, turn)
 
 
 @_builtin_action
-def TurnAway(world: World, idx: np.ndarray, entered: np.ndarray,
-             x: Resolved) -> tuple[np.ndarray, ...]:
+def TurnAway(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
+) -> tuple[np.ndarray, ...]:
     v = world.pos[idx] - x.pos
     speed, turn = _turn_only(world, _bearing_of(v, world.heading[idx]))
     return _stop_unless(x.valid, speed, turn)
 
 
 @_builtin_action
-def AlignWith(world: World, idx: np.ndarray, entered: np.ndarray,
-              x: Resolved) -> tuple[np.ndarray, ...]:
+def AlignWith(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
+) -> tuple[np.ndarray, ...]:
     speed, turn = _turn_only(world, wrap_angle(x.heading - world.heading[idx]))
     return _stop_unless(x.valid, speed, turn)
 
 
 @_builtin_action
-def MoveToward(world: World, idx: np.ndarray, entered: np.ndarray,
-               x: Resolved) -> tuple[np.ndarray, ...]:
+def MoveToward(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
+) -> tuple[np.ndarray, ...]:
     return _go_to(world, idx, x.pos, x.index, x.valid, (x.index,))
 
 
 @_builtin_action
-def MoveAway(world: World, idx: np.ndarray, entered: np.ndarray,
-             x: Resolved) -> tuple[np.ndarray, ...]:
+def MoveAway(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
+) -> tuple[np.ndarray, ...]:
     v = world.pos[idx] - x.pos
     # Standing on X there is no "away": keep the current heading.
     desired = np.where(_norm(v) > 0.0, _direction(v), world.heading[idx])
@@ -314,36 +347,40 @@ def MoveAway(world: World, idx: np.ndarray, entered: np.ndarray,
 
 
 @_builtin_action
-def Orbit(world: World, idx: np.ndarray, entered: np.ndarray,
-          x: Resolved) -> tuple[np.ndarray, ...]:
+def Orbit(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
+) -> tuple[np.ndarray, ...]:
     return _orbit(world, idx, entered, x, -1.0)
 
 
 @_builtin_action
-def OrbitNeg(world: World, idx: np.ndarray, entered: np.ndarray,
-             x: Resolved) -> tuple[np.ndarray, ...]:
+def OrbitNeg(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
+) -> tuple[np.ndarray, ...]:
     return _orbit(world, idx, entered, x, 1.0)
 
 
 @_builtin_action
-def MoveToLine(world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved,
-               y: Resolved) -> tuple[np.ndarray, ...]:
+def MoveToLine(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, y: Resolved
+) -> tuple[np.ndarray, ...]:
     goal, t = _closest_on_segment(world.pos[idx], x.pos, y.pos)
     at_body = np.where(t <= 0.0, x.index, np.where(t >= 1.0, y.index, -1))
     return _go_to(world, idx, goal, at_body, _all_valid(x, y), (x.index, y.index))
 
 
 @_builtin_action
-def MoveToMidpoint(world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved,
-                   y: Resolved) -> tuple[np.ndarray, ...]:
+def MoveToMidpoint(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, y: Resolved
+) -> tuple[np.ndarray, ...]:
     at_body = np.where(x.index == y.index, x.index, -1)
-    return _go_to(world, idx, 0.5 * (x.pos + y.pos), at_body, _all_valid(x, y),
-                  (x.index, y.index))
+    return _go_to(world, idx, 0.5 * (x.pos + y.pos), at_body, _all_valid(x, y), (x.index, y.index))
 
 
 @_builtin_action
-def Associate(world: World, idx: np.ndarray, entered: np.ndarray,
-              x: Resolved) -> tuple[np.ndarray, ...]:
+def Associate(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
+) -> tuple[np.ndarray, ...]:
     # An agent is remembered by index (it is followed); anything else as a fixed point.
     world.assoc_valid[idx] = x.valid
     world.assoc_agent[idx] = np.where(x.valid, x.index, -1)
@@ -366,16 +403,16 @@ def _register(spec: PrimitiveSpec, fn: Callable[..., object]) -> PrimitiveSpec:
     return spec
 
 
-def register_feature(name: str, params: Sequence[str], fn: Feature, doc: str = "",
-                     units: str = "") -> PrimitiveSpec:
+def register_feature(
+    name: str, params: Sequence[str], fn: Feature, doc: str = "", units: str = ""
+) -> PrimitiveSpec:
     """Add a feature `fn(world, idx, *targets) -> (k,) float64`; returns its spec."""
     spec = _register(PrimitiveSpec(name, PrimitiveKind.FEATURE, tuple(params), doc, units), fn)
     FEATURES[name] = fn
     return spec
 
 
-def register_action(name: str, params: Sequence[str], fn: Action,
-                    doc: str = "") -> PrimitiveSpec:
+def register_action(name: str, params: Sequence[str], fn: Action, doc: str = "") -> PrimitiveSpec:
     """Add an atomic behavior `fn(world, idx, entered, *targets) -> (speed, turn)`."""
     spec = _register(PrimitiveSpec(name, PrimitiveKind.ATOMIC, tuple(params), doc), fn)
     ACTIONS[name] = fn

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .targets import target_key
-from .world import GOLDEN_ANGLE, PUSH_MARGIN, World
+from .world import GOLDEN_ANGLE, PUSH_MARGIN, REVERT_ROUNDS, World
 
 
 @dataclass(frozen=True)
@@ -84,8 +84,9 @@ def resolve_ref(world: World, expr: Mapping[str, Any], i: int) -> RefTarget:
         j = int(world.assoc_agent[i])
         if j >= 0:
             return _agent_target(world, i, j)
-        return RefTarget(float(world.assoc_point[i, 0]), float(world.assoc_point[i, 1]), 0.0,
-                         True, -1)
+        return RefTarget(
+            float(world.assoc_point[i, 0]), float(world.assoc_point[i, 1]), 0.0, True, -1
+        )
     return _agent_target(world, i, closest_ref(world, i, key[1], key[2], key[3]))
 
 
@@ -164,6 +165,8 @@ def feature_ref(name: str, world: World, i: int, *targets: RefTarget) -> float:
     if name == "RelativeDirection":
         a, b, c = targets
         ux, uy, vx, vy = b.x - a.x, b.y - a.y, c.x - a.x, c.y - a.y
+        if math.hypot(ux, uy) == 0.0 or math.hypot(vx, vy) == 0.0:
+            return 0.0
         return math.degrees(math.atan2(abs(ux * vy - uy * vx), ux * vx + uy * vy))
     if name == "Obstacle":
         return 1.0 if math.isfinite(sense_ahead_ref(world, i)[0]) else 0.0
@@ -180,7 +183,9 @@ def _steer(world: World, i: int, desired: float, speed: float) -> tuple[float, f
     return moving, clip(error, -p.turn_rate, p.turn_rate)
 
 
-def _avoid(world: World, i: int, desired: float, goal_dist: float, ignore: tuple[int, ...]) -> float:
+def _avoid(
+    world: World, i: int, desired: float, goal_dist: float, ignore: tuple[int, ...]
+) -> float:
     dist, bearing, who = sense_ahead_ref(world, i)
     if not math.isfinite(dist) or dist >= goal_dist or (who >= 0 and who in ignore):
         return desired
@@ -190,8 +195,9 @@ def _avoid(world: World, i: int, desired: float, goal_dist: float, ignore: tuple
     return desired + side * p.avoid_gain * strength
 
 
-def _go_to(world: World, i: int, gx: float, gy: float, body: int,
-           ignore: tuple[int, ...]) -> tuple[float, float]:
+def _go_to(
+    world: World, i: int, gx: float, gy: float, body: int, ignore: tuple[int, ...]
+) -> tuple[float, float]:
     p = world.params
     px, py = xy(world, i)
     d = math.hypot(gx - px, gy - py)
@@ -219,14 +225,19 @@ def _orbit(world: World, i: int, entered: bool, x: RefTarget, sense: float) -> t
     return _steer(world, i, desired, p.speed)
 
 
-def action_ref(name: str, world: World, i: int, entered: bool,
-               *targets: RefTarget) -> tuple[float, float]:
+def action_ref(
+    name: str, world: World, i: int, entered: bool, *targets: RefTarget
+) -> tuple[float, float]:
     """(speed, turn) of the atomic behavior `name` for agent i. Associate and Orbit write
     the agent's association and memory as the vectorised versions do."""
     p = world.params
-    simple = {"Forward": (p.speed, 0.0), "Backward": (-0.5 * p.speed, 0.0),
-              "RotateLeft": (0.0, p.turn_rate), "RotateRight": (0.0, -p.turn_rate),
-              "Stop": (0.0, 0.0)}
+    simple = {
+        "Forward": (p.speed, 0.0),
+        "Backward": (-0.5 * p.speed, 0.0),
+        "RotateLeft": (0.0, p.turn_rate),
+        "RotateRight": (0.0, -p.turn_rate),
+        "Stop": (0.0, 0.0),
+    }
     if name in simple:
         return simple[name]
     if name == "Associate":
@@ -276,6 +287,7 @@ def _steering_action(name: str, world: World, i: int, *targets: RefTarget) -> tu
 def step_motion_ref(world: World, speeds: list[float], turns: list[float]) -> None:
     """World.step_motion, one agent and one pair at a time."""
     p = world.params
+    before = [xy(world, i) for i in range(world.n)]
     for i in range(world.n):
         turn = clip(float(turns[i]), -p.turn_rate, p.turn_rate)
         speed = clip(float(speeds[i]), -p.speed, p.speed)
@@ -285,13 +297,30 @@ def step_motion_ref(world: World, speeds: list[float], turns: list[float]) -> No
         world.pos[i, 1] += speed * math.sin(h)
     world.invalidate()
     _keep_in_bounds_ref(world)
+    pairs = _touching_ref(world)
     for _ in range(p.collision_passes):
-        pairs = [(i, j) for i in range(world.n) for j in range(i + 1, world.n)
-                 if _squared_distance(world, i, j) <= (2 * p.radius) ** 2]
         if not pairs:
             return
         _separate_ref(world, pairs)
         _keep_in_bounds_ref(world)
+        pairs = _touching_ref(world)
+    for _ in range(REVERT_ROUNDS):
+        stuck = {k for pair in pairs for k in pair if xy(world, k) != before[k]}
+        if not stuck:
+            return
+        for k in stuck:
+            world.pos[k] = before[k]
+        pairs = _touching_ref(world)
+
+
+def _touching_ref(world: World) -> list[tuple[int, int]]:
+    reach2 = (2 * world.params.radius) ** 2
+    return [
+        (i, j)
+        for i in range(world.n)
+        for j in range(i + 1, world.n)
+        if _squared_distance(world, i, j) <= reach2
+    ]
 
 
 def _separate_ref(world: World, pairs: list[tuple[int, int]]) -> None:
@@ -324,8 +353,10 @@ def _keep_in_bounds_ref(world: World) -> None:
             if dist < cr + r:
                 if dist == 0.0:
                     dx, dy, dist = math.cos(i * GOLDEN_ANGLE), math.sin(i * GOLDEN_ANGLE), 1.0
-                world.pos[i] = (cx + dx * (cr + (1 + PUSH_MARGIN) * r) / dist,
-                                cy + dy * (cr + (1 + PUSH_MARGIN) * r) / dist)
+                world.pos[i] = (
+                    cx + dx * (cr + (1 + PUSH_MARGIN) * r) / dist,
+                    cy + dy * (cr + (1 + PUSH_MARGIN) * r) / dist,
+                )
     for i in range(world.n):
         world.pos[i, 0] = clip(float(world.pos[i, 0]), r, p.width - r)
         world.pos[i, 1] = clip(float(world.pos[i, 1]), r, p.height - r)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -12,7 +13,7 @@ from scipy.spatial import cKDTree
 
 from hitabc.errors import LibraryError
 
-from .world import World, sort_ties
+from .world import World, nearest_by_index
 
 #: Smallest separation of hierarchy keys along the k-d tree's third axis.
 BIG_MIN = 1e6
@@ -20,9 +21,19 @@ BIG_MIN = 1e6
 #: Queries smaller than this run on one thread: spawning workers costs more than it saves.
 PARALLEL_QUERY_MIN = 2000
 
+#: A group or own-group scope is read off the parent scope's neighbour rows when its
+#: candidates are at least this share of the parent's; sparser ones get their own tree.
+DERIVE_MIN_SHARE = 0.5
+
+#: Queriers left over by the parent rows are ranked by brute force when they have at most
+#: this many candidates in all; more, and the scope builds its own tree.
+BRUTE_FORCE_MAX = 20_000
+
 SCOPES = ("group", "mine", "parent")
+PARENT = ("parent", -1)
 
 TargetKey = tuple[Any, ...]
+ScopeKey = tuple[str, int]
 
 
 @dataclass
@@ -68,118 +79,197 @@ def _gather(world: World, idx: np.ndarray, index: np.ndarray) -> Resolved:
     return Resolved(world.pos[src], world.heading[src], valid, index)
 
 
-def _pick_ranks(agent: np.ndarray, query: np.ndarray, ranks: int) -> np.ndarray:
-    """From neighbour rows (nearest first, -1 = none), the 1st..ranks-th that is not the
-    querying agent itself; (m, ranks), -1 where a row runs out."""
-    usable = (agent >= 0) & (agent != query[:, None])
-    count = np.cumsum(usable, axis=1)
-    out = np.full((len(query), ranks), -1, dtype=np.int64)
-    for r in range(1, ranks + 1):
-        hit = usable & (count == r)
-        found = hit.any(axis=1)
-        col = hit.argmax(axis=1)
-        out[:, r - 1] = np.where(found, agent[np.arange(len(query)), col], -1)
+def _pick_ranks(rows: np.ndarray, usable: np.ndarray, ranks: int) -> np.ndarray:
+    """The 1st..ranks-th usable entry of each row (rows nearest first); -1 where a row has
+    fewer usable entries. Rows are short, so this walks columns, not rows."""
+    out = np.full((len(rows), ranks), -1, dtype=np.int64)
+    count = np.zeros(len(rows), dtype=np.int64)
+    for c in range(rows.shape[1]):
+        u = usable[:, c]
+        count += u
+        for r in range(min(ranks, c + 1)):
+            np.copyto(out[:, r], rows[:, c], where=u & (count == r + 1))
     return out
 
 
-class _ScopeAnswer:
-    """One scope's closest agents for one tick: candidates, the search structure chosen for
-    them, and the answers computed so far (filled lazily, then sliced)."""
+class _Scope:
+    """Who may be found in one scope this tick. Every agent has a hierarchy key (-1 =
+    outside); a candidate is found only by queriers with the same key: the controller for
+    scopes parent and group n, controller and group for scope mine."""
 
-    def __init__(self, world: World, scope: str, group: int, ranks: int) -> None:
-        self.world = world
-        self.ranks = ranks
-        self.query_key, cand_mask = self._keys(world, scope, group)
-        self.cand = np.flatnonzero(cand_mask)
-        self.cand_key = self.query_key[self.cand]
-        self.chosen = np.full((world.n, ranks), -1, dtype=np.int64)
-        self.done = self.query_key < 0
-        self.n_queriers = int(np.count_nonzero(~self.done))
-        self.tree: cKDTree | None = None
-        self.big = max(BIG_MIN, 1e3 * float(np.hypot(world.params.width, world.params.height)))
-        self.single_key = len(self.cand) > 0 and bool(self.cand_key.min() == self.cand_key.max())
-        self.mode = self._choose_mode()
-
-    @staticmethod
-    def _keys(world: World, scope: str, group: int) -> tuple[np.ndarray, np.ndarray]:
-        """Per agent: the hierarchy key a candidate must share with the querier, and whether
-        the agent is a candidate at all. Key -1 = not in the hierarchy."""
+    def __init__(self, world: World, scope: str, group: int) -> None:
         ctrl, grp = world.controller, world.group
         member = (ctrl >= 0) & (grp >= 0)
-        if scope == "parent":
-            return np.where(ctrl >= 0, ctrl, -1), ctrl >= 0
         if scope == "mine":
             n_groups = int(grp.max()) + 1 if len(grp) else 1
-            return np.where(member, ctrl * n_groups + grp, -1), member
-        return np.where(ctrl >= 0, ctrl, -1), member & (grp == group)
+            self.key = np.where(member, ctrl * n_groups + grp, -1)
+            self.is_cand = member
+        else:
+            self.key = np.where(ctrl >= 0, ctrl, -1)
+            self.is_cand = ctrl >= 0 if scope == "parent" else member & (grp == group)
+        self.cand = np.flatnonzero(self.is_cand)
+        cand_key = self.key[self.cand]
+        per_key = np.bincount(cand_key, minlength=int(self.key.max(initial=-1)) + 1)
+        # Candidates a querier could find, itself excluded: 0 means the answer is "none".
+        self.available = np.where(self.key >= 0, per_key[np.maximum(self.key, 0)], 0)
+        self.available = self.available - self.is_cand
+        self.max_per_key = int(per_key.max(initial=0))
+        self.single_key = self.max_per_key > 0 and int(np.count_nonzero(per_key)) == 1
+        self.only_key = int(cand_key[0]) if self.single_key else -1
 
-    def _choose_mode(self) -> str:
-        if len(self.cand) == 0 or self.n_queriers == 0:
-            self.done[:] = True
-            return "none"
-        if np.bincount(self.cand_key).max() <= 1:
-            order = np.argsort(self.cand_key, kind="stable")
-            self.sorted_keys, self.sorted_cand = self.cand_key[order], self.cand[order]
-            return "direct"
-        if self.single_key and len(self.cand) == self.world.n:
-            return "shared"
-        return "tree"
+    @cached_property
+    def sorted_key(self) -> np.ndarray:
+        return self.key[self.sorted_cand]
+
+    @cached_property
+    def sorted_cand(self) -> np.ndarray:
+        """Candidates ordered by key (and by index within a key)."""
+        return self.cand[np.argsort(self.key[self.cand], kind="stable")]
+
+    def lookup(self, q: np.ndarray) -> np.ndarray:
+        """The one candidate sharing each querier's key, for scopes with at most one
+        candidate per key (a Head group): a sorted-key search instead of a tree."""
+        if len(self.sorted_key) == 0:
+            return np.full(len(q), -1, dtype=np.int64)
+        qk = self.key[q]
+        at = np.minimum(np.searchsorted(self.sorted_key, qk), len(self.sorted_key) - 1)
+        hit = (self.sorted_key[at] == qk) & (self.sorted_cand[at] != q)
+        return np.where(hit, self.sorted_cand[at], -1)
+
+
+class _Neighbours:
+    """k-nearest rows (agent indices, nearest first, -1 = none) among one scope's
+    candidates. One tree serves all controllers: candidates are lifted along a third axis
+    by key * BIG, so no search crosses from one key into another."""
+
+    def __init__(self, world: World, scope: _Scope) -> None:
+        self.world, self.scope = world, scope
+        self.big = max(BIG_MIN, 1e3 * float(np.hypot(world.params.width, world.params.height)))
+        self.shares_world_tree = scope.single_key and len(scope.cand) == world.n
+        self.tree: cKDTree | None = None
+
+    def rows(self, q: np.ndarray, k: int) -> np.ndarray:
+        """(len(q), k) rows for the queriers q; self appears in its own row when it is a
+        candidate. A row with a -1 lists every candidate its querier can find."""
+        scope = self.scope
+        if self.shares_world_tree:
+            return self.world.neighbours(k)[0][q]
+        out = np.full((len(q), k), -1, dtype=np.int64)
+        # A one-key tree holds that key's candidates only: other keys find nothing.
+        ask = scope.key[q] == scope.only_key if scope.single_key else scope.key[q] >= 0
+        if not ask.any():
+            return out
+        if self.tree is None:
+            self.tree = cKDTree(self._points(scope.cand), balanced_tree=False, compact_nodes=False)
+        kq = min(k, len(scope.cand))
+        bound = np.inf if scope.single_key else self.big / 2.0
+        workers = -1 if np.count_nonzero(ask) >= PARALLEL_QUERY_MIN else 1
+        nb, _ = nearest_by_index(self.tree, self._points(q[ask]), kq, bound, workers)
+        out[ask, :kq] = np.where(nb >= 0, scope.cand[np.maximum(nb, 0)], -1)
+        return out
+
+    def _points(self, agents: np.ndarray) -> np.ndarray:
+        pos = self.world.pos[agents]
+        if self.scope.single_key:
+            return pos
+        return np.column_stack((pos, self.scope.key[agents] * self.big))
+
+
+class _ParentRows:
+    """The parent scope's neighbour rows for every agent, computed once per tick; the
+    parent target reads them directly and denser group and own-group targets filter them
+    (their candidates share the querier's controller, so they appear in the same rows)."""
+
+    def __init__(self, world: World, scope: _Scope, k: int) -> None:
+        self.k = k
+        self.rows = _Neighbours(world, scope).rows(np.arange(world.n), k)
+        self.exhausted = np.any(self.rows < 0, axis=1)
+
+
+class _ScopeAnswer:
+    """One scope's closest agents for one tick, filled lazily for the agents that ask and
+    then sliced: from the parent rows when those are at hand, else from a lookup (one
+    candidate per key) or the scope's own tree."""
+
+    def __init__(self, resolver: TargetResolver, skey: ScopeKey, ranks: int) -> None:
+        self.resolver = resolver
+        self.world = resolver.world
+        self.skey = skey
+        self.ranks = ranks
+        self.scope = resolver.scope(skey)
+        self.own: _Neighbours | None = None
+        self.chosen = np.full((self.world.n, ranks), -1, dtype=np.int64)
+        self.done = self.scope.available == 0
+        self.n_open = int(np.count_nonzero(~self.done))
 
     def answer(self, idx: np.ndarray, rank: int) -> np.ndarray:
         """Agent index of the rank-th closest candidate for each querying agent (-1 = none)."""
         need = idx[~self.done[idx]]
         if len(need):
-            if 4 * len(need) < self.n_queriers:
-                self._fill(need)
-            else:
-                self._fill(np.flatnonzero(~self.done))
+            # A few askers get answers of their own; many, and everyone is answered at once.
+            self._fill(need if 4 * len(need) < self.n_open else np.flatnonzero(~self.done))
         return self.chosen[idx, rank - 1]
 
     def _fill(self, q: np.ndarray) -> None:
-        if self.mode == "direct":
-            self.chosen[q, 0] = self._lookup(q)
-        elif self.mode == "shared":
-            agent, _ = self.world.neighbours(self.ranks + 1)
-            q = np.arange(self.world.n)
-            self.chosen[:] = _pick_ranks(agent, q, self.ranks)
-        else:
-            # A one-key tree holds only that key's candidates: other keys have none.
-            q_in = q[self.query_key[q] == self.cand_key[0]] if self.single_key else q
-            self.chosen[q_in] = _pick_ranks(self._query_tree(q_in), q_in, self.ranks)
         self.done[q] = True
+        if self.scope.max_per_key <= 1:
+            self.chosen[q, 0] = self.scope.lookup(q)
+            return
+        parent = self.resolver.parent_rows(self.skey, self.ranks)
+        if parent is not None:
+            q = self._from_parent(q, parent)
+        if len(q):
+            self._from_own_tree(q)
 
-    def _lookup(self, q: np.ndarray) -> np.ndarray:
-        """At most one candidate per key: a sorted-key search instead of a tree."""
-        keys, agents = self.sorted_keys, self.sorted_cand
-        qk = self.query_key[q]
-        at = np.minimum(np.searchsorted(keys, qk), len(keys) - 1)
-        hit = (keys[at] == qk) & (agents[at] != q)
-        return np.where(hit, agents[at], -1)
+    def _from_parent(self, q: np.ndarray, parent: _ParentRows) -> np.ndarray:
+        """Fill from the parent rows; return the queriers those rows cannot settle."""
+        rows = parent.rows[q]
+        usable = (rows >= 0) & (rows != q[:, None])
+        if self.skey != PARENT:
+            safe = np.maximum(rows, 0)
+            usable &= self.scope.is_cand[safe]
+            if self.skey[0] == "mine":
+                usable &= self.scope.key[safe] == self.scope.key[q][:, None]
+        picked = _pick_ranks(rows, usable, self.ranks)
+        settled = (picked[:, -1] >= 0) | parent.exhausted[q]
+        settled |= np.count_nonzero(usable, axis=1) >= self.scope.available[q]
+        if settled.all():
+            self.chosen[q] = picked
+            return q[:0]
+        self.chosen[q[settled]] = picked[settled]
+        return q[~settled]
 
-    def _query_tree(self, q: np.ndarray) -> np.ndarray:
-        """Neighbour rows as agent indices, -1 where a row has no candidate of the same key."""
-        k = min(self.ranks + 1, len(self.cand))
-        if len(q) == 0:
-            return np.zeros((0, k), dtype=np.int64)
-        if self.tree is None:
-            self.tree = cKDTree(self._points(self.cand), balanced_tree=False, compact_nodes=False)
-        bound = np.inf if self.single_key else self.big / 2.0
-        workers = -1 if len(q) >= PARALLEL_QUERY_MIN else 1
-        dist, nb = self.tree.query(self._points(q), k=k, distance_upper_bound=bound,
-                                   workers=workers)
-        dist, nb = dist.reshape(len(q), k), nb.reshape(len(q), k)
-        found = nb < len(self.cand)
-        agent = np.where(found, self.cand[np.minimum(nb, len(self.cand) - 1)], -1)
-        agent, _ = sort_ties(agent, dist)
-        return agent
+    def _from_own_tree(self, q: np.ndarray) -> None:
+        sizes = self.scope.available[q] + 1
+        if int(sizes.sum()) <= BRUTE_FORCE_MAX:
+            self.chosen[q] = self._by_brute_force(q)
+            return
+        if self.own is None:
+            self.own = _Neighbours(self.world, self.scope)
+        rows = self.own.rows(q, self.ranks + 1)
+        self.chosen[q] = _pick_ranks(rows, (rows >= 0) & (rows != q[:, None]), self.ranks)
 
-    def _points(self, agents: np.ndarray) -> np.ndarray:
-        """2D positions, plus the hierarchy key scaled far apart when several keys share one
-        tree, so no search ever crosses from one controller (or group) into another."""
-        pos = self.world.pos[agents]
-        if self.single_key:
-            return pos
-        return np.column_stack((pos, self.query_key[agents] * self.big))
+    def _by_brute_force(self, q: np.ndarray) -> np.ndarray:
+        """Every querier against every candidate of its key, ranked by squared distance and
+        then index; cheaper than a tree for a few queriers with small groups."""
+        scope, pos = self.scope, self.world.pos
+        lo = np.searchsorted(scope.sorted_key, scope.key[q], side="left")
+        hi = np.searchsorted(scope.sorted_key, scope.key[q], side="right")
+        sizes = hi - lo
+        row = np.repeat(np.arange(len(q)), sizes)
+        within = np.arange(len(row)) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+        cand = scope.sorted_cand[np.repeat(lo, sizes) + within]
+        keep = cand != q[row]
+        row, cand = row[keep], cand[keep]
+        d = pos[cand] - pos[q[row]]
+        order = np.lexsort((cand, d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1], row))
+        row, cand = row[order], cand[order]
+        counts = np.bincount(row, minlength=len(q))
+        place = np.arange(len(row)) - np.repeat(np.cumsum(counts) - counts, counts)
+        out = np.full((len(q), self.ranks), -1, dtype=np.int64)
+        first = place < self.ranks
+        out[row[first], place[first]] = cand[first]
+        return out
 
 
 class TargetResolver:
@@ -188,9 +278,12 @@ class TargetResolver:
 
     def __init__(self, world: World, exprs: Iterable[Mapping[str, Any]] = ()) -> None:
         self.world = world
-        self._ranks: dict[tuple[str, int], int] = {}
-        self._answers: dict[tuple[str, int], _ScopeAnswer] = {}
+        self._ranks: dict[ScopeKey, int] = {}
         self._tick = world.tick
+        self._answers: dict[ScopeKey, _ScopeAnswer] = {}
+        self._scopes: dict[ScopeKey, _Scope] = {}
+        self._parent: _ParentRows | None = None
+        self._hierarchy = (world.controller.copy(), world.group.copy())
         for expr in exprs:
             self.declare(expr)
 
@@ -198,14 +291,23 @@ class TargetResolver:
         """Announce a target that will be resolved, so one query fetches all its ranks."""
         key = target_key(expr)
         if key[0] == "closest":
-            scope = (key[1], key[2])
-            self._ranks[scope] = max(self._ranks.get(scope, 1), key[3])
+            skey = (key[1], key[2])
+            self._ranks[skey] = max(self._ranks.get(skey, 1), key[3])
         return key
 
     def new_tick(self) -> None:
-        """Forget this tick's answers (automatic when `world.tick` has moved on)."""
+        """Forget this tick's answers (automatic when `world.tick` has moved on). Who is in
+        which scope is kept while the controller and group arrays stay the same."""
         self._answers.clear()
+        self._parent = None
         self._tick = self.world.tick
+        hierarchy = self._hierarchy
+        if not (
+            np.array_equal(hierarchy[0], self.world.controller)
+            and np.array_equal(hierarchy[1], self.world.group)
+        ):
+            self._scopes.clear()
+            self._hierarchy = (self.world.controller.copy(), self.world.group.copy())
 
     def resolve(self, expr: Mapping[str, Any], idx: np.ndarray) -> Resolved:
         """The target `expr` as seen by each agent of `idx` (unique agent indices)."""
@@ -214,43 +316,73 @@ class TargetResolver:
     def resolve_key(self, key: TargetKey, idx: np.ndarray) -> Resolved:
         if self._tick != self.world.tick:
             self.new_tick()
-        world = self.world
         kind = key[0]
         if kind == "self":
-            return _gather(world, idx, idx)
+            return _gather(self.world, idx, idx)
         if kind == "marker":
             return self._marker(key[1], idx)
         if kind == "associated":
             return self._associated(idx)
-        return _gather(world, idx, self._closest(key[1], key[2], key[3], idx))
+        return _gather(self.world, idx, self._closest((key[1], key[2]), key[3], idx))
+
+    # -- shared per-tick structures -------------------------------------------------------
+
+    def scope(self, skey: ScopeKey) -> _Scope:
+        if skey not in self._scopes:
+            self._scopes[skey] = _Scope(self.world, *skey)
+        return self._scopes[skey]
+
+    def parent_rows(self, skey: ScopeKey, ranks: int) -> _ParentRows | None:
+        """The parent rows, when worth using for scope skey: always for the parent scope
+        itself; for a dense enough derived scope, when the parent target is in use anyway
+        or its rows come free from the world's shared neighbour query."""
+        parent_scope = self.scope(PARENT)
+        if skey != PARENT:
+            share = len(self.scope(skey).cand) / max(len(parent_scope.cand), 1)
+            cheap = parent_scope.single_key and len(parent_scope.cand) == self.world.n
+            if share < DERIVE_MIN_SHARE or not (PARENT in self._ranks or cheap):
+                return None
+        k = self._parent_columns()
+        if self._parent is None or self._parent.k < k:
+            self._parent = _ParentRows(self.world, parent_scope, k)
+        return self._parent
+
+    def _parent_columns(self) -> int:
+        """Columns for the parent rows: self, the parent ranks in use, and a spare one for
+        derived scopes, whose candidates are only part of each row."""
+        k = self._ranks.get(PARENT, 0) + 1
+        for skey, ranks in self._ranks.items():
+            if skey != PARENT:
+                k = max(k, ranks + 2)
+        return max(k, 2)
+
+    # -- target kinds ---------------------------------------------------------------------
 
     def _marker(self, name: str, idx: np.ndarray) -> Resolved:
         world = self.world
         point = world.markers.get(name)
+        none = np.full(len(idx), -1, dtype=np.int64)
         if point is None:
-            return Resolved(world.pos[idx], world.heading[idx], np.zeros(len(idx), bool),
-                            np.full(len(idx), -1, dtype=np.int64))
+            return Resolved(world.pos[idx], world.heading[idx], np.zeros(len(idx), bool), none)
         # A marker has no orientation of its own; it reads as facing +x.
-        return Resolved(np.tile(np.asarray(point, dtype=np.float64), (len(idx), 1)),
-                        np.zeros(len(idx)), np.ones(len(idx), bool),
-                        np.full(len(idx), -1, dtype=np.int64))
+        pos = np.tile(np.asarray(point, dtype=np.float64), (len(idx), 1))
+        return Resolved(pos, np.zeros(len(idx)), np.ones(len(idx), bool), none)
 
     def _associated(self, idx: np.ndarray) -> Resolved:
         world = self.world
         valid = world.assoc_valid[idx]
         agent = np.where(valid, world.assoc_agent[idx], -1)
-        is_agent = agent >= 0
-        src = np.where(is_agent, agent, idx)
-        pos = np.where((valid & ~is_agent)[:, None], world.assoc_point[idx], world.pos[src])
-        heading = np.where(valid & ~is_agent, 0.0, world.heading[src])
+        is_point = valid & (agent < 0)
+        src = np.where(agent >= 0, agent, idx)
+        pos = np.where(is_point[:, None], world.assoc_point[idx], world.pos[src])
+        heading = np.where(is_point, 0.0, world.heading[src])
         return Resolved(pos, heading, valid, agent)
 
-    def _closest(self, scope: str, group: int, rank: int, idx: np.ndarray) -> np.ndarray:
-        skey = (scope, group)
+    def _closest(self, skey: ScopeKey, rank: int, idx: np.ndarray) -> np.ndarray:
         ranks = max(self._ranks.get(skey, 1), rank)
         self._ranks[skey] = ranks
         answer = self._answers.get(skey)
         if answer is None or answer.ranks < ranks:
-            answer = _ScopeAnswer(self.world, scope, group, ranks)
+            answer = _ScopeAnswer(self, skey, ranks)
             self._answers[skey] = answer
         return answer.answer(idx, rank)

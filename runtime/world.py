@@ -3,6 +3,7 @@ associations, with one vectorised motion step and a per-tick neighbour cache."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -17,6 +18,13 @@ GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 
 #: Most rounds of putting jammed agents back; each round is one k-d tree pass.
 REVERT_ROUNDS = 32
+
+#: The incremental contact search rebuilds its tree once any agent has drifted this many
+#: contact distances from where the tree saw it: a wide search costs more than a new tree.
+REBUILD_DRIFT = 0.15
+
+#: Contact searches for at most this many agents use ball queries instead of a dual tree.
+SMALL_SEARCH = 256
 
 #: Pushes separate a pair to (2 + PUSH_MARGIN) * radius, not just 2 * radius: an agent with
 #: several contacts gets partly cancelling pushes, and the margin absorbs that residue, so
@@ -40,7 +48,7 @@ class WorldParams:
     #: Steering moves at full speed only while the heading error is below this.
     facing_tolerance: float = math.radians(45.0)
     #: Relaxation passes of the collision resolver per tick (it stops early when clean).
-    collision_passes: int = 3
+    collision_passes: int = 1
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -48,12 +56,62 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
 
-def sort_ties(index: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Reorder k-d tree rows (already by distance) so equal distances go by lower index."""
+def nearest_by_index(
+    tree: cKDTree, points: np.ndarray, k: int, bound: float = np.inf, workers: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
+    """The k nearest tree points of each query point as (index (m, k), distance (m, k)),
+    ordered by distance and then by lower index, exactly even under ties; a missing
+    neighbour is index -1, distance inf. One extra column shows whether a tie straddles
+    the k-th place; only such (rare) rows are redone with a ball query."""
+    m, kq = len(points), min(k + 1, tree.n)
+    if m == 0 or kq == 0:
+        return np.full((m, k), -1, dtype=np.int64), np.full((m, k), np.inf)
+    dist, index = tree.query(points, k=kq, distance_upper_bound=bound, workers=workers)
+    index, dist = _sort_ties(index.reshape(m, kq), dist.reshape(m, kq))
+    if kq > k:
+        tied = np.flatnonzero(np.isfinite(dist[:, k]) & (dist[:, k] == dist[:, k - 1]))
+        if len(tied):
+            index[tied, :k], dist[tied, :k] = _redo_tied_rows(
+                tree, points[tied], dist[tied, k - 1], k
+            )
+        index, dist = index[:, :k], dist[:, :k]
+    if kq < k:
+        index = np.hstack([index, np.full((m, k - kq), tree.n, dtype=index.dtype)])
+        dist = np.hstack([dist, np.full((m, k - kq), np.inf)])
+    return np.where(index < tree.n, index, -1), dist
+
+
+def _sort_ties(index: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Reorder rows already sorted by distance so that equal distances go by lower index."""
     if dist.shape[1] < 2 or not np.any(dist[:, 1:] == dist[:, :-1]):
         return index, dist
     order = np.lexsort((index, dist), axis=-1)
     return np.take_along_axis(index, order, axis=1), np.take_along_axis(dist, order, axis=1)
+
+
+def _redo_tied_rows(
+    tree: cKDTree, points: np.ndarray, reach: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every tree point within `reach` of each query point, ranked by (distance, index)."""
+    hits = tree.query_ball_point(points, reach, return_sorted=False)
+    counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+    row = np.repeat(np.arange(len(points)), counts)
+    cand = _flatten(hits, counts)
+    d = np.sqrt(np.sum((tree.data[cand] - points[row]) ** 2, axis=1))
+    order = np.lexsort((cand, d, row))
+    row, cand, d = row[order], cand[order], d[order]
+    place = np.arange(len(row)) - np.repeat(np.cumsum(counts) - counts, counts)
+    keep = place < k
+    index = np.full((len(points), k), tree.n, dtype=np.int64)
+    dist = np.full((len(points), k), np.inf)
+    index[row[keep], place[keep]] = cand[keep]
+    dist[row[keep], place[keep]] = d[keep]
+    return index, dist
+
+
+def _flatten(hits: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Concatenate the index lists of a ball query."""
+    return np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=counts.sum())
 
 
 def _empty_obstacles() -> np.ndarray:
@@ -81,6 +139,7 @@ class World:
     _tree: cKDTree | None = field(default=None, init=False, repr=False)
     _knn: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False)
     _knn_k: int = field(default=2, init=False, repr=False)
+    _contacts: _ContactFinder | None = field(default=None, init=False, repr=False)
 
     # -- construction -------------------------------------------------------------------
 
@@ -136,7 +195,10 @@ class World:
         n = int(sum(counts_per_type))
         agent_type = np.repeat(np.arange(len(counts_per_type)), counts_per_type)
         world = cls.from_arrays(
-            np.zeros((n, 2)), agent_type=agent_type, params=params, markers=markers,
+            np.zeros((n, 2)),
+            agent_type=agent_type,
+            params=params,
+            markers=markers,
             obstacles=obstacles,
         )
         lo = np.array([margin + params.radius] * 2)
@@ -202,13 +264,8 @@ class World:
         return index[:, :k], dist[:, :k]
 
     def _query_neighbours(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        kq = min(k, self.n)
-        dist, index = self.tree().query(self.pos, k=kq, workers=-1 if self.n > 2000 else 1)
-        index, dist = sort_ties(index.reshape(self.n, kq), dist.reshape(self.n, kq))
-        if kq < k:
-            index = np.hstack([index, np.full((self.n, k - kq), -1, dtype=index.dtype)])
-            dist = np.hstack([dist, np.full((self.n, k - kq), np.inf)])
-        return index, dist
+        workers = -1 if self.n > 2000 else 1
+        return nearest_by_index(self.tree(), self.pos, k, workers=workers)
 
     def nearest_neighbour(self) -> tuple[np.ndarray, np.ndarray]:
         """(index (N,), distance (N,)) of each agent's nearest other agent; -1 and inf when
@@ -228,14 +285,16 @@ class World:
         p = self.params
         turn = np.clip(np.asarray(turn_cmd, dtype=np.float64), -p.turn_rate, p.turn_rate)
         speed = np.clip(np.asarray(speed_cmd, dtype=np.float64), -p.speed, p.speed)
-        before = self.pos
-        self.heading = wrap_angle(self.heading + turn)
-        self.pos = self.pos + speed[:, None] * np.column_stack(
-            (np.cos(self.heading), np.sin(self.heading))
-        )
+        before = self.pos.copy()
+        # In place, so arrays handed out earlier (world.pos) stay this world's arrays.
+        self.heading[:] = wrap_angle(self.heading + turn)
+        self.pos += speed[:, None] * np.column_stack((np.cos(self.heading), np.sin(self.heading)))
         self.invalidate()
         self._keep_in_bounds()
         self._resolve_collisions(before)
+        if self._tree is None and self._contacts_tree_is_current():
+            self._tree = self._contacts.tree
+        self._contacts = None
 
     def _keep_in_bounds(self) -> None:
         self._push_out_of_obstacles()
@@ -246,12 +305,6 @@ class World:
         np.clip(self.pos[:, 0], r, self.params.width - r, out=self.pos[:, 0])
         np.clip(self.pos[:, 1], r, self.params.height - r, out=self.pos[:, 1])
 
-    def _touching_pairs(self) -> np.ndarray:
-        """Pairs (i < j) at most 2 * radius apart. The tree is kept as the tick's shared
-        tree; anything that moves an agent afterwards drops it again."""
-        self._tree = cKDTree(self.pos, balanced_tree=False, compact_nodes=False)
-        return self._tree.query_pairs(2.0 * self.params.radius, output_type="ndarray")
-
     def _resolve_collisions(self, before: np.ndarray) -> None:
         """Relaxation passes push every touching pair apart symmetrically, which lets agents
         slide past each other. In a jam the passes cannot keep up; agents still touching
@@ -259,15 +312,15 @@ class World:
         until no pair touches: a blocked agent simply does not move this tick."""
         if self.n < 2:
             return
+        contacts = self._contacts = _ContactFinder(self)
+        pairs = contacts.all_pairs()
         for _ in range(self.params.collision_passes):
-            pairs = self._touching_pairs()
             if len(pairs) == 0:
                 return
             self._separate_pairs(pairs)
-            self._tree = None
             self._keep_in_bounds()
+            pairs = contacts.pairs_touching(np.unique(pairs))
         for _ in range(REVERT_ROUNDS):
-            pairs = self._touching_pairs()
             if len(pairs) == 0:
                 return
             stuck = np.unique(pairs)
@@ -275,7 +328,14 @@ class World:
             if len(stuck) == 0:
                 return  # the tick started with touching bodies (built by hand); leave them
             self.pos[stuck] = before[stuck]
-            self._tree = None
+            contacts.put_back(stuck)
+            pairs = contacts.pairs_touching(stuck)
+
+    def _contacts_tree_is_current(self) -> bool:
+        """Whether the contact search's last tree was built on the final positions, so it
+        can serve as the tick's shared tree for free."""
+        contacts = self._contacts
+        return contacts is not None and np.array_equal(contacts.built, self.pos)
 
     def _separate_pairs(self, pairs: np.ndarray) -> None:
         i, j = pairs[:, 0], pairs[:, 1]
@@ -313,3 +373,58 @@ class World:
             di[zero] = np.column_stack((np.cos(a), np.sin(a)))
             ri[zero] = 1.0
             self.pos[inside] = (cx, cy) + di * ((cr + (1.0 + PUSH_MARGIN) * r) / ri)[:, None]
+
+
+class _ContactFinder:
+    """Touching pairs, found with one k-d tree over the positions of the tick's first check
+    and then kept incremental: after agents S move, every new contact involves one of S
+    (the others were checked and have not moved), so only S is searched, against the old
+    tree widened by how far any agent has drifted since it was built. Agents put back at
+    their start-of-tick positions are clean among themselves, so their drift is ignored."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        self.reach = 2.0 * world.params.radius
+        self._rebuild()
+
+    def _rebuild(self) -> None:
+        self.built = self.world.pos.copy()
+        self.tree = cKDTree(self.built, balanced_tree=False, compact_nodes=False)
+        self.settled = np.zeros(self.world.n, dtype=bool)
+
+    def all_pairs(self) -> np.ndarray:
+        return self.tree.query_pairs(self.reach, output_type="ndarray")
+
+    def put_back(self, agents: np.ndarray) -> None:
+        self.settled[agents] = True
+
+    def _slack(self) -> float:
+        drift = self.world.pos - self.built
+        drift2 = np.einsum("ij,ij->i", drift, drift)
+        drift2[self.settled] = 0.0
+        return float(np.sqrt(drift2.max()))
+
+    def pairs_touching(self, moved: np.ndarray) -> np.ndarray:
+        """Unique pairs (i < j), at least one of them in `moved`, at most 2 radii apart."""
+        slack = self._slack()
+        if slack > REBUILD_DRIFT * self.reach and not self.settled.any():
+            self._rebuild()
+            slack = 0.0
+        pos = self.world.pos
+        a, b = self._near(moved, self.reach + slack)
+        d = pos[b] - pos[a]
+        touching = (a != b) & (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= self.reach**2)
+        lo, hi = np.minimum(a, b)[touching], np.maximum(a, b)[touching]
+        key = np.unique(lo * self.world.n + hi)
+        return np.column_stack((key // self.world.n, key % self.world.n))
+
+    def _near(self, moved: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """Candidate pairs (moved agent, agent in the tree) within `reach`."""
+        pos = self.world.pos[moved]
+        if len(moved) > SMALL_SEARCH:
+            near = cKDTree(pos).sparse_distance_matrix(self.tree, reach, output_type="ndarray")
+            return moved[near["i"]], near["j"]
+        # Few agents: ball queries skip the dual-tree walk's fixed cost (~0.3 ms).
+        hits = self.tree.query_ball_point(pos, reach, return_sorted=False)
+        counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+        return np.repeat(moved, counts), _flatten(hits, counts)

@@ -11,7 +11,10 @@ import pytest
 from scipy.spatial.distance import pdist
 
 from hitabc.errors import RunError
+from hitabc.runtime import world as world_module
+from hitabc.runtime.primitives import FEATURES
 from hitabc.runtime.reference_primitives import nearest_neighbour_ref, step_motion_ref
+from hitabc.runtime.targets import TargetResolver
 from hitabc.runtime.world import World, WorldParams, wrap_angle
 
 SMALL = WorldParams(width=20.0, height=20.0)
@@ -52,8 +55,9 @@ def test_scatter_avoids_obstacles() -> None:
 
 def test_scatter_refuses_an_impossible_crowd() -> None:
     with pytest.raises(RunError, match="crowded"):
-        World.scatter([200], np.random.default_rng(0), WorldParams(width=8, height=8),
-                      max_rounds=20)
+        World.scatter(
+            [200], np.random.default_rng(0), WorldParams(width=8, height=8), max_rounds=20
+        )
 
 
 def test_turn_is_clipped_to_the_turn_rate() -> None:
@@ -108,8 +112,7 @@ def test_coincident_agents_are_separated() -> None:
 
 
 def test_obstacles_push_agents_out() -> None:
-    w = World.from_arrays([[7.0, 10.0]], heading=[0.0], params=SMALL,
-                          obstacles=[[10.0, 10.0, 2.0]])
+    w = World.from_arrays([[7.0, 10.0]], heading=[0.0], params=SMALL, obstacles=[[10.0, 10.0, 2.0]])
     for _ in range(10):
         w.step_motion(np.full(1, 0.5), np.zeros(1))
         assert math.dist(w.pos[0], (10, 10)) >= 2.0 + SMALL.radius - 1e-9
@@ -128,10 +131,14 @@ def test_step_motion_is_deterministic() -> None:
     np.testing.assert_array_equal(a.heading, b.heading)
 
 
-def test_step_motion_matches_the_reference() -> None:
+@pytest.mark.parametrize("search", ["ball", "dual-tree"])
+def test_step_motion_matches_the_reference(search: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    if search == "dual-tree":
+        monkeypatch.setattr(world_module, "SMALL_SEARCH", 0)
     rng = np.random.default_rng(2)
-    w = World.scatter([40], rng, WorldParams(width=12, height=12),
-                      obstacles=np.array([[6.0, 6.0, 1.0]]))
+    w = World.scatter(
+        [40], rng, WorldParams(width=12, height=12), obstacles=np.array([[6.0, 6.0, 1.0]])
+    )
     ref = copy.deepcopy(w)
     for _ in range(15):
         speed, turn = rng.uniform(-0.6, 0.6, w.n), rng.uniform(-0.4, 0.4, w.n)
@@ -162,3 +169,18 @@ def test_neighbour_ties_go_to_the_lower_index() -> None:
     index, dist = w.neighbours(3)
     assert list(index[0]) == [0, 1, 2]
     np.testing.assert_allclose(dist[0], [0, 2, 2])
+
+
+@pytest.mark.parametrize("n", [0, 1, 2])
+def test_tiny_worlds_step_and_sense(n: int) -> None:
+    w = World.from_arrays([(5.0 + 3 * i, 5.0) for i in range(n)], params=SMALL)
+    w.controller[:] = 0
+    w.group[:] = 0
+    w.step_motion(np.full(n, 0.5), np.zeros(n))
+    nn, _ = w.nearest_neighbour()
+    assert list(nn) == ([1, 0] if n == 2 else [-1] * n)
+    idx = np.arange(n)
+    for scope in ("mine", "parent"):
+        got = TargetResolver(w).resolve({"kind": "closest", "scope": scope, "rank": 2}, idx)
+        assert not got.valid.any()
+    assert FEATURES["Obstacle"](w, idx).shape == (n,)

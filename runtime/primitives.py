@@ -12,7 +12,7 @@ from hitabc.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind, Primitive
 from hitabc.errors import HitabError, RunError
 
 from .targets import Resolved
-from .world import World, wrap_angle
+from .world import CONTACT, World, wrap_angle
 
 #: f(world, idx, *targets) -> (k,) float64
 Feature = Callable[..., np.ndarray]
@@ -63,22 +63,34 @@ def _bearing_of(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
     return np.where(_norm(v) > 0.0, wrap_angle(_direction(v) - heading), 0.0)
 
 
-def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Nearest point of each segment ab to p, and its parameter t in [0, 1] (0 if a == b)."""
+def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float = 0.0
+                        ) -> tuple[np.ndarray, ...]:
+    """Nearest point of each segment ab to p, and its parameter t (0 if a == b), kept at
+    least `clearance` from both ends (the midpoint of a segment shorter than twice that)."""
     ab = b - a
     length2 = np.einsum("ij,ij->i", ab, ab)
     t = np.einsum("ij,ij->i", p - a, ab) / np.where(length2 > 0.0, length2, 1.0)
-    t = np.clip(np.where(length2 > 0.0, t, 0.0), 0.0, 1.0)
+    margin = np.minimum(clearance / np.sqrt(np.where(length2 > 0.0, length2, 1.0)), 0.5)
+    margin = np.where(length2 > 0.0, margin, 0.0)
+    if clearance > 0.0:
+        # Beyond an end, aim as far inside the segment as the agent is outside it, so that
+        # agents gathering behind an endpoint spread along the segment, not onto one point.
+        t = np.where(t > 1.0, 2.0 - t, np.where(t < 0.0, -t, t))
+    t = np.clip(np.where(length2 > 0.0, t, 0.0), margin, 1.0 - margin)
     return a + t[:, None] * ab, t
 
 
-def sense_ahead(world: World, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sense_ahead(world: World, idx: np.ndarray, toward: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The nearest thing in each agent's sensing cone: (distance, bearing in radians, agent
     index, or -1 for an obstacle circle or nothing); distance is inf when nothing is sensed.
     Only the nearest other agent is considered (one shared k-d tree query per tick), at
     centre distance; obstacle circles at surface distance, when their angular extent
     overlaps the cone."""
-    p, h = world.pos[idx], world.heading[idx]
+    # Steering senses around the direction it wants to go (`toward`), not the heading, so
+    # that turning does not change what it avoids (which made blocked agents chatter).
+    p = world.pos[idx]
+    h = world.heading[idx] if toward is None else toward
     reach, cone = world.params.sense_range, world.params.sense_cone
     nn, nd = world.nearest_neighbour()
     j, d = nn[idx], nd[idx]
@@ -196,6 +208,8 @@ def _steer(
     while the heading is within the facing tolerance of it; otherwise turn in place."""
     p = world.params
     error = wrap_angle(desired - world.heading[idx])
+    # Facing exactly away, either way round is right; turn left, in both implementations.
+    error = np.where(np.abs(error) > np.pi - 1e-9, np.pi, error)
     facing = np.abs(error) < p.facing_tolerance
     speed = np.broadcast_to(np.asarray(speed, dtype=np.float64), error.shape)
     return np.where(facing, speed, 0.0), np.clip(error, -p.turn_rate, p.turn_rate)
@@ -216,14 +230,34 @@ def _avoid(
     """Deflect the desired direction away from the nearest thing sensed ahead, when it is
     nearer than the goal and is not one of the agents in `ignore` (the goals themselves).
     The deflection grows linearly from 0 at sense_range to avoid_gain at contact."""
-    dist, bearing, who = sense_ahead(world, idx)
+    dist, bearing, who = sense_ahead(world, idx, desired)
     p = world.params
     act = np.isfinite(dist) & (dist < goal_dist)
     for agents in ignore:
         act &= ~((who >= 0) & (who == agents))
     strength = np.clip(1.0 - dist / p.sense_range, 0.0, 1.0)
     side = np.where(bearing > 0.0, -1.0, 1.0)
-    return np.where(act, desired + side * p.avoid_gain * strength, desired)
+    return _slide(world, idx, np.where(act, desired + side * p.avoid_gain * strength, desired))
+
+
+def _slide(world: World, idx: np.ndarray, desired: np.ndarray) -> np.ndarray:
+    """In contact with its nearest agent, drop the part of the direction that presses on it,
+    so a blocked agent slides around instead of pushing against the collision resolver."""
+    nn, nd = world.nearest_neighbour()
+    j, d = nn[idx], nd[idx]
+    touching = (j >= 0) & (d < CONTACT * world.params.radius) & (d > 0.0)
+    if not np.any(touching):
+        return desired
+    rows = np.flatnonzero(touching)
+    n = (world.pos[j[rows]] - world.pos[idx[rows]]) / d[rows, None]
+    u = np.column_stack((np.cos(desired[rows]), np.sin(desired[rows])))
+    press = np.einsum("ij,ij->i", u, n)
+    t = u - press[:, None] * n
+    flat = np.hypot(t[:, 0], t[:, 1]) < 1e-9
+    slid = np.where(flat, desired[rows] + np.pi / 2.0, np.arctan2(t[:, 1], t[:, 0]))
+    out = desired.copy()
+    out[rows] = np.where(press > 0.0, slid, desired[rows])
+    return out
 
 
 def _stop_unless(
@@ -248,7 +282,7 @@ def _go_to(
     d = _norm(v)
     body = goal_agent >= 0
     touch = np.where(body, 2.0 * p.radius, 0.0)
-    arrive = np.where(body, 3.0 * p.radius, p.radius)
+    arrive = np.where(body, 3.0 * p.radius, p.arrive_tolerance)
     desired = _avoid(world, idx, _direction(v), d, ignore)
     speed, turn = _steer(world, idx, desired, np.minimum(p.speed, np.maximum(d - touch, 0.0)))
     return _stop_unless(ok & (d > arrive), speed, turn)
@@ -364,9 +398,10 @@ def OrbitNeg(
 def MoveToLine(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, y: Resolved
 ) -> tuple[np.ndarray, ...]:
-    goal, t = _closest_on_segment(world.pos[idx], x.pos, y.pos)
+    goal, t = _closest_on_segment(world.pos[idx], x.pos, y.pos, world.params.line_clearance)
     at_body = np.where(t <= 0.0, x.index, np.where(t >= 1.0, y.index, -1))
-    return _go_to(world, idx, goal, at_body, _all_valid(x, y), (x.index, y.index))
+    # The goal keeps clear of the endpoints, so they are obstacles like any other agent.
+    return _go_to(world, idx, goal, at_body, _all_valid(x, y), ())
 
 
 @_builtin_action

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .targets import target_key
-from .world import GOLDEN_ANGLE, PUSH_MARGIN, REVERT_ROUNDS, World
+from .world import CONTACT, GOLDEN_ANGLE, PUSH_MARGIN, REVERT_ROUNDS, World
 
 
 @dataclass(frozen=True)
@@ -100,10 +100,12 @@ def nearest_neighbour_ref(world: World, i: int) -> tuple[int, float]:
     return best, math.sqrt(best_d2)
 
 
-def sense_ahead_ref(world: World, i: int) -> tuple[float, float, int]:
-    """(distance, bearing, agent index or -1): nearest agent or obstacle in the cone."""
+def sense_ahead_ref(world: World, i: int, toward: float | None = None
+                    ) -> tuple[float, float, int]:
+    """(distance, bearing, agent index or -1): nearest agent or obstacle in the cone around
+    the heading, or around the direction `toward` when given."""
     px, py = xy(world, i)
-    h = float(world.heading[i])
+    h = float(world.heading[i]) if toward is None else toward
     reach, cone = world.params.sense_range, world.params.sense_cone
     best = (math.inf, 0.0, -1)
     j, d = nearest_neighbour_ref(world, i)
@@ -131,10 +133,17 @@ def _bearing(vx: float, vy: float, heading: float) -> float:
     return wrap(math.atan2(vy, vx) - heading)
 
 
-def _segment_point(px: float, py: float, a: RefTarget, b: RefTarget) -> tuple[float, ...]:
+def _segment_point(px: float, py: float, a: RefTarget, b: RefTarget,
+                   clearance: float = 0.0) -> tuple[float, ...]:
     abx, aby = b.x - a.x, b.y - a.y
     length2 = abx * abx + aby * aby
-    t = 0.0 if length2 == 0.0 else clip(((px - a.x) * abx + (py - a.y) * aby) / length2, 0, 1)
+    if length2 == 0.0:
+        return a.x, a.y, 0.0
+    margin = min(clearance / math.sqrt(length2), 0.5)
+    t = ((px - a.x) * abx + (py - a.y) * aby) / length2
+    if clearance > 0.0:
+        t = 2.0 - t if t > 1.0 else (-t if t < 0.0 else t)
+    t = clip(t, margin, 1.0 - margin)
     return a.x + t * abx, a.y + t * aby, t
 
 
@@ -179,6 +188,8 @@ def feature_ref(name: str, world: World, i: int, *targets: RefTarget) -> float:
 def _steer(world: World, i: int, desired: float, speed: float) -> tuple[float, float]:
     p = world.params
     error = wrap(desired - float(world.heading[i]))
+    if abs(error) > math.pi - 1e-9:
+        error = math.pi
     moving = speed if abs(error) < p.facing_tolerance else 0.0
     return moving, clip(error, -p.turn_rate, p.turn_rate)
 
@@ -186,13 +197,30 @@ def _steer(world: World, i: int, desired: float, speed: float) -> tuple[float, f
 def _avoid(
     world: World, i: int, desired: float, goal_dist: float, ignore: tuple[int, ...]
 ) -> float:
-    dist, bearing, who = sense_ahead_ref(world, i)
-    if not math.isfinite(dist) or dist >= goal_dist or (who >= 0 and who in ignore):
-        return desired
+    dist, bearing, who = sense_ahead_ref(world, i, desired)
     p = world.params
-    strength = clip(1.0 - dist / p.sense_range, 0.0, 1.0)
-    side = -1.0 if bearing > 0 else 1.0
-    return desired + side * p.avoid_gain * strength
+    if math.isfinite(dist) and dist < goal_dist and not (who >= 0 and who in ignore):
+        strength = clip(1.0 - dist / p.sense_range, 0.0, 1.0)
+        side = -1.0 if bearing > 0 else 1.0
+        desired = desired + side * p.avoid_gain * strength
+    return _slide_ref(world, i, desired)
+
+
+def _slide_ref(world: World, i: int, desired: float) -> float:
+    """In contact with its nearest agent, drop the part of the direction that presses on it."""
+    j, d = nearest_neighbour_ref(world, i)
+    if j < 0 or d >= CONTACT * world.params.radius or d == 0.0:
+        return desired
+    px, py = xy(world, i)
+    nx, ny = (float(world.pos[j, 0]) - px) / d, (float(world.pos[j, 1]) - py) / d
+    dx, dy = math.cos(desired), math.sin(desired)
+    press = dx * nx + dy * ny
+    if press <= 0.0:
+        return desired
+    tx, ty = dx - press * nx, dy - press * ny
+    if math.hypot(tx, ty) < 1e-9:
+        return desired + math.pi / 2.0
+    return math.atan2(ty, tx)
 
 
 def _go_to(
@@ -201,7 +229,7 @@ def _go_to(
     p = world.params
     px, py = xy(world, i)
     d = math.hypot(gx - px, gy - py)
-    touch, arrive = (2 * p.radius, 3 * p.radius) if body >= 0 else (0.0, p.radius)
+    touch, arrive = (2 * p.radius, 3 * p.radius) if body >= 0 else (0.0, p.arrive_tolerance)
     if d <= arrive:
         return 0.0, 0.0
     desired = _avoid(world, i, math.atan2(gy - py, gx - px), d, ignore)
@@ -272,9 +300,9 @@ def _steering_action(name: str, world: World, i: int, *targets: RefTarget) -> tu
         return _steer(world, i, _avoid(world, i, desired, math.inf, (x.index,)), p.speed)
     y = targets[1]
     if name == "MoveToLine":
-        gx, gy, t = _segment_point(px, py, x, y)
+        gx, gy, t = _segment_point(px, py, x, y, world.params.line_clearance)
         body = x.index if t <= 0.0 else (y.index if t >= 1.0 else -1)
-        return _go_to(world, i, gx, gy, body, (x.index, y.index))
+        return _go_to(world, i, gx, gy, body, ())
     if name == "MoveToMidpoint":
         body = x.index if x.index == y.index else -1
         return _go_to(world, i, 0.5 * (x.x + y.x), 0.5 * (x.y + y.y), body, (x.index, y.index))

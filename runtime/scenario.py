@@ -15,6 +15,9 @@ from .world import World, WorldParams
 
 #: Field area per agent at default density (world units squared).
 AREA_PER_AGENT = 16.0
+#: Smallest field side, and field side per agent of one team (a line needs room).
+MIN_SIDE = 100.0
+LINE_ROOM = 8.0
 
 
 @dataclass
@@ -84,14 +87,24 @@ def build_scenario(program: RuntimeProgram, entry_name: str, counts: dict[str, i
         raise RunError("the run has no agents")
     type_names = [a[0] for a in agents]
     n = len(agents)
-    side = max(60.0, math.sqrt(n * (spacing or AREA_PER_AGENT)))
+    # Agents start at the default density in the middle third of the field, the goal at its
+    # centre; the field leaves room on every side for one team's line to stretch out.
+    team = n // max(teams, 1)
+    inner = math.sqrt(n * (spacing or AREA_PER_AGENT))
+    side = max(MIN_SIDE, 3.0 * inner, LINE_ROOM * team)
     base = params or WorldParams()
     params = WorldParams(**{**base.__dict__, "width": side, "height": side})
     markers = {t["name"]: (side / 2, side / 2) for t in program.targets.values()
                if t["kind"] == "marker"}
     types = sorted(set(type_names))
     counts_per_type = [type_names.count(t) for t in types]
-    world = World.scatter(counts_per_type, rng, params, markers=markers)
+    start = max(side / 3.0, inner)
+    world = World.scatter(counts_per_type, rng, WorldParams(**{**base.__dict__, "width": start,
+                                                               "height": start}))
+    world.pos += (side - start) / 2.0
+    world.params = params
+    world.markers = dict(markers)
+    world.invalidate()
     # scatter orders agents by type; map our (type, controller, group) rows onto that order
     order = sorted(range(n), key=lambda i: (types.index(type_names[i]), i))
     world.controller[:] = [agents[i][1] for i in order]

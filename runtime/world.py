@@ -32,6 +32,11 @@ SMALL_SEARCH = 256
 PUSH_MARGIN = 0.02
 
 
+#: Centre distance, in radii, within which a steering agent slides along its nearest agent
+#: instead of pressing into it.
+CONTACT = 2.2
+
+
 @dataclass(frozen=True)
 class WorldParams:
     """Physical constants of the world. Angles are stored in radians."""
@@ -42,9 +47,14 @@ class WorldParams:
     turn_rate: float = math.radians(15.0)
     radius: float = 0.5
     sense_range: float = 3.0
-    sense_cone: float = math.radians(30.0)
+    sense_cone: float = math.radians(45.0)
     #: Largest deflection, at contact, that avoidance adds to a steering direction.
-    avoid_gain: float = math.radians(45.0)
+    avoid_gain: float = math.radians(90.0)
+    #: A steering action toward a point (not an agent's body) stops this close to it.
+    arrive_tolerance: float = 0.1
+    #: MoveToLine keeps its goal this far from both ends of the segment (a body diameter),
+    #: so agents gather between the endpoint agents rather than against them.
+    line_clearance: float = 1.0
     #: Steering moves at full speed only while the heading error is below this.
     facing_tolerance: float = math.radians(45.0)
     #: Relaxation passes of the collision resolver per tick (it stops early when clean).

@@ -13,7 +13,6 @@ from typing import Any
 import numpy as np
 import pytest
 from conftest import CORPUS, ROOT, run_cli
-from hitabc.runtime.learn import predictor_from_slot
 
 from hitabc import cli as cli_module
 from hitabc.demos import Sample, SampleKind, write_demo_csv
@@ -21,6 +20,7 @@ from hitabc.errors import DemoError, UsageError
 from hitabc.explain import explain, input_text, transition_edges
 from hitabc.library import dumps, load_library, parse_library, save_library
 from hitabc.pipeline import library_from
+from hitabc.runtime.learn import predictor_from_slot
 from hitabc.train import train_library, untrained_states
 
 COLUMN = ROOT / "specs" / "formations" / "column.hitab"
@@ -299,7 +299,7 @@ def test_train_command_from_a_spec(tmp_path: Path, demos: Path) -> None:
     result = run_cli("train", str(COLUMN), "--demos", str(demos), "-o", str(out))
     assert result.exit_code == 0, result.stderr
     assert "GotoAvoid: " in result.stdout and "AlignFront: " in result.stdout
-    assert "warning: no samples for 11 behavior(s)" in result.stderr
+    assert "warning: no samples for 12 behavior(s)" in result.stderr
     assert load_library(out)["kind"] == "trained"
     result = run_cli("explain", str(out), "--behavior", "GotoAvoid")
     assert result.exit_code == 0 and "if DistanceTo(X) <= " in result.stdout

@@ -103,6 +103,35 @@ def run(library: str, behavior: str, agents: str, teams: int, steps: int, seed: 
                if math.isfinite(rate) else f"{behavior}: {status} after {result.steps} ticks")
     for line in _summary_lines(engine):
         click.echo(line)
+    for line in _formation_lines(behavior, engine):
+        click.echo(line)
+
+
+def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
+    """Formation metrics (docs/metrics.md) when the behavior is one of the line formations."""
+    import numpy as np
+
+    from .runtime.metrics import FORMATIONS, Thresholds, formation_metrics
+
+    angle = next((a for e, a in FORMATIONS.values() if e == behavior), None)
+    w = engine.world
+    if angle is None or len(engine.ctl_parent) != 1 or not w.markers:
+        return []
+    heads, tails = np.flatnonzero(w.group == 0), np.flatnonzero(w.group == 1)
+    if len(heads) != 1 or len(tails) != 1:
+        return []
+    m = formation_metrics(w.pos, w.heading, int(heads[0]), int(tails[0]),
+                          next(iter(w.markers.values())), angle)
+    t = Thresholds()
+    verdict = "formed" if m.ok(t) else "not formed"
+    return [f"formation: {verdict}",
+            f"  head facing goal   {m.head_facing_deg:7.2f} deg  (<= {t.head_facing_deg})",
+            f"  line deviation     {m.line_deviation:7.2f}      (<= {t.line_deviation})",
+            f"  line angle error   {m.line_angle_deg:7.2f} deg  (<= {t.line_angle_deg})",
+            f"  spacing CV         {m.spacing_cv:7.2f}      (<= {t.spacing_cv})",
+            f"  smallest gap       {m.min_gap:7.2f}      (>= {t.min_gap})",
+            f"  orientation spread {m.orientation_deg:7.2f} deg  (<= {t.orientation_deg})",
+            f"  tail at the end    {'yes' if m.tail_at_end else 'no':>7}"]
 
 
 @cli.command()
@@ -191,7 +220,7 @@ def evaluate(library: str, formations: str, mids: list[int], seeds: int, first_s
     from .runtime.evaluate import RUN_COLUMNS, EvalPlan, markdown_table, plot_summary, summarise
     from .runtime.evaluate import evaluate as run_eval
 
-    lib = library_from(library)
+    lib = library_from(library, load_catalog(()))
     plan = EvalPlan([f.strip() for f in formations.split(",") if f.strip()], mids, seeds,
                     first_seed, steps, jobs, scheduler)
     total = len(plan.job_list())

@@ -183,13 +183,15 @@ def DistanceBetween(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> 
 def RelativeDirection(
     world: World, idx: np.ndarray, a: Resolved, b: Resolved, c: Resolved
 ) -> np.ndarray:
-    # atan2(|u x v|, u . v) stays accurate near 0 and 180 degrees, unlike acos of a cosine.
+    # atan2(u x v, u . v) stays accurate near 0 and 180 degrees, unlike acos of a cosine.
     u, v = b.pos - a.pos, c.pos - a.pos
-    cross = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
     dot = np.einsum("ij,ij->i", u, v)
     # A zero vector has no direction; without the guard atan2 would read the sign of a 0.0.
     defined = (_norm(u) > 0.0) & (_norm(v) > 0.0)
-    return np.where(_all_valid(a, b, c) & defined, np.degrees(np.arctan2(cross, dot)), 0.0)
+    angle = np.degrees(np.arctan2(cross, dot))
+    angle = np.where(angle <= -180.0, 180.0, angle)  # the range is (-180, 180]
+    return np.where(_all_valid(a, b, c) & defined, angle, 0.0)
 
 
 @_builtin_feature

@@ -176,7 +176,8 @@ def feature_ref(name: str, world: World, i: int, *targets: RefTarget) -> float:
         ux, uy, vx, vy = b.x - a.x, b.y - a.y, c.x - a.x, c.y - a.y
         if math.hypot(ux, uy) == 0.0 or math.hypot(vx, vy) == 0.0:
             return 0.0
-        return math.degrees(math.atan2(abs(ux * vy - uy * vx), ux * vx + uy * vy))
+        angle = math.degrees(math.atan2(ux * vy - uy * vx, ux * vx + uy * vy))
+        return 180.0 if angle <= -180.0 else angle
     if name == "Obstacle":
         return 1.0 if math.isfinite(sense_ahead_ref(world, i)[0]) else 0.0
     raise KeyError(name)

@@ -382,6 +382,8 @@ def test_relative_direction() -> None:
         )
 
     assert rd((5, 5), (1, 5), (9, 5)) == pytest.approx(180.0)
+    assert rd((0, 0), (1, 0), (0, 1)) == pytest.approx(90.0)  # signed: counter-clockwise +
+    assert rd((0, 0), (1, 0), (0, -1)) == pytest.approx(-90.0)
     assert rd((5, 5), (9, 5), (5, 9)) == pytest.approx(90.0)
     assert rd((5, 5), (9, 5), (12, 5)) == pytest.approx(0.0, abs=1e-12)
     assert rd((5, 5), (5, 5), (12, 5)) == 0.0

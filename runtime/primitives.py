@@ -63,6 +63,11 @@ def _bearing_of(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
     return np.where(_norm(v) > 0.0, wrap_angle(_direction(v) - heading), 0.0)
 
 
+#: MoveToLine aims at least this fraction of the segment away from either end, so arriving
+#: agents gather in its middle (space the endpoint agents then widen) instead of around them.
+LINE_END_FRACTION = 0.25
+
+
 def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float = 0.0
                         ) -> tuple[np.ndarray, ...]:
     """Nearest point of each segment ab to p, and its parameter t (0 if a == b), kept at
@@ -71,6 +76,7 @@ def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: 
     length2 = np.einsum("ij,ij->i", ab, ab)
     t = np.einsum("ij,ij->i", p - a, ab) / np.where(length2 > 0.0, length2, 1.0)
     margin = np.minimum(clearance / np.sqrt(np.where(length2 > 0.0, length2, 1.0)), 0.5)
+    margin = np.maximum(margin, LINE_END_FRACTION) if clearance > 0.0 else margin
     margin = np.where(length2 > 0.0, margin, 0.0)
     if clearance > 0.0:
         # Beyond an end, aim as far inside the segment as the agent is outside it, so that
@@ -275,6 +281,7 @@ def _go_to(
     goal_agent: np.ndarray,
     ok: np.ndarray,
     ignore: Sequence[np.ndarray],
+    avoid: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Steer to a goal point with avoidance; stop within `radius` of it. When the goal is an
     agent's body (goal_agent >= 0), stop at 3 * radius instead: bodies cannot overlap, and
@@ -285,7 +292,7 @@ def _go_to(
     body = goal_agent >= 0
     touch = np.where(body, 2.0 * p.radius, 0.0)
     arrive = np.where(body, 3.0 * p.radius, p.arrive_tolerance)
-    desired = _avoid(world, idx, _direction(v), d, ignore)
+    desired = _avoid(world, idx, _direction(v), d, ignore) if avoid else _direction(v)
     speed, turn = _steer(world, idx, desired, np.minimum(p.speed, np.maximum(d - touch, 0.0)))
     return _stop_unless(ok & (d > arrive), speed, turn)
 
@@ -368,6 +375,14 @@ def MoveToward(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
 ) -> tuple[np.ndarray, ...]:
     return _go_to(world, idx, x.pos, x.index, x.valid, (x.index,))
+
+
+@_builtin_action
+def Approach(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
+) -> tuple[np.ndarray, ...]:
+    # Straight at X, like MoveAway the other way: the line an agent keeps to stays straight.
+    return _go_to(world, idx, x.pos, x.index, x.valid, (x.index,), avoid=False)
 
 
 @_builtin_action

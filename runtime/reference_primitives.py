@@ -8,8 +8,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from .primitives import LINE_END_FRACTION
 from .targets import target_key
-from .world import CONTACT, GOLDEN_ANGLE, PUSH_MARGIN, REVERT_ROUNDS, World
+from .world import CONTACT, GOLDEN_ANGLE, PUSH_MARGIN, REVERT_ROUNDS, TIE_DECIMALS, World
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,7 @@ def closest_ref(world: World, i: int, scope: str, group: int, rank: int) -> int:
             continue
         if scope == "group" and int(world.group[j]) != group:
             continue
-        candidates.append((_squared_distance(world, i, j), j))
+        candidates.append((_tie(_squared_distance(world, i, j)), j))
     candidates.sort()
     return candidates[rank - 1][1] if len(candidates) >= rank else -1
 
@@ -90,12 +91,17 @@ def resolve_ref(world: World, expr: Mapping[str, Any], i: int) -> RefTarget:
     return _agent_target(world, i, closest_ref(world, i, key[1], key[2], key[3]))
 
 
+def _tie(d2: float) -> float:
+    """A squared distance as ranked: its distance rounded like World's tie_key."""
+    return round(math.sqrt(d2), TIE_DECIMALS)
+
+
 def nearest_neighbour_ref(world: World, i: int) -> tuple[int, float]:
     best, best_d2 = -1, math.inf
     for j in range(world.n):
         if j != i:
             d2 = _squared_distance(world, i, j)
-            if d2 < best_d2:
+            if best < 0 or _tie(d2) < _tie(best_d2):
                 best, best_d2 = j, d2
     return best, math.sqrt(best_d2)
 
@@ -140,6 +146,8 @@ def _segment_point(px: float, py: float, a: RefTarget, b: RefTarget,
     if length2 == 0.0:
         return a.x, a.y, 0.0
     margin = min(clearance / math.sqrt(length2), 0.5)
+    if clearance > 0.0:
+        margin = max(margin, LINE_END_FRACTION)
     t = ((px - a.x) * abx + (py - a.y) * aby) / length2
     if clearance > 0.0:
         t = 2.0 - t if t > 1.0 else (-t if t < 0.0 else t)
@@ -225,7 +233,8 @@ def _slide_ref(world: World, i: int, desired: float) -> float:
 
 
 def _go_to(
-    world: World, i: int, gx: float, gy: float, body: int, ignore: tuple[int, ...]
+    world: World, i: int, gx: float, gy: float, body: int, ignore: tuple[int, ...],
+    avoid: bool = True,
 ) -> tuple[float, float]:
     p = world.params
     px, py = xy(world, i)
@@ -233,7 +242,9 @@ def _go_to(
     touch, arrive = (2 * p.radius, 3 * p.radius) if body >= 0 else (0.0, p.arrive_tolerance)
     if d <= arrive:
         return 0.0, 0.0
-    desired = _avoid(world, i, math.atan2(gy - py, gx - px), d, ignore)
+    desired = math.atan2(gy - py, gx - px)
+    if avoid:
+        desired = _avoid(world, i, desired, d, ignore)
     return _steer(world, i, desired, min(p.speed, max(d - touch, 0.0)))
 
 
@@ -295,6 +306,8 @@ def _steering_action(name: str, world: World, i: int, *targets: RefTarget) -> tu
         return 0.0, clip(wrap(x.heading - h), -p.turn_rate, p.turn_rate)
     if name == "MoveToward":
         return _go_to(world, i, x.x, x.y, x.index, (x.index,))
+    if name == "Approach":
+        return _go_to(world, i, x.x, x.y, x.index, (x.index,), avoid=False)
     if name == "MoveAway":
         vx, vy = px - x.x, py - x.y
         desired = math.atan2(vy, vx) if math.hypot(vx, vy) > 0 else h
@@ -317,6 +330,7 @@ def step_motion_ref(world: World, speeds: list[float], turns: list[float]) -> No
     """World.step_motion, one agent and one pair at a time."""
     p = world.params
     before = [xy(world, i) for i in range(world.n)]
+    moving = [clip(float(speeds[i]), -p.speed, p.speed) != 0.0 for i in range(world.n)]
     for i in range(world.n):
         turn = clip(float(turns[i]), -p.turn_rate, p.turn_rate)
         speed = clip(float(speeds[i]), -p.speed, p.speed)
@@ -330,7 +344,7 @@ def step_motion_ref(world: World, speeds: list[float], turns: list[float]) -> No
     for _ in range(p.collision_passes):
         if not pairs:
             return
-        _separate_ref(world, pairs)
+        _separate_ref(world, pairs, moving)
         _keep_in_bounds_ref(world)
         pairs = _touching_ref(world)
     for _ in range(REVERT_ROUNDS):
@@ -352,7 +366,7 @@ def _touching_ref(world: World) -> list[tuple[int, int]]:
     ]
 
 
-def _separate_ref(world: World, pairs: list[tuple[int, int]]) -> None:
+def _separate_ref(world: World, pairs: list[tuple[int, int]], moving: list[bool]) -> None:
     gap = (2 + PUSH_MARGIN) * world.params.radius
     delta = [[0.0, 0.0] for _ in range(world.n)]
     for i, j in pairs:
@@ -363,10 +377,10 @@ def _separate_ref(world: World, pairs: list[tuple[int, int]]) -> None:
             dx, dy, dist, overlap = math.cos(i * GOLDEN_ANGLE), math.sin(i * GOLDEN_ANGLE), 1.0, gap
         else:
             overlap = gap - dist
-        half = overlap / 2
+        share_i = 0.5 if moving[i] == moving[j] else (1.0 if moving[i] else 0.0)
         for k, v in ((0, dx), (1, dy)):
-            delta[i][k] -= v * half / dist
-            delta[j][k] += v * half / dist
+            delta[i][k] -= v * overlap * share_i / dist
+            delta[j][k] += v * overlap * (1.0 - share_i) / dist
     for i in range(world.n):
         world.pos[i, 0] += delta[i][0]
         world.pos[i, 1] += delta[i][1]

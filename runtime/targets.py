@@ -13,7 +13,7 @@ from scipy.spatial import cKDTree
 
 from hitabc.errors import LibraryError
 
-from .world import World, nearest_by_index
+from .world import World, nearest_by_index, tie_key
 
 #: Smallest separation of hierarchy keys along the k-d tree's third axis.
 BIG_MIN = 1e6
@@ -262,7 +262,7 @@ class _ScopeAnswer:
         keep = cand != q[row]
         row, cand = row[keep], cand[keep]
         d = pos[cand] - pos[q[row]]
-        order = np.lexsort((cand, d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1], row))
+        order = np.lexsort((cand, tie_key(np.hypot(d[:, 0], d[:, 1])), row))
         row, cand = row[order], cand[order]
         counts = np.bincount(row, minlength=len(q))
         place = np.arange(len(row)) - np.repeat(np.cumsum(counts) - counts, counts)

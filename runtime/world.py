@@ -13,6 +13,9 @@ from scipy.spatial import cKDTree
 
 from hitabc.errors import RunError
 
+#: Distances are ranked after rounding to this many decimals (see tie_key).
+TIE_DECIMALS = 9
+
 #: Golden angle: spreads the push-apart directions of exactly coincident bodies.
 GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 
@@ -61,6 +64,12 @@ class WorldParams:
     collision_passes: int = 1
 
 
+def push_share(moving_i: np.ndarray, moving_j: np.ndarray) -> np.ndarray:
+    """The part of a touching pair's overlap that agent i is pushed back (j takes the rest):
+    all of it for a mover against a standing agent, half when both move or neither does."""
+    return np.where(moving_i == moving_j, 0.5, np.where(moving_i, 1.0, 0.0))
+
+
 def wrap_angle(a: np.ndarray) -> np.ndarray:
     """Wrap radians into (-pi, pi]."""
     return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
@@ -79,10 +88,11 @@ def nearest_by_index(
     dist, index = tree.query(points, k=kq, distance_upper_bound=bound, workers=workers)
     index, dist = _sort_ties(index.reshape(m, kq), dist.reshape(m, kq))
     if kq > k:
-        tied = np.flatnonzero(np.isfinite(dist[:, k]) & (dist[:, k] == dist[:, k - 1]))
+        key = tie_key(dist)
+        tied = np.flatnonzero(np.isfinite(dist[:, k]) & (key[:, k] == key[:, k - 1]))
         if len(tied):
             index[tied, :k], dist[tied, :k] = _redo_tied_rows(
-                tree, points[tied], dist[tied, k - 1], k
+                tree, points[tied], dist[tied, k - 1] + 10.0 ** -TIE_DECIMALS, k
             )
         index, dist = index[:, :k], dist[:, :k]
     if kq < k:
@@ -91,11 +101,19 @@ def nearest_by_index(
     return np.where(index < tree.n, index, -1), dist
 
 
+def tie_key(dist: np.ndarray) -> np.ndarray:
+    """Distances as compared for ranking: rounded to TIE_DECIMALS, so that two distances
+    equal but for floating-point noise count as a tie, broken by the lower index (the
+    reference implementation rounds the same way)."""
+    return np.round(dist, TIE_DECIMALS)
+
+
 def _sort_ties(index: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Reorder rows already sorted by distance so that equal distances go by lower index."""
-    if dist.shape[1] < 2 or not np.any(dist[:, 1:] == dist[:, :-1]):
+    key = tie_key(dist)
+    if dist.shape[1] < 2 or not np.any(key[:, 1:] == key[:, :-1]):
         return index, dist
-    order = np.lexsort((index, dist), axis=-1)
+    order = np.lexsort((index, key), axis=-1)
     return np.take_along_axis(index, order, axis=1), np.take_along_axis(dist, order, axis=1)
 
 
@@ -108,7 +126,7 @@ def _redo_tied_rows(
     row = np.repeat(np.arange(len(points)), counts)
     cand = _flatten(hits, counts)
     d = np.sqrt(np.sum((tree.data[cand] - points[row]) ** 2, axis=1))
-    order = np.lexsort((cand, d, row))
+    order = np.lexsort((cand, tie_key(d), row))
     row, cand, d = row[order], cand[order], d[order]
     place = np.arange(len(row)) - np.repeat(np.cumsum(counts) - counts, counts)
     keep = place < k
@@ -150,6 +168,9 @@ class World:
     _knn: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False)
     _knn_k: int = field(default=2, init=False, repr=False)
     _contacts: _ContactFinder | None = field(default=None, init=False, repr=False)
+    #: Which agents were commanded to move this tick (collisions push them, not the others).
+    _moving: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), init=False,
+                                repr=False)
 
     # -- construction -------------------------------------------------------------------
 
@@ -296,6 +317,7 @@ class World:
         turn = np.clip(np.asarray(turn_cmd, dtype=np.float64), -p.turn_rate, p.turn_rate)
         speed = np.clip(np.asarray(speed_cmd, dtype=np.float64), -p.speed, p.speed)
         before = self.pos.copy()
+        self._moving = speed != 0.0
         # In place, so arrays handed out earlier (world.pos) stay this world's arrays.
         self.heading[:] = wrap_angle(self.heading + turn)
         self.pos += speed[:, None] * np.column_stack((np.cos(self.heading), np.sin(self.heading)))
@@ -357,14 +379,17 @@ class World:
             d[coincident] = np.column_stack((np.cos(a), np.sin(a)))
             dist[coincident] = 1.0
         gap = (2.0 + PUSH_MARGIN) * self.params.radius
-        half = (gap - np.where(coincident, 0.0, dist)) / 2.0
-        push = d * (half / dist)[:, None]
+        overlap = gap - np.where(coincident, 0.0, dist)
+        # An agent standing still holds its ground (robots brake): a mover that runs into it
+        # is moved back the whole way; two movers, or two standing agents, share the push.
+        share_i = push_share(self._moving[i], self._moving[j])
+        push = d * (overlap / dist)[:, None]
         n = self.n
         for axis in (0, 1):
             # bincount is the fast, deterministic scatter-add (same as np.add.at).
-            self.pos[:, axis] += np.bincount(j, push[:, axis], minlength=n) - np.bincount(
-                i, push[:, axis], minlength=n
-            )
+            self.pos[:, axis] += np.bincount(
+                j, push[:, axis] * (1.0 - share_i), minlength=n
+            ) - np.bincount(i, push[:, axis] * share_i, minlength=n)
 
     def _push_out_of_obstacles(self) -> None:
         """Agents inside an obstacle circle move radially onto its rim (O(N * M))."""

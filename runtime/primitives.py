@@ -63,26 +63,31 @@ def _bearing_of(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
     return np.where(_norm(v) > 0.0, wrap_angle(_direction(v) - heading), 0.0)
 
 
-#: MoveToLine aims at least this fraction of the segment away from either end, so arriving
-#: agents gather in its middle (space the endpoint agents then widen) instead of around them.
-LINE_END_FRACTION = 0.25
-
-
-def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float = 0.0
+def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray
                         ) -> tuple[np.ndarray, ...]:
-    """Nearest point of each segment ab to p, and its parameter t (0 if a == b), kept at
-    least `clearance` from both ends (the midpoint of a segment shorter than twice that)."""
+    """Nearest point of each segment ab to p, and its parameter t in [0, 1] (0 if a == b)."""
     ab = b - a
     length2 = np.einsum("ij,ij->i", ab, ab)
     t = np.einsum("ij,ij->i", p - a, ab) / np.where(length2 > 0.0, length2, 1.0)
-    margin = np.minimum(clearance / np.sqrt(np.where(length2 > 0.0, length2, 1.0)), 0.5)
-    margin = np.maximum(margin, LINE_END_FRACTION) if clearance > 0.0 else margin
-    margin = np.where(length2 > 0.0, margin, 0.0)
-    if clearance > 0.0:
-        # Beyond an end, aim as far inside the segment as the agent is outside it, so that
-        # agents gathering behind an endpoint spread along the segment, not onto one point.
-        t = np.where(t > 1.0, 2.0 - t, np.where(t < 0.0, -t, t))
-    t = np.clip(np.where(length2 > 0.0, t, 0.0), margin, 1.0 - margin)
+    t = np.clip(np.where(length2 > 0.0, t, 0.0), 0.0, 1.0)
+    return a + t[:, None] * ab, t
+
+
+def _line_goal(p: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """MoveToLine's goal on segment ab: in the half toward a, at least `clearance` from a.
+    The agent's projection is folded into that half (beyond b, or past the middle, it is
+    mirrored), so agents arriving together spread along it instead of meeting at a point,
+    and they gather near a, where the agent at a (a Tail making space) feels them."""
+    ab = b - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    safe = np.where(length2 > 0.0, length2, 1.0)
+    t = np.einsum("ij,ij->i", p - a, ab) / safe
+    t = np.abs(t)  # behind a: mirror
+    t = np.where(t > 1.0, 2.0 - t, t)  # behind b: mirror
+    t = np.where(t > 0.5, 1.0 - t, t)  # the half toward b: mirror
+    lo = np.minimum(clearance / np.sqrt(safe), 0.5)
+    t = np.where(length2 > 0.0, np.clip(t, lo, 0.5), 0.0)
     return a + t[:, None] * ab, t
 
 
@@ -416,8 +421,8 @@ def OrbitNeg(
 def MoveToLine(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, y: Resolved
 ) -> tuple[np.ndarray, ...]:
-    goal, t = _closest_on_segment(world.pos[idx], x.pos, y.pos, world.params.line_clearance)
-    at_body = np.where(t <= 0.0, x.index, np.where(t >= 1.0, y.index, -1))
+    goal, t = _line_goal(world.pos[idx], x.pos, y.pos, world.params.line_clearance)
+    at_body = np.where(t <= 0.0, x.index, -1)
     # The goal keeps clear of the endpoints, so they are obstacles like any other agent.
     return _go_to(world, idx, goal, at_body, _all_valid(x, y), ())
 

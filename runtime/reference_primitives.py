@@ -8,7 +8,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .primitives import LINE_END_FRACTION
 from .targets import target_key
 from .world import CONTACT, GOLDEN_ANGLE, PUSH_MARGIN, REVERT_ROUNDS, TIE_DECIMALS, World
 
@@ -139,19 +138,26 @@ def _bearing(vx: float, vy: float, heading: float) -> float:
     return wrap(math.atan2(vy, vx) - heading)
 
 
-def _segment_point(px: float, py: float, a: RefTarget, b: RefTarget,
-                   clearance: float = 0.0) -> tuple[float, ...]:
+def _segment_point(px: float, py: float, a: RefTarget, b: RefTarget) -> tuple[float, ...]:
+    abx, aby = b.x - a.x, b.y - a.y
+    length2 = abx * abx + aby * aby
+    t = 0.0 if length2 == 0.0 else clip(((px - a.x) * abx + (py - a.y) * aby) / length2, 0, 1)
+    return a.x + t * abx, a.y + t * aby, t
+
+
+def _line_goal_ref(px: float, py: float, a: RefTarget, b: RefTarget,
+                   clearance: float) -> tuple[float, ...]:
+    """primitives._line_goal for one agent: fold the projection into the half toward a."""
     abx, aby = b.x - a.x, b.y - a.y
     length2 = abx * abx + aby * aby
     if length2 == 0.0:
         return a.x, a.y, 0.0
-    margin = min(clearance / math.sqrt(length2), 0.5)
-    if clearance > 0.0:
-        margin = max(margin, LINE_END_FRACTION)
-    t = ((px - a.x) * abx + (py - a.y) * aby) / length2
-    if clearance > 0.0:
-        t = 2.0 - t if t > 1.0 else (-t if t < 0.0 else t)
-    t = clip(t, margin, 1.0 - margin)
+    t = abs(((px - a.x) * abx + (py - a.y) * aby) / length2)
+    if t > 1.0:
+        t = 2.0 - t
+    if t > 0.5:
+        t = 1.0 - t
+    t = clip(t, min(clearance / math.sqrt(length2), 0.5), 0.5)
     return a.x + t * abx, a.y + t * aby, t
 
 
@@ -314,8 +320,8 @@ def _steering_action(name: str, world: World, i: int, *targets: RefTarget) -> tu
         return _steer(world, i, desired, p.speed)
     y = targets[1]
     if name == "MoveToLine":
-        gx, gy, t = _segment_point(px, py, x, y, world.params.line_clearance)
-        body = x.index if t <= 0.0 else (y.index if t >= 1.0 else -1)
+        gx, gy, t = _line_goal_ref(px, py, x, y, world.params.line_clearance)
+        body = x.index if t <= 0.0 else -1
         return _go_to(world, i, gx, gy, body, ())
     if name == "MoveToMidpoint":
         body = x.index if x.index == y.index else -1

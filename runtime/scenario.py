@@ -18,6 +18,8 @@ AREA_PER_AGENT = 16.0
 #: Smallest field side, and field side per agent of one team (a line needs room).
 MIN_SIDE = 100.0
 LINE_ROOM = 8.0
+#: Smallest side of the square the agents start in.
+MIN_START = 33.0
 
 
 @dataclass
@@ -98,7 +100,7 @@ def build_scenario(program: RuntimeProgram, entry_name: str, counts: dict[str, i
                if t["kind"] == "marker"}
     types = sorted(set(type_names))
     counts_per_type = [type_names.count(t) for t in types]
-    start = max(side / 3.0, inner)
+    start = max(MIN_START, inner)
     world = World.scatter(counts_per_type, rng, WorldParams(**{**base.__dict__, "width": start,
                                                                "height": start}))
     world.pos += (side - start) / 2.0

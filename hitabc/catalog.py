@@ -49,7 +49,7 @@ BUILTIN_PRIMITIVES: tuple[PrimitiveSpec, ...] = (
     _atomic("AlignWith", ("X",), "Turn in place toward X's heading."),
     _atomic("MoveToward", ("X",), "Steer toward X and move, avoiding agents ahead."),
     _atomic("Approach", ("X",), "Steer straight toward X and move, without avoidance."),
-    _atomic("MoveAway", ("X",), "Steer straight away from X and move, without avoidance."),
+    _atomic("MoveAway", ("X",), "Steer directly away from X and move, avoiding agents ahead."),
     _atomic(
         "Orbit",
         ("X",),

@@ -397,8 +397,7 @@ def MoveAway(
     v = world.pos[idx] - x.pos
     # Standing on X there is no "away": keep the current heading.
     desired = np.where(_norm(v) > 0.0, _direction(v), world.heading[idx])
-    # Straight away, without steering around others: a Tail backing off keeps the line's
-    # direction (collisions still keep bodies apart).
+    desired = _avoid(world, idx, desired, np.inf, (x.index,))
     speed, turn = _steer(world, idx, desired, world.params.speed)
     return _stop_unless(x.valid, speed, turn)
 

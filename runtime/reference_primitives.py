@@ -317,7 +317,7 @@ def _steering_action(name: str, world: World, i: int, *targets: RefTarget) -> tu
     if name == "MoveAway":
         vx, vy = px - x.x, py - x.y
         desired = math.atan2(vy, vx) if math.hypot(vx, vy) > 0 else h
-        return _steer(world, i, desired, p.speed)
+        return _steer(world, i, _avoid(world, i, desired, math.inf, (x.index,)), p.speed)
     y = targets[1]
     if name == "MoveToLine":
         gx, gy, t = _line_goal_ref(px, py, x, y, world.params.line_clearance)

@@ -383,7 +383,9 @@ def _separate_ref(world: World, pairs: list[tuple[int, int]], moving: list[bool]
             dx, dy, dist, overlap = math.cos(i * GOLDEN_ANGLE), math.sin(i * GOLDEN_ANGLE), 1.0, gap
         else:
             overlap = gap - dist
-        share_i = 0.5 if moving[i] == moving[j] else (1.0 if moving[i] else 0.0)
+        share_i = 0.5
+        if world.params.hold_ground and moving[i] != moving[j]:
+            share_i = 1.0 if moving[i] else 0.0
         for k, v in ((0, dx), (1, dy)):
             delta[i][k] -= v * overlap * share_i / dist
             delta[j][k] += v * overlap * (1.0 - share_i) / dist

@@ -53,6 +53,8 @@ class WorldParams:
     sense_cone: float = math.radians(45.0)
     #: Largest deflection, at contact, that avoidance adds to a steering direction.
     avoid_gain: float = math.radians(90.0)
+    #: Agents standing still are not pushed by agents moving into them (robots brake).
+    hold_ground: bool = True
     #: A steering action toward a point (not an agent's body) stops this close to it.
     arrive_tolerance: float = 0.1
     #: MoveToLine keeps its goal this far from both ends of the segment (a body diameter),
@@ -382,7 +384,10 @@ class World:
         overlap = gap - np.where(coincident, 0.0, dist)
         # An agent standing still holds its ground (robots brake): a mover that runs into it
         # is moved back the whole way; two movers, or two standing agents, share the push.
-        share_i = push_share(self._moving[i], self._moving[j])
+        if self.params.hold_ground:
+            share_i = push_share(self._moving[i], self._moving[j])
+        else:
+            share_i = np.full(len(i), 0.5)
         push = d * (overlap / dist)[:, None]
         n = self.n
         for axis in (0, 1):

@@ -2,7 +2,9 @@
 learned transitions, bound aliases, Line controllers with joint behaviors and group features,
 a controller of controllers on top), timed end to end from the file on disk through parse,
 validate and compile. The same text is also parsed by two naive baselines in the same run:
-Lark's Earley parser, and LALR parse-then-transform (a tree first, then the AST).
+Lark's Earley parser, and LALR parse-then-transform (a tree first, then the AST). Both build
+the same AST as ours, except that Earley's dynamic lexer reads the keyword `all` of a group
+feature's scope as a group name.
 
     .venv/bin/python benchmarks/compile_bench.py [--lines 10000] [--repeat 3] [--no-earley]
 
@@ -12,6 +14,7 @@ The last line is `compile_10k_lines_s=<best of the repeats>`.
 from __future__ import annotations
 
 import argparse
+import gc
 import statistics
 import sys
 import tempfile
@@ -23,6 +26,7 @@ from lark import Lark
 
 from hitabc.check import check
 from hitabc.compile import compile_program
+from hitabc.model import load_program, validate
 from hitabc.syntax import grammar_text
 from hitabc.syntax.parser import _Builder
 
@@ -129,6 +133,22 @@ def synthetic_spec(lines: int) -> str:
     return "".join(parts)
 
 
+def phases(path: str) -> tuple[float, float, float]:
+    """Seconds spent reading+parsing, validating and compiling, one run (with the garbage
+    collector paused for the first two, as hitabc.check.check does)."""
+    gc.disable()
+    try:
+        t0 = time.perf_counter()
+        program, _, _ = load_program([path])
+        t1 = time.perf_counter()
+        validate(program)
+        t2 = time.perf_counter()
+    finally:
+        gc.enable()
+    compile_program(program)
+    return t1 - t0, t2 - t1, time.perf_counter() - t2
+
+
 def end_to_end(path: str) -> dict:
     result = check([path])
     if not result.ok:
@@ -136,24 +156,25 @@ def end_to_end(path: str) -> dict:
     return compile_program(result.program)
 
 
-def earley(text: str) -> object:
-    parser = Lark(grammar_text(), parser="earley", propagate_positions=True,
-                  maybe_placeholders=True)
-    return _Builder("<bench>").transform(parser.parse(text))
+def two_phase(parser: Lark) -> Callable[[str], object]:
+    """The naive way: a full parse tree first, then the AST built from it in a second pass."""
+    def run(text: str) -> object:
+        return _Builder("<bench>").transform(parser.parse(text))
+
+    return run
 
 
-def lalr_then_transform(text: str) -> object:
-    parser = Lark(grammar_text(), parser="lalr", propagate_positions=True,
-                  maybe_placeholders=True)
-    return _Builder("<bench>").transform(parser.parse(text))
+def baseline_parser(kind: str) -> Lark:
+    return Lark(grammar_text(), parser=kind, propagate_positions=True, maybe_placeholders=True)
 
 
-def timed(fn: Callable[[], object], repeat: int) -> list[float]:
+def timed(fn: Callable[[], object], repeat: int, clock: Callable[[], float] = time.perf_counter
+          ) -> list[float]:
     out = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        out.append(time.perf_counter() - t0)
+        out.append(clock() - t0)
     return out
 
 
@@ -171,21 +192,30 @@ def main(argv: list[str] | None = None) -> int:
         Path(path).write_text(text, encoding="utf-8")
         end_to_end(path)  # warm up: grammar load and LALR tables are built once per process
         times = timed(lambda: end_to_end(path), args.repeat)
+        # CPU time of this process: less disturbed when other work shares the machine.
+        cpu = timed(lambda: end_to_end(path), args.repeat, time.process_time)
         library = end_to_end(path)
+        split = min((phases(path) for _ in range(args.repeat)), key=sum)
     best, median = min(times), statistics.median(times)
     print(f"spec: {n_lines} lines, {len(text) / 1024:.0f} KiB, {len(library['behaviors'])} "
           f"HFAs, {len(library['aliases'])} aliases, {len(library['joints'])} joints, "
           f"{len(library['instances'])} instances")
     print(f"parse+validate+compile (from file): best {best:.3f} s, median {median:.3f} s "
           f"of {args.repeat}; {n_lines / best:,.0f} lines/s")
+    print(f"  CPU time of the process: best {min(cpu):.3f} s, median "
+          f"{statistics.median(cpu):.3f} s")
+    print(f"  phases (fastest of {args.repeat} runs): read+parse {split[0]:.3f} s, validate {split[1]:.3f} s, "
+          f"compile {split[2]:.3f} s")
 
-    two_phase = timed(lambda: lalr_then_transform(text), args.repeat)
-    print(f"baseline LALR parse-then-transform (parse only, incl. building the parser): "
-          f"best {min(two_phase):.3f} s, median {statistics.median(two_phase):.3f} s; "
-          f"ours end to end is {min(two_phase) / best:.2f}x its parse alone")
+    lalr = two_phase(baseline_parser("lalr"))
+    naive = timed(lambda: lalr(text), args.repeat)
+    print(f"baseline LALR parse-then-transform (parse only): best {min(naive):.3f} s, median "
+          f"{statistics.median(naive):.3f} s; our whole pipeline takes "
+          f"{best / min(naive):.2f}x its parse alone")
     if not args.no_earley:
+        earley = two_phase(baseline_parser("earley"))
         slow = timed(lambda: earley(text), 1)[0]
-        print(f"baseline Earley parse+transform (parse only, 1 run): {slow:.3f} s; "
+        print(f"baseline Earley parse-then-transform (parse only, 1 run): {slow:.3f} s; "
               f"{slow / best:.1f}x our whole pipeline")
     print(f"compile_10k_lines_s={best:.3f}")
     return 0

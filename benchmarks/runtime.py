@@ -24,13 +24,13 @@ SPEC = HERE / "specs" / "bench.hitab"
 def measure(entry: str, agents: int, teams: int, ticks: int, warmup: int, reference: bool,
             seed: int = 0) -> dict:
     import numpy as np
+
+    from hitabc.check import load_valid
+    from hitabc.compile import compile_program
     from hitabc.runtime.engine import Engine
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.reference import ReferenceEngine
     from hitabc.runtime.scenario import build_scenario
-
-    from hitabc.check import load_valid
-    from hitabc.compile import compile_program
 
     program = RuntimeProgram(compile_program(load_valid([str(SPEC)]).program))
     per_team = agents // teams

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import contextlib
+import gc
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 
 from .catalog import Catalog
@@ -27,12 +29,26 @@ class CheckResult:
         return not self.errors
 
 
+@contextlib.contextmanager
+def _gc_paused() -> Iterator[None]:
+    """Parsing allocates many objects and no garbage cycles: the cyclic collector only costs
+    time here (an eighth of a 10,000-line compile, benchmarks/RESULTS.md)."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def check(paths: Iterable[str], catalog: Catalog | None = None) -> CheckResult:
     """Load and validate; every diagnostic of every phase, sorted by position."""
-    program, diags, sources = load_program(paths, catalog)
-    # A file that did not load leaves holes; validating the rest would mostly echo them.
-    if not any(d.code in _UNREADABLE for d in diags):
-        diags = diags + validate(program)
+    with _gc_paused():
+        program, diags, sources = load_program(paths, catalog)
+        # A file that did not load leaves holes; validating the rest would mostly echo them.
+        if not any(d.code in _UNREADABLE for d in diags):
+            diags = diags + validate(program)
     diags = sorted(set(diags), key=Diagnostic.sort_key)
     return CheckResult(program, diags, sources)
 

@@ -1,5 +1,6 @@
 """The `hitabc` command line: each command parses its arguments, calls one library function
-and prints. Exit codes: 0 success, 1 errors in the input, 2 usage, 3 internal error."""
+and prints. Exit codes (docs/cli.md): 0 success, 1 errors in the input, 2 usage, 3 internal
+error, 130 interrupted."""
 
 from __future__ import annotations
 
@@ -48,6 +49,12 @@ def command(fn: Callable[..., Any]) -> Callable[..., Any]:
             ctx.exit(130)
         except (click.exceptions.Exit, click.ClickException, click.Abort):
             raise
+        except OSError as e:  # the system refused (disk full, permissions): not our bug
+            if debug:
+                traceback.print_exc()
+            where = f"{e.filename}: " if e.filename else ""
+            click.echo(f"hitabc: error: {where}{e.strerror or e}", err=True)
+            ctx.exit(EXIT_ERRORS)
         except Exception as e:  # noqa: BLE001 - the last line of defence for users
             if debug:
                 traceback.print_exc()
@@ -69,6 +76,19 @@ def load_catalog(modules: tuple[str, ...]) -> Catalog:
                 catalog.add(spec)
     return catalog
 
+
+#: Files named on the command line are checked by hitabc, not by click, so that a missing file,
+#: a directory or an unwritable place is a diagnostic (exit 1) like any other bad input;
+#: click's usage errors (exit 2) are for malformed options.
+class _Path(click.Path):
+    """A path click leaves alone; an option of this type shows as `kind` in help."""
+
+    def __init__(self, kind: str) -> None:
+        super().__init__()
+        self.name = kind
+
+
+INPUT, OUTPUT, FOLDER = _Path("file"), _Path("file"), _Path("directory")
 
 primitives_option = click.option(
     "--primitives", "primitives", multiple=True, metavar="MODULE",
@@ -141,7 +161,7 @@ def _library_from(source: str, primitives: tuple[str, ...]) -> dict[str, Any]:
 
 @cli.command("compile")
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=True))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+@click.option("-o", "--output", required=True, type=OUTPUT,
               help="Library file to write (JSON; replaced atomically).")
 @click.option("--entry", "entries", multiple=True, metavar="NAME",
               help="Compile this behavior as an entry point (repeatable); default: every "
@@ -167,7 +187,7 @@ def compile_command(files: tuple[str, ...], output: str, entries: tuple[str, ...
               help="The behavior to draw: an entry, behavior or instance name.")
 @click.option("--hierarchy", "whole", is_flag=True,
               help="Draw the hierarchy (under --behavior, or all of it) instead of one HFA.")
-@click.option("-o", "--output", type=click.Path(dir_okay=False),
+@click.option("-o", "--output", type=OUTPUT,
               help="File to write, atomically (default: stdout).")
 @click.option("--format", "out_format", type=click.Choice(["dot", "svg", "png"]),
               help="Output format (default: the -o suffix if .svg or .png, else dot). svg and "
@@ -263,10 +283,10 @@ def _train_report(library: dict[str, Any], output: str) -> None:
 
 
 @cli.command()
-@click.argument("source", type=click.Path(dir_okay=False))
+@click.argument("source", type=INPUT)
 @click.option("--demos", "demos", required=True, multiple=True, type=click.Path(),
               help="Directory of demonstration CSVs (*.csv), or one CSV file; repeatable.")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+@click.option("-o", "--output", required=True, type=OUTPUT,
               help="Trained library to write (JSON; replaced atomically).")
 @click.option("--learner", type=click.Choice(["tree", "knn"]), default="tree",
               show_default=True, help="Decision tree (entropy splits) or k-nearest neighbours.")
@@ -301,7 +321,7 @@ def train(source: str, demos: tuple[str, ...], output: str, learner: str,
 
 
 @cli.command()
-@click.argument("library_path", metavar="LIBRARY", type=click.Path(dir_okay=False))
+@click.argument("library_path", metavar="LIBRARY", type=INPUT)
 @click.option("--behavior", "behaviors", multiple=True, metavar="NAME",
               help="The behavior to explain (repeatable; default: every behavior).")
 @command

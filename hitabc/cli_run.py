@@ -7,8 +7,9 @@ import math
 
 import click
 
-from .cli import cli, command, load_catalog, primitives_option
+from .cli import FOLDER, INPUT, OUTPUT, cli, command, load_catalog, primitives_option
 from .errors import RunError, UsageError
+from .fileio import check_writable
 from .pipeline import library_from
 
 
@@ -16,6 +17,26 @@ def _positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
     if value is not None and value < 1:
         raise click.BadParameter("must be at least 1")
     return value
+
+
+def _counts(ctx: click.Context, param: click.Parameter, value: str) -> dict[str, int]:
+    from .runtime.scenario import parse_counts
+
+    try:
+        return parse_counts(value)
+    except RunError as e:
+        raise click.BadParameter(e.diagnostics[0].message) from None
+
+
+def _formations(ctx: click.Context, param: click.Parameter, value: str) -> list[str]:
+    from .runtime.metrics import FORMATIONS
+
+    names = [f.strip() for f in value.split(",") if f.strip()]
+    unknown = [f for f in names if f not in FORMATIONS] or ([] if names else [value])
+    if unknown:
+        raise click.BadParameter(f"unknown formation '{unknown[0]}'; formations are "
+                                 + ", ".join(FORMATIONS))
+    return names
 
 
 def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime types
@@ -30,9 +51,9 @@ def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime ty
 
 
 @cli.command()
-@click.argument("library", type=click.Path(dir_okay=False))
+@click.argument("library", type=INPUT)
 @click.option("--behavior", "-b", required=True, help="Entry behavior to run (see 'tree').")
-@click.option("--agents", "agents", default="", metavar="GROUP=N,...",
+@click.option("--agents", "agents", default="", metavar="GROUP=N,...", callback=_counts,
               help="Agents per group, e.g. Head=1,Tail=1,Mid=10 (unnamed groups get 1); "
                    "for a behavior of basic agents, just a count.")
 @click.option("--teams", default=1, show_default=True, callback=_positive,
@@ -42,23 +63,24 @@ def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime ty
 @click.option("--seed", default=0, show_default=True, help="Random seed of the placement.")
 @click.option("--until-done/--no-until-done", default=True, show_default=True,
               help="Stop as soon as the top-level behavior is Done.")
-@click.option("--trace", type=click.Path(dir_okay=False), help="Per-tick CSV (.jsonl: JSON).")
+@click.option("--trace", type=OUTPUT, help="Per-tick CSV (.jsonl: JSON).")
 @click.option("--trace-every", default=1, show_default=True, callback=_positive)
-@click.option("--plot", type=click.Path(dir_okay=False), help="PNG of start and end.")
+@click.option("--plot", type=OUTPUT, help="PNG of start and end.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
 @primitives_option
 @command
-def run(library: str, behavior: str, agents: str, teams: int, steps: int, seed: int,
+def run(library: str, behavior: str, agents: dict[str, int], teams: int, steps: int, seed: int,
         until_done: bool, trace: str | None, trace_every: int, plot: str | None, quiet: bool,
         primitives: tuple[str, ...]) -> None:
     """Run BEHAVIOR of LIBRARY (a compiled or trained .json, or a .hitab spec)."""
     from .runtime.program import RuntimeProgram
-    from .runtime.scenario import parse_counts
     from .runtime.simulate import simulate
 
     lib = library_from(library, load_catalog(primitives))
     program = RuntimeProgram(lib)
-    counts = parse_counts(agents)
+    counts = agents
+    if plot:
+        check_writable(plot)  # before the run, not after it
     writer = None
     if trace:
         from .runtime.trace import TraceWriter
@@ -135,11 +157,12 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
 
 
 @cli.command()
-@click.argument("trainer", type=click.Path(dir_okay=False))
+@click.argument("trainer", type=INPUT)
 @click.option("--behavior", "-b", required=True, help="The behavior to demonstrate.")
 @click.option("--entry", "-e", required=True,
               help="The entry behavior whose runs the demonstration watches (e.g. Column).")
-@click.option("--agents", default="Mid=3", show_default=True, metavar="GROUP=N,...")
+@click.option("--agents", default="Mid=3", show_default=True, metavar="GROUP=N,...",
+              callback=_counts)
 @click.option("--episodes", default=4, show_default=True, callback=_positive,
               help="Episodes per round.")
 @click.option("--rounds", default=8, show_default=True, callback=_positive,
@@ -147,11 +170,11 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
 @click.option("--steps", default=3000, show_default=True, callback=_positive,
               help="Most ticks per episode.")
 @click.option("--seed", default=0, show_default=True)
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+@click.option("-o", "--output", required=True, type=OUTPUT,
               help="The demonstration CSV to write.")
 @primitives_option
 @command
-def demonstrate(trainer: str, behavior: str, entry: str, agents: str, episodes: int,
+def demonstrate(trainer: str, behavior: str, entry: str, agents: dict[str, int], episodes: int,
                 rounds: int, steps: int, seed: int, output: str,
                 primitives: tuple[str, ...]) -> None:
     """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
@@ -160,10 +183,9 @@ def demonstrate(trainer: str, behavior: str, entry: str, agents: str, episodes: 
     from .fileio import atomic_open
     from .runtime.demonstrate import Demonstrator, DemoPlan
     from .runtime.program import RuntimeProgram
-    from .runtime.scenario import parse_counts
 
     program = RuntimeProgram(library_from(trainer, load_catalog(primitives)))
-    plan = DemoPlan(behavior, entry, parse_counts(agents), episodes=episodes, rounds=rounds,
+    plan = DemoPlan(behavior, entry, agents, episodes=episodes, rounds=rounds,
                     steps=steps, seed=seed)
     demo = Demonstrator(program, plan)
 
@@ -190,9 +212,9 @@ def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[in
 
 
 @cli.command(name="eval")
-@click.argument("library", type=click.Path(dir_okay=False))
+@click.argument("library", type=INPUT)
 @click.option("--formation", "formations", default="column,row,echelon_left,echelon_right",
-              show_default=True, help="Comma-separated formations.")
+              show_default=True, callback=_formations, help="Comma-separated formations.")
 @click.option("--mids", default="1,3,10", show_default=True, callback=_int_list,
               help="Comma-separated Mid counts.")
 @click.option("--seeds", default=20, show_default=True, callback=_positive)
@@ -203,11 +225,11 @@ def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[in
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="Send the runs to this dask.distributed scheduler instead of joblib.")
 @click.option("-o", "--output", default="out/eval", show_default=True,
-              type=click.Path(file_okay=False), help="Folder for runs.csv, summary.md, plots.")
+              type=FOLDER, help="Folder for runs.csv, summary.md, plots.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
 @click.option("--quiet", "-q", is_flag=True)
 @command
-def evaluate(library: str, formations: str, mids: list[int], seeds: int, first_seed: int,
+def evaluate(library: str, formations: list[str], mids: list[int], seeds: int, first_seed: int,
              steps: int, jobs: int, scheduler: str | None, output: str, as_json: bool,
              quiet: bool) -> None:
     """Run formations x Mid counts x seeds and report success, steps and deviation."""
@@ -221,8 +243,7 @@ def evaluate(library: str, formations: str, mids: list[int], seeds: int, first_s
     from .runtime.evaluate import evaluate as run_eval
 
     lib = library_from(library, load_catalog(()))
-    plan = EvalPlan([f.strip() for f in formations.split(",") if f.strip()], mids, seeds,
-                    first_seed, steps, jobs, scheduler)
+    plan = EvalPlan(formations, mids, seeds, first_seed, steps, jobs, scheduler)
     total = len(plan.job_list())
     out = Path(output)
     try:

@@ -232,7 +232,8 @@ def explain(library: Mapping[str, Any], behavior: str) -> str:
     counts = training.get("samples", {}).get(behavior)
     if counts:
         lines.append(f"  trained by {training.get('learner')} (seed {training.get('seed')}) "
-                     f"from {sum(counts.values())} samples")
+                     f"from {sum(counts.values()) if isinstance(counts, dict) else counts} "
+                     "samples")
     for state in b["states"]:
         if state == DONE:
             continue  # Done returns to Start at once; it has no transition of its own

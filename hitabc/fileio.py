@@ -17,19 +17,36 @@ class OutputError(HitabError):
     """An output file could not be written."""
 
 
-@contextlib.contextmanager
-def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
-    """Open a temporary file next to `path`; on success it replaces `path` atomically."""
-    target = Path(path)
+def _cannot_write(target: Path, e: OSError) -> OutputError:
+    return OutputError(Diagnostic("E006", f"cannot write '{target}': {e.strerror or e}",
+                                  Span(str(target), 0, 0)))
+
+
+def _temporary(target: Path, suffix: str) -> tuple[int, str]:
+    """A new temporary file in the target's folder: (descriptor, name)."""
     if target.is_dir():
         raise OutputError(Diagnostic("E006", f"'{target}' is a directory",
                                      Span(str(target), 0, 0)))
     directory = target.parent if str(target.parent) else Path(".")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
+        return tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=directory)
     except OSError as e:
-        raise OutputError(Diagnostic("E006", f"cannot write '{target}': {e.strerror}",
-                                     Span(str(target), 0, 0))) from e
+        raise _cannot_write(target, e) from e
+
+
+def check_writable(path: str | os.PathLike[str]) -> None:
+    """Raise OutputError now if `path` could not be written later (a directory, or a folder
+    that does not exist or refuses us): a long run should not end in that discovery."""
+    fd, tmp = _temporary(Path(path), ".tmp")
+    os.close(fd)
+    os.unlink(tmp)
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
+    """Open a temporary file next to `path`; on success it replaces `path` atomically."""
+    target = Path(path)
+    fd, tmp = _temporary(target, ".tmp")
     try:
         with os.fdopen(fd, mode, **({} if "b" in mode else {"encoding": "utf-8",
                                                             "newline": ""})) as fh:
@@ -41,8 +58,7 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         if isinstance(e, OSError):
-            raise OutputError(Diagnostic("E006", f"cannot write '{target}': {e.strerror}",
-                                         Span(str(target), 0, 0))) from e
+            raise _cannot_write(target, e) from e
         raise
 
 
@@ -52,16 +68,17 @@ def write_text(path: str | os.PathLike[str], text: str) -> None:
 
 
 def write_with(path: str | os.PathLike[str], writer: Callable[[str], None]) -> None:
-    """For libraries that write by file name (matplotlib): write to a temp name, rename."""
+    """For libraries that write by file name (matplotlib): write to a temp name, rename.
+    The temporary name keeps the suffix, which such libraries read as the format."""
     target = Path(path)
-    suffix = target.suffix
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=suffix,
-                               dir=target.parent if str(target.parent) else ".")
+    fd, tmp = _temporary(target, target.suffix)
     os.close(fd)
     try:
         writer(tmp)
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as e:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(e, OSError):
+            raise _cannot_write(target, e) from e
         raise

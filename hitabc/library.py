@@ -1,14 +1,18 @@
 """Compiled and trained library files: versioned JSON, checked on load against the shape in
-docs/library-format.md (and hitabc/schemas/library.schema.json). Loading never runs code:
-plain JSON only, with limits on size and nesting."""
+docs/library-format.md (and hitabc/schemas/library.schema.json) and for meaning, so that a
+library that loads can be run, trained and drawn (docs/reliability.md). Loading never runs
+code: plain JSON only, with limits on size, nesting and the hierarchy."""
 
 from __future__ import annotations
 
 import json
 import math
+import sys
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
+from .catalog import Catalog, PrimitiveKind
 from .compile import LIBRARY_FORMAT, LIBRARY_VERSION
 from .errors import Diagnostic, LibraryError, Span
 from .fileio import write_text
@@ -51,7 +55,8 @@ def _depth(doc: Any) -> int:
     return deepest
 
 
-def parse_library(text: str, path: str = "<library>") -> dict[str, Any]:
+def parse_library(text: str, path: str = "<library>",
+                  catalog: Catalog | None = None) -> dict[str, Any]:
     try:
         doc = json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float)
     except RecursionError:
@@ -60,7 +65,7 @@ def parse_library(text: str, path: str = "<library>") -> dict[str, Any]:
         line, col = getattr(e, "lineno", 1), getattr(e, "colno", 1)
         raise LibraryError(Diagnostic("E050", f"not valid JSON: {getattr(e, 'msg', e)}",
                                       Span(path, line, col))) from None
-    check_library(doc, path)
+    check_library(doc, path, catalog)
     return doc
 
 
@@ -80,8 +85,13 @@ def _is_index(value: Any, n: int) -> bool:
     return type(value) is int and 0 <= value < n
 
 
-def check_library(doc: Any, path: str = "<library>") -> None:
-    """Structural checks that let the runtime trust the document's shape."""
+def check_library(doc: Any, path: str = "<library>", catalog: Catalog | None = None) -> None:
+    """Checks that let the runtime, the trainer and the renderers trust the document: its
+    shape, then that every name in it is defined and used as its definition says.
+
+    Primitives of the built-in catalogue are checked for kind and number of targets. Given a
+    `catalog` (the one a run has: built-ins plus --primitives modules), a primitive it does
+    not hold is refused too; without one, unknown names are left to the run."""
     if not isinstance(doc, dict):
         raise _error(path, "a library is a JSON object")
     if doc.get("format") != LIBRARY_FORMAT:
@@ -101,6 +111,10 @@ def check_library(doc: Any, path: str = "<library>") -> None:
     if doc["kind"] not in KINDS:
         raise _error(path, f"unknown library kind {doc['kind']!r}")
     _check_instances(doc, path)
+    problems = _Meaning(doc, catalog).run()
+    if problems:
+        raise LibraryError([Diagnostic("E050", p, Span(path, 1, 1))
+                            for p in problems[:MAX_REPORTED]])
 
 
 def _check_instances(doc: dict[str, Any], path: str) -> None:
@@ -134,7 +148,7 @@ def _check_instances(doc: dict[str, Any], path: str) -> None:
             raise _error(path, f"entry '{name}' refers to a missing instance")
 
 
-def load_library(path: str | Path) -> dict[str, Any]:
+def load_library(path: str | Path, catalog: Catalog | None = None) -> dict[str, Any]:
     p = Path(path)
     try:
         size = p.stat().st_size
@@ -149,7 +163,520 @@ def load_library(path: str | Path) -> dict[str, Any]:
         raise LibraryError(Diagnostic("E006", f"cannot read: {e.strerror}",
                                       Span(str(p), 0, 0))) from None
     try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise _error(str(p), "library is not UTF-8 text") from None
-    return parse_library(text, str(p))
+        text = data.decode("utf-8-sig")  # a byte-order mark, as some editors write, is dropped
+    except UnicodeDecodeError as e:
+        raw = bytes(e.object)  # without the byte-order mark, as e.start counts
+        start = raw.rfind(b"\n", 0, e.start) + 1
+        line, col = raw.count(b"\n", 0, e.start) + 1, len(raw[start:e.start].decode()) + 1
+        raise LibraryError(Diagnostic("E050", f"library is not UTF-8 text: byte "
+                                      f"0x{raw[e.start]:02x} cannot be decoded",
+                                      Span(str(p), line, col))) from None
+    return parse_library(text, str(p), catalog)
+
+
+# ---- what the runtime, the trainer and the renderers may rely on ---------------------------
+#: Limits beyond which a library that is well formed would still exhaust the stack, memory
+#: or time of the run (the runtime walks the hierarchy once per path through it).
+MAX_HIERARCHY_DEPTH = 256
+MAX_HIERARCHY_PATHS = 1_000_000
+MAX_TEAM_NODES = 1_000_000
+MAX_REPORTED = 20
+#: Group indices beyond this cannot be compared with the runtime's int64 arrays.
+MAX_GROUP_INDEX = 2**31
+
+OWNER_KINDS = ("agent", "controller")
+STATE_KINDS = ("start", "done", "atomic", "behavior", "joint")
+FEATURE_TYPES = ("angle", "flag", "number")
+AGGREGATORS = ("Max", "Min", "Average", "Range", "Sum")
+SCOPES = ("group", "mine", "parent")
+TARGET_RANKS = (1, 2)
+LEARNERS = ("constant", "tree", "knn")
+TRANSFORMS = ("identity", "cos", "sin")
+UNARY_OPS = ("not", "neg")
+BINARY_OPS = ("+", "-", "*", "/", "<", "<=", ">", ">=", "==", "!=", "and", "or")
+
+
+def _is_str_list(value: Any) -> bool:
+    return isinstance(value, list) and all(isinstance(v, str) for v in value)
+
+
+def _is_int(value: Any) -> bool:
+    return type(value) is int
+
+
+def _is_number(value: Any) -> bool:
+    """A finite number that converts to a float (JSON integers have no size limit)."""
+    if type(value) is int:
+        return abs(value) <= sys.float_info.max
+    return type(value) is float and math.isfinite(value)
+
+
+def _names_one_of(value: Any, table: dict[str, Any]) -> bool:
+    """A name defined in `table` (a value that is no string, say a list, is no name)."""
+    return isinstance(value, str) and value in table
+
+
+def _is_bindings(value: Any) -> bool:
+    return isinstance(value, dict) and all(isinstance(v, str) for v in value.values())
+
+
+def _r(value: Any, limit: int = 40) -> str:
+    """A value as a message shows it: its repr, cut short."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+class _Meaning:
+    """Checks that every name one part of a library uses is defined, with the shape its user
+    reads, so that no KeyError, IndexError or TypeError can come out of a run, a training, an
+    explanation or a drawing of a library that loaded. Problems are collected, phase by
+    phase: a phase runs only when the ones it builds on found nothing."""
+
+    def __init__(self, doc: dict[str, Any], catalog: Catalog | None) -> None:
+        self.doc = doc
+        self.strict = catalog is not None
+        self.catalog = catalog or Catalog.builtin()
+        self.problems: list[str] = []
+
+    def fail(self, where: str, message: str) -> None:
+        self.problems.append(f"{where}: {message}")
+
+    def run(self) -> list[str]:
+        for phase in (self.declarations, self.instances, self.hierarchy):
+            phase()
+            if self.problems:
+                break
+        return self.problems
+
+    # -- declarations -------------------------------------------------------------------------
+    def declarations(self) -> None:
+        for name, t in self.doc["agent_types"].items():
+            if not isinstance(t, dict) or not _is_str_list(t.get("atomic")) or not _is_str_list(
+                    t.get("features")):
+                self.fail(f"agent type '{name}'", "needs lists of 'atomic' and 'features' names")
+        for name, c in self.doc["controllers"].items():
+            self.controller(name, c)
+        for name, t in self.doc["targets"].items():
+            self.target(name, t)
+        for t in self.doc["targets_used"]:
+            if not isinstance(t, str) or t not in self.doc["targets"]:
+                self.fail("targets_used", f"{_r(t)} is not a target of the library")
+        for name, b in self.doc["behaviors"].items():
+            self.behavior(name, b)
+        self.tables()
+        if not self.problems:
+            self.controller_cycles()
+
+    def controller(self, name: str, c: Any) -> None:
+        where = f"controller '{name}'"
+        if not isinstance(c, dict) or not isinstance(c.get("groups"), list):
+            self.fail(where, "needs a list of groups")
+            return
+        for i, g in enumerate(c["groups"]):
+            if not isinstance(g, dict) or g.get("index") != i or not _is_int(g.get("index")):
+                self.fail(where, f"group {i} must be an object with index {i}")
+                continue
+            kind, type_ = g.get("type_kind"), g.get("type")
+            if not isinstance(g.get("name"), str):
+                self.fail(where, f"group {i} needs a name")
+            if kind not in OWNER_KINDS or not _names_one_of(type_, self.owner_table(kind)):
+                self.fail(where, f"group {i} is of an unknown type {_r(type_)} ({_r(kind)})")
+
+    def controller_cycles(self) -> None:
+        """A controller may not stand (even indirectly) under itself, and one team at one
+        agent per group must stay a size a run can hold."""
+        controllers = self.doc["controllers"]
+
+        def subs(name: str) -> list[str]:
+            return [g["type"] for g in controllers[name]["groups"]
+                    if g["type_kind"] == "controller"]
+
+        order, cycle = _children_first(controllers, subs)
+        if cycle is not None:
+            self.fail(f"controller '{cycle}'", "stands under itself")
+            return
+        size: dict[str, int] = {}
+        for name in order:
+            size[name] = 1 + sum(size[g["type"]] if g["type_kind"] == "controller" else 1
+                                 for g in controllers[name]["groups"])
+            if size[name] > MAX_TEAM_NODES:
+                self.fail(f"controller '{name}'", f"one team has {size[name]} agents and "
+                          f"controllers at one agent per group; the limit is {MAX_TEAM_NODES}")
+                return
+
+    def target(self, name: str, t: Any) -> None:
+        where = f"target '{name}'"
+        kind = t.get("kind") if isinstance(t, dict) else None
+        if kind == "marker":
+            if not isinstance(t.get("name"), str):
+                self.fail(where, "a marker needs a name")
+        elif kind == "closest":
+            scope, rank, group = t.get("scope"), t.get("rank"), t.get("group")
+            if scope not in SCOPES:
+                self.fail(where, f"unknown scope {_r(scope)}")
+            if not _is_int(rank) or rank not in TARGET_RANKS:
+                self.fail(where, f"rank must be 1 or 2, not {_r(rank)}")
+            if scope == "group" and not (_is_int(group) and 0 <= group < MAX_GROUP_INDEX):
+                self.fail(where, f"group must be a group index, not {_r(group)}")
+        elif kind not in ("self", "associated"):
+            self.fail(where, f"unknown target kind {_r(kind)}")
+
+    def behavior(self, name: str, b: Any) -> None:
+        where = f"behavior '{name}'"
+        if not isinstance(b, dict):
+            self.fail(where, "must be an object")
+            return
+        states, features, types = b.get("states"), b.get("features"), b.get("feature_types")
+        kind = b.get("owner_kind")
+        if kind not in OWNER_KINDS or not _names_one_of(b.get("owner"), self.owner_table(kind)):
+            self.fail(where, f"unknown owner {_r(b.get('owner'))} ({_r(kind)})")
+        if not _is_str_list(states) or not states or len(set(states)) != len(states):
+            self.fail(where, "states must be a list of distinct names")
+            return
+        if b.get("start") not in states:
+            self.fail(where, f"start state {_r(b.get('start'))} is not one of its states")
+        if not _is_str_list(features) or not isinstance(types, list) or len(types) != len(
+                features) or any(t not in FEATURE_TYPES for t in types):
+            self.fail(where, "needs a list of features and one feature type (angle, flag, "
+                      "number) for each")
+            return
+        if not _is_str_list(b.get("params")):
+            self.fail(where, "params must be a list of names")
+        calls = b.get("state_calls")
+        if not isinstance(calls, dict) or not all(isinstance(v, str) for v in calls.values()):
+            self.fail(where, "state_calls must map states to text")
+        slots = b.get("transitions")
+        if not isinstance(slots, dict):
+            self.fail(where, "transitions must be an object")
+            return
+        for state, slot in slots.items():
+            if state not in states:
+                self.fail(where, f"transitions for '{state}', which is not one of its states")
+            self.slot(f"{where}, state '{state}'", slot, states, len(features))
+
+    def slot(self, where: str, slot: Any, states: list[str], n_features: int,
+             replaced: bool = False) -> None:
+        source = slot.get("source") if isinstance(slot, dict) else None
+        if source == "learn":
+            return
+        if source == "authored":
+            rules = slot.get("rules")
+            if not isinstance(rules, list):
+                self.fail(where, "authored rules must be a list")
+                return
+            for i, rule in enumerate(rules):
+                if not isinstance(rule, dict) or rule.get("to") not in states:
+                    to = rule.get("to") if isinstance(rule, dict) else None
+                    self.fail(where, f"rule {i} goes to {_r(to)}, which is not a state")
+                elif rule.get("when") is not None:
+                    self.condition(f"{where}, rule {i}", rule["when"], n_features)
+            return
+        if source == "trained" and not replaced:
+            self.trained(where, slot, states, n_features)
+            if "replaces" in slot:
+                self.slot(f"{where} (the slot training replaced)", slot["replaces"], states,
+                          n_features, replaced=True)
+            return
+        self.fail(where, f"unknown transition source {_r(source)}")
+
+    def condition(self, where: str, expr: Any, n_features: int) -> None:
+        stack = [expr]
+        while stack:
+            e = stack.pop()
+            if not isinstance(e, dict):
+                self.fail(where, f"a condition node must be an object, not {_r(e)}")
+            elif "const" in e:
+                if not _is_number(e["const"]):
+                    self.fail(where, f"constant {_r(e['const'])} is not a number")
+            elif "feature" in e:
+                if not (_is_int(e["feature"]) and 0 <= e["feature"] < n_features):
+                    self.fail(where, f"condition reads feature {_r(e['feature'])} of "
+                              f"{n_features}")
+            elif isinstance(e.get("args"), list) and (
+                    (e.get("op") in UNARY_OPS and len(e["args"]) == 1)
+                    or (e.get("op") in BINARY_OPS and len(e["args"]) == 2)):
+                stack.extend(e["args"])
+            else:
+                self.fail(where, f"malformed condition operator {_r(e.get('op'))}")
+            if len(self.problems) > MAX_REPORTED:
+                return
+
+    def trained(self, where: str, slot: dict[str, Any], states: list[str],
+                n_features: int) -> None:
+        classes, inputs, learner = slot.get("classes"), slot.get("inputs"), slot.get("learner")
+        if not _is_str_list(classes) or not classes or any(c not in states for c in classes):
+            self.fail(where, "the classes of a trained slot must be its behavior's states")
+            return
+        if not isinstance(inputs, list) or not all(
+                isinstance(i, dict) and _is_int(i.get("feature"))
+                and 0 <= i["feature"] < n_features and i.get("transform") in TRANSFORMS
+                for i in inputs):
+            self.fail(where, f"each input must read one of the {n_features} features with a "
+                      f"transform ({', '.join(TRANSFORMS)})")
+            return
+        if not _is_int(slot.get("samples")) or slot["samples"] < 0:
+            self.fail(where, "samples must be a count")
+        if learner == "tree":
+            self.tree(where, slot, len(inputs), len(classes))
+        elif learner == "knn":
+            self.knn(where, slot, len(inputs), len(classes))
+        elif learner not in LEARNERS:
+            self.fail(where, f"unknown learner {_r(learner)}")
+
+    def tree(self, where: str, slot: dict[str, Any], n_inputs: int, n_classes: int) -> None:
+        left, right = slot.get("children_left"), slot.get("children_right")
+        arrays = [left, right, slot.get("feature"), slot.get("node_class")]
+        samples = slot.get("node_samples", left)
+        if not (isinstance(left, list) and left and all(
+                isinstance(a, list) and len(a) == len(left) and all(map(_is_int, a))
+                for a in [*arrays, samples])):
+            self.fail(where, "a tree needs children_left, children_right, feature, node_class "
+                      "(and node_samples) as lists of integers of one length")
+            return
+        threshold = slot.get("threshold")
+        if not isinstance(threshold, list) or len(threshold) != len(left) or not all(
+                map(_is_number, threshold)):
+            self.fail(where, "a tree's thresholds must be one finite number per node")
+            return
+        n = len(left)
+        for i, (lo, hi, f, c) in enumerate(zip(*arrays, strict=True)):
+            inner = lo >= 0 or hi >= 0
+            if not 0 <= c < n_classes:
+                self.fail(where, f"tree node {i} answers class {c} of {n_classes}")
+            elif inner and not (i < lo < n and i < hi < n and 0 <= f < n_inputs):
+                self.fail(where, f"tree node {i} splits on input {f} into nodes {lo} and {hi}")
+            elif not inner and (lo, hi) != (-1, -1):
+                self.fail(where, f"tree leaf {i} has children {lo} and {hi}")
+            else:
+                continue
+            return
+
+    def knn(self, where: str, slot: dict[str, Any], n_inputs: int, n_classes: int) -> None:
+        labels, points, k = slot.get("labels"), slot.get("points"), slot.get("k")
+        if not (isinstance(labels, list) and labels and all(
+                _is_int(v) and 0 <= v < n_classes for v in labels)):
+            self.fail(where, "kNN labels must be class indices, at least one")
+            return
+        if not (isinstance(points, list) and len(points) == len(labels) and all(
+                isinstance(p, list) and len(p) == n_inputs and all(map(_is_number, p))
+                for p in points)):
+            self.fail(where, f"kNN points must be one row of {n_inputs} numbers per label")
+        for key in ("mean", "scale"):
+            v = slot.get(key)
+            if not (isinstance(v, list) and len(v) == n_inputs and all(map(_is_number, v))):
+                self.fail(where, f"kNN {key} must be {n_inputs} numbers")
+            elif key == "scale" and any(s <= 0 for s in v):
+                self.fail(where, "kNN scales must be positive")
+        if not (_is_int(k) and 1 <= k <= len(labels)):
+            self.fail(where, f"k must be an integer from 1 to {len(labels)}, not {_r(k)}")
+
+    def tables(self) -> None:
+        """The tables only renderers, the trainer and explain read."""
+        doc = self.doc
+        for name, a in doc.get("aliases", {}).items() if isinstance(doc.get("aliases"),
+                                                                   dict) else ():
+            if not (isinstance(a, dict) and isinstance(a.get("base"), str)
+                    and _is_str_list(a.get("params")) and isinstance(a.get("bindings"), dict)):
+                self.fail(f"alias '{name}'", "needs a base, params and bindings")
+        if "aliases" in doc and not isinstance(doc["aliases"], dict):
+            self.fail("aliases", "must be an object")
+        for name, j in doc["joints"].items():
+            if not (isinstance(j, dict) and _names_one_of(j.get("controller"), doc["controllers"])
+                    and _is_str_list(j.get("params")) and isinstance(j.get("members"), list)
+                    and all(m is None or isinstance(m, str) for m in j["members"])
+                    and isinstance(j.get("requires", []), list)):
+                self.fail(f"joint '{name}'", "needs a known controller, params and members")
+        for name, g in doc["group_features"].items():
+            if not (isinstance(g, dict) and _names_one_of(g.get("controller"), doc["controllers"])
+                    and g.get("aggregator") in AGGREGATORS and _is_str_list(g.get("params"))):
+                self.fail(f"group feature '{name}'", "needs a known controller and aggregator")
+        training = doc.get("training", {})
+        samples = training.get("samples", {}) if isinstance(training, dict) else None
+        if not isinstance(samples, dict) or not all(
+                _is_int(per) or (isinstance(per, dict) and all(map(_is_int, per.values())))
+                for per in samples.values()):
+            self.fail("training", "must be an object whose samples count per behavior (and "
+                      "state)")
+        if not _is_str_list(doc.get("sources", [])):
+            self.fail("sources", "must be a list of file names")
+
+    # -- instances ----------------------------------------------------------------------------
+    def instances(self) -> None:
+        for i, inst in enumerate(self.doc["instances"]):
+            self.instance(f"instances[{i}] ({_r(inst.get('name'))})", inst)
+            if len(self.problems) > MAX_REPORTED:
+                return
+
+    def owner_table(self, kind: Any) -> dict[str, Any]:
+        return self.doc["agent_types"] if kind == "agent" else self.doc["controllers"]
+
+    def instance(self, where: str, inst: dict[str, Any]) -> None:
+        owner, kind = inst.get("owner"), inst.get("owner_kind")
+        if not isinstance(inst.get("name"), str):
+            self.fail(where, "needs a name")
+        if kind not in OWNER_KINDS or not _names_one_of(owner, self.owner_table(kind)):
+            self.fail(where, f"unknown owner {_r(owner)} ({_r(kind)})")
+            return
+        names = [s["name"] for s in inst["states"]]
+        if not names or not all(isinstance(n, str) for n in names) or len(set(names)) != len(
+                names):
+            self.fail(where, "states must have distinct names, at least one")
+            return
+        if not _is_bindings(inst.get("bindings")):
+            self.fail(where, "bindings must map parameters to targets")
+        behavior = inst.get("behavior")
+        base = self.doc["behaviors"].get(behavior) if behavior else None
+        if base is None and ([s["kind"] for s in inst["states"]] != ["start", "atomic"]
+                             or kind != "agent" or inst["features"]):
+            self.fail(where, "an instance of no behavior is a bare atomic member: a start "
+                      "state and one atomic state of a basic agent, without features")
+        if base is not None:
+            if (base["owner"], base["owner_kind"]) != (owner, kind):
+                self.fail(where, f"belongs to {owner}, but behavior '{behavior}' to "
+                          f"{base['owner']}")
+            if names != base["states"]:
+                self.fail(where, f"states {names} are not those of '{behavior}'")
+            if len(inst["features"]) != len(base["features"]):
+                self.fail(where, f"has {len(inst['features'])} features, but "
+                          f"'{behavior}' declares {len(base['features'])}")
+        for s in inst["states"]:
+            self.state(f"{where}, state '{s['name']}'", s, owner, kind)
+        for j, f in enumerate(inst["features"]):
+            self.feature(f"{where}, feature {j}", f, owner, kind)
+
+    def state(self, where: str, s: dict[str, Any], owner: str, kind: str) -> None:
+        sk = s["kind"]
+        if sk not in STATE_KINDS:
+            self.fail(where, f"unknown state kind {_r(sk)}")
+        elif sk == "atomic":
+            if kind != "agent":
+                self.fail(where, "only basic agents have atomic states")
+                return
+            self.primitive(where, s.get("primitive"), s.get("targets"), owner, "atomic")
+        elif sk == "behavior":
+            child = self.doc["instances"][s["instance"]]
+            if (child.get("owner"), child.get("owner_kind")) != (owner, kind):
+                self.fail(where, f"runs instance {s['instance']} of another owner "
+                          f"({_r(child.get('owner'))})")
+        elif sk == "joint":
+            self.joint_state(where, s, owner, kind)
+
+    def joint_state(self, where: str, s: dict[str, Any], owner: str, kind: str) -> None:
+        if kind != "controller":
+            self.fail(where, "only controllers have joint states")
+            return
+        if not _names_one_of(s.get("joint"), self.doc["joints"]):
+            self.fail(where, f"unknown joint behavior {_r(s.get('joint'))}")
+        if not _is_bindings(s.get("bindings")):
+            self.fail(where, "bindings must map parameters to targets")
+        groups = self.doc["controllers"][owner]["groups"]
+        members = s.get("members")
+        if not isinstance(members, list) or len(members) != len(groups):
+            self.fail(where, f"must direct each of the {len(groups)} groups of '{owner}'")
+            return
+        for g, m in zip(groups, members, strict=True):
+            if m is None or m == "done":
+                continue
+            member = self.doc["instances"][m]
+            if (member.get("owner"), member.get("owner_kind")) != (g["type"], g["type_kind"]):
+                self.fail(where, f"directs group {g['index']} ({g['type']}) to instance {m} "
+                          f"of {_r(member.get('owner'))}")
+
+    def primitive(self, where: str, name: Any, targets: Any, owner: str, kind: str) -> None:
+        """An atomic behavior or feature primitive of agent type `owner` on its targets."""
+        declared = self.doc["agent_types"][owner]["atomic" if kind == "atomic" else "features"]
+        if not isinstance(name, str) or name not in declared:
+            self.fail(where, f"{_r(name)} is not {'an atomic' if kind == 'atomic' else 'a feature'}"
+                      f" of agent type '{owner}'")
+            return
+        if not _is_str_list(targets) or any(t not in self.doc["targets"] for t in targets):
+            self.fail(where, f"'{name}' needs a list of known targets, not {_r(targets)}")
+            return
+        spec = self.catalog.get(name)
+        wanted = PrimitiveKind.ATOMIC if kind == "atomic" else PrimitiveKind.FEATURE
+        if spec is None:
+            if self.strict:
+                self.fail(where, f"primitive '{name}' is not known here; name the module that "
+                          "defines it with --primitives")
+        elif spec.kind is not wanted:
+            self.fail(where, f"'{name}' is {spec.kind.value}, not {wanted.value}")
+        elif spec.arity != len(targets):
+            self.fail(where, f"'{name}' takes {spec.arity} target(s), not {len(targets)}")
+
+    def feature(self, where: str, f: Any, owner: str, kind: str) -> None:
+        fk = f.get("kind") if isinstance(f, dict) else None
+        if fk == "done":
+            return
+        if fk == "primitive" and kind == "agent":
+            self.primitive(where, f.get("primitive"), f.get("targets"), owner, "feature")
+        elif fk == "group" and kind == "controller":
+            self.group_feature(where, f, owner)
+        else:
+            self.fail(where, f"a feature of a{'n agent' if kind == 'agent' else ' controller'}"
+                      f" cannot be of kind {_r(fk)}")
+
+    def group_feature(self, where: str, f: dict[str, Any], owner: str) -> None:
+        groups = self.doc["controllers"][owner]["groups"]
+        wanted, per = f.get("groups"), f.get("per_group")
+        if f.get("aggregator") not in AGGREGATORS:
+            self.fail(where, f"unknown aggregator {_r(f.get('aggregator'))}")
+        if not isinstance(wanted, list) or not isinstance(per, dict) or not all(
+                _is_int(g) and 0 <= g < len(groups) and str(g) in per for g in wanted):
+            self.fail(where, f"groups must be group indices of '{owner}', each with its "
+                      "feature in per_group")
+            return
+        for g in wanted:
+            group = groups[g]
+            self.feature(f"{where}, group {g}", per[str(g)], group["type"], group["type_kind"])
+
+    # -- the hierarchy ------------------------------------------------------------------------
+    def hierarchy(self) -> None:
+        """Behavior states form a hierarchy without cycles, of a depth and size a run can
+        walk."""
+        instances = self.doc["instances"]
+        children = [[s["instance"] for s in inst["states"] if s["kind"] == "behavior"]
+                    for inst in instances]
+        order, cycle = _children_first(range(len(instances)), children.__getitem__)
+        if cycle is not None:
+            self.fail(f"instances[{cycle}] ({_r(instances[cycle]['name'])})", "contains itself")
+            return
+        depth = [0] * len(instances)
+        paths = [0] * len(instances)  # the calls a walk of the hierarchy from here makes
+        for i in order:
+            depth[i] = 1 + max((depth[c] for c in children[i]), default=0)
+            paths[i] = min(1 + sum(paths[c] for c in children[i]), MAX_HIERARCHY_PATHS + 1)
+        if max(depth, default=0) > MAX_HIERARCHY_DEPTH:
+            self.fail("instances", f"the behavior hierarchy is {max(depth)} levels deep; the "
+                      f"limit is {MAX_HIERARCHY_DEPTH}")
+        elif sum(paths) > MAX_HIERARCHY_PATHS:
+            self.fail("instances", f"the behavior hierarchy has more than "
+                      f"{MAX_HIERARCHY_PATHS} paths through it")
+
+
+_END = object()
+
+
+def _children_first(roots: Iterable[Any], children: Callable[[Any], list[Any]]
+                    ) -> tuple[list[Any], Any]:
+    """Every node reachable from `roots`, each after all its children, without recursion;
+    and a node on a cycle, or None when there is none."""
+    order: list[Any] = []
+    state: dict[Any, bool] = {}  # False: on the current path; True: finished
+    for root in roots:
+        if root in state:
+            continue
+        state[root] = False
+        stack = [(root, iter(children(root)))]
+        while stack:
+            node, rest = stack[-1]
+            child = next(rest, _END)
+            if child is _END:
+                state[node] = True
+                order.append(node)
+                stack.pop()
+            elif child not in state:
+                state[child] = False
+                stack.append((child, iter(children(child))))
+            elif state[child] is False:
+                return order, child
+    return order, None

@@ -9,7 +9,7 @@ from .catalog import Catalog
 from .check import load_valid
 from .compile import compile_program
 from .errors import HitabError
-from .library import load_library
+from .library import check_library, load_library
 
 
 def is_spec(path: str) -> bool:
@@ -18,12 +18,17 @@ def is_spec(path: str) -> bool:
 
 def library_from(path: str, catalog: Catalog | None = None,
                  entries: list[str] | None = None) -> dict[str, Any]:
-    """The library a path names: compile a spec, or load a compiled/trained library."""
+    """The library a path names: compile a spec, or load a compiled/trained library. Given
+    a catalog, a library may use only the primitives it holds (see check_library)."""
     if not is_spec(path):
-        return load_library(path)
+        return load_library(path, catalog)
     result = load_valid([path], catalog)
     try:
-        return compile_program(result.program, entries)
+        library = compile_program(result.program, entries)
+        # What the runtime may rely on holds for compiled specs too (a hierarchy too deep to
+        # run is legal in the language, say).
+        check_library(library, path, catalog)
+        return library
     except HitabError as e:
         e.sources = result.sources  # type: ignore[attr-defined]
         raise

@@ -13,13 +13,18 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from . import __version__
 from .demos import Demonstrations, load_demos
-from .errors import Diagnostic, Span, UsageError
+from .errors import DemoError, Diagnostic, Span, UsageError
 from .runtime.learn import LEARNERS, LearnOptions, fit_slot
 
 #: progress(done, total, "Behavior.State") after each slot is fitted.
 Progress = Callable[[int, int, str], None]
+#: The largest feature value a learner can use: scikit-learn's trees compare features in
+#: single precision, where anything larger is infinite.
+MAX_LEARNABLE = float(np.finfo(np.float32).max)
 
 
 def train_library(library: Mapping[str, Any], demo_paths: Iterable[str | Path],
@@ -51,6 +56,7 @@ def train_from_demos(library: Mapping[str, Any], demos: Demonstrations, learner:
                      options: LearnOptions, seed: int = 0,
                      progress: Progress | None = None) -> dict[str, Any]:
     """As train_library, from demonstrations already loaded and checked."""
+    check_learnable(library, demos)
     trained = copy.deepcopy(dict(library))
     forget_training(trained)
     todo = [(b, s) for b in sorted(demos.samples) for s in _slot_order(trained, b, demos)]
@@ -66,6 +72,20 @@ def train_from_demos(library: Mapping[str, Any], demos: Demonstrations, learner:
         "samples": demos.counts(), "sources": list(demos.files),
     }
     return trained
+
+
+def check_learnable(library: Mapping[str, Any], demos: Demonstrations) -> None:
+    """Raise DemoError for every sample value too large for the learners (E066)."""
+    diags = []
+    for behavior, samples in demos.samples.items():
+        features = library["behaviors"][behavior]["features"]
+        diags += [Diagnostic("E066", f"{name}: {value!r} is too large to learn from; the "
+                             f"learners work in single precision (at most {MAX_LEARNABLE:.4g})",
+                             Span(s.file, s.line, 0))
+                  for s in samples for name, value in zip(features, s.values, strict=True)
+                  if abs(value) > MAX_LEARNABLE]
+    if diags:
+        raise DemoError(diags)
 
 
 def _slot_order(library: Mapping[str, Any], behavior: str, demos: Demonstrations) -> list[str]:

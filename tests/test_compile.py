@@ -6,6 +6,7 @@ byte-identical output, atomic replacement)."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from functools import cache
 from pathlib import Path
@@ -62,7 +63,8 @@ def test_the_column_entry_runs_formcol_bound_to_the_goal(lib: dict[str, Any]) ->
     assert top["bindings"] == {"A": "Goal"}
     assert lib["entries"]["FormCol"] == top["id"]  # compiled once: runnable by its name too
     assert [s["name"] for s in top["states"]] == ["Start", "AlignTailCol", "MoveMids",
-                                                  "SpreadMids", "FinishLine", "Done"]
+                                                  "SpreadMids", "AlignTail", "AlignTailNeg",
+                                                  "FinishLine", "Done"]
 
 
 def test_formcol_binds_aligntailcol_and_the_joints_to_targets(lib: dict[str, Any]) -> None:
@@ -148,7 +150,7 @@ def test_declarations_the_runtime_and_trainer_read_are_all_there(lib: dict[str, 
     assert lib["joints"]["MoveMids"]["members"] == [None, "CreateSpace",
                                                     "MoveBetweenAvoid(X, Y)"]
     form = lib["behaviors"]["FormCol"]
-    assert form["feature_types"] == ["flag", "number", "number"]
+    assert form["feature_types"] == ["flag", "number", "number", "angle"]
     assert form["transitions"]["Start"] == {"source": "learn"}
     assert "Done" not in form["transitions"]  # Done returns to Start at once
     used = {i["behavior"] for i in lib["instances"] if i["behavior"]}
@@ -286,3 +288,16 @@ def test_a_hierarchy_deeper_than_the_stack_compiles(tmp_path: Path) -> None:
     assert len(lib["instances"]) == 1500
     first = lib["instances"][lib["entries"]["B0"]]
     assert lib["instances"][state(first, "B1")["instance"]]["name"] == "B1"
+
+
+def test_the_compile_benchmark_runs_on_a_small_spec(capsys: pytest.CaptureFixture[str]) -> None:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("compile_bench",
+                                                  ROOT / "benchmarks" / "compile_bench.py")
+    assert spec and spec.loader
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.main(["--lines", "300", "--repeat", "1", "--no-earley"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert re.fullmatch(r"compile_10k_lines_s=\d+\.\d{3}", last)

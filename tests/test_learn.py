@@ -11,6 +11,9 @@ import time
 import numpy as np
 import pytest
 from conftest import ROOT
+from sklearn.neighbors import KNeighborsClassifier
+from sklearn.tree import DecisionTreeClassifier
+
 from hitabc.runtime.learn import (
     LearnOptions,
     export_tree,
@@ -19,8 +22,6 @@ from hitabc.runtime.learn import (
     predictor_from_slot,
     transform_inputs,
 )
-from sklearn.neighbors import KNeighborsClassifier
-from sklearn.tree import DecisionTreeClassifier
 
 STATES = ["Start", "A", "B", "C", "Done"]
 

@@ -4,6 +4,7 @@ emit the compiled library as plain data (see docs/library-format.md)."""
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -34,6 +35,9 @@ class Compiler:
     instances: list[_Instance] = field(default_factory=list)
     _ids: dict[tuple[str, tuple[tuple[str, str], ...]], int] = field(default_factory=dict)
     _reported: set[tuple[str, ...]] = field(default_factory=set)
+    # Instances numbered but not built yet: building them from a worklist rather than by
+    # recursion lets a hierarchy be deeper than Python's stack.
+    _pending: deque[tuple[_Instance, ast.BehaviorDecl, Env]] = field(default_factory=deque)
 
     # -- entry points ----------------------------------------------------------------------
     def default_entries(self) -> list[str]:
@@ -49,6 +53,7 @@ class Compiler:
             iid = self.instantiate_entry(name)
             if iid is not None:
                 entry_ids[name] = iid
+            self.build_pending()
         if self.diags:
             raise CompileError(self.diags)
         return self.emit(entry_ids)
@@ -121,8 +126,13 @@ class Compiler:
         self._ids[key] = iid
         inst = _Instance(key, {})
         self.instances.append(inst)
-        inst.data = self.build_instance(b, env, iid)
+        self._pending.append((inst, b, env))
         return iid
+
+    def build_pending(self) -> None:
+        while self._pending:
+            inst, b, env = self._pending.popleft()
+            inst.data = self.build_instance(b, env, self._ids[inst.key])
 
     def build_instance(self, b: ast.BehaviorDecl, env: Env, iid: int) -> dict[str, Any]:
         owner = b.owner.text

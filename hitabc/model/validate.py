@@ -146,9 +146,10 @@ class Validator:
                 continue
             assert expr.group_span is not None
             if isinstance(expr.group, int):
-                # With no controller at all, this is a library of targets for agents whose
-                # controllers live in the files that include it: nothing to check yet.
-                if expr.group >= max_groups and self.p.controllers:
+                # Only a target in use must fit: a library of targets (robot.hitab) may offer
+                # more groups than a spec's controllers have, or be checked on its own.
+                if (expr.group >= max_groups and self.p.controllers
+                        and self._used_as_value(t.name.text)):
                     self.error("E019", f"group {expr.group} is outside every controller "
                                f"(the largest has {max_groups} group(s))", expr.group_span)
                 else:

@@ -1,7 +1,7 @@
 """Graphviz DOT for one HFA of a library or for its whole hierarchy, drawn as in the paper's
 Figure 6: joint behaviors and Done as hexagons, sub-behaviors and atomic behaviors as
-ellipses, bound targets in parentheses. Output is deterministic: ids are names, never
-addresses, and everything is emitted in declaration or sorted order."""
+ellipses, bound targets in parentheses. Output is deterministic: node ids are names, never
+instance numbers, and everything is emitted in declaration or sorted order."""
 
 from __future__ import annotations
 
@@ -92,12 +92,12 @@ def wrap_condition(text: str, width: int = 32) -> str:
 
 
 # ---- the ways out of a state --------------------------------------------------------------
-#: learner name -> f(slot, bound feature labels, state) -> [(target state, condition text)].
-EdgeRenderer = Callable[[dict[str, Any], Sequence[str], str], list[tuple[str, str]]]
+#: f(slot, bound feature labels, feature types, state) -> [(target state, condition text)]
+EdgeRenderer = Callable[[dict[str, Any], Sequence[str], Sequence[str], str],
+                        list[tuple[str, str]]]
 
 
-def _authored_edges(slot: dict[str, Any], features: Sequence[str],
-                    state: str) -> list[tuple[str, str]]:
+def _authored_edges(slot: dict[str, Any], features: Sequence[str]) -> list[tuple[str, str]]:
     """The first rule that holds wins, so rules are numbered when there are several."""
     rules = slot.get("rules", [])
     out = []
@@ -107,67 +107,51 @@ def _authored_edges(slot: dict[str, Any], features: Sequence[str],
     return out
 
 
-def _constant_edges(slot: dict[str, Any], features: Sequence[str],
+def _constant_edges(slot: dict[str, Any], features: Sequence[str], feature_types: Sequence[str],
                     state: str) -> list[tuple[str, str]]:
-    return [(str(c), "always") for c in slot.get("classes", [])[:1] if c != state]
+    return [(str(c), "always") for c in slot.get("classes", [])[:1]]
 
 
-def _input_text(spec: dict[str, Any], features: Sequence[str]) -> str:
-    name = features[int(spec["feature"])]
-    transform = spec.get("transform", "identity")
-    return name if transform == "identity" else f"{transform}({name})"
+def _explained_edges(slot: dict[str, Any], features: Sequence[str],
+                     feature_types: Sequence[str], state: str) -> list[tuple[str, str]]:
+    """Trees and k-NN read as `hitabc explain` reads them (one edge per next state)."""
+    from ..explain import transition_edges
+
+    return transition_edges(slot, features, feature_types or None, state)
 
 
-def _tree_edges(slot: dict[str, Any], features: Sequence[str],
-                state: str) -> list[tuple[str, str]]:
-    """A decision tree (runtime/learn.py's arrays; go left when input <= threshold): one edge
-    per next state, labelled with the paths to its leaves. Leaves that stay are not drawn."""
-    left, right = slot["children_left"], slot["children_right"]
-    paths: dict[str, list[str]] = {}
-    stack: list[tuple[int, list[str]]] = [(0, [])]
-    while stack:
-        node, path = stack.pop()
-        if left[node] < 0:
-            target = slot["classes"][slot["node_class"][node]]
-            if target != state:
-                paths.setdefault(target, []).append(" and ".join(path) or "always")
-            continue
-        what = _input_text(slot["inputs"][slot["feature"][node]], features)
-        limit = f"{float(slot['threshold'][node]):.4g}"
-        stack.append((right[node], [*path, f"{what} > {limit}"]))
-        stack.append((left[node], [*path, f"{what} <= {limit}"]))
-    return [(target, " or ".join(f"({p})" if " and " in p and len(ps) > 1 else p
-                                 for p in ps))
-            for target, ps in paths.items()]
-
-
-LEARNER_EDGES: dict[str, EdgeRenderer] = {"constant": _constant_edges, "tree": _tree_edges}
+LEARNER_EDGES: dict[str, EdgeRenderer] = {
+    "constant": _constant_edges, "tree": _explained_edges, "knn": _explained_edges}
 
 
 def register_learner_edges(learner: str, renderer: EdgeRenderer) -> None:
     """The extension point for trained slots: a learner says how its slot reads as edges.
-    A learner with no renderer is drawn as an edge to each state it can choose, labelled
-    with the learner's name."""
+    A learner with no renderer (or a slot its renderer cannot read) is drawn as one edge to
+    each state it can choose, labelled with the learner's name."""
     LEARNER_EDGES[learner] = renderer
 
 
-def slot_edges(slot: dict[str, Any], features: Sequence[str],
-               state: str = "") -> list[tuple[str, str]] | None:
+def slot_edges(slot: dict[str, Any], features: Sequence[str], state: str = "",
+               feature_types: Sequence[str] = ()) -> list[tuple[str, str]] | None:
     """(target state, condition text) for each way out of `state`, in priority order; None
-    while the state's transitions are still to be learned. Staying put is never drawn."""
+    while the state's transitions are still to be learned. A trained slot's edges that stay
+    in `state` are not drawn: staying is what a state does when nothing fires."""
     source = slot.get("source")
     if source == "authored":
-        return _authored_edges(slot, features, state)
+        return _authored_edges(slot, features)
     if source != "trained":
         return None
     learner = str(slot.get("learner"))
     renderer = LEARNER_EDGES.get(learner)
-    try:
-        if renderer is not None:
-            return renderer(slot, features, state)
-    except (KeyError, IndexError, TypeError, ValueError):
-        pass  # a slot this renderer cannot read: fall back to the states it can choose
-    return [(str(c), f"learned ({learner})") for c in slot.get("classes", []) if c != state]
+    edges = None
+    if renderer is not None:
+        try:
+            edges = renderer(slot, features, feature_types, state)
+        except (ImportError, KeyError, IndexError, TypeError, ValueError):
+            edges = None  # a slot this renderer cannot read: draw what it can choose
+    if edges is None:
+        edges = [(str(c), f"learned ({learner})") for c in slot.get("classes", [])]
+    return [(t, c) for t, c in edges if t != state]
 
 
 # ---- one HFA ---------------------------------------------------------------------------
@@ -207,7 +191,8 @@ def render_behavior(library: Library, name: str) -> str:
     nodes, edges, untrained = [], [], []
     for label in decl["states"]:
         slot = decl["transitions"].get(label)
-        ways = slot_edges(slot, features, label) if slot is not None else []
+        ways = (slot_edges(slot, features, label, decl.get("feature_types", ()))
+                if slot is not None else [])
         if ways is None:
             untrained.append(label)
         for target, cond in ways or []:
@@ -236,8 +221,8 @@ def _state_node(library: Library, label: str, written: str, env: dict[str, str],
 
 def _untrained_notes(states: Sequence[str], untrained: Sequence[str],
                      has_edges: bool) -> Iterator[str]:
-    """States whose transitions are still to be learned get no edges (they are unknown) and
-    dashed outlines, and a note lists them. With no edges at all, invisible ones keep the
+    """States whose transitions are still to be learned get no edges (they are unknown) but
+    dashed outlines, which a note explains. With no edges at all, invisible ones keep the
     states in declaration order."""
     if not untrained:
         return
@@ -275,35 +260,44 @@ class _HierarchyBuilder:
         inst = self.lib["instances"][iid]
         return f"i:{inst['name']}" if inst.get("behavior") else f"a:{inst['name']}"
 
-    def instance(self, iid: int) -> str:
+    def add(self, iid: int) -> None:
+        """The instance and everything under it, from a worklist (no recursion)."""
+        stack = [iid]
+        while stack:
+            stack.extend(reversed(self.instance(stack.pop())))
+
+    def instance(self, iid: int) -> list[int]:
+        """Add one instance's node and edges; the instances under it still to be added."""
         inst = self.lib["instances"][iid]
         key = self.instance_key(iid)
         if key in self.nodes:
-            return key
+            return []
         self.node(key, shape="ellipse", label=instance_label(self.lib, inst))
         if inst.get("owner_kind") == "controller":
             self.controllers.add(inst["owner"])
         if inst.get("behavior") is None:
-            return key
+            return []
         calls = self.lib["behaviors"][inst["behavior"]]["state_calls"]
+        below: list[int] = []
         for s in inst["states"]:
             written = calls.get(s["name"], s["name"])
             role = {"label": s["name"]} if s["name"] != call_name(written) else {}
             if s["kind"] == "behavior":
                 self.edge(key, self.instance_key(s["instance"]), **role)
-                self.instance(s["instance"])
+                below.append(s["instance"])
             elif s["kind"] == "joint":
                 self.edge(key, f"j:{joint_label(s, self.lib)}", **role)
-                self.joint(s)
-        return key
+                below.extend(self.joint(s))
+        return below
 
-    def joint(self, state: dict[str, Any]) -> str:
+    def joint(self, state: dict[str, Any]) -> list[int]:
         key = f"j:{joint_label(state, self.lib)}"
         if key in self.nodes:
-            return key
+            return []
         self.node(key, shape="hexagon", label=joint_label(state, self.lib, sep=" "))
         joint = self.lib["joints"][state["joint"]]
         groups = self.lib["controllers"][joint["controller"]]["groups"]
+        below: list[int] = []
         for g, m, written in zip(groups, state["members"], joint["members"], strict=False):
             if m is None:
                 continue
@@ -313,19 +307,25 @@ class _HierarchyBuilder:
                 self.edge(key, self.node("done", shape="hexagon", label=DONE), label=role)
             else:
                 self.edge(key, self.instance_key(m), label=role)
-                self.instance(m)
-        return key
+                below.append(m)
+        return below
 
     def controller(self, name: str) -> None:
-        key = self.node(f"c:{name}", shape="box", style="rounded,bold",
-                        label=f"controller {name}")
-        for g in self.lib["controllers"][name]["groups"]:
-            group = self.node(f"g:{name}.{g['index']}", shape="box",
-                              label=f"group {g['index']} {g['name']}: {g['type']}")
-            self.edge(key, group)
-            if g.get("type_kind") == "controller":
-                self.edge(group, f"c:{g['type']}")
-                self.controller(g["type"])
+        """The controller, its groups, and the controllers that are groups of it."""
+        todo = [name]
+        while todo:
+            name = todo.pop()
+            key = f"c:{name}"
+            if key in self.nodes:
+                continue
+            self.node(key, shape="box", style="rounded,bold", label=f"controller {name}")
+            for g in self.lib["controllers"][name]["groups"]:
+                group = self.node(f"g:{name}.{g['index']}", shape="box",
+                                  label=f"group {g['index']} {g['name']}: {g['type']}")
+                self.edge(key, group)
+                if g.get("type_kind") == "controller":
+                    self.edge(group, f"c:{g['type']}")
+                    todo.append(g["type"])
 
 
 def render_hierarchy(library: Library, root: str | None = None) -> str:
@@ -334,13 +334,13 @@ def render_hierarchy(library: Library, root: str | None = None) -> str:
     builder = _HierarchyBuilder(library)
     roots = [instance_for(library, root)] if root is not None else root_instances(library)
     for iid in roots:
-        builder.instance(iid)
+        builder.add(iid)
     for name in sorted(builder.controllers):
         builder.controller(name)
     for iid in roots:  # the controller a top behavior runs on
         inst = library["instances"][iid]
         if inst.get("owner_kind") == "controller":
-            builder.edge(f"c:{inst['owner']}", builder.instance(iid), label="runs",
+            builder.edge(f"c:{inst['owner']}", builder.instance_key(iid), label="runs",
                          style="dashed")
     title = root if root is not None else ", ".join(
         ", ".join(aliases_to(library, i)) or library["instances"][i]["name"] for i in roots)

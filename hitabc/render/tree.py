@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import Diagnostic, Span, UsageError
@@ -137,15 +137,16 @@ def written_as(library: Library, written: str | None, inst: dict[str, Any]) -> s
 
 
 # ---- the tree --------------------------------------------------------------------------
-@dataclass(frozen=True)
+@dataclass
 class Node:
     """One line of the hierarchy: what runs (`text`), reached as `role` (a state label or a
     group name); `repeat` marks an instance already expanded higher up."""
 
     text: str
     role: str = ""
-    children: tuple[Node, ...] = ()
+    children: list[Node] = field(default_factory=list)
     repeat: bool = False
+    instance: int | None = None  # an instance whose states are still to be listed
 
     def line(self) -> str:
         text = f"{self.role}: {self.text}" if self.role else self.text
@@ -153,19 +154,37 @@ class Node:
 
 
 class _TreeBuilder:
+    """Builds top-down from a worklist, in the order the lines print, so a hierarchy deeper
+    than Python's stack is no problem and 'see above' is true."""
+
     def __init__(self, library: Library) -> None:
         self.lib = library
         self.expanded: set[int] = set()
 
+    def build(self, iid: int) -> Node:
+        root = self.instance(iid)
+        stack = [root]
+        while stack:
+            node = stack.pop()
+            if node.instance is not None:
+                self.expand(node)
+            stack.extend(reversed(node.children))
+        return root
+
     def instance(self, iid: int, role: str = "", written: str | None = None) -> Node:
         inst = self.lib["instances"][iid]
-        text = written_as(self.lib, written, inst)
-        if inst.get("behavior") is None:
-            return Node(text, role)
+        leaf = inst.get("behavior") is None
+        return Node(written_as(self.lib, written, inst), role,
+                    instance=None if leaf else iid)
+
+    def expand(self, node: Node) -> None:
+        iid, node.instance = node.instance, None
+        assert iid is not None
         if iid in self.expanded:
-            return Node(text, role, repeat=True)
+            node.repeat = True
+            return
         self.expanded.add(iid)
-        return Node(text, role, tuple(self.states(inst)))
+        node.children = list(self.states(self.lib["instances"][iid]))
 
     def states(self, inst: dict[str, Any]) -> Iterator[Node]:
         calls = self.lib["behaviors"][inst["behavior"]]["state_calls"]
@@ -194,35 +213,39 @@ class _TreeBuilder:
                 members.append(Node("Done", g["name"]))
             else:
                 members.append(self.instance(m, g["name"], written))
-        return Node(f"joint {joint_label(state, self.lib)}", role, tuple(members))
+        return Node(f"joint {joint_label(state, self.lib)}", role, members)
 
 
 def hierarchy(library: Library, root: str | None = None) -> list[Node]:
     """The tree under one named behavior, or under every root instance."""
     builder = _TreeBuilder(library)
     if root is not None:
-        iid = instance_for(library, root)
-        node = builder.instance(iid)
-        is_alias = root in library.get("aliases", {})
-        return [Node(f"{root} = {node.text}", children=node.children) if is_alias else node]
+        node = builder.build(instance_for(library, root))
+        if root in library.get("aliases", {}):
+            node.text = f"{root} = {node.text}"
+        return [node]
     out = []
     for iid in root_instances(library):
-        node = builder.instance(iid)
+        node = builder.build(iid)
         names = aliases_to(library, iid)
-        out.append(Node(f"{', '.join(names)} = {node.text}", children=node.children)
-                   if names else node)
+        if names:
+            node.text = f"{', '.join(names)} = {node.text}"
+        out.append(node)
     return out
 
 
-def _lines(node: Node, prefix: str = "", last: bool = True, top: bool = True) -> Iterator[str]:
-    if top:
-        yield node.line()
-        child_prefix = ""
-    else:
+def _lines(root: Node) -> Iterator[str]:
+    yield root.line()
+    # (node, prefix of its line, prefix of its children's lines), without recursion
+    stack = [(child, "", i == len(root.children) - 1)
+             for i, child in reversed(list(enumerate(root.children)))]
+    while stack:
+        node, prefix, last = stack.pop()
         yield f"{prefix}{'└── ' if last else '├── '}{node.line()}"
-        child_prefix = prefix + ("    " if last else "│   ")
-    for i, child in enumerate(node.children):
-        yield from _lines(child, child_prefix, i == len(node.children) - 1, top=False)
+        inner = prefix + ("    " if last else "│   ")
+        n = len(node.children)
+        stack.extend((child, inner, i == n - 1)
+                     for i, child in reversed(list(enumerate(node.children))))
 
 
 def render_tree(library: Library, root: str | None = None) -> str:

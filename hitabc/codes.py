@@ -56,6 +56,9 @@ CODES: dict[str, str] = {
     "E067": "bad sample kind",
     "E068": "bad episode, step or agent",
     "E069": "malformed CSV row",
+    # running
+    "E070": "cannot set up or run the behavior",
+    "E071": "bad command-line value",
     # lints
     "W101": "unreachable state",
     "W102": "state with no way out",

@@ -48,7 +48,9 @@ class Diagnostic:
         return (self.span.file, self.span.line, self.span.col, self.code)
 
     def headline(self) -> str:
-        return f"{self.span}: {self.severity.value}[{self.code}]: {self.message}"
+        where = self.span.file if self.span.line == 0 else str(self.span)
+        prefix = "hitabc" if self.span is NO_SPAN or self.span.file == NO_SPAN.file else where
+        return f"{prefix}: {self.severity.value}[{self.code}]: {self.message}"
 
     def to_json(self) -> dict[str, object]:
         return {
@@ -65,11 +67,14 @@ class Diagnostic:
 
 
 class HitabError(Exception):
-    """Root of every error hitabc raises on purpose. Holds one or more diagnostics."""
+    """Root of every error hitabc raises on purpose. Holds one or more diagnostics; a plain
+    message becomes one diagnostic with the class's code and no position."""
+
+    default_code = "E070"
 
     def __init__(self, diagnostics: list[Diagnostic] | Diagnostic | str) -> None:
         if isinstance(diagnostics, str):
-            diagnostics = Diagnostic("E000", diagnostics, NO_SPAN)
+            diagnostics = Diagnostic(self.default_code, diagnostics, NO_SPAN)
         if isinstance(diagnostics, Diagnostic):
             diagnostics = [diagnostics]
         self.diagnostics: list[Diagnostic] = sorted(diagnostics, key=Diagnostic.sort_key)
@@ -79,6 +84,8 @@ class HitabError(Exception):
 class SourceError(HitabError):
     """A spec could not be read or parsed (syntax phase)."""
 
+    default_code = "E006"
+
 
 class SpecError(HitabError):
     """A spec parsed but is not valid (model and validation phase)."""
@@ -87,9 +94,13 @@ class SpecError(HitabError):
 class CompileError(HitabError):
     """Parameters could not be bound or conflict (compile phase)."""
 
+    default_code = "E043"
+
 
 class LibraryError(HitabError):
     """A compiled or trained library file is unreadable, of an unknown version, or malformed."""
+
+    default_code = "E050"
 
 
 class DemoError(HitabError):
@@ -102,3 +113,5 @@ class RunError(HitabError):
 
 class UsageError(HitabError):
     """A command-line argument is wrong in a way click cannot see."""
+
+    default_code = "E071"

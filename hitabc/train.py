@@ -42,13 +42,13 @@ def checked_options(learner: str, max_depth: int | None, min_samples_leaf: int,
                     k: int) -> LearnOptions:
     where = Span("<command line>", 0, 0)
     if learner not in LEARNERS:
-        raise UsageError(Diagnostic("E000", f"unknown learner '{learner}'; choose one of "
+        raise UsageError(Diagnostic("E071", f"unknown learner '{learner}'; choose one of "
                                     f"{', '.join(LEARNERS)}", where))
     options = LearnOptions(max_depth=max_depth, min_samples_leaf=min_samples_leaf, k=k)
     try:
         options.check()
     except ValueError as e:
-        raise UsageError(Diagnostic("E000", str(e), where)) from None
+        raise UsageError(Diagnostic("E071", str(e), where)) from None
     return options
 
 

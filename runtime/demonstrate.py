@@ -1,8 +1,9 @@
 """Scripted demonstrators: a trainer's rules (authored transitions in a trainer spec) play
 the human's part. First the trainer drives and a sample is recorded at every switch (plus the
 continuation sample the paper describes); then, round by round, the learned transitions drive
-and the trainer steps in only where they disagree, each correction one more sample, until a
-round needs none (the paper's train/test/correct loop). See docs/demonstrations.md."""
+and the trainer's rules are consulted at every tick: where they disagree, that is a correction
+and one more sample, until a round needs none (the paper's train/test/correct loop). See
+docs/demonstrations.md."""
 
 from __future__ import annotations
 
@@ -72,12 +73,16 @@ class _DemoEngine(Engine):
         trainer = self._choose(inst.transitions[s], inst.label_index[s], X, s)
         label = inst.states[s].name
         learned_fn = self.demo.learned.get(label)
+        applied = trainer
         if learned_fn is None:
             self._record_switches(idx, X, inst, s, trainer)
         else:
+            # Test mode: the learned transitions drive, and the trainer corrects them where
+            # they disagree, so the corrections come from the states the learner reaches.
             learned = self._choose(learned_fn, self.demo.label_index(inst, learned_fn), X, s)
             self._record_corrections(idx, X, inst, s, trainer, learned)
-        for t, sub in group_by(trainer, idx):
+            applied = learned
+        for t, sub in group_by(applied, idx):
             if t == s and t != inst.done_index:
                 continue
             if t == inst.done_index:
@@ -108,8 +113,11 @@ class _DemoEngine(Engine):
                 continue
             self.last_switch[agent] = pair
             self._add(agent, X[row], inst, s, t, "switch")
-            if t != inst.done_index:
-                self._add(int(idx[row]), X[row], inst, t, t, "continuation")
+            # A continuation sample only for a state meant to continue: one the trainer's
+            # rules would keep at these features (TailDone, say, is left at once).
+            if t != inst.done_index and self._choose(
+                    inst.transitions[t], inst.label_index[t], X[row:row + 1], t)[0] == t:
+                self._add(agent, X[row], inst, t, t, "continuation")
 
     def _record_corrections(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
                             trainer: np.ndarray, learned: np.ndarray) -> None:

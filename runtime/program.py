@@ -40,12 +40,29 @@ class Instance:
     #: transitions[s] labels mapped to this instance's state indices
     label_index: list[list[int]] = field(default_factory=list)
 
-    def depth(self, instances: list[Instance], seen: frozenset[int] = frozenset()) -> int:
-        if self.id in seen:
-            raise LibraryError(f"instance {self.name} contains itself")
-        subs = [instances[s.child].depth(instances, seen | {self.id})
-                for s in self.states if s.kind == BEHAVIOR]
-        return 1 + max(subs, default=0)
+
+
+def hierarchy_depth(instances: list[Instance]) -> int:
+    """Levels of the deepest instance (1 for an atomic-only HFA), computed once per instance
+    without recursion; an instance that contains itself is a LibraryError."""
+    depth: dict[int, int] = {}
+    for root in instances:
+        stack, on_path = [(root.id, False)], set()
+        while stack:
+            iid, expanded = stack.pop()
+            if iid in depth:
+                continue
+            children = [s.child for s in instances[iid].states if s.kind == BEHAVIOR]
+            if expanded:
+                on_path.discard(iid)
+                depth[iid] = 1 + max((depth[c] for c in children), default=0)
+                continue
+            if iid in on_path:
+                raise LibraryError(f"instance {instances[iid].name} contains itself")
+            on_path.add(iid)
+            stack.append((iid, True))
+            stack.extend((c, False) for c in children if c not in depth)
+    return max(depth.values(), default=1)
 
 
 class RuntimeProgram:
@@ -57,7 +74,7 @@ class RuntimeProgram:
         self.controllers: dict[str, Any] = library["controllers"]
         self.agent_types: list[str] = sorted(library["agent_types"])
         self.instances = [self._instance(d) for d in library["instances"]]
-        self.depth = max((i.depth(self.instances) for i in self.instances), default=1)
+        self.depth = hierarchy_depth(self.instances)
         self.targets_used = [t for t in library.get("targets_used", []) if t in self.targets]
 
     def _instance(self, d: dict[str, Any]) -> Instance:

@@ -109,7 +109,8 @@ class _Scope:
             self.is_cand = ctrl >= 0 if scope == "parent" else member & (grp == group)
         self.cand = np.flatnonzero(self.is_cand)
         cand_key = self.key[self.cand]
-        per_key = np.bincount(cand_key, minlength=int(self.key.max(initial=-1)) + 1)
+        # At least one bin, so that a world with no hierarchy at all can still be indexed.
+        per_key = np.bincount(cand_key, minlength=max(int(self.key.max(initial=-1)) + 1, 1))
         # Candidates a querier could find, itself excluded: 0 means the answer is "none".
         self.available = np.where(self.key >= 0, per_key[np.maximum(self.key, 0)], 0)
         self.available = self.available - self.is_cand

@@ -18,7 +18,6 @@ import os
 import re
 import shutil
 import time
-import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -34,7 +33,7 @@ from hitabc.codes import CODES
 from hitabc.compile import compile_program
 from hitabc.demos import load_demos, read_demo_file
 from hitabc.diagnostics import render_json, render_text
-from hitabc.errors import NO_SPAN, Diagnostic, HitabError, LibraryError, RunError
+from hitabc.errors import Diagnostic, HitabError, LibraryError, RunError
 from hitabc.explain import explain
 from hitabc.library import check_library, dumps, load_library
 from hitabc.pipeline import library_from
@@ -60,7 +59,6 @@ BAD_DEMOS = sorted((CORPUS / "demos" / "bad").glob("*.csv"))
 #: What a run may check against: the primitives that are built in.
 BUILTIN = Catalog.builtin()
 #: Errors raised by the runtime while setting up a run carry no code of their own yet.
-UNCODED = "E000"
 #: Inputs tried per kind in this process (the long runs report and check theirs).
 TRIED = {"spec": 0, "demo": 0, "library": 0}
 #: ... and of those, how many got all the way through (loaded, trained or compiled, and ran).
@@ -121,7 +119,7 @@ def assert_ours(diags: list[Diagnostic], path: Path | None = None,
     """Our diagnostics: known codes, a message, and a position inside the file they name."""
     assert diags, "an error without diagnostics"
     for d in diags:
-        assert d.code in CODES or (d.code == UNCODED and d.span == NO_SPAN), d.headline()
+        assert d.code in CODES, d.headline()
         assert d.message.strip(), d.headline()
         if path is not None:
             assert d.span.file == str(path), d.headline()
@@ -142,9 +140,6 @@ def exercise_library(lib: dict[str, Any], choice: int, demo: Path | None = None)
             simulate(program, entries[choice % len(entries)], {}, 3)
     except (LibraryError, RunError) as e:
         assert_ours(e.diagnostics)
-    except IndexError as e:
-        if not known_runtime_bug(e):
-            raise
     behaviors = sorted(lib["behaviors"])
     name = behaviors[choice % len(behaviors)] if behaviors else "Nothing"
     for show in (explain, render_behavior, render_tree, render_hierarchy):
@@ -157,15 +152,6 @@ def exercise_library(lib: dict[str, Any], choice: int, demo: Path | None = None)
         _, diags = read_demo_file(demo, lib)
         if diags:
             assert_ours(diags, demo)
-
-
-def known_runtime_bug(e: BaseException) -> bool:
-    """The one crash the fuzzers find that is not ours to fix (runtime/ belongs to the
-    runtime's owners; see docs/reliability.md): an entry of basic agents, run without a
-    controller, whose target is closest(group n) fails in runtime/targets.py `_Scope`."""
-    last = traceback.extract_tb(e.__traceback__)[-1]
-    return last.filename.endswith(os.path.join("runtime", "targets.py")) and (
-        last.name == "__init__")
 
 
 def library_outcome(workdir: Path, data: bytes, choice: int = 0) -> None:

@@ -642,10 +642,10 @@ def test_the_source_checker_sees_what_it_looks_for() -> None:
         "calls import_module", "calls compile"]
 
 
-# ---- known, outside hitabc -------------------------------------------------------------------
-@pytest.mark.xfail(raises=IndexError, strict=False,
-                   reason="runtime/targets.py _Scope: closest(group n) with no controller "
-                   "(docs/reliability.md, known issues)")
+# ---- regressions of the runtime ---------------------------------------------------------------
 def test_an_entry_of_basic_agents_with_a_group_target_runs_without_a_controller() -> None:
+    # Was an IndexError in runtime/targets.py: no agent has a controller, so no group target
+    # exists; the target now reads as missing (the agent itself) and the run goes on.
     program = RuntimeProgram(library_from(str(TRAINER_COLUMN)))
-    simulate(program, "GotoAvoid", {}, 3)
+    result = simulate(program, "GotoAvoid", {}, 3)
+    assert result.agents == 1

@@ -1,0 +1,133 @@
+"""The shipped demonstrations train behaviors that do their jobs: each individual behavior,
+trained from specs/formations/demos/ and run alone from random starts, is measured, and the
+held-out switches of a demonstration are reproduced by what the others taught."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hitabc.check import load_valid
+from hitabc.compile import compile_program
+from hitabc.runtime.primitives import FEATURES
+from hitabc.runtime.program import RuntimeProgram
+from hitabc.runtime.simulate import simulate
+from hitabc.runtime.transitions import transition_function
+from hitabc.train import train_library
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMOS = ROOT / "specs" / "formations" / "demos"
+SOLO = """hitab 1
+use "{behaviors}"
+behavior GoHome   = GotoAvoid(X: Goal)
+behavior FaceHome = AlignFront(X: Goal)
+"""
+
+
+@pytest.fixture(scope="module")
+def solo(tmp_path_factory: pytest.TempPathFactory) -> RuntimeProgram:
+    """GotoAvoid and AlignFront, trained from the shipped demonstrations, on their own."""
+    spec = tmp_path_factory.mktemp("solo") / "solo.hitab"
+    spec.write_text(SOLO.format(behaviors=ROOT / "specs" / "formations" / "behaviors.hitab"))
+    lib = compile_program(load_valid([str(spec)]).program)
+    trained = train_library(lib, [DEMOS / "GotoAvoid.csv", DEMOS / "AlignFront.csv"])
+    return RuntimeProgram(trained)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_trained_gotoavoid_reaches_the_goal_and_finishes(solo: RuntimeProgram,
+                                                         seed: int) -> None:
+    result = simulate(solo, "GoHome", {"*": 1}, 600, seed=seed)
+    w = result.engine.world
+    goal = np.array(w.markers["HomeBase"])
+    assert result.done, f"not Done after {result.steps} ticks"
+    assert float(np.hypot(*(w.pos[0] - goal))) <= 2.0
+
+
+def test_trained_gotoavoid_agents_never_overlap_on_the_way(solo: RuntimeProgram) -> None:
+    gaps: list[float] = []
+
+    def watch(engine: Any) -> None:
+        p = engine.world.pos
+        d = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1))
+        gaps.append(float(d[np.triu_indices(len(p), 1)].min()))
+
+    simulate(solo, "GoHome", {"*": 6}, 400, seed=3, until_done=False, on_tick=watch)
+    assert min(gaps) >= 2 * 0.5 - 1e-6  # bodies of radius 0.5 never overlap
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_trained_alignfront_faces_the_goal(solo: RuntimeProgram, seed: int) -> None:
+    result = simulate(solo, "FaceHome", {"*": 1}, 100, seed=seed)
+    engine = result.engine
+    idx = np.array([0])
+    angle = FEATURES["AngleTo"](engine.world, idx, engine.resolve("Goal", idx))[0]
+    assert result.done and abs(angle) <= 5.0
+
+
+def test_trained_column_spreads_its_mids_evenly() -> None:
+    """SpreadBetween (with the rest of the column) leaves even gaps along the line."""
+    from hitabc.runtime.metrics import formation_metrics
+
+    lib = compile_program(load_valid([str(ROOT / "specs/formations/formations.hitab")]).program)
+    program = RuntimeProgram(train_library(lib, [DEMOS]))
+    formed = 0
+    for seed in range(4):
+        w = simulate(program, "Column", {"Mid": 5}, 3000, seed=seed).engine.world
+        m = formation_metrics(w.pos, w.heading, 0, 1, w.markers["HomeBase"], 180.0)
+        formed += m.spacing_cv <= 0.35 and m.line_deviation <= 1.0
+    assert formed >= 3
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+HELD_OUT = ["GotoAvoid", "AlignFront", "MoveBetweenAvoid", "AlignLike", "FinishLine",
+            "MoveAwaySome", "AlignTailCol"]
+
+
+def test_held_out_switches_are_reproduced() -> None:
+    """Leave each episode out in turn, train on the others, and predict its samples: over
+    the individual behaviors and the column's tail alignment, at least 90% come out as the
+    trainer demonstrated (leaving out a whole episode of a few dozen samples is harsher
+    than the paper's test mode, which adds them back)."""
+    lib = compile_program(load_valid([str(ROOT / "specs/formations/formations.hitab")]).program)
+    right = total = 0
+    for behavior in HELD_OUT:
+        r, t = _held_out(lib, behavior)
+        right, total = right + r, total + t
+    assert total > 100
+    assert right / total >= 0.9, (right, total)
+
+
+def _held_out(lib: dict[str, Any], behavior: str) -> tuple[int, int]:
+    from hitabc.runtime.learn import fit_slot
+
+    base = lib["behaviors"][behavior]
+    rows = _rows(DEMOS / f"{behavior}.csv")
+    episodes = sorted({r["episode"] for r in rows})
+    right = total = 0
+    for held in episodes:
+        train = [r for r in rows if r["episode"] != held]
+        test = [r for r in rows if r["episode"] == held]
+        for state in {r["state"] for r in test}:
+            fit_rows = [r for r in train if r["state"] == state]
+            if not fit_rows:
+                continue
+            X = np.array([[float(r[f]) for f in base["features"]] for r in fit_rows])
+            slot = fit_slot(X, [r["next_state"] for r in fit_rows], base["states"],
+                            base["feature_types"])
+            fn = transition_function(slot, behavior)
+            assert fn is not None
+            probe = [r for r in test if r["state"] == state]
+            Xt = np.array([[float(r[f]) for f in base["features"]] for r in probe])
+            got = [fn.labels[i] if i >= 0 else state for i in fn.next_states(Xt)]
+            right += sum(g == r["next_state"] for g, r in zip(got, probe, strict=True))
+            total += len(probe)
+    return right, total

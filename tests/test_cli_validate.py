@@ -165,7 +165,7 @@ def test_errors_exit_1() -> None:
 def test_missing_file() -> None:
     result = run_cli("validate", "no/such/file.hitab")
     assert result.exit_code == 1
-    assert result.stderr.startswith("no/such/file.hitab:0:0: error[E006]: no such file\n")
+    assert result.stderr.startswith("no/such/file.hitab: error[E006]: no such file\n")
 
 
 def test_directory_given_as_the_file() -> None:

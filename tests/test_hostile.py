@@ -647,5 +647,5 @@ def test_an_entry_of_basic_agents_with_a_group_target_runs_without_a_controller(
     # Was an IndexError in runtime/targets.py: no agent has a controller, so no group target
     # exists; the target now reads as missing (the agent itself) and the run goes on.
     program = RuntimeProgram(library_from(str(TRAINER_COLUMN)))
-    result = simulate(program, "GotoAvoid", {}, 3)
+    result = simulate(program, "GotoHead", {}, 3)
     assert result.agents == 1

@@ -43,16 +43,11 @@ def check_writable(path: str | os.PathLike[str]) -> None:
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
-    """Open a temporary file next to `path`; on success it replaces `path` atomically."""
-    target = Path(path)
-    fd, tmp = _temporary(target, ".tmp")
+def _replacing(target: Path, tmp: str) -> Iterator[None]:
+    """Run the body that fills `tmp`, then rename it over `target`; on any failure (an
+    interrupt included) remove `tmp` and leave `target` as it was."""
     try:
-        with os.fdopen(fd, mode, **({} if "b" in mode else {"encoding": "utf-8",
-                                                            "newline": ""})) as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
+        yield
         os.replace(tmp, target)
     except BaseException as e:
         with contextlib.suppress(OSError):
@@ -60,6 +55,18 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
         if isinstance(e, OSError):
             raise _cannot_write(target, e) from e
         raise
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
+    """Open a temporary file next to `path`; on success it replaces `path` atomically."""
+    target = Path(path)
+    fd, tmp = _temporary(target, ".tmp")
+    with _replacing(target, tmp), os.fdopen(
+            fd, mode, **({} if "b" in mode else {"encoding": "utf-8", "newline": ""})) as fh:
+        yield fh
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 def write_text(path: str | os.PathLike[str], text: str) -> None:
@@ -73,12 +80,5 @@ def write_with(path: str | os.PathLike[str], writer: Callable[[str], None]) -> N
     target = Path(path)
     fd, tmp = _temporary(target, target.suffix)
     os.close(fd)
-    try:
+    with _replacing(target, tmp):
         writer(tmp)
-        os.replace(tmp, target)
-    except BaseException as e:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        if isinstance(e, OSError):
-            raise _cannot_write(target, e) from e
-        raise

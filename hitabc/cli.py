@@ -125,12 +125,9 @@ def validate(files: tuple[str, ...], fmt: str, werror: bool,
 
 # ---- compile, render, tree ----------------------------------------------------------------
 # (imports kept with the commands that use them, so this block stays in one piece)
-from .check import CheckResult  # noqa: E402
-from .compile import compile_program  # noqa: E402
-from .errors import SpecError  # noqa: E402
 from .fileio import atomic_open  # noqa: E402
 from .library import load_library, save_library  # noqa: E402
-from .pipeline import is_spec  # noqa: E402
+from .pipeline import compile_specs, library_from  # noqa: E402
 from .render import (  # noqa: E402
     GraphvizError,
     render_behavior,
@@ -140,23 +137,9 @@ from .render import (  # noqa: E402
 )
 
 
-def compile_specs(files: tuple[str, ...], primitives: tuple[str, ...] = (),
-                  entries: tuple[str, ...] = ()) -> tuple[dict[str, Any], CheckResult]:
-    """Check and compile. An error of either phase carries the sources, so its diagnostics
-    print with the spec line and a caret."""
-    result = check(files, load_catalog(primitives))
-    try:
-        if not result.ok:
-            raise SpecError(result.errors)
-        return compile_program(result.program, list(entries) or None), result
-    except HitabError as e:
-        e.sources = result.sources  # type: ignore[attr-defined]
-        raise
-
-
 def _library_from(source: str, primitives: tuple[str, ...]) -> dict[str, Any]:
     """A .hitab spec compiled in memory, or a library file as loaded."""
-    return compile_specs((source,), primitives)[0] if is_spec(source) else load_library(source)
+    return library_from(source, load_catalog(primitives))
 
 
 @cli.command("compile")
@@ -171,7 +154,7 @@ def _library_from(source: str, primitives: tuple[str, ...]) -> dict[str, Any]:
 def compile_command(files: tuple[str, ...], output: str, entries: tuple[str, ...],
                     primitives: tuple[str, ...]) -> None:
     """Check and compile .hitab FILES into a library for the trainer and the runtime."""
-    library, result = compile_specs(files, primitives, entries)
+    library, result = compile_specs(files, load_catalog(primitives), entries)
     save_library(library, output)
     warnings = len(result.diagnostics) - len(result.errors)
     note = f"; {warnings} warning(s), see 'hitabc validate'" if warnings else ""

@@ -12,7 +12,7 @@ from hitabc.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind, Primitive
 from hitabc.errors import HitabError, RunError
 
 from .targets import Resolved
-from .world import CONTACT, World, wrap_angle
+from .world import CONTACT, World, take_rows, wrap_angle
 
 #: f(world, idx, *targets) -> (k,) float64
 Feature = Callable[..., np.ndarray]
@@ -42,8 +42,37 @@ def _builtin_action(fn: Action) -> Action:
 # -- shared geometry ----------------------------------------------------------------------
 
 
+#: Lengths of the last few large vector arrays (see _norm): (vectors, lengths), newest last.
+_NORM_MEMO: list[tuple[np.ndarray, np.ndarray]] = []
+_NORM_MEMO_SIZE = 4
+#: Smaller arrays are not worth remembering.
+_NORM_MEMO_MIN = 1000
+
+
 def _norm(v: np.ndarray) -> np.ndarray:
-    return np.hypot(v[:, 0], v[:, 1])
+    """Length of each row vector. np.hypot is slow here (13 ns an element) and features of
+    one transition often measure the same vectors (Between and DirectionSimilarity of the
+    same two targets both take their offsets from the agent), so the lengths of the last few
+    large inputs are remembered by content. Read-only: the result may be shared."""
+    if len(v) < _NORM_MEMO_MIN:
+        return np.hypot(v[:, 0], v[:, 1])
+    for seen, length in _NORM_MEMO:
+        if (seen.shape == v.shape and seen.dtype == v.dtype and seen[0, 0] == v[0, 0]
+                and seen[-1, 1] == v[-1, 1]
+                and np.array_equal(seen, v)):
+            return length
+    length = np.hypot(v[:, 0], v[:, 1])
+    length.flags.writeable = False
+    _NORM_MEMO.append((v.copy(), length))
+    del _NORM_MEMO[:-_NORM_MEMO_SIZE]
+    return length
+
+
+def _nonzero(v: np.ndarray) -> np.ndarray:
+    """Exactly _norm(v) > 0.0 for every input (an infinite part gives True, else a NaN part
+    False), without np.hypot, which is slow here (13 ns an element; this is a fifth)."""
+    x, y = v[:, 0], v[:, 1]
+    return (((x != 0.0) | (y != 0.0)) & ~(np.isnan(x) | np.isnan(y))) | np.isinf(x) | np.isinf(y)
 
 
 def _direction(v: np.ndarray) -> np.ndarray:
@@ -60,7 +89,7 @@ def _all_valid(*targets: Resolved) -> np.ndarray:
 
 def _bearing_of(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
     """Angle of v relative to the heading, in (-pi, pi]; 0 for a zero vector."""
-    return np.where(_norm(v) > 0.0, wrap_angle(_direction(v) - heading), 0.0)
+    return np.where(_nonzero(v), wrap_angle(_direction(v) - heading), 0.0)
 
 
 def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray
@@ -100,12 +129,12 @@ def sense_ahead(world: World, idx: np.ndarray, toward: np.ndarray | None = None
     overlaps the cone."""
     # Steering senses around the direction it wants to go (`toward`), not the heading, so
     # that turning does not change what it avoids (which made blocked agents chatter).
-    p = world.pos[idx]
+    p = take_rows(world.pos, idx)
     h = world.heading[idx] if toward is None else toward
     reach, cone = world.params.sense_range, world.params.sense_cone
     nn, nd = world.nearest_neighbour()
     j, d = nn[idx], nd[idx]
-    bearing = _bearing_of(world.pos[np.maximum(j, 0)] - p, h)
+    bearing = _bearing_of(take_rows(world.pos, np.maximum(j, 0)) - p, h)
     seen = (j >= 0) & (d <= reach) & (np.abs(bearing) <= cone)
     dist = np.where(seen, d, np.inf)
     bearing = np.where(seen, bearing, 0.0)
@@ -150,12 +179,12 @@ def _sense_obstacles(
 
 @_builtin_feature
 def DistanceTo(world: World, idx: np.ndarray, x: Resolved) -> np.ndarray:
-    return np.where(x.valid, _norm(x.pos - world.pos[idx]), 0.0)
+    return np.where(x.valid, _norm(x.pos - take_rows(world.pos, idx)), 0.0)
 
 
 @_builtin_feature
 def AngleTo(world: World, idx: np.ndarray, x: Resolved) -> np.ndarray:
-    angle = _bearing_of(x.pos - world.pos[idx], world.heading[idx])
+    angle = _bearing_of(x.pos - take_rows(world.pos, idx), world.heading[idx])
     return np.where(x.valid, np.degrees(angle), 0.0)
 
 
@@ -166,7 +195,7 @@ def HeadingDiff(world: World, idx: np.ndarray, x: Resolved) -> np.ndarray:
 
 @_builtin_feature
 def DirectionSimilarity(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> np.ndarray:
-    p = world.pos[idx]
+    p = take_rows(world.pos, idx)
     va, vb = a.pos - p, b.pos - p
     scale = _norm(va) * _norm(vb)
     cos = np.einsum("ij,ij->i", va, vb) / np.where(scale > 0.0, scale, 1.0)
@@ -176,7 +205,7 @@ def DirectionSimilarity(world: World, idx: np.ndarray, a: Resolved, b: Resolved)
 @_builtin_feature
 def Between(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> np.ndarray:
     # The same agent or point gives da == db exactly, hence 0, without a special case.
-    p = world.pos[idx]
+    p = take_rows(world.pos, idx)
     da, db = _norm(a.pos - p), _norm(b.pos - p)
     total = da + db
     value = (da - db) / np.where(total > 0.0, total, 1.0)
@@ -185,7 +214,7 @@ def Between(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> np.ndarr
 
 @_builtin_feature
 def DistanceBetween(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> np.ndarray:
-    p = world.pos[idx]
+    p = take_rows(world.pos, idx)
     nearest, _ = _closest_on_segment(p, a.pos, b.pos)
     return np.where(_all_valid(a, b), _norm(p - nearest), 0.0)
 
@@ -199,7 +228,7 @@ def RelativeDirection(
     cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
     dot = np.einsum("ij,ij->i", u, v)
     # A zero vector has no direction; without the guard atan2 would read the sign of a 0.0.
-    defined = (_norm(u) > 0.0) & (_norm(v) > 0.0)
+    defined = _nonzero(u) & _nonzero(v)
     angle = np.degrees(np.arctan2(cross, dot))
     angle = np.where(angle <= -180.0, 180.0, angle)  # the range is (-180, 180]
     return np.where(_all_valid(a, b, c) & defined, angle, 0.0)
@@ -262,7 +291,7 @@ def _slide(world: World, idx: np.ndarray, desired: np.ndarray) -> np.ndarray:
     if not np.any(touching):
         return desired
     rows = np.flatnonzero(touching)
-    n = (world.pos[j[rows]] - world.pos[idx[rows]]) / d[rows, None]
+    n = (take_rows(world.pos, j[rows]) - take_rows(world.pos, idx[rows])) / d[rows, None]
     u = np.column_stack((np.cos(desired[rows]), np.sin(desired[rows])))
     press = np.einsum("ij,ij->i", u, n)
     t = u - press[:, None] * n
@@ -292,7 +321,7 @@ def _go_to(
     agent's body (goal_agent >= 0), stop at 3 * radius instead: bodies cannot overlap, and
     pressing on would only jitter against the collision resolver."""
     p = world.params
-    v = goal - world.pos[idx]
+    v = goal - take_rows(world.pos, idx)
     d = _norm(v)
     body = goal_agent >= 0
     touch = np.where(body, 2.0 * p.radius, 0.0)
@@ -309,7 +338,7 @@ def _orbit(
     The heading aims at the chord that lands back on the circle after one step, corrected
     toward the radius by atan(error / (2 * speed))."""
     p = world.params
-    out = world.pos[idx] - x.pos
+    out = take_rows(world.pos, idx) - x.pos
     d = _norm(out)
     world.memory[idx[entered]] = d[entered]
     radius = world.memory[idx]
@@ -354,7 +383,7 @@ def Stop(world: World, idx: np.ndarray, entered: np.ndarray) -> tuple[np.ndarray
 def TurnToward(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
 ) -> tuple[np.ndarray, ...]:
-    speed, turn = _turn_only(world, _bearing_of(x.pos - world.pos[idx], world.heading[idx]))
+    speed, turn = _turn_only(world, _bearing_of(x.pos - take_rows(world.pos, idx), world.heading[idx]))
     return _stop_unless(x.valid, speed, turn)
 
 
@@ -362,7 +391,7 @@ def TurnToward(
 def TurnAway(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
 ) -> tuple[np.ndarray, ...]:
-    v = world.pos[idx] - x.pos
+    v = take_rows(world.pos, idx) - x.pos
     speed, turn = _turn_only(world, _bearing_of(v, world.heading[idx]))
     return _stop_unless(x.valid, speed, turn)
 
@@ -394,9 +423,9 @@ def Approach(
 def MoveAway(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
 ) -> tuple[np.ndarray, ...]:
-    v = world.pos[idx] - x.pos
+    v = take_rows(world.pos, idx) - x.pos
     # Standing on X there is no "away": keep the current heading.
-    desired = np.where(_norm(v) > 0.0, _direction(v), world.heading[idx])
+    desired = np.where(_nonzero(v), _direction(v), world.heading[idx])
     desired = _avoid(world, idx, desired, np.inf, (x.index,))
     speed, turn = _steer(world, idx, desired, world.params.speed)
     return _stop_unless(x.valid, speed, turn)
@@ -420,7 +449,7 @@ def OrbitNeg(
 def MoveToLine(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, y: Resolved
 ) -> tuple[np.ndarray, ...]:
-    goal, t = _line_goal(world.pos[idx], x.pos, y.pos, world.params.line_clearance)
+    goal, t = _line_goal(take_rows(world.pos, idx), x.pos, y.pos, world.params.line_clearance)
     at_body = np.where(t <= 0.0, x.index, -1)
     # The goal keeps clear of the endpoints, so they are obstacles like any other agent.
     return _go_to(world, idx, goal, at_body, _all_valid(x, y), ())

@@ -13,7 +13,7 @@ from scipy.spatial import cKDTree
 
 from hitabc.errors import LibraryError
 
-from .world import World, nearest_by_index, tie_key
+from .world import World, nearest_by_index, take_rows, tie_key
 
 #: Smallest separation of hierarchy keys along the k-d tree's third axis.
 BIG_MIN = 1e6
@@ -76,7 +76,7 @@ def _gather(world: World, idx: np.ndarray, index: np.ndarray) -> Resolved:
     """Agent targets by index (-1 = none); invalid ones fall back to the querying agent."""
     valid = index >= 0
     src = np.where(valid, index, idx)
-    return Resolved(world.pos[src], world.heading[src], valid, index)
+    return Resolved(take_rows(world.pos, src), world.heading[src], valid, index)
 
 
 def _pick_ranks(rows: np.ndarray, usable: np.ndarray, ranks: int) -> np.ndarray:
@@ -154,7 +154,7 @@ class _Neighbours:
         candidate. A row with a -1 lists every candidate its querier can find."""
         scope = self.scope
         if self.shares_world_tree:
-            return self.world.neighbours(k)[0][q]
+            return take_rows(self.world.neighbours(k)[0], q)
         out = np.full((len(q), k), -1, dtype=np.int64)
         # A one-key tree holds that key's candidates only: other keys find nothing.
         ask = scope.key[q] == scope.only_key if scope.single_key else scope.key[q] >= 0
@@ -170,7 +170,7 @@ class _Neighbours:
         return out
 
     def _points(self, agents: np.ndarray) -> np.ndarray:
-        pos = self.world.pos[agents]
+        pos = take_rows(self.world.pos, agents)
         if self.scope.single_key:
             return pos
         return np.column_stack((pos, self.scope.key[agents] * self.big))
@@ -199,22 +199,28 @@ class _ScopeAnswer:
         self.ranks = ranks
         self.scope = resolver.scope(skey)
         self.own: _Neighbours | None = None
-        self.chosen = np.full((self.world.n, ranks), -1, dtype=np.int64)
+        # One row per rank (not per agent): reading and writing whole ranks for many agents
+        # is then 1-D indexing, several times faster than picking rows of a 2-D array.
+        self.chosen = np.full((ranks, self.world.n), -1, dtype=np.int64)
         self.done = self.scope.available == 0
         self.n_open = int(np.count_nonzero(~self.done))
+        #: Agents not answered yet; once none are left, answering is a plain lookup.
+        self.n_left = self.n_open
 
     def answer(self, idx: np.ndarray, rank: int) -> np.ndarray:
         """Agent index of the rank-th closest candidate for each querying agent (-1 = none)."""
-        need = idx[~self.done[idx]]
-        if len(need):
-            # A few askers get answers of their own; many, and everyone is answered at once.
-            self._fill(need if 4 * len(need) < self.n_open else np.flatnonzero(~self.done))
-        return self.chosen[idx, rank - 1]
+        if self.n_left:
+            need = idx[~self.done[idx]]
+            if len(need):
+                # A few askers get answers of their own; many, and everyone is answered at once.
+                self._fill(need if 4 * len(need) < self.n_open else np.flatnonzero(~self.done))
+        return self.chosen[rank - 1][idx]
 
     def _fill(self, q: np.ndarray) -> None:
         self.done[q] = True
+        self.n_left = int(np.count_nonzero(~self.done))
         if self.scope.max_per_key <= 1:
-            self.chosen[q, 0] = self.scope.lookup(q)
+            self.chosen[0][q] = self.scope.lookup(q)
             return
         parent = self.resolver.parent_rows(self.skey, self.ranks)
         if parent is not None:
@@ -224,7 +230,7 @@ class _ScopeAnswer:
 
     def _from_parent(self, q: np.ndarray, parent: _ParentRows) -> np.ndarray:
         """Fill from the parent rows; return the queriers those rows cannot settle."""
-        rows = parent.rows[q]
+        rows = take_rows(parent.rows, q)
         usable = (rows >= 0) & (rows != q[:, None])
         if self.skey != PARENT:
             safe = np.maximum(rows, 0)
@@ -235,20 +241,25 @@ class _ScopeAnswer:
         settled = (picked[:, -1] >= 0) | parent.exhausted[q]
         settled |= np.count_nonzero(usable, axis=1) >= self.scope.available[q]
         if settled.all():
-            self.chosen[q] = picked
+            self._choose(q, picked)
             return q[:0]
-        self.chosen[q[settled]] = picked[settled]
+        self._choose(q[settled], picked[settled])
         return q[~settled]
 
     def _from_own_tree(self, q: np.ndarray) -> None:
         sizes = self.scope.available[q] + 1
         if int(sizes.sum()) <= BRUTE_FORCE_MAX:
-            self.chosen[q] = self._by_brute_force(q)
+            self._choose(q, self._by_brute_force(q))
             return
         if self.own is None:
             self.own = _Neighbours(self.world, self.scope)
         rows = self.own.rows(q, self.ranks + 1)
-        self.chosen[q] = _pick_ranks(rows, (rows >= 0) & (rows != q[:, None]), self.ranks)
+        self._choose(q, _pick_ranks(rows, (rows >= 0) & (rows != q[:, None]), self.ranks))
+
+    def _choose(self, q: np.ndarray, picked: np.ndarray) -> None:
+        """Record picked (len(q), ranks) as the answers of the queriers q."""
+        for r in range(self.ranks):
+            self.chosen[r][q] = picked[:, r]
 
     def _by_brute_force(self, q: np.ndarray) -> np.ndarray:
         """Every querier against every candidate of its key, ranked by squared distance and

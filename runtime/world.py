@@ -23,8 +23,18 @@ GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 REVERT_ROUNDS = 32
 
 #: The incremental contact search rebuilds its tree once any agent has drifted this many
-#: contact distances from where the tree saw it: a wide search costs more than a new tree.
+#: contact distances from where the tree saw it, and at least REBUILD_SHARE of all agents
+#: are to be searched: a wide search for many agents costs more than a new tree, but for a
+#: few (a typical tick pushes about 1% of 10k agents) it costs far less. Either way the
+#: pairs found are the same (speed only).
 REBUILD_DRIFT = 0.15
+REBUILD_SHARE = 0.25
+
+#: The shared neighbour query is first cut off at KNN_HINT_MARGIN times this quantile of
+#: last tick's k-th neighbour distance (speed only), in worlds of at least KNN_HINT_MIN.
+KNN_HINT_QUANTILE = 0.99
+KNN_HINT_MARGIN = 1.25
+KNN_HINT_MIN = 1000
 
 #: Contact searches for at most this many agents use ball queries instead of a dual tree.
 SMALL_SEARCH = 256
@@ -72,25 +82,53 @@ def push_share(moving_i: np.ndarray, moving_j: np.ndarray) -> np.ndarray:
     return np.where(moving_i == moving_j, 0.5, np.where(moving_i, 1.0, 0.0))
 
 
+def take_rows(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """a[idx] for an integer index array (never a mask): the same rows, copied by np.take,
+    which this numpy (2.4) runs about ten times faster than fancy indexing of a 2-D array
+    (8 us against 90 us for 10k rows of two floats)."""
+    return np.take(a, idx, axis=0)
+
+
 def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Wrap radians into (-pi, pi]."""
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+    """Wrap radians into (-pi, pi]: pi - np.mod(pi - a, 2 pi), bit for bit."""
+    return np.pi - _mod_two_pi(np.pi - a)
+
+
+def _mod_two_pi(u: np.ndarray) -> np.ndarray:
+    """np.mod(u, 2 pi), bit for bit, without np.mod's slow general path (130 us for 10k
+    values; this is a sixth) for the usual -2 pi < u < 4 pi. There numpy's exact fmod
+    step gives u, or u - 2 pi (exact, by Sterbenz) from 2 pi up; a negative remainder then
+    gets 2 pi added, and a zero one is +0.0. Adding and subtracting 0.0 or 2 pi (the masks
+    times 2 pi) does the same; other values (large, inf, NaN) still go through np.mod."""
+    two_pi = 2.0 * np.pi
+    u = np.asarray(u, dtype=np.float64)
+    out = (u + two_pi * (u < 0.0)) - two_pi * (u >= two_pi)
+    odd = ~((u > -two_pi) & (u < 2.0 * two_pi))
+    if odd.any():
+        out[odd] = np.mod(u[odd], two_pi)
+    return out
 
 
 def nearest_by_index(
-    tree: cKDTree, points: np.ndarray, k: int, bound: float = np.inf, workers: int = 1
+    tree: cKDTree, points: np.ndarray, k: int, bound: float = np.inf, workers: int = 1,
+    hint: float = np.inf,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The k nearest tree points of each query point as (index (m, k), distance (m, k)),
     ordered by distance and then by lower index, exactly even under ties; a missing
     neighbour is index -1, distance inf. One extra column shows whether a tie straddles
-    the k-th place; only such (rare) rows are redone with a ball query."""
+    the k-th place; only such (rare) rows are redone with a ball query. When the points are
+    the tree's own (`tree.data` itself), they are asked in tree order, and `hint` is a
+    guess of how far most points' neighbours lie (speed only: the answer does not depend
+    on it)."""
     m, kq = len(points), min(k + 1, tree.n)
     if m == 0 or kq == 0:
         return np.full((m, k), -1, dtype=np.int64), np.full((m, k), np.inf)
-    dist, index = tree.query(points, k=kq, distance_upper_bound=bound, workers=workers)
-    index, dist = _sort_ties(index.reshape(m, kq), dist.reshape(m, kq))
+    if points is tree.data:
+        dist, index = _query_own_points(tree, kq, bound, workers, hint)
+    else:
+        dist, index = tree.query(points, k=kq, distance_upper_bound=bound, workers=workers)
+    index, dist, key = _sort_ties(index.reshape(m, kq), dist.reshape(m, kq))
     if kq > k:
-        key = tie_key(dist)
         tied = np.flatnonzero(np.isfinite(dist[:, k]) & (key[:, k] == key[:, k - 1]))
         if len(tied):
             index[tied, :k], dist[tied, :k] = _redo_tied_rows(
@@ -103,6 +141,31 @@ def nearest_by_index(
     return np.where(index < tree.n, index, -1), dist
 
 
+def _query_own_points(tree: cKDTree, k: int, bound: float, workers: int, hint: float
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """tree.query of every tree point, asked in the tree's own (spatially sorted) order so
+    that consecutive queries walk the same nodes: a third faster at 100k agents than in
+    agent order, for the same answer row by row (each row's search is independent).
+    The search is first cut off at `hint` (a fifth faster at 100k agents); a row that found
+    all k neighbours within it has its exact answer, and the few others are asked again
+    without the cut."""
+    order = tree.indices
+    points = take_rows(tree.data, order)
+    reach = min(bound, hint)
+    dist, index = tree.query(points, k=k, distance_upper_bound=reach, workers=workers)
+    dist = dist.reshape(len(order), k)
+    index = index.reshape(len(order), k)
+    if reach < bound:
+        short = np.flatnonzero(~np.isfinite(dist[:, -1]))
+        if len(short):
+            d, i = tree.query(points[short], k=k, distance_upper_bound=bound, workers=workers)
+            dist[short], index[short] = d.reshape(len(short), k), i.reshape(len(short), k)
+    # Back to agent order: row order[r] of the answer is row r of the query.
+    inverse = np.empty_like(order)
+    inverse[order] = np.arange(len(order))
+    return take_rows(dist, inverse), take_rows(index, inverse)
+
+
 def tie_key(dist: np.ndarray) -> np.ndarray:
     """Distances as compared for ranking: rounded to TIE_DECIMALS, so that two distances
     equal but for floating-point noise count as a tie, broken by the lower index (the
@@ -110,13 +173,21 @@ def tie_key(dist: np.ndarray) -> np.ndarray:
     return np.round(dist, TIE_DECIMALS)
 
 
-def _sort_ties(index: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Reorder rows already sorted by distance so that equal distances go by lower index."""
+def _sort_ties(index: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Reorder rows already sorted by distance so that equal distances go by lower index;
+    also return the reordered tie keys. Only rows with a tie are sorted (a few of 10k in a
+    typical tick): any other row is already in (distance, index) order. Sorts in place:
+    the arrays are the fresh ones a query returned."""
     key = tie_key(dist)
-    if dist.shape[1] < 2 or not np.any(key[:, 1:] == key[:, :-1]):
-        return index, dist
-    order = np.lexsort((index, key), axis=-1)
-    return np.take_along_axis(index, order, axis=1), np.take_along_axis(dist, order, axis=1)
+    if dist.shape[1] < 2:
+        return index, dist, key
+    tied = np.flatnonzero(np.any(key[:, 1:] == key[:, :-1], axis=1))
+    if len(tied) == 0:
+        return index, dist, key
+    order = np.lexsort((index[tied], key[tied]), axis=-1)
+    for a in (index, dist, key):
+        a[tied] = np.take_along_axis(a[tied], order, axis=1)
+    return index, dist, key
 
 
 def _redo_tied_rows(
@@ -169,6 +240,9 @@ class World:
     _tree: cKDTree | None = field(default=None, init=False, repr=False)
     _knn: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False)
     _knn_k: int = field(default=2, init=False, repr=False)
+    _knn_hint: float = field(default=np.inf, init=False, repr=False)
+    _nn: tuple[object, np.ndarray, np.ndarray] | None = field(default=None, init=False,
+                                                               repr=False)
     _contacts: _ContactFinder | None = field(default=None, init=False, repr=False)
     #: Which agents were commanded to move this tick (collisions push them, not the others).
     _moving: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), init=False,
@@ -297,17 +371,34 @@ class World:
         return index[:, :k], dist[:, :k]
 
     def _query_neighbours(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        workers = -1 if self.n > 2000 else 1
-        return nearest_by_index(self.tree(), self.pos, k, workers=workers)
+        # One thread: on this 2-core machine the worker threads' start-up and the core they
+        # compete for cost as much as they save, even at 100k agents (measured).
+        tree = self.tree()
+        index, dist = nearest_by_index(tree, tree.data, k, hint=self._knn_hint)
+        # Next tick's cut-off: agents move little per tick, so last tick's spacing is a good
+        # guess; a margin over a high quantile leaves about 1% of rows to ask twice.
+        far = dist[:, -1]
+        far = far[np.isfinite(far)]
+        if len(far) >= KNN_HINT_MIN:
+            at = int(KNN_HINT_QUANTILE * (len(far) - 1))
+            self._knn_hint = KNN_HINT_MARGIN * float(np.partition(far, at)[at])
+        else:
+            self._knn_hint = np.inf
+        return index, dist
 
     def nearest_neighbour(self) -> tuple[np.ndarray, np.ndarray]:
         """(index (N,), distance (N,)) of each agent's nearest other agent; -1 and inf when
         alone. One k-d tree query per tick serves every caller."""
         index, dist = self.neighbours(2)
+        # Every steering agent asks several times a tick: keep the answer while the shared
+        # query it was read from is the current one.
+        if self._nn is not None and self._nn[0] is self._knn:
+            return self._nn[1], self._nn[2]
         # Self is normally column 0; a body exactly on top of a lower-indexed one is not.
         first_is_self = index[:, 0] == np.arange(self.n)
         nn = np.where(first_is_self, index[:, 1], index[:, 0])
         nd = np.where(first_is_self, dist[:, 1], dist[:, 0])
+        self._nn = (self._knn, nn, nd)
         return nn, nd
 
     # -- motion -------------------------------------------------------------------------
@@ -447,7 +538,8 @@ class _ContactFinder:
     def pairs_touching(self, moved: np.ndarray) -> np.ndarray:
         """Unique pairs (i < j), at least one of them in `moved`, at most 2 radii apart."""
         slack = self._slack()
-        if slack > REBUILD_DRIFT * self.reach and not self.settled.any():
+        if (slack > REBUILD_DRIFT * self.reach and len(moved) >= REBUILD_SHARE * self.world.n
+                and not self.settled.any()):
             self._rebuild()
             slack = 0.0
         pos = self.world.pos

@@ -1,0 +1,101 @@
+"""Fast paths of the vectorised runtime give bit-for-bit the answers of the plain code they
+replace: wrap_angle without np.mod, the nonzero test without np.hypot, the remembered
+vector lengths, the shared neighbour query asked in tree order with a cut-off, and the
+contact search with and without its tree rebuilt."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from hitabc.runtime import primitives
+from hitabc.runtime import world as world_module
+from hitabc.runtime.world import World, nearest_by_index, take_rows, wrap_angle
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def edge_angles() -> np.ndarray:
+    """Random angles and every float within 40 steps of the values where wrapping changes."""
+    rng = np.random.default_rng(7)
+    values = [rng.uniform(-15.0, 15.0, 200_000), rng.uniform(-1e-15, 1e-15, 1000),
+              rng.uniform(-1e6, 1e6, 1000)]
+    for c in (0.0, np.pi, -np.pi, 2 * np.pi, -2 * np.pi, 3 * np.pi, 4 * np.pi, -3 * np.pi):
+        for direction in (np.inf, -np.inf):
+            x, run = c, []
+            for _ in range(40):
+                run.append(x)
+                x = np.nextafter(x, direction)
+            values.append(np.array(run))
+    special = [0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, -5e-324, 1e-300, 1e308, -1e308]
+    values.append(np.array(special))
+    a = np.concatenate(values)
+    return np.concatenate([a, np.pi - a])
+
+
+def test_wrap_angle_matches_np_mod_bit_for_bit() -> None:
+    a = edge_angles()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert same_bits(wrap_angle(a), np.pi - np.mod(np.pi - a, 2.0 * np.pi))
+        assert same_bits(world_module._mod_two_pi(a), np.mod(a, 2.0 * np.pi))
+
+
+def test_nonzero_is_norm_greater_than_zero() -> None:
+    vals = np.array([0.0, -0.0, 1.0, -2.5, np.inf, -np.inf, np.nan, 5e-324, -5e-324, 1e308])
+    x, y = np.meshgrid(vals, vals)
+    v = np.column_stack((x.ravel(), y.ravel()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert np.array_equal(primitives._nonzero(v), np.hypot(v[:, 0], v[:, 1]) > 0.0)
+
+
+def test_remembered_norms_are_the_norms_of_their_input() -> None:
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal((5000, 2))
+    b = a.copy()
+    b[2500, 1] += 1.0  # same ends, one row different: must not be taken for a
+    for v in (a, b, a.copy(), b, a[::-1].copy(), a):
+        got = primitives._norm(v)
+        assert same_bits(got, np.hypot(v[:, 0], v[:, 1]))
+        assert not got.flags.writeable
+
+
+def test_take_rows_is_fancy_indexing() -> None:
+    rng = np.random.default_rng(4)
+    a = rng.standard_normal((300, 2))
+    idx = rng.integers(-300, 300, 500)
+    assert same_bits(take_rows(a, idx), a[idx])
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 5])
+def test_own_point_query_matches_a_plain_query(k: int) -> None:
+    rng = np.random.default_rng(k)
+    # A lattice (many exact ties), a few coincident points and random ones.
+    lattice = np.stack(np.meshgrid(np.arange(30.0), np.arange(30.0)), -1).reshape(-1, 2)
+    pts = np.concatenate([lattice, lattice[:20], rng.uniform(0, 30, (500, 2))])
+    tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
+    plain = nearest_by_index(tree, pts.copy(), k)  # a copy: the general path
+    for hint in (np.inf, 0.5, 1.0, 1.5, 3.0):
+        own = nearest_by_index(tree, tree.data, k, hint=hint)
+        assert same_bits(own[0], plain[0]) and same_bits(own[1], plain[1])
+
+
+def test_contact_search_is_the_same_with_or_without_a_rebuilt_tree(monkeypatch) -> None:
+    def run(share: float) -> tuple[np.ndarray, np.ndarray]:
+        monkeypatch.setattr(world_module, "REBUILD_SHARE", share)
+        world = World.scatter([400], np.random.default_rng(11))
+        world.pos *= 0.25  # crowd them into a corner so that many collide
+        world.invalidate()
+        for _ in range(20):
+            world.step_motion(np.full(world.n, 0.5), np.full(world.n, 0.1))
+        return world.pos.copy(), world.heading.copy()
+
+    a, b = run(0.0), run(2.0)
+    assert same_bits(a[0], b[0]) and same_bits(a[1], b[1])

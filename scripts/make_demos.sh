@@ -16,7 +16,8 @@ for b in CircleAvoid CircleNegAvoid MoveAwaySome KeepDistance MoveBetweenAvoid S
 done
 jobs+=("AlignTailCol Column" "FormCol Column" "AlignTailRow Row" "FormRow Row"
        "AlignTailEchL EchelonLeft" "FormEchL EchelonLeft"
-       "AlignTailEchR EchelonRight" "FormEchR EchelonRight")
+       "AlignTailEchR EchelonRight" "FormEchR EchelonRight"
+       "LineAssoc ColumnThenAssoc")
 # Each job: behavior, entry, and the agents (Mid=3 under a controller, a count alone).
 printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -L 1 bash -c \
     '"$0"/hitabc demonstrate '"$TRAINER"' -b "$1" -e "$2" --agents "${3:-Mid=3}" \

@@ -131,3 +131,33 @@ def _held_out(lib: dict[str, Any], behavior: str) -> tuple[int, int]:
             right += sum(g == r["next_state"] for g, r in zip(got, probe, strict=True))
             total += len(probe)
     return right, total
+
+
+def test_trained_lineassoc_associates_as_demonstrated() -> None:
+    """The trainer-only entry ColumnThenAssoc forms the column, then every Mid runs LineAssoc
+    (learned from the shipped demonstrations): each associates with the Tail (X) when its
+    closest Mid lies away from the Tail, else with the Head (Y) when that Mid lies away from
+    the Head, else with that Mid."""
+    trainer = ROOT / "specs" / "formations" / "trainer" / "formations.hitab"
+    lib = compile_program(load_valid([str(trainer)]).program)
+    program = RuntimeProgram(train_library(lib, [DEMOS / "LineAssoc.csv"]))
+    assert program.library["behaviors"]["LineAssoc"]["transitions"]["Start"]["source"] == (
+        "trained")
+    checked = 0
+    for seed in range(3):
+        result = simulate(program, "ColumnThenAssoc", {"Mid": 4}, 4000, seed=seed)
+        assert result.done
+        e = result.engine
+        w = e.world
+        mids = np.flatnonzero(w.group == 2)
+        tail, head = int(np.flatnonzero(w.group == 1)[0]), int(np.flatnonzero(w.group == 0)[0])
+        mate = e.resolve("Mate", mids).index
+        ds_t = FEATURES["DirectionSimilarity"](w, mids, e.resolve("Mate", mids),
+                                               e.resolve("T", mids))
+        ds_h = FEATURES["DirectionSimilarity"](w, mids, e.resolve("Mate", mids),
+                                               e.resolve("H", mids))
+        expected = np.where(ds_t < 0, tail, np.where(ds_h < 0, head, mate))
+        assert w.assoc_valid[mids].all()
+        assert w.assoc_agent[mids].tolist() == expected.tolist()
+        checked += len(mids)
+    assert checked == 12

@@ -405,16 +405,21 @@ class Validator:
                 self.error("E030", f"condition reads '{text}', which '{b.name}' does not list "
                            "in 'features'" + did_you_mean(text, features), node.span)
 
+    def controller_of(self, name: ast.Name) -> ast.ControllerDecl | None:
+        """The controller a joint or group feature is `on`, or None after reporting E015."""
+        ctl = self.p.controllers.get(name.text)
+        if ctl is None:
+            self.error("E015", f"unknown controller '{name}'"
+                       + did_you_mean(name.text, self.p.controllers), name.span)
+        return ctl
+
     def _validate_joints(self) -> None:
         for j in self.p.joints.values():
             name = j.name.text
             self.graph.add_node(name, kind="joint")
             scope = self.params_of(j.params, f"'{name}'")
-            ctl = self.p.controllers.get(j.controller.text)
+            ctl = self.controller_of(j.controller)
             if ctl is None:
-                self.error("E015", f"unknown controller '{j.controller}'"
-                           + did_you_mean(j.controller.text, self.p.controllers),
-                           j.controller.span)
                 continue
             if len(j.members) != len(ctl.groups):
                 self.error("E020", f"joint behavior '{name}' has {len(j.members)} member(s) "
@@ -450,11 +455,8 @@ class Validator:
             name = gf.name.text
             self.graph.add_node(name, kind="group feature")
             scope = self.params_of(gf.params, f"'{name}'")
-            ctl = self.p.controllers.get(gf.controller.text)
+            ctl = self.controller_of(gf.controller)
             if ctl is None:
-                self.error("E015", f"unknown controller '{gf.controller}'"
-                           + did_you_mean(gf.controller.text, self.p.controllers),
-                           gf.controller.span)
                 continue
             if gf.aggregator.text not in AGGREGATORS:
                 self.error("E024", f"unknown aggregator '{gf.aggregator}'"

@@ -3,6 +3,7 @@ that acts, transits and moves whole groups of agents at once (docs/execution.md)
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterator
 from typing import Any
 
@@ -81,6 +82,9 @@ class Engine:
         levels = controller_levels(scenario)
         self.ctl_by_level = [np.flatnonzero(levels == lv) for lv in range(int(levels.max(
             initial=-1)) + 1)]
+        #: Features already evaluated this transit, per state: (the group's nodes, rows).
+        self._ready: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._ready_for: tuple[Any, ...] | None = None
         self._state_stride = 1 + max((len(i.states) for i in program.instances), default=1)
         self._start(scenario.entry)
 
@@ -181,10 +185,41 @@ class Engine:
             idx = nodes[stacks.depth[nodes] > level]
             if len(idx) == 0:
                 continue
-            keys = stacks.inst[idx, level] * self._state_stride + stacks.state[idx, level]
-            for key, sub in group_by(keys, idx):
-                self._transit_group(stacks, sub, level, key // self._state_stride,
-                                    key % self._state_stride, is_agent)
+            stride = self._state_stride
+            keys = stacks.inst[idx, level] * stride + stacks.state[idx, level]
+            # One sort for all groups; the consecutive groups of one instance go together.
+            for iid, run in itertools.groupby(group_by(keys, idx), self._instance_of_group):
+                self._transit_instance(stacks, [(key % stride, sub) for key, sub in run],
+                                       level, iid, is_agent)
+
+    def _instance_of_group(self, group: tuple[int, np.ndarray]) -> int:
+        return group[0] // self._state_stride
+
+    def _transit_instance(self, stacks: Stacks, groups: list[tuple[int, np.ndarray]],
+                          level: int, iid: int, is_agent: bool) -> None:
+        """Transit the nodes running instance iid at `level`, given as (state, nodes) groups
+        in ascending state order, one group at a time. Every state of an instance reads the
+        same features, which are elementwise per node and read nothing an earlier group's
+        transition changes (only those nodes' own stacks), so they are evaluated once for
+        all the groups with a transition function rather than once per group: every target
+        and feature call has a fixed cost, and an instance is often spread over several
+        states."""
+        inst = self.program.instances[iid]
+        with_fn = [(s, sub) for s, sub in groups if inst.transitions[s] is not None]
+        if len(with_fn) > 1:
+            X = self.features(stacks, inst, level, np.concatenate([g for _, g in with_fn]),
+                              is_agent)
+            start = 0
+            for s, sub in with_fn:
+                self._ready[s] = (sub, X[start:start + len(sub)])
+                start += len(sub)
+            self._ready_for = (stacks, level, iid, is_agent)
+        try:
+            for s, sub in groups:
+                self._transit_group(stacks, sub, level, iid, s, is_agent)
+        finally:
+            self._ready.clear()
+            self._ready_for = None
 
     def _transit_group(self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int,
                        is_agent: bool) -> None:
@@ -207,6 +242,10 @@ class Engine:
     # -- features -------------------------------------------------------------------------
     def features(self, stacks: Stacks, inst: Instance, level: int, idx: np.ndarray,
                  is_agent: bool) -> np.ndarray:
+        ready = self._ready.get(int(stacks.state[idx[0], level])) if self._ready else None
+        if (ready is not None and ready[0] is idx
+                and self._ready_for == (stacks, level, inst.id, is_agent)):
+            return ready[1]  # evaluated with the instance's other groups (_transit_instance)
         X = np.zeros((len(idx), len(inst.features)))
         for j, f in enumerate(inst.features):
             if f["kind"] == "done":

@@ -12,7 +12,7 @@ from hitabc.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind, Primitive
 from hitabc.errors import HitabError, RunError
 
 from .targets import Resolved
-from .world import CONTACT, World, take_rows, wrap_angle
+from .world import CONTACT, World, row_dot, take_rows, wrap_angle
 
 #: f(world, idx, *targets) -> (k,) float64
 Feature = Callable[..., np.ndarray]
@@ -96,8 +96,8 @@ def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray
                         ) -> tuple[np.ndarray, ...]:
     """Nearest point of each segment ab to p, and its parameter t in [0, 1] (0 if a == b)."""
     ab = b - a
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    t = np.einsum("ij,ij->i", p - a, ab) / np.where(length2 > 0.0, length2, 1.0)
+    length2 = row_dot(ab, ab)
+    t = row_dot(p - a, ab) / np.where(length2 > 0.0, length2, 1.0)
     t = np.clip(np.where(length2 > 0.0, t, 0.0), 0.0, 1.0)
     return a + t[:, None] * ab, t
 
@@ -109,9 +109,9 @@ def _line_goal(p: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float
     mirrored), so agents arriving together spread along it instead of meeting at a point,
     and they gather near a, where the agent at a (a Tail making space) feels them."""
     ab = b - a
-    length2 = np.einsum("ij,ij->i", ab, ab)
+    length2 = row_dot(ab, ab)
     safe = np.where(length2 > 0.0, length2, 1.0)
-    t = np.einsum("ij,ij->i", p - a, ab) / safe
+    t = row_dot(p - a, ab) / safe
     t = np.abs(t)  # behind a: mirror
     t = np.where(t > 1.0, 2.0 - t, t)  # behind b: mirror
     t = np.where(t > 0.5, 1.0 - t, t)  # the half toward b: mirror
@@ -198,7 +198,7 @@ def DirectionSimilarity(world: World, idx: np.ndarray, a: Resolved, b: Resolved)
     p = take_rows(world.pos, idx)
     va, vb = a.pos - p, b.pos - p
     scale = _norm(va) * _norm(vb)
-    cos = np.einsum("ij,ij->i", va, vb) / np.where(scale > 0.0, scale, 1.0)
+    cos = row_dot(va, vb) / np.where(scale > 0.0, scale, 1.0)
     return np.where(_all_valid(a, b) & (scale > 0.0), np.clip(cos, -1.0, 1.0), 0.0)
 
 
@@ -226,7 +226,7 @@ def RelativeDirection(
     # atan2(u x v, u . v) stays accurate near 0 and 180 degrees, unlike acos of a cosine.
     u, v = b.pos - a.pos, c.pos - a.pos
     cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    dot = np.einsum("ij,ij->i", u, v)
+    dot = row_dot(u, v)
     # A zero vector has no direction; without the guard atan2 would read the sign of a 0.0.
     defined = _nonzero(u) & _nonzero(v)
     angle = np.degrees(np.arctan2(cross, dot))
@@ -293,7 +293,7 @@ def _slide(world: World, idx: np.ndarray, desired: np.ndarray) -> np.ndarray:
     rows = np.flatnonzero(touching)
     n = (take_rows(world.pos, j[rows]) - take_rows(world.pos, idx[rows])) / d[rows, None]
     u = np.column_stack((np.cos(desired[rows]), np.sin(desired[rows])))
-    press = np.einsum("ij,ij->i", u, n)
+    press = row_dot(u, n)
     t = u - press[:, None] * n
     flat = np.hypot(t[:, 0], t[:, 1]) < 1e-9
     slid = np.where(flat, desired[rows] + np.pi / 2.0, np.arctan2(t[:, 1], t[:, 0]))

@@ -99,3 +99,56 @@ def test_contact_search_is_the_same_with_or_without_a_rebuilt_tree(monkeypatch) 
 
     a, b = run(0.0), run(2.0)
     assert same_bits(a[0], b[0]) and same_bits(a[1], b[1])
+
+
+def test_row_dot_is_einsum() -> None:
+    """row_dot gives einsum's bits, signed zeros and non-finite products included."""
+    rng = np.random.default_rng(11)
+    u = rng.normal(size=(200_000, 2)) * rng.uniform(0.0, 1e3, (200_000, 1))
+    v = rng.normal(size=(200_000, 2))
+    special = np.array([0.0, -0.0, 1.0, -1.0, np.inf, -np.inf, np.nan, 5e-324, 1e308])
+    su, sv = np.meshgrid(special, special)
+    pairs = np.column_stack((su.ravel(), sv.ravel()))
+    u = np.vstack([u, pairs, pairs[::-1], np.zeros((0, 2))])
+    v = np.vstack([v, pairs[::-1], pairs])
+    with np.errstate(all="ignore"):
+        assert same_bits(world_module.row_dot(u, v), np.einsum("ij,ij->i", u, v))
+        assert same_bits(world_module.row_dot(u[:0], v[:0]), np.einsum("ij,ij->i", u[:0], v[:0]))
+
+
+def test_features_of_an_instance_are_evaluated_once_per_transit(monkeypatch) -> None:
+    """An instance spread over several states has its features evaluated once for all of
+    them, and every run is the same as with one evaluation per state group."""
+    from hitabc.pipeline import library_from
+    from hitabc.runtime.engine import Engine
+    from hitabc.runtime.program import RuntimeProgram
+    from hitabc.runtime.simulate import simulate
+
+    program = RuntimeProgram(library_from("benchmarks/specs/bench.hitab"))
+
+    def final(**kw) -> tuple[np.ndarray, np.ndarray]:
+        w = simulate(program, "BenchSpread", {"Mid": 60}, 40, seed=3, until_done=False,
+                     **kw).engine.world
+        return w.pos.copy(), w.heading.copy()
+
+    calls: list[int] = []
+    real = Engine.agent_feature
+
+    def counting(self, f, idx):
+        calls.append(len(idx))
+        return real(self, f, idx)
+
+    monkeypatch.setattr(Engine, "agent_feature", counting)
+    merged = final()
+    merged_calls = len(calls)
+
+    def one_group_at_a_time(self, stacks, groups, level, iid, is_agent):
+        # The previous code: each state group evaluates its own features.
+        for s, sub in groups:
+            self._transit_group(stacks, sub, level, iid, s, is_agent)
+
+    calls.clear()
+    monkeypatch.setattr(Engine, "_transit_instance", one_group_at_a_time)
+    plain = final()
+    assert merged_calls < len(calls)
+    assert same_bits(merged[0], plain[0]) and same_bits(merged[1], plain[1])

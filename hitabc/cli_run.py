@@ -78,6 +78,7 @@ def run(library: str, behavior: str, agents: dict[str, int], teams: int, steps: 
 
     lib = library_from(library, load_catalog(primitives))
     program = RuntimeProgram(lib)
+    program.entry(behavior)  # an unknown entry is reported before any output is started
     counts = agents
     if plot:
         check_writable(plot)  # before the run, not after it

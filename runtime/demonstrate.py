@@ -15,7 +15,7 @@ import numpy as np
 
 from hitabc.errors import RunError
 
-from .engine import Engine, Stacks, group_by
+from .engine import Engine, Stacks
 from .learn import LearnOptions, fit_slot
 from .program import RuntimeProgram
 from .scenario import build_scenario
@@ -82,13 +82,7 @@ class _DemoEngine(Engine):
             learned = self._choose(learned_fn, self.demo.label_index(inst, learned_fn), X, s)
             self._record_corrections(idx, X, inst, s, trainer, learned)
             applied = learned
-        for t, sub in group_by(applied, idx):
-            if t == s and t != inst.done_index:
-                continue
-            if t == inst.done_index:
-                stacks.done[sub, level] = True
-                t = inst.start
-            self._enter(stacks, sub, level, iid, t)
+        self.apply_next(stacks, idx, level, iid, s, applied)
 
     @staticmethod
     def _choose(fn: TransitionFunction | None, labels: list[int], X: np.ndarray,

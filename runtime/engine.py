@@ -230,7 +230,13 @@ class Engine:
         X = self.features(stacks, inst, level, idx, is_agent)
         choice = fn.next_states(X)
         mapping = np.asarray(inst.label_index[s] + [-1], dtype=np.int64)
-        nxt = mapping[np.where(choice >= 0, choice, -1)]
+        self.apply_next(stacks, idx, level, iid, s, mapping[np.where(choice >= 0, choice, -1)])
+
+    def apply_next(self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int,
+                   nxt: np.ndarray) -> None:
+        """Nodes idx in state s move to nxt (a state index per node; negative or s: stay).
+        Done sets the level's flag and re-enters the start state at once."""
+        inst = self.program.instances[iid]
         for t, sub in group_by(nxt, idx):
             if t < 0 or (t == s and t != inst.done_index):
                 continue

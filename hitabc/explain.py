@@ -8,12 +8,11 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from .compile.conditions import condition_text as spec_condition_text
 from .demos import did_you_mean
 from .errors import Diagnostic, Span, UsageError
 
 DONE = "Done"
-_PRECEDENCE = {"or": 1, "and": 2, "<": 3, "<=": 3, ">": 3, ">=": 3, "==": 3, "!=": 3,
-               "+": 4, "-": 4, "*": 5, "/": 5}
 #: (lower bound, upper bound) of a tree input along a path: the path holds lo < x <= hi.
 Bounds = dict[int, tuple[float | None, float | None]]
 
@@ -134,25 +133,8 @@ def _tree_lines(slot: Mapping[str, Any], features: Sequence[str],
 
 # -- authored rules -------------------------------------------------------------------------
 def condition_text(expr: Mapping[str, Any] | None, features: Sequence[str]) -> str:
-    """An authored condition tree ({"const"}, {"feature"}, {"op", "args"}) as text."""
-    if expr is None:
-        return "always"
-    if "const" in expr:
-        return _num(float(expr["const"]))
-    if "feature" in expr:
-        return features[expr["feature"]]
-    op, args = expr["op"], expr["args"]
-    if op in ("not", "neg"):
-        inner = _operand(args[0], features, 6)
-        return f"not {inner}" if op == "not" else f"-{inner}"
-    level = _PRECEDENCE.get(op, 0)
-    return f"{_operand(args[0], features, level)} {op} {_operand(args[1], features, level)}"
-
-
-def _operand(expr: Mapping[str, Any], features: Sequence[str], parent: int) -> str:
-    text = condition_text(expr, features)
-    own = _PRECEDENCE.get(expr.get("op", ""), 9) if "op" in expr else 9
-    return f"({text})" if own <= parent and expr.get("op") not in ("not", "neg") else text
+    """An authored condition as spec text; no condition reads "always"."""
+    return "always" if expr is None else spec_condition_text(dict(expr), features)
 
 
 # -- the two views ------------------------------------------------------------------------------

@@ -317,7 +317,48 @@ def explain(library_path: str, behaviors: tuple[str, ...]) -> None:
     click.echo("\n".join(explain_behavior(library, name) for name in names), nl=False)
 
 
-# ---- end of train, explain ---------------------------------------------------------------
+@cli.command()
+@click.argument("source", type=INPUT)
+@click.option("--demos", "demos", required=True, multiple=True, type=click.Path(),
+              help="Held-out demonstration CSVs: a directory of them or one file; repeatable.")
+@click.option("--min-accuracy", type=click.FloatRange(0.0, 1.0), default=None,
+              help="Exit 1 when the overall share of reproduced samples is below this.")
+@click.option("--misses", "show_misses", is_flag=True,
+              help="List every sample whose next state was not reproduced.")
+@click.option("--json", "as_json", is_flag=True, help="Print the score as JSON on stdout.")
+@primitives_option
+@command
+def score(source: str, demos: tuple[str, ...], min_accuracy: float | None, show_misses: bool,
+          as_json: bool, primitives: tuple[str, ...]) -> None:
+    """Replay held-out demonstrations through the transitions of SOURCE (a trained library,
+    or any library or spec) and report the share of samples whose next state it reproduces,
+    per behavior and state."""
+    import json
+
+    from .score import score_library
+
+    result = score_library(_library_from(source, primitives), demos)
+    if as_json:
+        click.echo(json.dumps(result.as_dict(), indent=2, sort_keys=True))
+    else:
+        click.echo(f"{'behavior':24} {'state':16} {'source':8} {'samples':>7} {'reproduced':>10}")
+        for s in result.states:
+            click.echo(f"{s.behavior:24} {s.state:16} {s.source:8} {s.total:>7} "
+                       f"{s.accuracy:>9.0%}")
+            if show_misses:
+                for m, got in s.misses:
+                    click.echo(f"    {m.file}:{m.line}: {m.state} -> {m.next_state} "
+                               f"({m.kind.value}), predicted {got}")
+        click.echo(f"overall: {result.right} of {result.total} samples reproduced "
+                   f"({result.accuracy:.1%}); switches to another state: "
+                   f"{result.switches_right} of {result.switches}")
+    if min_accuracy is not None and result.accuracy < min_accuracy:
+        click.echo(f"error: accuracy {result.accuracy:.1%} is below --min-accuracy "
+                   f"{min_accuracy:.1%}", err=True)
+        click.get_current_context().exit(EXIT_ERRORS)
+
+
+# ---- end of train, explain, score ---------------------------------------------------------------
 
 
 def main() -> None:

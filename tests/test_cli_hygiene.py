@@ -173,6 +173,17 @@ CASES: dict[str, tuple[str, int, str]] = {
     "eval-zero-seeds": ("eval LIB --seeds 0 -o ev", USAGE, "--seeds"),
     "eval-zero-steps": ("eval LIB --steps 0 -o ev", USAGE, "--steps"),
     "eval-zero-jobs": ("eval LIB --jobs 0 -o ev", USAGE, "--jobs"),
+    # score
+    "score-ok": ("score LIB --demos DEMO", OK, "samples reproduced"),
+    "score-missing": ("score MISSINGJSON --demos DEMO", ERRORS, "no such file"),
+    "score-dir": ("score DIR --demos DEMO", ERRORS, "is a directory"),
+    "score-missing-demos": ("score LIB --demos MISSING", ERRORS, "no such file"),
+    "score-empty-demo-dir": ("score LIB --demos DIR", ERRORS, "E060"),
+    "score-below-threshold": ("score LIB --demos DEMO --min-accuracy 1", ERRORS,
+                              "below --min-accuracy"),
+    "score-bad-threshold": ("score LIB --demos DEMO --min-accuracy 2", USAGE,
+                            "--min-accuracy"),
+    "score-no-demos": ("score LIB", USAGE, "Missing option '--demos'"),
     # the group itself
     "help": ("--help", OK, "Commands:"),
     "version": ("--version", OK, "hitabc, version"),
@@ -180,7 +191,7 @@ CASES: dict[str, tuple[str, int, str]] = {
     "unknown-option": ("validate SPEC --frob", USAGE, "No such option"),
 }
 COMMANDS = ("validate", "compile", "render", "tree", "train", "explain", "run", "demonstrate",
-            "eval")
+            "eval", "score")
 
 
 def test_every_command_has_its_failure_cases() -> None:

@@ -147,6 +147,8 @@ class Engine:
     # -- one tick -------------------------------------------------------------------------
     def step(self) -> None:
         speed, turn = self._act()
+        # The transitions leave the world as it is: its first contact search can run meanwhile.
+        self.world.prepare_motion(speed, turn)
         self._transit(self.agents, np.arange(self.world.n), is_agent=True)
         for ctls in self.ctl_by_level:
             self._transit(self.ctls, ctls, is_agent=False)

@@ -18,9 +18,6 @@ from .world import World, nearest_by_index, take_rows, tie_key
 #: Smallest separation of hierarchy keys along the k-d tree's third axis.
 BIG_MIN = 1e6
 
-#: Queries smaller than this run on one thread: spawning workers costs more than it saves.
-PARALLEL_QUERY_MIN = 2000
-
 #: A group or own-group scope is read off the parent scope's neighbour rows when its
 #: candidates are at least this share of the parent's; sparser ones get their own tree.
 DERIVE_MIN_SHARE = 0.5
@@ -164,8 +161,7 @@ class _Neighbours:
             self.tree = cKDTree(self._points(scope.cand), balanced_tree=False, compact_nodes=False)
         kq = min(k, len(scope.cand))
         bound = np.inf if scope.single_key else self.big / 2.0
-        workers = -1 if np.count_nonzero(ask) >= PARALLEL_QUERY_MIN else 1
-        nb, _ = nearest_by_index(self.tree, self._points(q[ask]), kq, bound, workers)
+        nb, _ = nearest_by_index(self.tree, self._points(q[ask]), kq, bound)
         out[ask, :kq] = np.where(nb >= 0, scope.cand[np.maximum(nb, 0)], -1)
         return out
 

@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
+import threading
 from collections.abc import Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,6 +38,15 @@ REBUILD_SHARE = 0.25
 KNN_HINT_QUANTILE = 0.99
 KNN_HINT_MARGIN = 1.25
 KNN_HINT_MIN = 1000
+
+#: Nearest-neighbour queries of at least SPLIT_QUERY_MIN points are cut into SPLIT_CHUNKS
+#: chunks that this thread and one helper thread take in turn (cKDTree releases the GIL
+#: while it searches); speed only, since every row's search is independent.
+SPLIT_QUERY_MIN = 4000
+SPLIT_CHUNKS = 16
+
+#: World.prepare_motion starts the contact search early only in worlds of at least this size.
+PREPARE_MIN = 2000
 
 #: Contact searches for at most this many agents use ball queries instead of a dual tree.
 SMALL_SEARCH = 256
@@ -120,9 +132,61 @@ def _mod_two_pi(u: np.ndarray) -> np.ndarray:
     return out
 
 
+_helper: tuple[int, ThreadPoolExecutor] | None = None
+
+
+def _helper_thread() -> ThreadPoolExecutor | None:
+    """The one helper thread of this process (a new one after a fork); None on one core."""
+    global _helper
+    if (os.cpu_count() or 1) < 2:
+        return None
+    if _helper is None or _helper[0] != os.getpid():
+        _helper = (os.getpid(), ThreadPoolExecutor(1, thread_name_prefix="hitabc-query"))
+    return _helper[1]
+
+
+def query_knn(tree: cKDTree, points: np.ndarray, k: int, bound: float = np.inf
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """tree.query(points, k, distance_upper_bound=bound) as (dist (m, k), index (m, k)).
+    A large query is cut into chunks that this thread and the helper thread take one at a
+    time from a shared counter, so the work balances itself when the other core is busy
+    (scipy's own `workers` splits evenly, and waits for the slower half): with both cores
+    free it takes about 55-60% of the time of one query (10k points), and no more than
+    that one query when the helper never gets a core. The rows are the same either way."""
+    m = len(points)
+    helper = _helper_thread() if m >= SPLIT_QUERY_MIN else None
+    if helper is None:
+        dist, index = tree.query(points, k=k, distance_upper_bound=bound)
+        return dist.reshape(m, k), index.reshape(m, k)
+    dist = np.empty((m, k))
+    index = np.empty((m, k), dtype=np.intp)
+    cuts = np.linspace(0, m, SPLIT_CHUNKS + 1).astype(np.int64).tolist()
+    chunks = iter(range(SPLIT_CHUNKS))
+    lock = threading.Lock()
+
+    def work() -> None:
+        while True:
+            with lock:
+                c = next(chunks, None)
+            if c is None:
+                return
+            lo, hi = cuts[c], cuts[c + 1]
+            d, i = tree.query(points[lo:hi], k=k, distance_upper_bound=bound)
+            dist[lo:hi] = d.reshape(hi - lo, k)
+            index[lo:hi] = i.reshape(hi - lo, k)
+
+    job = helper.submit(work)
+    try:
+        work()
+    finally:
+        # A helper that has not started yet finds nothing left: no need to wait for it.
+        if not job.cancel():
+            job.result()
+    return dist, index
+
+
 def nearest_by_index(
-    tree: cKDTree, points: np.ndarray, k: int, bound: float = np.inf, workers: int = 1,
-    hint: float = np.inf,
+    tree: cKDTree, points: np.ndarray, k: int, bound: float = np.inf, hint: float = np.inf,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The k nearest tree points of each query point as (index (m, k), distance (m, k)),
     ordered by distance and then by lower index, exactly even under ties; a missing
@@ -135,9 +199,9 @@ def nearest_by_index(
     if m == 0 or kq == 0:
         return np.full((m, k), -1, dtype=np.int64), np.full((m, k), np.inf)
     if points is tree.data:
-        dist, index = _query_own_points(tree, kq, bound, workers, hint)
+        dist, index = _query_own_points(tree, kq, bound, hint)
     else:
-        dist, index = tree.query(points, k=kq, distance_upper_bound=bound, workers=workers)
+        dist, index = query_knn(tree, points, kq, bound)
     index, dist, key = _sort_ties(index.reshape(m, kq), dist.reshape(m, kq))
     if kq > k:
         tied = np.flatnonzero(np.isfinite(dist[:, k]) & (key[:, k] == key[:, k - 1]))
@@ -152,7 +216,7 @@ def nearest_by_index(
     return np.where(index < tree.n, index, -1), dist
 
 
-def _query_own_points(tree: cKDTree, k: int, bound: float, workers: int, hint: float
+def _query_own_points(tree: cKDTree, k: int, bound: float, hint: float
                       ) -> tuple[np.ndarray, np.ndarray]:
     """tree.query of every tree point, asked in the tree's own (spatially sorted) order so
     that consecutive queries walk the same nodes: a third faster at 100k agents than in
@@ -163,14 +227,11 @@ def _query_own_points(tree: cKDTree, k: int, bound: float, workers: int, hint: f
     order = tree.indices
     points = take_rows(tree.data, order)
     reach = min(bound, hint)
-    dist, index = tree.query(points, k=k, distance_upper_bound=reach, workers=workers)
-    dist = dist.reshape(len(order), k)
-    index = index.reshape(len(order), k)
+    dist, index = query_knn(tree, points, k, reach)
     if reach < bound:
         short = np.flatnonzero(~np.isfinite(dist[:, -1]))
         if len(short):
-            d, i = tree.query(points[short], k=k, distance_upper_bound=bound, workers=workers)
-            dist[short], index[short] = d.reshape(len(short), k), i.reshape(len(short), k)
+            dist[short], index[short] = query_knn(tree, points[short], k, bound)
     # Back to agent order: row order[r] of the answer is row r of the query.
     inverse = np.empty_like(order)
     inverse[order] = np.arange(len(order))
@@ -255,6 +316,7 @@ class World:
     _nn: tuple[object, np.ndarray, np.ndarray] | None = field(default=None, init=False,
                                                                repr=False)
     _contacts: _ContactFinder | None = field(default=None, init=False, repr=False)
+    _prepared: _PreparedMotion | None = field(default=None, init=False, repr=False)
     #: Which agents were commanded to move this tick (collisions push them, not the others).
     _moving: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), init=False,
                                 repr=False)
@@ -382,8 +444,8 @@ class World:
         return index[:, :k], dist[:, :k]
 
     def _query_neighbours(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        # One thread: on this 2-core machine the worker threads' start-up and the core they
-        # compete for cost as much as they save, even at 100k agents (measured).
+        # Large queries are shared with the helper thread (query_knn), which balances itself
+        # when the other core is busy.
         tree = self.tree()
         index, dist = nearest_by_index(tree, tree.data, k, hint=self._knn_hint)
         # Next tick's cut-off: agents move little per tick, so last tick's spacing is a good
@@ -417,39 +479,78 @@ class World:
     def step_motion(self, speed_cmd: np.ndarray, turn_cmd: np.ndarray) -> None:
         """Advance every agent one tick: turn (clipped to the turn rate), then move along the
         new heading (speed clipped to +-speed), stay in the field, and separate overlaps."""
-        p = self.params
-        turn = np.clip(np.asarray(turn_cmd, dtype=np.float64), -p.turn_rate, p.turn_rate)
-        speed = np.clip(np.asarray(speed_cmd, dtype=np.float64), -p.speed, p.speed)
+        prepared, self._prepared = self._prepared, None
+        if prepared is not None and prepared.matches(self, speed_cmd, turn_cmd):
+            speed, heading, pos = prepared.speed, prepared.moved_heading, prepared.moved
+        else:
+            prepared = None
+            speed, heading, pos = self._moved(speed_cmd, turn_cmd)
         before = self.pos.copy()
         self._moving = speed != 0.0
         # In place, so arrays handed out earlier (world.pos) stay this world's arrays.
-        self.heading[:] = wrap_angle(self.heading + turn)
-        self.pos += speed[:, None] * np.column_stack((np.cos(self.heading), np.sin(self.heading)))
+        self.heading[:] = heading
+        self.pos[:] = pos
         self.invalidate()
-        self._keep_in_bounds()
-        self._resolve_collisions(before)
+        self._resolve_collisions(before, prepared)
         if self._tree is None and self._contacts_tree_is_current():
             self._tree = self._contacts.tree
         self._contacts = None
 
-    def _keep_in_bounds(self) -> None:
-        self._push_out_of_obstacles()
-        self._clamp_to_field()
+    def prepare_motion(self, speed_cmd: np.ndarray, turn_cmd: np.ndarray) -> None:
+        """Start the first contact search of step_motion(speed_cmd, turn_cmd) on the helper
+        thread (a k-d tree of the moved agents and its touching pairs, 2.5 ms at 10k agents)
+        while the caller does other work that leaves the world as it is (the engine runs
+        the transition functions). step_motion uses it only if the world and the commands
+        are still the same; nothing here changes the world. Speed only."""
+        self._prepared = None
+        helper = _helper_thread() if self.n >= PREPARE_MIN else None
+        if helper is None:
+            return
+        speed_cmd = np.array(speed_cmd, dtype=np.float64)
+        turn_cmd = np.array(turn_cmd, dtype=np.float64)
+        speed, heading, pos = self._moved(speed_cmd, turn_cmd)
+        self._prepared = _PreparedMotion(
+            tick=self.tick, pos=self.pos.copy(), heading=self.heading.copy(),
+            obstacles=self.obstacles, params=self.params, speed_cmd=speed_cmd,
+            turn_cmd=turn_cmd, speed=speed, moved_heading=heading, moved=pos,
+            job=helper.submit(_contact_search, pos, 2.0 * self.params.radius))
 
-    def _clamp_to_field(self) -> None:
+    def _moved(self, speed_cmd: np.ndarray, turn_cmd: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(clipped speed, new heading, new position kept in bounds) before collisions."""
+        p = self.params
+        turn = np.clip(np.asarray(turn_cmd, dtype=np.float64), -p.turn_rate, p.turn_rate)
+        speed = np.clip(np.asarray(speed_cmd, dtype=np.float64), -p.speed, p.speed)
+        heading = wrap_angle(self.heading + turn)
+        pos = self.pos + speed[:, None] * np.column_stack((np.cos(heading), np.sin(heading)))
+        self._keep_in_bounds(pos)
+        return speed, heading, pos
+
+    def _keep_in_bounds(self, pos: np.ndarray | None = None) -> None:
+        pos = self.pos if pos is None else pos
+        self._push_out_of_obstacles(pos)
+        self._clamp_to_field(pos)
+
+    def _clamp_to_field(self, pos: np.ndarray) -> None:
         r = self.params.radius
-        np.clip(self.pos[:, 0], r, self.params.width - r, out=self.pos[:, 0])
-        np.clip(self.pos[:, 1], r, self.params.height - r, out=self.pos[:, 1])
+        np.clip(pos[:, 0], r, self.params.width - r, out=pos[:, 0])
+        np.clip(pos[:, 1], r, self.params.height - r, out=pos[:, 1])
 
-    def _resolve_collisions(self, before: np.ndarray) -> None:
+    def _resolve_collisions(self, before: np.ndarray,
+                            prepared: _PreparedMotion | None = None) -> None:
         """Relaxation passes push every touching pair apart symmetrically, which lets agents
         slide past each other. In a jam the passes cannot keep up; agents still touching
         after them are put back where they started the tick (a clean state), repeatedly,
         until no pair touches: a blocked agent simply does not move this tick."""
         if self.n < 2:
             return
-        contacts = self._contacts = _ContactFinder(self)
-        pairs = contacts.all_pairs()
+        # A job the helper thread has not started yet (its core is busy) is done here.
+        if prepared is not None and not prepared.job.cancel():
+            tree, pairs = prepared.job.result()
+            contacts = self._contacts = _ContactFinder(self, prepared.moved, tree)
+        else:
+            contacts = self._contacts = _ContactFinder(self)
+            pairs = contacts.all_pairs()
         for _ in range(self.params.collision_passes):
             if len(pairs) == 0:
                 return
@@ -498,13 +599,13 @@ class World:
                 j, push[:, axis] * (1.0 - share_i), minlength=n
             ) - np.bincount(i, push[:, axis] * share_i, minlength=n)
 
-    def _push_out_of_obstacles(self) -> None:
+    def _push_out_of_obstacles(self, pos: np.ndarray) -> None:
         """Agents inside an obstacle circle move radially onto its rim (O(N * M))."""
         if len(self.obstacles) == 0:
             return
         r = self.params.radius
         for cx, cy, cr in self.obstacles:
-            d = self.pos - (cx, cy)
+            d = pos - (cx, cy)
             dist = np.hypot(d[:, 0], d[:, 1])
             inside = np.flatnonzero(dist < cr + r)
             if len(inside) == 0:
@@ -514,7 +615,45 @@ class World:
             a = inside[zero] * GOLDEN_ANGLE
             di[zero] = np.column_stack((np.cos(a), np.sin(a)))
             ri[zero] = 1.0
-            self.pos[inside] = (cx, cy) + di * ((cr + (1.0 + PUSH_MARGIN) * r) / ri)[:, None]
+            pos[inside] = (cx, cy) + di * ((cr + (1.0 + PUSH_MARGIN) * r) / ri)[:, None]
+
+
+def _contact_search(pos: np.ndarray, reach: float) -> tuple[cKDTree, np.ndarray]:
+    """The contact tree of positions `pos` (which must not change after) and its touching
+    pairs, exactly as _ContactFinder builds and asks them."""
+    tree = cKDTree(pos, balanced_tree=False, compact_nodes=False)
+    return tree, tree.query_pairs(reach, output_type="ndarray")
+
+
+@dataclass(eq=False)
+class _PreparedMotion:
+    """World.prepare_motion's snapshot: the world and the commands it was given, the motion
+    they give before collisions, and the helper thread's job that searches its contacts."""
+
+    tick: int
+    pos: np.ndarray
+    heading: np.ndarray
+    obstacles: np.ndarray
+    params: WorldParams
+    speed_cmd: np.ndarray
+    turn_cmd: np.ndarray
+    speed: np.ndarray
+    moved_heading: np.ndarray
+    moved: np.ndarray
+    job: Future
+
+    def matches(self, world: World, speed_cmd: np.ndarray, turn_cmd: np.ndarray) -> bool:
+        """Whether step_motion(speed_cmd, turn_cmd) would now compute what was prepared:
+        the same world state and the same commands. A job no longer wanted is dropped."""
+        ok = (world.tick == self.tick and world.obstacles is self.obstacles
+              and world.params is self.params
+              and np.array_equal(np.asarray(speed_cmd, dtype=np.float64), self.speed_cmd)
+              and np.array_equal(np.asarray(turn_cmd, dtype=np.float64), self.turn_cmd)
+              and np.array_equal(world.pos, self.pos)
+              and np.array_equal(world.heading, self.heading))
+        if not ok:
+            self.job.cancel()
+        return ok
 
 
 class _ContactFinder:
@@ -524,10 +663,17 @@ class _ContactFinder:
     tree widened by how far any agent has drifted since it was built. Agents put back at
     their start-of-tick positions are clean among themselves, so their drift is ignored."""
 
-    def __init__(self, world: World) -> None:
+    def __init__(self, world: World, built: np.ndarray | None = None,
+                 tree: cKDTree | None = None) -> None:
+        """A new tree of the world's positions, or the given one of `built` (a copy of the
+        world's positions, built by _contact_search)."""
         self.world = world
         self.reach = 2.0 * world.params.radius
-        self._rebuild()
+        if tree is None:
+            self._rebuild()
+        else:
+            self.built, self.tree = built, tree
+            self.settled = np.zeros(world.n, dtype=bool)
 
     def _rebuild(self) -> None:
         self.built = self.world.pos.copy()

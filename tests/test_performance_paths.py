@@ -1,7 +1,8 @@
 """Fast paths of the vectorised runtime give bit-for-bit the answers of the plain code they
 replace: wrap_angle without np.mod, the nonzero test without np.hypot, the remembered
-vector lengths, the shared neighbour query asked in tree order with a cut-off, and the
-contact search with and without its tree rebuilt."""
+vector lengths, the shared neighbour query asked in tree order with a cut-off and in chunks
+shared with a helper thread, the contact search with and without its tree rebuilt, and
+motion whose first contact search was prepared on the helper thread."""
 
 from __future__ import annotations
 
@@ -99,6 +100,46 @@ def test_contact_search_is_the_same_with_or_without_a_rebuilt_tree(monkeypatch) 
 
     a, b = run(0.0), run(2.0)
     assert same_bits(a[0], b[0]) and same_bits(a[1], b[1])
+
+
+@pytest.mark.parametrize("k", [1, 3])
+def test_split_query_matches_one_query(k: int, monkeypatch) -> None:
+    """query_knn's chunks, shared with the helper thread, give the rows of one query."""
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(0, 100, (5000, 2))
+    tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
+    q = rng.uniform(0, 100, (4321, 2))
+    d, i = tree.query(q, k=k, distance_upper_bound=2.0)
+    for chunks in (1, 7, 16):
+        monkeypatch.setattr(world_module, "SPLIT_QUERY_MIN", 10)
+        monkeypatch.setattr(world_module, "SPLIT_CHUNKS", chunks)
+        got = world_module.query_knn(tree, q, k, 2.0)
+        assert same_bits(got[0], d.reshape(-1, k)) and same_bits(got[1], i.reshape(-1, k))
+
+
+def test_prepared_motion_is_the_same_as_plain_motion(monkeypatch) -> None:
+    """step_motion after prepare_motion (contact search on the helper thread) moves the
+    agents exactly as without it, and a stale preparation is not used."""
+    monkeypatch.setattr(world_module, "PREPARE_MIN", 2)
+
+    def run(prepare: str) -> tuple[np.ndarray, np.ndarray]:
+        world = World.scatter([400], np.random.default_rng(12))
+        world.pos *= 0.25
+        world.invalidate()
+        rng = np.random.default_rng(13)
+        for _ in range(20):
+            speed, turn = rng.uniform(0.0, 0.5, world.n), rng.uniform(-0.3, 0.3, world.n)
+            if prepare == "same":
+                world.prepare_motion(speed, turn)
+            elif prepare == "stale":
+                world.prepare_motion(speed, -turn)
+            world.step_motion(speed, turn)
+        return world.pos.copy(), world.heading.copy()
+
+    plain = run("none")
+    for how in ("same", "stale"):
+        got = run(how)
+        assert same_bits(got[0], plain[0]) and same_bits(got[1], plain[1])
 
 
 def test_row_dot_is_einsum() -> None:

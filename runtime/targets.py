@@ -89,6 +89,27 @@ def _pick_ranks(rows: np.ndarray, usable: np.ndarray, ranks: int) -> np.ndarray:
     return out
 
 
+def _any_per_row(mask: np.ndarray) -> np.ndarray:
+    """np.any(mask, axis=1), column by column: a reduction along rows this short (a few
+    columns) costs numpy about 130 us per 10k rows, the column ORs 15-20 us."""
+    if mask.shape[1] == 0:
+        return np.zeros(len(mask), dtype=bool)
+    out = mask[:, 0].copy()
+    for c in range(1, mask.shape[1]):
+        out |= mask[:, c]
+    return out
+
+
+def _count_per_row(mask: np.ndarray) -> np.ndarray:
+    """np.count_nonzero(mask, axis=1), column by column (see _any_per_row)."""
+    if mask.shape[1] == 0:
+        return np.zeros(len(mask), dtype=np.int64)
+    out = mask[:, 0].astype(np.int64)
+    for c in range(1, mask.shape[1]):
+        out += mask[:, c]
+    return out
+
+
 class _Scope:
     """Who may be found in one scope this tick. Every agent has a hierarchy key (-1 =
     outside); a candidate is found only by queriers with the same key: the controller for
@@ -180,7 +201,7 @@ class _ParentRows:
     def __init__(self, world: World, scope: _Scope, k: int) -> None:
         self.k = k
         self.rows = _Neighbours(world, scope).rows(np.arange(world.n), k)
-        self.exhausted = np.any(self.rows < 0, axis=1)
+        self.exhausted = _any_per_row(self.rows < 0)
 
 
 class _ScopeAnswer:
@@ -235,7 +256,7 @@ class _ScopeAnswer:
                 usable &= self.scope.key[safe] == self.scope.key[q][:, None]
         picked = _pick_ranks(rows, usable, self.ranks)
         settled = (picked[:, -1] >= 0) | parent.exhausted[q]
-        settled |= np.count_nonzero(usable, axis=1) >= self.scope.available[q]
+        settled |= _count_per_row(usable) >= self.scope.available[q]
         if settled.all():
             self._choose(q, picked)
             return q[:0]

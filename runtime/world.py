@@ -253,7 +253,11 @@ def _sort_ties(index: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, ...]:
     key = tie_key(dist)
     if dist.shape[1] < 2:
         return index, dist, key
-    tied = np.flatnonzero(np.any(key[:, 1:] == key[:, :-1], axis=1))
+    # Column by column: np.any(..., axis=1) over rows this short costs 7x as much.
+    tie = key[:, 1] == key[:, 0]
+    for c in range(2, key.shape[1]):
+        tie |= key[:, c] == key[:, c - 1]
+    tied = np.flatnonzero(tie)
     if len(tied) == 0:
         return index, dist, key
     order = np.lexsort((index[tied], key[tied]), axis=-1)
@@ -561,7 +565,9 @@ class World:
             if len(pairs) == 0:
                 return
             stuck = np.unique(pairs)
-            stuck = stuck[np.any(self.pos[stuck] != before[stuck], axis=1)]
+            moved = self.pos[stuck, 0] != before[stuck, 0]
+            moved |= self.pos[stuck, 1] != before[stuck, 1]
+            stuck = stuck[moved]
             if len(stuck) == 0:
                 return  # the tick started with touching bodies (built by hand); leave them
             self.pos[stuck] = before[stuck]

@@ -18,9 +18,6 @@ from .world import World, nearest_by_index, take_rows, tie_key
 #: Smallest separation of hierarchy keys along the k-d tree's third axis.
 BIG_MIN = 1e6
 
-#: Queries smaller than this run on one thread: spawning workers costs more than it saves.
-PARALLEL_QUERY_MIN = 2000
-
 #: A group or own-group scope is read off the parent scope's neighbour rows when its
 #: candidates are at least this share of the parent's; sparser ones get their own tree.
 DERIVE_MIN_SHARE = 0.5
@@ -89,6 +86,27 @@ def _pick_ranks(rows: np.ndarray, usable: np.ndarray, ranks: int) -> np.ndarray:
         count += u
         for r in range(min(ranks, c + 1)):
             np.copyto(out[:, r], rows[:, c], where=u & (count == r + 1))
+    return out
+
+
+def _any_per_row(mask: np.ndarray) -> np.ndarray:
+    """np.any(mask, axis=1), column by column: a reduction along rows this short (a few
+    columns) costs numpy about 130 us per 10k rows, the column ORs 15-20 us."""
+    if mask.shape[1] == 0:
+        return np.zeros(len(mask), dtype=bool)
+    out = mask[:, 0].copy()
+    for c in range(1, mask.shape[1]):
+        out |= mask[:, c]
+    return out
+
+
+def _count_per_row(mask: np.ndarray) -> np.ndarray:
+    """np.count_nonzero(mask, axis=1), column by column (see _any_per_row)."""
+    if mask.shape[1] == 0:
+        return np.zeros(len(mask), dtype=np.int64)
+    out = mask[:, 0].astype(np.int64)
+    for c in range(1, mask.shape[1]):
+        out += mask[:, c]
     return out
 
 
@@ -164,8 +182,7 @@ class _Neighbours:
             self.tree = cKDTree(self._points(scope.cand), balanced_tree=False, compact_nodes=False)
         kq = min(k, len(scope.cand))
         bound = np.inf if scope.single_key else self.big / 2.0
-        workers = -1 if np.count_nonzero(ask) >= PARALLEL_QUERY_MIN else 1
-        nb, _ = nearest_by_index(self.tree, self._points(q[ask]), kq, bound, workers)
+        nb, _ = nearest_by_index(self.tree, self._points(q[ask]), kq, bound)
         out[ask, :kq] = np.where(nb >= 0, scope.cand[np.maximum(nb, 0)], -1)
         return out
 
@@ -184,7 +201,7 @@ class _ParentRows:
     def __init__(self, world: World, scope: _Scope, k: int) -> None:
         self.k = k
         self.rows = _Neighbours(world, scope).rows(np.arange(world.n), k)
-        self.exhausted = np.any(self.rows < 0, axis=1)
+        self.exhausted = _any_per_row(self.rows < 0)
 
 
 class _ScopeAnswer:
@@ -239,7 +256,7 @@ class _ScopeAnswer:
                 usable &= self.scope.key[safe] == self.scope.key[q][:, None]
         picked = _pick_ranks(rows, usable, self.ranks)
         settled = (picked[:, -1] >= 0) | parent.exhausted[q]
-        settled |= np.count_nonzero(usable, axis=1) >= self.scope.available[q]
+        settled |= _count_per_row(usable) >= self.scope.available[q]
         if settled.all():
             self._choose(q, picked)
             return q[:0]

@@ -35,7 +35,7 @@ def measure(entry: str, agents: int, teams: int, ticks: int, warmup: int, refere
     program = RuntimeProgram(compile_program(load_valid([str(SPEC)]).program))
     per_team = agents // teams
     scenario = build_scenario(program, entry, {"Mid": per_team - 2},
-                              np.random.default_rng(seed), teams=teams)
+                              np.random.default_rng(seed), teams=teams, spacing=16.0)
     engine = (ReferenceEngine if reference else Engine)(program, scenario)
     for _ in range(warmup):
         engine.step()

@@ -67,11 +67,14 @@ def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime ty
 @click.option("--trace-every", default=1, show_default=True, callback=_positive)
 @click.option("--plot", type=OUTPUT, help="PNG of start and end.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+@click.option("--area-per-agent", "area", type=click.FloatRange(min=1.0, min_open=False),
+              default=None, help="Start area per agent in square world units (default 400: "
+              "agents scattered about 20 apart; 16 is a dense start).")
 @primitives_option
 @command
 def run(library: str, behavior: str, agents: dict[str, int], teams: int, steps: int, seed: int,
         until_done: bool, trace: str | None, trace_every: int, plot: str | None, quiet: bool,
-        primitives: tuple[str, ...]) -> None:
+        area: float | None, primitives: tuple[str, ...]) -> None:
     """Run BEHAVIOR of LIBRARY (a compiled or trained .json, or a .hitab spec)."""
     from .runtime.program import RuntimeProgram
     from .runtime.simulate import simulate
@@ -103,7 +106,7 @@ def run(library: str, behavior: str, agents: dict[str, int], teams: int, steps: 
     try:
         result = simulate(program, behavior, counts, steps, seed=seed, teams=teams,
                           until_done=until_done, keep_trajectory=bool(plot),
-                          every=max(1, steps // 400), on_tick=on_tick)
+                          every=max(1, steps // 400), on_tick=on_tick, area=area)
         ok = True
     finally:
         if bar is not None:
@@ -149,12 +152,13 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
     verdict = "formed" if m.ok(t) else "not formed"
     return [f"formation: {verdict}",
             f"  head facing goal   {m.head_facing_deg:7.2f} deg  (<= {t.head_facing_deg})",
-            f"  line deviation     {m.line_deviation:7.2f}      (<= {t.line_deviation})",
+            f"  line straightness  {m.line_deviation:7.2f}      (<= {t.line_deviation})",
             f"  line angle error   {m.line_angle_deg:7.2f} deg  (<= {t.line_angle_deg})",
             f"  spacing CV         {m.spacing_cv:7.2f}      (<= {t.spacing_cv})",
             f"  smallest gap       {m.min_gap:7.2f}      (>= {t.min_gap})",
             f"  orientation spread {m.orientation_deg:7.2f} deg  (<= {t.orientation_deg})",
-            f"  tail at the end    {'yes' if m.tail_at_end else 'no':>7}"]
+            f"  tail at the end    {'yes' if m.tail_at_end else 'no':>7}",
+            f"  off the ideal line {m.ideal_deviation:7.2f}      (reported, not a criterion)"]
 
 
 @cli.command()
@@ -229,10 +233,13 @@ def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[in
               type=FOLDER, help="Folder for runs.csv, summary.md, plots.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
 @click.option("--quiet", "-q", is_flag=True)
+@click.option("--area-per-agent", "area", type=click.FloatRange(min=1.0, min_open=False),
+              default=None, help="Start area per agent in square world units (default 400: "
+              "agents scattered about 20 apart; 16 is a dense start).")
 @command
 def evaluate(library: str, formations: list[str], mids: list[int], seeds: int, first_seed: int,
              steps: int, jobs: int, scheduler: str | None, output: str, as_json: bool,
-             quiet: bool) -> None:
+             quiet: bool, area: float | None) -> None:
     """Run formations x Mid counts x seeds and report success, steps and deviation."""
     import csv
     import io
@@ -244,7 +251,7 @@ def evaluate(library: str, formations: list[str], mids: list[int], seeds: int, f
     from .runtime.evaluate import evaluate as run_eval
 
     lib = library_from(library, load_catalog(()))
-    plan = EvalPlan(formations, mids, seeds, first_seed, steps, jobs, scheduler)
+    plan = EvalPlan(formations, mids, seeds, first_seed, steps, jobs, scheduler, area=area)
     total = len(plan.job_list())
     out = Path(output)
     try:

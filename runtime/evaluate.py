@@ -19,7 +19,7 @@ from .scenario import build_scenario
 
 RUN_COLUMNS = ["formation", "mids", "seed", "success", "steps", "done", "head_facing_deg",
                "line_deviation", "line_angle_deg", "spacing_cv", "min_gap", "max_gap",
-               "orientation_deg", "tail_at_end", "seconds"]
+               "orientation_deg", "tail_at_end", "ideal_deviation", "seconds"]
 
 
 @dataclass(frozen=True)
@@ -29,6 +29,8 @@ class EvalJob:
     seed: int
     steps: int
     check_every: int = 10
+    #: start area per agent (None: the scenario's default)
+    area: float | None = None
 
 
 DEFAULT_THRESHOLDS = Thresholds()
@@ -43,7 +45,7 @@ def run_job(library: dict[str, Any], job: EvalJob,
     entry, angle = FORMATIONS[job.formation]
     program = RuntimeProgram(library)
     rng = np.random.default_rng(job.seed)
-    scenario = build_scenario(program, entry, {"Mid": job.mids}, rng)
+    scenario = build_scenario(program, entry, {"Mid": job.mids}, rng, spacing=job.area)
     engine = Engine(program, scenario)
     world = scenario.world
     head = int(np.flatnonzero(world.group == 0)[0])
@@ -78,13 +80,14 @@ class EvalPlan:
     jobs: int = 1
     scheduler: str | None = None
     thresholds: Thresholds = field(default_factory=Thresholds)
+    area: float | None = None
 
     def job_list(self) -> list[EvalJob]:
         unknown = [f for f in self.formations if f not in FORMATIONS]
         if unknown:
             raise RunError(f"unknown formation '{unknown[0]}'; formations are "
                            + ", ".join(FORMATIONS))
-        return [EvalJob(f, m, s, self.steps) for f in self.formations for m in self.mids
+        return [EvalJob(f, m, s, self.steps, area=self.area) for f in self.formations for m in self.mids
                 for s in range(self.first_seed, self.first_seed + self.seeds)]
 
 

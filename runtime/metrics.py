@@ -21,8 +21,8 @@ FORMATIONS: dict[str, tuple[str, float]] = {
 @dataclass(frozen=True)
 class Thresholds:
     head_facing_deg: float = 10.0
-    line_deviation: float = 1.0  # world units, largest distance from the line
-    line_angle_deg: float = 12.0  # direction Head->Tail against the formation's angle
+    line_deviation: float = 1.0  # world units, largest distance from the Head-Tail line
+    line_angle_deg: float = 5.0  # direction Head->Tail against the formation's angle
     spacing_cv: float = 0.35  # std / mean of neighbour gaps along the line
     min_gap: float = 0.9  # no two consecutive agents closer than this
     orientation_deg: float = 12.0  # every agent's heading against the Head's
@@ -38,6 +38,9 @@ class FormationMetrics:
     max_gap: float
     orientation_deg: float
     tail_at_end: bool
+    #: largest distance from the ideal line (through the Head at the formation's angle):
+    #: reported, not a criterion (line_deviation and line_angle_deg together bound it)
+    ideal_deviation: float = 0.0
 
     def ok(self, t: Thresholds) -> bool:
         return (self.head_facing_deg <= t.head_facing_deg
@@ -67,11 +70,14 @@ def formation_metrics(pos: np.ndarray, heading: np.ndarray, head: int, tail: int
     u = np.array([math.cos(line), math.sin(line)])
     rel = pos - hp
     along = rel @ u
-    across = np.abs(rel @ np.array([-u[1], u[0]]))
     others = np.arange(len(pos)) != head
-    deviation = float(across[others].max(initial=0.0))
+    ideal = float(np.abs(rel @ np.array([-u[1], u[0]]))[others].max(initial=0.0))
     tv = pos[tail] - hp
     line_angle = _angle_deg(math.atan2(tv[1], tv[0]) - line) if np.any(tv) else 180.0
+    # Straightness: distance from the line the formation actually draws, Head to Tail.
+    length = math.hypot(tv[0], tv[1])
+    w = tv / length if length > 0 else u
+    deviation = float(np.abs(rel @ np.array([-w[1], w[0]]))[others].max(initial=0.0))
     order = np.sort(along)
     gaps = np.diff(order)
     mean = float(gaps.mean()) if len(gaps) else 0.0
@@ -82,4 +88,5 @@ def formation_metrics(pos: np.ndarray, heading: np.ndarray, head: int, tail: int
         spacing_cv=cv, min_gap=float(gaps.min(initial=math.inf)) if len(gaps) else 0.0,
         max_gap=float(gaps.max(initial=0.0)), orientation_deg=orient,
         tail_at_end=bool(along[tail] >= along[others].max(initial=-math.inf) - 1e-9)
-        and bool(np.all(along[others] > 0.0)))
+        and bool(np.all(along[others] > 0.0)),
+        ideal_deviation=ideal)

@@ -102,21 +102,38 @@ def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray
     return a + t[:, None] * ab, t
 
 
-def _line_goal(p: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float
+def _line_goal(reach: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float
                ) -> tuple[np.ndarray, np.ndarray]:
-    """MoveToLine's goal on segment ab: in the half toward a, at least `clearance` from a.
-    The agent's projection is folded into that half (beyond b, or past the middle, it is
-    mirrored), so agents arriving together spread along it instead of meeting at a point,
-    and they gather near a, where the agent at a (a Tail making space) feels them."""
+    """MoveToLine's goal on segment ab: the point `reach` from b along the segment, at least
+    `clearance` from both ends. `reach` is remembered when the behavior starts (see
+    _line_reach), so the place stays fixed while the segment's far end moves."""
+    ab = b - a
+    length2 = row_dot(ab, ab)
+    safe = np.sqrt(np.where(length2 > 0.0, length2, 1.0))
+    lo = np.minimum(clearance / safe, 0.5)
+    t = np.where(length2 > 0.0, np.clip(1.0 - reach / safe, lo, 1.0 - lo), 0.0)
+    return a + t[:, None] * ab, t
+
+
+def _line_reach(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Where MoveToLine aims, as a distance from b along b -> a: the agent's projection on
+    the line, mirrored when it lies beyond b (an agent ahead of the Head takes a place as far
+    behind it, rather than all such agents meeting at b's end); 0 when a == b."""
+    ba = a - b
+    length = _norm(ba)
+    along = row_dot(p - b, ba) / np.where(length > 0.0, length, 1.0)
+    return np.where(length > 0.0, np.abs(along), 0.0)
+
+
+def _on_segment(q: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The point of segment ab nearest to q, at least `clearance` from both ends (the
+    middle when the segment is shorter than twice that); a when a == b."""
     ab = b - a
     length2 = row_dot(ab, ab)
     safe = np.where(length2 > 0.0, length2, 1.0)
-    t = row_dot(p - a, ab) / safe
-    t = np.abs(t)  # behind a: mirror
-    t = np.where(t > 1.0, 2.0 - t, t)  # behind b: mirror
-    t = np.where(t > 0.5, 1.0 - t, t)  # the half toward b: mirror
     lo = np.minimum(clearance / np.sqrt(safe), 0.5)
-    t = np.where(length2 > 0.0, np.clip(t, lo, 0.5), 0.0)
+    t = np.where(length2 > 0.0, np.clip(row_dot(q - a, ab) / safe, lo, 1.0 - lo), 0.0)
     return a + t[:, None] * ab, t
 
 
@@ -257,6 +274,22 @@ def _steer(
     return np.where(facing, speed, 0.0), np.clip(error, -p.turn_rate, p.turn_rate)
 
 
+def _straight(
+    world: World, idx: np.ndarray, desired: np.ndarray, speed: np.ndarray | float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Move exactly along the desired direction, forward or backing up, whichever end of
+    the agent is nearer to facing it: turn that end toward it, and move only once the turn
+    of this tick brings it exactly onto it (the turn comes before the move), so the path
+    stays on the line and never drifts sideways."""
+    tr = world.params.turn_rate
+    error = wrap_angle(desired - world.heading[idx])
+    back = np.abs(error) > np.pi / 2.0
+    end_error = np.where(back, wrap_angle(error + np.pi), error)
+    speed = np.broadcast_to(np.asarray(speed, dtype=np.float64), error.shape)
+    moving = np.where(np.abs(end_error) <= tr, np.where(back, -speed, speed), 0.0)
+    return moving, np.clip(end_error, -tr, tr)
+
+
 def _turn_only(world: World, error: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     tr = world.params.turn_rate
     return np.zeros(len(error)), np.clip(error, -tr, tr)
@@ -316,18 +349,24 @@ def _go_to(
     ok: np.ndarray,
     ignore: Sequence[np.ndarray],
     avoid: bool = True,
+    tolerance: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Steer to a goal point with avoidance; stop within `radius` of it. When the goal is an
     agent's body (goal_agent >= 0), stop at 3 * radius instead: bodies cannot overlap, and
-    pressing on would only jitter against the collision resolver."""
+    pressing on would only jitter against the collision resolver. `tolerance` replaces the
+    world's arrive_tolerance for a point."""
     p = world.params
     v = goal - take_rows(world.pos, idx)
     d = _norm(v)
     body = goal_agent >= 0
     touch = np.where(body, 2.0 * p.radius, 0.0)
-    arrive = np.where(body, 3.0 * p.radius, p.arrive_tolerance)
-    desired = _avoid(world, idx, _direction(v), d, ignore) if avoid else _direction(v)
-    speed, turn = _steer(world, idx, desired, np.minimum(p.speed, np.maximum(d - touch, 0.0)))
+    arrive = np.where(body, 3.0 * p.radius,
+                      p.arrive_tolerance if tolerance is None else tolerance)
+    limit = np.minimum(p.speed, np.maximum(d - touch, 0.0))
+    if avoid:
+        speed, turn = _steer(world, idx, _avoid(world, idx, _direction(v), d, ignore), limit)
+    else:
+        speed, turn = _straight(world, idx, _direction(v), limit)
     return _stop_unless(ok & (d > arrive), speed, turn)
 
 
@@ -419,16 +458,30 @@ def Approach(
     return _go_to(world, idx, x.pos, x.index, x.valid, (x.index,), avoid=False)
 
 
+def _away(world: World, idx: np.ndarray, x: Resolved, speed: float, avoid: bool = True
+          ) -> tuple[np.ndarray, np.ndarray]:
+    v = take_rows(world.pos, idx) - x.pos
+    # Standing on X there is no "away": keep the current heading.
+    desired = np.where(_nonzero(v), _direction(v), world.heading[idx])
+    if not avoid:
+        return _stop_unless(x.valid, *_straight(world, idx, desired, speed))
+    desired = _avoid(world, idx, desired, np.inf, (x.index,))
+    return _stop_unless(x.valid, *_steer(world, idx, desired, speed))
+
+
 @_builtin_action
 def MoveAway(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
 ) -> tuple[np.ndarray, ...]:
-    v = take_rows(world.pos, idx) - x.pos
-    # Standing on X there is no "away": keep the current heading.
-    desired = np.where(_nonzero(v), _direction(v), world.heading[idx])
-    desired = _avoid(world, idx, desired, np.inf, (x.index,))
-    speed, turn = _steer(world, idx, desired, world.params.speed)
-    return _stop_unless(x.valid, speed, turn)
+    return _away(world, idx, x, world.params.speed)
+
+
+@_builtin_action
+def Retreat(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
+) -> tuple[np.ndarray, ...]:
+    # Straight away, like Approach toward: the line an endpoint draws stays straight.
+    return _away(world, idx, x, world.params.speed, avoid=False)
 
 
 @_builtin_action
@@ -449,7 +502,9 @@ def OrbitNeg(
 def MoveToLine(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, y: Resolved
 ) -> tuple[np.ndarray, ...]:
-    goal, t = _line_goal(take_rows(world.pos, idx), x.pos, y.pos, world.params.line_clearance)
+    here = take_rows(world.pos, idx)
+    world.memory[idx[entered]] = _line_reach(here, x.pos, y.pos)[entered]
+    goal, t = _line_goal(world.memory[idx], x.pos, y.pos, world.params.line_clearance)
     at_body = np.where(t <= 0.0, x.index, -1)
     # The goal keeps clear of the endpoints, so they are obstacles like any other agent.
     return _go_to(world, idx, goal, at_body, _all_valid(x, y), ())
@@ -460,7 +515,36 @@ def MoveToMidpoint(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, y: Resolved
 ) -> tuple[np.ndarray, ...]:
     at_body = np.where(x.index == y.index, x.index, -1)
-    return _go_to(world, idx, 0.5 * (x.pos + y.pos), at_body, _all_valid(x, y), (x.index, y.index))
+    return _settle(world, idx, 0.5 * (x.pos + y.pos), at_body, _all_valid(x, y),
+                   (x.index, y.index))
+
+
+@_builtin_action
+def MoveToMidpointOn(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, y: Resolved,
+    a: Resolved, b: Resolved,
+) -> tuple[np.ndarray, ...]:
+    # The midpoint of X and Y, brought onto the segment AB (clear of its ends).
+    lo = world.params.line_clearance
+    goal, _ = _on_segment(0.5 * (x.pos + y.pos), a.pos, b.pos, lo)
+    ok = _all_valid(x, y, a, b)
+    return _settle(world, idx, goal, np.full(len(idx), -1), ok, (x.index, y.index))
+
+
+def _settle(world: World, idx: np.ndarray, goal: np.ndarray, at_body: np.ndarray,
+            ok: np.ndarray, ignore: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Go to a nearby point and stop finely there (midpoint_tolerance); a point just behind
+    is reached by backing up along the heading instead of turning round."""
+    p = world.params
+    speed, turn = _go_to(world, idx, goal, at_body, ok, ignore, tolerance=p.midpoint_tolerance)
+    v = goal - take_rows(world.pos, idx)
+    d = _norm(v)
+    behind = -row_dot(v, np.column_stack((np.cos(world.heading[idx]), np.sin(world.heading[idx]))))
+    back = ok & (at_body < 0) & (d > p.midpoint_tolerance) & (d <= p.shuffle_reach) & (behind > 0.0)
+    if np.any(back):
+        speed = np.where(back, -np.minimum(p.speed, behind), speed)
+        turn = np.where(back, 0.0, turn)
+    return speed, turn
 
 
 @_builtin_action

@@ -145,19 +145,15 @@ def _segment_point(px: float, py: float, a: RefTarget, b: RefTarget) -> tuple[fl
     return a.x + t * abx, a.y + t * aby, t
 
 
-def _line_goal_ref(px: float, py: float, a: RefTarget, b: RefTarget,
-                   clearance: float) -> tuple[float, ...]:
-    """primitives._line_goal for one agent: fold the projection into the half toward a."""
+def _line_goal_ref(reach: float, a: RefTarget, b: RefTarget, clearance: float
+                   ) -> tuple[float, ...]:
+    """primitives._line_goal for one agent."""
     abx, aby = b.x - a.x, b.y - a.y
-    length2 = abx * abx + aby * aby
-    if length2 == 0.0:
+    length = math.hypot(abx, aby)
+    if length == 0.0:
         return a.x, a.y, 0.0
-    t = abs(((px - a.x) * abx + (py - a.y) * aby) / length2)
-    if t > 1.0:
-        t = 2.0 - t
-    if t > 0.5:
-        t = 1.0 - t
-    t = clip(t, min(clearance / math.sqrt(length2), 0.5), 0.5)
+    lo = min(clearance / length, 0.5)
+    t = clip(1.0 - reach / length, lo, 1.0 - lo)
     return a.x + t * abx, a.y + t * aby, t
 
 
@@ -209,6 +205,16 @@ def _steer(world: World, i: int, desired: float, speed: float) -> tuple[float, f
     return moving, clip(error, -p.turn_rate, p.turn_rate)
 
 
+def _straight(world: World, i: int, desired: float, speed: float) -> tuple[float, float]:
+    """primitives._straight for one agent."""
+    tr = world.params.turn_rate
+    error = wrap(desired - float(world.heading[i]))
+    back = abs(error) > math.pi / 2
+    end_error = wrap(error + math.pi) if back else error
+    moving = (-speed if back else speed) if abs(end_error) <= tr else 0.0
+    return moving, clip(end_error, -tr, tr)
+
+
 def _avoid(
     world: World, i: int, desired: float, goal_dist: float, ignore: tuple[int, ...]
 ) -> float:
@@ -240,18 +246,33 @@ def _slide_ref(world: World, i: int, desired: float) -> float:
 
 def _go_to(
     world: World, i: int, gx: float, gy: float, body: int, ignore: tuple[int, ...],
-    avoid: bool = True,
+    avoid: bool = True, tolerance: float | None = None,
 ) -> tuple[float, float]:
     p = world.params
     px, py = xy(world, i)
     d = math.hypot(gx - px, gy - py)
-    touch, arrive = (2 * p.radius, 3 * p.radius) if body >= 0 else (0.0, p.arrive_tolerance)
+    point = p.arrive_tolerance if tolerance is None else tolerance
+    touch, arrive = (2 * p.radius, 3 * p.radius) if body >= 0 else (0.0, point)
     if d <= arrive:
         return 0.0, 0.0
     desired = math.atan2(gy - py, gx - px)
-    if avoid:
-        desired = _avoid(world, i, desired, d, ignore)
+    if not avoid:
+        return _straight(world, i, desired, min(p.speed, max(d - touch, 0.0)))
+    desired = _avoid(world, i, desired, d, ignore)
     return _steer(world, i, desired, min(p.speed, max(d - touch, 0.0)))
+
+
+def _settle(world: World, i: int, gx: float, gy: float, body: int, ignore: tuple[int, ...]
+            ) -> tuple[float, float]:
+    """primitives._settle for one agent (its targets are valid)."""
+    p = world.params
+    px, py = xy(world, i)
+    h = float(world.heading[i])
+    d = math.hypot(gx - px, gy - py)
+    behind = -((gx - px) * math.cos(h) + (gy - py) * math.sin(h))
+    if body < 0 and p.midpoint_tolerance < d <= p.shuffle_reach and behind > 0.0:
+        return -min(p.speed, behind), 0.0  # back up rather than turn round
+    return _go_to(world, i, gx, gy, body, ignore, tolerance=p.midpoint_tolerance)
 
 
 def _orbit(world: World, i: int, entered: bool, x: RefTarget, sense: float) -> tuple[float, ...]:
@@ -292,6 +313,13 @@ def action_ref(
         world.assoc_agent[i] = x.index if x.valid else -1
         world.assoc_point[i] = (x.x, x.y)
         return 0.0, 0.0
+    if name == "MoveToLine" and entered:  # remembered even when a target is missing
+        px, py = xy(world, i)
+        a, b = targets[0], targets[1]
+        bax, bay = a.x - b.x, a.y - b.y
+        length = math.hypot(bax, bay)
+        along = ((px - b.x) * bax + (py - b.y) * bay) / length if length > 0.0 else 0.0
+        world.memory[i] = abs(along)
     if name in ("Orbit", "OrbitNeg"):
         return _orbit(world, i, entered, targets[0], -1.0 if name == "Orbit" else 1.0)
     if any(not t.valid for t in targets):
@@ -314,18 +342,32 @@ def _steering_action(name: str, world: World, i: int, *targets: RefTarget) -> tu
         return _go_to(world, i, x.x, x.y, x.index, (x.index,))
     if name == "Approach":
         return _go_to(world, i, x.x, x.y, x.index, (x.index,), avoid=False)
-    if name == "MoveAway":
+    if name in ("MoveAway", "Retreat"):
         vx, vy = px - x.x, py - x.y
         desired = math.atan2(vy, vx) if math.hypot(vx, vy) > 0 else h
+        if name == "Retreat":
+            return _straight(world, i, desired, p.speed)
         return _steer(world, i, _avoid(world, i, desired, math.inf, (x.index,)), p.speed)
     y = targets[1]
     if name == "MoveToLine":
-        gx, gy, t = _line_goal_ref(px, py, x, y, world.params.line_clearance)
+        gx, gy, t = _line_goal_ref(float(world.memory[i]), x, y, world.params.line_clearance)
         body = x.index if t <= 0.0 else -1
         return _go_to(world, i, gx, gy, body, ())
     if name == "MoveToMidpoint":
         body = x.index if x.index == y.index else -1
-        return _go_to(world, i, 0.5 * (x.x + y.x), 0.5 * (x.y + y.y), body, (x.index, y.index))
+        return _settle(world, i, 0.5 * (x.x + y.x), 0.5 * (x.y + y.y), body,
+                       (x.index, y.index))
+    if name == "MoveToMidpointOn":
+        a, b = targets[2], targets[3]
+        mx, my = 0.5 * (x.x + y.x), 0.5 * (x.y + y.y)
+        abx, aby = b.x - a.x, b.y - a.y
+        length2 = abx * abx + aby * aby
+        if length2 > 0.0:
+            lo = min(p.line_clearance / math.sqrt(length2), 0.5)
+            t = clip(((mx - a.x) * abx + (my - a.y) * aby) / length2, lo, 1.0 - lo)
+        else:
+            t = 0.0
+        return _settle(world, i, a.x + t * abx, a.y + t * aby, -1, (x.index, y.index))
     raise KeyError(name)
 
 
@@ -354,12 +396,24 @@ def step_motion_ref(world: World, speeds: list[float], turns: list[float]) -> No
         _keep_in_bounds_ref(world)
         pairs = _touching_ref(world)
     for _ in range(REVERT_ROUNDS):
-        stuck = {k for pair in pairs for k in pair if xy(world, k) != before[k]}
+        stuck = {k for pair in pairs for k in _pressing_ref(world, pair, before)
+                 if xy(world, k) != before[k]}
         if not stuck:
             return
         for k in stuck:
             world.pos[k] = before[k]
         pairs = _touching_ref(world)
+
+
+def _pressing_ref(world: World, pair: tuple[int, int],
+                  before: list[tuple[float, float]]) -> tuple[int, ...]:
+    """world._pressing for one pair."""
+    i, j = pair
+    nx, ny = before[j][0] - before[i][0], before[j][1] - before[i][1]
+    (xi, yi), (xj, yj) = xy(world, i), xy(world, j)
+    closing_i = (xi - before[i][0]) * nx + (yi - before[i][1]) * ny
+    closing_j = -((xj - before[j][0]) * nx + (yj - before[j][1]) * ny)
+    return ((i,) if closing_i >= closing_j else ()) + ((j,) if closing_j >= closing_i else ())
 
 
 def _touching_ref(world: World) -> list[tuple[int, int]]:

@@ -13,11 +13,14 @@ from hitabc.errors import RunError
 from .program import Instance, RuntimeProgram
 from .world import World, WorldParams
 
-#: Field area per agent at default density (world units squared).
-AREA_PER_AGENT = 16.0
+#: Start area per agent at default density (world units squared): agents start scattered
+#: over the environment, about 20 units apart, as in the paper's Figure 4. (Decision: a dense
+#: start, a few units apart, makes the Mids crowd the Head before any line exists; runs and
+#: evaluations take --area-per-agent to test it.)
+AREA_PER_AGENT = 400.0
 #: Smallest field side, and field side per agent of one team (a line needs room).
 MIN_SIDE = 100.0
-LINE_ROOM = 8.0
+LINE_ROOM = 12.0
 #: Smallest side of the square the agents start in.
 MIN_START = 33.0
 

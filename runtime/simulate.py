@@ -38,10 +38,11 @@ def simulate(program: RuntimeProgram, entry: str, counts: dict[str, int], steps:
              seed: int = 0, teams: int = 1, until_done: bool = True,
              keep_trajectory: bool = False, every: int = 1,
              on_tick: Callable[[Engine], None] | None = None,
-             params: WorldParams | None = None) -> RunResult:
+             params: WorldParams | None = None, area: float | None = None) -> RunResult:
     """Run `entry` for at most `steps` ticks (fewer when it finishes and until_done)."""
     rng = np.random.default_rng(seed)
-    scenario = build_scenario(program, entry, counts, rng, teams=teams, params=params)
+    scenario = build_scenario(program, entry, counts, rng, teams=teams, params=params,
+                              spacing=area)
     engine = Engine(program, scenario)
     world = scenario.world
     start_pos, start_heading = world.pos.copy(), world.heading.copy()

@@ -79,6 +79,12 @@ class WorldParams:
     hold_ground: bool = True
     #: A steering action toward a point (not an agent's body) stops this close to it.
     arrive_tolerance: float = 0.1
+    #: MoveToMidpoint stops this close to its midpoint: agents spacing a line settle finer
+    #: than agents arriving somewhere, or the spacing errors add up along a long line.
+    midpoint_tolerance: float = 0.002
+    #: MoveToMidpoint backs straight up, without turning round, to a midpoint behind it
+    #: (bearing beyond 90 degrees) closer than this.
+    shuffle_reach: float = 1.0
     #: MoveToLine keeps its goal this far from both ends of the segment (a body diameter),
     #: so agents gather between the endpoint agents rather than against them.
     line_clearance: float = 1.0
@@ -284,6 +290,19 @@ def _redo_tied_rows(
     index[row[keep], place[keep]] = cand[keep]
     dist[row[keep], place[keep]] = d[keep]
     return index, dist
+
+
+def _pressing(pairs: np.ndarray, pos: np.ndarray, before: np.ndarray) -> np.ndarray:
+    """The agents of still-touching pairs to put back: in each pair, the one whose move this
+    tick went farther toward the other (along the line between where both started), or both
+    when they came equally close. An agent moving along, or away, is not held back by one
+    running into it from the side."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    nx = before[j, 0] - before[i, 0]
+    ny = before[j, 1] - before[i, 1]
+    closing_i = (pos[i, 0] - before[i, 0]) * nx + (pos[i, 1] - before[i, 1]) * ny
+    closing_j = -((pos[j, 0] - before[j, 0]) * nx + (pos[j, 1] - before[j, 1]) * ny)
+    return np.concatenate((i[closing_i >= closing_j], j[closing_j >= closing_i]))
 
 
 def _flatten(hits: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -564,7 +583,7 @@ class World:
         for _ in range(REVERT_ROUNDS):
             if len(pairs) == 0:
                 return
-            stuck = np.unique(pairs)
+            stuck = np.unique(_pressing(pairs, self.pos, before))
             moved = self.pos[stuck, 0] != before[stuck, 0]
             moved |= self.pos[stuck, 1] != before[stuck, 1]
             stuck = stuck[moved]

@@ -21,4 +21,4 @@ jobs+=("AlignTailCol Column" "FormCol Column" "AlignTailRow Row" "FormRow Row"
 # Each job: behavior, entry, and the agents (Mid=3 under a controller, a count alone).
 printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -L 1 bash -c \
     '"$0"/hitabc demonstrate '"$TRAINER"' -b "$1" -e "$2" --agents "${3:-Mid=3}" \
-        --episodes 3 --rounds 6 --steps 1500 -o '"$OUT"'/"$1".csv' "$BIN"
+        --episodes '"${EPISODES:-5}"' --rounds '"${ROUNDS:-8}"' --steps 1500 -o '"$OUT"'/"$1".csv' "$BIN"

@@ -129,7 +129,7 @@ def test_agent_hfas_show_atomic_states_with_their_bound_targets() -> None:
     got = nodes(render_behavior(library(), "GotoHead"))
     assert got["MoveToward"] == ("ellipse", "MoveToward (H)")
     labelled = nodes(render_behavior(library(), "SpreadBetween"))
-    assert labelled["Centre"] == ("ellipse", "Centre\\nMoveToMidpoint (CF, SCF)")
+    assert labelled["Centre"] == ("ellipse", "Centre\\nMoveToMidpointOn (CF, SCF, T, H)")
 
 
 def test_authored_edges_are_numbered_by_priority_and_labelled_with_conditions() -> None:

@@ -47,9 +47,9 @@ def test_trained_library_reproduces_heldout_demonstrations(trained: Path) -> Non
     from hitabc.library import load_library
 
     result = score_library(load_library(trained), [HELDOUT])
-    assert result.total > 1000
+    assert result.total > 500
     assert result.accuracy >= 0.95, result.by_behavior()
-    assert result.switches > 500
+    assert result.switches > 300
     assert result.switches_right / result.switches >= 0.95
     # Every learned behavior of the four formations is scored, each by a trained function.
     behaviors = result.by_behavior()

@@ -168,13 +168,34 @@ def _stacks(e: Engine) -> list[list[tuple[int, int]]]:
 @pytest.mark.parametrize("seed", [0, 1])
 def test_vectorised_engine_agrees_with_the_reference(spec: Path, entry: str,
                                                       counts: dict[str, int], seed: int) -> None:
-    program = program_of(spec)
-    fast = Engine(program, build_scenario(program, entry, counts, np.random.default_rng(seed)))
+    _agree(program_of(spec), entry, counts, seed, 150)
+
+
+def test_the_engines_agree_through_a_whole_crowded_formation() -> None:
+    """A dense start (16 square units per agent) and the run to the end: the Mids crowd,
+    push along the line (Lane), settle by midpoints on it and finish, so every motion
+    primitive of the formations and the collision holding-back are compared."""
+    program = program_of(TRAINER / "column.hitab")
+    used = _agree(program, "Column", {"Mid": 8}, 3, 700, area=16.0)
+    assert {"Lane", "Stay", "MoveToLine", "Centre", "Retreat", "Farther", "Closer",
+            "Orbit"} <= used, used
+
+
+def _agree(program: RuntimeProgram, entry: str, counts: dict[str, int], seed: int, ticks: int,
+           area: float | None = None) -> set[str]:
+    """Step both engines together; the names of the agents' states seen on the way."""
+    fast = Engine(program, build_scenario(program, entry, counts, np.random.default_rng(seed),
+                                          spacing=area))
     ref = ReferenceEngine(program, build_scenario(program, entry, counts,
-                                                  np.random.default_rng(seed)))
-    for tick in range(150):
+                                                  np.random.default_rng(seed), spacing=area))
+    used: set[str] = set()
+    for tick in range(ticks):
         fast.step()
         ref.step()
         assert np.abs(fast.world.pos - ref.world.pos).max() <= 1e-9, f"tick {tick}"
         assert np.abs(fast.world.heading - ref.world.heading).max() <= 1e-9, f"tick {tick}"
         assert _stacks(fast) == ref.stacks(), f"tick {tick}"
+        used.update(fast.leaf_names()[1])
+        if fast.top_done():
+            break
+    return used

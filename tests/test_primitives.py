@@ -587,6 +587,69 @@ def test_move_to_line_and_midpoint_arrive() -> None:
     assert math.dist(world.pos[0], (9.5, 10.5)) <= SMALL.radius
 
 
+def test_move_to_line_keeps_the_place_it_chose_on_entry() -> None:
+    """MoveToLine(X, Y) aims at the agent's distance from Y along the line, remembered on
+    entry and mirrored when the agent starts beyond Y: the place stays put when X moves."""
+    world = at([(12, 14), (4, 4), (10, 4), (6, 6)], [0.0, 0.0, 0.0, 0.0])
+    # agent 1 is X (the far end), agent 2 is Y; the line runs along y = 4.
+    x, y = agent(world, [0, 3], 1), agent(world, [0, 3], 2)
+    ACTIONS["MoveToLine"](world, np.array([0, 3]), np.array([True, True]), x, y)
+    # agent 0 projects 2 beyond Y (x = 12): mirrored, 2 from Y; agent 3 projects 4 from Y.
+    assert world.memory[[0, 3]] == pytest.approx([2.0, 4.0])
+    goal, _ = prim._line_goal(world.memory[[0, 3]], x.pos, y.pos, SMALL.line_clearance)
+    np.testing.assert_allclose(goal, [[8.0, 4.0], [6.0, 4.0]])
+    # X moving away does not move the place: it is a distance from Y.
+    far = Resolved(np.tile([1.0, 4.0], (2, 1)), np.zeros(2), np.ones(2, bool), np.full(2, 1))
+    goal, _ = prim._line_goal(world.memory[[0, 3]], far.pos, y.pos, SMALL.line_clearance)
+    np.testing.assert_allclose(goal, [[8.0, 4.0], [6.0, 4.0]])
+    # Farther than the segment is long, the place is clamped clear of X.
+    goal, _ = prim._line_goal(np.array([30.0]), x.pos[:1], y.pos[:1], SMALL.line_clearance)
+    np.testing.assert_allclose(goal, [[5.0, 4.0]])
+
+
+def test_move_to_midpoint_on_a_line_lands_on_the_line_between_its_neighbours() -> None:
+    # Neighbours at (6, 5) and (9, 7); the line is y = 5 from x = 2 to x = 18.
+    world = at([(7, 9), (6, 5), (9, 7)], [-math.pi / 2, 0.0, 0.0])
+    a, b = point(world, [0], 2.0, 5.0), point(world, [0], 18.0, 5.0)
+    x, y = agent(world, [0], 1), agent(world, [0], 2)
+    for _ in range(40):
+        speed, turn = ACTIONS["MoveToMidpointOn"](world, np.array([0]), np.array([False]),
+                                                  x, y, a, b)
+        world.step_motion(np.array([speed[0], 0.0, 0.0]), np.array([turn[0], 0.0, 0.0]))
+        x, y = agent(world, [0], 1), agent(world, [0], 2)
+    # The midpoint (7.5, 6) brought onto the line: (7.5, 5), to within the fine tolerance.
+    assert math.dist(world.pos[0], (7.5, 5.0)) <= SMALL.midpoint_tolerance + 1e-9
+
+
+def test_a_midpoint_just_behind_is_reached_by_backing_up() -> None:
+    world = at([(10, 10), (8.0, 10), (11.2, 10)], [0.0, 0.0, 0.0])
+    x, y = agent(world, [0], 1), agent(world, [0], 2)
+    speed, turn = ACTIONS["MoveToMidpoint"](world, np.array([0]), np.array([False]), x, y)
+    # The midpoint (9.6, 10) is 0.4 behind: back up 0.4 without turning.
+    assert (speed[0], turn[0]) == (pytest.approx(-0.4), 0.0)
+
+
+@pytest.mark.parametrize("name", ["Approach", "Retreat"])
+def test_straight_motions_back_up_rather_than_turn_round(name: str) -> None:
+    """Approach and Retreat move along the line to X with whichever end faces it: an agent
+    facing the wrong way backs up, and no tick moves it off the line."""
+    target = {"kind": "marker", "name": "HomeBase"}  # (4, 16)
+    for heading in (0.0, 1.0, 2.0, 3.0, -2.5):
+        world = at([(10.0, 10.0)], [heading])
+        on_line = []
+
+        def watch(w: World) -> None:
+            rel = w.pos[0] - np.array([4.0, 16.0])
+            on_line.append(abs(rel[0] + rel[1]))  # distance from the line x + y = 20, x sqrt 2
+
+        run(world, name, [target], 12, watch)
+        assert max(on_line) <= 1e-9, (name, heading)
+        moved = math.dist(world.pos[0], (10.0, 10.0))
+        assert moved > 2.0, (name, heading)
+        closer = math.dist(world.pos[0], (4, 16)) < math.dist((10, 10), (4, 16))
+        assert closer == (name == "Approach"), (name, heading)
+
+
 def test_simple_motions() -> None:
     world = at([(5, 5)], [0.0])
     idx, e = np.array([0]), np.array([False])

@@ -184,3 +184,26 @@ def test_tiny_worlds_step_and_sense(n: int) -> None:
         got = TargetResolver(w).resolve({"kind": "closest", "scope": scope, "rank": 2}, idx)
         assert not got.valid.any()
     assert FEATURES["Obstacle"](w, idx).shape == (n,)
+
+
+def test_the_agent_that_runs_into_another_is_the_one_put_back() -> None:
+    """One agent walks along a line and another steps into it from the side; with no push
+    passes the contact goes straight to the holding back: the walker keeps its move, the one
+    that ran into it is put back (both executors)."""
+    params = WorldParams(width=20.0, height=20.0, collision_passes=0)
+    start = [[5.0, 5.0], [5.5, 6.2]]
+    headings = [0.0, -math.pi / 2]
+    world = World.from_arrays(start, heading=headings, params=params)
+    world.step_motion(np.array([0.5, 0.5]), np.zeros(2))
+    np.testing.assert_allclose(world.pos, [[5.5, 5.0], [5.5, 6.2]], atol=1e-12)
+    ref = World.from_arrays(start, heading=headings, params=params)
+    step_motion_ref(ref, [0.5, 0.5], [0.0, 0.0])
+    np.testing.assert_allclose(ref.pos, world.pos, atol=1e-12)
+
+
+def test_pressing_puts_back_the_one_that_came_closer() -> None:
+    before = np.array([[0.0, 0.0], [1.0, 0.0], [3.0, 0.0], [4.0, 0.0]])
+    pos = np.array([[0.4, 0.0], [1.1, 0.0], [3.0, 0.3], [4.0, -0.3]])
+    pairs = np.array([[0, 1], [2, 3]])
+    # 0 closed 0.4 on 1, 1 opened 0.1: only 0; 2 and 3 moved across equally: both.
+    assert sorted(world_module._pressing(pairs, pos, before).tolist()) == [0, 2, 3]

@@ -636,11 +636,11 @@ def test_straight_motions_back_up_rather_than_turn_round(name: str) -> None:
     target = {"kind": "marker", "name": "HomeBase"}  # (4, 16)
     for heading in (0.0, 1.0, 2.0, 3.0, -2.5):
         world = at([(10.0, 10.0)], [heading])
-        on_line = []
+        on_line: list[float] = []
 
-        def watch(w: World) -> None:
+        def watch(w: World, seen: list[float] = on_line) -> None:
             rel = w.pos[0] - np.array([4.0, 16.0])
-            on_line.append(abs(rel[0] + rel[1]))  # distance from the line x + y = 20, x sqrt 2
+            seen.append(abs(rel[0] + rel[1]))  # distance from the line x + y = 20, x sqrt 2
 
         run(world, name, [target], 12, watch)
         assert max(on_line) <= 1e-9, (name, heading)

@@ -3,6 +3,8 @@
 # bottom-up as the paper trains: GotoAvoid and AlignFront on their own (one agent going
 # home), the other individual behaviors inside the column formation, each formation's
 # controller behaviors in that formation. Mid=3 throughout, as in the paper.
+# Environment: EPISODES (5) a round, ROUNDS (8) at most (LONG_ROUNDS, 16, for the Tail's
+# alignment), SEED (0), JOBS (2) at once.
 set -euo pipefail
 BIN=${1:-.venv/bin}
 OUT=${2:-specs/formations/demos}
@@ -14,11 +16,18 @@ for b in CircleAvoid CircleNegAvoid MoveAwaySome KeepDistance MoveBetweenAvoid S
          AlignLike FinishLine; do
     jobs+=("$b Column")
 done
-jobs+=("AlignTailCol Column" "FormCol Column" "AlignTailRow Row" "FormRow Row"
-       "AlignTailEchL EchelonLeft" "FormEchL EchelonLeft"
-       "AlignTailEchR EchelonRight" "FormEchR EchelonRight"
+# The Tail's alignment hinges on a narrow angle window read through two features: its
+# trainer keeps correcting for up to LONG_ROUNDS rounds (default twice ROUNDS).
+jobs+=("AlignTailCol Column Mid=3 long" "FormCol Column" "AlignTailRow Row Mid=3 long"
+       "FormRow Row" "AlignTailEchL EchelonLeft Mid=3 long" "FormEchL EchelonLeft"
+       "AlignTailEchR EchelonRight Mid=3 long" "FormEchR EchelonRight"
        "LineAssoc ColumnThenAssoc")
-# Each job: behavior, entry, and the agents (Mid=3 under a controller, a count alone).
+ROUNDS=${ROUNDS:-8}
+LONG_ROUNDS=${LONG_ROUNDS:-$((2 * ROUNDS))}
+# Each job: behavior, entry, the agents (Mid=3 under a controller, a count alone), and
+# "long" for more rounds.
 printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -L 1 bash -c \
-    '"$0"/hitabc demonstrate '"$TRAINER"' -b "$1" -e "$2" --agents "${3:-Mid=3}" \
-        --episodes '"${EPISODES:-5}"' --rounds '"${ROUNDS:-8}"' --steps 1500 -o '"$OUT"'/"$1".csv' "$BIN"
+    'rounds='"$ROUNDS"'; [ "${4:-}" = long ] && rounds='"$LONG_ROUNDS"'
+     "$0"/hitabc demonstrate '"$TRAINER"' -b "$1" -e "$2" --agents "${3:-Mid=3}" \
+        --episodes '"${EPISODES:-5}"' --rounds "$rounds" --steps 1500 --seed '"${SEED:-0}"' \
+        -o '"$OUT"'/"$1".csv' "$BIN"

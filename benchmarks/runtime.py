@@ -4,7 +4,8 @@
     .venv/bin/python benchmarks/runtime.py            # full run (about two minutes)
     .venv/bin/python benchmarks/runtime.py --quick    # 1k and 10k only
 
-Each size runs in its own process so its peak memory (max RSS) is its own. The last line is
+Each size runs in its own process so its peak memory (max RSS) is its own; the 10k cases
+run three times and the headline takes each workload's median. The last line is
 `agent_steps_per_s_10k=<number> ratio_vs_reference_1k=<number>`."""
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SPEC = HERE / "specs" / "bench.hitab"
+#: Runs of each 10k-agent case (the headline is their median).
+REPEATS = 3
 
 
 def measure(entry: str, agents: int, teams: int, ticks: int, warmup: int, reference: bool,
@@ -71,8 +74,11 @@ def main() -> None:
         for agents, ticks in ((1000, 200), (10_000, 60), (100_000, 12)):
             if args.quick and agents > 10_000:
                 continue
-            cases.append(dict(entry=entry, agents=agents, teams=1, ticks=ticks, warmup=3,
-                              reference=False))
+            # The headline size runs REPEATS times: on this noisy machine one run of a
+            # second can be off by a third.
+            for _ in range(REPEATS if agents == 10_000 else 1):
+                cases.append(dict(entry=entry, agents=agents, teams=1, ticks=ticks,
+                                  warmup=3, reference=False))
         cases.append(dict(entry=entry, agents=10_000, teams=1000, ticks=60, warmup=3,
                           reference=False))
     results = []
@@ -86,11 +92,13 @@ def main() -> None:
               f"{r['max_rss_mb']:>10.0f}", flush=True)
 
     def rate(entry: str, agents: int, executor: str, teams: int = 1) -> float:
-        return next(r["agent_steps_per_s"] for r in results if r["entry"] == entry
-                    and r["agents"] == agents and r["executor"] == executor
-                    and r["teams"] == teams)
+        """The median over the repeats of one case (one run for most)."""
+        rates = sorted(r["agent_steps_per_s"] for r in results if r["entry"] == entry
+                       and r["agents"] == agents and r["executor"] == executor
+                       and r["teams"] == teams)
+        return rates[len(rates) // 2]
 
-    # The headline is the slower, heavier workload.
+    # The headline is the slower workload's median at 10k.
     headline = min(rate(e, 10_000, "vectorised") for e in ("BenchMove", "BenchSpread"))
     ratio = min(rate(e, 1000, "vectorised") / rate(e, 1000, "reference")
                 for e in ("BenchMove", "BenchSpread"))

@@ -66,6 +66,7 @@ def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime ty
 @click.option("--trace", type=OUTPUT, help="Per-tick CSV (.jsonl: JSON).")
 @click.option("--trace-every", default=1, show_default=True, callback=_positive)
 @click.option("--plot", type=OUTPUT, help="PNG of start and end.")
+@click.option("--gif", type=OUTPUT, help="Animated GIF of the run (up to 120 frames).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
 @click.option("--area-per-agent", "area", type=click.FloatRange(min=1.0, min_open=False),
               default=None, help="Start area per agent in square world units (default 400: "
@@ -73,8 +74,9 @@ def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime ty
 @primitives_option
 @command
 def run(library: str, behavior: str, agents: dict[str, int], teams: int, steps: int, seed: int,
-        until_done: bool, trace: str | None, trace_every: int, plot: str | None, quiet: bool,
-        area: float | None, primitives: tuple[str, ...]) -> None:
+        until_done: bool, trace: str | None, trace_every: int, plot: str | None,
+        gif: str | None, quiet: bool, area: float | None,
+        primitives: tuple[str, ...]) -> None:
     """Run BEHAVIOR of LIBRARY (a compiled or trained .json, or a .hitab spec)."""
     from .runtime.program import RuntimeProgram
     from .runtime.simulate import simulate
@@ -83,8 +85,9 @@ def run(library: str, behavior: str, agents: dict[str, int], teams: int, steps: 
     program = RuntimeProgram(lib)
     program.entry(behavior)  # an unknown entry is reported before any output is started
     counts = agents
-    if plot:
-        check_writable(plot)  # before the run, not after it
+    for picture in (plot, gif):
+        if picture:
+            check_writable(picture)  # before the run, not after it
     writer = None
     if trace:
         from .runtime.trace import TraceWriter
@@ -105,7 +108,7 @@ def run(library: str, behavior: str, agents: dict[str, int], teams: int, steps: 
     ok = False
     try:
         result = simulate(program, behavior, counts, steps, seed=seed, teams=teams,
-                          until_done=until_done, keep_trajectory=bool(plot),
+                          until_done=until_done, keep_trajectory=bool(plot or gif),
                           every=max(1, steps // 400), on_tick=on_tick, area=area)
         ok = True
     finally:
@@ -122,6 +125,12 @@ def run(library: str, behavior: str, agents: dict[str, int], teams: int, steps: 
                  world.group, _group_names(program, engine.scenario.entry), world.markers,
                  result.trajectory, title=f"{behavior}: {world.n} agents, seed {seed}",
                  subtitle=f"after {result.steps} ticks" + (" (done)" if result.done else ""))
+    if gif and result.trajectory is not None:
+        from .runtime.plot import animate_run
+
+        animate_run(gif, result.trajectory, world.group,
+                    _group_names(program, engine.scenario.entry), world.markers,
+                    title=f"{behavior}: {world.n} agents, seed {seed}")
     status = "done" if result.done else "not done"
     rate = result.agent_steps_per_s
     click.echo(f"{behavior}: {status} after {result.steps} ticks; {world.n} agents; "

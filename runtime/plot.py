@@ -74,3 +74,41 @@ def plot_run(path: str, start_pos: np.ndarray, start_heading: np.ndarray,
     write_with(path, lambda tmp: fig.savefig(tmp, dpi=110, format=path.rsplit(".", 1)[-1]
                                              if "." in path else "png"))
     plt.close(fig)
+
+
+def animate_run(path: str, trajectory: np.ndarray, groups: np.ndarray,
+                group_names: dict[int, str], markers: dict[str, tuple[float, float]],
+                title: str = "", frames: int = 120, fps: int = 15) -> None:
+    """An animated GIF of the recorded positions (at most `frames` of them, evenly spaced,
+    the last always included), written atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    picks = np.unique(np.linspace(0, len(trajectory) - 1, min(frames, len(trajectory)))
+                      .round().astype(int))
+    shown = trajectory[picks]
+    allp = np.concatenate([shown.reshape(-1, 2),
+                           np.array(list(markers.values()) or [[0.0, 0.0]])])
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    pad = 0.08 * max(float(np.max(hi - lo)), 4.0)
+    fig, ax = plt.subplots(figsize=(6, 6))
+    _frame(ax, markers, lo - pad, hi + pad, title)
+    dots = {}
+    for g in sorted(set(groups.tolist())):
+        m = groups == g
+        dots[g] = (m, ax.scatter(shown[0, m, 0], shown[0, m, 1], s=22, c=_colour(g),
+                                 label=group_names.get(g, f"group {g}"), zorder=3,
+                                 edgecolors="black", linewidths=0.3))
+    ax.legend(loc="upper right", fontsize=8)
+
+    def draw(k: int) -> list[Any]:
+        for m, artist in dots.values():
+            artist.set_offsets(shown[k][m])
+        return [artist for _, artist in dots.values()]
+
+    anim = FuncAnimation(fig, draw, frames=len(shown), blit=True)
+    write_with(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps)))
+    plt.close(fig)

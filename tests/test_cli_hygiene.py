@@ -126,6 +126,8 @@ CASES: dict[str, tuple[str, int, str]] = {
     "run-plot-nowhere": ("run LIB -b Column --steps 5 -q --plot NOWHERE", ERRORS,
                          "cannot write"),
     "run-plot-dir": ("run LIB -b Column --steps 5 -q --plot DIR", ERRORS, "is a directory"),
+    "run-gif-nowhere": ("run LIB -b Column --steps 5 -q --gif NOWHERE", ERRORS, "cannot write"),
+    "run-gif-dir": ("run LIB -b Column --steps 5 -q --gif DIR", ERRORS, "is a directory"),
     "run-zero-steps": ("run LIB -b Column --steps 0", USAGE, "--steps"),
     "run-negative-steps": ("run LIB -b Column --steps -5", USAGE, "--steps"),
     "run-zero-teams": ("run LIB -b Column --teams 0", USAGE, "--teams"),
@@ -322,3 +324,15 @@ def test_the_documented_examples_run(hitabc: Hitabc, tmp_path: Path) -> None:
     for example in examples:
         code, output = hitabc(*example.split()[1:])
         assert code == OK, f"{example}\n{output}"
+
+
+def test_run_writes_an_animated_gif(hitabc: Hitabc, tmp_path: Path) -> None:
+    from PIL import Image
+
+    gif = tmp_path / "run.gif"
+    code, output = hitabc("run", str(TRAINER), "-b", "Column", "--agents", "Mid=2",
+                          "--steps", "400", "-q", "--gif", str(gif))
+    assert code == OK, output
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and im.n_frames > 10
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.gif"]  # no temporary left

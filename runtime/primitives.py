@@ -502,8 +502,10 @@ def OrbitNeg(
 def MoveToLine(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, y: Resolved
 ) -> tuple[np.ndarray, ...]:
-    here = take_rows(world.pos, idx)
-    world.memory[idx[entered]] = _line_reach(here, x.pos, y.pos)[entered]
+    if np.any(entered):  # the place is chosen on entry only
+        rows = np.flatnonzero(entered)
+        world.memory[idx[rows]] = _line_reach(take_rows(world.pos, idx[rows]), x.pos[rows],
+                                              y.pos[rows])
     goal, t = _line_goal(world.memory[idx], x.pos, y.pos, world.params.line_clearance)
     at_body = np.where(t <= 0.0, x.index, -1)
     # The goal keeps clear of the endpoints, so they are obstacles like any other agent.

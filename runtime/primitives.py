@@ -92,16 +92,6 @@ def _bearing_of(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
     return np.where(_nonzero(v), wrap_angle(_direction(v) - heading), 0.0)
 
 
-def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray
-                        ) -> tuple[np.ndarray, ...]:
-    """Nearest point of each segment ab to p, and its parameter t in [0, 1] (0 if a == b)."""
-    ab = b - a
-    length2 = row_dot(ab, ab)
-    t = row_dot(p - a, ab) / np.where(length2 > 0.0, length2, 1.0)
-    t = np.clip(np.where(length2 > 0.0, t, 0.0), 0.0, 1.0)
-    return a + t[:, None] * ab, t
-
-
 def _line_goal(reach: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float
                ) -> tuple[np.ndarray, np.ndarray]:
     """MoveToLine's goal on segment ab: the point `reach` from b along the segment, at least
@@ -232,7 +222,7 @@ def Between(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> np.ndarr
 @_builtin_feature
 def DistanceBetween(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> np.ndarray:
     p = take_rows(world.pos, idx)
-    nearest, _ = _closest_on_segment(p, a.pos, b.pos)
+    nearest, _ = _on_segment(p, a.pos, b.pos, 0.0)
     return np.where(_all_valid(a, b), _norm(p - nearest), 0.0)
 
 

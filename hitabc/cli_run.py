@@ -118,19 +118,18 @@ def run(library: str, behavior: str, agents: dict[str, int], teams: int, steps: 
             writer.close(ok)
     engine = result.engine
     world = engine.world
+    names = _group_names(program, engine.scenario.entry)
+    title = f"{behavior}: {world.n} agents, seed {seed}"
     if plot:
         from .runtime.plot import plot_run
 
         plot_run(plot, result.start_pos, result.start_heading, world.pos, world.heading,
-                 world.group, _group_names(program, engine.scenario.entry), world.markers,
-                 result.trajectory, title=f"{behavior}: {world.n} agents, seed {seed}",
+                 world.group, names, world.markers, result.trajectory, title=title,
                  subtitle=f"after {result.steps} ticks" + (" (done)" if result.done else ""))
     if gif and result.trajectory is not None:
         from .runtime.plot import animate_run
 
-        animate_run(gif, result.trajectory, world.group,
-                    _group_names(program, engine.scenario.entry), world.markers,
-                    title=f"{behavior}: {world.n} agents, seed {seed}")
+        animate_run(gif, result.trajectory, world.group, names, world.markers, title=title)
     status = "done" if result.done else "not done"
     rate = result.agent_steps_per_s
     click.echo(f"{behavior}: {status} after {result.steps} ticks; {world.n} agents; "

@@ -39,6 +39,13 @@ def _frame(ax: Any, markers: dict[str, tuple[float, float]], lo: np.ndarray,
     ax.grid(alpha=0.25)
 
 
+def _padded_bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The box around the points, with 8% of its larger side (at least 4 units) added."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    pad = 0.08 * max(float(np.max(hi - lo)), 4.0)
+    return lo - pad, hi + pad
+
+
 def plot_run(path: str, start_pos: np.ndarray, start_heading: np.ndarray,
              end_pos: np.ndarray, end_heading: np.ndarray, groups: np.ndarray,
              group_names: dict[int, str], markers: dict[str, tuple[float, float]],
@@ -50,11 +57,8 @@ def plot_run(path: str, start_pos: np.ndarray, start_heading: np.ndarray,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    pts = [start_pos, end_pos, np.array(list(markers.values()) or [[0.0, 0.0]])]
-    allp = np.concatenate(pts)
-    lo, hi = allp.min(axis=0), allp.max(axis=0)
-    pad = 0.08 * max(float(np.max(hi - lo)), 4.0)
-    lo, hi = lo - pad, hi + pad
+    lo, hi = _padded_bounds(np.concatenate(
+        [start_pos, end_pos, np.array(list(markers.values()) or [[0.0, 0.0]])]))
     arrow = 0.04 * float(np.max(hi - lo))
     fig, axes = plt.subplots(1, 2, figsize=(11, 5.4))
     _frame(axes[0], markers, lo, hi, "start")
@@ -90,12 +94,10 @@ def animate_run(path: str, trajectory: np.ndarray, groups: np.ndarray,
     picks = np.unique(np.linspace(0, len(trajectory) - 1, min(frames, len(trajectory)))
                       .round().astype(int))
     shown = trajectory[picks]
-    allp = np.concatenate([shown.reshape(-1, 2),
-                           np.array(list(markers.values()) or [[0.0, 0.0]])])
-    lo, hi = allp.min(axis=0), allp.max(axis=0)
-    pad = 0.08 * max(float(np.max(hi - lo)), 4.0)
+    lo, hi = _padded_bounds(np.concatenate(
+        [shown.reshape(-1, 2), np.array(list(markers.values()) or [[0.0, 0.0]])]))
     fig, ax = plt.subplots(figsize=(6, 6))
-    _frame(ax, markers, lo - pad, hi + pad, title)
+    _frame(ax, markers, lo, hi, title)
     dots = {}
     for g in sorted(set(groups.tolist())):
         m = groups == g

@@ -138,11 +138,23 @@ def _bearing(vx: float, vy: float, heading: float) -> float:
     return wrap(math.atan2(vy, vx) - heading)
 
 
-def _segment_point(px: float, py: float, a: RefTarget, b: RefTarget) -> tuple[float, ...]:
+def _segment_point(px: float, py: float, a: RefTarget, b: RefTarget, clearance: float = 0.0
+                   ) -> tuple[float, ...]:
+    """primitives._on_segment for one point."""
     abx, aby = b.x - a.x, b.y - a.y
     length2 = abx * abx + aby * aby
-    t = 0.0 if length2 == 0.0 else clip(((px - a.x) * abx + (py - a.y) * aby) / length2, 0, 1)
+    if length2 == 0.0:
+        return a.x, a.y, 0.0
+    lo = min(clearance / math.sqrt(length2), 0.5)
+    t = clip(((px - a.x) * abx + (py - a.y) * aby) / length2, lo, 1.0 - lo)
     return a.x + t * abx, a.y + t * aby, t
+
+
+def _line_reach_ref(px: float, py: float, a: RefTarget, b: RefTarget) -> float:
+    """primitives._line_reach for one agent."""
+    bax, bay = a.x - b.x, a.y - b.y
+    length = math.hypot(bax, bay)
+    return abs(((px - b.x) * bax + (py - b.y) * bay) / length) if length > 0.0 else 0.0
 
 
 def _line_goal_ref(reach: float, a: RefTarget, b: RefTarget, clearance: float
@@ -314,12 +326,7 @@ def action_ref(
         world.assoc_point[i] = (x.x, x.y)
         return 0.0, 0.0
     if name == "MoveToLine" and entered:  # remembered even when a target is missing
-        px, py = xy(world, i)
-        a, b = targets[0], targets[1]
-        bax, bay = a.x - b.x, a.y - b.y
-        length = math.hypot(bax, bay)
-        along = ((px - b.x) * bax + (py - b.y) * bay) / length if length > 0.0 else 0.0
-        world.memory[i] = abs(along)
+        world.memory[i] = _line_reach_ref(*xy(world, i), targets[0], targets[1])
     if name in ("Orbit", "OrbitNeg"):
         return _orbit(world, i, entered, targets[0], -1.0 if name == "Orbit" else 1.0)
     if any(not t.valid for t in targets):
@@ -358,16 +365,9 @@ def _steering_action(name: str, world: World, i: int, *targets: RefTarget) -> tu
         return _settle(world, i, 0.5 * (x.x + y.x), 0.5 * (x.y + y.y), body,
                        (x.index, y.index))
     if name == "MoveToMidpointOn":
-        a, b = targets[2], targets[3]
-        mx, my = 0.5 * (x.x + y.x), 0.5 * (x.y + y.y)
-        abx, aby = b.x - a.x, b.y - a.y
-        length2 = abx * abx + aby * aby
-        if length2 > 0.0:
-            lo = min(p.line_clearance / math.sqrt(length2), 0.5)
-            t = clip(((mx - a.x) * abx + (my - a.y) * aby) / length2, lo, 1.0 - lo)
-        else:
-            t = 0.0
-        return _settle(world, i, a.x + t * abx, a.y + t * aby, -1, (x.index, y.index))
+        gx, gy, _ = _segment_point(0.5 * (x.x + y.x), 0.5 * (x.y + y.y), targets[2],
+                                   targets[3], p.line_clearance)
+        return _settle(world, i, gx, gy, -1, (x.index, y.index))
     raise KeyError(name)
 
 

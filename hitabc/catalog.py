@@ -110,6 +110,12 @@ BUILTIN_PRIMITIVES: tuple[PrimitiveSpec, ...] = (
         "1 when another agent or an obstacle is within the sensing cone ahead, else 0.",
         "0 or 1",
     ),
+    _feature(
+        "Speed",
+        (),
+        "How far the agent moved during the last tick (after collisions); 0 before the first.",
+        "world units per tick, >= 0",
+    ),
 )
 
 #: Built into every agent type and controller; never declared.

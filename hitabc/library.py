@@ -16,6 +16,7 @@ from .catalog import Catalog, PrimitiveKind
 from .compile import LIBRARY_FORMAT, LIBRARY_VERSION
 from .errors import Diagnostic, LibraryError, Span
 from .fileio import write_text
+from .model.program import AGGREGATORS
 
 MAX_LIBRARY_BYTES = 256 * 1024 * 1024
 MAX_DEPTH = 200
@@ -187,7 +188,6 @@ MAX_GROUP_INDEX = 2**31
 OWNER_KINDS = ("agent", "controller")
 STATE_KINDS = ("start", "done", "atomic", "behavior", "joint")
 FEATURE_TYPES = ("angle", "flag", "number")
-AGGREGATORS = ("Max", "Min", "Average", "Range", "Sum")
 SCOPES = ("group", "mine", "parent")
 TARGET_RANKS = (1, 2)
 LEARNERS = ("constant", "tree", "knn")

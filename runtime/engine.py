@@ -327,13 +327,21 @@ class Engine:
 
 
 def aggregate(agg: str, values: np.ndarray, owners: np.ndarray, n: int) -> np.ndarray:
-    """Max, Min, Average, Range or Sum of values per owner (0..n-1); 0 for an owner with none."""
+    """Max, Min, Average, Range, Sum or Variation of values per owner (0..n-1); 0 for an
+    owner with none. Variation is the coefficient of variation, the population standard
+    deviation over the mean (0 when the mean is 0)."""
     count = np.bincount(owners, minlength=n)
-    if agg in ("Average", "Sum"):
+    if agg in ("Average", "Sum", "Variation"):
         total = np.bincount(owners, weights=values, minlength=n)
         if agg == "Sum":
             return total
-        return np.divide(total, count, out=np.zeros(n), where=count > 0)
+        mean = np.divide(total, count, out=np.zeros(n), where=count > 0)
+        if agg == "Average":
+            return mean
+        dev = values - mean[owners]
+        var = np.divide(np.bincount(owners, weights=dev * dev, minlength=n), count,
+                        out=np.zeros(n), where=count > 0)
+        return np.divide(np.sqrt(var), np.abs(mean), out=np.zeros(n), where=mean != 0.0)
     hi = np.full(n, -np.inf)
     lo = np.full(n, np.inf)
     if agg in ("Max", "Range"):

@@ -247,6 +247,14 @@ def Obstacle(world: World, idx: np.ndarray) -> np.ndarray:
     return np.isfinite(dist).astype(np.float64)
 
 
+@_builtin_feature
+def Speed(world: World, idx: np.ndarray) -> np.ndarray:
+    if world.prev_pos is None:
+        return np.zeros(len(idx))
+    d = take_rows(world.pos, idx) - take_rows(world.prev_pos, idx)
+    return np.hypot(d[:, 0], d[:, 1])
+
+
 # -- steering helpers ---------------------------------------------------------------------
 
 

@@ -4,6 +4,7 @@ on small worlds both must agree step for step."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -170,7 +171,12 @@ class ReferenceEngine:
             return sum(values)
         if agg == "Range":
             return max(values) - min(values)
-        return sum(values) / len(values)
+        mean = sum(values) / len(values)
+        if agg == "Variation":
+            if mean == 0.0:
+                return 0.0
+            return math.sqrt(sum((v - mean) ** 2 for v in values) / len(values)) / abs(mean)
+        return mean
 
     # -- inspection -----------------------------------------------------------------------
     def stacks(self) -> list[list[tuple[int, int]]]:

@@ -8,6 +8,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from .targets import target_key
 from .world import CONTACT, GOLDEN_ANGLE, PUSH_MARGIN, REVERT_ROUNDS, TIE_DECIMALS, World
 
@@ -202,6 +204,10 @@ def feature_ref(name: str, world: World, i: int, *targets: RefTarget) -> float:
         return 180.0 if angle <= -180.0 else angle
     if name == "Obstacle":
         return 1.0 if math.isfinite(sense_ahead_ref(world, i)[0]) else 0.0
+    if name == "Speed":
+        if world.prev_pos is None:
+            return 0.0
+        return math.hypot(px - float(world.prev_pos[i, 0]), py - float(world.prev_pos[i, 1]))
     raise KeyError(name)
 
 
@@ -378,6 +384,7 @@ def step_motion_ref(world: World, speeds: list[float], turns: list[float]) -> No
     """World.step_motion, one agent and one pair at a time."""
     p = world.params
     before = [xy(world, i) for i in range(world.n)]
+    world.prev_pos = np.array(before, dtype=np.float64).reshape(world.n, 2)
     moving = [clip(float(speeds[i]), -p.speed, p.speed) != 0.0 for i in range(world.n)]
     for i in range(world.n):
         turn = clip(float(turns[i]), -p.turn_rate, p.turn_rate)

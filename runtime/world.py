@@ -343,6 +343,8 @@ class World:
     #: Which agents were commanded to move this tick (collisions push them, not the others).
     _moving: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), init=False,
                                 repr=False)
+    #: Positions at the start of the last tick (None before the first), for `Speed`.
+    prev_pos: np.ndarray | None = field(default=None, init=False, repr=False)
 
     # -- construction -------------------------------------------------------------------
 
@@ -515,6 +517,7 @@ class World:
         self.pos[:] = pos
         self.invalidate()
         self._resolve_collisions(before, prepared)
+        self.prev_pos = before
         if self._tree is None and self._contacts_tree_is_current():
             self._tree = self._contacts.tree
         self._contacts = None

@@ -132,7 +132,7 @@ def test_json_diagnostic_fields() -> None:
         "message": "unknown aggregator 'Maximum' (did you mean 'Max'?)",
         "file": "tests/corpus/bad/unknown_aggregator.hitab",
         "line": 6, "column": 43, "end_line": 6, "end_column": 50,
-        "hint": "aggregators are Max, Min, Average, Range, Sum",
+        "hint": "aggregators are Max, Min, Average, Range, Sum, Variation",
     }
 
 

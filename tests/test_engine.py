@@ -120,6 +120,20 @@ def test_group_features_aggregate_and_empty_groups_read_zero(sem: RuntimeProgram
     goal = np.array(e.world.markers["HomeBase"])
     assert values["AllNear"] == pytest.approx(float(np.hypot(*(e.world.pos[0] - goal))))
     assert values["AllRange"] == 0.0
+    assert values["AllSpread"] == 0.0
+
+
+def test_group_features_agree_with_the_reference(sem: RuntimeProgram) -> None:
+    """Every aggregator, over groups of several agents, as both executors compute it."""
+    counts = {"Front": 2, "Back": 3}
+    fast = engine(sem, "Lead2", counts, seed=4)
+    ref = ReferenceEngine(sem, build_scenario(sem, "Lead2", counts, np.random.default_rng(4)))
+    inst = fast.program.instances[int(fast.ctls.inst[0, 0])]
+    X = fast.features(fast.ctls, inst, 0, np.array([0]), is_agent=False)[0]
+    expected = [ref.group_feature(f, 0) for f in inst.features]
+    assert X.tolist() == pytest.approx(expected, rel=1e-12)
+    labels = [f["label"] for f in inst.features]
+    assert X[labels.index("AllSpread")] > 0.0  # five agents at different distances
 
 
 def test_aggregators() -> None:
@@ -130,6 +144,12 @@ def test_aggregators() -> None:
     assert aggregate("Average", values, owners, 3).tolist() == [3.0, 0.0, -2.0]
     assert aggregate("Range", values, owners, 3).tolist() == [4.0, 0.0, 0.0]
     assert aggregate("Sum", values, owners, 3).tolist() == [9.0, 0.0, -2.0]
+    # std / mean: owner 0 has mean 3 and population std sqrt(8/3); one value varies by 0.
+    variation = aggregate("Variation", values, owners, 3)
+    assert variation[0] == pytest.approx(np.sqrt(8.0 / 3.0) / 3.0)
+    assert variation[1:].tolist() == [0.0, 0.0]
+    # A zero mean reads 0, not a division by zero.
+    assert aggregate("Variation", np.array([-1.0, 1.0]), np.array([0, 0]), 1).tolist() == [0.0]
 
 
 def test_nested_controllers_run_to_done(sem: RuntimeProgram) -> None:

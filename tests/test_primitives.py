@@ -396,6 +396,30 @@ def test_obstacle_senses_the_nearest_agent_ahead_only() -> None:
     assert list(got) == [1.0, 0.0, 0.0, 1.0, 0.0]
 
 
+def test_speed_is_the_distance_moved_last_tick() -> None:
+    """0 before the first tick; then the real displacement: a full step, a turn on the spot
+    (0), and an agent pushed back by the one it ran into, in both executors."""
+    from hitabc.runtime.reference_primitives import step_motion_ref
+
+    points = [(5, 5), (10, 10), (14, 10), (15.1, 10)]
+    headings = [0.0, 0.0, 0.0, math.pi]
+    for reference in (False, True):
+        world = at(points, headings)
+        idx = np.arange(4)
+        assert FEATURES["Speed"](world, idx).tolist() == [0.0] * 4
+        speeds, turns = [0.5, 0.0, 0.5, 0.0], [0.0, 0.2, 0.0, 0.0]
+        if reference:
+            step_motion_ref(world, speeds, turns)
+            got = [feature_ref("Speed", world, i) for i in range(4)]
+        else:
+            world.step_motion(np.array(speeds), np.array(turns))
+            got = FEATURES["Speed"](world, idx).tolist()
+        # Agent 2 moves into agent 3 (1.1 apart, radius 0.5), which holds its ground: the
+        # push sends agent 2 back to touching (plus the push margin): it moved 0.09 of 0.5.
+        assert got == pytest.approx([0.5, 0.0, world.pos[2, 0] - 14.0, 0.0], abs=1e-12)
+        assert 0.08 < got[2] < 0.1, reference
+
+
 def test_obstacle_senses_circles() -> None:
     world = at([(5, 5), (5, 12)], [0.0, math.pi], obstacles=[[9, 5, 1.5], [5, 16, 1.0]])
     assert list(FEATURES["Obstacle"](world, np.arange(2))) == [1.0, 0.0]

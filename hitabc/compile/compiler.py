@@ -383,7 +383,7 @@ class Compiler:
                      if gf.scope.kind == "all" or g.index == gf.scope.index
                      or g.name.text == gf.scope.name}
             kind = inner.pop() if len(inner) == 1 else "number"
-            if gf.aggregator.text in ("Range", "Sum") and kind != "number":
+            if gf.aggregator.text in ("Range", "Sum", "Variation") and kind != "number":
                 return "number"
             return kind
         spec = p.catalog.get(name)

@@ -10,7 +10,7 @@ import networkx as nx
 from ..catalog import DONE, Catalog, PrimitiveKind
 from ..syntax import ast
 
-AGGREGATORS = ("Max", "Min", "Average", "Range", "Sum")
+AGGREGATORS = ("Max", "Min", "Average", "Range", "Sum", "Variation")
 
 
 @dataclass

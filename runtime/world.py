@@ -25,13 +25,12 @@ GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 #: Most rounds of putting jammed agents back; each round is one k-d tree pass.
 REVERT_ROUNDS = 32
 
-#: The incremental contact search rebuilds its tree once any agent has drifted this many
-#: contact distances from where the tree saw it, and at least REBUILD_SHARE of all agents
-#: are to be searched: a wide search for many agents costs more than a new tree, but for a
-#: few (a typical tick pushes about 1% of 10k agents) it costs far less. Either way the
-#: pairs found are the same (speed only).
-REBUILD_DRIFT = 0.15
-REBUILD_SHARE = 0.25
+#: Contact searches after the first bucket agents by square cells this much wider than the
+#: contact distance: then any two agents within contact distance lie in the same or
+#: neighbouring cells even after the rounding of position / cell (well under 1e-9 of a
+#: cell for fields up to 1e6 wide), so the cells give a superset of the touching pairs,
+#: which the exact distance test then filters (speed only).
+CELL_WIDENING = 1.0 + 1e-6
 
 #: The shared neighbour query is first cut off at KNN_HINT_MARGIN times this quantile of
 #: last tick's k-th neighbour distance (speed only), in worlds of at least KNN_HINT_MIN.
@@ -47,9 +46,6 @@ SPLIT_CHUNKS = 16
 
 #: World.prepare_motion starts the contact search early only in worlds of at least this size.
 PREPARE_MIN = 2000
-
-#: Contact searches for at most this many agents use ball queries instead of a dual tree.
-SMALL_SEARCH = 256
 
 #: Pushes separate a pair to (2 + PUSH_MARGIN) * radius, not just 2 * radius: an agent with
 #: several contacts gets partly cancelling pushes, and the margin absorbs that residue, so
@@ -570,16 +566,26 @@ class World:
         # A job the helper thread has not started yet (its core is busy) is done here.
         if prepared is not None and not prepared.job.cancel():
             tree, pairs = prepared.job.result()
-            contacts = self._contacts = _ContactFinder(self, prepared.moved, tree)
+            self._contacts = _ContactFinder(self, prepared.moved, tree)
         else:
-            contacts = self._contacts = _ContactFinder(self)
-            pairs = contacts.all_pairs()
+            self._contacts = _ContactFinder(self)
+            pairs = self._contacts.all_pairs()
+        reach = 2.0 * self.params.radius
+        cells = None
         for _ in range(self.params.collision_passes):
             if len(pairs) == 0:
                 return
             self._separate_pairs(pairs)
             self._keep_in_bounds()
-            pairs = contacts.pairs_touching(np.unique(pairs))
+            cells = _ContactCells(self.pos, reach)
+            pairs = cells.pairs_touching(self.pos, np.unique(pairs))
+        # From here on agents only go back to where they started the tick. The cells keep
+        # the positions of the last pass: exact for every agent not yet put back. A pair of
+        # two agents put back (both where they started) may be missed, or found: either way
+        # it changes nothing, as neither has moved, so neither is put back for it (and a
+        # round that finds only such pairs ends the loop as a round that finds none).
+        if cells is None:
+            cells = _ContactCells(self.pos, reach)
         for _ in range(REVERT_ROUNDS):
             if len(pairs) == 0:
                 return
@@ -590,8 +596,7 @@ class World:
             if len(stuck) == 0:
                 return  # the tick started with touching bodies (built by hand); leave them
             self.pos[stuck] = before[stuck]
-            contacts.put_back(stuck)
-            pairs = contacts.pairs_touching(stuck)
+            pairs = cells.pairs_touching(self.pos, stuck)
 
     def _contacts_tree_is_current(self) -> bool:
         """Whether the contact search's last tree was built on the final positions, so it
@@ -682,67 +687,72 @@ class _PreparedMotion:
 
 
 class _ContactFinder:
-    """Touching pairs, found with one k-d tree over the positions of the tick's first check
-    and then kept incremental: after agents S move, every new contact involves one of S
-    (the others were checked and have not moved), so only S is searched, against the old
-    tree widened by how far any agent has drifted since it was built. Agents put back at
-    their start-of-tick positions are clean among themselves, so their drift is ignored."""
+    """The tick's first contact search: one k-d tree over the positions after the move and
+    all its touching pairs (the later, smaller searches use _ContactCells)."""
 
     def __init__(self, world: World, built: np.ndarray | None = None,
                  tree: cKDTree | None = None) -> None:
         """A new tree of the world's positions, or the given one of `built` (a copy of the
         world's positions, built by _contact_search)."""
-        self.world = world
         self.reach = 2.0 * world.params.radius
         if tree is None:
-            self._rebuild()
-        else:
-            self.built, self.tree = built, tree
-            self.settled = np.zeros(world.n, dtype=bool)
-
-    def _rebuild(self) -> None:
-        self.built = self.world.pos.copy()
-        self.tree = cKDTree(self.built, balanced_tree=False, compact_nodes=False)
-        self.settled = np.zeros(self.world.n, dtype=bool)
+            built = world.pos.copy()
+            tree = cKDTree(built, balanced_tree=False, compact_nodes=False)
+        self.built, self.tree = built, tree
 
     def all_pairs(self) -> np.ndarray:
         return self.tree.query_pairs(self.reach, output_type="ndarray")
 
-    def put_back(self, agents: np.ndarray) -> None:
-        self.settled[agents] = True
 
-    def _slack(self) -> float:
-        """At least the farthest any unsettled agent has drifted since the tree was built.
-        Only a bound is needed (the search filters candidates by their true distance), so
-        the largest coordinate change times 1.5 (> sqrt 2) stands for the largest drift:
-        two reductions instead of a length per agent, on each of a tick's few searches."""
-        drift = self.world.pos - self.built
-        if self.settled.any():
-            drift[self.settled] = 0.0
-        return 1.5 * max(float(drift.max()), -float(drift.min()))
+class _ContactCells:
+    """Agents bucketed by square cells just wider than the contact distance `reach`, as one
+    sorted array of cell keys: the agents within `reach` of a point are among those of the
+    3 x 3 cells around it, which are three runs of consecutive keys. A few hundred searches
+    a tick cost a sort of the keys and two binary searches per run, against a k-d tree's
+    per-search set-up; the pairs found are exactly the same."""
 
-    def pairs_touching(self, moved: np.ndarray) -> np.ndarray:
-        """Unique pairs (i < j), at least one of them in `moved`, at most 2 radii apart."""
-        slack = self._slack()
-        if (slack > REBUILD_DRIFT * self.reach and len(moved) >= REBUILD_SHARE * self.world.n
-                and not self.settled.any()):
-            self._rebuild()
-            slack = 0.0
-        pos = self.world.pos
-        a, b = self._near(moved, self.reach + slack)
-        d = pos[b] - pos[a]
+    def __init__(self, pos: np.ndarray, reach: float) -> None:
+        self.reach = reach
+        self.inv_cell = 1.0 / (reach * CELL_WIDENING)
+        cell = self._cell(pos)
+        # Rows of cells are this far apart in key space; a cell's key is row * stride +
+        # column + 1, so the three cells of a row around a column are consecutive keys.
+        # (Any stride gives a superset of the pairs; a row wider than the field keeps the
+        # runs short.)
+        self.stride = int(cell[:, 1].max(initial=0)) + 4
+        key = cell[:, 0] * self.stride + cell[:, 1] + 1
+        # Any order of equal keys will do: the pairs are sorted at the end.
+        self.order = np.argsort(key)
+        self.keys = key[self.order]
+
+    def _cell(self, pos: np.ndarray) -> np.ndarray:
+        # Clipped so that a position far outside any field cannot overflow the keys.
+        return np.floor(np.clip(pos * self.inv_cell, -1e9, 1e9)).astype(np.int64)
+
+    def pairs_touching(self, pos: np.ndarray, agents: np.ndarray) -> np.ndarray:
+        """Unique pairs (i < j), at least one of them in `agents`, at most `reach` apart at
+        `pos`, among agents still where they were when the cells were made (see above)."""
+        a, b = self._near(pos, agents)
+        n = len(pos)
+        d = take_rows(pos, b) - take_rows(pos, a)
         touching = (a != b) & (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= self.reach**2)
         lo, hi = np.minimum(a, b)[touching], np.maximum(a, b)[touching]
-        key = np.unique(lo * self.world.n + hi)
-        return np.column_stack((key // self.world.n, key % self.world.n))
+        key = np.unique(lo * n + hi)
+        return np.column_stack((key // n, key % n))
 
-    def _near(self, moved: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
-        """Candidate pairs (moved agent, agent in the tree) within `reach`."""
-        pos = self.world.pos[moved]
-        if len(moved) > SMALL_SEARCH:
-            near = cKDTree(pos).sparse_distance_matrix(self.tree, reach, output_type="ndarray")
-            return moved[near["i"]], near["j"]
-        # Few agents: ball queries skip the dual-tree walk's fixed cost (~0.3 ms).
-        hits = self.tree.query_ball_point(pos, reach, return_sorted=False)
-        counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
-        return np.repeat(moved, counts), _flatten(hits, counts)
+    def _near(self, pos: np.ndarray, agents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Candidate pairs (agent, agent of a neighbouring cell)."""
+        cell = self._cell(take_rows(pos, agents))
+        row_start = cell[:, 0] * self.stride + cell[:, 1]  # key of the cell below-left
+        first = np.concatenate((row_start - self.stride, row_start, row_start + self.stride))
+        asker = np.concatenate((agents, agents, agents))
+        # Sorted, the searches walk the keys once (numpy's searchsorted is several times
+        # faster for sorted needles).
+        by_key = np.argsort(first)
+        first, asker = first[by_key], asker[by_key]
+        lo = np.searchsorted(self.keys, first, "left")
+        hi = np.searchsorted(self.keys, first + 2, "right")
+        counts = hi - lo
+        total = int(counts.sum())
+        offset = np.repeat(lo - (np.cumsum(counts) - counts), counts)
+        return np.repeat(asker, counts), self.order[np.arange(total) + offset]

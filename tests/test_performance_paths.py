@@ -88,18 +88,28 @@ def test_own_point_query_matches_a_plain_query(k: int) -> None:
         assert same_bits(own[0], plain[0]) and same_bits(own[1], plain[1])
 
 
-def test_contact_search_is_the_same_with_or_without_a_rebuilt_tree(monkeypatch) -> None:
-    def run(share: float) -> tuple[np.ndarray, np.ndarray]:
-        monkeypatch.setattr(world_module, "REBUILD_SHARE", share)
-        world = World.scatter([400], np.random.default_rng(11))
-        world.pos *= 0.25  # crowd them into a corner so that many collide
-        world.invalidate()
-        for _ in range(20):
-            world.step_motion(np.full(world.n, 0.5), np.full(world.n, 0.1))
-        return world.pos.copy(), world.heading.copy()
-
-    a, b = run(0.0), run(2.0)
-    assert same_bits(a[0], b[0]) and same_bits(a[1], b[1])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_contact_cells_find_exactly_the_touching_pairs(seed: int) -> None:
+    """_ContactCells' pairs are those of a brute-force search, for points on a lattice of
+    exactly the contact distance (pairs at exactly reach, on cell edges), coincident points
+    and random crowded ones, asked for some agents at other positions than the cells'."""
+    rng = np.random.default_rng(seed)
+    lattice = np.stack(np.meshgrid(np.arange(12.0), np.arange(12.0)), -1).reshape(-1, 2)
+    pts = np.concatenate([lattice, lattice[:7], rng.uniform(0, 12, (300, 2))])
+    reach = 1.0
+    cells = world_module._ContactCells(pts, reach)
+    asked = np.sort(rng.choice(len(pts), 60, replace=False))
+    moved = np.zeros(len(pts), dtype=bool)
+    moved[asked[::2]] = True
+    for pos in (pts, pts + np.where(moved[:, None], rng.uniform(-2, 2, pts.shape), 0.0)):
+        got = {tuple(p) for p in cells.pairs_touching(pos, asked).tolist()}
+        d = pos[:, None, :] - pos[None, :, :]
+        close = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] <= reach**2
+        touching = {(i, j) for i in range(len(pts)) for j in range(i + 1, len(pts))
+                    if close[i, j] and (i in set(asked) or j in set(asked))}
+        # Pairs with an agent where the cells have it are all found; a pair of two agents
+        # that both moved since may be missed (World never needs them), but never made up.
+        assert {p for p in touching if not moved[list(p)].all()} <= got <= touching
 
 
 @pytest.mark.parametrize("k", [1, 3])

@@ -131,10 +131,7 @@ def test_step_motion_is_deterministic() -> None:
     np.testing.assert_array_equal(a.heading, b.heading)
 
 
-@pytest.mark.parametrize("search", ["ball", "dual-tree"])
-def test_step_motion_matches_the_reference(search: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    if search == "dual-tree":
-        monkeypatch.setattr(world_module, "SMALL_SEARCH", 0)
+def test_step_motion_matches_the_reference() -> None:
     rng = np.random.default_rng(2)
     w = World.scatter(
         [40], rng, WorldParams(width=12, height=12), obstacles=np.array([[6.0, 6.0, 1.0]])

@@ -11,7 +11,7 @@ import numpy as np
 
 from hitabc.errors import LibraryError
 
-from .primitives import ACTIONS, FEATURES
+from .primitives import ACTIONS, BUILTIN_NAMES, FEATURES
 from .program import ATOMIC, BEHAVIOR, JOINT, Instance, RuntimeProgram
 from .scenario import Scenario
 from .targets import Resolved, TargetResolver
@@ -255,19 +255,34 @@ class Engine:
                 and self._ready_for == (stacks, level, inst.id, is_agent)):
             return ready[1]  # evaluated with the instance's other groups (_transit_instance)
         X = np.zeros((len(idx), len(inst.features)))
+        # Features of one instance often name the same targets (MoveBetweenAvoid resolves
+        # 4 distinct ones for 8 uses): resolved once here for all of them, as nothing
+        # changes the world while features are read.
+        shared: dict[str, Resolved] = {}
         for j, f in enumerate(inst.features):
             if f["kind"] == "done":
                 X[:, j] = stacks.done[idx, level + 1]
             elif is_agent:
-                X[:, j] = self.agent_feature(f, idx)
+                X[:, j] = self.agent_feature(f, idx, shared)
             else:
                 X[:, j] = self.group_feature(f, idx)
         return X
 
-    def agent_feature(self, f: dict[str, Any], idx: np.ndarray) -> np.ndarray:
+    def agent_feature(self, f: dict[str, Any], idx: np.ndarray,
+                      shared: dict[str, Resolved] | None = None) -> np.ndarray:
+        """Feature f of the agents idx. `shared` holds targets already resolved for the
+        same agents; it is used and filled only for the built-in features, which read
+        their targets and never write them (a user's feature gets targets of its own)."""
         if f["kind"] == "done":
             return self.agents.done[idx, 0].astype(np.float64)
-        targets = [self.resolve(t, idx) for t in f["targets"]]
+        if shared is None or f["primitive"] not in BUILTIN_NAMES:
+            targets = [self.resolve(t, idx) for t in f["targets"]]
+        else:
+            targets = []
+            for t in f["targets"]:
+                if t not in shared:
+                    shared[t] = self.resolve(t, idx)
+                targets.append(shared[t])
         return FEATURES[f["primitive"]](self.world, idx, *targets)
 
     def controller_feature(self, f: dict[str, Any], idx: np.ndarray) -> np.ndarray:

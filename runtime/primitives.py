@@ -27,6 +27,9 @@ USER_SPECS: dict[str, PrimitiveSpec] = {}
 _SPECS_BY_MODULE: dict[str, list[PrimitiveSpec]] = {}
 
 _BUILTIN_NAMES = frozenset(p.name for p in BUILTIN_PRIMITIVES)
+#: The built-in primitives (a user module cannot replace them): their features only read
+#: their targets, so the engine may hand the same resolved target to several of them.
+BUILTIN_NAMES = _BUILTIN_NAMES
 
 
 def _builtin_feature(fn: Feature) -> Feature:

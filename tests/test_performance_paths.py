@@ -185,9 +185,9 @@ def test_features_of_an_instance_are_evaluated_once_per_transit(monkeypatch) -> 
     calls: list[int] = []
     real = Engine.agent_feature
 
-    def counting(self, f, idx):
+    def counting(self, f, idx, shared=None):
         calls.append(len(idx))
-        return real(self, f, idx)
+        return real(self, f, idx, shared)
 
     monkeypatch.setattr(Engine, "agent_feature", counting)
     merged = final()
@@ -203,3 +203,35 @@ def test_features_of_an_instance_are_evaluated_once_per_transit(monkeypatch) -> 
     plain = final()
     assert merged_calls < len(calls)
     assert same_bits(merged[0], plain[0]) and same_bits(merged[1], plain[1])
+
+
+def test_features_share_their_resolved_targets(monkeypatch) -> None:
+    """The features of one instance resolve each target once for all of them, and every
+    run is the same as with a resolution per feature (as for a user's features)."""
+    from hitabc.pipeline import library_from
+    from hitabc.runtime import engine as engine_module
+    from hitabc.runtime.engine import Engine
+    from hitabc.runtime.program import RuntimeProgram
+    from hitabc.runtime.simulate import simulate
+
+    program = RuntimeProgram(library_from("benchmarks/specs/bench.hitab"))
+    calls: list[str] = []
+    real = Engine.resolve
+
+    def counting(self, target, idx):
+        calls.append(target)
+        return real(self, target, idx)
+
+    monkeypatch.setattr(Engine, "resolve", counting)
+
+    def final() -> tuple[np.ndarray, np.ndarray, int]:
+        calls.clear()
+        w = simulate(program, "BenchMove", {"Mid": 60}, 40, seed=4, until_done=False
+                     ).engine.world
+        return w.pos.copy(), w.heading.copy(), len(calls)
+
+    shared = final()
+    monkeypatch.setattr(engine_module, "BUILTIN_NAMES", frozenset())
+    plain = final()
+    assert shared[2] < plain[2]
+    assert same_bits(shared[0], plain[0]) and same_bits(shared[1], plain[1])

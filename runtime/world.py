@@ -301,6 +301,19 @@ def _pressing(pairs: np.ndarray, pos: np.ndarray, before: np.ndarray) -> np.ndar
     return np.concatenate((i[closing_i >= closing_j], j[closing_j >= closing_i]))
 
 
+def _unique_agents(ids: np.ndarray, n: int) -> np.ndarray:
+    """np.unique(ids) for agent indices 0..n-1: the same sorted values. Many of them (a
+    crowded tick's thousands) are marked in a mask over the n agents instead of sorted:
+    13 us against 510 us for 6,000 of 10k agents; few are still sorted, as a mask of a
+    large world costs more than sorting them."""
+    ids = np.ravel(ids)
+    if len(ids) * 100 < n:
+        return np.unique(ids)
+    seen = np.zeros(n, dtype=bool)
+    seen[ids] = True
+    return np.flatnonzero(seen)
+
+
 def _flatten(hits: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """Concatenate the index lists of a ball query."""
     return np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=counts.sum())
@@ -578,7 +591,7 @@ class World:
             self._separate_pairs(pairs)
             self._keep_in_bounds()
             cells = _ContactCells(self.pos, reach)
-            pairs = cells.pairs_touching(self.pos, np.unique(pairs))
+            pairs = cells.pairs_touching(self.pos, _unique_agents(pairs, self.n))
         # From here on agents only go back to where they started the tick. The cells keep
         # the positions of the last pass: exact for every agent not yet put back. A pair of
         # two agents put back (both where they started) may be missed, or found: either way
@@ -589,7 +602,7 @@ class World:
         for _ in range(REVERT_ROUNDS):
             if len(pairs) == 0:
                 return
-            stuck = np.unique(_pressing(pairs, self.pos, before))
+            stuck = _unique_agents(_pressing(pairs, self.pos, before), self.n)
             moved = self.pos[stuck, 0] != before[stuck, 0]
             moved |= self.pos[stuck, 1] != before[stuck, 1]
             stuck = stuck[moved]

@@ -235,3 +235,11 @@ def test_features_share_their_resolved_targets(monkeypatch) -> None:
     plain = final()
     assert shared[2] < plain[2]
     assert same_bits(shared[0], plain[0]) and same_bits(shared[1], plain[1])
+
+
+@pytest.mark.parametrize("m", [0, 1, 7, 150, 3000])
+def test_unique_agents_is_np_unique(m: int) -> None:
+    """Both of _unique_agents' paths (sort for few, mask for many) give np.unique's array."""
+    ids = np.random.default_rng(m).integers(0, 10_000, (m, 2))
+    got, want = world_module._unique_agents(ids, 10_000), np.unique(ids)
+    assert got.dtype == want.dtype and np.array_equal(got, want)

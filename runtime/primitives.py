@@ -26,10 +26,9 @@ ACTIONS: dict[str, Action] = {}
 USER_SPECS: dict[str, PrimitiveSpec] = {}
 _SPECS_BY_MODULE: dict[str, list[PrimitiveSpec]] = {}
 
-_BUILTIN_NAMES = frozenset(p.name for p in BUILTIN_PRIMITIVES)
 #: The built-in primitives (a user module cannot replace them): their features only read
 #: their targets, so the engine may hand the same resolved target to several of them.
-BUILTIN_NAMES = _BUILTIN_NAMES
+BUILTIN_NAMES = frozenset(p.name for p in BUILTIN_PRIMITIVES)
 
 
 def _builtin_feature(fn: Feature) -> Feature:
@@ -567,7 +566,7 @@ def Associate(
 def _register(spec: PrimitiveSpec, fn: Callable[..., object]) -> PrimitiveSpec:
     if not spec.name.isidentifier():
         raise RunError(f"primitive name {spec.name!r} is not an identifier")
-    if spec.name in _BUILTIN_NAMES or spec.name in USER_SPECS:
+    if spec.name in BUILTIN_NAMES or spec.name in USER_SPECS:
         raise RunError(f"primitive {spec.name!r} is already defined")
     if not callable(fn):
         raise RunError(f"primitive {spec.name!r}: implementation is not callable")

@@ -9,11 +9,10 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from hitabc.errors import LibraryError
 
-from .world import World, nearest_by_index, take_rows, tie_key
+from .world import PointIndex, World, nearest_by_index, take_rows, tie_key
 
 #: Smallest separation of hierarchy keys along the k-d tree's third axis.
 BIG_MIN = 1e6
@@ -165,7 +164,7 @@ class _Neighbours:
         self.world, self.scope = world, scope
         self.big = max(BIG_MIN, 1e3 * float(np.hypot(world.params.width, world.params.height)))
         self.shares_world_tree = scope.single_key and len(scope.cand) == world.n
-        self.tree: cKDTree | None = None
+        self.tree: PointIndex | None = None
 
     def rows(self, q: np.ndarray, k: int) -> np.ndarray:
         """(len(q), k) rows for the queriers q; self appears in its own row when it is a
@@ -179,7 +178,7 @@ class _Neighbours:
         if not ask.any():
             return out
         if self.tree is None:
-            self.tree = cKDTree(self._points(scope.cand), balanced_tree=False, compact_nodes=False)
+            self.tree = PointIndex(self._points(scope.cand))
         kq = min(k, len(scope.cand))
         bound = np.inf if scope.single_key else self.big / 2.0
         nb, _ = nearest_by_index(self.tree, self._points(q[ask]), kq, bound)

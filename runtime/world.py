@@ -3,7 +3,6 @@ associations, with one vectorised motion step and a per-tick neighbour cache."""
 
 from __future__ import annotations
 
-import itertools
 import math
 import os
 import threading
@@ -22,7 +21,7 @@ TIE_DECIMALS = 9
 #: Golden angle: spreads the push-apart directions of exactly coincident bodies.
 GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 
-#: Most rounds of putting jammed agents back; each round is one k-d tree pass.
+#: Most rounds of putting jammed agents back; each round is one search of the contact cells.
 REVERT_ROUNDS = 32
 
 #: Contact searches after the first bucket agents by square cells this much wider than the
@@ -32,17 +31,21 @@ REVERT_ROUNDS = 32
 #: which the exact distance test then filters (speed only).
 CELL_WIDENING = 1.0 + 1e-6
 
-#: The shared neighbour query is first cut off at KNN_HINT_MARGIN times this quantile of
-#: last tick's k-th neighbour distance (speed only), in worlds of at least KNN_HINT_MIN.
-KNN_HINT_QUANTILE = 0.99
-KNN_HINT_MARGIN = 1.25
-KNN_HINT_MIN = 1000
+#: The shared neighbour query asks the agents in a spatial order in worlds of at least this
+#: size (speed only).
+KNN_ORDER_MIN = 1000
 
 #: Nearest-neighbour queries of at least SPLIT_QUERY_MIN points are cut into SPLIT_CHUNKS
-#: chunks that this thread and one helper thread take in turn (cKDTree releases the GIL
+#: chunks that this thread and one helper thread take in turn (pykdtree releases the GIL
 #: while it searches); speed only, since every row's search is independent.
 SPLIT_QUERY_MIN = 4000
 SPLIT_CHUNKS = 16
+
+#: The shared query's spatial order (World._query_order) is made anew this often, in ticks.
+KNN_ORDER_TICKS = 16
+
+#: Leaf size of the k-nearest-neighbour trees (pykdtree's default; speed only).
+KNN_LEAF_SIZE = 16
 
 #: World.prepare_motion starts the contact search early only in worlds of at least this size.
 PREPARE_MIN = 2000
@@ -147,21 +150,41 @@ def _helper_thread() -> ThreadPoolExecutor | None:
     return _helper[1]
 
 
-def query_knn(tree: cKDTree, points: np.ndarray, k: int, bound: float = np.inf
+def _one_thread_kdtree() -> type:
+    """pykdtree's KDTree, its OpenMP runtime started with one thread (it reads the setting
+    when it loads, and the process's environment is left as it was): large queries are
+    shared with this module's own helper thread instead (query_knn), which balances
+    itself when the other core is busy, and an OpenMP thread left spinning after a query
+    would take the core the helper needs for the contact search."""
+    saved = os.environ.get("OMP_NUM_THREADS")
+    os.environ["OMP_NUM_THREADS"] = "1"
+    try:
+        from pykdtree.kdtree import KDTree
+    finally:
+        if saved is None:
+            del os.environ["OMP_NUM_THREADS"]
+        else:
+            os.environ["OMP_NUM_THREADS"] = saved
+    return KDTree
+
+
+KDTree = _one_thread_kdtree()
+
+
+def query_knn(tree: PointIndex, points: np.ndarray, k: int, bound: float = np.inf
               ) -> tuple[np.ndarray, np.ndarray]:
-    """tree.query(points, k, distance_upper_bound=bound) as (dist (m, k), index (m, k)).
-    A large query is cut into chunks that this thread and the helper thread take one at a
-    time from a shared counter, so the work balances itself when the other core is busy
-    (scipy's own `workers` splits evenly, and waits for the slower half): with both cores
-    free it takes about 55-60% of the time of one query (10k points), and no more than
-    that one query when the helper never gets a core. The rows are the same either way."""
+    """tree.query(points, k, bound), row for row. A large query is cut into chunks that this
+    thread and the helper thread take one at a time from a shared counter, so the work
+    balances itself when the other core is busy: with both cores free it takes about
+    55-60% of the time of one query (10k points), and no more than that one query when
+    the helper never gets a core."""
     m = len(points)
     helper = _helper_thread() if m >= SPLIT_QUERY_MIN else None
     if helper is None:
-        dist, index = tree.query(points, k=k, distance_upper_bound=bound)
-        return dist.reshape(m, k), index.reshape(m, k)
+        return tree.query(points, k, bound)
+    tree.build()  # once, before two threads use it
     dist = np.empty((m, k))
-    index = np.empty((m, k), dtype=np.intp)
+    index = np.empty((m, k), dtype=np.int64)
     cuts = np.linspace(0, m, SPLIT_CHUNKS + 1).astype(np.int64).tolist()
     chunks = iter(range(SPLIT_CHUNKS))
     lock = threading.Lock()
@@ -173,9 +196,7 @@ def query_knn(tree: cKDTree, points: np.ndarray, k: int, bound: float = np.inf
             if c is None:
                 return
             lo, hi = cuts[c], cuts[c + 1]
-            d, i = tree.query(points[lo:hi], k=k, distance_upper_bound=bound)
-            dist[lo:hi] = d.reshape(hi - lo, k)
-            index[lo:hi] = i.reshape(hi - lo, k)
+            dist[lo:hi], index[lo:hi] = tree.query(points[lo:hi], k, bound)
 
     job = helper.submit(work)
     try:
@@ -187,24 +208,52 @@ def query_knn(tree: cKDTree, points: np.ndarray, k: int, bound: float = np.inf
     return dist, index
 
 
+class PointIndex:
+    """k-nearest-neighbour searches over fixed points (2-D positions, or lifted 3-D ones),
+    on a pykdtree tree built at the first query: it builds in 70% and answers in 50-70% of
+    cKDTree's time, with the same distances bit for bit (the sum of squared differences,
+    then its square root)."""
+
+    def __init__(self, points: np.ndarray) -> None:
+        # A copy, as cKDTree makes one: the index stays valid if the points change after.
+        self.data = np.array(points, dtype=np.float64, order="C")
+        self.n = len(self.data)
+        self._knn: KDTree | None = None
+
+    def query(self, points: np.ndarray, k: int, bound: float = np.inf
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """(dist (m, k), index (m, k)) of the k nearest points, nearest first, as
+        cKDTree.query gives them: a missing neighbour is index n, distance inf."""
+        m = len(points)
+        dist, index = self.build().query(
+            np.ascontiguousarray(points, dtype=np.float64), k=k,
+            distance_upper_bound=None if bound == np.inf else bound)
+        return dist.reshape(m, k), index.reshape(m, k).astype(np.int64)
+
+    def build(self) -> KDTree:
+        if self._knn is None:
+            self._knn = KDTree(self.data, leafsize=KNN_LEAF_SIZE)
+        return self._knn
+
+
 def nearest_by_index(
-    tree: cKDTree, points: np.ndarray, k: int, bound: float = np.inf, hint: float = np.inf,
+    tree: PointIndex, points: np.ndarray, k: int, bound: float = np.inf,
+    order: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The k nearest tree points of each query point as (index (m, k), distance (m, k)),
     ordered by distance and then by lower index, exactly even under ties; a missing
     neighbour is index -1, distance inf. One extra column shows whether a tie straddles
-    the k-th place; only such (rare) rows are redone with a ball query. When the points are
-    the tree's own (`tree.data` itself), they are asked in tree order, and `hint` is a
-    guess of how far most points' neighbours lie (speed only: the answer does not depend
-    on it)."""
+    the k-th place; only such (rare) rows are redone with every point within reach.
+    The points are asked in `order` when given (a permutation of the rows, see
+    spatial_order; speed only, as every row's search is independent)."""
     m, kq = len(points), min(k + 1, tree.n)
     if m == 0 or kq == 0:
         return np.full((m, k), -1, dtype=np.int64), np.full((m, k), np.inf)
-    if points is tree.data:
-        dist, index = _query_own_points(tree, kq, bound, hint)
-    else:
+    if order is None:
         dist, index = query_knn(tree, points, kq, bound)
-    index, dist, key = _sort_ties(index.reshape(m, kq), dist.reshape(m, kq))
+    else:
+        dist, index = _rows_in_callers_order(query_knn(tree, take_rows(points, order), kq, bound), order)
+    index, dist, key = _sort_ties(index, dist)
     if kq > k:
         tied = np.flatnonzero(np.isfinite(dist[:, k]) & (key[:, k] == key[:, k - 1]))
         if len(tied):
@@ -218,26 +267,26 @@ def nearest_by_index(
     return np.where(index < tree.n, index, -1), dist
 
 
-def _query_own_points(tree: cKDTree, k: int, bound: float, hint: float
-                      ) -> tuple[np.ndarray, np.ndarray]:
-    """tree.query of every tree point, asked in the tree's own (spatially sorted) order so
-    that consecutive queries walk the same nodes: a third faster at 100k agents than in
-    agent order, for the same answer row by row (each row's search is independent).
-    The search is first cut off at `hint` (a fifth faster at 100k agents); a row that found
-    all k neighbours within it has its exact answer, and the few others are asked again
-    without the cut."""
-    order = tree.indices
-    points = take_rows(tree.data, order)
-    reach = min(bound, hint)
-    dist, index = query_knn(tree, points, k, reach)
-    if reach < bound:
-        short = np.flatnonzero(~np.isfinite(dist[:, -1]))
-        if len(short):
-            dist[short], index[short] = query_knn(tree, points[short], k, bound)
-    # Back to agent order: row order[r] of the answer is row r of the query.
+def spatial_order(points: np.ndarray) -> np.ndarray:
+    """A permutation of 2-D points by square cells, row after row of cells, about one point
+    a cell: queries asked in this order walk the same tree nodes one after another, which
+    makes a query of 10k-100k agents' own positions 35-55% faster than in agent order (the
+    cells' size hardly matters)."""
+    x, y = points[:, 0], points[:, 1]
+    # Column by column: min over axis 0 of a two-column array costs several times as much.
+    x0, y0 = x.min(), y.min()
+    per_side = math.ceil(math.sqrt(len(points)))
+    side = max(x.max() - x0, y.max() - y0, 1e-300) / per_side
+    cx = np.floor((x - x0) / side).astype(np.int64)
+    cy = np.floor((y - y0) / side).astype(np.int64)
+    return np.argsort(cx * (per_side + 1) + cy)
+
+
+def _rows_in_callers_order(arrays: tuple[np.ndarray, ...], order: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Rows answered in `order` (row r answers row order[r]) put back in the callers' order."""
     inverse = np.empty_like(order)
     inverse[order] = np.arange(len(order))
-    return take_rows(dist, inverse), take_rows(index, inverse)
+    return tuple(take_rows(a, inverse) for a in arrays)
 
 
 def tie_key(dist: np.ndarray) -> np.ndarray:
@@ -269,20 +318,32 @@ def _sort_ties(index: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, ...]:
 
 
 def _redo_tied_rows(
-    tree: cKDTree, points: np.ndarray, reach: np.ndarray, k: int
+    tree: PointIndex, points: np.ndarray, reach: np.ndarray, k: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Every tree point within `reach` of each query point, ranked by (distance, index)."""
-    hits = tree.query_ball_point(points, reach, return_sorted=False)
-    counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
-    row = np.repeat(np.arange(len(points)), counts)
-    cand = _flatten(hits, counts)
+    """Every tree point within `reach` of each query point, ranked by (distance, index).
+    The candidates come from k-nearest queries asked for more neighbours until each row's
+    last one lies beyond its reach (or every point is in); their distances are then
+    computed here, so they do not depend on how they were found."""
+    m = len(points)
+    row_parts, cand_parts = [], []
+    ask, want = np.arange(m), min(tree.n, max(2 * k + 2, 8))
+    while len(ask):
+        dist, index = tree.query(points[ask], want, float(np.max(reach[ask])))
+        found = dist <= reach[ask, None]
+        counts = found.sum(axis=1)
+        done = (counts < want) | (want == tree.n)
+        row_parts.append(np.repeat(ask[done], counts[done]))
+        cand_parts.append(index[done][found[done]])
+        ask, want = ask[~done], min(tree.n, 4 * want)
+    row, cand = np.concatenate(row_parts), np.concatenate(cand_parts)
     d = np.sqrt(np.sum((tree.data[cand] - points[row]) ** 2, axis=1))
     order = np.lexsort((cand, tie_key(d), row))
     row, cand, d = row[order], cand[order], d[order]
+    counts = np.bincount(row, minlength=m)
     place = np.arange(len(row)) - np.repeat(np.cumsum(counts) - counts, counts)
     keep = place < k
-    index = np.full((len(points), k), tree.n, dtype=np.int64)
-    dist = np.full((len(points), k), np.inf)
+    index = np.full((m, k), tree.n, dtype=np.int64)
+    dist = np.full((m, k), np.inf)
     index[row[keep], place[keep]] = cand[keep]
     dist[row[keep], place[keep]] = d[keep]
     return index, dist
@@ -314,11 +375,6 @@ def _unique_agents(ids: np.ndarray, n: int) -> np.ndarray:
     return np.flatnonzero(seen)
 
 
-def _flatten(hits: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """Concatenate the index lists of a ball query."""
-    return np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=counts.sum())
-
-
 def _empty_obstacles() -> np.ndarray:
     return np.zeros((0, 3))
 
@@ -341,13 +397,13 @@ class World:
     obstacles: np.ndarray = field(default_factory=_empty_obstacles)
     #: Incremented by every motion step; caches (here and in resolvers) key on it.
     tick: int = 0
-    _tree: cKDTree | None = field(default=None, init=False, repr=False)
+    _tree: PointIndex | None = field(default=None, init=False, repr=False)
     _knn: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False)
     _knn_k: int = field(default=2, init=False, repr=False)
-    _knn_hint: float = field(default=np.inf, init=False, repr=False)
+    #: The spatial order the shared query asks the agents in, and the tick it was made.
+    _knn_order: tuple[int, np.ndarray] | None = field(default=None, init=False, repr=False)
     _nn: tuple[object, np.ndarray, np.ndarray] | None = field(default=None, init=False,
                                                                repr=False)
-    _contacts: _ContactFinder | None = field(default=None, init=False, repr=False)
     _prepared: _PreparedMotion | None = field(default=None, init=False, repr=False)
     #: Which agents were commanded to move this tick (collisions push them, not the others).
     _moving: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), init=False,
@@ -454,10 +510,10 @@ class World:
         self._knn = None
         self.tick += 1
 
-    def tree(self) -> cKDTree:
-        """A k-d tree of all agent positions, built at most once per tick."""
+    def tree(self) -> PointIndex:
+        """The neighbour index of all agent positions, made at most once per tick."""
         if self._tree is None:
-            self._tree = cKDTree(self.pos, balanced_tree=False, compact_nodes=False)
+            self._tree = PointIndex(self.pos)
         return self._tree
 
     def want_neighbours(self, k: int) -> None:
@@ -478,20 +534,18 @@ class World:
         return index[:, :k], dist[:, :k]
 
     def _query_neighbours(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        # Large queries are shared with the helper thread (query_knn), which balances itself
-        # when the other core is busy.
         tree = self.tree()
-        index, dist = nearest_by_index(tree, tree.data, k, hint=self._knn_hint)
-        # Next tick's cut-off: agents move little per tick, so last tick's spacing is a good
-        # guess; a margin over a high quantile leaves about 1% of rows to ask twice.
-        far = dist[:, -1]
-        far = far[np.isfinite(far)]
-        if len(far) >= KNN_HINT_MIN:
-            at = int(KNN_HINT_QUANTILE * (len(far) - 1))
-            self._knn_hint = KNN_HINT_MARGIN * float(np.partition(far, at)[at])
-        else:
-            self._knn_hint = np.inf
-        return index, dist
+        return nearest_by_index(tree, tree.data, k, order=self._query_order())
+
+    def _query_order(self) -> np.ndarray | None:
+        """The order of the shared query in large worlds: made anew every KNN_ORDER_TICKS
+        ticks, as agents move little in between (speed only)."""
+        if self.n < KNN_ORDER_MIN:
+            return None
+        made = self._knn_order
+        if made is None or len(made[1]) != self.n or self.tick - made[0] >= KNN_ORDER_TICKS:
+            made = self._knn_order = (self.tick, spatial_order(self.pos))
+        return made[1]
 
     def nearest_neighbour(self) -> tuple[np.ndarray, np.ndarray]:
         """(index (N,), distance (N,)) of each agent's nearest other agent; -1 and inf when
@@ -527,9 +581,6 @@ class World:
         self.invalidate()
         self._resolve_collisions(before, prepared)
         self.prev_pos = before
-        if self._tree is None and self._contacts_tree_is_current():
-            self._tree = self._contacts.tree
-        self._contacts = None
 
     def prepare_motion(self, speed_cmd: np.ndarray, turn_cmd: np.ndarray) -> None:
         """Start the first contact search of step_motion(speed_cmd, turn_cmd) on the helper
@@ -580,13 +631,11 @@ class World:
         if self.n < 2:
             return
         # A job the helper thread has not started yet (its core is busy) is done here.
-        if prepared is not None and not prepared.job.cancel():
-            tree, pairs = prepared.job.result()
-            self._contacts = _ContactFinder(self, prepared.moved, tree)
-        else:
-            self._contacts = _ContactFinder(self)
-            pairs = self._contacts.all_pairs()
         reach = 2.0 * self.params.radius
+        if prepared is not None and not prepared.job.cancel():
+            pairs = prepared.job.result()
+        else:
+            pairs = _contact_search(self.pos, reach)
         cells = None
         for _ in range(self.params.collision_passes):
             if len(pairs) == 0:
@@ -613,12 +662,6 @@ class World:
                 return  # the tick started with touching bodies (built by hand); leave them
             self.pos[stuck] = before[stuck]
             pairs = cells.pairs_touching(self.pos, stuck)
-
-    def _contacts_tree_is_current(self) -> bool:
-        """Whether the contact search's last tree was built on the final positions, so it
-        can serve as the tick's shared tree for free."""
-        contacts = self._contacts
-        return contacts is not None and np.array_equal(contacts.built, self.pos)
 
     def _separate_pairs(self, pairs: np.ndarray) -> None:
         i, j = pairs[:, 0], pairs[:, 1]
@@ -664,11 +707,12 @@ class World:
             pos[inside] = (cx, cy) + di * ((cr + (1.0 + PUSH_MARGIN) * r) / ri)[:, None]
 
 
-def _contact_search(pos: np.ndarray, reach: float) -> tuple[cKDTree, np.ndarray]:
-    """The contact tree of positions `pos` (which must not change after) and its touching
-    pairs, exactly as _ContactFinder builds and asks them."""
+def _contact_search(pos: np.ndarray, reach: float) -> np.ndarray:
+    """The pairs of positions `pos` at most `reach` apart: the tick's first contact search,
+    one k-d tree (a copy of `pos`) asked for all its pairs; the later, smaller searches
+    use _ContactCells."""
     tree = cKDTree(pos, balanced_tree=False, compact_nodes=False)
-    return tree, tree.query_pairs(reach, output_type="ndarray")
+    return tree.query_pairs(reach, output_type="ndarray")
 
 
 @dataclass(eq=False)
@@ -700,24 +744,6 @@ class _PreparedMotion:
         if not ok:
             self.job.cancel()
         return ok
-
-
-class _ContactFinder:
-    """The tick's first contact search: one k-d tree over the positions after the move and
-    all its touching pairs (the later, smaller searches use _ContactCells)."""
-
-    def __init__(self, world: World, built: np.ndarray | None = None,
-                 tree: cKDTree | None = None) -> None:
-        """A new tree of the world's positions, or the given one of `built` (a copy of the
-        world's positions, built by _contact_search)."""
-        self.reach = 2.0 * world.params.radius
-        if tree is None:
-            built = world.pos.copy()
-            tree = cKDTree(built, balanced_tree=False, compact_nodes=False)
-        self.built, self.tree = built, tree
-
-    def all_pairs(self) -> np.ndarray:
-        return self.tree.query_pairs(self.reach, output_type="ndarray")
 
 
 class _ContactCells:

@@ -1,11 +1,12 @@
 """Fast paths of the vectorised runtime give bit-for-bit the answers of the plain code they
 replace: wrap_angle without np.mod, the nonzero test without np.hypot, the remembered
-vector lengths, the shared neighbour query asked in tree order with a cut-off and in chunks
-shared with a helper thread, the contact search with and without its tree rebuilt, and
+vector lengths, the shared neighbour query (pykdtree) asked in a spatial order with a
+cut-off and in chunks shared with a helper thread, the contact search with and without its tree rebuilt, and
 motion whose first contact search was prepared on the helper thread."""
 
 from __future__ import annotations
 
+import os
 import warnings
 
 import numpy as np
@@ -14,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from hitabc.runtime import primitives
 from hitabc.runtime import world as world_module
-from hitabc.runtime.world import World, nearest_by_index, take_rows, wrap_angle
+from hitabc.runtime.world import PointIndex, World, nearest_by_index, take_rows, wrap_angle
 
 
 def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
@@ -75,17 +76,57 @@ def test_take_rows_is_fancy_indexing() -> None:
     assert same_bits(take_rows(a, idx), a[idx])
 
 
+def brute_force_neighbours(pts: np.ndarray, q: np.ndarray, k: int
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """Every query point's k nearest points by (rounded distance, index), from all pairs."""
+    d = np.sqrt((pts[None, :, 0] - q[:, None, 0]) ** 2 + (pts[None, :, 1] - q[:, None, 1]) ** 2)
+    order = np.lexsort((np.broadcast_to(np.arange(len(pts)), d.shape), world_module.tie_key(d)))
+    index = order[:, :k]
+    return index, np.take_along_axis(d, index, axis=1)
+
+
 @pytest.mark.parametrize("k", [1, 2, 3, 5])
-def test_own_point_query_matches_a_plain_query(k: int) -> None:
+def test_neighbour_query_is_exact_under_ties(k: int) -> None:
+    """nearest_by_index ranks by (distance, lower index) even where ties straddle the k-th
+    place (a lattice, coincident points, a pile of 30 bodies at one point, more than the
+    first redo asks for), asked in agent order, a spatial order or any order, with or
+    without a bound: the rows of a brute-force search, bit for bit."""
     rng = np.random.default_rng(k)
-    # A lattice (many exact ties), a few coincident points and random ones.
     lattice = np.stack(np.meshgrid(np.arange(30.0), np.arange(30.0)), -1).reshape(-1, 2)
-    pts = np.concatenate([lattice, lattice[:20], rng.uniform(0, 30, (500, 2))])
-    tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
-    plain = nearest_by_index(tree, pts.copy(), k)  # a copy: the general path
-    for hint in (np.inf, 0.5, 1.0, 1.5, 3.0):
-        own = nearest_by_index(tree, tree.data, k, hint=hint)
-        assert same_bits(own[0], plain[0]) and same_bits(own[1], plain[1])
+    pile = np.full((30, 2), 15.5)
+    pts = np.concatenate([lattice, lattice[:20], pile, rng.uniform(0, 30, (500, 2))])
+    want = brute_force_neighbours(pts, pts, k)
+    tree = PointIndex(pts)
+    for order in (None, world_module.spatial_order(pts), rng.permutation(len(pts))):
+        for points in (tree.data, pts.copy()):
+            got = nearest_by_index(tree, points, k, order=order)
+            assert same_bits(got[0], want[0]) and same_bits(got[1], want[1])
+    # With a bound: the rows of the brute-force search, cut at the bound.
+    far = want[1] > 1.2
+    got = nearest_by_index(tree, pts, k, bound=1.2, order=world_module.spatial_order(pts))
+    assert same_bits(got[0], np.where(far, -1, want[0]))
+    assert same_bits(got[1], np.where(far, np.inf, want[1]))
+
+
+def test_neighbour_query_distances_are_ckdtree_distances() -> None:
+    """pykdtree's distances are scipy's cKDTree distances bit for bit, so the rankings and
+    the nearest-agent distances the features read did not change with the switch."""
+    rng = np.random.default_rng(8)
+    pts = rng.uniform(0, 300, (20_000, 2))
+    q = rng.uniform(0, 300, (5000, 2))
+    want_d, want_i = cKDTree(pts).query(q, k=4)
+    got_d, got_i = PointIndex(pts).query(q, 4)
+    assert same_bits(got_d, want_d) and np.array_equal(got_i, want_i)
+
+
+def test_one_thread_kdtree_leaves_the_environment_alone(monkeypatch) -> None:
+    for value in (None, "3"):
+        if value is None:
+            monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+        else:
+            monkeypatch.setenv("OMP_NUM_THREADS", value)
+        assert world_module._one_thread_kdtree() is world_module.KDTree
+        assert os.environ.get("OMP_NUM_THREADS") == value
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -117,14 +158,14 @@ def test_split_query_matches_one_query(k: int, monkeypatch) -> None:
     """query_knn's chunks, shared with the helper thread, give the rows of one query."""
     rng = np.random.default_rng(5)
     pts = rng.uniform(0, 100, (5000, 2))
-    tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
+    tree = PointIndex(pts)
     q = rng.uniform(0, 100, (4321, 2))
-    d, i = tree.query(q, k=k, distance_upper_bound=2.0)
+    d, i = tree.query(q, k, 2.0)
     for chunks in (1, 7, 16):
         monkeypatch.setattr(world_module, "SPLIT_QUERY_MIN", 10)
         monkeypatch.setattr(world_module, "SPLIT_CHUNKS", chunks)
         got = world_module.query_knn(tree, q, k, 2.0)
-        assert same_bits(got[0], d.reshape(-1, k)) and same_bits(got[1], i.reshape(-1, k))
+        assert same_bits(got[0], d) and same_bits(got[1], i)
 
 
 def test_prepared_motion_is_the_same_as_plain_motion(monkeypatch) -> None:

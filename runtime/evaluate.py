@@ -193,7 +193,11 @@ def plot_summary(summary: list[dict[str, Any]], path_success: str, path_steps: s
         ax.set_xlabel("Mid agents")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-        ax.legend()
+        if ax.lines:
+            ax.legend()
+        else:  # e.g. steps to form when no run formed
+            ax.text(0.5, 0.5, "no run formed", ha="center", va="center",
+                    transform=ax.transAxes)
         fig.tight_layout()
         write_with(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=110, format="png"))
         plt.close(fig)

@@ -5,7 +5,7 @@
     .venv/bin/python benchmarks/runtime.py --quick    # 1k and 10k only
 
 Each size runs in its own process so its peak memory (max RSS) is its own; the 10k cases
-run three times and the headline takes each workload's median. The last line is
+run five times and the headline takes each workload's median. The last line is
 `agent_steps_per_s_10k=<number> ratio_vs_reference_1k=<number>`."""
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 SPEC = HERE / "specs" / "bench.hitab"
 #: Runs of each 10k-agent case (the headline is their median).
-REPEATS = 3
+REPEATS = 5
 
 
 def measure(entry: str, agents: int, teams: int, ticks: int, warmup: int, reference: bool,

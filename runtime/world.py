@@ -252,7 +252,8 @@ def nearest_by_index(
     if order is None:
         dist, index = query_knn(tree, points, kq, bound)
     else:
-        dist, index = _rows_in_callers_order(query_knn(tree, take_rows(points, order), kq, bound), order)
+        answer = query_knn(tree, take_rows(points, order), kq, bound)
+        dist, index = _rows_in_callers_order(answer, order)
     index, dist, key = _sort_ties(index, dist)
     if kq > k:
         tied = np.flatnonzero(np.isfinite(dist[:, k]) & (key[:, k] == key[:, k - 1]))
@@ -282,7 +283,8 @@ def spatial_order(points: np.ndarray) -> np.ndarray:
     return np.argsort(cx * (per_side + 1) + cy)
 
 
-def _rows_in_callers_order(arrays: tuple[np.ndarray, ...], order: np.ndarray) -> tuple[np.ndarray, ...]:
+def _rows_in_callers_order(arrays: tuple[np.ndarray, ...], order: np.ndarray
+                           ) -> tuple[np.ndarray, ...]:
     """Rows answered in `order` (row r answers row order[r]) put back in the callers' order."""
     inverse = np.empty_like(order)
     inverse[order] = np.arange(len(order))

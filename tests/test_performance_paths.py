@@ -119,6 +119,15 @@ def test_neighbour_query_distances_are_ckdtree_distances() -> None:
     assert same_bits(got_d, want_d) and np.array_equal(got_i, want_i)
 
 
+def test_pykdtree_runs_on_one_openmp_thread() -> None:
+    """The query shares its work with World's helper thread; an OpenMP team of its own would
+    spin on the core the helper needs. Other OpenMP runtimes (scikit-learn's) keep theirs."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    pools = [p for p in threadpoolctl.threadpool_info()
+             if p["internal_api"] == "openmp" and "pykdtree" in p["filepath"]]
+    assert pools and all(p["num_threads"] == 1 for p in pools)
+
+
 def test_one_thread_kdtree_leaves_the_environment_alone(monkeypatch) -> None:
     for value in (None, "3"):
         if value is None:

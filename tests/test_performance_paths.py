@@ -7,6 +7,7 @@ motion whose first contact search was prepared on the helper thread."""
 from __future__ import annotations
 
 import os
+import sys
 import warnings
 
 import numpy as np
@@ -125,7 +126,9 @@ def test_pykdtree_runs_on_one_openmp_thread() -> None:
     threadpoolctl = pytest.importorskip("threadpoolctl")
     pools = [p for p in threadpoolctl.threadpool_info()
              if p["internal_api"] == "openmp" and "pykdtree" in p["filepath"]]
-    assert pools and all(p["num_threads"] == 1 for p in pools)
+    if sys.platform.startswith("linux"):  # its Linux wheels bring OpenMP; others may not
+        assert pools
+    assert all(p["num_threads"] == 1 for p in pools)
 
 
 def test_one_thread_kdtree_leaves_the_environment_alone(monkeypatch) -> None:

@@ -175,9 +175,9 @@ def query_knn(tree: PointIndex, points: np.ndarray, k: int, bound: float = np.in
               ) -> tuple[np.ndarray, np.ndarray]:
     """tree.query(points, k, bound), row for row. A large query is cut into chunks that this
     thread and the helper thread take one at a time from a shared counter, so the work
-    balances itself when the other core is busy: with both cores free it takes about
-    two thirds of the time of one query (10k points: 3.0 against 4.5 ms), and no more than that one query when
-    the helper never gets a core."""
+    balances itself when the other core is busy: with both cores free it takes about two
+    thirds of the time of one query (10k points: 3.0 against 4.5 ms), and no more than that
+    one query when the helper never gets a core."""
     m = len(points)
     helper = _helper_thread() if m >= SPLIT_QUERY_MIN else None
     if helper is None:

@@ -15,7 +15,7 @@ from .primitives import ACTIONS, BUILTIN_NAMES, FEATURES
 from .program import ATOMIC, BEHAVIOR, JOINT, Instance, RuntimeProgram
 from .scenario import Scenario
 from .targets import Resolved, TargetResolver
-from .world import World
+from .world import PREPARE_MIN, World
 
 
 class Stacks:
@@ -32,6 +32,10 @@ class Stacks:
     @property
     def levels(self) -> int:
         return self.inst.shape[1]
+
+
+#: Built-in actions that write the world even when not entered: never guessed.
+WRITERS = frozenset({"Associate"})
 
 
 def group_by(keys: np.ndarray, idx: np.ndarray) -> Iterator[tuple[int, np.ndarray]]:
@@ -146,12 +150,24 @@ class Engine:
 
     # -- one tick -------------------------------------------------------------------------
     def step(self) -> None:
-        speed, turn = self._act()
-        # The transitions leave the world as it is: its first contact search can run meanwhile.
-        self.world.prepare_motion(speed, turn)
+        # Sense, decide, act: the states chosen from this tick's world give its motion. In
+        # a large world the contact search of that motion starts first, on the helper
+        # thread, from the commands of the states before the transitions: most agents keep
+        # their state, and with it their command (the world is the same), so step_motion
+        # only repairs the search for the others.
+        guess = self._guess() if self.world.n >= PREPARE_MIN else None
+        if guess is not None:
+            self.world.prepare_motion(guess[0], guess[1])
         self._transit(self.agents, np.arange(self.world.n), is_agent=True)
         for ctls in self.ctl_by_level:
             self._transit(self.ctls, ctls, is_agent=False)
+        if guess is None:
+            speed, turn = self._act()
+        else:
+            speed, turn, keys, unknown = guess
+            redo = np.flatnonzero((self._leaf_keys() != keys) | self.agents.entered | unknown)
+            new_speed, new_turn = self._act(redo)
+            speed[redo], turn[redo] = new_speed[redo], new_turn[redo]
         self.world.step_motion(speed, turn)
         self.tick += 1
 
@@ -159,11 +175,19 @@ class Engine:
         for _ in range(steps):
             self.step()
 
-    def _act(self) -> tuple[np.ndarray, np.ndarray]:
+    def _act(self, nodes: np.ndarray | None = None, guess: bool = False
+             ) -> tuple[np.ndarray, ...]:
+        """(speed, turn) of every agent (or of `nodes`; 0 for the others) from its leaf
+        state. A guess (before the transitions) runs only the built-in primitives that
+        change nothing in the world when not entered, and also returns the leaf keys and
+        the agents it could not guess."""
         n = self.world.n
         speed, turn = np.zeros(n), np.zeros(n)
+        unknown = np.zeros(n, dtype=bool)
         a = self.agents
         active = np.flatnonzero(a.depth > 0)
+        if nodes is not None:
+            active = active[np.isin(active, nodes, assume_unique=True)]
         leaf = a.depth[active] - 1
         keys = a.inst[active, leaf] * self._state_stride + a.state[active, leaf]
         for key, idx in group_by(keys, active):
@@ -171,11 +195,30 @@ class Engine:
             st = inst.states[key % self._state_stride]
             if st.kind != ATOMIC:
                 continue
+            if guess and (st.primitive not in BUILTIN_NAMES or st.primitive in WRITERS
+                          or np.any(a.entered[idx])):
+                unknown[idx] = True
+                continue
             targets = [self.resolve(t, idx) for t in st.targets]
             sp, tu = ACTIONS[st.primitive](self.world, idx, a.entered[idx], *targets)
             speed[idx], turn[idx] = sp, tu
+        if guess:
+            return speed, turn, unknown
         a.entered[:] = False
         return speed, turn
+
+    def _guess(self) -> tuple[np.ndarray, ...]:
+        speed, turn, unknown = self._act(guess=True)
+        return speed, turn, self._leaf_keys(), unknown
+
+    def _leaf_keys(self) -> np.ndarray:
+        """Each agent's leaf (instance, state) as one key; -1 with no behavior."""
+        a = self.agents
+        keys = np.full(self.world.n, -1, dtype=np.int64)
+        active = np.flatnonzero(a.depth > 0)
+        leaf = a.depth[active] - 1
+        keys[active] = a.inst[active, leaf] * self._state_stride + a.state[active, leaf]
+        return keys
 
     def resolve(self, target: str, idx: np.ndarray) -> Resolved:
         return self.resolver.resolve(self._target_exprs[target], idx)

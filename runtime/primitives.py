@@ -373,20 +373,24 @@ def _go_to(
 def _orbit(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, sense: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Circle x (sense +1 counter-clockwise, -1 clockwise) at the radius recorded on entry.
-    The heading aims at the chord that lands back on the circle after one step, corrected
-    toward the radius by atan(error / (2 * speed))."""
+    """Circle x (sense +1 counter-clockwise, -1 clockwise) at the radius recorded on entry,
+    at full speed or orbit_step round x a tick, whichever is slower. The heading aims at
+    the chord that lands back on the circle after one step, corrected toward the radius by
+    atan(error / (2 * speed)) (full speed: a slow step still slides round an agent in the
+    way)."""
     p = world.params
     out = take_rows(world.pos, idx) - x.pos
     d = _norm(out)
     world.memory[idx[entered]] = d[entered]
     radius = world.memory[idx]
-    chord = np.arcsin(np.clip(p.speed / np.where(radius > 0.0, 2.0 * radius, 1.0), 0.0, 1.0))
+    ok = x.valid & (radius > 1e-9) & (d > 0.0)
+    step = np.where(ok, np.minimum(p.speed, radius * p.orbit_step), p.speed)
+    chord = np.arcsin(np.clip(step / np.where(radius > 0.0, 2.0 * radius, 1.0), 0.0, 1.0))
     correction = np.arctan((d - radius) / (2.0 * p.speed))
     desired = _direction(out) + sense * (np.pi / 2.0 + chord + correction)
     desired = _avoid(world, idx, desired, np.inf, (x.index,))
-    speed, turn = _steer(world, idx, desired, p.speed)
-    return _stop_unless(x.valid & (radius > 1e-9) & (d > 0.0), speed, turn)
+    speed, turn = _steer(world, idx, desired, step)
+    return _stop_unless(ok, speed, turn)
 
 
 # -- atomic behaviors ---------------------------------------------------------------------

@@ -91,6 +91,10 @@ class ReferenceEngine:
 
     # -- one tick -------------------------------------------------------------------------
     def step(self) -> None:
+        for i, node in enumerate(self.agents):
+            self.transit(node, ("agent", i))
+        for c in self.ctl_order:
+            self.transit(self.ctls[c], ("ctl", c))
         speeds, turns = [], []
         for i, node in enumerate(self.agents):
             sp, tu = self.act(i, node)
@@ -98,10 +102,6 @@ class ReferenceEngine:
             turns.append(tu)
         for node in self.agents:
             node.entered = False
-        for i, node in enumerate(self.agents):
-            self.transit(node, ("agent", i))
-        for c in self.ctl_order:
-            self.transit(self.ctls[c], ("ctl", c))
         step_motion_ref(self.world, speeds, turns)
 
     def act(self, i: int, node: Node) -> tuple[float, float]:

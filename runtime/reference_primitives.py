@@ -303,11 +303,12 @@ def _orbit(world: World, i: int, entered: bool, x: RefTarget, sense: float) -> t
     radius = float(world.memory[i])
     if not x.valid or radius <= 1e-9 or d == 0.0:
         return 0.0, 0.0
-    chord = math.asin(clip(p.speed / (2 * radius), 0.0, 1.0))
+    step = min(p.speed, radius * p.orbit_step)
+    chord = math.asin(clip(step / (2 * radius), 0.0, 1.0))
     correction = math.atan((d - radius) / (2 * p.speed))
     desired = math.atan2(oy, ox) + sense * (math.pi / 2 + chord + correction)
     desired = _avoid(world, i, desired, math.inf, (x.index,))
-    return _steer(world, i, desired, p.speed)
+    return _steer(world, i, desired, step)
 
 
 def action_ref(

@@ -49,6 +49,9 @@ KNN_LEAF_SIZE = 16
 
 #: World.prepare_motion starts the contact search early only in worlds of at least this size.
 PREPARE_MIN = 2000
+#: step_motion repairs a prepared contact search for at most this share of the agents
+#: (their commands differ from the prepared ones); beyond it, it searches afresh.
+PATCH_MAX_SHARE = 0.1
 
 #: Pushes separate a pair to (2 + PUSH_MARGIN) * radius, not just 2 * radius: an agent with
 #: several contacts gets partly cancelling pushes, and the margin absorbs that residue, so
@@ -91,6 +94,10 @@ class WorldParams:
     facing_tolerance: float = math.radians(45.0)
     #: Relaxation passes of the collision resolver per tick (it stops early when clean).
     collision_passes: int = 1
+    #: Orbit and OrbitNeg go round their centre at most this angle a tick (slower than full
+    #: speed within 0.5 / orbit_step of it), so that a window of a few degrees in which a
+    #: controller stops the circling is never stepped over.
+    orbit_step: float = math.radians(2.0)
 
 
 def push_share(moving_i: np.ndarray, moving_j: np.ndarray) -> np.ndarray:
@@ -570,10 +577,15 @@ class World:
         """Advance every agent one tick: turn (clipped to the turn rate), then move along the
         new heading (speed clipped to +-speed), stay in the field, and separate overlaps."""
         prepared, self._prepared = self._prepared, None
-        if prepared is not None and prepared.matches(self, speed_cmd, turn_cmd):
+        changed = None
+        if prepared is not None:
+            changed = prepared.changed_rows(self, speed_cmd, turn_cmd)
+            if changed is None or len(changed) > self.n * PATCH_MAX_SHARE:
+                prepared.job.cancel()
+                prepared, changed = None, None
+        if prepared is not None and len(changed) == 0:
             speed, heading, pos = prepared.speed, prepared.moved_heading, prepared.moved
         else:
-            prepared = None
             speed, heading, pos = self._moved(speed_cmd, turn_cmd)
         before = self.pos.copy()
         self._moving = speed != 0.0
@@ -581,15 +593,17 @@ class World:
         self.heading[:] = heading
         self.pos[:] = pos
         self.invalidate()
-        self._resolve_collisions(before, prepared)
+        self._resolve_collisions(before, prepared, changed)
         self.prev_pos = before
 
     def prepare_motion(self, speed_cmd: np.ndarray, turn_cmd: np.ndarray) -> None:
         """Start the first contact search of step_motion(speed_cmd, turn_cmd) on the helper
         thread (a k-d tree of the moved agents and its touching pairs, 2.5 ms at 10k agents)
         while the caller does other work that leaves the world as it is (the engine runs
-        the transition functions). step_motion uses it only if the world and the commands
-        are still the same; nothing here changes the world. Speed only."""
+        the transition functions, with commands guessed from the states before them).
+        step_motion uses it only if the world is still the same, and redoes the search for
+        the agents whose commands are not (at most PATCH_MAX_SHARE of them); nothing here
+        changes the world. Speed only: the pairs are the same either way."""
         self._prepared = None
         helper = _helper_thread() if self.n >= PREPARE_MIN else None
         if helper is None:
@@ -624,8 +638,8 @@ class World:
         np.clip(pos[:, 0], r, self.params.width - r, out=pos[:, 0])
         np.clip(pos[:, 1], r, self.params.height - r, out=pos[:, 1])
 
-    def _resolve_collisions(self, before: np.ndarray,
-                            prepared: _PreparedMotion | None = None) -> None:
+    def _resolve_collisions(self, before: np.ndarray, prepared: _PreparedMotion | None = None,
+                            changed: np.ndarray | None = None) -> None:
         """Relaxation passes push every touching pair apart symmetrically, which lets agents
         slide past each other. In a jam the passes cannot keep up; agents still touching
         after them are put back where they started the tick (a clean state), repeatedly,
@@ -636,8 +650,12 @@ class World:
         reach = 2.0 * self.params.radius
         if prepared is not None and not prepared.job.cancel():
             pairs = prepared.job.result()
+            if changed is not None and len(changed):
+                pairs = _repaired_pairs(pairs, self.pos, changed, reach)
         else:
             pairs = _contact_search(self.pos, reach)
+        # One order for the pairs however they were found: the pushes are summed in it.
+        pairs = _sorted_pairs(pairs, self.n)
         cells = None
         for _ in range(self.params.collision_passes):
             if len(pairs) == 0:
@@ -717,6 +735,25 @@ def _contact_search(pos: np.ndarray, reach: float) -> np.ndarray:
     return tree.query_pairs(reach, output_type="ndarray")
 
 
+def _repaired_pairs(pairs: np.ndarray, pos: np.ndarray, changed: np.ndarray, reach: float
+                   ) -> np.ndarray:
+    """The prepared contact pairs with those of the `changed` agents found again at their
+    real positions `pos` (every other agent is where the prepared search had it)."""
+    mark = np.zeros(len(pos), dtype=bool)
+    mark[changed] = True
+    kept = pairs[~(mark[pairs[:, 0]] | mark[pairs[:, 1]])] if len(pairs) else pairs
+    found = _ContactCells(pos, reach).pairs_touching(pos, changed)
+    return np.concatenate((kept.reshape(-1, 2), found.reshape(-1, 2))).astype(np.intp)
+
+
+def _sorted_pairs(pairs: np.ndarray, n: int) -> np.ndarray:
+    """Pairs (i < j) in ascending (i, j) order."""
+    if len(pairs) < 2:
+        return pairs
+    key = np.sort(pairs[:, 0].astype(np.int64) * n + pairs[:, 1])
+    return np.column_stack((key // n, key % n)).astype(np.intp)
+
+
 @dataclass(eq=False)
 class _PreparedMotion:
     """World.prepare_motion's snapshot: the world and the commands it was given, the motion
@@ -734,18 +771,20 @@ class _PreparedMotion:
     moved: np.ndarray
     job: Future
 
-    def matches(self, world: World, speed_cmd: np.ndarray, turn_cmd: np.ndarray) -> bool:
-        """Whether step_motion(speed_cmd, turn_cmd) would now compute what was prepared:
-        the same world state and the same commands. A job no longer wanted is dropped."""
-        ok = (world.tick == self.tick and world.obstacles is self.obstacles
-              and world.params is self.params
-              and np.array_equal(np.asarray(speed_cmd, dtype=np.float64), self.speed_cmd)
-              and np.array_equal(np.asarray(turn_cmd, dtype=np.float64), self.turn_cmd)
-              and np.array_equal(world.pos, self.pos)
-              and np.array_equal(world.heading, self.heading))
-        if not ok:
-            self.job.cancel()
-        return ok
+    def changed_rows(self, world: World, speed_cmd: np.ndarray, turn_cmd: np.ndarray
+                     ) -> np.ndarray | None:
+        """The agents whose commands differ from the prepared ones, or None when the world
+        is no longer the one prepared for. Every other agent moves as prepared: the motion
+        before collisions is computed agent by agent."""
+        if not (world.tick == self.tick and world.obstacles is self.obstacles
+                and world.params is self.params and np.array_equal(world.pos, self.pos)
+                and np.array_equal(world.heading, self.heading)):
+            return None
+        speed_cmd = np.asarray(speed_cmd, dtype=np.float64)
+        turn_cmd = np.asarray(turn_cmd, dtype=np.float64)
+        if speed_cmd.shape != self.speed_cmd.shape or turn_cmd.shape != self.turn_cmd.shape:
+            return None
+        return np.flatnonzero((speed_cmd != self.speed_cmd) | (turn_cmd != self.turn_cmd))
 
 
 class _ContactCells:

@@ -2,7 +2,8 @@
 replace: wrap_angle without np.mod, the nonzero test without np.hypot, the remembered
 vector lengths, the shared neighbour query (pykdtree) asked in a spatial order with a
 cut-off and in chunks shared with a helper thread, the contact search with and without its tree rebuilt, and
-motion whose first contact search was prepared on the helper thread."""
+motion whose first contact search was prepared on the helper thread (from guessed commands,
+repaired where they were wrong)."""
 
 from __future__ import annotations
 
@@ -189,20 +190,55 @@ def test_prepared_motion_is_the_same_as_plain_motion(monkeypatch) -> None:
         world = World.scatter([400], np.random.default_rng(12))
         world.pos *= 0.25
         world.invalidate()
-        rng = np.random.default_rng(13)
+        rng, pick = np.random.default_rng(13), np.random.default_rng(14)
         for _ in range(20):
             speed, turn = rng.uniform(0.0, 0.5, world.n), rng.uniform(-0.3, 0.3, world.n)
             if prepare == "same":
                 world.prepare_motion(speed, turn)
             elif prepare == "stale":
                 world.prepare_motion(speed, -turn)
+            elif prepare == "partly":  # a few commands change after the preparation
+                guess = speed.copy()
+                guess[pick.choice(world.n, 12, replace=False)] = 0.0
+                world.prepare_motion(guess, turn)
             world.step_motion(speed, turn)
         return world.pos.copy(), world.heading.copy()
 
     plain = run("none")
-    for how in ("same", "stale"):
+    for how in ("same", "stale", "partly"):
         got = run(how)
         assert same_bits(got[0], plain[0]) and same_bits(got[1], plain[1])
+
+
+def test_guessed_commands_give_the_same_run(monkeypatch) -> None:
+    """The engine's contact search started from the commands of the states before the
+    transitions, repaired for the agents whose commands then differ, gives exactly the run
+    of the plain sense-decide-act tick; and the repair is exercised."""
+    from hitabc.pipeline import library_from
+    from hitabc.runtime import engine as engine_module
+    from hitabc.runtime.program import RuntimeProgram
+    from hitabc.runtime.simulate import simulate
+
+    program = RuntimeProgram(library_from("specs/formations/trainer/formations.hitab"))
+    repaired: list[int] = []
+    real = world_module._repaired_pairs
+
+    def counting(pairs, pos, changed, reach):
+        repaired.append(len(changed))
+        return real(pairs, pos, changed, reach)
+
+    monkeypatch.setattr(world_module, "_repaired_pairs", counting)
+
+    def final(prepare_min: int) -> tuple[np.ndarray, np.ndarray]:
+        monkeypatch.setattr(world_module, "PREPARE_MIN", prepare_min)
+        monkeypatch.setattr(engine_module, "PREPARE_MIN", prepare_min)
+        w = simulate(program, "Column", {"Mid": 30}, 150, seed=2, until_done=False).engine.world
+        return w.pos.copy(), w.heading.copy()
+
+    guessed = final(2)
+    assert repaired and max(repaired) > 0
+    plain = final(10**9)
+    assert same_bits(guessed[0], plain[0]) and same_bits(guessed[1], plain[1])
 
 
 def test_row_dot_is_einsum() -> None:

@@ -5,6 +5,7 @@ behavior checks, and the user-primitive registry."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import sys
 import textwrap
@@ -534,10 +535,34 @@ def test_orbit_holds_its_radius_for_a_full_circle(name: str, sense: float) -> No
         last[0] = a
         radii.append(float(np.linalg.norm(v)))
 
-    run(world, name, [{"kind": "marker", "name": "C"}], 70, track)
+    steps = []
+
+    def track_steps(w: World) -> None:
+        before = swept[0]
+        track(w)
+        steps.append(abs(swept[0] - before))
+
+    # At radius 5 the orbit_step (2 degrees a tick) is slower than full speed (5.7 degrees).
+    run(world, name, [{"kind": "marker", "name": "C"}], 190, track_steps)
     assert world.memory[0] == pytest.approx(5.0)
     assert sense * swept[0] > 2 * math.pi
     assert max(abs(r - 5.0) for r in radii) < 0.02
+    assert max(steps[5:]) <= world.params.orbit_step * 1.02
+
+
+def test_orbit_goes_at_full_speed_far_from_its_centre() -> None:
+    big = dataclasses.replace(SMALL, width=100.0, height=100.0)
+    world = World.from_arrays([(70.0, 50.0)], heading=[math.pi / 2], params=big,
+                              markers={"C": (50.0, 50.0)})  # radius 20 > 0.5 / orbit_step
+    moved = []
+
+    def track(w: World) -> None:
+        moved.append(w.pos[0].copy())
+
+    run(world, "OrbitNeg", [{"kind": "marker", "name": "C"}], 20, track)
+    assert world.memory[0] == pytest.approx(20.0)
+    step = [float(np.linalg.norm(b - a)) for a, b in zip(moved, moved[1:], strict=False)]
+    assert min(step[2:]) == pytest.approx(world.params.speed, abs=1e-6)
 
 
 def test_orbit_entered_facing_the_wrong_way_settles_onto_its_radius() -> None:

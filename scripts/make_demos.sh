@@ -11,7 +11,10 @@ OUT=${2:-specs/formations/demos}
 TRAINER=specs/formations/trainer/formations.hitab
 mkdir -p "$OUT"
 jobs=()
-jobs+=("GotoAvoid GoHome 1" "AlignFront FaceHome 1")
+# One agent going home: cheap episodes, four times as many a round, so that a round in which
+# the learner never errs (and the session stops) is not just luck (AlignFront's final turn
+# lands in its 4-7 degree gap in one episode in five).
+jobs+=("GotoAvoid GoHome 1 many" "AlignFront FaceHome 1 many")
 for b in CircleAvoid CircleNegAvoid MoveAwaySome KeepDistance MoveBetweenAvoid SpreadBetween \
          AlignLike FinishLine; do
     jobs+=("$b Column")
@@ -25,9 +28,10 @@ jobs+=("AlignTailCol Column Mid=3 long" "FormCol Column" "AlignTailRow Row Mid=3
 ROUNDS=${ROUNDS:-8}
 LONG_ROUNDS=${LONG_ROUNDS:-$((2 * ROUNDS))}
 # Each job: behavior, entry, the agents (Mid=3 under a controller, a count alone), and
-# "long" for more rounds.
+# "long" for more rounds or "many" for more episodes a round.
 printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -L 1 bash -c \
     'rounds='"$ROUNDS"'; [ "${4:-}" = long ] && rounds='"$LONG_ROUNDS"'
+     episodes='"${EPISODES:-5}"'; [ "${4:-}" = many ] && episodes=$((4 * episodes))
      "$0"/hitabc demonstrate '"$TRAINER"' -b "$1" -e "$2" --agents "${3:-Mid=3}" \
-        --episodes '"${EPISODES:-5}"' --rounds "$rounds" --steps 1500 --seed '"${SEED:-0}"' \
+        --episodes "$episodes" --rounds "$rounds" --steps 1500 --seed '"${SEED:-0}"' \
         -o '"$OUT"'/"$1".csv' "$BIN"

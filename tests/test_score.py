@@ -81,7 +81,7 @@ def test_cli_table_misses_and_threshold(trained: Path) -> None:
     assert ok.exit_code == 0, ok.output
     assert ok.output.splitlines()[0].split() == ["behavior", "state", "source", "samples",
                                                  "reproduced"]
-    assert "overall: 12 of 12 samples reproduced (100.0%)" in ok.output
+    assert "overall: 48 of 48 samples reproduced (100.0%)" in ok.output
     # A demonstration that contradicts the learned threshold: GotoAvoid's trainer stops
     # within 1.6 of the goal; this one claims Done at 9.0.
     bad = tmp_path_csv(trained.parent, "GotoAvoid,0,0,0,MoveToward,Done,switch,9.0\n")

@@ -4,7 +4,9 @@ error, 130 interrupted."""
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import os
 import sys
 import traceback
 from collections.abc import Callable
@@ -19,6 +21,8 @@ from .diagnostics import render_json, render_text
 from .errors import HitabError
 
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
+#: 128 + SIGPIPE, what a shell reports for a command whose reader went away.
+EXIT_BROKEN_PIPE = 141
 
 
 def _emit_error(err: HitabError, fmt: str = "text") -> None:
@@ -49,6 +53,10 @@ def command(fn: Callable[..., Any]) -> Callable[..., Any]:
             ctx.exit(130)
         except (click.exceptions.Exit, click.ClickException, click.Abort):
             raise
+        except BrokenPipeError:  # the reader went away (`| head`): stop quietly, as cat does
+            with contextlib.suppress(OSError):
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            ctx.exit(EXIT_BROKEN_PIPE)
         except OSError as e:  # the system refused (disk full, permissions): not our bug
             if debug:
                 traceback.print_exc()

@@ -287,6 +287,18 @@ def test_ctrl_c_during_a_run_is_exit_130_and_leaves_no_output(tmp_path: Path) ->
     assert sorted(p.name for p in tmp_path.iterdir()) == ["trace.csv"]
 
 
+def test_a_reader_that_goes_away_stops_the_command_quietly(tmp_path: Path) -> None:
+    """`hitabc ... | head`: once stdout's reader is gone, the command stops with 141 (128 +
+    SIGPIPE, as a shell reports it) and prints nothing more, no traceback."""
+    proc = subprocess.Popen([str(HITABC), "tree", str(COLUMN)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # before the command has started writing
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == cli_module.EXIT_BROKEN_PIPE, err
+    assert err == ""
+
+
 # ---- docs/cli.md ---------------------------------------------------------------------------
 def _doc_examples() -> list[str]:
     text = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
@@ -298,7 +310,8 @@ def _doc_examples() -> list[str]:
 def test_the_exit_code_table_in_the_docs_is_the_one_in_the_code() -> None:
     text = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
     rows = dict(re.findall(r"^\| (\d+) \| ([^|]+?) \|", text, re.M))
-    assert {int(k) for k in rows} == {OK, ERRORS, USAGE, INTERNAL, INTERRUPTED}
+    assert {int(k) for k in rows} == {OK, ERRORS, USAGE, INTERNAL, INTERRUPTED,
+                                      cli_module.EXIT_BROKEN_PIPE}
     assert (cli_module.EXIT_OK, cli_module.EXIT_ERRORS, cli_module.EXIT_USAGE,
             cli_module.EXIT_INTERNAL) == (OK, ERRORS, USAGE, INTERNAL)
 

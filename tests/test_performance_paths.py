@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import sys
 import warnings
+from concurrent.futures import Future
 
 import numpy as np
 import pytest
@@ -181,10 +182,21 @@ def test_split_query_matches_one_query(k: int, monkeypatch) -> None:
         assert same_bits(got[0], d) and same_bits(got[1], i)
 
 
+class _AtOnce:
+    """A stand-in for the helper thread that runs each job when it is submitted, so that
+    a prepared contact search is always ready (never cancelled and redone serially)."""
+
+    def submit(self, fn, *args):
+        done: Future = Future()
+        done.set_result(fn(*args))
+        return done
+
+
 def test_prepared_motion_is_the_same_as_plain_motion(monkeypatch) -> None:
     """step_motion after prepare_motion (contact search on the helper thread) moves the
     agents exactly as without it, and a stale preparation is not used."""
     monkeypatch.setattr(world_module, "PREPARE_MIN", 2)
+    monkeypatch.setattr(world_module, "_helper_thread", _AtOnce)
 
     def run(prepare: str) -> tuple[np.ndarray, np.ndarray]:
         world = World.scatter([400], np.random.default_rng(12))
@@ -228,6 +240,7 @@ def test_guessed_commands_give_the_same_run(monkeypatch) -> None:
         return real(pairs, pos, changed, reach)
 
     monkeypatch.setattr(world_module, "_repaired_pairs", counting)
+    monkeypatch.setattr(world_module, "_helper_thread", _AtOnce)
 
     def final(prepare_min: int) -> tuple[np.ndarray, np.ndarray]:
         monkeypatch.setattr(world_module, "PREPARE_MIN", prepare_min)

@@ -155,19 +155,23 @@ class Engine:
         # thread, from the commands of the states before the transitions: most agents keep
         # their state, and with it their command (the world is the same), so step_motion
         # only repairs the search for the others.
-        guess = self._guess() if self.world.n >= PREPARE_MIN else None
-        if guess is not None:
-            self.world.prepare_motion(guess[0], guess[1])
-        self._transit(self.agents, np.arange(self.world.n), is_agent=True)
+        a = self.agents
+        guessing = self.world.n >= PREPARE_MIN
+        if guessing:
+            before = self._leaf_keys()
+            speed, turn, unknown = self._commands(before, guess=True)
+            self.world.prepare_motion(speed, turn)
+        self._transit(a, np.arange(self.world.n), is_agent=True)
         for ctls in self.ctl_by_level:
             self._transit(self.ctls, ctls, is_agent=False)
-        if guess is None:
-            speed, turn = self._act()
-        else:
-            speed, turn, keys, unknown = guess
-            redo = np.flatnonzero((self._leaf_keys() != keys) | self.agents.entered | unknown)
-            new_speed, new_turn = self._act(redo)
+        keys = self._leaf_keys()
+        if guessing:
+            redo = np.flatnonzero((keys != before) | a.entered | unknown)
+            new_speed, new_turn, _ = self._commands(keys, redo)
             speed[redo], turn[redo] = new_speed[redo], new_turn[redo]
+        else:
+            speed, turn, _ = self._commands(keys)
+        a.entered[:] = False
         self.world.step_motion(speed, turn)
         self.tick += 1
 
@@ -175,22 +179,18 @@ class Engine:
         for _ in range(steps):
             self.step()
 
-    def _act(self, nodes: np.ndarray | None = None, guess: bool = False
-             ) -> tuple[np.ndarray, ...]:
-        """(speed, turn) of every agent (or of `nodes`; 0 for the others) from its leaf
-        state. A guess (before the transitions) runs only the built-in primitives that
-        change nothing in the world when not entered, and also returns the leaf keys and
-        the agents it could not guess."""
+    def _commands(self, keys: np.ndarray, nodes: np.ndarray | None = None,
+                  guess: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(speed, turn, unknown): the motion command of every agent (or of `nodes`; 0 for
+        the others) from its leaf state, `keys` as _leaf_keys gives them. A guess (before
+        the transitions) runs only the built-in actions that change nothing in the world
+        when not entered, and marks the agents it could not guess as unknown."""
         n = self.world.n
         speed, turn = np.zeros(n), np.zeros(n)
         unknown = np.zeros(n, dtype=bool)
         a = self.agents
-        active = np.flatnonzero(a.depth > 0)
-        if nodes is not None:
-            active = active[np.isin(active, nodes, assume_unique=True)]
-        leaf = a.depth[active] - 1
-        keys = a.inst[active, leaf] * self._state_stride + a.state[active, leaf]
-        for key, idx in group_by(keys, active):
+        active = np.flatnonzero(keys >= 0) if nodes is None else nodes[keys[nodes] >= 0]
+        for key, idx in group_by(keys[active], active):
             inst = self.program.instances[key // self._state_stride]
             st = inst.states[key % self._state_stride]
             if st.kind != ATOMIC:
@@ -202,14 +202,7 @@ class Engine:
             targets = [self.resolve(t, idx) for t in st.targets]
             sp, tu = ACTIONS[st.primitive](self.world, idx, a.entered[idx], *targets)
             speed[idx], turn[idx] = sp, tu
-        if guess:
-            return speed, turn, unknown
-        a.entered[:] = False
-        return speed, turn
-
-    def _guess(self) -> tuple[np.ndarray, ...]:
-        speed, turn, unknown = self._act(guess=True)
-        return speed, turn, self._leaf_keys(), unknown
+        return speed, turn, unknown
 
     def _leaf_keys(self) -> np.ndarray:
         """Each agent's leaf (instance, state) as one key; -1 with no behavior."""

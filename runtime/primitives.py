@@ -383,14 +383,13 @@ def _orbit(
     d = _norm(out)
     world.memory[idx[entered]] = d[entered]
     radius = world.memory[idx]
-    ok = x.valid & (radius > 1e-9) & (d > 0.0)
-    step = np.where(ok, np.minimum(p.speed, radius * p.orbit_step), p.speed)
+    step = np.minimum(p.speed, radius * p.orbit_step)
     chord = np.arcsin(np.clip(step / np.where(radius > 0.0, 2.0 * radius, 1.0), 0.0, 1.0))
     correction = np.arctan((d - radius) / (2.0 * p.speed))
     desired = _direction(out) + sense * (np.pi / 2.0 + chord + correction)
     desired = _avoid(world, idx, desired, np.inf, (x.index,))
     speed, turn = _steer(world, idx, desired, step)
-    return _stop_unless(ok, speed, turn)
+    return _stop_unless(x.valid & (radius > 1e-9) & (d > 0.0), speed, turn)
 
 
 # -- atomic behaviors ---------------------------------------------------------------------

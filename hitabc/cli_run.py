@@ -180,16 +180,24 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
               help="Episodes per round.")
 @click.option("--rounds", default=8, show_default=True, callback=_positive,
               help="Most rounds of demonstrate-then-correct.")
+@click.option("--training-episodes", type=click.IntRange(min=1), default=None,
+              help="Episodes of the first round, training mode (default: --episodes).")
 @click.option("--steps", default=3000, show_default=True, callback=_positive,
               help="Most ticks per episode.")
 @click.option("--seed", default=0, show_default=True)
+@click.option("--corrections", default=2, show_default=True, callback=_positive,
+              help="Most corrections per state in one episode of testing mode.")
+@click.option("--before/--no-before", "before", default=False, show_default=True,
+              help="With each switch of training mode, also record the tick before it as a "
+                   "continuation sample.")
 @click.option("-o", "--output", required=True, type=OUTPUT,
               help="The demonstration CSV to write.")
 @primitives_option
 @command
 def demonstrate(trainer: str, behavior: str, entry: str, agents: dict[str, int], episodes: int,
-                rounds: int, steps: int, seed: int, output: str,
-                primitives: tuple[str, ...]) -> None:
+                training_episodes: int | None,
+                rounds: int, steps: int, seed: int, corrections: int, before: bool,
+                output: str, primitives: tuple[str, ...]) -> None:
     """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
     import csv
 
@@ -198,8 +206,10 @@ def demonstrate(trainer: str, behavior: str, entry: str, agents: dict[str, int],
     from .runtime.program import RuntimeProgram
 
     program = RuntimeProgram(library_from(trainer, load_catalog(primitives)))
-    plan = DemoPlan(behavior, entry, agents, episodes=episodes, rounds=rounds,
-                    steps=steps, seed=seed)
+    plan = DemoPlan(behavior, entry, agents, episodes=episodes,
+                    training_episodes=training_episodes, rounds=rounds,
+                    steps=steps, seed=seed, corrections_per_episode=corrections,
+                    before_samples=before)
     demo = Demonstrator(program, plan)
 
     def progress(rnd: int, n: int) -> None:

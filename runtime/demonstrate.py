@@ -41,11 +41,16 @@ class DemoPlan:
     entry: str
     counts: dict[str, int]
     episodes: int = 4
+    #: episodes of the first round (training mode); None: as many as the others
+    training_episodes: int | None = None
     rounds: int = 8
     steps: int = 3000
     seed: int = 0
     #: most corrections recorded per state in one episode (a trainer corrects, then watches)
     corrections_per_episode: int = 2
+    #: also record, before each switch of training mode, the features of the tick before as a
+    #: continuation sample (the trainer's last "not yet"), so the boundary is bracketed
+    before_samples: bool = False
     learner: str = "tree"
     options: LearnOptions = field(default_factory=LearnOptions)
 
@@ -61,6 +66,8 @@ class _DemoEngine(Engine):
         #: per agent, the last switch recorded: sitting in Done (Start -> Done each tick)
         #: is not a new action of the trainer, so a repeat is not recorded again
         self.last_switch: dict[int, tuple[str, str]] = {}
+        #: (instance, state, agent) -> (tick, features) of the last tick the agent spent there
+        self.previous: dict[tuple[int, int, int], tuple[int, np.ndarray]] = {}
         super().__init__(program, scenario)
 
     def _transit_group(self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int,
@@ -75,7 +82,7 @@ class _DemoEngine(Engine):
         learned_fn = self.demo.learned.get(label)
         applied = trainer
         if learned_fn is None:
-            self._record_switches(idx, X, inst, s, trainer)
+            self._record_switches(idx, X, inst, s, trainer, iid)
         else:
             # Test mode: the learned transitions drive, and the trainer corrects them where
             # they disagree, so the corrections come from the states the learner reaches.
@@ -93,12 +100,15 @@ class _DemoEngine(Engine):
         mapping = np.asarray(labels + [s], dtype=np.int64)
         return mapping[np.where(choice >= 0, choice, len(labels))]
 
-    def _add(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str) -> None:
-        self.demo.samples.append(Sample(self.episode, self.tick, agent, inst.states[s].name,
+    def _add(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str,
+             tick: int | None = None) -> None:
+        step = self.tick if tick is None else tick
+        self.demo.samples.append(Sample(self.episode, step, agent, inst.states[s].name,
                                         inst.states[t].name, kind, [float(v) for v in X]))
 
     def _record_switches(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
-                         trainer: np.ndarray) -> None:
+                         trainer: np.ndarray, iid: int) -> None:
+        before = self.demo.plan.before_samples
         for row in np.flatnonzero(trainer != s):
             t = int(trainer[row])
             agent = int(idx[row])
@@ -106,12 +116,18 @@ class _DemoEngine(Engine):
             if self.last_switch.get(agent) == pair:
                 continue
             self.last_switch[agent] = pair
+            tick, last = self.previous.get((iid, s, agent), (-1, None))
+            if before and tick == self.tick - 1 and last is not None:
+                self._add(agent, last, inst, s, s, "continuation", tick)
             self._add(agent, X[row], inst, s, t, "switch")
             # A continuation sample only for a state meant to continue: one the trainer's
             # rules would keep at these features (TailDone, say, is left at once).
             if t != inst.done_index and self._choose(
                     inst.transitions[t], inst.label_index[t], X[row:row + 1], t)[0] == t:
                 self._add(agent, X[row], inst, t, t, "continuation")
+        if before:
+            for row, agent in enumerate(idx.tolist()):
+                self.previous[(iid, s, agent)] = (self.tick, X[row].copy())
 
     def _record_corrections(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
                             trainer: np.ndarray, learned: np.ndarray) -> None:
@@ -151,7 +167,8 @@ class Demonstrator:
         plan = self.plan
         for rnd in range(plan.rounds):
             before = len(self.samples)
-            for ep in range(plan.episodes):
+            first = plan.episodes if plan.training_episodes is None else plan.training_episodes
+            for ep in range(first if rnd == 0 else plan.episodes):
                 self._episode(rnd * plan.episodes + ep, plan.seed + 1000 * rnd + ep)
             self.rounds_run = rnd + 1
             if progress is not None:

@@ -33,5 +33,5 @@ printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -L 1 bash -c \
     'rounds='"$ROUNDS"'; [ "${4:-}" = long ] && rounds='"$LONG_ROUNDS"'
      episodes='"${EPISODES:-5}"'; [ "${4:-}" = many ] && episodes=$((4 * episodes))
      "$0"/hitabc demonstrate '"$TRAINER"' -b "$1" -e "$2" --agents "${3:-Mid=3}" \
-        --episodes "$episodes" --rounds "$rounds" --steps 1500 --seed '"${SEED:-0}"' \
+        --episodes "$episodes" --rounds "$rounds" --steps 1500 --seed '"${SEED:-0}"' '"${DEMO_FLAGS:-}"' \
         -o '"$OUT"'/"$1".csv' "$BIN"

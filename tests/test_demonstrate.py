@@ -1,0 +1,101 @@
+"""The scripted demonstrator: what it records in training mode and in testing mode."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOT, run_cli
+
+from hitabc.pipeline import library_from
+from hitabc.runtime.demonstrate import Demonstrator, DemoPlan, Sample, _DemoEngine
+from hitabc.runtime.program import RuntimeProgram
+
+TRAINER = ROOT / "specs" / "formations" / "trainer" / "column.hitab"
+
+
+@pytest.fixture(scope="module")
+def program() -> RuntimeProgram:
+    return RuntimeProgram(library_from(str(TRAINER)))
+
+
+def demonstrate(program: RuntimeProgram, behavior: str, **plan: object) -> Demonstrator:
+    demo = Demonstrator(program, DemoPlan(behavior, "Column", {"Mid": 3}, **plan))
+    demo.run()
+    return demo
+
+
+def trainer_choice(program: RuntimeProgram, behavior: str, state: str,
+                   features: list[float]) -> str:
+    """The state the trainer's rules pick in STATE at FEATURES."""
+    inst = next(i for i in program.instances if i.behavior == behavior)
+    s = [st.name for st in inst.states].index(state)
+    X = np.asarray([features], dtype=np.float64)
+    t = _DemoEngine._choose(inst.transitions[s], inst.label_index[s], X, s)[0]
+    return inst.states[int(t)].name
+
+
+def before_pairs(samples: list[Sample]) -> list[tuple[Sample, Sample]]:
+    """(continuation, switch) pairs: the same agent and state, the tick before."""
+    return [(a, b) for a, b in zip(samples, samples[1:], strict=False)
+            if a.kind == "continuation" and b.kind == "switch" and a.agent == b.agent
+            and a.state == a.next_state == b.state and a.step == b.step - 1
+            and a.episode == b.episode]
+
+
+@pytest.mark.parametrize("behavior", ["AlignTailCol", "KeepDistance"])
+def test_every_switch_is_bracketed_by_the_tick_before(program: RuntimeProgram,
+                                                     behavior: str) -> None:
+    demo = demonstrate(program, behavior, episodes=2, rounds=1, steps=1500,
+                       before_samples=True)
+    switches = [s for s in demo.samples if s.kind == "switch" and s.state != "Start"]
+    pairs = before_pairs(demo.samples)
+    assert switches and pairs
+    # Every switch out of a state the agent had already been in a tick has its "not yet":
+    # the features of the tick before, at which the trainer's rules keep the state.
+    bracketed = {id(b) for _, b in pairs}
+    for sw in switches:
+        if id(sw) not in bracketed:  # entered that state on the tick before: nothing to pair
+            entered = [s for s in demo.samples if s.episode == sw.episode and
+                       s.agent == sw.agent and s.next_state == sw.state and
+                       s.step == sw.step - 1]
+            assert entered, sw
+    for before, switch in pairs:
+        assert trainer_choice(program, behavior, before.state, before.features) == before.state
+        assert trainer_choice(program, behavior, switch.state, switch.features) == \
+            switch.next_state
+        assert before.features != switch.features
+
+
+def test_without_before_samples_no_switch_is_bracketed(program: RuntimeProgram) -> None:
+    demo = demonstrate(program, "AlignTailCol", episodes=2, rounds=1, steps=1500)
+    assert not before_pairs(demo.samples)
+    assert any(s.kind == "switch" for s in demo.samples)
+
+
+def test_training_episodes_set_the_first_round_only(program: RuntimeProgram) -> None:
+    demo = demonstrate(program, "AlignTailCol", episodes=3, training_episodes=1, rounds=3,
+                       steps=1500, before_samples=True)
+    episodes = Counter(s.episode for s in demo.samples)
+    # Round 1 is episode 0 alone; testing rounds start at episode 3 (3 a round).
+    assert min(episodes) == 0 and not {1, 2} & set(episodes)
+    assert demo.rounds_run >= 2
+    assert all(e >= 3 for e in episodes if e != 0)
+    first = [s for s in demo.samples if s.episode == 0]
+    assert {s.kind for s in first} <= {"switch", "continuation"}
+
+
+def test_demonstrate_command_takes_the_new_options(tmp_path: Path) -> None:
+    out = tmp_path / "AlignTailCol.csv"
+    result = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
+                     "--episodes", "2", "--training-episodes", "1", "--rounds", "1",
+                     "--before", "--corrections", "1", "-o", str(out))
+    assert result.exit_code == 0, result.output
+    rows = out.read_text().splitlines()
+    assert rows[0].startswith("behavior,episode,step,agent,state,next_state,kind")
+    assert {r.split(",")[1] for r in rows[1:]} == {"0"}  # one training episode
+    bad = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
+                  "--training-episodes", "0", "-o", str(out))
+    assert bad.exit_code == 2 and "--training-episodes" in bad.output

@@ -16,7 +16,7 @@ jobs=()
 # lands in its 4-7 degree gap in one episode in five).
 jobs+=("GotoAvoid GoHome 1 many" "AlignFront FaceHome 1 many")
 for b in CircleAvoid CircleNegAvoid MoveAwaySome KeepDistance MoveBetweenAvoid SpreadBetween \
-         AlignLike FinishLine; do
+         AlignLike; do
     jobs+=("$b Column")
 done
 # The Tail's alignment hinges on a narrow angle window read through two features: its
@@ -24,7 +24,7 @@ done
 jobs+=("AlignTailCol Column Mid=3 long" "FormCol Column" "AlignTailRow Row Mid=3 long"
        "FormRow Row" "AlignTailEchL EchelonLeft Mid=3 long" "FormEchL EchelonLeft"
        "AlignTailEchR EchelonRight Mid=3 long" "FormEchR EchelonRight"
-       "LineAssoc ColumnThenAssoc")
+       "LineAssoc ColumnThenAssoc" "FinishLine SpreadDrill")
 ROUNDS=${ROUNDS:-8}
 LONG_ROUNDS=${LONG_ROUNDS:-$((2 * ROUNDS))}
 # Each job: behavior, entry, the agents (Mid=3 under a controller, a count alone), and

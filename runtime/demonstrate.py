@@ -165,11 +165,12 @@ class Demonstrator:
 
     def run(self, progress: Callable[[int, int], None] | None = None) -> list[Sample]:
         plan = self.plan
+        first = plan.episodes if plan.training_episodes is None else plan.training_episodes
+        width = max(first, plan.episodes)  # episode numbers never repeat across rounds
         for rnd in range(plan.rounds):
             before = len(self.samples)
-            first = plan.episodes if plan.training_episodes is None else plan.training_episodes
             for ep in range(first if rnd == 0 else plan.episodes):
-                self._episode(rnd * plan.episodes + ep, plan.seed + 1000 * rnd + ep)
+                self._episode(rnd * width + ep, plan.seed + 1000 * rnd + ep)
             self.rounds_run = rnd + 1
             if progress is not None:
                 progress(rnd + 1, len(self.samples))

@@ -87,6 +87,18 @@ def test_training_episodes_set_the_first_round_only(program: RuntimeProgram) -> 
     assert {s.kind for s in first} <= {"switch", "continuation"}
 
 
+def test_a_longer_first_round_keeps_episode_numbers_apart(program: RuntimeProgram) -> None:
+    demo = demonstrate(program, "AlignTailCol", episodes=1, training_episodes=3, rounds=3,
+                       steps=1500)
+    seen = {(s.episode, s.step, s.state, s.next_state) for s in demo.samples}
+    assert len(seen) == len(demo.samples)
+    episodes = sorted({s.episode for s in demo.samples})
+    assert episodes[:3] == [0, 1, 2] and len(episodes) > 3  # testing rounds corrected
+    assert all(e >= 3 for e in episodes[3:])
+    # The testing rounds start at episode 3, 6, ... (3 numbers a round).
+    assert all(e % 3 == 0 for e in episodes[3:])
+
+
 def test_demonstrate_command_takes_the_new_options(tmp_path: Path) -> None:
     out = tmp_path / "AlignTailCol.csv"
     result = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",

@@ -174,7 +174,7 @@ def compile_command(files: tuple[str, ...], output: str, entries: tuple[str, ...
 
 @cli.command()
 @click.argument("source", type=click.Path(dir_okay=True))
-@click.option("--behavior", metavar="NAME",
+@click.option("--behavior", "-b", metavar="NAME",
               help="The behavior to draw: an entry, behavior or instance name.")
 @click.option("--hierarchy", "whole", is_flag=True,
               help="Draw the hierarchy (under --behavior, or all of it) instead of one HFA.")
@@ -210,7 +210,7 @@ def render(source: str, behavior: str | None, whole: bool, output: str | None,
 
 @cli.command()
 @click.argument("source", type=click.Path(dir_okay=True))
-@click.option("--behavior", metavar="NAME",
+@click.option("--behavior", "-b", metavar="NAME",
               help="Start at this behavior (default: every behavior nothing else runs).")
 @primitives_option
 @command
@@ -313,7 +313,7 @@ def train(source: str, demos: tuple[str, ...], output: str, learner: str,
 
 @cli.command()
 @click.argument("library_path", metavar="LIBRARY", type=INPUT)
-@click.option("--behavior", "behaviors", multiple=True, metavar="NAME",
+@click.option("--behavior", "-b", "behaviors", multiple=True, metavar="NAME",
               help="The behavior to explain (repeatable; default: every behavior).")
 @command
 def explain(library_path: str, behaviors: tuple[str, ...]) -> None:

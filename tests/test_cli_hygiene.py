@@ -349,3 +349,21 @@ def test_run_writes_an_animated_gif(hitabc: Hitabc, tmp_path: Path) -> None:
     with Image.open(gif) as im:
         assert im.format == "GIF" and im.n_frames > 10
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.gif"]  # no temporary left
+
+
+@pytest.mark.parametrize("command", ["tree", "render", "explain"])
+def test_every_behavior_option_has_the_short_form(command: str, tmp_path: Path) -> None:
+    """-b is --behavior for every command that takes one, as for run and demonstrate."""
+    source = str(COLUMN)
+    if command == "explain":
+        source = str(tmp_path / "column.json")
+        assert run_cli("compile", str(COLUMN), "-o", source).exit_code == 0
+    name = "AlignTailCol"
+    outputs = []
+    for flag in ("-b", "--behavior"):
+        extra = ("-o", str(tmp_path / f"{flag}.dot")) if command == "render" else ()
+        result = run_cli(command, source, flag, name, *extra)
+        assert result.exit_code == 0, result.output
+        outputs.append(result.output + ((tmp_path / f"{flag}.dot").read_text()
+                                        if command == "render" else ""))
+    assert outputs[0] == outputs[1] and name in outputs[0]

@@ -179,7 +179,7 @@ def compile_command(files: tuple[str, ...], output: str, entries: tuple[str, ...
 @click.option("--hierarchy", "whole", is_flag=True,
               help="Draw the hierarchy (under --behavior, or all of it) instead of one HFA.")
 @click.option("-o", "--output", type=OUTPUT,
-              help="File to write, atomically (default: stdout).")
+              help="File to write, atomically (default, or '-': stdout).")
 @click.option("--format", "out_format", type=click.Choice(["dot", "svg", "png"]),
               help="Output format (default: the -o suffix if .svg or .png, else dot). svg and "
               "png need Graphviz's 'dot' program.")
@@ -190,6 +190,8 @@ def render(source: str, behavior: str | None, whole: bool, output: str | None,
     """Draw an HFA of SOURCE (a .hitab spec or a library .json) with Graphviz."""
     if behavior is None and not whole:
         raise click.UsageError("name the HFA to draw with --behavior NAME, or give --hierarchy")
+    if output == "-":  # the usual name of stdout, not a file called '-'
+        output = None
     suffix = output.rsplit(".", 1)[-1].lower() if output and "." in output else ""
     fmt = out_format or (suffix if suffix in ("svg", "png") else "dot")
     if fmt == "png" and output is None:

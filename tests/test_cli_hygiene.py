@@ -367,3 +367,12 @@ def test_every_behavior_option_has_the_short_form(command: str, tmp_path: Path) 
         outputs.append(result.output + ((tmp_path / f"{flag}.dot").read_text()
                                         if command == "render" else ""))
     assert outputs[0] == outputs[1] and name in outputs[0]
+
+
+def test_render_to_dash_is_stdout(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    dash = run_cli("render", str(COLUMN), "-b", "FormCol", "-o", "-")
+    plain = run_cli("render", str(COLUMN), "-b", "FormCol")
+    assert dash.exit_code == 0 and dash.output == plain.output
+    assert dash.output.startswith('digraph "FormCol"')
+    assert not (tmp_path / "-").exists()

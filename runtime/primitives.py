@@ -544,8 +544,14 @@ def _settle(world: World, idx: np.ndarray, goal: np.ndarray, at_body: np.ndarray
     speed, turn = _go_to(world, idx, goal, at_body, ok, ignore, tolerance=p.midpoint_tolerance)
     v = goal - take_rows(world.pos, idx)
     d = _norm(v)
-    behind = -row_dot(v, np.column_stack((np.cos(world.heading[idx]), np.sin(world.heading[idx]))))
-    back = ok & (at_body < 0) & (d > p.midpoint_tolerance) & (d <= p.shuffle_reach) & (behind > 0.0)
+    h = world.heading[idx]
+    cos, sin = np.cos(h), np.sin(h)
+    behind = -(v[:, 0] * cos + v[:, 1] * sin)
+    # Only a point in the rear cone (the facing tolerance, behind): backing straight never
+    # closes a sideways offset, and a point abeam would be backed toward for ever.
+    aside = np.abs(v[:, 1] * cos - v[:, 0] * sin)
+    rear = (behind > 0.0) & (aside < behind * np.tan(p.facing_tolerance))
+    back = ok & (at_body < 0) & (d > p.midpoint_tolerance) & (d <= p.shuffle_reach) & rear
     if np.any(back):
         speed = np.where(back, -np.minimum(p.speed, behind), speed)
         turn = np.where(back, 0.0, turn)

@@ -288,7 +288,9 @@ def _settle(world: World, i: int, gx: float, gy: float, body: int, ignore: tuple
     h = float(world.heading[i])
     d = math.hypot(gx - px, gy - py)
     behind = -((gx - px) * math.cos(h) + (gy - py) * math.sin(h))
-    if body < 0 and p.midpoint_tolerance < d <= p.shuffle_reach and behind > 0.0:
+    aside = abs((gy - py) * math.cos(h) - (gx - px) * math.sin(h))
+    rear = behind > 0.0 and aside < behind * math.tan(p.facing_tolerance)
+    if body < 0 and p.midpoint_tolerance < d <= p.shuffle_reach and rear:
         return -min(p.speed, behind), 0.0  # back up rather than turn round
     return _go_to(world, i, gx, gy, body, ignore, tolerance=p.midpoint_tolerance)
 

@@ -678,6 +678,27 @@ def test_a_midpoint_just_behind_is_reached_by_backing_up() -> None:
     assert (speed[0], turn[0]) == (pytest.approx(-0.4), 0.0)
 
 
+@pytest.mark.parametrize("offset", [(0.0, 0.5), (-0.2, 0.5), (-1e-15, 0.6)])
+def test_a_midpoint_abeam_is_turned_to_not_backed_toward(offset: tuple[float, float]) -> None:
+    # Backing straight never closes a sideways offset: a point outside the rear cone (the
+    # facing tolerance) is turned toward. It once froze a Mid whose point was exactly abeam
+    # (backing 1e-15 a tick, never turning): echelon left, 5 Mids, seed 6.
+    dx, dy = offset
+    gx, gy = 10.0 + dx, 10.0 + dy
+    world = at([(10, 10), (gx - 1.5, gy), (gx + 1.5, gy)], [0.0, 0.0, 0.0])
+    x, y = agent(world, [0], 1), agent(world, [0], 2)
+    speed, turn = ACTIONS["MoveToMidpoint"](world, np.array([0]), np.array([False]), x, y)
+    assert turn[0] > 0.0 and speed[0] >= 0.0
+    refs = [RefTarget(*world.pos[j], float(world.heading[j]), True, j) for j in (1, 2)]
+    assert action_ref("MoveToMidpoint", world, 0, False, *refs) == pytest.approx(
+        (speed[0], turn[0]))
+    for _ in range(200):  # and it gets there
+        speed, turn = ACTIONS["MoveToMidpoint"](world, np.array([0]), np.array([False]), x, y)
+        world.step_motion(np.array([speed[0], 0.0, 0.0]), np.array([turn[0], 0.0, 0.0]))
+        x, y = agent(world, [0], 1), agent(world, [0], 2)
+    assert math.dist(world.pos[0], (gx, gy)) <= SMALL.midpoint_tolerance + 1e-9
+
+
 @pytest.mark.parametrize("name", ["Approach", "Retreat"])
 def test_straight_motions_back_up_rather_than_turn_round(name: str) -> None:
     """Approach and Retreat move along the line to X with whichever end faces it: an agent

@@ -108,7 +108,6 @@ class _DemoEngine(Engine):
 
     def _record_switches(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
                          trainer: np.ndarray, iid: int) -> None:
-        before = self.demo.plan.before_samples
         for row in np.flatnonzero(trainer != s):
             t = int(trainer[row])
             agent = int(idx[row])
@@ -116,16 +115,16 @@ class _DemoEngine(Engine):
             if self.last_switch.get(agent) == pair:
                 continue
             self.last_switch[agent] = pair
-            tick, last = self.previous.get((iid, s, agent), (-1, None))
-            if before and tick == self.tick - 1 and last is not None:
-                self._add(agent, last, inst, s, s, "continuation", tick)
+            last = self.previous.get((iid, s, agent))  # only kept with before_samples
+            if last is not None and last[0] == self.tick - 1:
+                self._add(agent, last[1], inst, s, s, "continuation", last[0])
             self._add(agent, X[row], inst, s, t, "switch")
             # A continuation sample only for a state meant to continue: one the trainer's
             # rules would keep at these features (TailDone, say, is left at once).
             if t != inst.done_index and self._choose(
                     inst.transitions[t], inst.label_index[t], X[row:row + 1], t)[0] == t:
                 self._add(agent, X[row], inst, t, t, "continuation")
-        if before:
+        if self.demo.plan.before_samples:
             for row, agent in enumerate(idx.tolist()):
                 self.previous[(iid, s, agent)] = (self.tick, X[row].copy())
 

@@ -287,8 +287,9 @@ def _settle(world: World, i: int, gx: float, gy: float, body: int, ignore: tuple
     px, py = xy(world, i)
     h = float(world.heading[i])
     d = math.hypot(gx - px, gy - py)
-    behind = -((gx - px) * math.cos(h) + (gy - py) * math.sin(h))
-    aside = abs((gy - py) * math.cos(h) - (gx - px) * math.sin(h))
+    c, sn = math.cos(h), math.sin(h)
+    behind = -((gx - px) * c + (gy - py) * sn)
+    aside = abs((gy - py) * c - (gx - px) * sn)
     rear = behind > 0.0 and aside < behind * math.tan(p.facing_tolerance)
     if body < 0 and p.midpoint_tolerance < d <= p.shuffle_reach and rear:
         return -min(p.speed, behind), 0.0  # back up rather than turn round

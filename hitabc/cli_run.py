@@ -190,6 +190,9 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
 @click.option("--before/--no-before", "before", default=False, show_default=True,
               help="With each switch of training mode, also record the tick before it as a "
                    "continuation sample.")
+@click.option("--cover", "cover", default=0, show_default=True, type=click.IntRange(min=0),
+              metavar="N", help="After the training episodes, up to N more in training mode "
+                                "that record only switches of rules not shown yet.")
 @click.option("-o", "--output", required=True, type=OUTPUT,
               help="The demonstration CSV to write.")
 @primitives_option
@@ -197,7 +200,7 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
 def demonstrate(trainer: str, behavior: str, entry: str, agents: dict[str, int], episodes: int,
                 training_episodes: int | None,
                 rounds: int, steps: int, seed: int, corrections: int, before: bool,
-                output: str, primitives: tuple[str, ...]) -> None:
+                cover: int, output: str, primitives: tuple[str, ...]) -> None:
     """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
     import csv
 
@@ -209,7 +212,7 @@ def demonstrate(trainer: str, behavior: str, entry: str, agents: dict[str, int],
     plan = DemoPlan(behavior, entry, agents, episodes=episodes,
                     training_episodes=training_episodes, rounds=rounds,
                     steps=steps, seed=seed, corrections_per_episode=corrections,
-                    before_samples=before)
+                    before_samples=before, cover_episodes=cover)
     demo = Demonstrator(program, plan)
 
     def progress(rnd: int, n: int) -> None:
@@ -222,6 +225,11 @@ def demonstrate(trainer: str, behavior: str, entry: str, agents: dict[str, int],
         w.writerow(header)
         w.writerows(rows)
     click.echo(f"{behavior}: {len(rows)} samples in {demo.rounds_run} round(s) -> {output}")
+    missing = demo.uncovered()
+    if missing:
+        shown = ", ".join(f"{a} -> {b}" for a, b in missing)
+        click.echo(f"note: {behavior}: rules never demonstrated in training mode: {shown}",
+                   err=True)
 
 
 def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[int]:

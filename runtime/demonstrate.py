@@ -51,6 +51,9 @@ class DemoPlan:
     #: also record, before each switch of training mode, the features of the tick before as a
     #: continuation sample (the trainer's last "not yet"), so the boundary is bracketed
     before_samples: bool = False
+    #: after the training episodes, up to this many more in training mode that record only
+    #: the switches of trainer rules not shown yet, until every rule has been shown
+    cover_episodes: int = 0
     learner: str = "tree"
     options: LearnOptions = field(default_factory=LearnOptions)
 
@@ -59,9 +62,11 @@ class _DemoEngine(Engine):
     """An engine whose transitions of one behavior go through the demonstrator."""
 
     def __init__(self, program: RuntimeProgram, scenario: Any, demo: Demonstrator,
-                 episode: int) -> None:
+                 episode: int, only_new: bool = False) -> None:
         self.demo = demo
         self.episode = episode
+        #: record only the switches of rules not shown yet (the coverage episodes)
+        self.only_new = only_new
         self.corrections: dict[str, int] = {}
         #: per agent, the last switch recorded: sitting in Done (Start -> Done each tick)
         #: is not a new action of the trainer, so a repeat is not recorded again
@@ -87,8 +92,11 @@ class _DemoEngine(Engine):
             # Test mode: the learned transitions drive, and the trainer corrects them where
             # they disagree, so the corrections come from the states the learner reaches.
             learned = self._choose(learned_fn, self.demo.label_index(inst, learned_fn), X, s)
-            self._record_corrections(idx, X, inst, s, trainer, learned)
-            applied = learned
+            applied = learned.copy()
+            corrected = self._record_corrections(idx, X, inst, s, trainer, learned)
+            # A correction is the trainer pressing the button: the agent takes the trainer's
+            # state, so a state the learner never chooses is still entered and tested.
+            applied[corrected] = trainer[corrected]
         self.apply_next(stacks, idx, level, iid, s, applied)
 
     @staticmethod
@@ -115,6 +123,9 @@ class _DemoEngine(Engine):
             if self.last_switch.get(agent) == pair:
                 continue
             self.last_switch[agent] = pair
+            if self.only_new and (pair in self.demo.shown or pair not in self.demo.rules):
+                continue
+            self.demo.shown.add(pair)
             last = self.previous.get((iid, s, agent))  # only kept with before_samples
             if last is not None and last[0] == self.tick - 1:
                 self._add(agent, last[1], inst, s, s, "continuation", last[0])
@@ -129,14 +140,19 @@ class _DemoEngine(Engine):
                 self.previous[(iid, s, agent)] = (self.tick, X[row].copy())
 
     def _record_corrections(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
-                            trainer: np.ndarray, learned: np.ndarray) -> None:
+                            trainer: np.ndarray, learned: np.ndarray) -> list[int]:
+        """Record the corrections of this tick (rows where the trainer disagrees, up to the
+        per-state budget); return their rows."""
         label = inst.states[s].name
-        for row in np.flatnonzero(trainer != learned):
+        rows: list[int] = []
+        for row in np.flatnonzero(trainer != learned).tolist():
             if self.corrections.get(label, 0) >= self.demo.plan.corrections_per_episode:
-                return
+                break
             self.corrections[label] = self.corrections.get(label, 0) + 1
             t = int(trainer[row])
             self._add(int(idx[row]), X[row], inst, s, t, "switch" if t != s else "continuation")
+            rows.append(row)
+        return rows
 
 
 class Demonstrator:
@@ -157,6 +173,13 @@ class Demonstrator:
         self.samples: list[Sample] = []
         self.learned: dict[str, TransitionFunction] = {}
         self.rounds_run = 0
+        #: the trainer's rules, (state, next state) pairs that leave the state
+        self.rules = {(state, rule["to"]) for state, slot in base["transitions"].items()
+                      if slot.get("source") == "authored"
+                      for rule in slot.get("rules", []) if rule["to"] != state}
+        #: the rules demonstrated so far (a switch recorded in training mode)
+        self.shown: set[tuple[str, str]] = set()
+        self.cover_episodes_run = 0
 
     def label_index(self, inst: Any, fn: TransitionFunction) -> list[int]:
         names = [st.name for st in inst.states]
@@ -165,11 +188,14 @@ class Demonstrator:
     def run(self, progress: Callable[[int, int], None] | None = None) -> list[Sample]:
         plan = self.plan
         first = plan.episodes if plan.training_episodes is None else plan.training_episodes
-        width = max(first, plan.episodes)  # episode numbers never repeat across rounds
+        # episode numbers never repeat across rounds
+        width = max(first + plan.cover_episodes, plan.episodes)
         for rnd in range(plan.rounds):
             before = len(self.samples)
             for ep in range(first if rnd == 0 else plan.episodes):
                 self._episode(rnd * width + ep, plan.seed + 1000 * rnd + ep)
+            if rnd == 0:
+                self._cover(first)
             self.rounds_run = rnd + 1
             if progress is not None:
                 progress(rnd + 1, len(self.samples))
@@ -178,10 +204,23 @@ class Demonstrator:
             self.learned = self._fit()
         return self.samples
 
-    def _episode(self, episode: int, seed: int) -> None:
+    def uncovered(self) -> list[tuple[str, str]]:
+        """The trainer's rules never demonstrated (no switch recorded in training mode)."""
+        return sorted(self.rules - self.shown)
+
+    def _cover(self, first: int) -> None:
+        """Coverage episodes: training mode again, recording only the switches of rules not
+        shown yet, until every rule has been (or the episodes run out)."""
+        for ep in range(self.plan.cover_episodes):
+            if not self.uncovered():
+                return
+            self._episode(first + ep, self.plan.seed + first + ep, only_new=True)
+            self.cover_episodes_run = ep + 1
+
+    def _episode(self, episode: int, seed: int, only_new: bool = False) -> None:
         rng = np.random.default_rng(seed)
         scenario = build_scenario(self.program, self.plan.entry, self.plan.counts, rng)
-        engine = _DemoEngine(self.program, scenario, self, episode)
+        engine = _DemoEngine(self.program, scenario, self, episode, only_new)
         for _ in range(self.plan.steps):
             engine.step()
             if engine.top_done():

@@ -111,3 +111,65 @@ def test_demonstrate_command_takes_the_new_options(tmp_path: Path) -> None:
     bad = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
                   "--training-episodes", "0", "-o", str(out))
     assert bad.exit_code == 2 and "--training-episodes" in bad.output
+
+
+def test_a_correction_hands_the_agent_the_trainers_state(program: RuntimeProgram) -> None:
+    """Testing mode: where the trainer corrects, the agent takes the trainer's state, so a
+    state the learner never picks is still entered (and demonstrated there)."""
+    from hitabc.runtime.learn import fit_slot
+    from hitabc.runtime.transitions import transition_function
+
+    demo = Demonstrator(program, DemoPlan("AlignTailCol", "Column", {"Mid": 3}, episodes=1,
+                                          steps=1500))
+    states = demo.base["states"]
+    types = demo.base["feature_types"]
+
+    def learned(label: str, X: list[list[float]], targets: list[str]) -> object:
+        slot = fit_slot(np.asarray(X), targets, states, types)
+        return transition_function(slot, f"AlignTailCol.{label}")
+
+    # Features: TailProximal(H), TailAligned(Me, A, T). A learner that starts circling when
+    # the Tail is near, as the trainer does, but always counter-clockwise: it never picks
+    # AlignTail itself.
+    demo.learned = {"Start": learned("Start", [[0.0, 0.0]], ["InitHT"]),
+                    "InitHT": learned("InitHT", [[2.6, 0.0], [2.4, 0.0]],
+                                      ["InitHT", "AlignTailNeg"])}
+    for seed in range(6):
+        demo._episode(seed, seed)
+    corrections = [s for s in demo.samples if s.state == "InitHT"]
+    assert any(s.next_state == "AlignTail" for s in corrections)
+    # ... and the Tail then circled clockwise: AlignTail's own switches were demonstrated.
+    assert any(s.state == "AlignTail" and s.next_state == "TailDone" for s in demo.samples)
+
+
+def test_coverage_episodes_record_each_missing_rule_once(program: RuntimeProgram) -> None:
+    demo = demonstrate(program, "SpreadBetween", episodes=1, rounds=1, steps=1500,
+                       before_samples=True, cover_episodes=6)
+    assert ("Centre", "Open") in demo.rules and ("Open", "Rejoin") in demo.rules
+    assert all(a != b for a, b in demo.rules)
+    first = {(s.state, s.next_state) for s in demo.samples
+             if s.episode == 0 and s.kind == "switch"}
+    later = [(s.state, s.next_state) for s in demo.samples
+             if s.episode > 0 and s.kind == "switch"]
+    assert 1 <= demo.cover_episodes_run <= 6
+    # Each switch of a coverage episode shows a rule for the first time, and only once.
+    assert later and len(later) == len(set(later)) and not set(later) & first
+    assert set(later) <= demo.rules
+    assert demo.uncovered() == sorted(demo.rules - first - set(later))
+    # Every coverage sample is a new switch, its tick before or its continuation.
+    for s in demo.samples:
+        if s.episode > 0:
+            assert s.kind in {"switch", "continuation"}
+
+
+def test_demonstrate_names_the_rules_it_never_showed(tmp_path: Path) -> None:
+    out = tmp_path / "FormCol.csv"
+    result = run_cli("demonstrate", str(TRAINER), "-b", "FormCol", "-e", "Column",
+                     "--episodes", "1", "--rounds", "1", "--cover", "1", "-o", str(out))
+    assert result.exit_code == 0, result.output
+    # Restarting an already formed column is never seen in an episode that starts scattered.
+    assert "note: FormCol: rules never demonstrated in training mode:" in result.output
+    assert "Start -> Done" in result.output
+    bad = run_cli("demonstrate", str(TRAINER), "-b", "FormCol", "-e", "Column",
+                  "--cover", "-1", "-o", str(out))
+    assert bad.exit_code == 2 and "--cover" in bad.output

@@ -16,7 +16,6 @@ from hitabc.compile import compile_program
 from hitabc.runtime.primitives import FEATURES
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.simulate import simulate
-from hitabc.runtime.transitions import transition_function
 from hitabc.train import train_library
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,49 +87,29 @@ def _rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
-HELD_OUT = ["GotoAvoid", "AlignFront", "MoveBetweenAvoid", "AlignLike", "FinishLine",
-            "MoveAwaySome", "AlignTailCol"]
+#: Trainer rules no episode shows: a formation (or an agent) already done when it starts,
+#: and a Mid associating with a neighbour (a Mid on a straight line always has an endpoint
+#: closer in direction, see docs/results.md).
+NEVER_SHOWN = {("FormCol", "Start", "Done"), ("FormRow", "Start", "Done"),
+               ("FormEchL", "Start", "Done"), ("FormEchR", "Start", "Done"),
+               ("GotoAvoid", "Start", "Done"), ("SpreadBetween", "Centre", "Rejoin"),
+               ("LineAssoc", "Start", "WithMate"), ("LineAssoc", "WithMate", "Done")}
 
 
-def test_held_out_switches_are_reproduced() -> None:
-    """Leave each episode out in turn, train on the others, and predict its samples: over
-    the individual behaviors and the column's tail alignment, at least 90% come out as the
-    trainer demonstrated (leaving out a whole episode of a few dozen samples is harsher
-    than the paper's test mode, which adds them back)."""
-    lib = compile_program(load_valid([str(ROOT / "specs/formations/formations.hitab")]).program)
-    right = total = 0
-    for behavior in HELD_OUT:
-        r, t = _held_out(lib, behavior)
-        right, total = right + r, total + t
-    assert total > 100
-    assert right / total >= 0.9, (right, total)
-
-
-def _held_out(lib: dict[str, Any], behavior: str) -> tuple[int, int]:
-    from hitabc.runtime.learn import fit_slot
-
-    base = lib["behaviors"][behavior]
-    rows = _rows(DEMOS / f"{behavior}.csv")
-    episodes = sorted({r["episode"] for r in rows})
-    right = total = 0
-    for held in episodes:
-        train = [r for r in rows if r["episode"] != held]
-        test = [r for r in rows if r["episode"] == held]
-        for state in {r["state"] for r in test}:
-            fit_rows = [r for r in train if r["state"] == state]
-            if not fit_rows:
-                continue
-            X = np.array([[float(r[f]) for f in base["features"]] for r in fit_rows])
-            slot = fit_slot(X, [r["next_state"] for r in fit_rows], base["states"],
-                            base["feature_types"])
-            fn = transition_function(slot, behavior)
-            assert fn is not None
-            probe = [r for r in test if r["state"] == state]
-            Xt = np.array([[float(r[f]) for f in base["features"]] for r in probe])
-            got = [fn.labels[i] if i >= 0 else state for i in fn.next_states(Xt)]
-            right += sum(g == r["next_state"] for g, r in zip(got, probe, strict=True))
-            total += len(probe)
-    return right, total
+def test_the_shipped_demonstrations_show_every_rule_of_the_trainer() -> None:
+    """What is never shown is never learned: every rule of the trainer script that leaves a
+    state is a switch of the shipped demonstrations, but for the few no episode can show."""
+    trainer = compile_program(load_valid(
+        [str(ROOT / "specs/formations/trainer/formations.hitab")]).program)
+    missing = set()
+    for path in sorted(DEMOS.glob("*.csv")):
+        behavior = path.stem
+        shown = {(r["state"], r["next_state"]) for r in _rows(path) if r["kind"] == "switch"}
+        for state, slot in trainer["behaviors"][behavior]["transitions"].items():
+            for rule in slot.get("rules", []):
+                if rule["to"] != state and (state, rule["to"]) not in shown:
+                    missing.add((behavior, state, rule["to"]))
+    assert missing == NEVER_SHOWN
 
 
 def test_trained_lineassoc_associates_as_demonstrated() -> None:

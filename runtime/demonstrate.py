@@ -210,7 +210,7 @@ class Demonstrator:
 
     def _cover(self, first: int) -> None:
         """Coverage episodes: training mode again, recording only the switches of rules not
-        shown yet, until every rule has been (or the episodes run out)."""
+        shown yet, until every rule has been shown or the episodes run out."""
         for ep in range(self.plan.cover_episodes):
             if not self.uncovered():
                 return

@@ -24,6 +24,13 @@ from .transitions import TransitionFunction, transition_function
 SAMPLE_COLUMNS = ["behavior", "episode", "step", "agent", "state", "next_state", "kind"]
 
 
+def trainer_rules(behavior: dict[str, Any]) -> set[tuple[str, str]]:
+    """The (state, next state) pairs of a behavior's authored rules that leave the state."""
+    return {(state, rule["to"]) for state, slot in behavior["transitions"].items()
+            if slot.get("source") == "authored"
+            for rule in slot.get("rules", []) if rule["to"] != state}
+
+
 @dataclass
 class Sample:
     episode: int
@@ -174,9 +181,7 @@ class Demonstrator:
         self.learned: dict[str, TransitionFunction] = {}
         self.rounds_run = 0
         #: the trainer's rules, (state, next state) pairs that leave the state
-        self.rules = {(state, rule["to"]) for state, slot in base["transitions"].items()
-                      if slot.get("source") == "authored"
-                      for rule in slot.get("rules", []) if rule["to"] != state}
+        self.rules = trainer_rules(base)
         #: the rules demonstrated so far (a switch recorded in training mode)
         self.shown: set[tuple[str, str]] = set()
         self.cover_episodes_run = 0

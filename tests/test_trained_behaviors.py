@@ -13,6 +13,7 @@ import pytest
 
 from hitabc.check import load_valid
 from hitabc.compile import compile_program
+from hitabc.runtime.demonstrate import trainer_rules
 from hitabc.runtime.primitives import FEATURES
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.simulate import simulate
@@ -105,10 +106,8 @@ def test_the_shipped_demonstrations_show_every_rule_of_the_trainer() -> None:
     for path in sorted(DEMOS.glob("*.csv")):
         behavior = path.stem
         shown = {(r["state"], r["next_state"]) for r in _rows(path) if r["kind"] == "switch"}
-        for state, slot in trainer["behaviors"][behavior]["transitions"].items():
-            for rule in slot.get("rules", []):
-                if rule["to"] != state and (state, rule["to"]) not in shown:
-                    missing.add((behavior, state, rule["to"]))
+        rules = trainer_rules(trainer["behaviors"][behavior])
+        missing |= {(behavior, state, to) for state, to in rules - shown}
     assert missing == NEVER_SHOWN
 
 

@@ -180,8 +180,9 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
               help="Episodes per round.")
 @click.option("--rounds", default=8, show_default=True, callback=_positive,
               help="Most rounds of demonstrate-then-correct.")
-@click.option("--training-episodes", type=click.IntRange(min=1), default=None,
-              help="Episodes of the first round, training mode (default: --episodes).")
+@click.option("--training-episodes", type=click.IntRange(min=0), default=None,
+              help="Episodes of the first round, training mode (default: --episodes; 0: "
+                   "only the --cover episodes).")
 @click.option("--steps", default=3000, show_default=True, callback=_positive,
               help="Most ticks per episode.")
 @click.option("--seed", default=0, show_default=True)
@@ -193,6 +194,9 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
 @click.option("--cover", "cover", default=0, show_default=True, type=click.IntRange(min=0),
               metavar="N", help="After the training episodes, up to N more in training mode "
                                 "that record only switches of rules not shown yet.")
+@click.option("--grace", default=0, show_default=True, type=click.IntRange(min=0),
+              metavar="TICKS", help="Testing mode: let pass a disagreement the learner makes "
+                                    "good within TICKS ticks.")
 @click.option("-o", "--output", required=True, type=OUTPUT,
               help="The demonstration CSV to write.")
 @primitives_option
@@ -200,9 +204,13 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
 def demonstrate(trainer: str, behavior: str, entry: str, agents: dict[str, int], episodes: int,
                 training_episodes: int | None,
                 rounds: int, steps: int, seed: int, corrections: int, before: bool,
-                cover: int, output: str, primitives: tuple[str, ...]) -> None:
+                cover: int, grace: int, output: str, primitives: tuple[str, ...]) -> None:
     """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
     import csv
+
+    if training_episodes == 0 and cover == 0:
+        raise click.BadParameter("0 training episodes records nothing without --cover N",
+                                 param_hint="'--training-episodes'")
 
     from .fileio import atomic_open
     from .runtime.demonstrate import Demonstrator, DemoPlan
@@ -212,7 +220,7 @@ def demonstrate(trainer: str, behavior: str, entry: str, agents: dict[str, int],
     plan = DemoPlan(behavior, entry, agents, episodes=episodes,
                     training_episodes=training_episodes, rounds=rounds,
                     steps=steps, seed=seed, corrections_per_episode=corrections,
-                    before_samples=before, cover_episodes=cover)
+                    before_samples=before, cover_episodes=cover, grace=grace)
     demo = Demonstrator(program, plan)
 
     def progress(rnd: int, n: int) -> None:

@@ -38,6 +38,7 @@ CODES: dict[str, str] = {
     "E031": "bad joint requirement",
     "E032": "reserved name",
     "E034": "expression nested too deeply",
+    "E035": "a state reads a feature it may not",
     # compile
     "E040": "parameter left unbound",
     "E041": "binding of the wrong kind",

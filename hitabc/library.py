@@ -345,6 +345,11 @@ class _Meaning:
         calls = b.get("state_calls")
         if not isinstance(calls, dict) or not all(isinstance(v, str) for v in calls.values()):
             self.fail(where, "state_calls must map states to text")
+        reads = b.get("reads", {})
+        if not isinstance(reads, dict) or not all(
+                s in states and s != "Done" and _is_str_list(fs) and fs
+                and set(fs) <= set(features) for s, fs in reads.items()):
+            self.fail(where, "reads must map its states to lists of its features")
         slots = b.get("transitions")
         if not isinstance(slots, dict):
             self.fail(where, "transitions must be an object")

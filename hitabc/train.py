@@ -18,7 +18,7 @@ import numpy as np
 from . import __version__
 from .demos import Demonstrations, load_demos
 from .errors import DemoError, Diagnostic, Span, UsageError
-from .runtime.learn import LEARNERS, LearnOptions, fit_slot
+from .runtime.learn import LEARNERS, LearnOptions, fit_slot, reads_of
 
 #: progress(done, total, "Behavior.State") after each slot is fitted.
 Progress = Callable[[int, int, str], None]
@@ -97,7 +97,8 @@ def _slot_order(library: Mapping[str, Any], behavior: str, demos: Demonstrations
 def _train_slot(b: dict[str, Any], demos: Demonstrations, behavior: str, state: str,
                 learner: str, options: LearnOptions, seed: int) -> None:
     X, next_states = demos.for_state(behavior, state)
-    slot = fit_slot(X, next_states, b["states"], b["feature_types"], learner, options, seed)
+    slot = fit_slot(X, next_states, b["states"], b["feature_types"], learner, options, seed,
+                    reads_of(b, state))
     old = b["transitions"].get(state, {"source": "learn"})
     if old.get("source") == "authored":
         slot["replaces"] = old  # kept so that retraining can start from the spec again

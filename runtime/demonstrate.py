@@ -16,12 +16,14 @@ import numpy as np
 from hitabc.errors import RunError
 
 from .engine import Engine, Stacks
-from .learn import LearnOptions, fit_slot
+from .learn import LearnOptions, fit_slot, reads_of
 from .program import RuntimeProgram
 from .scenario import build_scenario
 from .transitions import TransitionFunction, transition_function
 
 SAMPLE_COLUMNS = ["behavior", "episode", "step", "agent", "state", "next_state", "kind"]
+#: decimals of a feature value in a demonstration CSV
+CSV_DIGITS = 6
 
 
 def trainer_rules(behavior: dict[str, Any]) -> set[tuple[str, str]]:
@@ -61,8 +63,23 @@ class DemoPlan:
     #: after the training episodes, up to this many more in training mode that record only
     #: the switches of trainer rules not shown yet, until every rule has been shown
     cover_episodes: int = 0
+    #: testing mode: a disagreement the learner makes good within this many ticks (it
+    #: switches a tick or two late, or early and the trainer's rules follow it) is let pass;
+    #: 0 corrects every tick of disagreement
+    grace: int = 0
     learner: str = "tree"
     options: LearnOptions = field(default_factory=LearnOptions)
+
+
+@dataclass
+class _Pending:
+    """A disagreement in testing mode, watched for the grace ticks."""
+    start: int
+    #: the state the trainer's rules would have the agent in now
+    shadow: int
+    #: the correction sample, should it come to one: (state, trainer's next state, features)
+    sample: tuple[int, int, np.ndarray]
+    seen: int = -1
 
 
 class _DemoEngine(Engine):
@@ -80,6 +97,8 @@ class _DemoEngine(Engine):
         self.last_switch: dict[int, tuple[str, str]] = {}
         #: (instance, state, agent) -> (tick, features) of the last tick the agent spent there
         self.previous: dict[tuple[int, int, int], tuple[int, np.ndarray]] = {}
+        #: testing mode with grace: (instance, agent) -> the disagreement being watched
+        self.pending: dict[tuple[int, int], _Pending] = {}
         super().__init__(program, scenario)
 
     def _transit_group(self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int,
@@ -100,10 +119,14 @@ class _DemoEngine(Engine):
             # they disagree, so the corrections come from the states the learner reaches.
             learned = self._choose(learned_fn, self.demo.label_index(inst, learned_fn), X, s)
             applied = learned.copy()
-            corrected = self._record_corrections(idx, X, inst, s, trainer, learned)
-            # A correction is the trainer pressing the button: the agent takes the trainer's
-            # state, so a state the learner never chooses is still entered and tested.
-            applied[corrected] = trainer[corrected]
+            if self.demo.plan.grace > 0:
+                self._watch(idx, X, inst, s, iid, trainer, learned, applied)
+            else:
+                corrected = self._record_corrections(idx, X, inst, s, trainer, learned)
+                # A correction is the trainer pressing the button: the agent takes the
+                # trainer's state, so a state the learner never chooses is still entered
+                # and tested.
+                applied[corrected] = trainer[corrected]
         self.apply_next(stacks, idx, level, iid, s, applied)
 
     @staticmethod
@@ -116,10 +139,21 @@ class _DemoEngine(Engine):
         return mapping[np.where(choice >= 0, choice, len(labels))]
 
     def _add(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str,
-             tick: int | None = None) -> None:
+             tick: int | None = None, correction: bool = False) -> bool:
+        """Record a sample. A correction is not recorded when the session holds the same
+        sample (state, next state and features as the CSV writes them): a trainer who
+        corrects a stopped agent twice teaches nothing the first time did not. Returns
+        whether it was recorded."""
+        features = [float(v) for v in X]
+        key = (inst.states[s].name, inst.states[t].name,
+               tuple(round(v, CSV_DIGITS) for v in features))
+        if correction and key in self.demo.recorded:
+            return False
+        self.demo.recorded.add(key)
         step = self.tick if tick is None else tick
-        self.demo.samples.append(Sample(self.episode, step, agent, inst.states[s].name,
-                                        inst.states[t].name, kind, [float(v) for v in X]))
+        self.demo.samples.append(Sample(self.episode, step, agent, key[0], key[1], kind,
+                                        features))
+        return True
 
     def _record_switches(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
                          trainer: np.ndarray, iid: int) -> None:
@@ -146,6 +180,57 @@ class _DemoEngine(Engine):
             for row, agent in enumerate(idx.tolist()):
                 self.previous[(iid, s, agent)] = (self.tick, X[row].copy())
 
+    def _watch(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int, iid: int,
+               trainer: np.ndarray, learned: np.ndarray, applied: np.ndarray) -> None:
+        """Testing mode with grace: the trainer follows, in its head, the state its own rules
+        would be in. A disagreement starts a watch; it ends without a sample as soon as the
+        learner catches up with the trainer's state. Past the grace, the trainer corrects:
+        the sample is the tick the disagreement began, and the agent takes the trainer's
+        state."""
+        grace = self.demo.plan.grace
+        for row, agent in enumerate(idx.tolist()):
+            key = (iid, agent)
+            watch = self.pending.get(key)
+            if watch is not None and watch.seen != self.tick - 1:
+                watch = None  # the behavior stopped and restarted in between
+            if watch is None:
+                if trainer[row] == learned[row]:
+                    self.pending.pop(key, None)
+                    continue
+                watch = _Pending(self.tick, int(trainer[row]), (s, int(trainer[row]), X[row]))
+                self.pending[key] = watch
+            else:
+                shadow = watch.shadow
+                # Done is where the trainer's rules stop: the learner has caught up when it
+                # gets there too
+                expected = shadow if shadow == inst.done_index else int(self._choose(
+                    inst.transitions[shadow], inst.label_index[shadow], X[row:row + 1],
+                    shadow)[0])
+                # Caught up: a late learner, still in the state it was in, now takes the
+                # trainer's choice; or the trainer's rules move on to where an early learner
+                # went. A learner that went elsewhere and came back (a state flickering each
+                # tick) has not.
+                s0, t0, _ = watch.sample
+                nxt = int(learned[row])
+                if (s == s0 and nxt == t0) or (expected != shadow and nxt == expected):
+                    del self.pending[key]
+                    continue
+                watch.shadow = expected
+            watch.seen = self.tick
+            # Done ends the behavior (its parent moves on): the trainer cannot wait and see
+            finishing = int(learned[row]) == inst.done_index != watch.shadow
+            if self.tick - watch.start < grace and not finishing:
+                continue
+            del self.pending[key]
+            s0, t0, x0 = watch.sample
+            label = inst.states[s0].name
+            if self.corrections.get(label, 0) >= self.demo.plan.corrections_per_episode:
+                continue
+            if self._add(agent, x0, inst, s0, t0, "switch" if t0 != s0 else "continuation",
+                         watch.start, correction=True):
+                self.corrections[label] = self.corrections.get(label, 0) + 1
+            applied[row] = watch.shadow
+
     def _record_corrections(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
                             trainer: np.ndarray, learned: np.ndarray) -> list[int]:
         """Record the corrections of this tick (rows where the trainer disagrees, up to the
@@ -155,9 +240,10 @@ class _DemoEngine(Engine):
         for row in np.flatnonzero(trainer != learned).tolist():
             if self.corrections.get(label, 0) >= self.demo.plan.corrections_per_episode:
                 break
-            self.corrections[label] = self.corrections.get(label, 0) + 1
             t = int(trainer[row])
-            self._add(int(idx[row]), X[row], inst, s, t, "switch" if t != s else "continuation")
+            if self._add(int(idx[row]), X[row], inst, s, t,
+                         "switch" if t != s else "continuation", correction=True):
+                self.corrections[label] = self.corrections.get(label, 0) + 1
             rows.append(row)
         return rows
 
@@ -178,6 +264,8 @@ class Demonstrator:
             raise RunError(f"'{plan.behavior}' never runs under '{plan.entry}'")
         self.base = base
         self.samples: list[Sample] = []
+        #: (state, next state, features as written) of every sample: none is recorded twice
+        self.recorded: set[tuple[str, str, tuple[float, ...]]] = set()
         self.learned: dict[str, TransitionFunction] = {}
         self.rounds_run = 0
         #: the trainer's rules, (state, next state) pairs that leave the state
@@ -240,7 +328,7 @@ class Demonstrator:
                 continue
             slot = fit_slot(np.array([r.features for r in rows]), [r.next_state for r in rows],
                             states, self.base["feature_types"], self.plan.learner,
-                            self.plan.options, self.plan.seed)
+                            self.plan.options, self.plan.seed, reads_of(self.base, label))
             fn = transition_function(slot, f"{self.plan.behavior}.{label}")
             if fn is not None:
                 out[label] = fn
@@ -249,5 +337,5 @@ class Demonstrator:
     def csv_rows(self) -> tuple[list[str], list[list[Any]]]:
         header = SAMPLE_COLUMNS + list(self.base["features"])
         rows = [[self.plan.behavior, s.episode, s.step, s.agent, s.state, s.next_state, s.kind,
-                 *[repr(round(v, 6)) for v in s.features]] for s in self.samples]
+                 *[repr(round(v, CSV_DIGITS)) for v in s.features]] for s in self.samples]
         return header, rows

@@ -45,11 +45,24 @@ class LearnOptions:
 
 
 # -- inputs: what the learner sees of the feature vector ------------------------------------
-def input_spec(feature_types: Sequence[str]) -> list[dict[str, Any]]:
+def reads_of(behavior: Mapping[str, Any], state: str) -> list[int] | None:
+    """The indices of the features a state's transitions are learned from (its `reads`
+    line), or None: all of the behavior's features."""
+    names = behavior.get("reads", {}).get(state)
+    if names is None:
+        return None
+    return [behavior["features"].index(name) for name in names]
+
+
+def input_spec(feature_types: Sequence[str], use: Sequence[int] | None = None
+               ) -> list[dict[str, Any]]:
     """Angles (degrees, wrapping at +-180) become (cos, sin) so that no split or distance
-    is fooled by the wrap; flags and numbers are read as they are."""
+    is fooled by the wrap; flags and numbers are read as they are. `use`: only the features
+    of these indices (a state's `reads`)."""
     inputs: list[dict[str, Any]] = []
     for i, ftype in enumerate(feature_types):
+        if use is not None and i not in use:
+            continue
         if ftype == "angle":
             inputs += [{"feature": i, "transform": "cos"}, {"feature": i, "transform": "sin"}]
         else:
@@ -77,9 +90,11 @@ def transform_inputs(X: np.ndarray, inputs: Sequence[Mapping[str, Any]]) -> np.n
 # -- fitting --------------------------------------------------------------------------------
 def fit_slot(X: np.ndarray, next_states: Sequence[str], states: Sequence[str],
              feature_types: Sequence[str], learner: str = "tree",
-             options: LearnOptions | None = None, seed: int = 0) -> dict[str, Any]:
+             options: LearnOptions | None = None, seed: int = 0,
+             use: Sequence[int] | None = None) -> dict[str, Any]:
     """The trained slot for one state: X (n, features), the demonstrated next state of each
-    row; `states` orders the classes (the behavior's states, Start first)."""
+    row; `states` orders the classes (the behavior's states, Start first); `use` the
+    features the state reads (None: all)."""
     options = options or LearnOptions()
     options.check()
     if learner not in LEARNERS:
@@ -95,7 +110,7 @@ def fit_slot(X: np.ndarray, next_states: Sequence[str], states: Sequence[str],
     if len(classes) != len(seen):
         raise ValueError(f"next states {sorted(seen - set(classes))} are not states")
     y = np.array([classes.index(s) for s in next_states], dtype=np.intp)
-    inputs = input_spec(feature_types)
+    inputs = input_spec(feature_types, use)
     slot: dict[str, Any] = {"source": "trained", "classes": classes, "inputs": inputs,
                             "samples": len(y)}
     if not inputs:  # nothing to tell the samples apart: the most frequent next state

@@ -109,8 +109,101 @@ def test_demonstrate_command_takes_the_new_options(tmp_path: Path) -> None:
     assert rows[0].startswith("behavior,episode,step,agent,state,next_state,kind")
     assert {r.split(",")[1] for r in rows[1:]} == {"0"}  # one training episode
     bad = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
-                  "--training-episodes", "0", "-o", str(out))
+                  "--training-episodes", "-1", "-o", str(out))
     assert bad.exit_code == 2 and "--training-episodes" in bad.output
+    # No training episode and no coverage episode would record nothing to learn from.
+    out.write_text("kept\n")
+    bad = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
+                  "--training-episodes", "0", "-o", str(out))
+    assert bad.exit_code == 2
+    assert "0 training episodes records nothing without --cover N" in bad.output
+    assert out.read_text() == "kept\n"
+    bad = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
+                  "--grace", "-1", "-o", str(out))
+    assert bad.exit_code == 2 and "--grace" in bad.output
+
+
+def test_zero_training_episodes_shows_each_rule_once(program: RuntimeProgram) -> None:
+    """--training-episodes 0 --cover N: the first round is coverage episodes only, so each
+    rule of the trainer is demonstrated by one switch (with its tick before and its
+    continuation), however often the episodes make it."""
+    demo = demonstrate(program, "FormCol", episodes=1, training_episodes=0, rounds=1,
+                       steps=1500, before_samples=True, cover_episodes=4)
+    switches = [(s.state, s.next_state) for s in demo.samples if s.kind == "switch"]
+    assert switches and len(switches) == len(set(switches))
+    assert set(switches) <= demo.rules
+    # Everything but restarting a formed column (which no scattered start shows).
+    assert demo.uncovered() == [("Start", "Done")]
+    assert {s.kind for s in demo.samples} == {"switch", "continuation"}
+    assert len(demo.samples) < 3 * len(switches) + 1
+
+
+class _Learner:
+    """A stand-in for a learned transition function: the trainer's own rules for one state,
+    `late` ticks late (it leaves once the trainer's rules have said so that many ticks in a
+    row), or, with `always`, a learner that leaves for that state at every tick."""
+
+    def __init__(self, inst: object, s: int, late: int = 0, always: str | None = None) -> None:
+        self.fn = inst.transitions[s]
+        self.labels = [inst.states[i].name for i in inst.label_index[s]]
+        self.late, self.streak = late, 0
+        if always is not None:
+            self.labels = [always]
+        self.always = always
+
+    def next_states(self, X: np.ndarray) -> np.ndarray:
+        if self.always is not None:
+            return np.zeros(len(X), dtype=np.int64)
+        choice = self.fn.next_states(X)
+        if choice[0] < 0:
+            self.streak = 0
+            return choice
+        self.streak += 1
+        if self.streak <= self.late:
+            return np.full(len(X), -1, dtype=np.int64)
+        self.streak = 0
+        return choice
+
+
+def _testing_round(program: RuntimeProgram, grace: int, **learners: dict[str, object]
+                   ) -> list[Sample]:
+    """The samples of three testing-mode episodes of AlignTailCol whose learner is the
+    trainer's rules `late` ticks late, except the states given an `always` learner."""
+    demo = Demonstrator(program, DemoPlan("AlignTailCol", "Column", {"Mid": 3}, steps=1500,
+                                          grace=grace))
+    inst = next(i for i in program.instances if i.behavior == "AlignTailCol")
+    names = [st.name for st in inst.states]
+    late = learners.pop("late", 1)
+    demo.learned = {name: _Learner(inst, s, late=late, **learners.get(name, {}))
+                    for s, name in enumerate(names) if inst.transitions[s] is not None}
+    for seed in range(3):
+        demo._episode(seed, seed)
+    return demo.samples
+
+
+def test_grace_lets_a_learner_a_tick_late_pass(program: RuntimeProgram) -> None:
+    # Without grace, each late switch is a correction (the trainer's "now", a tick early).
+    strict = _testing_round(program, grace=0)
+    assert strict and all(s.kind == "switch" for s in strict)
+    # With grace the trainer waits, sees the learner catch up, and records nothing.
+    assert _testing_round(program, grace=2) == []
+    # Later than the grace: corrected, with the features of the tick the trainer would have
+    # switched (the first tick of the disagreement).
+    slow = _testing_round(program, grace=2, late=4)
+    assert slow and all(s.kind == "switch" for s in slow)
+    assert {(s.state, s.next_state) for s in slow} <= {
+        ("Start", "InitHT"), ("InitHT", "AlignTail"), ("InitHT", "AlignTailNeg"),
+        ("AlignTail", "TailDone"), ("AlignTailNeg", "TailDone"), ("TailDone", "Done")}
+
+
+def test_grace_corrects_a_state_that_flickers(program: RuntimeProgram) -> None:
+    """A learner that leaves AlignTail for AlignTailNeg and comes straight back each tick
+    agrees with the trainer every other tick, but has not caught up: it is corrected."""
+    samples = _testing_round(program, grace=2, late=0,
+                             AlignTail={"always": "AlignTailNeg"},
+                             AlignTailNeg={"always": "AlignTail"})
+    kept = [s for s in samples if s.state in ("AlignTail", "AlignTailNeg")]
+    assert kept and all(s.kind == "continuation" and s.next_state == s.state for s in kept)
 
 
 def test_a_correction_hands_the_agent_the_trainers_state(program: RuntimeProgram) -> None:
@@ -173,3 +266,24 @@ def test_demonstrate_names_the_rules_it_never_showed(tmp_path: Path) -> None:
     bad = run_cli("demonstrate", str(TRAINER), "-b", "FormCol", "-e", "Column",
                   "--cover", "-1", "-o", str(out))
     assert bad.exit_code == 2 and "--cover" in bad.output
+
+
+def test_grace_does_not_wait_for_a_learner_that_finishes(program: RuntimeProgram) -> None:
+    """A learner that ends the behavior early (AlignTail -> TailDone -> Done at once) would
+    be gone before any grace ran out (its parent moves on): it is corrected when it
+    finishes, with the features of the tick it went wrong."""
+    samples = _testing_round(program, grace=50, late=0,
+                             AlignTail={"always": "TailDone"},
+                             AlignTailNeg={"always": "TailDone"})
+    kept = [s for s in samples if s.state in ("AlignTail", "AlignTailNeg")]
+    assert kept and all(s.kind == "continuation" and s.next_state == s.state for s in kept)
+
+
+def test_a_correction_is_not_recorded_twice(program: RuntimeProgram) -> None:
+    """Corrected back into AlignTail, the Tail takes a tick to start circling, and the
+    learner's same mistake at the same features is corrected again: only once recorded."""
+    samples = _testing_round(program, grace=0, late=0,
+                             AlignTail={"always": "TailDone"},
+                             AlignTailNeg={"always": "TailDone"})
+    keys = [(s.state, s.next_state, tuple(round(v, 6) for v in s.features)) for s in samples]
+    assert samples and len(keys) == len(set(keys))

@@ -367,6 +367,8 @@ class Compiler:
             "features": features, "feature_types": [self.feature_type(f, b.owner.text)
                                                      for f in b.features],
             "transitions": transitions,
+            **({"reads": {s.text: [str(f) for f in r.features] for r in b.reads
+                          for s in r.states}} if b.reads else {}),
         }
 
     def feature_type(self, call: ast.Call, owner: str) -> str:

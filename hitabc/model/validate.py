@@ -382,11 +382,48 @@ class Validator:
         if b.start is not None and b.start.text not in labels:
             self.error("E026", f"start state '{b.start}' is not a state of '{name}'"
                        + did_you_mean(b.start.text, labels), b.start.span)
+        reads = self._validate_reads(b, labels, feature_texts)
         for rule in b.rules:
-            self._validate_rule(b, rule, labels, feature_texts)
+            self._validate_rule(b, rule, labels, feature_texts, reads.get(rule.source.text))
+
+    def _validate_reads(self, b: ast.BehaviorDecl, labels: dict[str, ast.StateDecl],
+                        features: set[str]) -> dict[str, set[str]]:
+        """`reads` lines: each names states of the behavior (not Done, which has no
+        transitions), each state at most once, and features the behavior lists. Returns
+        state -> the features it reads."""
+        out: dict[str, set[str]] = {}
+        first: dict[str, ast.Name] = {}
+        for decl in b.reads:
+            texts = set()
+            for f in decl.features:
+                text = str(f)
+                if text not in features:
+                    self.error("E035", f"'reads' names '{text}', which '{b.name}' does not "
+                               "list in 'features'" + did_you_mean(text, features), f.span)
+                elif text in texts:
+                    self.error("E016", f"feature '{text}' is named twice in this 'reads'",
+                               f.span)
+                texts.add(text)
+            for state in decl.states:
+                label = state.text
+                if label == DONE:
+                    self.error("E026", "Done has no transitions, so it reads nothing",
+                               state.span, hint="name the states whose transitions read "
+                               "fewer features")
+                elif label != START and label not in labels:
+                    self.error("E026", f"'{label}' is not a state of '{b.name}'"
+                               + did_you_mean(label, [START, *labels]), state.span)
+                elif label in first:
+                    self.error("E016", f"state '{label}' already has a 'reads' line",
+                               state.span, hint=f"first at {first[label].span}")
+                else:
+                    first[label] = state
+                    out[label] = texts & features
+        return out
 
     def _validate_rule(self, b: ast.BehaviorDecl, rule: ast.Rule,
-                       labels: dict[str, ast.StateDecl], features: set[str]) -> None:
+                       labels: dict[str, ast.StateDecl], features: set[str],
+                       reads: set[str] | None = None) -> None:
         for end, allowed in ((rule.source, [START, *labels]), (rule.target, list(labels))):
             if end.text not in allowed:
                 self.error("E026", f"'{end}' is not a state of '{b.name}'"
@@ -404,6 +441,11 @@ class Validator:
                 text = str(node.call)
                 self.error("E030", f"condition reads '{text}', which '{b.name}' does not list "
                            "in 'features'" + did_you_mean(text, features), node.span)
+            elif (isinstance(node, ast.FeatureRef) and reads is not None
+                  and str(node.call) not in reads):
+                self.error("E035", f"condition reads '{node.call}', but '{rule.source}' reads "
+                           f"only {', '.join(sorted(reads))}", node.span,
+                           hint=f"add it to the 'reads' line of '{rule.source}'")
 
     def controller_of(self, name: ast.Name) -> ast.ControllerDecl | None:
         """The controller a joint or group feature is `on`, or None after reporting E015."""

@@ -172,7 +172,7 @@ def render_behavior(library: Library, name: str) -> str:
         f"  graph [{_GRAPH}, rankdir=TB, label={quote(title)}];",
         f"  node [{_NODE}];", f"  edge [{_EDGE}];",
         *nodes, *edges, *_untrained_notes(decl["states"], untrained, bool(edges)),
-        _features_note(features),
+        _features_note(features, _reads_lines(decl, env)),
         '  { rank=sink; "features"' + ('; "untrained"' if untrained else "") + " }", "}"]) + "\n"
 
 
@@ -200,9 +200,24 @@ def _untrained_notes(states: Sequence[str], untrained: Sequence[str],
     yield f'  "untrained" [shape=note, style=dashed, fontsize=11, label={label}];'
 
 
-def _features_note(features: Sequence[str]) -> str:
-    label = quote_left(["features:", *(features or ["(none)"])])
+def _features_note(features: Sequence[str], reads: Sequence[str] = ()) -> str:
+    lines = ["features:", *(features or ["(none)"])]
+    if reads:
+        lines += ["reads:", *reads]
+    label = quote_left(lines)
     return f'  "features" [shape=note, fontsize=11, label={label}];'
+
+
+def _reads_lines(decl: dict[str, Any], env: dict[str, str]) -> list[str]:
+    """'State: features' for each state whose transitions read only some features, the
+    states that read the same ones together, in state order."""
+    groups: dict[tuple[str, ...], list[str]] = {}
+    for state in decl["states"]:
+        names = decl.get("reads", {}).get(state)
+        if names is not None:
+            groups.setdefault(tuple(names), []).append(state)
+    return [f"{', '.join(states)}: {', '.join(bound_call(f, env) for f in names)}"
+            for names, states in groups.items()]
 
 
 # ---- the hierarchy ------------------------------------------------------------------------

@@ -145,6 +145,16 @@ class Rule:
 
 
 @dataclass(frozen=True)
+class ReadsDecl:
+    """`reads S1, S2: F1, F2`: the transitions out of those states are learned from those
+    features only (each one of the behavior's `features`)."""
+
+    states: tuple[Name, ...]
+    features: tuple[Call, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
 class BehaviorDecl:
     name: Name
     params: tuple[Name, ...]
@@ -155,6 +165,7 @@ class BehaviorDecl:
     rules: tuple[Rule, ...]
     span: Span
     has_transitions: bool = False
+    reads: tuple[ReadsDecl, ...] = ()
 
 
 @dataclass(frozen=True)

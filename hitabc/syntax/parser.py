@@ -151,12 +151,15 @@ class _Builder(Transformer):
         features: list[ast.Call] = []
         starts: list[ast.Name] = []
         rules: list[ast.Rule] = []
+        reads: list[ast.ReadsDecl] = []
         has_transitions = False
         for kind, value in rest:
             if kind == "states":
                 states.extend(value)
             elif kind == "features":
                 features.extend(value)
+            elif kind == "reads":
+                reads.append(value)
             elif kind == "start":
                 starts.append(value)
             else:
@@ -165,7 +168,7 @@ class _Builder(Transformer):
         return ast.BehaviorDecl(
             name, params, owner, tuple(states), tuple(features),
             starts[0] if starts else None, tuple(rules), self._cover(children),
-            has_transitions,
+            has_transitions, tuple(reads),
         )
 
     def states_line(self, children):
@@ -173,6 +176,11 @@ class _Builder(Transformer):
 
     def features_line(self, children):
         return "features", children
+
+    def reads_line(self, children):
+        names = tuple(self._name(c) for c in children if isinstance(c, Token))
+        calls = tuple(c for c in children if isinstance(c, ast.Call))
+        return "reads", ast.ReadsDecl(names, calls, self._cover(children))
 
     def start_line(self, children):
         return "start", self._name(children[0])

@@ -6,5 +6,5 @@
 # tests/test_score.py measure the trained library on them.
 set -euo pipefail
 HERE=$(dirname "$0")
-EPISODES=4 TRAINING_EPISODES= COVER=0 BEFORE=--no-before ROUNDS=1 LONG_ROUNDS=1 SEED=1000 \
+EPISODES=4 TRAINING_EPISODES= FEW_TRAINING= COVER=0 BEFORE=--no-before ROUNDS=1 LONG_ROUNDS=1 SEED=1000 \
     exec bash "$HERE/make_demos.sh" "${1:-.venv/bin}" "${2:-specs/formations/heldout}"

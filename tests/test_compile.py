@@ -150,7 +150,13 @@ def test_declarations_the_runtime_and_trainer_read_are_all_there(lib: dict[str, 
     assert lib["joints"]["MoveMids"]["members"] == [None, "CreateSpace",
                                                     "MoveBetweenAvoid(X, Y)"]
     form = lib["behaviors"]["FormCol"]
-    assert form["feature_types"] == ["flag", "number", "number", "angle"]
+    assert form["feature_types"] == ["flag", "number", "angle"]
+    # The reads lines of column.hitab, state by state; SpreadMids reads every feature.
+    assert form["reads"] == {
+        "Start": ["MidsBetween(T, H)"], "MoveMids": ["MidsBetween(T, H)"],
+        "AlignTailCol": ["Done"], "FinishLine": ["Done"],
+        "AlignTail": ["TailAligned(Me, A, T)"], "AlignTailNeg": ["TailAligned(Me, A, T)"]}
+    assert "reads" not in lib["behaviors"]["GotoAvoid"]
     assert form["transitions"]["Start"] == {"source": "learn"}
     assert "Done" not in form["transitions"]  # Done returns to Start at once
     used = {i["behavior"] for i in lib["instances"] if i["behavior"]}

@@ -90,10 +90,11 @@ def _rows(path: Path) -> list[dict[str, str]]:
 
 #: Trainer rules no episode shows: a formation (or an agent) already done when it starts,
 #: and a Mid associating with a neighbour (a Mid on a straight line always has an endpoint
-#: closer in direction, see docs/results.md).
+#: closer in direction, see docs/results.md). SpreadBetween's Centre -> Rejoin, which no
+#: training-mode episode happens to show, is shown by a correction.
 NEVER_SHOWN = {("FormCol", "Start", "Done"), ("FormRow", "Start", "Done"),
                ("FormEchL", "Start", "Done"), ("FormEchR", "Start", "Done"),
-               ("GotoAvoid", "Start", "Done"), ("SpreadBetween", "Centre", "Rejoin"),
+               ("GotoAvoid", "Start", "Done"),
                ("LineAssoc", "Start", "WithMate"), ("LineAssoc", "WithMate", "Done")}
 
 

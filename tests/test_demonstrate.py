@@ -196,12 +196,19 @@ def test_grace_lets_a_learner_a_tick_late_pass(program: RuntimeProgram) -> None:
         ("AlignTail", "TailDone"), ("AlignTailNeg", "TailDone"), ("TailDone", "Done")}
 
 
-def test_grace_corrects_a_state_that_flickers(program: RuntimeProgram) -> None:
-    """A learner that leaves AlignTail for AlignTailNeg and comes straight back each tick
-    agrees with the trainer every other tick, but has not caught up: it is corrected."""
-    samples = _testing_round(program, grace=2, late=0,
-                             AlignTail={"always": "AlignTailNeg"},
-                             AlignTailNeg={"always": "AlignTail"})
+@pytest.mark.parametrize("grace, wrong", [
+    # Leaves AlignTail for AlignTailNeg and comes straight back each tick: it agrees with
+    # the trainer every other tick, but has not caught up.
+    (2, {"AlignTail": "AlignTailNeg", "AlignTailNeg": "AlignTail"}),
+    # Ends the behavior early (AlignTail -> TailDone -> Done at once): gone before any grace
+    # ran out (its parent moves on), so it is corrected when it finishes, with the features
+    # of the tick it went wrong.
+    (50, {"AlignTail": "TailDone", "AlignTailNeg": "TailDone"}),
+], ids=["flickers", "finishes"])
+def test_grace_still_corrects(program: RuntimeProgram, grace: int,
+                              wrong: dict[str, str]) -> None:
+    samples = _testing_round(program, grace=grace, late=0,
+                             **{state: {"always": to} for state, to in wrong.items()})
     kept = [s for s in samples if s.state in ("AlignTail", "AlignTailNeg")]
     assert kept and all(s.kind == "continuation" and s.next_state == s.state for s in kept)
 
@@ -266,17 +273,6 @@ def test_demonstrate_names_the_rules_it_never_showed(tmp_path: Path) -> None:
     bad = run_cli("demonstrate", str(TRAINER), "-b", "FormCol", "-e", "Column",
                   "--cover", "-1", "-o", str(out))
     assert bad.exit_code == 2 and "--cover" in bad.output
-
-
-def test_grace_does_not_wait_for_a_learner_that_finishes(program: RuntimeProgram) -> None:
-    """A learner that ends the behavior early (AlignTail -> TailDone -> Done at once) would
-    be gone before any grace ran out (its parent moves on): it is corrected when it
-    finishes, with the features of the tick it went wrong."""
-    samples = _testing_round(program, grace=50, late=0,
-                             AlignTail={"always": "TailDone"},
-                             AlignTailNeg={"always": "TailDone"})
-    kept = [s for s in samples if s.state in ("AlignTail", "AlignTailNeg")]
-    assert kept and all(s.kind == "continuation" and s.next_state == s.state for s in kept)
 
 
 def test_a_correction_is_not_recorded_twice(program: RuntimeProgram) -> None:

@@ -197,7 +197,8 @@ class _DemoEngine(Engine):
                 if trainer[row] == learned[row]:
                     self.pending.pop(key, None)
                     continue
-                watch = _Pending(self.tick, int(trainer[row]), (s, int(trainer[row]), X[row]))
+                watch = _Pending(self.tick, int(trainer[row]),
+                                 (s, int(trainer[row]), X[row].copy()))
                 self.pending[key] = watch
             else:
                 shadow = watch.shadow
@@ -264,7 +265,8 @@ class Demonstrator:
             raise RunError(f"'{plan.behavior}' never runs under '{plan.entry}'")
         self.base = base
         self.samples: list[Sample] = []
-        #: (state, next state, features as written) of every sample: none is recorded twice
+        #: (state, next state, features as written) of every sample: a correction the
+        #: session already holds is not recorded again
         self.recorded: set[tuple[str, str, tuple[float, ...]]] = set()
         self.learned: dict[str, TransitionFunction] = {}
         self.rounds_run = 0

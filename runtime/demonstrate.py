@@ -119,14 +119,7 @@ class _DemoEngine(Engine):
             # they disagree, so the corrections come from the states the learner reaches.
             learned = self._choose(learned_fn, self.demo.label_index(inst, learned_fn), X, s)
             applied = learned.copy()
-            if self.demo.plan.grace > 0:
-                self._watch(idx, X, inst, s, iid, trainer, learned, applied)
-            else:
-                corrected = self._record_corrections(idx, X, inst, s, trainer, learned)
-                # A correction is the trainer pressing the button: the agent takes the
-                # trainer's state, so a state the learner never chooses is still entered
-                # and tested.
-                applied[corrected] = trainer[corrected]
+            self._watch(idx, X, inst, s, iid, trainer, learned, applied)
         self.apply_next(stacks, idx, level, iid, s, applied)
 
     @staticmethod
@@ -182,11 +175,12 @@ class _DemoEngine(Engine):
 
     def _watch(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int, iid: int,
                trainer: np.ndarray, learned: np.ndarray, applied: np.ndarray) -> None:
-        """Testing mode with grace: the trainer follows, in its head, the state its own rules
-        would be in. A disagreement starts a watch; it ends without a sample as soon as the
-        learner catches up with the trainer's state. Past the grace, the trainer corrects:
-        the sample is the tick the disagreement began, and the agent takes the trainer's
-        state."""
+        """Testing mode: the trainer follows, in its head, the state its own rules would be
+        in. A disagreement starts a watch; it ends without a sample as soon as the learner
+        catches up with the trainer's state. Past the grace (at once, with none), the trainer
+        corrects, up to the per-state budget: the sample is the tick the disagreement began,
+        and the agent takes the trainer's state. That is the trainer pressing the button: a
+        state the learner never chooses is still entered and tested."""
         grace = self.demo.plan.grace
         for row, agent in enumerate(idx.tolist()):
             key = (iid, agent)
@@ -231,22 +225,6 @@ class _DemoEngine(Engine):
                          watch.start, correction=True):
                 self.corrections[label] = self.corrections.get(label, 0) + 1
             applied[row] = watch.shadow
-
-    def _record_corrections(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
-                            trainer: np.ndarray, learned: np.ndarray) -> list[int]:
-        """Record the corrections of this tick (rows where the trainer disagrees, up to the
-        per-state budget); return their rows."""
-        label = inst.states[s].name
-        rows: list[int] = []
-        for row in np.flatnonzero(trainer != learned).tolist():
-            if self.corrections.get(label, 0) >= self.demo.plan.corrections_per_episode:
-                break
-            t = int(trainer[row])
-            if self._add(int(idx[row]), X[row], inst, s, t,
-                         "switch" if t != s else "continuation", correction=True):
-                self.corrections[label] = self.corrections.get(label, 0) + 1
-            rows.append(row)
-        return rows
 
 
 class Demonstrator:

@@ -197,6 +197,9 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
 @click.option("--grace", default=0, show_default=True, type=click.IntRange(min=0),
               metavar="TICKS", help="Testing mode: let pass a disagreement the learner makes "
                                     "good within TICKS ticks.")
+@click.option("--skip-known", is_flag=True,
+              help="Training mode: record a sample only where the transitions learned from "
+                   "the samples so far would not already do the same.")
 @click.option("-o", "--output", required=True, type=OUTPUT,
               help="The demonstration CSV to write.")
 @primitives_option
@@ -204,7 +207,8 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
 def demonstrate(trainer: str, behavior: str, entry: str, agents: dict[str, int], episodes: int,
                 training_episodes: int | None,
                 rounds: int, steps: int, seed: int, corrections: int, before: bool,
-                cover: int, grace: int, output: str, primitives: tuple[str, ...]) -> None:
+                cover: int, grace: int, skip_known: bool, output: str,
+                primitives: tuple[str, ...]) -> None:
     """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
     import csv
 
@@ -220,7 +224,8 @@ def demonstrate(trainer: str, behavior: str, entry: str, agents: dict[str, int],
     plan = DemoPlan(behavior, entry, agents, episodes=episodes,
                     training_episodes=training_episodes, rounds=rounds,
                     steps=steps, seed=seed, corrections_per_episode=corrections,
-                    before_samples=before, cover_episodes=cover, grace=grace)
+                    before_samples=before, cover_episodes=cover, grace=grace,
+                    skip_known=skip_known)
     demo = Demonstrator(program, plan)
 
     def progress(rnd: int, n: int) -> None:

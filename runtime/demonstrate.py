@@ -67,6 +67,11 @@ class DemoPlan:
     #: switches a tick or two late, or early and the trainer's rules follow it) is let pass;
     #: 0 corrects every tick of disagreement
     grace: int = 0
+    #: training mode: record a sample only where the transitions learned from the session's
+    #: samples so far would not already choose the same (the trainer does not show the
+    #: learner what it already does); the switch is weighed first, then the tick before it,
+    #: then the continuation
+    skip_known: bool = False
     learner: str = "tree"
     options: LearnOptions = field(default_factory=LearnOptions)
 
@@ -132,21 +137,31 @@ class _DemoEngine(Engine):
         return mapping[np.where(choice >= 0, choice, len(labels))]
 
     def _add(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str,
-             tick: int | None = None, correction: bool = False) -> bool:
-        """Record a sample. A correction is not recorded when the session holds the same
-        sample (state, next state and features as the CSV writes them): a trainer who
-        corrects a stopped agent twice teaches nothing the first time did not. Returns
-        whether it was recorded."""
+             tick: int | None = None, correction: bool = False, at: int | None = None
+             ) -> bool:
+        """Record a sample (at index `at` of the session's samples: default the end). A
+        correction is not recorded when the session holds the same sample (state, next state
+        and features as the CSV writes them): a trainer who corrects a stopped agent twice
+        teaches nothing the first time did not. Returns whether it was recorded."""
         features = [float(v) for v in X]
         key = (inst.states[s].name, inst.states[t].name,
                tuple(round(v, CSV_DIGITS) for v in features))
         if correction and key in self.demo.recorded:
             return False
         self.demo.recorded.add(key)
+        self.demo.models.pop(key[0], None)
         step = self.tick if tick is None else tick
-        self.demo.samples.append(Sample(self.episode, step, agent, key[0], key[1], kind,
-                                        features))
+        sample = Sample(self.episode, step, agent, key[0], key[1], kind, features)
+        self.demo.samples.insert(len(self.demo.samples) if at is None else at, sample)
         return True
+
+    def _show(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str,
+              tick: int | None = None, at: int | None = None) -> None:
+        """Training mode: record a sample, unless (with skip_known) the learner would
+        already choose t in s at these features."""
+        if self.demo.plan.skip_known and self.demo.predict(inst, s, X) == t:
+            return
+        self._add(agent, X, inst, s, t, kind, tick, at=at)
 
     def _record_switches(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
                          trainer: np.ndarray, iid: int) -> None:
@@ -160,15 +175,18 @@ class _DemoEngine(Engine):
             if self.only_new and (pair in self.demo.shown or pair not in self.demo.rules):
                 continue
             self.demo.shown.add(pair)
+            # The switch is weighed before the tick before it (which, in the CSV, comes
+            # first): a "not yet" is news to a learner only once it knows the switch.
+            mark = len(self.demo.samples)
+            self._show(agent, X[row], inst, s, t, "switch")
             last = self.previous.get((iid, s, agent))  # only kept with before_samples
             if last is not None and last[0] == self.tick - 1:
-                self._add(agent, last[1], inst, s, s, "continuation", last[0])
-            self._add(agent, X[row], inst, s, t, "switch")
+                self._show(agent, last[1], inst, s, s, "continuation", last[0], at=mark)
             # A continuation sample only for a state meant to continue: one the trainer's
             # rules would keep at these features (TailDone, say, is left at once).
             if t != inst.done_index and self._choose(
                     inst.transitions[t], inst.label_index[t], X[row:row + 1], t)[0] == t:
-                self._add(agent, X[row], inst, t, t, "continuation")
+                self._show(agent, X[row], inst, t, t, "continuation")
         if self.demo.plan.before_samples:
             for row, agent in enumerate(idx.tolist()):
                 self.previous[(iid, s, agent)] = (self.tick, X[row].copy())
@@ -247,6 +265,9 @@ class Demonstrator:
         #: session already holds is not recorded again
         self.recorded: set[tuple[str, str, tuple[float, ...]]] = set()
         self.learned: dict[str, TransitionFunction] = {}
+        #: with skip_known: per state, the transitions learned from the samples so far (None:
+        #: no samples, the learner stays); dropped when a sample of that state is recorded
+        self.models: dict[str, TransitionFunction | None] = {}
         self.rounds_run = 0
         #: the trainer's rules, (state, next state) pairs that leave the state
         self.rules = trainer_rules(base)
@@ -299,20 +320,32 @@ class Demonstrator:
             if engine.top_done():
                 break
 
+    def predict(self, inst: Any, s: int, x: np.ndarray) -> int:
+        """The state the transitions learned from the session's samples so far choose in
+        state s at features x."""
+        label = inst.states[s].name
+        if label not in self.models:
+            self.models[label] = self._fit_state(label)
+        fn = self.models[label]
+        labels = [] if fn is None else self.label_index(inst, fn)
+        return int(_DemoEngine._choose(fn, labels, x[None, :], s)[0])
+
     def _fit(self) -> dict[str, TransitionFunction]:
-        states = self.base["states"]
         out: dict[str, TransitionFunction] = {}
-        for label in states:
-            rows = [x for x in self.samples if x.state == label]
-            if not rows:
-                continue
-            slot = fit_slot(np.array([r.features for r in rows]), [r.next_state for r in rows],
-                            states, self.base["feature_types"], self.plan.learner,
-                            self.plan.options, self.plan.seed, reads_of(self.base, label))
-            fn = transition_function(slot, f"{self.plan.behavior}.{label}")
+        for label in self.base["states"]:
+            fn = self._fit_state(label)
             if fn is not None:
                 out[label] = fn
         return out
+
+    def _fit_state(self, label: str) -> TransitionFunction | None:
+        rows = [x for x in self.samples if x.state == label]
+        if not rows:
+            return None
+        slot = fit_slot(np.array([r.features for r in rows]), [r.next_state for r in rows],
+                        self.base["states"], self.base["feature_types"], self.plan.learner,
+                        self.plan.options, self.plan.seed, reads_of(self.base, label))
+        return transition_function(slot, f"{self.plan.behavior}.{label}")
 
     def csv_rows(self) -> tuple[list[str], list[list[Any]]]:
         header = SAMPLE_COLUMNS + list(self.base["features"])

@@ -121,6 +121,11 @@ def test_demonstrate_command_takes_the_new_options(tmp_path: Path) -> None:
     bad = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
                   "--grace", "-1", "-o", str(out))
     assert bad.exit_code == 2 and "--grace" in bad.output
+    result = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
+                     "--episodes", "1", "--rounds", "1", "--before", "--skip-known",
+                     "-o", str(out))
+    assert result.exit_code == 0, result.output
+    assert out.read_text().startswith("behavior,episode,step")
 
 
 def test_zero_training_episodes_shows_each_rule_once(program: RuntimeProgram) -> None:
@@ -283,3 +288,46 @@ def test_a_correction_is_not_recorded_twice(program: RuntimeProgram) -> None:
                              AlignTailNeg={"always": "TailDone"})
     keys = [(s.state, s.next_state, tuple(round(v, 6) for v in s.features)) for s in samples]
     assert samples and len(keys) == len(set(keys))
+
+
+def test_skip_known_records_only_what_the_learner_would_get_wrong(
+        program: RuntimeProgram) -> None:
+    """--skip-known: a sample is recorded in training mode only where the transitions
+    learned from the samples before it would choose otherwise. A continuation into a state
+    with no samples yet is what the learner does anyway (it stays); the tick before a
+    switch is news once the switch is known (the learner would switch there too)."""
+    plan = dict(episodes=2, rounds=1, steps=1500, before_samples=True)
+    full = demonstrate(program, "AlignTailCol", **plan)
+    lean = demonstrate(program, "AlignTailCol", skip_known=True, **plan)
+    kinds = Counter(s.kind for s in lean.samples)
+    assert kinds["switch"] and kinds["continuation"]
+    assert len(lean.samples) < len(full.samples)
+    # The same episodes: every sample kept is one the full session recorded.
+    key = lambda s: (s.episode, s.step, s.state, s.next_state, tuple(s.features))  # noqa: E731
+    assert {key(s) for s in lean.samples} <= {key(s) for s in full.samples}
+    first = {}
+    for s in lean.samples:
+        first.setdefault(s.state, s)
+    # No state's first sample is a continuation on entry: the learner stays without one.
+    entries = {(s.episode, s.step, s.next_state) for s in full.samples if s.kind == "switch"}
+    assert not [s for s in first.values() if s.kind == "continuation"
+                and (s.episode, s.step, s.state) in entries]
+    # Each switch out of a circling state keeps its tick before, in the CSV's order.
+    for sw in [s for s in lean.samples if s.kind == "switch"
+               and s.state in ("AlignTail", "AlignTailNeg")]:
+        assert any(b is not sw and b.state == b.next_state == sw.state
+                   and b.step == sw.step - 1 for b in lean.samples), sw
+    assert before_pairs(lean.samples)
+
+
+def test_skip_known_learner_stays_in_a_state_it_has_no_samples_of(
+        program: RuntimeProgram) -> None:
+    demo = Demonstrator(program, DemoPlan("AlignTailCol", "Column", {"Mid": 3},
+                                          skip_known=True))
+    inst = next(i for i in program.instances if i.behavior == "AlignTailCol")
+    s = [st.name for st in inst.states].index("InitHT")
+    assert demo.predict(inst, s, np.array([1.0, 90.0])) == s
+    demo.samples.append(Sample(0, 5, 0, "InitHT", "AlignTail", "switch", [1.0, -90.0]))
+    demo.models.clear()  # what recording a sample does for its state
+    t = [st.name for st in inst.states].index("AlignTail")
+    assert demo.predict(inst, s, np.array([9.0, 90.0])) == t  # one sample: it switches

@@ -216,9 +216,13 @@ def explain(library: Mapping[str, Any], behavior: str) -> str:
         lines.append(f"  trained by {training.get('learner')} (seed {training.get('seed')}) "
                      f"from {sum(counts.values()) if isinstance(counts, dict) else counts} "
                      "samples")
+    reads = b.get("reads", {})
     for state in b["states"]:
         if state == DONE:
             continue  # Done returns to Start at once; it has no transition of its own
         slot = b["transitions"].get(state, {"source": "learn"})
-        lines += ["  " + line for line in slot_lines(state, slot, features, types)]
+        out = slot_lines(state, slot, features, types)
+        if reads.get(state):  # the features the state's `reads` line allows
+            out[0] += f"  [reads {', '.join(reads[state])}]"
+        lines += ["  " + line for line in out]
     return "\n".join(lines) + "\n"

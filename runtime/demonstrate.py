@@ -77,6 +77,15 @@ class DemoPlan:
 
 
 @dataclass
+class _Skipped:
+    """A training-mode sample not recorded because the learner already got it right."""
+    inst: Any
+    s: int
+    t: int
+    sample: Sample
+
+
+@dataclass
 class _Pending:
     """A disagreement in testing mode, watched for the grace ticks."""
     start: int
@@ -143,25 +152,28 @@ class _DemoEngine(Engine):
         correction is not recorded when the session holds the same sample (state, next state
         and features as the CSV writes them): a trainer who corrects a stopped agent twice
         teaches nothing the first time did not. Returns whether it was recorded."""
-        features = [float(v) for v in X]
-        key = (inst.states[s].name, inst.states[t].name,
-               tuple(round(v, CSV_DIGITS) for v in features))
-        if correction and key in self.demo.recorded:
+        sample = self._sample(agent, X, inst, s, t, kind, tick)
+        if correction and self.demo.key(sample) in self.demo.recorded:
             return False
-        self.demo.recorded.add(key)
-        self.demo.models.pop(key[0], None)
-        step = self.tick if tick is None else tick
-        sample = Sample(self.episode, step, agent, key[0], key[1], kind, features)
-        self.demo.samples.insert(len(self.demo.samples) if at is None else at, sample)
+        self.demo.record(sample, at)
         return True
 
+    def _sample(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str,
+                tick: int | None) -> Sample:
+        return Sample(self.episode, self.tick if tick is None else tick, agent,
+                      inst.states[s].name, inst.states[t].name, kind, [float(v) for v in X])
+
     def _show(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str,
-              tick: int | None = None, at: int | None = None) -> None:
+              tick: int | None = None, at: int | None = None) -> bool:
         """Training mode: record a sample, unless (with skip_known) the learner would
-        already choose t in s at these features."""
+        already choose t in s at these features; then it is kept aside, and recorded as soon
+        as a later sample makes the learner get it wrong. Returns whether it was recorded
+        now."""
         if self.demo.plan.skip_known and self.demo.predict(inst, s, X) == t:
-            return
-        self._add(agent, X, inst, s, t, kind, tick, at=at)
+            self.demo.skipped.setdefault(inst.states[s].name, []).append(
+                _Skipped(inst, s, t, self._sample(agent, X, inst, s, t, kind, tick)))
+            return False
+        return self._add(agent, X, inst, s, t, kind, tick, at=at)
 
     def _record_switches(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
                          trainer: np.ndarray, iid: int) -> None:
@@ -176,12 +188,13 @@ class _DemoEngine(Engine):
                 continue
             self.demo.shown.add(pair)
             # The switch is weighed before the tick before it (which, in the CSV, comes
-            # first): a "not yet" is news to a learner only once it knows the switch.
-            mark = len(self.demo.samples)
-            self._show(agent, X[row], inst, s, t, "switch")
+            # first): a "not yet" is news to a learner only once it knows the switch. A
+            # recorded switch is the last sample (what it made news again is earlier).
+            shown = self._show(agent, X[row], inst, s, t, "switch")
             last = self.previous.get((iid, s, agent))  # only kept with before_samples
             if last is not None and last[0] == self.tick - 1:
-                self._show(agent, last[1], inst, s, s, "continuation", last[0], at=mark)
+                self._show(agent, last[1], inst, s, s, "continuation", last[0],
+                           at=len(self.demo.samples) - 1 if shown else None)
             # A continuation sample only for a state meant to continue: one the trainer's
             # rules would keep at these features (TailDone, say, is left at once).
             if t != inst.done_index and self._choose(
@@ -268,6 +281,8 @@ class Demonstrator:
         #: with skip_known: per state, the transitions learned from the samples so far (None:
         #: no samples, the learner stays); dropped when a sample of that state is recorded
         self.models: dict[str, TransitionFunction | None] = {}
+        #: with skip_known: per state, the training-mode samples not recorded (yet)
+        self.skipped: dict[str, list[_Skipped]] = {}
         self.rounds_run = 0
         #: the trainer's rules, (state, next state) pairs that leave the state
         self.rules = trainer_rules(base)
@@ -319,6 +334,36 @@ class Demonstrator:
             engine.step()
             if engine.top_done():
                 break
+
+    @staticmethod
+    def key(sample: Sample) -> tuple[str, str, tuple[float, ...]]:
+        """A sample as the CSV writes it: state, next state, rounded features."""
+        return (sample.state, sample.next_state,
+                tuple(round(v, CSV_DIGITS) for v in sample.features))
+
+    def record(self, sample: Sample, at: int | None = None) -> None:
+        """Add a sample to the session (at index `at`: default the end). With skip_known,
+        every sample kept aside for its state is weighed again against the transitions the
+        state now learns: one they get wrong is recorded too (earliest first, in its place
+        in time), until they get all of them right."""
+        self._insert(sample, len(self.samples) if at is None else at)
+        pending = self.skipped.get(sample.state, [])
+        while pending:
+            wrong = next((p for p in pending if self.predict(
+                p.inst, p.s, np.asarray(p.sample.features)) != p.t), None)
+            if wrong is None:
+                return
+            pending.remove(wrong)
+            when = (wrong.sample.episode, wrong.sample.step)
+            i = len(self.samples)
+            while i > 0 and (self.samples[i - 1].episode, self.samples[i - 1].step) > when:
+                i -= 1
+            self._insert(wrong.sample, i)
+
+    def _insert(self, sample: Sample, at: int) -> None:
+        self.recorded.add(self.key(sample))
+        self.models.pop(sample.state, None)
+        self.samples.insert(at, sample)
 
     def predict(self, inst: Any, s: int, x: np.ndarray) -> int:
         """The state the transitions learned from the session's samples so far choose in

@@ -292,31 +292,26 @@ def test_a_correction_is_not_recorded_twice(program: RuntimeProgram) -> None:
 
 def test_skip_known_records_only_what_the_learner_would_get_wrong(
         program: RuntimeProgram) -> None:
-    """--skip-known: a sample is recorded in training mode only where the transitions
-    learned from the samples before it would choose otherwise. A continuation into a state
-    with no samples yet is what the learner does anyway (it stays); the tick before a
-    switch is news once the switch is known (the learner would switch there too)."""
+    """--skip-known: in training mode (the trainer drives, so the episodes are the same) a
+    sample is recorded only where the transitions learned from the samples so far would
+    choose otherwise; one set aside is recorded later if a later sample makes them get it
+    wrong. So the learner of the lean session reproduces every sample of the full one."""
     plan = dict(episodes=2, rounds=1, steps=1500, before_samples=True)
     full = demonstrate(program, "AlignTailCol", **plan)
     lean = demonstrate(program, "AlignTailCol", skip_known=True, **plan)
     kinds = Counter(s.kind for s in lean.samples)
     assert kinds["switch"] and kinds["continuation"]
-    assert len(lean.samples) < len(full.samples)
-    # The same episodes: every sample kept is one the full session recorded.
+    assert len(lean.samples) < 0.8 * len(full.samples)
     key = lambda s: (s.episode, s.step, s.state, s.next_state, tuple(s.features))  # noqa: E731
     assert {key(s) for s in lean.samples} <= {key(s) for s in full.samples}
-    first = {}
-    for s in lean.samples:
-        first.setdefault(s.state, s)
-    # No state's first sample is a continuation on entry: the learner stays without one.
-    entries = {(s.episode, s.step, s.next_state) for s in full.samples if s.kind == "switch"}
-    assert not [s for s in first.values() if s.kind == "continuation"
-                and (s.episode, s.step, s.state) in entries]
-    # Each switch out of a circling state keeps its tick before, in the CSV's order.
-    for sw in [s for s in lean.samples if s.kind == "switch"
-               and s.state in ("AlignTail", "AlignTailNeg")]:
-        assert any(b is not sw and b.state == b.next_state == sw.state
-                   and b.step == sw.step - 1 for b in lean.samples), sw
+    inst = next(i for i in program.instances if i.behavior == "AlignTailCol")
+    names = [st.name for st in inst.states]
+    for s in full.samples:
+        got = lean.predict(inst, names.index(s.state), np.asarray(s.features))
+        assert names[got] == s.next_state, s
+    # In the order of their ticks, the tick before a switch first.
+    assert [(s.episode, s.step) for s in lean.samples] == \
+        sorted((s.episode, s.step) for s in lean.samples)
     assert before_pairs(lean.samples)
 
 

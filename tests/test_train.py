@@ -4,6 +4,7 @@ and no failure replaces a previous output."""
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 from collections.abc import Callable
@@ -200,6 +201,17 @@ def test_explain_reads_trees_constants_and_untrained_states(library: dict[str, A
                                                                               "CircleAvoid")
     with pytest.raises(UsageError, match="did you mean 'GotoAvoid'"):
         explain(trained, "GotoAvod")
+
+
+def test_explain_names_what_a_state_reads(library: dict[str, Any], demos: Path) -> None:
+    """A state with a `reads` line says which features its transition may read."""
+    lib = copy.deepcopy(library)
+    lib["behaviors"]["GotoAvoid"]["reads"] = {"MoveToward": ["DistanceTo(X)"]}
+    text = explain(train_library(lib, [demos]), "GotoAvoid")
+    assert "  state MoveToward: decision tree from" in text
+    line = next(x for x in text.splitlines() if x.startswith("  state MoveToward:"))
+    assert line.endswith("  [reads DistanceTo(X)]")
+    assert "[reads" not in next(x for x in text.splitlines() if x.startswith("  state Start:"))
 
 
 def test_explain_constants_knn_and_authored(tmp_path: Path) -> None:

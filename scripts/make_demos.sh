@@ -1,21 +1,23 @@
 #!/usr/bin/env bash
 # Regenerate the shipped demonstrations (specs/formations/demos/) with the scripted trainer,
-# bottom-up as the paper trains: GotoAvoid and AlignFront on their own (one agent going
-# home), the other individual behaviors inside the column formation, each formation's
-# controller behaviors in that formation. Mid=3 throughout, as in the paper.
+# bottom-up as the paper trains: GotoAvoid, AlignFront and FaceAwayFrom on their own (one
+# agent going home), the other individual behaviors inside the column formation or a drill,
+# each formation's controller behaviors in that formation. Mid=3 throughout, as in the paper.
 # Each session: training episodes, each switch with the tick before it (--before), then
 # coverage episodes that show only the trainer's rules not shown yet (--cover), then testing
 # rounds of five episodes in which the trainer corrects the learner.
 # The behaviors whose samples the paper counts (LineAssoc, SpreadBetween, the controllers'
-# AlignTail*, Form* and FinishLine: "few") have no training episode: coverage episodes show
-# each rule once, and testing does the rest. The controllers' trainer also lets pass a
-# disagreement the learner makes good within GRACE ticks ("grace"; measured: on
-# SpreadBetween it let the Mids of long lines drift off). The other behaviors keep
-# TRAINING_EPISODES training episodes.
+# AlignTail*, Form*, FormLine and FinishLine: "few") have no training episode: coverage
+# episodes show each rule once, and testing does the rest. The controllers' trainer records
+# only what the learner would get wrong ("lean": --skip-known; measured: SpreadBetween and
+# LineAssoc did better, or no worse, without), and lets pass a disagreement the learner makes
+# good within GRACE ticks ("grace"; measured: on SpreadBetween it let the Mids of long lines
+# drift off). The other behaviors keep TRAINING_EPISODES training episodes.
 # Environment: EPISODES (5) a testing round, TRAINING_EPISODES (2; empty: as EPISODES),
 # FEW_TRAINING (0; empty: as EPISODES) for the "few", COVER (20), BEFORE (--before;
-# --no-before), GRACE (2), ROUNDS (8) at most (LONG_ROUNDS, 16, for the Tail's alignment),
-# SEED (0), JOBS (2) at once, DEMO_FLAGS (more options, every session).
+# --no-before), GRACE (2), LEAN (--skip-known; empty: record every sample), ROUNDS (8) at
+# most (LONG_ROUNDS, 16, for the Tail's alignment), SEED (0), JOBS (2) at once, DEMO_FLAGS
+# (more options, every session).
 set -euo pipefail
 BIN=${1:-.venv/bin}
 OUT=${2:-specs/formations/demos}
@@ -25,19 +27,23 @@ jobs=()
 # One agent going home: cheap episodes, four times as many a round, so that a round in which
 # the learner never errs (and the session stops) is not just luck (AlignFront's final turn
 # lands in its 4-7 degree gap in one episode in five).
-jobs+=("GotoAvoid GoHome 1 many" "AlignFront FaceHome 1 many")
-for b in CircleAvoid CircleNegAvoid MoveAwaySome KeepDistance AlignLike; do
+jobs+=("GotoAvoid GoHome 1 many" "AlignFront FaceHome 1 many" "FaceAwayFrom TurnFromHome 1 many")
+for b in MoveAwaySome KeepDistance AlignLike; do
     jobs+=("$b Column Mid=3 -")
 done
+# The Tail circles both ways only when it realigns, which LineDrill shows.
+jobs+=("CircleAvoid LineDrill Mid=3 -" "CircleNegAvoid LineDrill Mid=3 -")
 jobs+=("SpreadBetween Column Mid=3 few")
 # The Tail's alignment hinges on a narrow angle window read through two features: its
 # trainer keeps correcting for up to LONG_ROUNDS rounds (default twice ROUNDS).
-jobs+=("AlignTailCol Column Mid=3 long,few,grace" "FormCol Column Mid=3 few,grace"
-       "AlignTailRow Row Mid=3 long,few,grace" "FormRow Row Mid=3 few,grace"
-       "AlignTailEchL EchelonLeft Mid=3 long,few,grace" "FormEchL EchelonLeft Mid=3 few,grace"
-       "AlignTailEchR EchelonRight Mid=3 long,few,grace"
-       "FormEchR EchelonRight Mid=3 few,grace"
-       "LineAssoc ColumnThenAssoc Mid=3 few" "FinishLine SpreadDrill Mid=3 few,grace"
+jobs+=("AlignTailCol Column Mid=3 long,few,lean,grace" "FormCol Column Mid=3 few,lean,grace"
+       "FormLine LineDrill Mid=3 few,lean,grace"
+       "AlignTailRow Row Mid=3 long,few,lean,grace" "FormRow Row Mid=3 few,lean,grace"
+       "AlignTailEchL EchelonLeft Mid=3 long,few,lean,grace"
+       "FormEchL EchelonLeft Mid=3 few,lean,grace"
+       "AlignTailEchR EchelonRight Mid=3 long,few,lean,grace"
+       "FormEchR EchelonRight Mid=3 few,lean,grace"
+       "LineAssoc ColumnThenAssoc Mid=3 few" "FinishLine SpreadDrill Mid=3 few,lean,grace"
        "MoveBetweenAvoid LaneDrill Mid=3 -")
 ROUNDS=${ROUNDS:-8}
 TRAINING=${TRAINING_EPISODES-2}
@@ -45,16 +51,18 @@ FEW_TRAINING=${FEW_TRAINING-0}
 COVER=${COVER:-20}
 BEFORE=${BEFORE:---before}
 GRACE=${GRACE:-2}
+LEAN=${LEAN---skip-known}
 LONG_ROUNDS=${LONG_ROUNDS:-$((2 * ROUNDS))}
 # Each job: behavior, entry, the agents (Mid=3 under a controller, a count alone), and its
-# modes: "long" more rounds, "many" more episodes a round, "few" and "grace" (above).
+# modes: "long" more rounds, "many" more episodes a round, "few", "lean" and "grace" (above).
 printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -L 1 bash -c \
     'modes=",$4,"; rounds='"$ROUNDS"'; episodes='"${EPISODES:-5}"'; training='"$TRAINING"'
      flags=""
      [[ $modes == *,long,* ]] && rounds='"$LONG_ROUNDS"'
      [[ $modes == *,many,* ]] && episodes=$((4 * episodes))
      [[ $modes == *,few,* ]] && training='"$FEW_TRAINING"'
-     [[ $modes == *,grace,* ]] && flags="--grace '"$GRACE"'"
+     [[ $modes == *,lean,* ]] && flags="'"$LEAN"'"
+     [[ $modes == *,grace,* ]] && flags="$flags --grace '"$GRACE"'"
      "$0"/hitabc demonstrate '"$TRAINER"' -b "$1" -e "$2" --agents "$3" \
         --episodes "$episodes" --rounds "$rounds" --steps 1500 --seed '"${SEED:-0}"' \
         ${training:+--training-episodes $training} --cover '"$COVER"' '"$BEFORE"' $flags \

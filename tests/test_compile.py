@@ -62,9 +62,12 @@ def test_the_column_entry_runs_formcol_bound_to_the_goal(lib: dict[str, Any]) ->
                                                                   "controller")
     assert top["bindings"] == {"A": "Goal"}
     assert lib["entries"]["FormCol"] == top["id"]  # compiled once: runnable by its name too
-    assert [s["name"] for s in top["states"]] == ["Start", "AlignTailCol", "MoveMids",
-                                                  "SpreadMids", "AlignTail", "AlignTailNeg",
-                                                  "FinishLine", "Done"]
+    assert [s["name"] for s in top["states"]] == ["Start", "AlignTailCol", "FaceAway",
+                                                  "FormLine", "Done"]
+    line = by_name(lib, "FormLine(A=Goal)")
+    assert [s["name"] for s in line["states"]] == ["Start", "MoveMids", "SpreadMids",
+                                                   "AlignTail", "AlignTailNeg", "FinishLine",
+                                                   "FaceGoal", "AlignLikeHead", "Done"]
 
 
 def test_formcol_binds_aligntailcol_and_the_joints_to_targets(lib: dict[str, Any]) -> None:
@@ -72,16 +75,25 @@ def test_formcol_binds_aligntailcol_and_the_joints_to_targets(lib: dict[str, Any
     align = state(top, "AlignTailCol")
     assert align["kind"] == "behavior"
     assert lib["instances"][align["instance"]]["name"] == "AlignTailCol(A=Goal)"
-    move = state(top, "MoveMids")
+    away = state(top, "FaceAway")
+    assert (away["kind"], away["joint"], away["bindings"]) == ("joint", "FaceAway", {"X": "T"})
+    # The Head turns its back to the Tail, which stops; the Mids are left as they are.
+    assert names(lib, away["members"]) == ["FaceAwayFrom(X=T)", "done", None]
+    assert lib["instances"][state(top, "FormLine")["instance"]]["name"] == "FormLine(A=Goal)"
+    line = by_name(lib, "FormLine(A=Goal)")
+    move = state(line, "MoveMids")
     assert (move["kind"], move["joint"], move["bindings"]) == ("joint", "MoveMids",
                                                               {"X": "T", "Y": "H"})
-    # Head continues; the Tail runs CreateSpace = MoveAwaySome(CM, H); the Mids run
+    # The Head stops, done; the Tail runs CreateSpace = MoveAwaySome(CM, H); the Mids run
     # MoveBetweenAvoid bound to the joint's (T, H).
-    assert names(lib, move["members"]) == [None, "MoveAwaySome(X=CM, Y=H)",
+    assert names(lib, move["members"]) == ["done", "MoveAwaySome(X=CM, Y=H)",
                                            "MoveBetweenAvoid(X=T, Y=H)"]
-    spread = state(top, "SpreadMids")
+    spread = state(line, "SpreadMids")
     assert names(lib, spread["members"]) == [None, "KeepDistance(X=CM, Y=H)",
                                              "SpreadBetween(X=T, Y=H)"]
+    face = state(line, "FaceGoal")
+    assert face["bindings"] == {"X": "Goal"}
+    assert names(lib, face["members"]) == ["AlignFront(X=Goal)", None, None]
     assert state(top, "Done") == {"name": "Done", "kind": "done"}
 
 
@@ -96,7 +108,11 @@ def test_initht_sends_the_head_to_face_the_goal_and_the_tail_to_the_head(
     assert lib["instances"][tail]["name"] == "GotoAvoid(X=H)"
     assert lib["entries"]["GotoHead"] == tail
     assert mid is None  # continuation
-    assert names(lib, state(align, "TailDone")["members"]) == [None, "done", None]
+    # The Tail circles one way only, counter-clockwise (CircleNegAvoid), round the Head.
+    assert [st["name"] for st in align["states"]] == ["Start", "InitHT", "AlignTailNeg",
+                                                      "Done"]
+    assert names(lib, state(align, "AlignTailNeg")["members"]) == [
+        None, "CircleNegAvoid(X=H)", None]
     assert state(lib["instances"][head], "TurnToward")["targets"] == ["Goal"]
     assert state(lib["instances"][tail], "MoveToward")["targets"] == ["H"]
 
@@ -105,7 +121,7 @@ def test_one_instance_per_binding_shared_wherever_it_is_used(lib: dict[str, Any]
     keys = [(i["behavior"], tuple(sorted(i["bindings"].items()))) for i in lib["instances"]
             if i["behavior"]]
     assert len(keys) == len(set(keys))
-    finish = by_name(lib, "FinishLine")
+    finish = by_name(lib, "FormLine(A=Goal)")
     _, tail, mid = state(finish, "AlignLikeHead")["members"]
     assert tail == mid and lib["instances"][tail]["name"] == "AlignLike(X=H)"
     assert [i["id"] for i in lib["instances"]] == list(range(len(lib["instances"])))
@@ -123,7 +139,7 @@ def test_group_features_carry_the_inner_feature_of_each_group(lib: dict[str, Any
     aligned = feature(by_name(lib, "AlignTailCol(A=Goal)"), "TailAligned(Me, A, T)")
     assert (aligned["aggregator"], aligned["groups"]) == ("Average", [0])
     assert aligned["per_group"]["0"]["targets"] == ["Me", "Goal", "T"]  # A bound to Goal
-    done = feature(by_name(lib, "FinishLine"), "MidsDone")
+    done = feature(by_name(lib, "FormLine(A=Goal)"), "MidsDone")
     assert (done["aggregator"], done["groups"]) == ("Min", [0, 1, 2])
     assert done["per_group"] == {str(g): {"kind": "done"} for g in (0, 1, 2)}
 
@@ -147,15 +163,18 @@ def test_declarations_the_runtime_and_trainer_read_are_all_there(lib: dict[str, 
         {"index": 2, "name": "Mid", "type": "Robot", "type_kind": "agent"}]
     assert lib["aliases"]["CreateSpace"] == {"base": "MoveAwaySome", "params": [],
                                              "bindings": {"X": "CM", "Y": "H"}}
-    assert lib["joints"]["MoveMids"]["members"] == [None, "CreateSpace",
+    assert lib["joints"]["MoveMids"]["members"] == ["Done", "CreateSpace",
                                                     "MoveBetweenAvoid(X, Y)"]
     form = lib["behaviors"]["FormCol"]
-    assert form["feature_types"] == ["flag", "number", "angle"]
-    # The reads lines of column.hitab, state by state; SpreadMids reads every feature.
-    assert form["reads"] == {
-        "Start": ["MidsBetween(T, H)"], "MoveMids": ["MidsBetween(T, H)"],
-        "AlignTailCol": ["Done"], "FinishLine": ["Done"],
-        "AlignTail": ["TailAligned(Me, A, T)"], "AlignTailNeg": ["TailAligned(Me, A, T)"]}
+    assert form["feature_types"] == ["flag", "flag", "number"]
+    # The reads lines of column.hitab, state by state.
+    assert form["reads"] == {"Start": ["MidsBetween(T, H)"], "AlignTailCol": ["Done"],
+                             "FormLine": ["Done"], "FaceAway": ["HeadDone"]}
+    line = lib["behaviors"]["FormLine"]
+    assert line["feature_types"] == ["flag", "flag", "flag", "number", "angle"]
+    assert line["reads"]["SpreadMids"] == ["MidsBetween(T, H)", "TailBehind(T)"]
+    assert line["reads"]["AlignTail"] == line["reads"]["AlignTailNeg"] == ["TailBehind(T)"]
+    assert "Start" not in line["reads"]  # Start has one way out
     assert "reads" not in lib["behaviors"]["GotoAvoid"]
     assert form["transitions"]["Start"] == {"source": "learn"}
     assert "Done" not in form["transitions"]  # Done returns to Start at once
@@ -212,7 +231,7 @@ def test_compile_writes_the_library_and_a_one_line_summary(tmp_path: Path) -> No
     assert result.exit_code == 0, result.stderr
     lines = result.stdout.splitlines()
     assert len(lines) == 1
-    assert lines[0] == (f"{out}: 14 behaviors, 12 instances; targets used: "
+    assert lines[0] == (f"{out}: 16 behaviors, 14 instances; targets used: "
                         "CF, CM, Goal, H, Me, SCF, T")
     assert json.loads(out.read_text(encoding="utf-8"))["entries"]["Column"] == 1
 

@@ -172,11 +172,12 @@ class _Learner:
 
 def _testing_round(program: RuntimeProgram, grace: int, **learners: dict[str, object]
                    ) -> list[Sample]:
-    """The samples of three testing-mode episodes of AlignTailCol whose learner is the
-    trainer's rules `late` ticks late, except the states given an `always` learner."""
-    demo = Demonstrator(program, DemoPlan("AlignTailCol", "Column", {"Mid": 3}, steps=1500,
+    """The samples of three testing-mode episodes of RoughTailAt (LineDrill's Tail: it
+    circles either way round) whose learner is the trainer's rules `late` ticks late, except
+    the states given an `always` learner."""
+    demo = Demonstrator(program, DemoPlan("RoughTailAt", "LineDrill", {"Mid": 3}, steps=1500,
                                           grace=grace))
-    inst = next(i for i in program.instances if i.behavior == "AlignTailCol")
+    inst = next(i for i in program.instances if i.behavior == "RoughTailAt")
     names = [st.name for st in inst.states]
     late = learners.pop("late", 1)
     demo.learned = {name: _Learner(inst, s, late=late, **learners.get(name, {}))
@@ -197,18 +198,18 @@ def test_grace_lets_a_learner_a_tick_late_pass(program: RuntimeProgram) -> None:
     slow = _testing_round(program, grace=2, late=4)
     assert slow and all(s.kind == "switch" for s in slow)
     assert {(s.state, s.next_state) for s in slow} <= {
-        ("Start", "InitHT"), ("InitHT", "AlignTail"), ("InitHT", "AlignTailNeg"),
-        ("AlignTail", "TailDone"), ("AlignTailNeg", "TailDone"), ("TailDone", "Done")}
+        ("Start", "InitHT"), ("InitHT", "Choose"), ("Choose", "AlignTail"),
+        ("Choose", "AlignTailNeg"), ("AlignTail", "Done"), ("AlignTailNeg", "Done")}
 
 
 @pytest.mark.parametrize("grace, wrong", [
     # Leaves AlignTail for AlignTailNeg and comes straight back each tick: it agrees with
     # the trainer every other tick, but has not caught up.
     (2, {"AlignTail": "AlignTailNeg", "AlignTailNeg": "AlignTail"}),
-    # Ends the behavior early (AlignTail -> TailDone -> Done at once): gone before any grace
-    # ran out (its parent moves on), so it is corrected when it finishes, with the features
-    # of the tick it went wrong.
-    (50, {"AlignTail": "TailDone", "AlignTailNeg": "TailDone"}),
+    # Ends the behavior early (AlignTail -> Done at once): gone before any grace ran out (its
+    # parent moves on), so it is corrected when it finishes, with the features of the tick
+    # it went wrong.
+    (50, {"AlignTail": "Done", "AlignTailNeg": "Done"}),
 ], ids=["flickers", "finishes"])
 def test_grace_still_corrects(program: RuntimeProgram, grace: int,
                               wrong: dict[str, str]) -> None:
@@ -224,27 +225,28 @@ def test_a_correction_hands_the_agent_the_trainers_state(program: RuntimeProgram
     from hitabc.runtime.learn import fit_slot
     from hitabc.runtime.transitions import transition_function
 
-    demo = Demonstrator(program, DemoPlan("AlignTailCol", "Column", {"Mid": 3}, episodes=1,
+    demo = Demonstrator(program, DemoPlan("RoughTailAt", "LineDrill", {"Mid": 3}, episodes=1,
                                           steps=1500))
     states = demo.base["states"]
     types = demo.base["feature_types"]
 
     def learned(label: str, X: list[list[float]], targets: list[str]) -> object:
         slot = fit_slot(np.asarray(X), targets, states, types)
-        return transition_function(slot, f"AlignTailCol.{label}")
+        return transition_function(slot, f"RoughTailAt.{label}")
 
-    # Features: TailProximal(H), TailAligned(Me, A, T). A learner that starts circling when
-    # the Tail is near, as the trainer does, but always counter-clockwise: it never picks
-    # AlignTail itself.
+    # Features: TailProximal(H), TailAligned(Me, A, T). A learner that stops the Tail when
+    # it is near, as the trainer does, but then always circles counter-clockwise: it never
+    # picks AlignTail itself.
     demo.learned = {"Start": learned("Start", [[0.0, 0.0]], ["InitHT"]),
                     "InitHT": learned("InitHT", [[2.6, 0.0], [2.4, 0.0]],
-                                      ["InitHT", "AlignTailNeg"])}
+                                      ["InitHT", "Choose"]),
+                    "Choose": learned("Choose", [[0.0, 0.0]], ["AlignTailNeg"])}
     for seed in range(6):
         demo._episode(seed, seed)
-    corrections = [s for s in demo.samples if s.state == "InitHT"]
+    corrections = [s for s in demo.samples if s.state == "Choose"]
     assert any(s.next_state == "AlignTail" for s in corrections)
     # ... and the Tail then circled clockwise: AlignTail's own switches were demonstrated.
-    assert any(s.state == "AlignTail" and s.next_state == "TailDone" for s in demo.samples)
+    assert any(s.state == "AlignTail" and s.next_state == "Done" for s in demo.samples)
 
 
 def test_coverage_episodes_record_each_missing_rule_once(program: RuntimeProgram) -> None:
@@ -284,8 +286,8 @@ def test_a_correction_is_not_recorded_twice(program: RuntimeProgram) -> None:
     """Corrected back into AlignTail, the Tail takes a tick to start circling, and the
     learner's same mistake at the same features is corrected again: only once recorded."""
     samples = _testing_round(program, grace=0, late=0,
-                             AlignTail={"always": "TailDone"},
-                             AlignTailNeg={"always": "TailDone"})
+                             AlignTail={"always": "Done"},
+                             AlignTailNeg={"always": "Done"})
     keys = [(s.state, s.next_state, tuple(round(v, 6) for v in s.features)) for s in samples]
     assert samples and len(keys) == len(set(keys))
 
@@ -322,7 +324,7 @@ def test_skip_known_learner_stays_in_a_state_it_has_no_samples_of(
     inst = next(i for i in program.instances if i.behavior == "AlignTailCol")
     s = [st.name for st in inst.states].index("InitHT")
     assert demo.predict(inst, s, np.array([1.0, 90.0])) == s
-    demo.samples.append(Sample(0, 5, 0, "InitHT", "AlignTail", "switch", [1.0, -90.0]))
+    demo.samples.append(Sample(0, 5, 0, "InitHT", "AlignTailNeg", "switch", [1.0, -90.0]))
     demo.models.clear()  # what recording a sample does for its state
-    t = [st.name for st in inst.states].index("AlignTail")
+    t = [st.name for st in inst.states].index("AlignTailNeg")
     assert demo.predict(inst, s, np.array([9.0, 90.0])) == t  # one sample: it switches

@@ -200,7 +200,15 @@ def test_the_engines_agree_through_a_whole_crowded_formation() -> None:
     program = program_of(TRAINER / "column.hitab")
     used = _agree(program, "Column", {"Mid": 8}, 9, 700, area=16.0)
     assert {"Lane", "Stay", "MoveToLine", "Centre", "Retreat", "Farther", "Closer",
-            "Orbit"} <= used, used
+            "OrbitNeg"} <= used, used
+
+
+@pytest.mark.parametrize("seed, orbit", [(0, "OrbitNeg"), (1, "Orbit")])
+def test_the_engines_agree_while_the_tail_realigns(seed: int, orbit: str) -> None:
+    """LineDrill leaves the Tail off straight behind the Head, on one side or the other, and
+    FormLine circles it back: both ways round are compared."""
+    program = program_of(TRAINER / "line.hitab")
+    assert orbit in _agree(program, "LineDrill", {"Mid": 3}, seed, 600)
 
 
 def _agree(program: RuntimeProgram, entry: str, counts: dict[str, int], seed: int, ticks: int,

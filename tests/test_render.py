@@ -110,11 +110,15 @@ def edges(dot: str) -> list[tuple[str, str, str]]:
 def test_formcol_is_drawn_as_in_figure_6() -> None:
     got = nodes(render_behavior(library(), "FormCol"))
     assert got["AlignTailCol"] == ("ellipse", "AlignTailCol (Goal)")
-    assert got["MoveMids"] == ("hexagon", "MoveMids (T, H)")
-    assert got["SpreadMids"] == ("hexagon", "SpreadMids (T, H)")
-    assert got["FinishLine"] == ("ellipse", "FinishLine")
+    assert got["FaceAway"] == ("hexagon", "FaceAway (T)")
+    assert got["FormLine"] == ("ellipse", "FormLine (Goal)")
     assert got["Done"] == ("hexagon", "Done")
     assert got["Start"][0] == "circle"
+    line = nodes(render_behavior(library(), "FormLine"))
+    assert line["MoveMids"] == ("hexagon", "MoveMids (T, H)")
+    assert line["SpreadMids"] == ("hexagon", "SpreadMids (T, H)")
+    assert line["FinishLine"] == ("ellipse", "FinishLine")
+    assert line["FaceGoal"] == ("hexagon", "FaceGoal (Goal)")
 
 
 def test_untrained_states_have_no_edges_only_dashed_outlines_and_a_note() -> None:
@@ -217,7 +221,8 @@ def test_the_hierarchy_names_joint_members_per_group_and_the_controller_groups()
     assert got["i:FormCol(A=Goal)"] == ("ellipse", "FormCol (Goal)")
     assert got["g:Line.1"] == ("box", "group 1 Tail: Robot")
     joint_edges = {(d, a) for s, d, a in edges(dot) if s == "j:MoveMids(T, H)"}
-    assert joint_edges == {("i:MoveAwaySome(X=CM, Y=H)", 'label="Tail: CreateSpace"'),
+    assert joint_edges == {("done", 'label="Head"'),
+                           ("i:MoveAwaySome(X=CM, Y=H)", 'label="Tail: CreateSpace"'),
                            ("i:MoveBetweenAvoid(X=T, Y=H)", 'label="Mid"')}
     assert ("c:Line", "i:FormCol(A=Goal)", 'label="runs", style="dashed"') in edges(dot)
 
@@ -226,7 +231,7 @@ def test_the_tree_lists_joint_members_per_group_with_aliases() -> None:
     text = render_tree(library())
     assert text.startswith("Column = FormCol(A=Goal)\n")
     assert "── joint MoveMids(T, H)\n" in text
-    for line in ("Head: _", "Tail: CreateSpace = MoveAwaySome(X=CM, Y=H)",
+    for line in ("Head: Done", "Tail: CreateSpace = MoveAwaySome(X=CM, Y=H)",
                  "Mid: MoveBetweenAvoid(X=T, Y=H)", "Tail: GotoHead = GotoAvoid(X=H)",
                  "Mid: AlignLike(X=H) (see above)"):
         assert line in text
@@ -296,7 +301,7 @@ def test_render_draws_images_with_graphviz(fmt: str, magic: bytes, tmp_path: Pat
     assert result.exit_code == 0, result.stderr
     assert out.read_bytes().startswith(magic)
     if fmt == "svg":
-        assert "MoveMids (T, H)" in out.read_text(encoding="utf-8")
+        assert "FaceAway (T)" in out.read_text(encoding="utf-8")
 
 
 @pytest.mark.skipif(not HAVE_DOT, reason="Graphviz 'dot' is not installed")
@@ -364,8 +369,9 @@ def test_tree_of_a_library_with_several_tops_prints_each(tmp_path: Path) -> None
                     "EchelonRight = FormEchR(A=Goal)", "Row = FormRow(A=Goal)"]
 
 
-def test_the_documented_png_is_committed_and_is_a_png() -> None:
-    png = ROOT / "docs" / "FormCol.png"
+@pytest.mark.parametrize("name", ["FormCol", "FormLine"])
+def test_the_documented_png_is_committed_and_is_a_png(name: str) -> None:
+    png = ROOT / "docs" / f"{name}.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

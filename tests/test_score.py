@@ -53,7 +53,8 @@ def test_trained_library_reproduces_heldout_demonstrations(trained: Path) -> Non
     assert result.switches_right / result.switches >= 0.95
     # Every learned behavior of the four formations is scored, each by a trained function.
     behaviors = result.by_behavior()
-    assert {"SpreadBetween", "FormCol", "FormRow", "FormEchL", "FormEchR", "LineAssoc",
+    assert {"SpreadBetween", "FormCol", "FormRow", "FormEchL", "FormEchR", "FormLine",
+            "FaceAwayFrom", "LineAssoc",
             "GotoAvoid", "AlignFront"} <= set(behaviors)
     assert {s.source for s in result.states} == {"trained"}
 

@@ -311,7 +311,7 @@ def test_train_command_from_a_spec(tmp_path: Path, demos: Path) -> None:
     result = run_cli("train", str(COLUMN), "--demos", str(demos), "-o", str(out))
     assert result.exit_code == 0, result.stderr
     assert "GotoAvoid: " in result.stdout and "AlignFront: " in result.stdout
-    assert "warning: no samples for 12 behavior(s)" in result.stderr
+    assert "warning: no samples for 14 behavior(s)" in result.stderr
     assert load_library(out)["kind"] == "trained"
     result = run_cli("explain", str(out), "--behavior", "GotoAvoid")
     assert result.exit_code == 0 and "if DistanceTo(X) <= " in result.stdout
@@ -429,38 +429,39 @@ def test_explain_command(tmp_path: Path, library: dict[str, Any]) -> None:
 # -- reads: a state learned from some of the features ----------------------------------------
 def test_a_state_with_reads_learns_from_those_features_only(tmp_path: Path,
                                                             library: dict[str, Any]) -> None:
-    """FormCol's MoveMids reads MidsBetween alone (column.hitab): samples in which another
-    feature (TailAligned) happens to separate the switches as well as MidsBetween does still
-    train a tree on MidsBetween, which then decides alone wherever TailAligned is."""
-    b = library["behaviors"]["FormCol"]
+    """FormLine's MoveMids reads MidsBetween alone (line.hitab): samples in which another
+    feature (TailBehind) happens to separate the switches as well as MidsBetween does still
+    train a tree on MidsBetween, which then decides alone wherever TailBehind is."""
+    b = library["behaviors"]["FormLine"]
     assert b["reads"]["MoveMids"] == ["MidsBetween(T, H)"]
-    assert b["features"] == ["Done", "MidsBetween(T, H)", "TailAligned(Me, A, T)"]
-    # (Done, MidsBetween, TailAligned): the Tail happened to be at 170 while the Mids were
-    # far, and at 179 when they came near.
-    rows = [Sample("FormCol", 0, i, "0", "MoveMids", nxt, kind, (0.0, mids, angle))
+    assert b["features"] == ["Done", "HeadDone", "MidsDone", "MidsBetween(T, H)",
+                             "TailBehind(T)"]
+    # (Done, HeadDone, MidsDone, MidsBetween, TailBehind): the Tail happened to be at 170
+    # while the Mids were far, and at 179 when they came near.
+    rows = [Sample("FormLine", 0, i, "0", "MoveMids", nxt, kind, (0.0, 1.0, 0.0, mids, angle))
             for i, (mids, angle, nxt, kind) in enumerate([
                 (9.0, 170.0, "MoveMids", CONTINUE), (2.7, 170.0, "MoveMids", CONTINUE),
                 (2.3, 179.0, "SpreadMids", SWITCH), (0.9, 179.0, "SpreadMids", SWITCH)])]
-    write_demo_csv(tmp_path / "FormCol.csv", library, "FormCol", rows)
+    write_demo_csv(tmp_path / "FormLine.csv", library, "FormLine", rows)
     for seed in range(4):  # whichever tie the tree breaks
-        slot = train_library(library, [tmp_path], seed=seed)["behaviors"]["FormCol"][
+        slot = train_library(library, [tmp_path], seed=seed)["behaviors"]["FormLine"][
             "transitions"]["MoveMids"]
-        assert slot["inputs"] == [{"feature": 1, "transform": "identity"}]
+        assert slot["inputs"] == [{"feature": 3, "transform": "identity"}]
         predict = predictor_from_slot(slot)
-        got = predict(np.array([[0.0, 2.0, 170.0], [1.0, 5.0, 179.0]]))
+        got = predict(np.array([[0.0, 1.0, 0.0, 2.0, 170.0], [1.0, 0.0, 1.0, 5.0, 179.0]]))
         assert [slot["classes"][g] for g in got] == ["SpreadMids", "MoveMids"]
     # A state without a reads line still reads every feature.
-    assert "SpreadMids" not in b["reads"]
+    assert "Start" not in b["reads"]
 
 
 def test_a_library_whose_reads_name_no_feature_is_refused(library: dict[str, Any]) -> None:
     from hitabc.errors import LibraryError
 
     doc = json.loads(dumps(library))
-    doc["behaviors"]["FormCol"]["reads"]["MoveMids"] = ["GapRange(CF)"]
+    doc["behaviors"]["FormLine"]["reads"]["MoveMids"] = ["GapRange(CF)"]
     with pytest.raises(LibraryError, match="reads must map its states to lists of its "
                                            "features"):
         parse_library(json.dumps(doc))
-    doc["behaviors"]["FormCol"]["reads"] = {"Done": ["Done"]}
+    doc["behaviors"]["FormLine"]["reads"] = {"Done": ["Done"]}
     with pytest.raises(LibraryError, match="reads must map"):
         parse_library(json.dumps(doc))

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerate the shipped demonstrations (specs/formations/demos/) with the scripted trainer,
 # bottom-up as the paper trains: GotoAvoid, AlignFront and FaceAwayFrom on their own (one
-# agent going home), the other individual behaviors inside the column formation or a drill,
+# agent going home), the other individual behaviors inside the column formation or a drill
+# (SpreadBetween in LineDrill, where the Tail is realigned while the Mids spread),
 # each formation's controller behaviors in that formation. Mid=3 throughout, as in the paper.
 # Each session: training episodes, each switch with the tick before it (--before), then
 # coverage episodes that show only the trainer's rules not shown yet (--cover), then testing
@@ -33,7 +34,7 @@ for b in MoveAwaySome KeepDistance AlignLike; do
 done
 # The Tail circles both ways only when it realigns, which LineDrill shows.
 jobs+=("CircleAvoid LineDrill Mid=3 -" "CircleNegAvoid LineDrill Mid=3 -")
-jobs+=("SpreadBetween Column Mid=3 few")
+jobs+=("SpreadBetween LineDrill Mid=3 few")
 # The Tail's alignment hinges on a narrow angle window read through two features: its
 # trainer keeps correcting for up to LONG_ROUNDS rounds (default twice ROUNDS).
 jobs+=("AlignTailCol Column Mid=3 long,few,lean,grace" "FormCol Column Mid=3 few,lean,grace"

@@ -196,7 +196,7 @@ class _DemoEngine(Engine):
                 self._show(agent, last[1], inst, s, s, "continuation", last[0],
                            at=len(self.demo.samples) - 1 if shown else None)
             # A continuation sample only for a state meant to continue: one the trainer's
-            # rules would keep at these features (TailDone, say, is left at once).
+            # rules would keep at these features (RoughTailAt's Choose, say, is left at once).
             if t != inst.done_index and self._choose(
                     inst.transitions[t], inst.label_index[t], X[row:row + 1], t)[0] == t:
                 self._show(agent, X[row], inst, t, t, "continuation")

@@ -28,8 +28,11 @@ def export(rev: str, into: Path) -> Path:
     """The package tree of commit `rev` under `into`: hitabc with runtime and grammars
     inside it, as the installed package lays them out."""
     into.mkdir(parents=True)
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "hitabc", "runtime",
-                              "grammars"], check=True, capture_output=True).stdout
+    archive = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", rev, "hitabc", "runtime", "grammars"],
+        check=True,
+        capture_output=True,
+    ).stdout
     subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
     (into / "runtime").rename(into / "hitabc" / "runtime")
     (into / "grammars").rename(into / "hitabc" / "grammars")
@@ -39,8 +42,14 @@ def export(rev: str, into: Path) -> Path:
 def one_run(tree: Path, entry: str) -> float:
     case = dict(entry=entry, agents=10_000, teams=1, ticks=60, warmup=3, reference=False)
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    out = subprocess.run([sys.executable, str(RUNTIME), "--one", json.dumps(case)], env=env,
-                         capture_output=True, text=True, check=True, cwd=tempfile.gettempdir())
+    out = subprocess.run(
+        [sys.executable, str(RUNTIME), "--one", json.dumps(case)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=tempfile.gettempdir(),
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])["agent_steps_per_s"]
 
 
@@ -55,15 +64,17 @@ def main() -> None:
         for entry in ("BenchMove", "BenchSpread"):
             rates: dict[str, list[float]] = {"A": [], "B": []}
             for r in range(args.repeats):
-                for side in ("AB" if r % 2 == 0 else "BA"):
+                for side in "AB" if r % 2 == 0 else "BA":
                     rates[side].append(one_run(trees[side], entry))
-            paired = statistics.median(b / a for a, b in zip(rates["A"], rates["B"],
-                                                              strict=True))
+            paired = statistics.median(b / a for a, b in zip(rates["A"], rates["B"], strict=True))
             print(f"{entry}: A={args.base} " + " ".join(f"{x:,.0f}" for x in rates["A"]))
             print(f"{entry}: B={args.new} " + " ".join(f"{x:,.0f}" for x in rates["B"]))
-            print(f"{entry}: median A {statistics.median(rates['A']):,.0f}, "
-                  f"median B {statistics.median(rates['B']):,.0f}, median B/A {paired:.3f}, "
-                  f"best B/best A {max(rates['B']) / max(rates['A']):.3f}", flush=True)
+            print(
+                f"{entry}: median A {statistics.median(rates['A']):,.0f}, "
+                f"median B {statistics.median(rates['B']):,.0f}, median B/A {paired:.3f}, "
+                f"best B/best A {max(rates['B']) / max(rates['A']):.3f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -24,9 +24,9 @@ from pathlib import Path
 
 from lark import Lark
 
-from hitabc.check import check
-from hitabc.compile import compile_program
+from hitabc.compiler import compile_program
 from hitabc.model import load_program, validate
+from hitabc.model.check import check
 from hitabc.syntax import grammar_text
 from hitabc.syntax.parser import _Builder
 
@@ -135,7 +135,7 @@ def synthetic_spec(lines: int) -> str:
 
 def phases(path: str) -> tuple[float, float, float]:
     """Seconds spent reading+parsing, validating and compiling, one run (with the garbage
-    collector paused for the first two, as hitabc.check.check does)."""
+    collector paused for the first two, as hitabc.model.check.check does)."""
     gc.disable()
     try:
         t0 = time.perf_counter()
@@ -158,6 +158,7 @@ def end_to_end(path: str) -> dict:
 
 def two_phase(parser: Lark) -> Callable[[str], object]:
     """The naive way: a full parse tree first, then the AST built from it in a second pass."""
+
     def run(text: str) -> object:
         return _Builder("<bench>").transform(parser.parse(text))
 
@@ -168,8 +169,9 @@ def baseline_parser(kind: str) -> Lark:
     return Lark(grammar_text(), parser=kind, propagate_positions=True, maybe_placeholders=True)
 
 
-def timed(fn: Callable[[], object], repeat: int, clock: Callable[[], float] = time.perf_counter
-          ) -> list[float]:
+def timed(
+    fn: Callable[[], object], repeat: int, clock: Callable[[], float] = time.perf_counter
+) -> list[float]:
     out = []
     for _ in range(repeat):
         t0 = clock()
@@ -197,26 +199,37 @@ def main(argv: list[str] | None = None) -> int:
         library = end_to_end(path)
         split = min((phases(path) for _ in range(args.repeat)), key=sum)
     best, median = min(times), statistics.median(times)
-    print(f"spec: {n_lines} lines, {len(text) / 1024:.0f} KiB, {len(library['behaviors'])} "
-          f"HFAs, {len(library['aliases'])} aliases, {len(library['joints'])} joints, "
-          f"{len(library['instances'])} instances")
-    print(f"parse+validate+compile (from file): best {best:.3f} s, median {median:.3f} s "
-          f"of {args.repeat}; {n_lines / best:,.0f} lines/s")
-    print(f"  CPU time of the process: best {min(cpu):.3f} s, median "
-          f"{statistics.median(cpu):.3f} s")
-    print(f"  phases (fastest of {args.repeat} runs): read+parse {split[0]:.3f} s, validate {split[1]:.3f} s, "
-          f"compile {split[2]:.3f} s")
+    print(
+        f"spec: {n_lines} lines, {len(text) / 1024:.0f} KiB, {len(library['behaviors'])} "
+        f"HFAs, {len(library['aliases'])} aliases, {len(library['joints'])} joints, "
+        f"{len(library['instances'])} instances"
+    )
+    print(
+        f"parse+validate+compile (from file): best {best:.3f} s, median {median:.3f} s "
+        f"of {args.repeat}; {n_lines / best:,.0f} lines/s"
+    )
+    print(
+        f"  CPU time of the process: best {min(cpu):.3f} s, median {statistics.median(cpu):.3f} s"
+    )
+    print(
+        f"  phases (fastest of {args.repeat} runs): read+parse {split[0]:.3f} s, validate {split[1]:.3f} s, "
+        f"compile {split[2]:.3f} s"
+    )
 
     lalr = two_phase(baseline_parser("lalr"))
     naive = timed(lambda: lalr(text), args.repeat)
-    print(f"baseline LALR parse-then-transform (parse only): best {min(naive):.3f} s, median "
-          f"{statistics.median(naive):.3f} s; our whole pipeline takes "
-          f"{best / min(naive):.2f}x its parse alone")
+    print(
+        f"baseline LALR parse-then-transform (parse only): best {min(naive):.3f} s, median "
+        f"{statistics.median(naive):.3f} s; our whole pipeline takes "
+        f"{best / min(naive):.2f}x its parse alone"
+    )
     if not args.no_earley:
         earley = two_phase(baseline_parser("earley"))
         slow = timed(lambda: earley(text), 1)[0]
-        print(f"baseline Earley parse-then-transform (parse only, 1 run): {slow:.3f} s; "
-              f"{slow / best:.1f}x our whole pipeline")
+        print(
+            f"baseline Earley parse-then-transform (parse only, 1 run): {slow:.3f} s; "
+            f"{slow / best:.1f}x our whole pipeline"
+        )
     print(f"compile_10k_lines_s={best:.3f}")
     return 0
 

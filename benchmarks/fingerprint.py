@@ -29,8 +29,12 @@ FORMATION_DEMOS = ROOT / "specs" / "formations" / "demos"
 
 
 def _hitabc(*args: str) -> None:
-    subprocess.run([sys.executable, "-c", "from hitabc.cli import main; main()", *args],
-                   check=True, capture_output=True, text=True)
+    subprocess.run(
+        [sys.executable, "-c", "from hitabc.cli import main; main()", *args],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
 
 
 def trained_formations(workdir: Path) -> Path:
@@ -51,37 +55,57 @@ def digest(case: dict) -> str:
     from hitabc.runtime.scenario import build_scenario
 
     if case["kind"] == "bench":
-        from hitabc.check import load_valid
-        from hitabc.compile import compile_program
+        from hitabc.compiler import compile_program
+        from hitabc.model.check import load_valid
 
         program = RuntimeProgram(compile_program(load_valid([str(BENCH_SPEC)]).program))
         agents = case["agents"]
-        scenario = build_scenario(program, case["entry"], {"Mid": agents - 2},
-                                  np.random.default_rng(case["seed"]), spacing=16.0)
+        scenario = build_scenario(
+            program,
+            case["entry"],
+            {"Mid": agents - 2},
+            np.random.default_rng(case["seed"]),
+            spacing=16.0,
+        )
     else:
         program = RuntimeProgram(json.loads(Path(case["library"]).read_text()))
-        scenario = build_scenario(program, case["entry"], {"Mid": case["mids"]},
-                                  np.random.default_rng(case["seed"]))
+        scenario = build_scenario(
+            program, case["entry"], {"Mid": case["mids"]}, np.random.default_rng(case["seed"])
+        )
     engine = Engine(program, scenario)
     world = scenario.world
     h = hashlib.sha256()
     for _ in range(case["ticks"]):
         engine.step()
-        for a in (world.pos, world.heading, engine.agents.inst, engine.agents.state,
-                  engine.agents.done, engine.agents.depth, engine.ctls.inst,
-                  engine.ctls.state, engine.ctls.done, engine.ctls.depth):
+        for a in (
+            world.pos,
+            world.heading,
+            engine.agents.inst,
+            engine.agents.state,
+            engine.agents.done,
+            engine.agents.depth,
+            engine.ctls.inst,
+            engine.ctls.state,
+            engine.ctls.done,
+            engine.ctls.depth,
+        ):
             h.update(np.ascontiguousarray(a).tobytes())
     return h.hexdigest()
 
 
 def cases(quick: bool, library: Path | None) -> list[dict]:
-    out = [dict(kind="bench", entry=e, agents=n, seed=0, ticks=200)
-           for e in ("BenchMove", "BenchSpread") for n in (1000, 10_000)]
+    out = [
+        dict(kind="bench", entry=e, agents=n, seed=0, ticks=200)
+        for e in ("BenchMove", "BenchSpread")
+        for n in (1000, 10_000)
+    ]
     if not quick:
-        out += [dict(kind="formation", entry=e, mids=m, seed=s, ticks=2000,
-                     library=str(library))
-                for e in ("Column", "Row", "EchelonLeft", "EchelonRight")
-                for m in (3, 20, 100) for s in range(3)]
+        out += [
+            dict(kind="formation", entry=e, mids=m, seed=s, ticks=2000, library=str(library))
+            for e in ("Column", "Row", "EchelonLeft", "EchelonRight")
+            for m in (3, 20, 100)
+            for s in range(3)
+        ]
     return out
 
 

@@ -1,7 +1,7 @@
 """The simulation runtime: the vectorised 2D world, context targets and primitives, with a
 per-agent reference implementation of the same as the test oracle."""
 
-from .primitives import (
+from hitabc.runtime.primitives import (
     ACTIONS,
     FEATURES,
     catalog_with_user_primitives,
@@ -12,8 +12,8 @@ from .primitives import (
     unimplemented,
     unregister,
 )
-from .targets import Resolved, TargetResolver, target_key
-from .world import World, WorldParams, wrap_angle
+from hitabc.runtime.targets import Resolved, TargetResolver, target_key
+from hitabc.runtime.world import World, WorldParams, wrap_angle
 
 __all__ = [
     "ACTIONS",

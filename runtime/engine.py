@@ -9,13 +9,12 @@ from typing import Any
 
 import numpy as np
 
-from hitabc.errors import LibraryError
-
-from .primitives import ACTIONS, BUILTIN_NAMES, FEATURES
-from .program import ATOMIC, BEHAVIOR, JOINT, Instance, RuntimeProgram
-from .scenario import Scenario
-from .targets import Resolved, TargetResolver
-from .world import PREPARE_MIN, World
+from hitabc.core.errors import LibraryError
+from hitabc.runtime.primitives import ACTIONS, BUILTIN_NAMES, FEATURES
+from hitabc.runtime.program import ATOMIC, BEHAVIOR, JOINT, Instance, RuntimeProgram
+from hitabc.runtime.scenario import Scenario
+from hitabc.runtime.targets import Resolved, TargetResolver
+from hitabc.runtime.world import PREPARE_MIN, World
 
 
 class Stacks:
@@ -72,20 +71,25 @@ class Engine:
         self.ctl_group = np.asarray(h.ctl_group, dtype=np.int64)
         self.agents = Stacks(self.world.n, program.depth)
         self.ctls = Stacks(h.n, program.depth)
-        self.resolver = TargetResolver(self.world, [program.targets[t]
-                                                    for t in program.targets_used])
+        self.resolver = TargetResolver(
+            self.world, [program.targets[t] for t in program.targets_used]
+        )
         self._target_exprs = program.targets
         self.tick = 0
-        n_groups = 1 + max([int(self.world.group.max(initial=-1))]
-                           + [int(self.ctl_group.max(initial=-1))])
+        n_groups = 1 + max(
+            [int(self.world.group.max(initial=-1))] + [int(self.ctl_group.max(initial=-1))]
+        )
         has_ctl = self.world.controller >= 0
-        self.agent_members = [np.flatnonzero(has_ctl & (self.world.group == g))
-                              for g in range(n_groups)]
-        self.ctl_members = [np.flatnonzero((self.ctl_parent >= 0) & (self.ctl_group == g))
-                            for g in range(n_groups)]
+        self.agent_members = [
+            np.flatnonzero(has_ctl & (self.world.group == g)) for g in range(n_groups)
+        ]
+        self.ctl_members = [
+            np.flatnonzero((self.ctl_parent >= 0) & (self.ctl_group == g)) for g in range(n_groups)
+        ]
         levels = controller_levels(scenario)
-        self.ctl_by_level = [np.flatnonzero(levels == lv) for lv in range(int(levels.max(
-            initial=-1)) + 1)]
+        self.ctl_by_level = [
+            np.flatnonzero(levels == lv) for lv in range(int(levels.max(initial=-1)) + 1)
+        ]
         #: Features already evaluated this transit, per state: (the group's nodes, rows).
         self._ready: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._ready_for: tuple[Any, ...] | None = None
@@ -115,16 +119,15 @@ class Engine:
         inst = self.program.instances[iid]
         stacks.state[nodes, level] = s
         stacks.depth[nodes] = level + 1
-        stacks.done[nodes, level + 1:] = False
-        stacks.inst[nodes, level + 1:] = -1
+        stacks.done[nodes, level + 1 :] = False
+        stacks.inst[nodes, level + 1 :] = -1
         stacks.entered[nodes] = True
         st = inst.states[s]
         if st.kind == BEHAVIOR:
             if level + 1 >= stacks.levels:
                 raise LibraryError(f"behavior hierarchy deeper than {stacks.levels} levels")
             stacks.inst[nodes, level + 1] = st.child
-            self._enter(stacks, nodes, level + 1, st.child,
-                        self.program.instances[st.child].start)
+            self._enter(stacks, nodes, level + 1, st.child, self.program.instances[st.child].start)
         elif st.kind == JOINT:
             self._direct(nodes, st.members)
 
@@ -179,8 +182,9 @@ class Engine:
         for _ in range(steps):
             self.step()
 
-    def _commands(self, keys: np.ndarray, nodes: np.ndarray | None = None,
-                  guess: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _commands(
+        self, keys: np.ndarray, nodes: np.ndarray | None = None, guess: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(speed, turn, unknown): the motion command of every agent (or of `nodes`; 0 for
         the others) from its leaf state, `keys` as _leaf_keys gives them. A guess (before
         the transitions) runs only the built-in actions that change nothing in the world
@@ -195,8 +199,11 @@ class Engine:
             st = inst.states[key % self._state_stride]
             if st.kind != ATOMIC:
                 continue
-            if guess and (st.primitive not in BUILTIN_NAMES or st.primitive in WRITERS
-                          or np.any(a.entered[idx])):
+            if guess and (
+                st.primitive not in BUILTIN_NAMES
+                or st.primitive in WRITERS
+                or np.any(a.entered[idx])
+            ):
                 unknown[idx] = True
                 continue
             targets = [self.resolve(t, idx) for t in st.targets]
@@ -227,14 +234,21 @@ class Engine:
             keys = stacks.inst[idx, level] * stride + stacks.state[idx, level]
             # One sort for all groups; the consecutive groups of one instance go together.
             for iid, run in itertools.groupby(group_by(keys, idx), self._instance_of_group):
-                self._transit_instance(stacks, [(key % stride, sub) for key, sub in run],
-                                       level, iid, is_agent)
+                self._transit_instance(
+                    stacks, [(key % stride, sub) for key, sub in run], level, iid, is_agent
+                )
 
     def _instance_of_group(self, group: tuple[int, np.ndarray]) -> int:
         return group[0] // self._state_stride
 
-    def _transit_instance(self, stacks: Stacks, groups: list[tuple[int, np.ndarray]],
-                          level: int, iid: int, is_agent: bool) -> None:
+    def _transit_instance(
+        self,
+        stacks: Stacks,
+        groups: list[tuple[int, np.ndarray]],
+        level: int,
+        iid: int,
+        is_agent: bool,
+    ) -> None:
         """Transit the nodes running instance iid at `level`, given as (state, nodes) groups
         in ascending state order, one group at a time. Every state of an instance reads the
         same features, which are elementwise per node and read nothing an earlier group's
@@ -245,11 +259,12 @@ class Engine:
         inst = self.program.instances[iid]
         with_fn = [(s, sub) for s, sub in groups if inst.transitions[s] is not None]
         if len(with_fn) > 1:
-            X = self.features(stacks, inst, level, np.concatenate([g for _, g in with_fn]),
-                              is_agent)
+            X = self.features(
+                stacks, inst, level, np.concatenate([g for _, g in with_fn]), is_agent
+            )
             start = 0
             for s, sub in with_fn:
-                self._ready[s] = (sub, X[start:start + len(sub)])
+                self._ready[s] = (sub, X[start : start + len(sub)])
                 start += len(sub)
             self._ready_for = (stacks, level, iid, is_agent)
         try:
@@ -259,8 +274,9 @@ class Engine:
             self._ready.clear()
             self._ready_for = None
 
-    def _transit_group(self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int,
-                       is_agent: bool) -> None:
+    def _transit_group(
+        self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int, is_agent: bool
+    ) -> None:
         inst = self.program.instances[iid]
         fn = inst.transitions[s]
         if fn is None:
@@ -270,8 +286,9 @@ class Engine:
         mapping = np.asarray(inst.label_index[s] + [-1], dtype=np.int64)
         self.apply_next(stacks, idx, level, iid, s, mapping[np.where(choice >= 0, choice, -1)])
 
-    def apply_next(self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int,
-                   nxt: np.ndarray) -> None:
+    def apply_next(
+        self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int, nxt: np.ndarray
+    ) -> None:
         """Nodes idx in state s move to nxt (a state index per node; negative or s: stay).
         Done sets the level's flag and re-enters the start state at once."""
         inst = self.program.instances[iid]
@@ -284,11 +301,15 @@ class Engine:
             self._enter(stacks, sub, level, iid, t)
 
     # -- features -------------------------------------------------------------------------
-    def features(self, stacks: Stacks, inst: Instance, level: int, idx: np.ndarray,
-                 is_agent: bool) -> np.ndarray:
+    def features(
+        self, stacks: Stacks, inst: Instance, level: int, idx: np.ndarray, is_agent: bool
+    ) -> np.ndarray:
         ready = self._ready.get(int(stacks.state[idx[0], level])) if self._ready else None
-        if (ready is not None and ready[0] is idx
-                and self._ready_for == (stacks, level, inst.id, is_agent)):
+        if (
+            ready is not None
+            and ready[0] is idx
+            and self._ready_for == (stacks, level, inst.id, is_agent)
+        ):
             return ready[1]  # evaluated with the instance's other groups (_transit_instance)
         X = np.zeros((len(idx), len(inst.features)))
         # Features of one instance often name the same targets (MoveBetweenAvoid resolves
@@ -304,8 +325,9 @@ class Engine:
                 X[:, j] = self.group_feature(f, idx)
         return X
 
-    def agent_feature(self, f: dict[str, Any], idx: np.ndarray,
-                      shared: dict[str, Resolved] | None = None) -> np.ndarray:
+    def agent_feature(
+        self, f: dict[str, Any], idx: np.ndarray, shared: dict[str, Resolved] | None = None
+    ) -> np.ndarray:
         """Feature f of the agents idx. `shared` holds targets already resolved for the
         same agents; it is used and filled only for the built-in features, which read
         their targets and never write them (a user's feature gets targets of its own)."""
@@ -390,8 +412,12 @@ def aggregate(agg: str, values: np.ndarray, owners: np.ndarray, n: int) -> np.nd
         if agg == "Average":
             return mean
         dev = values - mean[owners]
-        var = np.divide(np.bincount(owners, weights=dev * dev, minlength=n), count,
-                        out=np.zeros(n), where=count > 0)
+        var = np.divide(
+            np.bincount(owners, weights=dev * dev, minlength=n),
+            count,
+            out=np.zeros(n),
+            where=count > 0,
+        )
         return np.divide(np.sqrt(var), np.abs(mean), out=np.zeros(n), where=mean != 0.0)
     hi = np.full(n, -np.inf)
     lo = np.full(n, np.inf)

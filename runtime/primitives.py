@@ -8,11 +8,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from hitabc.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind, PrimitiveSpec
-from hitabc.errors import HitabError, RunError
-
-from .targets import Resolved
-from .world import CONTACT, World, row_dot, take_rows, wrap_angle
+from hitabc.core.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind, PrimitiveSpec
+from hitabc.core.errors import HitabError, RunError
+from hitabc.runtime.targets import Resolved
+from hitabc.runtime.world import CONTACT, World, row_dot, take_rows, wrap_angle
 
 #: f(world, idx, *targets) -> (k,) float64
 Feature = Callable[..., np.ndarray]
@@ -59,9 +58,13 @@ def _norm(v: np.ndarray) -> np.ndarray:
     if len(v) < _NORM_MEMO_MIN:
         return np.hypot(v[:, 0], v[:, 1])
     for seen, length in _NORM_MEMO:
-        if (seen.shape == v.shape and seen.dtype == v.dtype and seen[0, 0] == v[0, 0]
-                and seen[-1, 1] == v[-1, 1]
-                and np.array_equal(seen, v)):
+        if (
+            seen.shape == v.shape
+            and seen.dtype == v.dtype
+            and seen[0, 0] == v[0, 0]
+            and seen[-1, 1] == v[-1, 1]
+            and np.array_equal(seen, v)
+        ):
             return length
     length = np.hypot(v[:, 0], v[:, 1])
     length.flags.writeable = False
@@ -94,8 +97,9 @@ def _bearing_of(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
     return np.where(_nonzero(v), wrap_angle(_direction(v) - heading), 0.0)
 
 
-def _line_goal(reach: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float
-               ) -> tuple[np.ndarray, np.ndarray]:
+def _line_goal(
+    reach: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float
+) -> tuple[np.ndarray, np.ndarray]:
     """MoveToLine's goal on segment ab: the point `reach` from b along the segment, at least
     `clearance` from both ends. `reach` is remembered when the behavior starts (see
     _line_reach), so the place stays fixed while the segment's far end moves."""
@@ -117,8 +121,9 @@ def _line_reach(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(length > 0.0, np.abs(along), 0.0)
 
 
-def _on_segment(q: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float
-                ) -> tuple[np.ndarray, np.ndarray]:
+def _on_segment(
+    q: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The point of segment ab nearest to q, at least `clearance` from both ends (the
     middle when the segment is shorter than twice that); a when a == b."""
     ab = b - a
@@ -129,8 +134,9 @@ def _on_segment(q: np.ndarray, a: np.ndarray, b: np.ndarray, clearance: float
     return a + t[:, None] * ab, t
 
 
-def sense_ahead(world: World, idx: np.ndarray, toward: np.ndarray | None = None
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sense_ahead(
+    world: World, idx: np.ndarray, toward: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The nearest thing in each agent's sensing cone: (distance, bearing in radians, agent
     index, or -1 for an obstacle circle or nothing); distance is inf when nothing is sensed.
     Only the nearest other agent is considered (one shared k-d tree query per tick), at
@@ -360,8 +366,7 @@ def _go_to(
     d = _norm(v)
     body = goal_agent >= 0
     touch = np.where(body, 2.0 * p.radius, 0.0)
-    arrive = np.where(body, 3.0 * p.radius,
-                      p.arrive_tolerance if tolerance is None else tolerance)
+    arrive = np.where(body, 3.0 * p.radius, p.arrive_tolerance if tolerance is None else tolerance)
     limit = np.minimum(p.speed, np.maximum(d - touch, 0.0))
     if avoid:
         speed, turn = _steer(world, idx, _avoid(world, idx, _direction(v), d, ignore), limit)
@@ -425,7 +430,9 @@ def Stop(world: World, idx: np.ndarray, entered: np.ndarray) -> tuple[np.ndarray
 def TurnToward(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
 ) -> tuple[np.ndarray, ...]:
-    speed, turn = _turn_only(world, _bearing_of(x.pos - take_rows(world.pos, idx), world.heading[idx]))
+    speed, turn = _turn_only(
+        world, _bearing_of(x.pos - take_rows(world.pos, idx), world.heading[idx])
+    )
     return _stop_unless(x.valid, speed, turn)
 
 
@@ -461,8 +468,9 @@ def Approach(
     return _go_to(world, idx, x.pos, x.index, x.valid, (x.index,), avoid=False)
 
 
-def _away(world: World, idx: np.ndarray, x: Resolved, speed: float, avoid: bool = True
-          ) -> tuple[np.ndarray, np.ndarray]:
+def _away(
+    world: World, idx: np.ndarray, x: Resolved, speed: float, avoid: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     v = take_rows(world.pos, idx) - x.pos
     # Standing on X there is no "away": keep the current heading.
     desired = np.where(_nonzero(v), _direction(v), world.heading[idx])
@@ -507,8 +515,9 @@ def MoveToLine(
 ) -> tuple[np.ndarray, ...]:
     if np.any(entered):  # the place is chosen on entry only
         rows = np.flatnonzero(entered)
-        world.memory[idx[rows]] = _line_reach(take_rows(world.pos, idx[rows]), x.pos[rows],
-                                              y.pos[rows])
+        world.memory[idx[rows]] = _line_reach(
+            take_rows(world.pos, idx[rows]), x.pos[rows], y.pos[rows]
+        )
     goal, t = _line_goal(world.memory[idx], x.pos, y.pos, world.params.line_clearance)
     at_body = np.where(t <= 0.0, x.index, -1)
     # The goal keeps clear of the endpoints, so they are obstacles like any other agent.
@@ -520,14 +529,18 @@ def MoveToMidpoint(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, y: Resolved
 ) -> tuple[np.ndarray, ...]:
     at_body = np.where(x.index == y.index, x.index, -1)
-    return _settle(world, idx, 0.5 * (x.pos + y.pos), at_body, _all_valid(x, y),
-                   (x.index, y.index))
+    return _settle(world, idx, 0.5 * (x.pos + y.pos), at_body, _all_valid(x, y), (x.index, y.index))
 
 
 @_builtin_action
 def MoveToMidpointOn(
-    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, y: Resolved,
-    a: Resolved, b: Resolved,
+    world: World,
+    idx: np.ndarray,
+    entered: np.ndarray,
+    x: Resolved,
+    y: Resolved,
+    a: Resolved,
+    b: Resolved,
 ) -> tuple[np.ndarray, ...]:
     # The midpoint of X and Y, brought onto the segment AB (clear of its ends).
     lo = world.params.line_clearance
@@ -536,8 +549,14 @@ def MoveToMidpointOn(
     return _settle(world, idx, goal, np.full(len(idx), -1), ok, (x.index, y.index))
 
 
-def _settle(world: World, idx: np.ndarray, goal: np.ndarray, at_body: np.ndarray,
-            ok: np.ndarray, ignore: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+def _settle(
+    world: World,
+    idx: np.ndarray,
+    goal: np.ndarray,
+    at_body: np.ndarray,
+    ok: np.ndarray,
+    ignore: Sequence[np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
     """Go to a nearby point and stop finely there (midpoint_tolerance); a point just behind
     is reached by backing up along the heading instead of turning round."""
     p = world.params

@@ -6,9 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from hitabc.errors import LibraryError, RunError
-
-from .transitions import TransitionFunction, transition_function
+from hitabc.core.errors import LibraryError, RunError
+from hitabc.runtime.transitions import TransitionFunction, transition_function
 
 IDLE, ATOMIC, BEHAVIOR, JOINT = "start", "atomic", "behavior", "joint"
 
@@ -39,7 +38,6 @@ class Instance:
     transitions: list[TransitionFunction | None] = field(default_factory=list)
     #: transitions[s] labels mapped to this instance's state indices
     label_index: list[list[int]] = field(default_factory=list)
-
 
 
 def hierarchy_depth(instances: list[Instance]) -> int:
@@ -78,16 +76,32 @@ class RuntimeProgram:
         self.targets_used = [t for t in library.get("targets_used", []) if t in self.targets]
 
     def _instance(self, d: dict[str, Any]) -> Instance:
-        states = [State(s["name"], s["kind"], s.get("primitive", ""),
-                        tuple(s.get("targets", ())), s.get("instance", -1),
-                        tuple(s.get("members", ()))) for s in d["states"]]
+        states = [
+            State(
+                s["name"],
+                s["kind"],
+                s.get("primitive", ""),
+                tuple(s.get("targets", ())),
+                s.get("instance", -1),
+                tuple(s.get("members", ())),
+            )
+            for s in d["states"]
+        ]
         names = [s.name for s in states]
         base = self.library["behaviors"].get(d["behavior"]) if d.get("behavior") else None
         start_label = base["start"] if base else "Start"
         done_index = names.index("Done") if "Done" in names else -1
-        inst = Instance(d["id"], d["name"], d.get("behavior"), d["owner"],
-                        d.get("owner_kind", "agent"), states, d["features"],
-                        names.index(start_label) if start_label in names else 0, done_index)
+        inst = Instance(
+            d["id"],
+            d["name"],
+            d.get("behavior"),
+            d["owner"],
+            d.get("owner_kind", "agent"),
+            states,
+            d["features"],
+            names.index(start_label) if start_label in names else 0,
+            done_index,
+        )
         for s, state in enumerate(states):
             slot = base["transitions"].get(state.name) if base else None
             where = f"behavior {d.get('behavior')}, state {state.name}"
@@ -106,8 +120,9 @@ class RuntimeProgram:
         entries = self.library["entries"]
         if name not in entries:
             close = sorted(entries)
-            raise RunError(f"no entry behavior '{name}' in the library; entries are: "
-                           + ", ".join(close))
+            raise RunError(
+                f"no entry behavior '{name}' in the library; entries are: " + ", ".join(close)
+            )
         return self.instances[entries[name]]
 
 

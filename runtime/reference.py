@@ -9,10 +9,15 @@ from typing import Any
 
 import numpy as np
 
-from .engine import controller_levels
-from .program import ATOMIC, BEHAVIOR, JOINT, RuntimeProgram
-from .reference_primitives import action_ref, feature_ref, resolve_ref, step_motion_ref
-from .scenario import Scenario
+from hitabc.runtime.engine import controller_levels
+from hitabc.runtime.program import ATOMIC, BEHAVIOR, JOINT, RuntimeProgram
+from hitabc.runtime.reference_primitives import (
+    action_ref,
+    feature_ref,
+    resolve_ref,
+    step_motion_ref,
+)
+from hitabc.runtime.scenario import Scenario
 
 
 class Node:
@@ -78,10 +83,16 @@ class ReferenceEngine:
         for g, member in enumerate(members):
             if member is None:
                 continue
-            subs = [("agent", i, n) for i, n in enumerate(self.agents)
-                    if self.world.controller[i] == c and self.world.group[i] == g]
-            subs += [("ctl", k, n) for k, n in enumerate(self.ctls)
-                     if self.parent[k] == c and self.ctl_group[k] == g]
+            subs = [
+                ("agent", i, n)
+                for i, n in enumerate(self.agents)
+                if self.world.controller[i] == c and self.world.group[i] == g
+            ]
+            subs += [
+                ("ctl", k, n)
+                for k, n in enumerate(self.ctls)
+                if self.parent[k] == c and self.ctl_group[k] == g
+            ]
             for kind, k, node in subs:
                 if member == "done":
                     node.stack = []
@@ -158,8 +169,11 @@ class ReferenceEngine:
                     values.append(self.agent_feature(spec, i))
             for k in range(len(self.ctls)):
                 if self.parent[k] == c and self.ctl_group[k] == g:
-                    values.append(float(self.ctls[k].flag(0)) if spec["kind"] == "done"
-                                  else self.group_feature(spec, k))
+                    values.append(
+                        float(self.ctls[k].flag(0))
+                        if spec["kind"] == "done"
+                        else self.group_feature(spec, k)
+                    )
         if not values:
             return 0.0
         agg = f["aggregator"]

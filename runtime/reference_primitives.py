@@ -10,8 +10,15 @@ from typing import Any
 
 import numpy as np
 
-from .targets import target_key
-from .world import CONTACT, GOLDEN_ANGLE, PUSH_MARGIN, REVERT_ROUNDS, TIE_DECIMALS, World
+from hitabc.runtime.targets import target_key
+from hitabc.runtime.world import (
+    CONTACT,
+    GOLDEN_ANGLE,
+    PUSH_MARGIN,
+    REVERT_ROUNDS,
+    TIE_DECIMALS,
+    World,
+)
 
 
 @dataclass(frozen=True)
@@ -107,8 +114,7 @@ def nearest_neighbour_ref(world: World, i: int) -> tuple[int, float]:
     return best, math.sqrt(best_d2)
 
 
-def sense_ahead_ref(world: World, i: int, toward: float | None = None
-                    ) -> tuple[float, float, int]:
+def sense_ahead_ref(world: World, i: int, toward: float | None = None) -> tuple[float, float, int]:
     """(distance, bearing, agent index or -1): nearest agent or obstacle in the cone around
     the heading, or around the direction `toward` when given."""
     px, py = xy(world, i)
@@ -140,8 +146,9 @@ def _bearing(vx: float, vy: float, heading: float) -> float:
     return wrap(math.atan2(vy, vx) - heading)
 
 
-def _segment_point(px: float, py: float, a: RefTarget, b: RefTarget, clearance: float = 0.0
-                   ) -> tuple[float, ...]:
+def _segment_point(
+    px: float, py: float, a: RefTarget, b: RefTarget, clearance: float = 0.0
+) -> tuple[float, ...]:
     """primitives._on_segment for one point."""
     abx, aby = b.x - a.x, b.y - a.y
     length2 = abx * abx + aby * aby
@@ -159,8 +166,7 @@ def _line_reach_ref(px: float, py: float, a: RefTarget, b: RefTarget) -> float:
     return abs(((px - b.x) * bax + (py - b.y) * bay) / length) if length > 0.0 else 0.0
 
 
-def _line_goal_ref(reach: float, a: RefTarget, b: RefTarget, clearance: float
-                   ) -> tuple[float, ...]:
+def _line_goal_ref(reach: float, a: RefTarget, b: RefTarget, clearance: float) -> tuple[float, ...]:
     """primitives._line_goal for one agent."""
     abx, aby = b.x - a.x, b.y - a.y
     length = math.hypot(abx, aby)
@@ -263,8 +269,14 @@ def _slide_ref(world: World, i: int, desired: float) -> float:
 
 
 def _go_to(
-    world: World, i: int, gx: float, gy: float, body: int, ignore: tuple[int, ...],
-    avoid: bool = True, tolerance: float | None = None,
+    world: World,
+    i: int,
+    gx: float,
+    gy: float,
+    body: int,
+    ignore: tuple[int, ...],
+    avoid: bool = True,
+    tolerance: float | None = None,
 ) -> tuple[float, float]:
     p = world.params
     px, py = xy(world, i)
@@ -280,8 +292,9 @@ def _go_to(
     return _steer(world, i, desired, min(p.speed, max(d - touch, 0.0)))
 
 
-def _settle(world: World, i: int, gx: float, gy: float, body: int, ignore: tuple[int, ...]
-            ) -> tuple[float, float]:
+def _settle(
+    world: World, i: int, gx: float, gy: float, body: int, ignore: tuple[int, ...]
+) -> tuple[float, float]:
     """primitives._settle for one agent (its targets are valid)."""
     p = world.params
     px, py = xy(world, i)
@@ -372,11 +385,11 @@ def _steering_action(name: str, world: World, i: int, *targets: RefTarget) -> tu
         return _go_to(world, i, gx, gy, body, ())
     if name == "MoveToMidpoint":
         body = x.index if x.index == y.index else -1
-        return _settle(world, i, 0.5 * (x.x + y.x), 0.5 * (x.y + y.y), body,
-                       (x.index, y.index))
+        return _settle(world, i, 0.5 * (x.x + y.x), 0.5 * (x.y + y.y), body, (x.index, y.index))
     if name == "MoveToMidpointOn":
-        gx, gy, _ = _segment_point(0.5 * (x.x + y.x), 0.5 * (x.y + y.y), targets[2],
-                                   targets[3], p.line_clearance)
+        gx, gy, _ = _segment_point(
+            0.5 * (x.x + y.x), 0.5 * (x.y + y.y), targets[2], targets[3], p.line_clearance
+        )
         return _settle(world, i, gx, gy, -1, (x.index, y.index))
     raise KeyError(name)
 
@@ -407,8 +420,12 @@ def step_motion_ref(world: World, speeds: list[float], turns: list[float]) -> No
         _keep_in_bounds_ref(world)
         pairs = _touching_ref(world)
     for _ in range(REVERT_ROUNDS):
-        stuck = {k for pair in pairs for k in _pressing_ref(world, pair, before)
-                 if xy(world, k) != before[k]}
+        stuck = {
+            k
+            for pair in pairs
+            for k in _pressing_ref(world, pair, before)
+            if xy(world, k) != before[k]
+        }
         if not stuck:
             return
         for k in stuck:
@@ -416,8 +433,9 @@ def step_motion_ref(world: World, speeds: list[float], turns: list[float]) -> No
         pairs = _touching_ref(world)
 
 
-def _pressing_ref(world: World, pair: tuple[int, int],
-                  before: list[tuple[float, float]]) -> tuple[int, ...]:
+def _pressing_ref(
+    world: World, pair: tuple[int, int], before: list[tuple[float, float]]
+) -> tuple[int, ...]:
     """world._pressing for one pair."""
     i, j = pair
     nx, ny = before[j][0] - before[i][0], before[j][1] - before[i][1]

@@ -8,10 +8,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hitabc.errors import RunError
-
-from .program import Instance, RuntimeProgram
-from .world import World, WorldParams
+from hitabc.core.errors import RunError
+from hitabc.runtime.program import Instance, RuntimeProgram
+from hitabc.runtime.world import World, WorldParams
 
 #: Start area per agent at default density (world units squared): agents start scattered
 #: over the environment, about 20 units apart, as in the paper's Figure 4. (Decision: a dense
@@ -70,10 +69,15 @@ def parse_counts(text: str) -> dict[str, int]:
     return out
 
 
-def build_scenario(program: RuntimeProgram, entry_name: str, counts: dict[str, int],
-                   rng: np.random.Generator, teams: int = 1,
-                   params: WorldParams | None = None, spacing: float | None = None,
-                   ) -> Scenario:
+def build_scenario(
+    program: RuntimeProgram,
+    entry_name: str,
+    counts: dict[str, int],
+    rng: np.random.Generator,
+    teams: int = 1,
+    params: WorldParams | None = None,
+    spacing: float | None = None,
+) -> Scenario:
     entry = program.entry(entry_name)
     hierarchy = Hierarchy()
     agents: list[tuple[str, int, int]] = []  # (type, controller, group)
@@ -84,8 +88,10 @@ def build_scenario(program: RuntimeProgram, entry_name: str, counts: dict[str, i
         known = _group_names(program, entry.owner)
         unknown = sorted(set(counts) - known - {"*"})
         if unknown:
-            raise RunError(f"'{unknown[0]}' is not a group of controller '{entry.owner}' "
-                           f"or its subordinates; groups are: {', '.join(sorted(known))}")
+            raise RunError(
+                f"'{unknown[0]}' is not a group of controller '{entry.owner}' "
+                f"or its subordinates; groups are: {', '.join(sorted(known))}"
+            )
         for _ in range(teams):
             _add_controller(program, entry.owner, -1, -1, counts, hierarchy, agents)
     if not agents:
@@ -99,13 +105,15 @@ def build_scenario(program: RuntimeProgram, entry_name: str, counts: dict[str, i
     side = max(MIN_SIDE, 3.0 * inner, LINE_ROOM * team)
     base = params or WorldParams()
     params = WorldParams(**{**base.__dict__, "width": side, "height": side})
-    markers = {t["name"]: (side / 2, side / 2) for t in program.targets.values()
-               if t["kind"] == "marker"}
+    markers = {
+        t["name"]: (side / 2, side / 2) for t in program.targets.values() if t["kind"] == "marker"
+    }
     types = sorted(set(type_names))
     counts_per_type = [type_names.count(t) for t in types]
     start = max(MIN_START, inner)
-    world = World.scatter(counts_per_type, rng, WorldParams(**{**base.__dict__, "width": start,
-                                                               "height": start}))
+    world = World.scatter(
+        counts_per_type, rng, WorldParams(**{**base.__dict__, "width": start, "height": start})
+    )
     world.pos += (side - start) / 2.0
     world.params = params
     world.markers = dict(markers)
@@ -117,8 +125,7 @@ def build_scenario(program: RuntimeProgram, entry_name: str, counts: dict[str, i
     return Scenario(world, hierarchy, entry, [type_names[i] for i in order])
 
 
-def _group_names(program: RuntimeProgram, ctl: str, seen: frozenset[str] = frozenset()
-                 ) -> set[str]:
+def _group_names(program: RuntimeProgram, ctl: str, seen: frozenset[str] = frozenset()) -> set[str]:
     out: set[str] = set()
     for g in program.controllers[ctl]["groups"]:
         out.add(g["name"])
@@ -127,9 +134,15 @@ def _group_names(program: RuntimeProgram, ctl: str, seen: frozenset[str] = froze
     return out
 
 
-def _add_controller(program: RuntimeProgram, ctl: str, parent: int, group: int,
-                    counts: dict[str, int], hierarchy: Hierarchy,
-                    agents: list[tuple[str, int, int]]) -> None:
+def _add_controller(
+    program: RuntimeProgram,
+    ctl: str,
+    parent: int,
+    group: int,
+    counts: dict[str, int],
+    hierarchy: Hierarchy,
+    agents: list[tuple[str, int, int]],
+) -> None:
     cid = hierarchy.add(ctl, parent, group)
     for g in program.controllers[ctl]["groups"]:
         count = counts.get(g["name"], 1)

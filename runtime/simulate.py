@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from .engine import Engine
-from .program import RuntimeProgram
-from .scenario import build_scenario
-from .world import WorldParams
+from hitabc.runtime.engine import Engine
+from hitabc.runtime.program import RuntimeProgram
+from hitabc.runtime.scenario import build_scenario
+from hitabc.runtime.world import WorldParams
 
 
 @dataclass
@@ -34,15 +34,23 @@ class RunResult:
         return self.agents * self.steps / self.seconds if self.seconds > 0 else float("inf")
 
 
-def simulate(program: RuntimeProgram, entry: str, counts: dict[str, int], steps: int,
-             seed: int = 0, teams: int = 1, until_done: bool = True,
-             keep_trajectory: bool = False, every: int = 1,
-             on_tick: Callable[[Engine], None] | None = None,
-             params: WorldParams | None = None, area: float | None = None) -> RunResult:
+def simulate(
+    program: RuntimeProgram,
+    entry: str,
+    counts: dict[str, int],
+    steps: int,
+    seed: int = 0,
+    teams: int = 1,
+    until_done: bool = True,
+    keep_trajectory: bool = False,
+    every: int = 1,
+    on_tick: Callable[[Engine], None] | None = None,
+    params: WorldParams | None = None,
+    area: float | None = None,
+) -> RunResult:
     """Run `entry` for at most `steps` ticks (fewer when it finishes and until_done)."""
     rng = np.random.default_rng(seed)
-    scenario = build_scenario(program, entry, counts, rng, teams=teams, params=params,
-                              spacing=area)
+    scenario = build_scenario(program, entry, counts, rng, teams=teams, params=params, spacing=area)
     engine = Engine(program, scenario)
     world = scenario.world
     start_pos, start_heading = world.pos.copy(), world.heading.copy()

@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from hitabc.errors import LibraryError
-
-from .world import PointIndex, World, nearest_by_index, take_rows, tie_key
+from hitabc.core.errors import LibraryError
+from hitabc.core.vocabulary import SCOPES
+from hitabc.runtime.world import PointIndex, World, nearest_by_index, take_rows, tie_key
 
 #: Smallest separation of hierarchy keys along the k-d tree's third axis.
 BIG_MIN = 1e6
@@ -25,7 +25,6 @@ DERIVE_MIN_SHARE = 0.5
 #: this many candidates in all; more, and the scope builds its own tree.
 BRUTE_FORCE_MAX = 20_000
 
-SCOPES = ("group", "mine", "parent")
 PARENT = ("parent", -1)
 
 TargetKey = tuple[Any, ...]

@@ -8,12 +8,21 @@ import json
 import math
 from typing import IO
 
-from hitabc.fileio import atomic_open
+from hitabc.core.fileio import atomic_open
+from hitabc.runtime.engine import Engine
 
-from .engine import Engine
-
-COLUMNS = ["tick", "agent", "controller", "group", "type", "x", "y", "heading_deg",
-           "behavior", "state"]
+COLUMNS = [
+    "tick",
+    "agent",
+    "controller",
+    "group",
+    "type",
+    "x",
+    "y",
+    "heading_deg",
+    "behavior",
+    "state",
+]
 
 
 class TraceWriter:
@@ -36,9 +45,18 @@ class TraceWriter:
         behaviors, states = engine.leaf_names()
         types = engine.scenario.type_names
         for i in range(w.n):
-            row = [engine.tick, i, int(w.controller[i]), int(w.group[i]), types[i],
-                   round(float(w.pos[i, 0]), 6), round(float(w.pos[i, 1]), 6),
-                   round(math.degrees(float(w.heading[i])), 4), behaviors[i], states[i]]
+            row = [
+                engine.tick,
+                i,
+                int(w.controller[i]),
+                int(w.group[i]),
+                types[i],
+                round(float(w.pos[i, 0]), 6),
+                round(float(w.pos[i, 1]), 6),
+                round(math.degrees(float(w.heading[i])), 4),
+                behaviors[i],
+                states[i],
+            ]
             if self._csv is not None:
                 self._csv.writerow(row)
             else:

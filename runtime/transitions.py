@@ -8,16 +8,23 @@ from typing import Any
 
 import numpy as np
 
-from hitabc.errors import LibraryError
+from hitabc.core.errors import LibraryError
 
 #: f(X (k, F) float64) -> (k,) int: indices into the function's `labels`, or -1 for "stay".
 Predict = Callable[[np.ndarray], np.ndarray]
 
 _BINARY: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
-    "+": np.add, "-": np.subtract, "*": np.multiply,
-    "<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal,
-    "==": np.equal, "!=": np.not_equal,
-    "and": lambda a, b: (a != 0) & (b != 0), "or": lambda a, b: (a != 0) | (b != 0),
+    "+": np.add,
+    "-": np.subtract,
+    "*": np.multiply,
+    "<": np.less,
+    "<=": np.less_equal,
+    ">": np.greater,
+    ">=": np.greater_equal,
+    "==": np.equal,
+    "!=": np.not_equal,
+    "and": lambda a, b: (a != 0) & (b != 0),
+    "or": lambda a, b: (a != 0) | (b != 0),
 }
 
 
@@ -80,7 +87,7 @@ def transition_function(slot: dict[str, Any], where: str) -> TransitionFunction 
         rules = slot.get("rules", [])
         return _authored(rules) if rules else None
     if source == "trained":
-        from .learn import predictor_from_slot
+        from hitabc.runtime.learned import predictor_from_slot
 
         try:
             predict = predictor_from_slot(slot)

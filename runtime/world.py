@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from hitabc.errors import RunError
+from hitabc.core.errors import RunError
 
 #: Distances are ranked after rounding to this many decimals (see tie_key).
 TIE_DECIMALS = 9
@@ -178,8 +178,9 @@ def _one_thread_kdtree() -> type:
 KDTree = _one_thread_kdtree()
 
 
-def query_knn(tree: PointIndex, points: np.ndarray, k: int, bound: float = np.inf
-              ) -> tuple[np.ndarray, np.ndarray]:
+def query_knn(
+    tree: PointIndex, points: np.ndarray, k: int, bound: float = np.inf
+) -> tuple[np.ndarray, np.ndarray]:
     """tree.query(points, k, bound), row for row. A large query is cut into chunks that this
     thread and the helper thread take one at a time from a shared counter, so the work
     balances itself when the other core is busy: with both cores free it takes about two
@@ -227,14 +228,17 @@ class PointIndex:
         self.n = len(self.data)
         self._knn: KDTree | None = None
 
-    def query(self, points: np.ndarray, k: int, bound: float = np.inf
-              ) -> tuple[np.ndarray, np.ndarray]:
+    def query(
+        self, points: np.ndarray, k: int, bound: float = np.inf
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(dist (m, k), index (m, k)) of the k nearest points, nearest first, as
         cKDTree.query gives them: a missing neighbour is index n, distance inf."""
         m = len(points)
         dist, index = self.build().query(
-            np.ascontiguousarray(points, dtype=np.float64), k=k,
-            distance_upper_bound=None if bound == np.inf else bound)
+            np.ascontiguousarray(points, dtype=np.float64),
+            k=k,
+            distance_upper_bound=None if bound == np.inf else bound,
+        )
         return dist.reshape(m, k), index.reshape(m, k).astype(np.int64)
 
     def build(self) -> KDTree:
@@ -244,7 +248,10 @@ class PointIndex:
 
 
 def nearest_by_index(
-    tree: PointIndex, points: np.ndarray, k: int, bound: float = np.inf,
+    tree: PointIndex,
+    points: np.ndarray,
+    k: int,
+    bound: float = np.inf,
     order: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The k nearest tree points of each query point as (index (m, k), distance (m, k)),
@@ -266,7 +273,7 @@ def nearest_by_index(
         tied = np.flatnonzero(np.isfinite(dist[:, k]) & (key[:, k] == key[:, k - 1]))
         if len(tied):
             index[tied, :k], dist[tied, :k] = _redo_tied_rows(
-                tree, points[tied], dist[tied, k - 1] + 10.0 ** -TIE_DECIMALS, k
+                tree, points[tied], dist[tied, k - 1] + 10.0**-TIE_DECIMALS, k
             )
         index, dist = index[:, :k], dist[:, :k]
     if kq < k:
@@ -290,8 +297,9 @@ def spatial_order(points: np.ndarray) -> np.ndarray:
     return np.argsort(cx * (per_side + 1) + cy)
 
 
-def _rows_in_callers_order(arrays: tuple[np.ndarray, ...], order: np.ndarray
-                           ) -> tuple[np.ndarray, ...]:
+def _rows_in_callers_order(
+    arrays: tuple[np.ndarray, ...], order: np.ndarray
+) -> tuple[np.ndarray, ...]:
     """Rows answered in `order` (row r answers row order[r]) put back in the callers' order."""
     inverse = np.empty_like(order)
     inverse[order] = np.arange(len(order))
@@ -411,12 +419,12 @@ class World:
     _knn_k: int = field(default=2, init=False, repr=False)
     #: The spatial order the shared query asks the agents in, and the tick it was made.
     _knn_order: tuple[int, np.ndarray] | None = field(default=None, init=False, repr=False)
-    _nn: tuple[object, np.ndarray, np.ndarray] | None = field(default=None, init=False,
-                                                               repr=False)
+    _nn: tuple[object, np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False)
     _prepared: _PreparedMotion | None = field(default=None, init=False, repr=False)
     #: Which agents were commanded to move this tick (collisions push them, not the others).
-    _moving: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), init=False,
-                                repr=False)
+    _moving: np.ndarray = field(
+        default_factory=lambda: np.zeros(0, dtype=bool), init=False, repr=False
+    )
     #: Positions at the start of the last tick (None before the first), for `Speed`.
     prev_pos: np.ndarray | None = field(default=None, init=False, repr=False)
 
@@ -612,13 +620,22 @@ class World:
         turn_cmd = np.array(turn_cmd, dtype=np.float64)
         speed, heading, pos = self._moved(speed_cmd, turn_cmd)
         self._prepared = _PreparedMotion(
-            tick=self.tick, pos=self.pos.copy(), heading=self.heading.copy(),
-            obstacles=self.obstacles, params=self.params, speed_cmd=speed_cmd,
-            turn_cmd=turn_cmd, speed=speed, moved_heading=heading, moved=pos,
-            job=helper.submit(_contact_search, pos, 2.0 * self.params.radius))
+            tick=self.tick,
+            pos=self.pos.copy(),
+            heading=self.heading.copy(),
+            obstacles=self.obstacles,
+            params=self.params,
+            speed_cmd=speed_cmd,
+            turn_cmd=turn_cmd,
+            speed=speed,
+            moved_heading=heading,
+            moved=pos,
+            job=helper.submit(_contact_search, pos, 2.0 * self.params.radius),
+        )
 
-    def _moved(self, speed_cmd: np.ndarray, turn_cmd: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _moved(
+        self, speed_cmd: np.ndarray, turn_cmd: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(clipped speed, new heading, new position kept in bounds) before collisions."""
         p = self.params
         turn = np.clip(np.asarray(turn_cmd, dtype=np.float64), -p.turn_rate, p.turn_rate)
@@ -638,8 +655,12 @@ class World:
         np.clip(pos[:, 0], r, self.params.width - r, out=pos[:, 0])
         np.clip(pos[:, 1], r, self.params.height - r, out=pos[:, 1])
 
-    def _resolve_collisions(self, before: np.ndarray, prepared: _PreparedMotion | None = None,
-                            changed: np.ndarray | None = None) -> None:
+    def _resolve_collisions(
+        self,
+        before: np.ndarray,
+        prepared: _PreparedMotion | None = None,
+        changed: np.ndarray | None = None,
+    ) -> None:
         """Relaxation passes push every touching pair apart symmetrically, which lets agents
         slide past each other. In a jam the passes cannot keep up; agents still touching
         after them are put back where they started the tick (a clean state), repeatedly,
@@ -735,8 +756,9 @@ def _contact_search(pos: np.ndarray, reach: float) -> np.ndarray:
     return tree.query_pairs(reach, output_type="ndarray")
 
 
-def _repaired_pairs(pairs: np.ndarray, pos: np.ndarray, changed: np.ndarray, reach: float
-                   ) -> np.ndarray:
+def _repaired_pairs(
+    pairs: np.ndarray, pos: np.ndarray, changed: np.ndarray, reach: float
+) -> np.ndarray:
     """The prepared contact pairs with those of the `changed` agents found again at their
     real positions `pos` (every other agent is where the prepared search had it)."""
     mark = np.zeros(len(pos), dtype=bool)
@@ -771,14 +793,19 @@ class _PreparedMotion:
     moved: np.ndarray
     job: Future
 
-    def changed_rows(self, world: World, speed_cmd: np.ndarray, turn_cmd: np.ndarray
-                     ) -> np.ndarray | None:
+    def changed_rows(
+        self, world: World, speed_cmd: np.ndarray, turn_cmd: np.ndarray
+    ) -> np.ndarray | None:
         """The agents whose commands differ from the prepared ones, or None when the world
         is no longer the one prepared for. Every other agent moves as prepared: the motion
         before collisions is computed agent by agent."""
-        if not (world.tick == self.tick and world.obstacles is self.obstacles
-                and world.params is self.params and np.array_equal(world.pos, self.pos)
-                and np.array_equal(world.heading, self.heading)):
+        if not (
+            world.tick == self.tick
+            and world.obstacles is self.obstacles
+            and world.params is self.params
+            and np.array_equal(world.pos, self.pos)
+            and np.array_equal(world.heading, self.heading)
+        ):
             return None
         speed_cmd = np.asarray(speed_cmd, dtype=np.float64)
         turn_cmd = np.asarray(turn_cmd, dtype=np.float64)

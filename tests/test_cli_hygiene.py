@@ -23,7 +23,8 @@ from pathlib import Path
 import pytest
 from conftest import ROOT, run_cli
 
-from hitabc import cli as cli_module
+from hitabc.cli import app as cli_module
+from hitabc.cli import spec_commands
 
 HITABC = Path(sys.executable).parent / "hitabc"
 SPECS = ROOT / "specs" / "formations"
@@ -35,8 +36,9 @@ Hitabc = Callable[..., tuple[int, str]]
 
 
 @pytest.fixture
-def hitabc(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
-           tmp_path: Path) -> Hitabc:
+def hitabc(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> Hitabc:
     """Run `hitabc ARGS` through main() in tmp_path: (exit code, stdout and stderr)."""
     monkeypatch.chdir(tmp_path)
 
@@ -58,14 +60,37 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     root = tmp_path_factory.mktemp("inputs")
     lib, demo = root / "column.json", root / "AlignFront.csv"
     assert run_cli("compile", str(COLUMN), "-o", str(lib)).exit_code == 0
-    assert run_cli("demonstrate", str(TRAINER), "-b", "AlignFront", "-e", "Column",
-                   "--episodes", "1", "--rounds", "1", "--steps", "200", "-o",
-                   str(demo)).exit_code == 0
+    assert (
+        run_cli(
+            "demonstrate",
+            str(TRAINER),
+            "-b",
+            "AlignFront",
+            "-e",
+            "Column",
+            "--episodes",
+            "1",
+            "--rounds",
+            "1",
+            "--steps",
+            "200",
+            "-o",
+            str(demo),
+        ).exit_code
+        == 0
+    )
     (root / "adir").mkdir()
-    return {"LIB": str(lib), "DEMO": str(demo), "DIR": str(root / "adir"),
-            "SPEC": str(COLUMN), "TRAINER": str(TRAINER), "FILE": str(lib),
-            "MISSING": str(root / "missing.hitab"), "MISSINGJSON": str(root / "missing.json"),
-            "NOWHERE": str(root / "nowhere" / "out.json")}
+    return {
+        "LIB": str(lib),
+        "DEMO": str(demo),
+        "DIR": str(root / "adir"),
+        "SPEC": str(COLUMN),
+        "TRAINER": str(TRAINER),
+        "FILE": str(lib),
+        "MISSING": str(root / "missing.hitab"),
+        "MISSINGJSON": str(root / "missing.json"),
+        "NOWHERE": str(root / "nowhere" / "out.json"),
+    }
 
 
 # (command line, exit code, text the output must contain); capitals name `files`.
@@ -107,8 +132,7 @@ CASES: dict[str, tuple[str, int, str]] = {
     "train-out-dir": ("train LIB --demos DEMO -o DIR", ERRORS, "is a directory"),
     "train-bad-learner": ("train LIB --demos DEMO -o out.json --learner foo", USAGE, "'foo'"),
     "train-zero-k": ("train LIB --demos DEMO -o out.json --k 0", USAGE, "--k"),
-    "train-zero-depth": ("train LIB --demos DEMO -o out.json --max-depth 0", USAGE,
-                         "--max-depth"),
+    "train-zero-depth": ("train LIB --demos DEMO -o out.json --max-depth 0", USAGE, "--max-depth"),
     "train-bad-seed": ("train LIB --demos DEMO -o out.json --seed x", USAGE, "--seed"),
     # explain
     "explain-ok": ("explain LIB --behavior GotoAvoid", OK, "behavior GotoAvoid"),
@@ -120,11 +144,9 @@ CASES: dict[str, tuple[str, int, str]] = {
     "run-ok": ("run TRAINER -b Column --agents Mid=2 --steps 5 -q", OK, "after 5 ticks"),
     "run-missing": ("run MISSINGJSON -b Column", ERRORS, "no such file"),
     "run-dir": ("run DIR -b Column", ERRORS, "is a directory"),
-    "run-trace-nowhere": ("run LIB -b Column --steps 5 -q --trace NOWHERE", ERRORS,
-                          "cannot write"),
+    "run-trace-nowhere": ("run LIB -b Column --steps 5 -q --trace NOWHERE", ERRORS, "cannot write"),
     "run-trace-dir": ("run LIB -b Column --steps 5 -q --trace DIR", ERRORS, "is a directory"),
-    "run-plot-nowhere": ("run LIB -b Column --steps 5 -q --plot NOWHERE", ERRORS,
-                         "cannot write"),
+    "run-plot-nowhere": ("run LIB -b Column --steps 5 -q --plot NOWHERE", ERRORS, "cannot write"),
     "run-plot-dir": ("run LIB -b Column --steps 5 -q --plot DIR", ERRORS, "is a directory"),
     "run-gif-nowhere": ("run LIB -b Column --steps 5 -q --gif NOWHERE", ERRORS, "cannot write"),
     "run-gif-dir": ("run LIB -b Column --steps 5 -q --gif DIR", ERRORS, "is a directory"),
@@ -134,42 +156,88 @@ CASES: dict[str, tuple[str, int, str]] = {
     "run-zero-trace-every": ("run LIB -b Column --trace-every 0", USAGE, "--trace-every"),
     "run-bad-agents": ("run LIB -b Column --agents Mid=abc", USAGE, "'abc' is not a whole"),
     "run-negative-agents": ("run LIB -b Column --agents Mid=-1", USAGE, "negative"),
-    "run-unknown-group": ("run LIB -b Column --agents Foo=1 --steps 5", ERRORS,
-                          "'Foo' is not a group"),
+    "run-unknown-group": (
+        "run LIB -b Column --agents Foo=1 --steps 5",
+        ERRORS,
+        "'Foo' is not a group",
+    ),
     "run-unknown-behavior": ("run LIB -b Nope --steps 5 -q", ERRORS, "no entry behavior"),
     "run-no-behavior": ("run LIB", USAGE, "Missing option"),
-    "run-unknown-primitives": ("run LIB -b Column --primitives no_such_module_xyz", ERRORS,
-                               "cannot load primitives module"),
+    "run-unknown-primitives": (
+        "run LIB -b Column --primitives no_such_module_xyz",
+        ERRORS,
+        "cannot load primitives module",
+    ),
     # demonstrate
-    "demonstrate-ok": ("demonstrate TRAINER -b AlignFront -e Column --episodes 1 --rounds 1 "
-                       "--steps 50 -o demo.csv", OK, "samples"),
-    "demonstrate-missing": ("demonstrate MISSING -b AlignFront -e Column -o demo.csv", ERRORS,
-                            "no such file"),
-    "demonstrate-dir": ("demonstrate DIR -b AlignFront -e Column -o demo.csv", ERRORS,
-                        "is a directory"),
-    "demonstrate-out-nowhere": ("demonstrate TRAINER -b AlignFront -e Column --episodes 1 "
-                                "--rounds 1 --steps 20 -o NOWHERE", ERRORS, "cannot write"),
-    "demonstrate-out-dir": ("demonstrate TRAINER -b AlignFront -e Column --episodes 1 "
-                            "--rounds 1 --steps 20 -o DIR", ERRORS, "is a directory"),
-    "demonstrate-zero-steps": ("demonstrate TRAINER -b AlignFront -e Column --steps 0 "
-                               "-o demo.csv", USAGE, "--steps"),
-    "demonstrate-negative-rounds": ("demonstrate TRAINER -b AlignFront -e Column --rounds -1 "
-                                    "-o demo.csv", USAGE, "--rounds"),
-    "demonstrate-zero-episodes": ("demonstrate TRAINER -b AlignFront -e Column --episodes 0 "
-                                  "-o demo.csv", USAGE, "--episodes"),
-    "demonstrate-bad-agents": ("demonstrate TRAINER -b AlignFront -e Column --agents Mid=abc "
-                               "-o demo.csv", USAGE, "'abc' is not a whole"),
-    "demonstrate-unknown-behavior": ("demonstrate TRAINER -b Nope -e Column --episodes 1 "
-                                     "--rounds 1 --steps 20 -o demo.csv", ERRORS, "Nope"),
+    "demonstrate-ok": (
+        "demonstrate TRAINER -b AlignFront -e Column --episodes 1 --rounds 1 "
+        "--steps 50 -o demo.csv",
+        OK,
+        "samples",
+    ),
+    "demonstrate-missing": (
+        "demonstrate MISSING -b AlignFront -e Column -o demo.csv",
+        ERRORS,
+        "no such file",
+    ),
+    "demonstrate-dir": (
+        "demonstrate DIR -b AlignFront -e Column -o demo.csv",
+        ERRORS,
+        "is a directory",
+    ),
+    "demonstrate-out-nowhere": (
+        "demonstrate TRAINER -b AlignFront -e Column --episodes 1 --rounds 1 --steps 20 -o NOWHERE",
+        ERRORS,
+        "cannot write",
+    ),
+    "demonstrate-out-dir": (
+        "demonstrate TRAINER -b AlignFront -e Column --episodes 1 --rounds 1 --steps 20 -o DIR",
+        ERRORS,
+        "is a directory",
+    ),
+    "demonstrate-zero-steps": (
+        "demonstrate TRAINER -b AlignFront -e Column --steps 0 -o demo.csv",
+        USAGE,
+        "--steps",
+    ),
+    "demonstrate-negative-rounds": (
+        "demonstrate TRAINER -b AlignFront -e Column --rounds -1 -o demo.csv",
+        USAGE,
+        "--rounds",
+    ),
+    "demonstrate-zero-episodes": (
+        "demonstrate TRAINER -b AlignFront -e Column --episodes 0 -o demo.csv",
+        USAGE,
+        "--episodes",
+    ),
+    "demonstrate-bad-agents": (
+        "demonstrate TRAINER -b AlignFront -e Column --agents Mid=abc -o demo.csv",
+        USAGE,
+        "'abc' is not a whole",
+    ),
+    "demonstrate-unknown-behavior": (
+        "demonstrate TRAINER -b Nope -e Column --episodes 1 --rounds 1 --steps 20 -o demo.csv",
+        ERRORS,
+        "Nope",
+    ),
     # eval
-    "eval-ok": ("eval TRAINER --formation column --mids 1 --seeds 1 --steps 40 -q -o ev",
-                OK, "1 runs"),
+    "eval-ok": (
+        "eval TRAINER --formation column --mids 1 --seeds 1 --steps 40 -q -o ev",
+        OK,
+        "1 runs",
+    ),
     "eval-missing": ("eval MISSINGJSON -q -o ev", ERRORS, "no such file"),
     "eval-dir": ("eval DIR -q -o ev", ERRORS, "is a directory"),
-    "eval-out-is-a-file": ("eval LIB --formation column --mids 1 --seeds 1 -q -o FILE", ERRORS,
-                           "cannot create the output folder"),
-    "eval-unknown-formation": ("eval LIB --formation nope -o ev", USAGE,
-                               "unknown formation 'nope'"),
+    "eval-out-is-a-file": (
+        "eval LIB --formation column --mids 1 --seeds 1 -q -o FILE",
+        ERRORS,
+        "cannot create the output folder",
+    ),
+    "eval-unknown-formation": (
+        "eval LIB --formation nope -o ev",
+        USAGE,
+        "unknown formation 'nope'",
+    ),
     "eval-bad-mids": ("eval LIB --mids x -o ev", USAGE, "--mids"),
     "eval-negative-mids": ("eval LIB --mids -1 -o ev", USAGE, "--mids"),
     "eval-zero-seeds": ("eval LIB --seeds 0 -o ev", USAGE, "--seeds"),
@@ -181,10 +249,12 @@ CASES: dict[str, tuple[str, int, str]] = {
     "score-dir": ("score DIR --demos DEMO", ERRORS, "is a directory"),
     "score-missing-demos": ("score LIB --demos MISSING", ERRORS, "no such file"),
     "score-empty-demo-dir": ("score LIB --demos DIR", ERRORS, "E060"),
-    "score-below-threshold": ("score LIB --demos DEMO --min-accuracy 1", ERRORS,
-                              "below --min-accuracy"),
-    "score-bad-threshold": ("score LIB --demos DEMO --min-accuracy 2", USAGE,
-                            "--min-accuracy"),
+    "score-below-threshold": (
+        "score LIB --demos DEMO --min-accuracy 1",
+        ERRORS,
+        "below --min-accuracy",
+    ),
+    "score-bad-threshold": ("score LIB --demos DEMO --min-accuracy 2", USAGE, "--min-accuracy"),
     "score-no-demos": ("score LIB", USAGE, "Missing option '--demos'"),
     # the group itself
     "help": ("--help", OK, "Commands:"),
@@ -192,8 +262,18 @@ CASES: dict[str, tuple[str, int, str]] = {
     "unknown-command": ("frobnicate", USAGE, "No such command"),
     "unknown-option": ("validate SPEC --frob", USAGE, "No such option"),
 }
-COMMANDS = ("validate", "compile", "render", "tree", "train", "explain", "run", "demonstrate",
-            "eval", "score")
+COMMANDS = (
+    "validate",
+    "compile",
+    "render",
+    "tree",
+    "train",
+    "explain",
+    "run",
+    "demonstrate",
+    "eval",
+    "score",
+)
 
 
 def test_every_command_has_its_failure_cases() -> None:
@@ -220,11 +300,12 @@ def test_exit_code_and_message(case: str, hitabc: Hitabc, files: dict[str, str])
 
 
 def test_an_internal_error_is_exit_3_without_a_traceback_unless_debug(
-        hitabc: Hitabc, monkeypatch: pytest.MonkeyPatch) -> None:
+    hitabc: Hitabc, monkeypatch: pytest.MonkeyPatch
+) -> None:
     def boom(*args: object, **kwargs: object) -> None:
         raise RuntimeError("a bug of ours")
 
-    monkeypatch.setattr(cli_module, "check", boom)
+    monkeypatch.setattr(spec_commands, "check", boom)
     code, output = hitabc("validate", str(COLUMN))
     assert code == INTERNAL and "internal error: RuntimeError: a bug of ours" in output
     assert "Traceback" not in output and "--debug" in output
@@ -232,35 +313,50 @@ def test_an_internal_error_is_exit_3_without_a_traceback_unless_debug(
     assert code == INTERNAL and "Traceback" in output
 
 
-def test_an_interrupt_inside_a_command_is_exit_130(hitabc: Hitabc,
-                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+def test_an_interrupt_inside_a_command_is_exit_130(
+    hitabc: Hitabc, monkeypatch: pytest.MonkeyPatch
+) -> None:
     def interrupted(*args: object, **kwargs: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli_module, "check", interrupted)
+    monkeypatch.setattr(spec_commands, "check", interrupted)
     code, output = hitabc("validate", str(COLUMN))
     assert code == INTERRUPTED and "interrupted" in output and "Traceback" not in output
 
 
 # ---- the installed console script ------------------------------------------------------------
 def _installed(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(HITABC), *args], capture_output=True, text=True, cwd=cwd,
-                          timeout=120)
+    return subprocess.run(
+        [str(HITABC), *args], capture_output=True, text=True, cwd=cwd, timeout=120
+    )
 
 
-@pytest.mark.parametrize("args,code", [
-    (["validate", str(COLUMN)], OK),
-    (["validate", "missing.hitab"], ERRORS),
-    (["compile", str(COLUMN), "-o", "nowhere/lib.json"], ERRORS),
-    (["run", str(COLUMN), "-b", "Column", "--steps", "0"], USAGE),
-    (["run", str(COLUMN), "-b", "Column", "--agents", "Mid=abc"], USAGE),
-    (["train", str(COLUMN), "--demos", ".", "-o", "x.json", "--learner", "foo"], USAGE),
-    (["eval", str(COLUMN), "--formation", "nope"], USAGE),
-    (["nosuchcommand"], USAGE),
-], ids=["ok", "missing", "unwritable", "zero-steps", "bad-agents", "bad-learner",
-        "bad-formation", "unknown-command"])
-def test_the_installed_command_exits_by_the_table(args: list[str], code: int,
-                                                  tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "args,code",
+    [
+        (["validate", str(COLUMN)], OK),
+        (["validate", "missing.hitab"], ERRORS),
+        (["compile", str(COLUMN), "-o", "nowhere/lib.json"], ERRORS),
+        (["run", str(COLUMN), "-b", "Column", "--steps", "0"], USAGE),
+        (["run", str(COLUMN), "-b", "Column", "--agents", "Mid=abc"], USAGE),
+        (["train", str(COLUMN), "--demos", ".", "-o", "x.json", "--learner", "foo"], USAGE),
+        (["eval", str(COLUMN), "--formation", "nope"], USAGE),
+        (["nosuchcommand"], USAGE),
+    ],
+    ids=[
+        "ok",
+        "missing",
+        "unwritable",
+        "zero-steps",
+        "bad-agents",
+        "bad-learner",
+        "bad-formation",
+        "unknown-command",
+    ],
+)
+def test_the_installed_command_exits_by_the_table(
+    args: list[str], code: int, tmp_path: Path
+) -> None:
     done = _installed(*args, cwd=tmp_path)
     assert done.returncode == code, done.stdout + done.stderr
     assert "Traceback" not in done.stdout + done.stderr
@@ -270,9 +366,25 @@ def test_ctrl_c_during_a_run_is_exit_130_and_leaves_no_output(tmp_path: Path) ->
     trace = tmp_path / "trace.csv"
     trace.write_text("previous\n")
     proc = subprocess.Popen(
-        [str(HITABC), "run", str(TRAINER), "-b", "Column", "--agents", "Mid=40", "--steps",
-         "200000", "--no-until-done", "--trace", str(trace)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+        [
+            str(HITABC),
+            "run",
+            str(TRAINER),
+            "-b",
+            "Column",
+            "--agents",
+            "Mid=40",
+            "--steps",
+            "200000",
+            "--no-until-done",
+            "--trace",
+            str(trace),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
     assert proc.stderr is not None
     deadline = time.monotonic() + 60
     seen = ""
@@ -290,8 +402,13 @@ def test_ctrl_c_during_a_run_is_exit_130_and_leaves_no_output(tmp_path: Path) ->
 def test_a_reader_that_goes_away_stops_the_command_quietly(tmp_path: Path) -> None:
     """`hitabc ... | head`: once stdout's reader is gone, the command stops with 141 (128 +
     SIGPIPE, as a shell reports it) and prints nothing more, no traceback."""
-    proc = subprocess.Popen([str(HITABC), "tree", str(COLUMN)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    proc = subprocess.Popen(
+        [str(HITABC), "tree", str(COLUMN)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
     assert proc.stdout is not None and proc.stderr is not None
     proc.stdout.close()  # before the command has started writing
     err = proc.stderr.read()
@@ -303,17 +420,28 @@ def test_a_reader_that_goes_away_stops_the_command_quietly(tmp_path: Path) -> No
 def _doc_examples() -> list[str]:
     text = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
     blocks = re.findall(r"```console\n(.*?)```", text, re.S)
-    return [line[2:] for block in blocks for line in block.splitlines()
-            if line.startswith("$ hitabc ")]
+    return [
+        line[2:] for block in blocks for line in block.splitlines() if line.startswith("$ hitabc ")
+    ]
 
 
 def test_the_exit_code_table_in_the_docs_is_the_one_in_the_code() -> None:
     text = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
     rows = dict(re.findall(r"^\| (\d+) \| ([^|]+?) \|", text, re.M))
-    assert {int(k) for k in rows} == {OK, ERRORS, USAGE, INTERNAL, INTERRUPTED,
-                                      cli_module.EXIT_BROKEN_PIPE}
-    assert (cli_module.EXIT_OK, cli_module.EXIT_ERRORS, cli_module.EXIT_USAGE,
-            cli_module.EXIT_INTERNAL) == (OK, ERRORS, USAGE, INTERNAL)
+    assert {int(k) for k in rows} == {
+        OK,
+        ERRORS,
+        USAGE,
+        INTERNAL,
+        INTERRUPTED,
+        cli_module.EXIT_BROKEN_PIPE,
+    }
+    assert (
+        cli_module.EXIT_OK,
+        cli_module.EXIT_ERRORS,
+        cli_module.EXIT_USAGE,
+        cli_module.EXIT_INTERNAL,
+    ) == (OK, ERRORS, USAGE, INTERNAL)
 
 
 def test_every_command_is_documented_with_an_example() -> None:
@@ -343,8 +471,19 @@ def test_run_writes_an_animated_gif(hitabc: Hitabc, tmp_path: Path) -> None:
     from PIL import Image
 
     gif = tmp_path / "run.gif"
-    code, output = hitabc("run", str(TRAINER), "-b", "Column", "--agents", "Mid=2",
-                          "--steps", "400", "-q", "--gif", str(gif))
+    code, output = hitabc(
+        "run",
+        str(TRAINER),
+        "-b",
+        "Column",
+        "--agents",
+        "Mid=2",
+        "--steps",
+        "400",
+        "-q",
+        "--gif",
+        str(gif),
+    )
     assert code == OK, output
     with Image.open(gif) as im:
         assert im.format == "GIF" and im.n_frames > 10
@@ -364,8 +503,9 @@ def test_every_behavior_option_has_the_short_form(command: str, tmp_path: Path) 
         extra = ("-o", str(tmp_path / f"{flag}.dot")) if command == "render" else ()
         result = run_cli(command, source, flag, name, *extra)
         assert result.exit_code == 0, result.output
-        outputs.append(result.output + ((tmp_path / f"{flag}.dot").read_text()
-                                        if command == "render" else ""))
+        outputs.append(
+            result.output + ((tmp_path / f"{flag}.dot").read_text() if command == "render" else "")
+        )
     assert outputs[0] == outputs[1] and name in outputs[0]
 
 

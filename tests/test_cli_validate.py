@@ -16,7 +16,7 @@ import jsonschema
 import pytest
 from conftest import BAD, GOOD, ROOT, SPECS, rel_id, run_cli
 
-from hitabc.codes import CODES
+from hitabc.core.codes import CODES
 
 GOLDEN = ROOT / "tests" / "golden" / "validate"
 GOLDEN_CASES = ["unknown_behavior", "wrong_arity", "lint_done_never", "syntax_unclosed_brace"]
@@ -33,6 +33,7 @@ def rel(path: Path) -> str:
 
 
 # -- text ------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("name", GOLDEN_CASES)
 def test_text_output_matches_golden(name: str) -> None:
@@ -70,8 +71,11 @@ def test_several_files_are_one_program_and_every_diagnostic_is_reported(tmp_path
     a.write_text("hitab 1\nagent Robot { atomic Forwrd }\ntarget Goal = closest(group 0)\n")
     b.write_text("hitab 1\ntarget Goal = self\nagent Drone { feature Obstacl }\n")
     result = run_cli("validate", str(b), str(a))
-    heads = [ln.replace(str(tmp_path), "") for ln in result.stderr.split("\n")
-             if ": error[" in ln or ": warning[" in ln]
+    heads = [
+        ln.replace(str(tmp_path), "")
+        for ln in result.stderr.split("\n")
+        if ": error[" in ln or ": warning[" in ln
+    ]
     assert heads == [
         "/a.hitab:2:22: error[E025]: unknown primitive atomic behavior 'Forwrd' "
         "(did you mean 'Forward'?)",
@@ -92,23 +96,35 @@ SCHEMA = {
     "properties": {
         "errors": {"type": "integer", "minimum": 0},
         "warnings": {"type": "integer", "minimum": 0},
-        "diagnostics": {"type": "array", "items": {
-            "type": "object",
-            "additionalProperties": False,
-            "required": ["code", "severity", "message", "file", "line", "column", "end_line",
-                         "end_column", "hint"],
-            "properties": {
-                "code": {"enum": sorted(CODES)},
-                "severity": {"enum": ["error", "warning"]},
-                "message": {"type": "string", "minLength": 1},
-                "file": {"type": "string"},
-                "line": {"type": "integer", "minimum": 0},
-                "column": {"type": "integer", "minimum": 0},
-                "end_line": {"type": "integer", "minimum": 0},
-                "end_column": {"type": "integer", "minimum": 0},
-                "hint": {"type": "string"},
+        "diagnostics": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "additionalProperties": False,
+                "required": [
+                    "code",
+                    "severity",
+                    "message",
+                    "file",
+                    "line",
+                    "column",
+                    "end_line",
+                    "end_column",
+                    "hint",
+                ],
+                "properties": {
+                    "code": {"enum": sorted(CODES)},
+                    "severity": {"enum": ["error", "warning"]},
+                    "message": {"type": "string", "minLength": 1},
+                    "file": {"type": "string"},
+                    "line": {"type": "integer", "minimum": 0},
+                    "column": {"type": "integer", "minimum": 0},
+                    "end_line": {"type": "integer", "minimum": 0},
+                    "end_column": {"type": "integer", "minimum": 0},
+                    "hint": {"type": "string"},
+                },
             },
-        }},
+        },
     },
 }
 
@@ -128,10 +144,14 @@ def test_json_diagnostic_fields() -> None:
     result = run_cli("validate", "--format", "json", "tests/corpus/bad/unknown_aggregator.hitab")
     (d,) = json.loads(result.stdout)["diagnostics"]
     assert d == {
-        "code": "E024", "severity": "error",
+        "code": "E024",
+        "severity": "error",
         "message": "unknown aggregator 'Maximum' (did you mean 'Max'?)",
         "file": "tests/corpus/bad/unknown_aggregator.hitab",
-        "line": 6, "column": 43, "end_line": 6, "end_column": 50,
+        "line": 6,
+        "column": 43,
+        "end_line": 6,
+        "end_column": 50,
         "hint": "aggregators are Max, Min, Average, Range, Sum, Variation",
     }
 
@@ -184,18 +204,27 @@ def test_one_missing_file_among_good_ones_still_reports_the_rest(tmp_path: Path)
 
 def hitabc(*args: str) -> subprocess.CompletedProcess[str]:
     """The installed entry point, hitabc.cli:main, as a user runs it."""
-    return subprocess.run([sys.executable, "-m", "hitabc.cli", *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=60, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "hitabc.cli", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
 
 
-@pytest.mark.parametrize("args, code", [
-    (["validate"], 2),
-    (["validate", "--format", "xml", WARNING_ONLY], 2),
-    (["validate", "--no-such-option", WARNING_ONLY], 2),
-    (["validate", "specs/formations/formations.hitab"], 0),
-    (["validate", "--werror", WARNING_ONLY], 1),
-    (["validate", "no_such_file.hitab"], 1),
-])
+@pytest.mark.parametrize(
+    "args, code",
+    [
+        (["validate"], 2),
+        (["validate", "--format", "xml", WARNING_ONLY], 2),
+        (["validate", "--no-such-option", WARNING_ONLY], 2),
+        (["validate", "specs/formations/formations.hitab"], 0),
+        (["validate", "--werror", WARNING_ONLY], 1),
+        (["validate", "no_such_file.hitab"], 1),
+    ],
+)
 def test_exit_codes_of_the_entry_point(args: list[str], code: int) -> None:
     proc = hitabc(*args)
     assert proc.returncode == code, proc.stderr
@@ -206,6 +235,7 @@ def test_exit_codes_of_the_entry_point(args: list[str], code: int) -> None:
 
 # -- no traceback ----------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("path", [*BAD, *GOOD, *SPECS], ids=rel_id)
 def test_no_traceback_for_any_corpus_file(path: Path) -> None:
     for fmt in ("text", "json"):
@@ -214,8 +244,17 @@ def test_no_traceback_for_any_corpus_file(path: Path) -> None:
         assert "Traceback" not in result.output and "internal error" not in result.output
 
 
-@pytest.mark.parametrize("data", [b"", b"\x00\x01\x02", b"\xff\xfe\x00h", b"hitab 1\n" * 3,
-                                  b"hitab 1\nuse \"/dev/null\"", "hitab 1\n\u2028é".encode()])
+@pytest.mark.parametrize(
+    "data",
+    [
+        b"",
+        b"\x00\x01\x02",
+        b"\xff\xfe\x00h",
+        b"hitab 1\n" * 3,
+        b'hitab 1\nuse "/dev/null"',
+        "hitab 1\n\u2028é".encode(),
+    ],
+)
 def test_no_traceback_for_odd_bytes(tmp_path: Path, data: bytes) -> None:
     path = tmp_path / "odd.hitab"
     path.write_bytes(data)

@@ -15,9 +15,10 @@ from typing import Any
 import pytest
 from conftest import CORPUS, ROOT, run_cli
 
-from hitabc.check import load_valid
-from hitabc.compile import LIBRARY_FORMAT, LIBRARY_VERSION, compile_program
-from hitabc.errors import CompileError, SpecError
+from hitabc.compiler import compile_program
+from hitabc.core.errors import CompileError, SpecError
+from hitabc.core.vocabulary import LIBRARY_FORMAT, LIBRARY_VERSION
+from hitabc.model.check import load_valid
 
 FORMATIONS = ROOT / "specs" / "formations"
 COLUMN = FORMATIONS / "column.hitab"
@@ -54,20 +55,35 @@ def feature(inst: dict[str, Any], label: str) -> dict[str, Any]:
 
 # ---- the instance graph of the column ----------------------------------------------------
 def test_the_column_entry_runs_formcol_bound_to_the_goal(lib: dict[str, Any]) -> None:
-    assert (lib["format"], lib["version"], lib["kind"]) == (LIBRARY_FORMAT, LIBRARY_VERSION,
-                                                            "compiled")
+    assert (lib["format"], lib["version"], lib["kind"]) == (
+        LIBRARY_FORMAT,
+        LIBRARY_VERSION,
+        "compiled",
+    )
     top = lib["instances"][lib["entries"]["Column"]]
     assert top["name"] == "FormCol(A=Goal)"
-    assert (top["behavior"], top["owner"], top["owner_kind"]) == ("FormCol", "Line",
-                                                                  "controller")
+    assert (top["behavior"], top["owner"], top["owner_kind"]) == ("FormCol", "Line", "controller")
     assert top["bindings"] == {"A": "Goal"}
     assert lib["entries"]["FormCol"] == top["id"]  # compiled once: runnable by its name too
-    assert [s["name"] for s in top["states"]] == ["Start", "AlignTailCol", "FaceAway",
-                                                  "FormLine", "Done"]
+    assert [s["name"] for s in top["states"]] == [
+        "Start",
+        "AlignTailCol",
+        "FaceAway",
+        "FormLine",
+        "Done",
+    ]
     line = by_name(lib, "FormLine(A=Goal)")
-    assert [s["name"] for s in line["states"]] == ["Start", "MoveMids", "SpreadMids",
-                                                   "AlignTail", "AlignTailNeg", "FinishLine",
-                                                   "FaceGoal", "AlignLikeHead", "Done"]
+    assert [s["name"] for s in line["states"]] == [
+        "Start",
+        "MoveMids",
+        "SpreadMids",
+        "AlignTail",
+        "AlignTailNeg",
+        "FinishLine",
+        "FaceGoal",
+        "AlignLikeHead",
+        "Done",
+    ]
 
 
 def test_formcol_binds_aligntailcol_and_the_joints_to_targets(lib: dict[str, Any]) -> None:
@@ -82,15 +98,24 @@ def test_formcol_binds_aligntailcol_and_the_joints_to_targets(lib: dict[str, Any
     assert lib["instances"][state(top, "FormLine")["instance"]]["name"] == "FormLine(A=Goal)"
     line = by_name(lib, "FormLine(A=Goal)")
     move = state(line, "MoveMids")
-    assert (move["kind"], move["joint"], move["bindings"]) == ("joint", "MoveMids",
-                                                              {"X": "T", "Y": "H"})
+    assert (move["kind"], move["joint"], move["bindings"]) == (
+        "joint",
+        "MoveMids",
+        {"X": "T", "Y": "H"},
+    )
     # The Head stops, done; the Tail runs CreateSpace = MoveAwaySome(CM, H); the Mids run
     # MoveBetweenAvoid bound to the joint's (T, H).
-    assert names(lib, move["members"]) == ["done", "MoveAwaySome(X=CM, Y=H)",
-                                           "MoveBetweenAvoid(X=T, Y=H)"]
+    assert names(lib, move["members"]) == [
+        "done",
+        "MoveAwaySome(X=CM, Y=H)",
+        "MoveBetweenAvoid(X=T, Y=H)",
+    ]
     spread = state(line, "SpreadMids")
-    assert names(lib, spread["members"]) == [None, "KeepDistance(X=CM, Y=H)",
-                                             "SpreadBetween(X=T, Y=H)"]
+    assert names(lib, spread["members"]) == [
+        None,
+        "KeepDistance(X=CM, Y=H)",
+        "SpreadBetween(X=T, Y=H)",
+    ]
     face = state(line, "FaceGoal")
     assert face["bindings"] == {"X": "Goal"}
     assert names(lib, face["members"]) == ["AlignFront(X=Goal)", None, None]
@@ -98,7 +123,8 @@ def test_formcol_binds_aligntailcol_and_the_joints_to_targets(lib: dict[str, Any
 
 
 def test_initht_sends_the_head_to_face_the_goal_and_the_tail_to_the_head(
-        lib: dict[str, Any]) -> None:
+    lib: dict[str, Any],
+) -> None:
     align = by_name(lib, "AlignTailCol(A=Goal)")
     init = state(align, "InitHT")
     assert init["bindings"] == {"X": "Goal"}
@@ -109,17 +135,22 @@ def test_initht_sends_the_head_to_face_the_goal_and_the_tail_to_the_head(
     assert lib["entries"]["GotoHead"] == tail
     assert mid is None  # continuation
     # The Tail circles one way only, counter-clockwise (CircleNegAvoid), round the Head.
-    assert [st["name"] for st in align["states"]] == ["Start", "InitHT", "AlignTailNeg",
-                                                      "Done"]
+    assert [st["name"] for st in align["states"]] == ["Start", "InitHT", "AlignTailNeg", "Done"]
     assert names(lib, state(align, "AlignTailNeg")["members"]) == [
-        None, "CircleNegAvoid(X=H)", None]
+        None,
+        "CircleNegAvoid(X=H)",
+        None,
+    ]
     assert state(lib["instances"][head], "TurnToward")["targets"] == ["Goal"]
     assert state(lib["instances"][tail], "MoveToward")["targets"] == ["H"]
 
 
 def test_one_instance_per_binding_shared_wherever_it_is_used(lib: dict[str, Any]) -> None:
-    keys = [(i["behavior"], tuple(sorted(i["bindings"].items()))) for i in lib["instances"]
-            if i["behavior"]]
+    keys = [
+        (i["behavior"], tuple(sorted(i["bindings"].items())))
+        for i in lib["instances"]
+        if i["behavior"]
+    ]
     assert len(keys) == len(set(keys))
     finish = by_name(lib, "FormLine(A=Goal)")
     _, tail, mid = state(finish, "AlignLikeHead")["members"]
@@ -131,10 +162,15 @@ def test_group_features_carry_the_inner_feature_of_each_group(lib: dict[str, Any
     top = by_name(lib, "FormCol(A=Goal)")
     mids_between = feature(top, "MidsBetween(T, H)")
     assert mids_between == {
-        "label": "MidsBetween(T, H)", "kind": "group", "group_feature": "MidsBetween",
-        "aggregator": "Max", "groups": [2],
-        "per_group": {"2": {"kind": "primitive", "primitive": "DistanceBetween",
-                            "targets": ["T", "H"]}}}
+        "label": "MidsBetween(T, H)",
+        "kind": "group",
+        "group_feature": "MidsBetween",
+        "aggregator": "Max",
+        "groups": [2],
+        "per_group": {
+            "2": {"kind": "primitive", "primitive": "DistanceBetween", "targets": ["T", "H"]}
+        },
+    }
     assert feature(top, "Done") == {"label": "Done", "kind": "done"}
     aligned = feature(by_name(lib, "AlignTailCol(A=Goal)"), "TailAligned(Me, A, T)")
     assert (aligned["aggregator"], aligned["groups"]) == ("Average", [0])
@@ -146,11 +182,16 @@ def test_group_features_carry_the_inner_feature_of_each_group(lib: dict[str, Any
 
 def test_the_library_lists_the_targets_the_runtime_must_resolve(lib: dict[str, Any]) -> None:
     assert lib["targets_used"] == ["CF", "CM", "Goal", "H", "Me", "SCF", "T"]
-    assert lib["target_kinds"] == ["closest(group 0)", "closest(group 1)",
-                                   "closest(group 2)", "closest(parent)",
-                                   'marker "HomeBase"', "second_closest(parent)", "self"]
-    assert lib["targets"]["H"] == {"kind": "closest", "scope": "group", "rank": 1,
-                                   "group": 0}
+    assert lib["target_kinds"] == [
+        "closest(group 0)",
+        "closest(group 1)",
+        "closest(group 2)",
+        "closest(parent)",
+        'marker "HomeBase"',
+        "second_closest(parent)",
+        "self",
+    ]
+    assert lib["targets"]["H"] == {"kind": "closest", "scope": "group", "rank": 1, "group": 0}
     assert lib["targets"]["SCF"] == {"kind": "closest", "scope": "parent", "rank": 2}
     assert lib["targets"]["Goal"] == {"kind": "marker", "name": "HomeBase"}
     assert "Assoc" in lib["targets"] and "Assoc" not in lib["targets_used"]
@@ -160,16 +201,23 @@ def test_declarations_the_runtime_and_trainer_read_are_all_there(lib: dict[str, 
     assert lib["controllers"]["Line"]["groups"] == [
         {"index": 0, "name": "Head", "type": "Robot", "type_kind": "agent"},
         {"index": 1, "name": "Tail", "type": "Robot", "type_kind": "agent"},
-        {"index": 2, "name": "Mid", "type": "Robot", "type_kind": "agent"}]
-    assert lib["aliases"]["CreateSpace"] == {"base": "MoveAwaySome", "params": [],
-                                             "bindings": {"X": "CM", "Y": "H"}}
-    assert lib["joints"]["MoveMids"]["members"] == ["Done", "CreateSpace",
-                                                    "MoveBetweenAvoid(X, Y)"]
+        {"index": 2, "name": "Mid", "type": "Robot", "type_kind": "agent"},
+    ]
+    assert lib["aliases"]["CreateSpace"] == {
+        "base": "MoveAwaySome",
+        "params": [],
+        "bindings": {"X": "CM", "Y": "H"},
+    }
+    assert lib["joints"]["MoveMids"]["members"] == ["Done", "CreateSpace", "MoveBetweenAvoid(X, Y)"]
     form = lib["behaviors"]["FormCol"]
     assert form["feature_types"] == ["flag", "flag", "number"]
     # The reads lines of column.hitab, state by state.
-    assert form["reads"] == {"Start": ["MidsBetween(T, H)"], "AlignTailCol": ["Done"],
-                             "FormLine": ["Done"], "FaceAway": ["HeadDone"]}
+    assert form["reads"] == {
+        "Start": ["MidsBetween(T, H)"],
+        "AlignTailCol": ["Done"],
+        "FormLine": ["Done"],
+        "FaceAway": ["HeadDone"],
+    }
     line = lib["behaviors"]["FormLine"]
     assert line["feature_types"] == ["flag", "flag", "flag", "number", "angle"]
     assert line["reads"]["SpreadMids"] == ["MidsBetween(T, H)", "TailBehind(T)"]
@@ -186,8 +234,11 @@ def test_every_instance_reference_resolves(lib: dict[str, Any]) -> None:
     n = len(lib["instances"])
     for inst in lib["instances"]:
         for s in inst["states"]:
-            refs = [s["instance"]] if s["kind"] == "behavior" else [
-                m for m in s.get("members", []) if isinstance(m, int)]
+            refs = (
+                [s["instance"]]
+                if s["kind"] == "behavior"
+                else [m for m in s.get("members", []) if isinstance(m, int)]
+            )
             assert all(0 <= r < n for r in refs)
 
 
@@ -198,7 +249,9 @@ def test_specialisation_gives_one_instance_per_distinct_binding(tmp_path: Path) 
         "joint Face(X) on Line = (AlignFront(X), AlignFront(X), _)\n"
         "behavior Twice for Line {\n"
         "    states   Face(Goal), Face(H), Done\n"
-        "    features MidsDone\n}\n", encoding="utf-8")
+        "    features MidsDone\n}\n",
+        encoding="utf-8",
+    )
     with pytest.raises(SpecError, match="E027"):
         load_valid([str(tmp_path / "two.hitab")])  # the same state twice needs labels
     (tmp_path / "two.hitab").write_text(
@@ -206,7 +259,9 @@ def test_specialisation_gives_one_instance_per_distinct_binding(tmp_path: Path) 
         "joint Face(X) on Line = (AlignFront(X), AlignFront(X), _)\n"
         "behavior Twice for Line {\n"
         "    states   ToGoal = Face(Goal), ToHead = Face(H), Done\n"
-        "    features MidsDone\n}\n", encoding="utf-8")
+        "    features MidsDone\n}\n",
+        encoding="utf-8",
+    )
     lib = compile_program(load_valid([str(tmp_path / "two.hitab")]).program)
     fronts = sorted(i["name"] for i in lib["instances"] if i["behavior"] == "AlignFront")
     assert fronts == ["AlignFront(X=Goal)", "AlignFront(X=H)"]
@@ -231,8 +286,9 @@ def test_compile_writes_the_library_and_a_one_line_summary(tmp_path: Path) -> No
     assert result.exit_code == 0, result.stderr
     lines = result.stdout.splitlines()
     assert len(lines) == 1
-    assert lines[0] == (f"{out}: 16 behaviors, 14 instances; targets used: "
-                        "CF, CM, Goal, H, Me, SCF, T")
+    assert lines[0] == (
+        f"{out}: 16 behaviors, 14 instances; targets used: CF, CM, Goal, H, Me, SCF, T"
+    )
     assert json.loads(out.read_text(encoding="utf-8"))["entries"]["Column"] == 1
 
 
@@ -245,17 +301,16 @@ def test_compiling_the_same_spec_twice_is_byte_identical(tmp_path: Path) -> None
 
 def test_compile_with_entries_compiles_only_what_they_reach(tmp_path: Path) -> None:
     out = tmp_path / "lib.json"
-    result = run_cli("compile", str(COLUMN), "-o", str(out), "--entry", "GotoHead",
-                     "--entry", "CreateSpace")
+    result = run_cli(
+        "compile", str(COLUMN), "-o", str(out), "--entry", "GotoHead", "--entry", "CreateSpace"
+    )
     assert result.exit_code == 0, result.stderr
     lib = json.loads(out.read_text(encoding="utf-8"))
-    assert [i["name"] for i in lib["instances"]] == ["GotoAvoid(X=H)",
-                                                     "MoveAwaySome(X=CM, Y=H)"]
+    assert [i["name"] for i in lib["instances"]] == ["GotoAvoid(X=H)", "MoveAwaySome(X=CM, Y=H)"]
     assert lib["targets_used"] == ["CM", "H"]
 
 
-def test_compile_errors_print_with_the_spec_line_and_keep_the_old_output(
-        tmp_path: Path) -> None:
+def test_compile_errors_print_with_the_spec_line_and_keep_the_old_output(tmp_path: Path) -> None:
     out = tmp_path / "lib.json"
     out.write_text("previous", encoding="utf-8")
     spec = CORPUS / "conflicts" / "movemids.hitab"
@@ -278,8 +333,7 @@ def test_spec_errors_print_with_carets_too(tmp_path: Path) -> None:
 
 
 def test_compile_reports_an_entry_with_unbound_parameters(tmp_path: Path) -> None:
-    result = run_cli("compile", str(COLUMN), "-o", str(tmp_path / "x.json"), "--entry",
-                     "FormCol")
+    result = run_cli("compile", str(COLUMN), "-o", str(tmp_path / "x.json"), "--entry", "FormCol")
     assert result.exit_code == 1
     assert "error[E040]: parameter(s) A of 'FormCol' are unbound at the top" in result.stderr
     assert "behavior MyFormCol = FormCol(A: Goal)" in result.stderr
@@ -301,8 +355,12 @@ def chain_spec(path: Path, depth: int) -> Path:
     lines = ["hitab 1", "agent R {", "    atomic  Stop", "    feature Obstacle", "}"]
     for i in range(depth):
         below = f"B{i + 1}" if i < depth - 1 else "Stop"
-        lines += [f"behavior B{i} for R {{", f"    states   {below}, Done",
-                  "    features Obstacle", "}"]
+        lines += [
+            f"behavior B{i} for R {{",
+            f"    states   {below}, Done",
+            "    features Obstacle",
+            "}",
+        ]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
@@ -318,8 +376,9 @@ def test_a_hierarchy_deeper_than_the_stack_compiles(tmp_path: Path) -> None:
 def test_the_compile_benchmark_runs_on_a_small_spec(capsys: pytest.CaptureFixture[str]) -> None:
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("compile_bench",
-                                                  ROOT / "benchmarks" / "compile_bench.py")
+    spec = importlib.util.spec_from_file_location(
+        "compile_bench", ROOT / "benchmarks" / "compile_bench.py"
+    )
     assert spec and spec.loader
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)

@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 from conftest import CORPUS, rel_id, run_cli
 
-from hitabc.check import check
-from hitabc.compile import compile_program
-from hitabc.errors import CompileError, Diagnostic
+from hitabc.compiler import compile_program
+from hitabc.core.errors import CompileError, Diagnostic
+from hitabc.model.check import check
 
 CONFLICTS = CORPUS / "conflicts"
 FILES = sorted(p for p in CONFLICTS.glob("*.hitab") if not p.name.startswith("_"))
@@ -47,8 +47,11 @@ def errors_of(path: Path) -> list[Diagnostic]:
 
 @pytest.mark.parametrize("path", FILES, ids=rel_id)
 def test_file_gives_exactly_its_expected_errors(path: Path) -> None:
-    want = {(m["code"], int(m["line"]), int(m["col"]))
-            for line in header(path) if (m := MARKER.match(line))}
+    want = {
+        (m["code"], int(m["line"]), int(m["col"]))
+        for line in header(path)
+        if (m := MARKER.match(line))
+    }
     got = {(d.code, d.span.line, d.span.col) for d in errors_of(path)}
     assert got == want
     assert all(Path(d.span.file).resolve() == path.resolve() for d in errors_of(path))
@@ -62,7 +65,8 @@ PAPER = {
         "with Head (AlignFront), but the Tail member 'GotoAvoid' (group 1) needs X = H",
         "behavior GotoAvoidForTail = GotoAvoid(X: H)",
         "resolve it with a bound alias: 'behavior GotoAvoidForTail = GotoAvoid(X: H)', use "
-        "GotoAvoidForTail as the Tail member of InitHT, and drop the requirement 'Tail.X = H'"),
+        "GotoAvoidForTail as the Tail member of InitHT, and drop the requirement 'Tail.X = H'",
+    ),
     "movemids.hitab": (
         (13, 14, 13, 28),
         "parameter conflict in joint behavior 'MoveMids': X is bound to 'T' here, shared with "
@@ -70,7 +74,8 @@ PAPER = {
         "behavior MoveAwaySomeForTail = MoveAwaySome(X: CM, Y: H)",
         "resolve it with a bound alias: 'behavior MoveAwaySomeForTail = MoveAwaySome(X: CM, "
         "Y: H)', use MoveAwaySomeForTail as the Tail member of MoveMids, and drop the "
-        "requirements 'Tail.X = CM, Tail.Y = H'"),
+        "requirements 'Tail.X = CM, Tail.Y = H'",
+    ),
     "spreadmids.hitab": (
         (12, 14, 12, 30),
         "parameter conflict in joint behavior 'SpreadMids': X is bound to 'T' here, shared "
@@ -78,7 +83,8 @@ PAPER = {
         "behavior MoveCloserToForTail = MoveCloserTo(X: CM, Y: H)",
         "resolve it with a bound alias: 'behavior MoveCloserToForTail = MoveCloserTo(X: CM, "
         "Y: H)', use MoveCloserToForTail as the Tail member of SpreadMids, and drop the "
-        "requirements 'Tail.X = CM, Tail.Y = H'"),
+        "requirements 'Tail.X = CM, Tail.Y = H'",
+    ),
 }
 
 
@@ -87,8 +93,12 @@ def test_a_paper_conflict_is_reported_at_the_binding_state_with_its_alias(name: 
     (line, col, end_line, end_col), message, alias, hint = PAPER[name]
     (d,) = errors_of(CONFLICTS / name)
     assert d.code == "E042"
-    assert (d.span.line, d.span.col, d.span.end_line, d.span.end_col) == (line, col,
-                                                                          end_line, end_col)
+    assert (d.span.line, d.span.col, d.span.end_line, d.span.end_col) == (
+        line,
+        col,
+        end_line,
+        end_col,
+    )
     assert d.message == message
     assert d.hint == hint
     assert suggested_alias(d.hint) == alias
@@ -150,16 +160,21 @@ LINE_GROUPS = ["Head", "Tail", "Mid"]
 
 
 @pytest.mark.parametrize("name", [*sorted(PAPER), "formcol.hitab"])
-def test_applying_every_suggested_alias_makes_the_spec_compile_clean(name: str,
-                                                                   tmp_path: Path) -> None:
+def test_applying_every_suggested_alias_makes_the_spec_compile_clean(
+    name: str, tmp_path: Path
+) -> None:
     text = (CONFLICTS / name).read_text(encoding="utf-8")
     first = errors_of(CONFLICTS / name)
     assert first and all(d.code == "E042" for d in first)
     for d in first:
         text = apply_hint(text, d.hint, LINE_GROUPS)
     assert compile_text(text, tmp_path) == []
-    assert run_cli("compile", str(tmp_path / "fixed.hitab"), "-o",
-                   str(tmp_path / "fixed.json")).exit_code == 0
+    assert (
+        run_cli(
+            "compile", str(tmp_path / "fixed.hitab"), "-o", str(tmp_path / "fixed.json")
+        ).exit_code
+        == 0
+    )
 
 
 def test_the_fixed_initht_is_the_papers_gotohead(tmp_path: Path) -> None:
@@ -167,8 +182,7 @@ def test_the_fixed_initht_is_the_papers_gotohead(tmp_path: Path) -> None:
     import json
 
     (d,) = errors_of(CONFLICTS / "initht.hitab")
-    text = apply_hint((CONFLICTS / "initht.hitab").read_text(encoding="utf-8"), d.hint,
-                      LINE_GROUPS)
+    text = apply_hint((CONFLICTS / "initht.hitab").read_text(encoding="utf-8"), d.hint, LINE_GROUPS)
     assert "(AlignFront(X), GotoAvoidForTail, _)" in text
     assert "requires" not in text.split("joint InitHT", 1)[1].split("\n", 1)[0]
     assert compile_text(text, tmp_path) == []
@@ -179,8 +193,7 @@ def test_the_fixed_initht_is_the_papers_gotohead(tmp_path: Path) -> None:
 
 
 def test_a_conflict_prints_as_a_diagnostic_with_a_caret_and_the_hint(tmp_path: Path) -> None:
-    result = run_cli("compile", str(CONFLICTS / "initht.hitab"), "-o",
-                     str(tmp_path / "x.json"))
+    result = run_cli("compile", str(CONFLICTS / "initht.hitab"), "-o", str(tmp_path / "x.json"))
     assert result.exit_code == 1
     assert result.stderr.splitlines()[:4] == [
         f"{CONFLICTS / 'initht.hitab'}:13:14: error[E042]: " + PAPER["initht.hitab"][1],

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from conftest import ROOT, run_cli
 
-from hitabc.pipeline import library_from
-from hitabc.runtime.demonstrate import Demonstrator, DemoPlan, Sample, _DemoEngine
+from hitabc.compiler.pipeline import library_from
+from hitabc.learning.demonstrate import Demonstrator, DemoPlan, Sample, _DemoEngine
 from hitabc.runtime.program import RuntimeProgram
 
 TRAINER = ROOT / "specs" / "formations" / "trainer" / "column.hitab"
@@ -27,8 +27,9 @@ def demonstrate(program: RuntimeProgram, behavior: str, **plan: object) -> Demon
     return demo
 
 
-def trainer_choice(program: RuntimeProgram, behavior: str, state: str,
-                   features: list[float]) -> str:
+def trainer_choice(
+    program: RuntimeProgram, behavior: str, state: str, features: list[float]
+) -> str:
     """The state the trainer's rules pick in STATE at FEATURES."""
     inst = next(i for i in program.instances if i.behavior == behavior)
     s = [st.name for st in inst.states].index(state)
@@ -39,17 +40,23 @@ def trainer_choice(program: RuntimeProgram, behavior: str, state: str,
 
 def before_pairs(samples: list[Sample]) -> list[tuple[Sample, Sample]]:
     """(continuation, switch) pairs: the same agent and state, the tick before."""
-    return [(a, b) for a, b in zip(samples, samples[1:], strict=False)
-            if a.kind == "continuation" and b.kind == "switch" and a.agent == b.agent
-            and a.state == a.next_state == b.state and a.step == b.step - 1
-            and a.episode == b.episode]
+    return [
+        (a, b)
+        for a, b in zip(samples, samples[1:], strict=False)
+        if a.kind == "continuation"
+        and b.kind == "switch"
+        and a.agent == b.agent
+        and a.state == a.next_state == b.state
+        and a.step == b.step - 1
+        and a.episode == b.episode
+    ]
 
 
 @pytest.mark.parametrize("behavior", ["AlignTailCol", "KeepDistance"])
-def test_every_switch_is_bracketed_by_the_tick_before(program: RuntimeProgram,
-                                                     behavior: str) -> None:
-    demo = demonstrate(program, behavior, episodes=2, rounds=1, steps=1500,
-                       before_samples=True)
+def test_every_switch_is_bracketed_by_the_tick_before(
+    program: RuntimeProgram, behavior: str
+) -> None:
+    demo = demonstrate(program, behavior, episodes=2, rounds=1, steps=1500, before_samples=True)
     switches = [s for s in demo.samples if s.kind == "switch" and s.state != "Start"]
     pairs = before_pairs(demo.samples)
     assert switches and pairs
@@ -58,14 +65,18 @@ def test_every_switch_is_bracketed_by_the_tick_before(program: RuntimeProgram,
     bracketed = {id(b) for _, b in pairs}
     for sw in switches:
         if id(sw) not in bracketed:  # entered that state on the tick before: nothing to pair
-            entered = [s for s in demo.samples if s.episode == sw.episode and
-                       s.agent == sw.agent and s.next_state == sw.state and
-                       s.step == sw.step - 1]
+            entered = [
+                s
+                for s in demo.samples
+                if s.episode == sw.episode
+                and s.agent == sw.agent
+                and s.next_state == sw.state
+                and s.step == sw.step - 1
+            ]
             assert entered, sw
     for before, switch in pairs:
         assert trainer_choice(program, behavior, before.state, before.features) == before.state
-        assert trainer_choice(program, behavior, switch.state, switch.features) == \
-            switch.next_state
+        assert trainer_choice(program, behavior, switch.state, switch.features) == switch.next_state
         assert before.features != switch.features
 
 
@@ -76,8 +87,15 @@ def test_without_before_samples_no_switch_is_bracketed(program: RuntimeProgram) 
 
 
 def test_training_episodes_set_the_first_round_only(program: RuntimeProgram) -> None:
-    demo = demonstrate(program, "AlignTailCol", episodes=3, training_episodes=1, rounds=3,
-                       steps=1500, before_samples=True)
+    demo = demonstrate(
+        program,
+        "AlignTailCol",
+        episodes=3,
+        training_episodes=1,
+        rounds=3,
+        steps=1500,
+        before_samples=True,
+    )
     episodes = Counter(s.episode for s in demo.samples)
     # Round 1 is episode 0 alone; testing rounds start at episode 3 (3 a round).
     assert min(episodes) == 0 and not {1, 2} & set(episodes)
@@ -88,8 +106,9 @@ def test_training_episodes_set_the_first_round_only(program: RuntimeProgram) -> 
 
 
 def test_a_longer_first_round_keeps_episode_numbers_apart(program: RuntimeProgram) -> None:
-    demo = demonstrate(program, "AlignTailCol", episodes=1, training_episodes=3, rounds=3,
-                       steps=1500)
+    demo = demonstrate(
+        program, "AlignTailCol", episodes=1, training_episodes=3, rounds=3, steps=1500
+    )
     seen = {(s.episode, s.step, s.state, s.next_state) for s in demo.samples}
     assert len(seen) == len(demo.samples)
     episodes = sorted({s.episode for s in demo.samples})
@@ -101,29 +120,88 @@ def test_a_longer_first_round_keeps_episode_numbers_apart(program: RuntimeProgra
 
 def test_demonstrate_command_takes_the_new_options(tmp_path: Path) -> None:
     out = tmp_path / "AlignTailCol.csv"
-    result = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
-                     "--episodes", "2", "--training-episodes", "1", "--rounds", "1",
-                     "--before", "--corrections", "1", "-o", str(out))
+    result = run_cli(
+        "demonstrate",
+        str(TRAINER),
+        "-b",
+        "AlignTailCol",
+        "-e",
+        "Column",
+        "--episodes",
+        "2",
+        "--training-episodes",
+        "1",
+        "--rounds",
+        "1",
+        "--before",
+        "--corrections",
+        "1",
+        "-o",
+        str(out),
+    )
     assert result.exit_code == 0, result.output
     rows = out.read_text().splitlines()
     assert rows[0].startswith("behavior,episode,step,agent,state,next_state,kind")
     assert {r.split(",")[1] for r in rows[1:]} == {"0"}  # one training episode
-    bad = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
-                  "--training-episodes", "-1", "-o", str(out))
+    bad = run_cli(
+        "demonstrate",
+        str(TRAINER),
+        "-b",
+        "AlignTailCol",
+        "-e",
+        "Column",
+        "--training-episodes",
+        "-1",
+        "-o",
+        str(out),
+    )
     assert bad.exit_code == 2 and "--training-episodes" in bad.output
     # No training episode and no coverage episode would record nothing to learn from.
     out.write_text("kept\n")
-    bad = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
-                  "--training-episodes", "0", "-o", str(out))
+    bad = run_cli(
+        "demonstrate",
+        str(TRAINER),
+        "-b",
+        "AlignTailCol",
+        "-e",
+        "Column",
+        "--training-episodes",
+        "0",
+        "-o",
+        str(out),
+    )
     assert bad.exit_code == 2
     assert "0 training episodes records nothing without --cover N" in bad.output
     assert out.read_text() == "kept\n"
-    bad = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
-                  "--grace", "-1", "-o", str(out))
+    bad = run_cli(
+        "demonstrate",
+        str(TRAINER),
+        "-b",
+        "AlignTailCol",
+        "-e",
+        "Column",
+        "--grace",
+        "-1",
+        "-o",
+        str(out),
+    )
     assert bad.exit_code == 2 and "--grace" in bad.output
-    result = run_cli("demonstrate", str(TRAINER), "-b", "AlignTailCol", "-e", "Column",
-                     "--episodes", "1", "--rounds", "1", "--before", "--skip-known",
-                     "-o", str(out))
+    result = run_cli(
+        "demonstrate",
+        str(TRAINER),
+        "-b",
+        "AlignTailCol",
+        "-e",
+        "Column",
+        "--episodes",
+        "1",
+        "--rounds",
+        "1",
+        "--before",
+        "--skip-known",
+        "-o",
+        str(out),
+    )
     assert result.exit_code == 0, result.output
     assert out.read_text().startswith("behavior,episode,step")
 
@@ -132,8 +210,16 @@ def test_zero_training_episodes_shows_each_rule_once(program: RuntimeProgram) ->
     """--training-episodes 0 --cover N: the first round is coverage episodes only, so each
     rule of the trainer is demonstrated by one switch (with its tick before and its
     continuation), however often the episodes make it."""
-    demo = demonstrate(program, "FormCol", episodes=1, training_episodes=0, rounds=1,
-                       steps=1500, before_samples=True, cover_episodes=4)
+    demo = demonstrate(
+        program,
+        "FormCol",
+        episodes=1,
+        training_episodes=0,
+        rounds=1,
+        steps=1500,
+        before_samples=True,
+        cover_episodes=4,
+    )
     switches = [(s.state, s.next_state) for s in demo.samples if s.kind == "switch"]
     assert switches and len(switches) == len(set(switches))
     assert set(switches) <= demo.rules
@@ -170,18 +256,23 @@ class _Learner:
         return choice
 
 
-def _testing_round(program: RuntimeProgram, grace: int, **learners: dict[str, object]
-                   ) -> list[Sample]:
+def _testing_round(
+    program: RuntimeProgram, grace: int, **learners: dict[str, object]
+) -> list[Sample]:
     """The samples of three testing-mode episodes of RoughTailAt (LineDrill's Tail: it
     circles either way round) whose learner is the trainer's rules `late` ticks late, except
     the states given an `always` learner."""
-    demo = Demonstrator(program, DemoPlan("RoughTailAt", "LineDrill", {"Mid": 3}, steps=1500,
-                                          grace=grace))
+    demo = Demonstrator(
+        program, DemoPlan("RoughTailAt", "LineDrill", {"Mid": 3}, steps=1500, grace=grace)
+    )
     inst = next(i for i in program.instances if i.behavior == "RoughTailAt")
     names = [st.name for st in inst.states]
     late = learners.pop("late", 1)
-    demo.learned = {name: _Learner(inst, s, late=late, **learners.get(name, {}))
-                    for s, name in enumerate(names) if inst.transitions[s] is not None}
+    demo.learned = {
+        name: _Learner(inst, s, late=late, **learners.get(name, {}))
+        for s, name in enumerate(names)
+        if inst.transitions[s] is not None
+    }
     for seed in range(3):
         demo._episode(seed, seed)
     return demo.samples
@@ -198,23 +289,32 @@ def test_grace_lets_a_learner_a_tick_late_pass(program: RuntimeProgram) -> None:
     slow = _testing_round(program, grace=2, late=4)
     assert slow and all(s.kind == "switch" for s in slow)
     assert {(s.state, s.next_state) for s in slow} <= {
-        ("Start", "InitHT"), ("InitHT", "Choose"), ("Choose", "AlignTail"),
-        ("Choose", "AlignTailNeg"), ("AlignTail", "Done"), ("AlignTailNeg", "Done")}
+        ("Start", "InitHT"),
+        ("InitHT", "Choose"),
+        ("Choose", "AlignTail"),
+        ("Choose", "AlignTailNeg"),
+        ("AlignTail", "Done"),
+        ("AlignTailNeg", "Done"),
+    }
 
 
-@pytest.mark.parametrize("grace, wrong", [
-    # Leaves AlignTail for AlignTailNeg and comes straight back each tick: it agrees with
-    # the trainer every other tick, but has not caught up.
-    (2, {"AlignTail": "AlignTailNeg", "AlignTailNeg": "AlignTail"}),
-    # Ends the behavior early (AlignTail -> Done at once): gone before any grace ran out (its
-    # parent moves on), so it is corrected when it finishes, with the features of the tick
-    # it went wrong.
-    (50, {"AlignTail": "Done", "AlignTailNeg": "Done"}),
-], ids=["flickers", "finishes"])
-def test_grace_still_corrects(program: RuntimeProgram, grace: int,
-                              wrong: dict[str, str]) -> None:
-    samples = _testing_round(program, grace=grace, late=0,
-                             **{state: {"always": to} for state, to in wrong.items()})
+@pytest.mark.parametrize(
+    "grace, wrong",
+    [
+        # Leaves AlignTail for AlignTailNeg and comes straight back each tick: it agrees with
+        # the trainer every other tick, but has not caught up.
+        (2, {"AlignTail": "AlignTailNeg", "AlignTailNeg": "AlignTail"}),
+        # Ends the behavior early (AlignTail -> Done at once): gone before any grace ran out (its
+        # parent moves on), so it is corrected when it finishes, with the features of the tick
+        # it went wrong.
+        (50, {"AlignTail": "Done", "AlignTailNeg": "Done"}),
+    ],
+    ids=["flickers", "finishes"],
+)
+def test_grace_still_corrects(program: RuntimeProgram, grace: int, wrong: dict[str, str]) -> None:
+    samples = _testing_round(
+        program, grace=grace, late=0, **{state: {"always": to} for state, to in wrong.items()}
+    )
     kept = [s for s in samples if s.state in ("AlignTail", "AlignTailNeg")]
     assert kept and all(s.kind == "continuation" and s.next_state == s.state for s in kept)
 
@@ -222,11 +322,12 @@ def test_grace_still_corrects(program: RuntimeProgram, grace: int,
 def test_a_correction_hands_the_agent_the_trainers_state(program: RuntimeProgram) -> None:
     """Testing mode: where the trainer corrects, the agent takes the trainer's state, so a
     state the learner never picks is still entered (and demonstrated there)."""
-    from hitabc.runtime.learn import fit_slot
+    from hitabc.learning.learners import fit_slot
     from hitabc.runtime.transitions import transition_function
 
-    demo = Demonstrator(program, DemoPlan("RoughTailAt", "LineDrill", {"Mid": 3}, episodes=1,
-                                          steps=1500))
+    demo = Demonstrator(
+        program, DemoPlan("RoughTailAt", "LineDrill", {"Mid": 3}, episodes=1, steps=1500)
+    )
     states = demo.base["states"]
     types = demo.base["feature_types"]
 
@@ -237,10 +338,11 @@ def test_a_correction_hands_the_agent_the_trainers_state(program: RuntimeProgram
     # Features: TailProximal(H), TailAligned(Me, A, T). A learner that stops the Tail when
     # it is near, as the trainer does, but then always circles counter-clockwise: it never
     # picks AlignTail itself.
-    demo.learned = {"Start": learned("Start", [[0.0, 0.0]], ["InitHT"]),
-                    "InitHT": learned("InitHT", [[2.6, 0.0], [2.4, 0.0]],
-                                      ["InitHT", "Choose"]),
-                    "Choose": learned("Choose", [[0.0, 0.0]], ["AlignTailNeg"])}
+    demo.learned = {
+        "Start": learned("Start", [[0.0, 0.0]], ["InitHT"]),
+        "InitHT": learned("InitHT", [[2.6, 0.0], [2.4, 0.0]], ["InitHT", "Choose"]),
+        "Choose": learned("Choose", [[0.0, 0.0]], ["AlignTailNeg"]),
+    }
     for seed in range(6):
         demo._episode(seed, seed)
     corrections = [s for s in demo.samples if s.state == "Choose"]
@@ -250,14 +352,19 @@ def test_a_correction_hands_the_agent_the_trainers_state(program: RuntimeProgram
 
 
 def test_coverage_episodes_record_each_missing_rule_once(program: RuntimeProgram) -> None:
-    demo = demonstrate(program, "SpreadBetween", episodes=1, rounds=1, steps=1500,
-                       before_samples=True, cover_episodes=6)
+    demo = demonstrate(
+        program,
+        "SpreadBetween",
+        episodes=1,
+        rounds=1,
+        steps=1500,
+        before_samples=True,
+        cover_episodes=6,
+    )
     assert ("Centre", "Open") in demo.rules and ("Open", "Rejoin") in demo.rules
     assert all(a != b for a, b in demo.rules)
-    first = {(s.state, s.next_state) for s in demo.samples
-             if s.episode == 0 and s.kind == "switch"}
-    later = [(s.state, s.next_state) for s in demo.samples
-             if s.episode > 0 and s.kind == "switch"]
+    first = {(s.state, s.next_state) for s in demo.samples if s.episode == 0 and s.kind == "switch"}
+    later = [(s.state, s.next_state) for s in demo.samples if s.episode > 0 and s.kind == "switch"]
     assert 1 <= demo.cover_episodes_run <= 6
     # Each switch of a coverage episode shows a rule for the first time, and only once.
     assert later and len(later) == len(set(later)) and not set(later) & first
@@ -271,29 +378,52 @@ def test_coverage_episodes_record_each_missing_rule_once(program: RuntimeProgram
 
 def test_demonstrate_names_the_rules_it_never_showed(tmp_path: Path) -> None:
     out = tmp_path / "FormCol.csv"
-    result = run_cli("demonstrate", str(TRAINER), "-b", "FormCol", "-e", "Column",
-                     "--episodes", "1", "--rounds", "1", "--cover", "1", "-o", str(out))
+    result = run_cli(
+        "demonstrate",
+        str(TRAINER),
+        "-b",
+        "FormCol",
+        "-e",
+        "Column",
+        "--episodes",
+        "1",
+        "--rounds",
+        "1",
+        "--cover",
+        "1",
+        "-o",
+        str(out),
+    )
     assert result.exit_code == 0, result.output
     # Restarting an already formed column is never seen in an episode that starts scattered.
     assert "note: FormCol: rules never demonstrated in training mode:" in result.output
     assert "Start -> Done" in result.output
-    bad = run_cli("demonstrate", str(TRAINER), "-b", "FormCol", "-e", "Column",
-                  "--cover", "-1", "-o", str(out))
+    bad = run_cli(
+        "demonstrate",
+        str(TRAINER),
+        "-b",
+        "FormCol",
+        "-e",
+        "Column",
+        "--cover",
+        "-1",
+        "-o",
+        str(out),
+    )
     assert bad.exit_code == 2 and "--cover" in bad.output
 
 
 def test_a_correction_is_not_recorded_twice(program: RuntimeProgram) -> None:
     """Corrected back into AlignTail, the Tail takes a tick to start circling, and the
     learner's same mistake at the same features is corrected again: only once recorded."""
-    samples = _testing_round(program, grace=0, late=0,
-                             AlignTail={"always": "Done"},
-                             AlignTailNeg={"always": "Done"})
+    samples = _testing_round(
+        program, grace=0, late=0, AlignTail={"always": "Done"}, AlignTailNeg={"always": "Done"}
+    )
     keys = [(s.state, s.next_state, tuple(round(v, 6) for v in s.features)) for s in samples]
     assert samples and len(keys) == len(set(keys))
 
 
-def test_skip_known_records_only_what_the_learner_would_get_wrong(
-        program: RuntimeProgram) -> None:
+def test_skip_known_records_only_what_the_learner_would_get_wrong(program: RuntimeProgram) -> None:
     """--skip-known: in training mode (the trainer drives, so the episodes are the same) a
     sample is recorded only where the transitions learned from the samples so far would
     choose otherwise; one set aside is recorded later if a later sample makes them get it
@@ -312,15 +442,14 @@ def test_skip_known_records_only_what_the_learner_would_get_wrong(
         got = lean.predict(inst, names.index(s.state), np.asarray(s.features))
         assert names[got] == s.next_state, s
     # In the order of their ticks, the tick before a switch first.
-    assert [(s.episode, s.step) for s in lean.samples] == \
-        sorted((s.episode, s.step) for s in lean.samples)
+    assert [(s.episode, s.step) for s in lean.samples] == sorted(
+        (s.episode, s.step) for s in lean.samples
+    )
     assert before_pairs(lean.samples)
 
 
-def test_skip_known_learner_stays_in_a_state_it_has_no_samples_of(
-        program: RuntimeProgram) -> None:
-    demo = Demonstrator(program, DemoPlan("AlignTailCol", "Column", {"Mid": 3},
-                                          skip_known=True))
+def test_skip_known_learner_stays_in_a_state_it_has_no_samples_of(program: RuntimeProgram) -> None:
+    demo = Demonstrator(program, DemoPlan("AlignTailCol", "Column", {"Mid": 3}, skip_known=True))
     inst = next(i for i in program.instances if i.behavior == "AlignTailCol")
     s = [st.name for st in inst.states].index("InitHT")
     assert demo.predict(inst, s, np.array([1.0, 90.0])) == s

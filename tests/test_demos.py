@@ -11,8 +11,10 @@ from typing import Any
 import pytest
 from conftest import CORPUS, ROOT, rel_id
 
-from hitabc.codes import CODES
-from hitabc.demos import (
+from hitabc.compiler.pipeline import library_from
+from hitabc.core.codes import CODES
+from hitabc.core.errors import DemoError
+from hitabc.learning.samples import (
     FIXED_COLUMNS,
     Sample,
     SampleKind,
@@ -21,8 +23,6 @@ from hitabc.demos import (
     read_demo_file,
     write_demo_csv,
 )
-from hitabc.errors import DemoError
-from hitabc.pipeline import library_from
 
 DEMOS = CORPUS / "demos"
 BAD_DEMOS = sorted((DEMOS / "bad").glob("*.csv"))
@@ -68,19 +68,21 @@ def test_bom_and_crlf(library: dict[str, Any]) -> None:
     assert [(s.behavior, s.state, s.next_state, s.kind, s.values) for s in samples] == [
         ("GotoAvoid", "Start", "MoveToward", SampleKind.SWITCH, (8.5,)),
         ("GotoAvoid", "MoveToward", "MoveToward", SampleKind.CONTINUATION, (8.5,)),
-        ("GotoAvoid", "MoveToward", "Done", SampleKind.SWITCH, (0.9,))]
+        ("GotoAvoid", "MoveToward", "Done", SampleKind.SWITCH, (0.9,)),
+    ]
     assert [s.line for s in samples] == [2, 3, 4]
 
 
 def test_columns_in_any_order_and_values_in_feature_order(library: dict[str, Any]) -> None:
     samples, _ = read_demo_file(DEMOS / "good" / "quoted_header.csv", library)
     assert library["behaviors"]["AlignTailCol"]["features"] == [
-        "TailProximal(H)", "TailAligned(Me, A, T)"]
+        "TailProximal(H)",
+        "TailAligned(Me, A, T)",
+    ]
     assert samples[0].values == (30.0, 12.5) and samples[0].agent == "ctl"
 
 
-def test_a_directory_reports_every_file_at_once(tmp_path: Path,
-                                                library: dict[str, Any]) -> None:
+def test_a_directory_reports_every_file_at_once(tmp_path: Path, library: dict[str, Any]) -> None:
     for name in ("unknown_state", "bad_numbers", "ragged"):
         shutil.copy(DEMOS / "bad" / f"{name}.csv", tmp_path)
     with pytest.raises(DemoError) as info:
@@ -104,8 +106,10 @@ def test_missing_and_empty_directories(tmp_path: Path) -> None:
 
 def test_written_demos_read_back_exactly(tmp_path: Path, library: dict[str, Any]) -> None:
     values = [(0.1,), (1 / 3,), (-2.5e-300,), (1e300,)]
-    samples = [Sample("GotoAvoid", 3, i, "7", "MoveToward", "MoveToward",
-                      SampleKind.CONTINUATION, v) for i, v in enumerate(values)]
+    samples = [
+        Sample("GotoAvoid", 3, i, "7", "MoveToward", "MoveToward", SampleKind.CONTINUATION, v)
+        for i, v in enumerate(values)
+    ]
     write_demo_csv(tmp_path / "GotoAvoid.csv", library, "GotoAvoid", samples)
     header = (tmp_path / "GotoAvoid.csv").read_text().splitlines()[0]
     assert header == ",".join([*FIXED_COLUMNS, "DistanceTo(X)"])
@@ -116,10 +120,10 @@ def test_written_demos_read_back_exactly(tmp_path: Path, library: dict[str, Any]
     assert demos.counts() == {"GotoAvoid": {"MoveToward": 4}}
 
 
-def test_quoted_feature_headers_are_written_and_read(tmp_path: Path,
-                                                     library: dict[str, Any]) -> None:
-    sample = Sample("AlignTailCol", 0, 0, "c", "Start", "InitHT", SampleKind.SWITCH,
-                    (3.0, -170.0))
+def test_quoted_feature_headers_are_written_and_read(
+    tmp_path: Path, library: dict[str, Any]
+) -> None:
+    sample = Sample("AlignTailCol", 0, 0, "c", "Start", "InitHT", SampleKind.SWITCH, (3.0, -170.0))
     write_demo_csv(tmp_path / "AlignTailCol.csv", library, "AlignTailCol", [sample])
     assert '"TailAligned(Me, A, T)"' in (tmp_path / "AlignTailCol.csv").read_text()
     demos = load_demos([tmp_path / "AlignTailCol.csv"], library)
@@ -144,8 +148,9 @@ def test_documented_csv_example_loads(tmp_path: Path, library: dict[str, Any]) -
     assert demos.counts() == {"GotoAvoid": {"MoveToward": 4, "Start": 2}}
 
 
-def test_documented_python_example_runs(tmp_path: Path, library: dict[str, Any],
-                                        monkeypatch: pytest.MonkeyPatch) -> None:
+def test_documented_python_example_runs(
+    tmp_path: Path, library: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
     (tmp_path / "demos").mkdir()
     monkeypatch.chdir(tmp_path)
     exec(_block("demonstrations.md", "python"), {"library": library})  # noqa: S102

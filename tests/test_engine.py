@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hitabc.check import load_valid
-from hitabc.compile import compile_program
-from hitabc.errors import RunError
+from hitabc.compiler import compile_program
+from hitabc.core.errors import RunError
+from hitabc.model.check import load_valid
 from hitabc.runtime.engine import Engine, aggregate
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.reference import ReferenceEngine
@@ -30,8 +30,7 @@ def sem() -> RuntimeProgram:
     return program_of(SEMANTICS)
 
 
-def engine(program: RuntimeProgram, entry: str, counts: dict[str, int], seed: int = 0
-           ) -> Engine:
+def engine(program: RuntimeProgram, entry: str, counts: dict[str, int], seed: int = 0) -> Engine:
     return Engine(program, build_scenario(program, entry, counts, np.random.default_rng(seed)))
 
 
@@ -179,15 +178,19 @@ def _stacks(e: Engine) -> list[list[tuple[int, int]]]:
     return out
 
 
-@pytest.mark.parametrize(("spec", "entry", "counts"), [
-    (TRAINER / "column.hitab", "Column", {"Mid": 3}),
-    (TRAINER / "row.hitab", "Row", {"Mid": 4}),
-    (TRAINER / "echelon_left.hitab", "EchelonLeft", {"Mid": 0}),
-    (SEMANTICS, "Command", {"Pairs": 2, "Front": 2, "Back": 1}),
-])
+@pytest.mark.parametrize(
+    ("spec", "entry", "counts"),
+    [
+        (TRAINER / "column.hitab", "Column", {"Mid": 3}),
+        (TRAINER / "row.hitab", "Row", {"Mid": 4}),
+        (TRAINER / "echelon_left.hitab", "EchelonLeft", {"Mid": 0}),
+        (SEMANTICS, "Command", {"Pairs": 2, "Front": 2, "Back": 1}),
+    ],
+)
 @pytest.mark.parametrize("seed", [0, 1])
-def test_vectorised_engine_agrees_with_the_reference(spec: Path, entry: str,
-                                                      counts: dict[str, int], seed: int) -> None:
+def test_vectorised_engine_agrees_with_the_reference(
+    spec: Path, entry: str, counts: dict[str, int], seed: int
+) -> None:
     _agree(program_of(spec), entry, counts, seed, 150)
 
 
@@ -199,8 +202,16 @@ def test_the_engines_agree_through_a_whole_crowded_formation() -> None:
     a goal exactly abeam, 8e-16 behind it in one engine, and the two take either way.)"""
     program = program_of(TRAINER / "column.hitab")
     used = _agree(program, "Column", {"Mid": 8}, 9, 700, area=16.0)
-    assert {"Lane", "Stay", "MoveToLine", "Centre", "Retreat", "Farther", "Closer",
-            "OrbitNeg"} <= used, used
+    assert {
+        "Lane",
+        "Stay",
+        "MoveToLine",
+        "Centre",
+        "Retreat",
+        "Farther",
+        "Closer",
+        "OrbitNeg",
+    } <= used, used
 
 
 @pytest.mark.parametrize("seed, orbit", [(0, "OrbitNeg"), (1, "Orbit")])
@@ -211,13 +222,21 @@ def test_the_engines_agree_while_the_tail_realigns(seed: int, orbit: str) -> Non
     assert orbit in _agree(program, "LineDrill", {"Mid": 3}, seed, 600)
 
 
-def _agree(program: RuntimeProgram, entry: str, counts: dict[str, int], seed: int, ticks: int,
-           area: float | None = None) -> set[str]:
+def _agree(
+    program: RuntimeProgram,
+    entry: str,
+    counts: dict[str, int],
+    seed: int,
+    ticks: int,
+    area: float | None = None,
+) -> set[str]:
     """Step both engines together; the names of the agents' states seen on the way."""
-    fast = Engine(program, build_scenario(program, entry, counts, np.random.default_rng(seed),
-                                          spacing=area))
-    ref = ReferenceEngine(program, build_scenario(program, entry, counts,
-                                                  np.random.default_rng(seed), spacing=area))
+    fast = Engine(
+        program, build_scenario(program, entry, counts, np.random.default_rng(seed), spacing=area)
+    )
+    ref = ReferenceEngine(
+        program, build_scenario(program, entry, counts, np.random.default_rng(seed), spacing=area)
+    )
     used: set[str] = set()
     for tick in range(ticks):
         fast.step()

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from hitabc.pipeline import library_from
-from hitabc.runtime.evaluate import EvalPlan, evaluate, markdown_table, summarise
+from hitabc.compiler.pipeline import library_from
+from hitabc.formations.evaluate import EvalPlan, evaluate, markdown_table, summarise
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAINER = ROOT / "specs" / "formations" / "trainer" / "formations.hitab"
@@ -35,12 +35,14 @@ def test_joblib_and_one_process_give_the_same_runs(lib: dict) -> None:
 
 def test_a_dask_cluster_gives_the_same_runs(lib: dict) -> None:
     distributed = pytest.importorskip("dask.distributed")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
         on_dask = evaluate(lib, plan(scheduler=cluster.scheduler_address))
     local = evaluate(lib, plan(jobs=1))
     assert [(r["seed"], r["success"], r["steps"]) for r in on_dask] == [
-        (r["seed"], r["success"], r["steps"]) for r in local]
+        (r["seed"], r["success"], r["steps"]) for r in local
+    ]
 
 
 def test_summary_and_table(lib: dict) -> None:
@@ -58,9 +60,24 @@ def test_eval_cli_writes_runs_summary_and_plots(tmp_path: Path) -> None:
     from hitabc.cli import cli
 
     out = tmp_path / "eval"
-    result = CliRunner().invoke(cli, ["eval", str(TRAINER), "--formation", "column",
-                                      "--mids", "3", "--seeds", "1", "--steps", "1500",
-                                      "-o", str(out), "--json"])
+    result = CliRunner().invoke(
+        cli,
+        [
+            "eval",
+            str(TRAINER),
+            "--formation",
+            "column",
+            "--mids",
+            "3",
+            "--seeds",
+            "1",
+            "--steps",
+            "1500",
+            "-o",
+            str(out),
+            "--json",
+        ],
+    )
     assert result.exit_code == 0, result.output
     summary = json.loads(result.output)
     assert summary["runs"] == 1 and summary["summary"][0]["success_rate"] == 1.0

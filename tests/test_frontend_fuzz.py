@@ -1,5 +1,5 @@
 """Property tests of the front end: whatever the bytes of a spec, `check` either validates it or
-reports our diagnostics (a code from hitabc.codes, a real line), and never raises anything but
+reports our diagnostics (a code from hitabc.core.codes, a real line), and never raises anything but
 a HitabError. Inputs are the shipped specs and the good corpus, cut, mutated and shuffled, plus
 random bytes and soups of the grammar's own tokens.
 
@@ -17,20 +17,20 @@ from conftest import CORPUS, GOOD, ROOT, SPECS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hitabc.check import check
-from hitabc.codes import CODES
-from hitabc.diagnostics import render_json, render_text
-from hitabc.errors import NO_SPAN, Diagnostic, HitabError
+from hitabc.core.codes import CODES
+from hitabc.core.diagnostics import render_json, render_text
+from hitabc.core.errors import NO_SPAN, Diagnostic, HitabError
+from hitabc.model.check import check
 from hitabc.syntax import grammar_text
 
 EXAMPLES = int(os.environ.get("HITABC_FUZZ_EXAMPLES", "60"))
-FUZZ = settings(max_examples=EXAMPLES, deadline=None,
-                suppress_health_check=[HealthCheck.too_slow])
+FUZZ = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 #: (folder, text) of every seed; a mutant is checked in its seed's folder, so its includes load.
 Seed = tuple[str, str]
-SEEDS: list[Seed] = [(p.parent.relative_to(ROOT).as_posix(), p.read_text("utf-8"))
-                     for p in [*SPECS, *GOOD]]
+SEEDS: list[Seed] = [
+    (p.parent.relative_to(ROOT).as_posix(), p.read_text("utf-8")) for p in [*SPECS, *GOOD]
+]
 TEXTS: list[str] = [text for _, text in SEEDS]
 FORMATIONS = "specs/formations"
 
@@ -70,7 +70,7 @@ def assert_ours(d: Diagnostic) -> None:
 # -- mutations of real specs -----------------------------------------------------------------
 
 seeds = st.sampled_from(SEEDS)
-GRAMMAR_CHARS = "{}()[],:=-><!+*/#._\"\n\t \\0123456789aAzZ_é\u00a0\ufeff\r"
+GRAMMAR_CHARS = '{}()[],:=-><!+*/#._"\n\t \\0123456789aAzZ_é\u00a0\ufeff\r'
 
 
 @st.composite
@@ -86,12 +86,12 @@ def single_edits(draw: st.DrawFn) -> Seed:
     kind = draw(st.sampled_from(["delete", "insert", "swap", "replace"]))
     ch = draw(st.sampled_from(GRAMMAR_CHARS) | st.characters())
     if kind == "delete":
-        return folder, text[:i] + text[i + 1:]
+        return folder, text[:i] + text[i + 1 :]
     if kind == "insert":
         return folder, text[:i] + ch + text[i:]
     if kind == "swap":
-        return folder, text[:i] + text[i + 1: i + 2] + text[i: i + 1] + text[i + 2:]
-    return folder, text[:i] + ch + text[i + 1:]
+        return folder, text[:i] + text[i + 1 : i + 2] + text[i : i + 1] + text[i + 2 :]
+    return folder, text[:i] + ch + text[i + 1 :]
 
 
 @st.composite
@@ -149,13 +149,49 @@ def test_random_bytes(workdir: Path, data: bytes, with_header: bool) -> None:
 
 # -- token soup ------------------------------------------------------------------------------
 
-KEYWORDS = sorted(set(re.findall(r'"([a-z_]+)"', grammar_text())) | {"closest", "second_closest",
-                                                                    "atomic", "feature", "all"})
-PUNCTUATION = ["{", "}", "(", ")", ",", ":", "=", "->", ".", "_", "<", "<=", ">", ">=", "==",
-               "!=", "+", "-", "*", "/", "#c\n"]
+KEYWORDS = sorted(
+    set(re.findall(r'"([a-z_]+)"', grammar_text()))
+    | {"closest", "second_closest", "atomic", "feature", "all"}
+)
+PUNCTUATION = [
+    "{",
+    "}",
+    "(",
+    ")",
+    ",",
+    ":",
+    "=",
+    "->",
+    ".",
+    "_",
+    "<",
+    "<=",
+    ">",
+    ">=",
+    "==",
+    "!=",
+    "+",
+    "-",
+    "*",
+    "/",
+    "#c\n",
+]
 NAMES = sorted(set(re.findall(r"\b[A-Z][A-Za-z0-9_]*\b", "\n".join(TEXTS))))
-LITERALS = ["0", "1", "2", "7", "0.5", "1e3", '"HomeBase"', '"robot.hitab"', '"lib/agents.hitab"',
-            '"fuzzed.hitab"', '""', "Start", "Done"]
+LITERALS = [
+    "0",
+    "1",
+    "2",
+    "7",
+    "0.5",
+    "1e3",
+    '"HomeBase"',
+    '"robot.hitab"',
+    '"lib/agents.hitab"',
+    '"fuzzed.hitab"',
+    '""',
+    "Start",
+    "Done",
+]
 TOKENS = st.sampled_from(KEYWORDS + PUNCTUATION + NAMES + LITERALS)
 
 

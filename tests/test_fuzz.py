@@ -1,6 +1,6 @@
 """Fuzzing every kind of file hitabc reads: demonstration CSVs, library JSON (its text and its
 parsed structure) and, in the long run, .hitab specs. Whatever the input, the outcome is a
-success or our diagnostics (a HitabError whose codes are in hitabc.codes and whose positions
+success or our diagnostics (a HitabError whose codes are in hitabc.core.codes and whose positions
 lie in the file), never another exception. A library that loads is also run for 3 ticks,
 explained and checked against a demonstration; demonstrations that load are trained on and
 the trained library is checked and run; a fuzzed spec that validates is compiled and run.
@@ -27,27 +27,31 @@ from conftest import CORPUS, GOOD, ROOT, SPECS, run_cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hitabc.catalog import Catalog
-from hitabc.check import check
-from hitabc.codes import CODES
-from hitabc.compile import compile_program
-from hitabc.demos import load_demos, read_demo_file
-from hitabc.diagnostics import render_json, render_text
-from hitabc.errors import Diagnostic, HitabError, LibraryError, RunError
-from hitabc.explain import explain
+from hitabc.compiler import compile_program
+from hitabc.compiler.pipeline import library_from
+from hitabc.core.catalog import Catalog
+from hitabc.core.codes import CODES
+from hitabc.core.diagnostics import render_json, render_text
+from hitabc.core.errors import Diagnostic, HitabError, LibraryError, RunError
+from hitabc.learning.explain import explain
+from hitabc.learning.learners import LearnOptions
+from hitabc.learning.samples import load_demos, read_demo_file
+from hitabc.learning.train import forget_training, train_from_demos, train_library
 from hitabc.library import check_library, dumps, load_library
-from hitabc.pipeline import library_from
+from hitabc.model.check import check
 from hitabc.render import render_behavior, render_hierarchy, render_tree
-from hitabc.runtime.learn import LearnOptions
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.simulate import simulate
 from hitabc.syntax import grammar_text
-from hitabc.train import forget_training, train_from_demos, train_library
 
 QUICK = 50
 EXAMPLES = int(os.environ.get("HITABC_FUZZ_EXAMPLES", "1000"))
-_HEALTH = [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.large_base_example,
-           HealthCheck.filter_too_much]
+_HEALTH = [
+    HealthCheck.too_slow,
+    HealthCheck.data_too_large,
+    HealthCheck.large_base_example,
+    HealthCheck.filter_too_much,
+]
 QUICK_RUN = settings(max_examples=QUICK, deadline=None, suppress_health_check=_HEALTH)
 LONG_RUN = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=_HEALTH)
 
@@ -85,15 +89,30 @@ def column() -> dict[str, Any]:
 def demo_seeds(tmp_path_factory: pytest.TempPathFactory) -> list[bytes]:
     """A demonstration recorded by the scripted trainer, the good corpus and the bad one."""
     out = tmp_path_factory.mktemp("demos") / "AlignFront.csv"
-    result = run_cli("demonstrate", str(TRAINER_COLUMN), "-b", "AlignFront", "-e", "Column",
-                     "--episodes", "1", "--rounds", "1", "--steps", "200", "-o", str(out))
+    result = run_cli(
+        "demonstrate",
+        str(TRAINER_COLUMN),
+        "-b",
+        "AlignFront",
+        "-e",
+        "Column",
+        "--episodes",
+        "1",
+        "--rounds",
+        "1",
+        "--steps",
+        "200",
+        "-o",
+        str(out),
+    )
     assert result.exit_code == 0, result.output
     return [out.read_bytes(), *(p.read_bytes() for p in GOOD_DEMOS + BAD_DEMOS)]
 
 
 @pytest.fixture(scope="session")
-def library_seeds(column: dict[str, Any], demo_seeds: list[bytes],
-                  tmp_path_factory: pytest.TempPathFactory) -> list[str]:
+def library_seeds(
+    column: dict[str, Any], demo_seeds: list[bytes], tmp_path_factory: pytest.TempPathFactory
+) -> list[str]:
     """Library texts: compiled (learned and authored transitions, a controller of
     controllers) and trained (tree and kNN slots)."""
     folder = tmp_path_factory.mktemp("seed_demos")
@@ -114,8 +133,9 @@ def _line_count(data: bytes | str) -> int:
     return text.count("\n") + text.count("\r") + 1
 
 
-def assert_ours(diags: list[Diagnostic], path: Path | None = None,
-                data: bytes | str | None = None) -> None:
+def assert_ours(
+    diags: list[Diagnostic], path: Path | None = None, data: bytes | str | None = None
+) -> None:
     """Our diagnostics: known codes, a message, and a position inside the file they name."""
     assert diags, "an error without diagnostics"
     for d in diags:
@@ -228,13 +248,13 @@ def char_edits(draw: st.DrawFn, seeds: Seeds, alphabet: str) -> bytes:
         ch = draw(st.sampled_from(alphabet) | st.characters(codec="utf-8"))
         kind = draw(st.sampled_from(["delete", "insert", "replace", "swap"]))
         if kind == "delete":
-            text = text[:i] + text[i + 1:]
+            text = text[:i] + text[i + 1 :]
         elif kind == "insert":
             text = text[:i] + ch + text[i:]
         elif kind == "replace":
-            text = text[:i] + ch + text[i + 1:]
+            text = text[:i] + ch + text[i + 1 :]
         else:
-            text = text[:i] + text[i + 1: i + 2] + text[i: i + 1] + text[i + 2:]
+            text = text[:i] + text[i + 1 : i + 2] + text[i : i + 1] + text[i + 2 :]
     return text.encode("utf-8", "surrogateescape")
 
 
@@ -247,10 +267,10 @@ def line_edits(draw: st.DrawFn, seeds: Seeds) -> bytes:
     if kind == "swap":
         lines[i], lines[j] = lines[j], lines[i]
     elif kind == "delete":
-        del lines[min(i, j): max(i, j) + 1]
+        del lines[min(i, j) : max(i, j) + 1]
     else:
         at = draw(st.integers(0, len(lines)))
-        lines[at:at] = lines[min(i, j): max(i, j) + 1]
+        lines[at:at] = lines[min(i, j) : max(i, j) + 1]
     return b"\n".join(lines)
 
 
@@ -287,12 +307,55 @@ def re_encoded(draw: st.DrawFn, seeds: Seeds) -> bytes:
 
 # ---- demonstration CSVs ----------------------------------------------------------------------
 CSV_CHARS = ',"\n\r \t.-+eE0123456789\x00\ufeffaZ_()'
-CELL_TOKENS = ["AlignFront", "GotoAvoid", "FormCol", "AlignTailCol", "Column", "GotoHead",
-               "Start", "Done", "TurnToward", "MoveToward", "InitHT", "switch", "continuation",
-               "Switch", "behavior", "episode", "step", "agent", "state", "next_state", "kind",
-               "AngleTo(X)", "DistanceTo(X)", "Done", "MidsDone", '"TailAligned(Me, A, T)"',
-               "0", "1", "-1", "7", "0.5", "1e308", "1e999", "-1e999", "nan", "NaN", "inf",
-               "-Infinity", "0x10", "1_000", "", " ", '"', '""', '"a,b"', "\u00e9", "1" * 400]
+CELL_TOKENS = [
+    "AlignFront",
+    "GotoAvoid",
+    "FormCol",
+    "AlignTailCol",
+    "Column",
+    "GotoHead",
+    "Start",
+    "Done",
+    "TurnToward",
+    "MoveToward",
+    "InitHT",
+    "switch",
+    "continuation",
+    "Switch",
+    "behavior",
+    "episode",
+    "step",
+    "agent",
+    "state",
+    "next_state",
+    "kind",
+    "AngleTo(X)",
+    "DistanceTo(X)",
+    "Done",
+    "MidsDone",
+    '"TailAligned(Me, A, T)"',
+    "0",
+    "1",
+    "-1",
+    "7",
+    "0.5",
+    "1e308",
+    "1e999",
+    "-1e999",
+    "nan",
+    "NaN",
+    "inf",
+    "-Infinity",
+    "0x10",
+    "1_000",
+    "",
+    " ",
+    '"',
+    '""',
+    '"a,b"',
+    "\u00e9",
+    "1" * 400,
+]
 
 
 @st.composite
@@ -322,16 +385,20 @@ def cell_edits(draw: st.DrawFn, seeds: Seeds) -> bytes:
     return out.getvalue().encode("utf-8", "surrogatepass")
 
 
-VALUES = st.one_of(st.sampled_from(["0", "1", "0.0", "-0", "1e-300", "1e300", "180", "-180"]),
-                   st.floats(-1e6, 1e6).map(repr), st.integers(-10, 10).map(str))
+VALUES = st.one_of(
+    st.sampled_from(["0", "1", "0.0", "-0", "1e-300", "1e300", "180", "-180"]),
+    st.floats(-1e6, 1e6).map(repr),
+    st.integers(-10, 10).map(str),
+)
 
 
 @st.composite
 def plausible_demos(draw: st.DrawFn, seeds: Seeds) -> bytes:
     """A good file with other feature values and next states, rows dropped, repeated and
     shuffled: it still loads (mostly), so training and the trained run get fuzzed."""
-    rows = list(csv.reader(io.StringIO(draw(st.sampled_from(seeds)).decode("utf-8-sig"),
-                                       newline="")))
+    rows = list(
+        csv.reader(io.StringIO(draw(st.sampled_from(seeds)).decode("utf-8-sig"), newline=""))
+    )
     header, body = rows[0], [r for r in rows[1:] if len(r) == len(rows[0])]
     col = {name: i for i, name in enumerate(header)}
     states = sorted({r[col["next_state"]] for r in body} | {r[col["state"]] for r in body})
@@ -352,25 +419,33 @@ def plausible_demos(draw: st.DrawFn, seeds: Seeds) -> bytes:
 def demo_inputs(seeds: Seeds) -> st.SearchStrategy[bytes]:
     good = seeds[: 1 + len(GOOD_DEMOS)]
     return st.one_of(
-        truncated(seeds), char_edits(seeds, CSV_CHARS), line_edits(seeds), cell_edits(seeds),
-        re_encoded(seeds), st.binary(max_size=400),
+        truncated(seeds),
+        char_edits(seeds, CSV_CHARS),
+        line_edits(seeds),
+        cell_edits(seeds),
+        re_encoded(seeds),
+        st.binary(max_size=400),
         token_soup(CELL_TOKENS, [",", ",", "\n", "\r\n", '"', " "]),
-        plausible_demos(good), plausible_demos(good), cell_edits(good))
+        plausible_demos(good),
+        plausible_demos(good),
+        cell_edits(good),
+    )
 
 
 DEMO_FAMILIES: dict[str, Callable[[Seeds], st.SearchStrategy[bytes]]] = {
     "text": lambda s: st.one_of(truncated(s), char_edits(s, CSV_CHARS), line_edits(s)),
     "cells": cell_edits,
     "plausible": lambda s: plausible_demos(s[: 1 + len(GOOD_DEMOS)]),
-    "bytes": lambda s: st.one_of(re_encoded(s), st.binary(max_size=400),
-                                 token_soup(CELL_TOKENS, [",", "\n", '"'])),
+    "bytes": lambda s: st.one_of(
+        re_encoded(s), st.binary(max_size=400), token_soup(CELL_TOKENS, [",", "\n", '"'])
+    ),
 }
 
 
 @pytest.mark.parametrize("family", sorted(DEMO_FAMILIES))
-def test_fuzzed_demonstrations_load_or_are_reported(family: str, workdir: Path,
-                                                    column: dict[str, Any],
-                                                    demo_seeds: Seeds) -> None:
+def test_fuzzed_demonstrations_load_or_are_reported(
+    family: str, workdir: Path, column: dict[str, Any], demo_seeds: Seeds
+) -> None:
     @QUICK_RUN
     @given(data=DEMO_FAMILIES[family](demo_seeds), choice=st.integers(0, 30))
     def fuzz(data: bytes, choice: int) -> None:
@@ -381,16 +456,49 @@ def test_fuzzed_demonstrations_load_or_are_reported(family: str, workdir: Path,
 
 # ---- library JSON: text --------------------------------------------------------------------
 JSON_CHARS = '{}[],:"\\ \n-+.eE0123456789tfnul'
-JSON_TOKENS = ["{", "}", "[", "]", ",", ":", '"format"', '"hitabc-library"', '"version"', "1",
-               '"kind"', '"compiled"', '"trained"', '"instances"', '"states"', '"behaviors"',
-               '"entries"', '"name"', '"Start"', "true", "false", "null", "0", "-1", "1e999",
-               "NaN", "Infinity", '"\\ud800"', '"\\u0000"', "99999999999999999999"]
+JSON_TOKENS = [
+    "{",
+    "}",
+    "[",
+    "]",
+    ",",
+    ":",
+    '"format"',
+    '"hitabc-library"',
+    '"version"',
+    "1",
+    '"kind"',
+    '"compiled"',
+    '"trained"',
+    '"instances"',
+    '"states"',
+    '"behaviors"',
+    '"entries"',
+    '"name"',
+    '"Start"',
+    "true",
+    "false",
+    "null",
+    "0",
+    "-1",
+    "1e999",
+    "NaN",
+    "Infinity",
+    '"\\ud800"',
+    '"\\u0000"',
+    "99999999999999999999",
+]
 
 
 def library_text_inputs(seeds: Seeds) -> st.SearchStrategy[bytes]:
     return st.one_of(
-        truncated(seeds), char_edits(seeds, JSON_CHARS), line_edits(seeds), re_encoded(seeds),
-        st.binary(max_size=400), token_soup(JSON_TOKENS, ["", " ", "\n"]))
+        truncated(seeds),
+        char_edits(seeds, JSON_CHARS),
+        line_edits(seeds),
+        re_encoded(seeds),
+        st.binary(max_size=400),
+        token_soup(JSON_TOKENS, ["", " ", "\n"]),
+    )
 
 
 # ---- library JSON: structure ---------------------------------------------------------------
@@ -403,8 +511,11 @@ def json_paths(doc: Any) -> list[Path_]:
     stack: list[tuple[Any, Path_]] = [(doc, ())]
     while stack:
         node, prefix = stack.pop()
-        items = node.items() if isinstance(node, dict) else (
-            enumerate(node) if isinstance(node, list) else ())
+        items = (
+            node.items()
+            if isinstance(node, dict)
+            else (enumerate(node) if isinstance(node, list) else ())
+        )
         for k, v in items:
             out.append((*prefix, k))
             stack.append((v, (*prefix, k)))
@@ -420,14 +531,53 @@ def _at(doc: Any, path: Path_) -> tuple[Any, Any]:
 
 HUGE = [10**18, 2**63, -(2**63), 10**400, -1, 0, 1e308, -1e308, 5e-324, 2**31]
 json_values = st.recursive(
-    st.none() | st.booleans() | st.integers(-3, 20) | st.sampled_from(HUGE)
-    | st.floats(allow_nan=False, allow_infinity=False) | st.text(max_size=6)
-    | st.sampled_from(["done", "Start", "Done", "FormCol", "atomic", "behavior", "joint",
-                       "group", "primitive", "trained", "tree", "knn", "closest"]),
-    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(
-        st.sampled_from(["kind", "name", "instance", "members", "id", "source", "op", "args",
-                         "feature", "const", "x"]), inner, max_size=3),
-    max_leaves=6)
+    st.none()
+    | st.booleans()
+    | st.integers(-3, 20)
+    | st.sampled_from(HUGE)
+    | st.floats(allow_nan=False, allow_infinity=False)
+    | st.text(max_size=6)
+    | st.sampled_from(
+        [
+            "done",
+            "Start",
+            "Done",
+            "FormCol",
+            "atomic",
+            "behavior",
+            "joint",
+            "group",
+            "primitive",
+            "trained",
+            "tree",
+            "knn",
+            "closest",
+        ]
+    ),
+    lambda inner: (
+        st.lists(inner, max_size=3)
+        | st.dictionaries(
+            st.sampled_from(
+                [
+                    "kind",
+                    "name",
+                    "instance",
+                    "members",
+                    "id",
+                    "source",
+                    "op",
+                    "args",
+                    "feature",
+                    "const",
+                    "x",
+                ]
+            ),
+            inner,
+            max_size=3,
+        )
+    ),
+    max_leaves=6,
+)
 
 
 def _leaves(doc: Any, paths: list[Path_], kind: type) -> list[Any]:
@@ -451,12 +601,16 @@ def structure_mutations(draw: st.DrawFn, seeds: list[str]) -> bytes:
         if not paths:
             break
         node, key = _at(doc, paths[draw(st.integers(0, len(paths) - 1))])
-        kind = draw(st.sampled_from(["delete", "retype", "huge", "nest", "copy", "same",
-                                     "same", "same", "shift"]))
+        kind = draw(
+            st.sampled_from(
+                ["delete", "retype", "huge", "nest", "copy", "same", "same", "same", "shift"]
+            )
+        )
         value = node[key]
         if kind == "same" and type(value) in (str, int):
-            others = _leaves(doc, paths, type(value)) + ([-1, 0, 1] if type(value) is int
-                                                         else ["done", ""])
+            others = _leaves(doc, paths, type(value)) + (
+                [-1, 0, 1] if type(value) is int else ["done", ""]
+            )
             node[key] = draw(st.sampled_from(others))
         elif kind == "delete":
             del node[key]
@@ -475,19 +629,21 @@ def structure_mutations(draw: st.DrawFn, seeds: list[str]) -> bytes:
     return json.dumps(doc).encode("utf-8")
 
 
-def test_fuzzed_library_text_loads_or_is_refused(workdir: Path,
-                                                 library_seeds: list[str]) -> None:
+def test_fuzzed_library_text_loads_or_is_refused(workdir: Path, library_seeds: list[str]) -> None:
     @QUICK_RUN
-    @given(data=library_text_inputs([s.encode("utf-8") for s in library_seeds]),
-           choice=st.integers(0, 30))
+    @given(
+        data=library_text_inputs([s.encode("utf-8") for s in library_seeds]),
+        choice=st.integers(0, 30),
+    )
     def fuzz(data: bytes, choice: int) -> None:
         library_outcome(workdir, data, choice)
 
     fuzz()
 
 
-def test_fuzzed_library_structure_loads_or_is_refused(workdir: Path,
-                                                      library_seeds: list[str]) -> None:
+def test_fuzzed_library_structure_loads_or_is_refused(
+    workdir: Path, library_seeds: list[str]
+) -> None:
     @settings(QUICK_RUN, max_examples=3 * QUICK)
     @given(data=structure_mutations(library_seeds), choice=st.integers(0, 30))
     def fuzz(data: bytes, choice: int) -> None:
@@ -500,7 +656,7 @@ def test_fuzzed_library_structure_loads_or_is_refused(workdir: Path,
 #: (folder, text) of each spec seed: the shipped specs and the good corpus.
 SPEC_SEEDS = [(p.parent.relative_to(ROOT).as_posix(), p.read_bytes()) for p in [*SPECS, *GOOD]]
 FORMATIONS = "specs/formations"
-GRAMMAR_CHARS = "{}()[],:=-><!+*/#._\"\n\t \\0123456789aAzZ_\u00e9\u00a0\ufeff\r"
+GRAMMAR_CHARS = '{}()[],:=-><!+*/#._"\n\t \\0123456789aAzZ_\u00e9\u00a0\ufeff\r'
 _TOP = re.compile(rb"^(use|agent|target|behavior|controller|joint|group|transitions)\b", re.M)
 
 
@@ -510,11 +666,43 @@ def _declarations(text: bytes) -> list[bytes]:
 
 
 DECLARATIONS = sorted({d for _, text in SPEC_SEEDS for d in _declarations(text)})
-SPEC_TOKENS = sorted(set(re.findall(r'"([a-z_]+)"', grammar_text())) | {
-    "{", "}", "(", ")", ",", ":", "=", "->", ".", "_", "<", "<=", ">", ">=", "==", "!=", "+",
-    "-", "*", "/", "#c\n", "0", "1", "2", "0.5", "1e3", '"HomeBase"', '"robot.hitab"', '""'}
-    | set(re.findall(r"\b[A-Z][A-Za-z0-9_]*\b", "\n".join(
-        t.decode("utf-8") for _, t in SPEC_SEEDS))))
+SPEC_TOKENS = sorted(
+    set(re.findall(r'"([a-z_]+)"', grammar_text()))
+    | {
+        "{",
+        "}",
+        "(",
+        ")",
+        ",",
+        ":",
+        "=",
+        "->",
+        ".",
+        "_",
+        "<",
+        "<=",
+        ">",
+        ">=",
+        "==",
+        "!=",
+        "+",
+        "-",
+        "*",
+        "/",
+        "#c\n",
+        "0",
+        "1",
+        "2",
+        "0.5",
+        "1e3",
+        '"HomeBase"',
+        '"robot.hitab"',
+        '""',
+    }
+    | set(
+        re.findall(r"\b[A-Z][A-Za-z0-9_]*\b", "\n".join(t.decode("utf-8") for _, t in SPEC_SEEDS))
+    )
+)
 
 
 @st.composite
@@ -522,8 +710,11 @@ def spec_mutants(draw: st.DrawFn) -> tuple[str, bytes]:
     """A seed spec cut, edited, shuffled or re-encoded, in its seed's folder."""
     folder, text = draw(st.sampled_from(SPEC_SEEDS))
     seed = [text]
-    return folder, draw(st.one_of(truncated(seed), char_edits(seed, GRAMMAR_CHARS),
-                                  line_edits(seed), re_encoded(seed)))
+    return folder, draw(
+        st.one_of(
+            truncated(seed), char_edits(seed, GRAMMAR_CHARS), line_edits(seed), re_encoded(seed)
+        )
+    )
 
 
 @st.composite
@@ -535,13 +726,14 @@ def spliced_declarations(draw: st.DrawFn) -> tuple[str, bytes]:
 
 
 def spec_inputs() -> st.SearchStrategy[tuple[str, bytes]]:
-    junk = st.one_of(st.binary(max_size=400).map(lambda b: b"hitab 1\n" + b),
-                     token_soup(SPEC_TOKENS, [" ", "\n"]).map(lambda b: b"hitab 1\n" + b))
+    junk = st.one_of(
+        st.binary(max_size=400).map(lambda b: b"hitab 1\n" + b),
+        token_soup(SPEC_TOKENS, [" ", "\n"]).map(lambda b: b"hitab 1\n" + b),
+    )
     return st.one_of(spec_mutants(), spliced_declarations(), junk.map(lambda b: (FORMATIONS, b)))
 
 
-def test_fuzzed_specs_that_validate_compile_to_a_library_that_loads_and_runs(
-        workdir: Path) -> None:
+def test_fuzzed_specs_that_validate_compile_to_a_library_that_loads_and_runs(workdir: Path) -> None:
     @QUICK_RUN
     @given(spec=spliced_declarations(), choice=st.integers(0, 30))
     def fuzz(spec: tuple[str, bytes], choice: int) -> None:
@@ -555,8 +747,10 @@ def long_run(kind: str, fuzz: Callable[[], None]) -> None:
     before, passed, start = TRIED[kind], PASSED[kind], time.perf_counter()
     fuzz()
     tried = TRIED[kind] - before
-    print(f"\nfuzz {kind}: {tried} inputs in {time.perf_counter() - start:.0f} s, "
-          f"{PASSED[kind] - passed} of them loaded and ran")
+    print(
+        f"\nfuzz {kind}: {tried} inputs in {time.perf_counter() - start:.0f} s, "
+        f"{PASSED[kind] - passed} of them loaded and ran"
+    )
     assert tried >= EXAMPLES
 
 
@@ -571,8 +765,9 @@ def test_long_fuzz_of_specs(workdir: Path) -> None:
 
 
 @pytest.mark.slow
-def test_long_fuzz_of_demonstrations(workdir: Path, column: dict[str, Any],
-                                     demo_seeds: Seeds) -> None:
+def test_long_fuzz_of_demonstrations(
+    workdir: Path, column: dict[str, Any], demo_seeds: Seeds
+) -> None:
     @LONG_RUN
     @given(data=demo_inputs(demo_seeds), choice=st.integers(0, 30))
     def fuzz(data: bytes, choice: int) -> None:
@@ -586,8 +781,10 @@ def test_long_fuzz_of_libraries(workdir: Path, library_seeds: list[str]) -> None
     seeds = [s.encode("utf-8") for s in library_seeds]
 
     @LONG_RUN
-    @given(data=library_text_inputs(seeds) | structure_mutations(library_seeds),
-           choice=st.integers(0, 30))
+    @given(
+        data=library_text_inputs(seeds) | structure_mutations(library_seeds),
+        choice=st.integers(0, 30),
+    )
     def fuzz(data: bytes, choice: int) -> None:
         library_outcome(workdir, data, choice)
 

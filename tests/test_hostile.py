@@ -18,12 +18,13 @@ from typing import Any
 import pytest
 from conftest import CORPUS, ROOT, run_cli
 
-from hitabc import fileio
-from hitabc.check import check
-from hitabc.compile import compile_program
-from hitabc.demos import load_demos, read_demo_file
-from hitabc.diagnostics import render_text
-from hitabc.errors import Diagnostic, HitabError, LibraryError
+from hitabc.compiler import compile_program
+from hitabc.compiler.pipeline import library_from
+from hitabc.core import fileio
+from hitabc.core.diagnostics import render_text
+from hitabc.core.errors import Diagnostic, HitabError, LibraryError
+from hitabc.learning.samples import load_demos, read_demo_file
+from hitabc.learning.train import train_library
 from hitabc.library import (
     MAX_HIERARCHY_DEPTH,
     MAX_HIERARCHY_PATHS,
@@ -32,10 +33,9 @@ from hitabc.library import (
     load_library,
     save_library,
 )
-from hitabc.pipeline import library_from
+from hitabc.model.check import check
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.simulate import simulate
-from hitabc.train import train_library
 
 COLUMN = ROOT / "specs" / "formations" / "column.hitab"
 TRAINER_COLUMN = ROOT / "specs" / "formations" / "trainer" / "column.hitab"
@@ -59,9 +59,22 @@ def column() -> dict[str, Any]:
 def demos(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A folder with a demonstration recorded by the scripted trainer of the column."""
     folder = tmp_path_factory.mktemp("demos")
-    result = run_cli("demonstrate", str(TRAINER_COLUMN), "-b", "AlignFront", "-e", "Column",
-                     "--episodes", "1", "--rounds", "1", "--steps", "200", "-o",
-                     str(folder / "AlignFront.csv"))
+    result = run_cli(
+        "demonstrate",
+        str(TRAINER_COLUMN),
+        "-b",
+        "AlignFront",
+        "-e",
+        "Column",
+        "--episodes",
+        "1",
+        "--rounds",
+        "1",
+        "--steps",
+        "200",
+        "-o",
+        str(folder / "AlignFront.csv"),
+    )
     assert result.exit_code == 0, result.output
     return folder
 
@@ -81,7 +94,9 @@ def checked(path: Path) -> list[Diagnostic]:
 
 
 def go_when(condition: str) -> str:
-    return ROBOT + f"""behavior Go for Robot {{
+    return (
+        ROBOT
+        + f"""behavior Go for Robot {{
     states   Forward, Done
     features DistanceTo(Goal)
     transitions {{
@@ -90,6 +105,7 @@ def go_when(condition: str) -> str:
     }}
 }}
 """
+    )
 
 
 # ---- limits of specs -------------------------------------------------------------------------
@@ -99,13 +115,18 @@ def test_ten_thousand_parentheses_are_one_condition(tmp_path: Path) -> None:
     assert checked(path) == []
 
 
-@pytest.mark.parametrize("condition", [
-    "not " * 10_000 + "DistanceTo(Goal) < 1",
-    " + ".join(["DistanceTo(Goal)"] * 10_000) + " < 1",
-    " and ".join(["DistanceTo(Goal) < 1"] * 10_000),
-], ids=["not", "plus", "and"])
-def test_ten_thousand_levels_of_a_condition_stop_with_a_diagnostic(condition: str,
-                                                                  tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "condition",
+    [
+        "not " * 10_000 + "DistanceTo(Goal) < 1",
+        " + ".join(["DistanceTo(Goal)"] * 10_000) + " < 1",
+        " and ".join(["DistanceTo(Goal) < 1"] * 10_000),
+    ],
+    ids=["not", "plus", "and"],
+)
+def test_ten_thousand_levels_of_a_condition_stop_with_a_diagnostic(
+    condition: str, tmp_path: Path
+) -> None:
     path = tmp_path / "deep.hitab"
     path.write_text(go_when(condition))
     [error] = checked(path)
@@ -113,18 +134,22 @@ def test_ten_thousand_levels_of_a_condition_stop_with_a_diagnostic(condition: st
     assert "nested deeper than" in error.message
 
 
-@pytest.mark.parametrize("line,errors", [
-    ("# " + "x" * 1_000_000, []),
-    ('target Far = marker "' + "x" * 1_000_000 + '"', []),
-    ("target T" + "x" * 1_000_000 + " = self", []),
-    ("@" * 1_000_000, [("E002", 7, 1)]),
-    ("target T = self " + "x" * 1_000_000, [("E001", 7, 17)]),
-], ids=["comment", "string", "name", "junk", "junk-after-a-declaration"])
-def test_a_one_megabyte_line(line: str, errors: list[tuple[str, int, int]],
-                             tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "line,errors",
+    [
+        ("# " + "x" * 1_000_000, []),
+        ('target Far = marker "' + "x" * 1_000_000 + '"', []),
+        ("target T" + "x" * 1_000_000 + " = self", []),
+        ("@" * 1_000_000, [("E002", 7, 1)]),
+        ("target T = self " + "x" * 1_000_000, [("E001", 7, 17)]),
+    ],
+    ids=["comment", "string", "name", "junk", "junk-after-a-declaration"],
+)
+def test_a_one_megabyte_line(line: str, errors: list[tuple[str, int, int]], tmp_path: Path) -> None:
     path = tmp_path / "long.hitab"
-    path.write_text(ROBOT + line + "\nbehavior B for Robot {\n states Forward\n features "
-                    "DistanceTo(Goal)\n}\n")
+    path.write_text(
+        ROBOT + line + "\nbehavior B for Robot {\n states Forward\n features DistanceTo(Goal)\n}\n"
+    )
     assert [(d.code, d.span.line, d.span.col) for d in checked(path)] == errors
 
 
@@ -142,13 +167,14 @@ def chain_of_behaviors(n: int) -> str:
     decls = [ROBOT]
     for i in range(n):
         inner = f"B{i + 1}" if i < n - 1 else "Forward"
-        decls.append(f"behavior B{i} for Robot {{\n    states {inner}, Done\n    features "
-                     f"DistanceTo(Goal)\n    transitions {{\n        Start -> {inner}\n    }}\n}}")
+        decls.append(
+            f"behavior B{i} for Robot {{\n    states {inner}, Done\n    features "
+            f"DistanceTo(Goal)\n    transitions {{\n        Start -> {inner}\n    }}\n}}"
+        )
     return "\n".join(decls) + "\n"
 
 
-def test_a_hierarchy_of_two_hundred_behaviors_validates_compiles_and_runs(
-        tmp_path: Path) -> None:
+def test_a_hierarchy_of_two_hundred_behaviors_validates_compiles_and_runs(tmp_path: Path) -> None:
     path = tmp_path / "deep.hitab"
     path.write_text(chain_of_behaviors(200))
     assert checked(path) == []
@@ -166,12 +192,13 @@ def test_a_hierarchy_too_deep_to_run_is_refused_before_the_run(tmp_path: Path) -
 
 def test_five_thousand_states_in_one_behavior(tmp_path: Path) -> None:
     states = ", ".join(f"S{i} = Forward" for i in range(5000))
-    rules = "\n".join(f"        S{i} -> S{i + 1} when DistanceTo(Goal) > {i}"
-                      for i in range(4999))
+    rules = "\n".join(f"        S{i} -> S{i + 1} when DistanceTo(Goal) > {i}" for i in range(4999))
     path = tmp_path / "wide.hitab"
-    path.write_text(ROBOT + f"behavior Wide for Robot {{\n    states {states}, Done\n"
-                    f"    features DistanceTo(Goal)\n    transitions {{\n        Start -> S0\n"
-                    f"{rules}\n    }}\n}}\n")
+    path.write_text(
+        ROBOT + f"behavior Wide for Robot {{\n    states {states}, Done\n"
+        f"    features DistanceTo(Goal)\n    transitions {{\n        Start -> S0\n"
+        f"{rules}\n    }}\n}}\n"
+    )
     start = time.perf_counter()
     assert checked(path) == []
     assert time.perf_counter() - start < 30
@@ -184,18 +211,36 @@ def _chain_library(column: dict[str, Any], n: int, fan: int = 1) -> dict[str, An
     lib = json.loads(dumps(column))
     first = len(lib["instances"])
     lib["behaviors"]["Chain"] = {
-        "owner": "Robot", "owner_kind": "agent", "params": [], "start": "Start",
-        "states": ["Start", *(f"Sub{k}" for k in range(fan))], "state_calls": {},
-        "features": [], "feature_types": [], "transitions": {}}
+        "owner": "Robot",
+        "owner_kind": "agent",
+        "params": [],
+        "start": "Start",
+        "states": ["Start", *(f"Sub{k}" for k in range(fan))],
+        "state_calls": {},
+        "features": [],
+        "feature_types": [],
+        "transitions": {},
+    }
     for i in range(n):
         child = first + i + 1 if i < n - 1 else first + 1
         states = [{"name": "Start", "kind": "start"}]
-        states += [{"name": f"Sub{k}", "kind": "behavior", "instance": child}
-                   for k in range(fan)] if i < n - 1 else [
-            {"name": f"Sub{k}", "kind": "start"} for k in range(fan)]
-        lib["instances"].append({"id": first + i, "name": f"Chain{i}", "behavior": "Chain",
-                                 "owner": "Robot", "owner_kind": "agent", "bindings": {},
-                                 "states": states, "features": []})
+        states += (
+            [{"name": f"Sub{k}", "kind": "behavior", "instance": child} for k in range(fan)]
+            if i < n - 1
+            else [{"name": f"Sub{k}", "kind": "start"} for k in range(fan)]
+        )
+        lib["instances"].append(
+            {
+                "id": first + i,
+                "name": f"Chain{i}",
+                "behavior": "Chain",
+                "owner": "Robot",
+                "owner_kind": "agent",
+                "bindings": {},
+                "states": states,
+                "features": [],
+            }
+        )
     lib["entries"]["Chain"] = first
     return lib
 
@@ -206,8 +251,7 @@ def test_a_library_hierarchy_deeper_than_the_limit_is_refused(column: dict[str, 
         check_library(_chain_library(column, 5000))
 
 
-def test_a_library_hierarchy_with_too_many_paths_is_refused_at_once(
-        column: dict[str, Any]) -> None:
+def test_a_library_hierarchy_with_too_many_paths_is_refused_at_once(column: dict[str, Any]) -> None:
     lib = _chain_library(column, 60, fan=2)  # 2**60 paths: a walk of it would never end
     start = time.perf_counter()
     with pytest.raises(LibraryError, match=f"more than {MAX_HIERARCHY_PATHS} paths"):
@@ -223,8 +267,9 @@ def test_a_library_controller_under_itself_is_refused(column: dict[str, Any]) ->
 
 
 @pytest.mark.parametrize("value", ["1" * 5000, "1" + "0" * 400 + ".5e99999", "-" + "9" * 5000])
-def test_huge_numbers_in_a_library_are_refused(value: str, column: dict[str, Any],
-                                               tmp_path: Path) -> None:
+def test_huge_numbers_in_a_library_are_refused(
+    value: str, column: dict[str, Any], tmp_path: Path
+) -> None:
     path = tmp_path / "huge.json"
     path.write_text(dumps(column).replace('"version": 1', f'"version": 1, "x": {value}', 1))
     with pytest.raises(LibraryError) as info:
@@ -232,8 +277,7 @@ def test_huge_numbers_in_a_library_are_refused(value: str, column: dict[str, Any
     assert info.value.diagnostics[0].code == "E050"
 
 
-def test_a_one_megabyte_string_in_a_library_loads(column: dict[str, Any],
-                                                  tmp_path: Path) -> None:
+def test_a_one_megabyte_string_in_a_library_loads(column: dict[str, Any], tmp_path: Path) -> None:
     lib = json.loads(dumps(column))
     lib["instances"][0]["name"] = "x" * 1_000_000
     save_library(lib, tmp_path / "long.json")
@@ -242,12 +286,15 @@ def test_a_one_megabyte_string_in_a_library_loads(column: dict[str, Any],
 
 # ---- limits of demonstrations ----------------------------------------------------------------
 def test_a_hundred_thousand_demonstration_rows_load_and_train_in_seconds(
-        column: dict[str, Any], tmp_path: Path) -> None:
+    column: dict[str, Any], tmp_path: Path
+) -> None:
     rows = [DEMO_HEADER]
     for i in range(100_000):
         d = (i * 7919 % 10_000) / 1000
-        rows.append(f"GotoAvoid,{i // 100},{i % 100},0,MoveToward,"
-                    f"{'Done' if d < 1.6 else 'MoveToward'},switch,{d}\n")
+        rows.append(
+            f"GotoAvoid,{i // 100},{i % 100},0,MoveToward,"
+            f"{'Done' if d < 1.6 else 'MoveToward'},switch,{d}\n"
+        )
     (tmp_path / "big.csv").write_text("".join(rows))
     start = time.perf_counter()
     demos = load_demos([tmp_path / "big.csv"], column)
@@ -258,43 +305,61 @@ def test_a_hundred_thousand_demonstration_rows_load_and_train_in_seconds(
     assert time.perf_counter() - start < 40
 
 
-def test_a_one_megabyte_cell_is_a_malformed_row(column: dict[str, Any],
-                                               tmp_path: Path) -> None:
-    (tmp_path / "long.csv").write_text(DEMO_HEADER + "GotoAvoid,0,0,0,Start,Done,switch,"
-                                       + "1" * 1_000_000 + "\n")
+def test_a_one_megabyte_cell_is_a_malformed_row(column: dict[str, Any], tmp_path: Path) -> None:
+    (tmp_path / "long.csv").write_text(
+        DEMO_HEADER + "GotoAvoid,0,0,0,Start,Done,switch," + "1" * 1_000_000 + "\n"
+    )
     _, diags = read_demo_file(tmp_path / "long.csv", column)
     assert [(d.code, d.span.line) for d in diags] == [("E069", 2)]
 
 
-def test_a_value_too_large_to_learn_is_reported_at_its_row(column: dict[str, Any],
-                                                          tmp_path: Path) -> None:
+def test_a_value_too_large_to_learn_is_reported_at_its_row(
+    column: dict[str, Any], tmp_path: Path
+) -> None:
     regression = CORPUS / "regressions" / "demo_value_too_large_for_the_learner.csv"
     with pytest.raises(HitabError) as info:
         train_library(column, [regression])
     assert [(d.code, d.span.file, d.span.line) for d in info.value.diagnostics] == [
-        ("E066", str(regression), 3)]
+        ("E066", str(regression), 3)
+    ]
 
 
 # ---- encodings and positions -----------------------------------------------------------------
-SPEC = (b"hitab 1\nagent Robot {\n\tatomic  Forward\n\tfeature DistanceTo(X)\n}\n"
-        b"behavior B for Robot {\n\tstates\tForward, Nope\n}\n")
+SPEC = (
+    b"hitab 1\nagent Robot {\n\tatomic  Forward\n\tfeature DistanceTo(X)\n}\n"
+    b"behavior B for Robot {\n\tstates\tForward, Nope\n}\n"
+)
 BOM = b"\xef\xbb\xbf"
 
 
-@pytest.mark.parametrize("data,where", [
-    (SPEC, ("E012", 7, 18)),
-    (BOM + SPEC, ("E012", 7, 18)),
-    (SPEC.replace(b"\n", b"\r\n"), ("E012", 7, 18)),
-    (SPEC.replace(b"\n", b"\r"), ("E012", 7, 18)),
-    (BOM + SPEC.replace(b"\n", b"\r\n").replace(b"\t", b"\t\t"), ("E012", 7, 20)),
-    (SPEC.replace(b"Nope", b"N\xe9pe"), ("E003", 7, 19)),
-    (BOM + SPEC.replace(b"\n", b"\r\n").replace(b"Nope", b"N\xe9pe"), ("E003", 7, 19)),
-    (SPEC.replace(b"Nope", b"Nope @"), ("E002", 7, 23)),
-    ("hitab 1\n# caf\u00e9 \u2603\nagent R {\n\tatomic Nope\n}\n".encode(), ("E025", 4, 9)),
-], ids=["plain", "bom", "crlf", "cr", "bom-crlf-tabs", "latin-1", "bom-crlf-latin-1",
-        "syntax", "non-ascii-before"])
-def test_spec_positions_survive_encodings(data: bytes, where: tuple[str, int, int],
-                                          tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "data,where",
+    [
+        (SPEC, ("E012", 7, 18)),
+        (BOM + SPEC, ("E012", 7, 18)),
+        (SPEC.replace(b"\n", b"\r\n"), ("E012", 7, 18)),
+        (SPEC.replace(b"\n", b"\r"), ("E012", 7, 18)),
+        (BOM + SPEC.replace(b"\n", b"\r\n").replace(b"\t", b"\t\t"), ("E012", 7, 20)),
+        (SPEC.replace(b"Nope", b"N\xe9pe"), ("E003", 7, 19)),
+        (BOM + SPEC.replace(b"\n", b"\r\n").replace(b"Nope", b"N\xe9pe"), ("E003", 7, 19)),
+        (SPEC.replace(b"Nope", b"Nope @"), ("E002", 7, 23)),
+        ("hitab 1\n# caf\u00e9 \u2603\nagent R {\n\tatomic Nope\n}\n".encode(), ("E025", 4, 9)),
+    ],
+    ids=[
+        "plain",
+        "bom",
+        "crlf",
+        "cr",
+        "bom-crlf-tabs",
+        "latin-1",
+        "bom-crlf-latin-1",
+        "syntax",
+        "non-ascii-before",
+    ],
+)
+def test_spec_positions_survive_encodings(
+    data: bytes, where: tuple[str, int, int], tmp_path: Path
+) -> None:
     path = tmp_path / "spec.hitab"
     path.write_bytes(data)
     errors = check([str(path)]).errors
@@ -310,47 +375,58 @@ def test_a_caret_under_a_tab_indented_line_keeps_the_tabs(tmp_path: Path) -> Non
     assert "\r" not in text
 
 
-DEMO = (DEMO_HEADER + "GotoAvoid,0,0,0,Start,MoveToward,switch,8.5\n"
-        "GotoAvoid,0,1,0,MoveToward,Nope,switch,0.9\n").encode()
+DEMO = (
+    DEMO_HEADER + "GotoAvoid,0,0,0,Start,MoveToward,switch,8.5\n"
+    "GotoAvoid,0,1,0,MoveToward,Nope,switch,0.9\n"
+).encode()
 
 
-@pytest.mark.parametrize("data,where", [
-    (DEMO, ("E064", 3, 6)),
-    (BOM + DEMO, ("E064", 3, 6)),
-    (DEMO.replace(b"\n", b"\r\n"), ("E064", 3, 6)),
-    (DEMO.replace(b"\n", b"\r"), ("E064", 3, 6)),
-    (DEMO.replace(b"Nope", b"\tNope\t"), ("E064", 3, 6)),
-    (DEMO.replace(b"Nope", b"N\xe9pe"), ("E003", 3, 29)),
-    (BOM + DEMO.replace(b"\n", b"\r\n").replace(b"Nope", b"N\xe9pe"), ("E003", 3, 29)),
-    (DEMO.decode().encode("utf-16"), ("E003", 1, 1)),
-], ids=["plain", "bom", "crlf", "cr", "tabs", "latin-1", "bom-crlf-latin-1", "utf-16"])
-def test_demonstration_positions_survive_encodings(data: bytes, where: tuple[str, int, int],
-                                                   column: dict[str, Any],
-                                                   tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "data,where",
+    [
+        (DEMO, ("E064", 3, 6)),
+        (BOM + DEMO, ("E064", 3, 6)),
+        (DEMO.replace(b"\n", b"\r\n"), ("E064", 3, 6)),
+        (DEMO.replace(b"\n", b"\r"), ("E064", 3, 6)),
+        (DEMO.replace(b"Nope", b"\tNope\t"), ("E064", 3, 6)),
+        (DEMO.replace(b"Nope", b"N\xe9pe"), ("E003", 3, 29)),
+        (BOM + DEMO.replace(b"\n", b"\r\n").replace(b"Nope", b"N\xe9pe"), ("E003", 3, 29)),
+        (DEMO.decode().encode("utf-16"), ("E003", 1, 1)),
+    ],
+    ids=["plain", "bom", "crlf", "cr", "tabs", "latin-1", "bom-crlf-latin-1", "utf-16"],
+)
+def test_demonstration_positions_survive_encodings(
+    data: bytes, where: tuple[str, int, int], column: dict[str, Any], tmp_path: Path
+) -> None:
     path = tmp_path / "demo.csv"
     path.write_bytes(data)
     _, diags = read_demo_file(path, column)
     assert [(d.code, d.span.line, d.span.col) for d in diags] == [where]
 
 
-@pytest.mark.parametrize("data,where", [
-    (b'{\n  "a" 1}', (2, 7)),
-    (BOM + b'{\r\n  "a" 1}', (2, 7)),
-    (b'{\n\t"a":\t"caf\xc3\xa9 \xff"}', (2, 13)),
-    (BOM + b'{\r\n\t"a": \xe9}', (2, 7)),
-], ids=["plain", "bom-crlf", "tabs-latin-1", "bom-latin-1"])
-def test_library_positions_survive_encodings(data: bytes, where: tuple[int, int],
-                                             tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "data,where",
+    [
+        (b'{\n  "a" 1}', (2, 7)),
+        (BOM + b'{\r\n  "a" 1}', (2, 7)),
+        (b'{\n\t"a":\t"caf\xc3\xa9 \xff"}', (2, 13)),
+        (BOM + b'{\r\n\t"a": \xe9}', (2, 7)),
+    ],
+    ids=["plain", "bom-crlf", "tabs-latin-1", "bom-latin-1"],
+)
+def test_library_positions_survive_encodings(
+    data: bytes, where: tuple[int, int], tmp_path: Path
+) -> None:
     path = tmp_path / "lib.json"
     path.write_bytes(data)
     with pytest.raises(LibraryError) as info:
         load_library(path)
-    assert [(d.code, d.span.line, d.span.col) for d in info.value.diagnostics] == [
-        ("E050", *where)]
+    assert [(d.code, d.span.line, d.span.col) for d in info.value.diagnostics] == [("E050", *where)]
 
 
-def test_a_library_with_a_byte_order_mark_and_crlf_loads(column: dict[str, Any],
-                                                         tmp_path: Path) -> None:
+def test_a_library_with_a_byte_order_mark_and_crlf_loads(
+    column: dict[str, Any], tmp_path: Path
+) -> None:
     path = tmp_path / "lib.json"
     path.write_bytes(BOM + dumps(column).replace("\n", "\r\n").encode())
     assert load_library(path) == column
@@ -385,7 +461,7 @@ class _FailingFile:
 
 
 class _FailingOS:
-    """Stands in for the `os` module of hitabc.fileio: the rename, or the n-th write to a
+    """Stands in for the `os` module of hitabc.core.fileio: the rename, or the n-th write to a
     file opened through it, fails."""
 
     def __init__(self, failure: str, at: int) -> None:
@@ -401,8 +477,11 @@ class _FailingOS:
 
     def fdopen(self, fd: int, *args: Any, **kwargs: Any) -> Any:
         fh = os.fdopen(fd, *args, **kwargs)
-        return fh if self.failure in ("rename", "none") else _FailingFile(
-            fh, FAILURES[self.failure](), self.at)
+        return (
+            fh
+            if self.failure in ("rename", "none")
+            else _FailingFile(fh, FAILURES[self.failure](), self.at)
+        )
 
 
 FAILURES: dict[str, Callable[[], BaseException]] = {
@@ -418,19 +497,67 @@ EXIT = {"none": 0, "rename": 1, "midway": 3, "interrupt": 130, "disk-full": 1}
 WRITERS: dict[str, tuple[list[str], str, int]] = {
     "compile": (["compile", str(COLUMN), "-o", "OUT"], "lib.json", 1),
     "train": (["train", str(COLUMN), "--demos", "DEMOS", "-o", "OUT"], "trained.json", 1),
-    "demonstrate": (["demonstrate", str(TRAINER_COLUMN), "-b", "AlignFront", "-e", "Column",
-                     "--episodes", "1", "--rounds", "1", "--steps", "60", "-o", "OUT"],
-                    "demo.csv", 2),
-    "run-trace": (["run", str(TRAINER_COLUMN), "-b", "Column", "--agents", "Mid=2", "--steps",
-                   "10", "-q", "--trace", "OUT"], "trace.csv", 8),
-    "run-plot": (["run", str(TRAINER_COLUMN), "-b", "Column", "--agents", "Mid=2", "--steps",
-                  "5", "-q", "--plot", "OUT"], "plot.png", 1),
+    "demonstrate": (
+        [
+            "demonstrate",
+            str(TRAINER_COLUMN),
+            "-b",
+            "AlignFront",
+            "-e",
+            "Column",
+            "--episodes",
+            "1",
+            "--rounds",
+            "1",
+            "--steps",
+            "60",
+            "-o",
+            "OUT",
+        ],
+        "demo.csv",
+        2,
+    ),
+    "run-trace": (
+        [
+            "run",
+            str(TRAINER_COLUMN),
+            "-b",
+            "Column",
+            "--agents",
+            "Mid=2",
+            "--steps",
+            "10",
+            "-q",
+            "--trace",
+            "OUT",
+        ],
+        "trace.csv",
+        8,
+    ),
+    "run-plot": (
+        [
+            "run",
+            str(TRAINER_COLUMN),
+            "-b",
+            "Column",
+            "--agents",
+            "Mid=2",
+            "--steps",
+            "5",
+            "-q",
+            "--plot",
+            "OUT",
+        ],
+        "plot.png",
+        1,
+    ),
     "render": (["render", str(COLUMN), "--behavior", "FormCol", "-o", "OUT"], "formcol.dot", 1),
 }
 
 
 def _failing_savefig(failure: str) -> Callable[..., None]:
     """matplotlib writes by file name: it writes half a picture, then fails."""
+
     def savefig(self: Any, fname: str, **kwargs: Any) -> None:
         Path(fname).write_bytes(b"\x89PNG half a pic")
         raise FAILURES[failure]()
@@ -441,8 +568,8 @@ def _failing_savefig(failure: str) -> Callable[..., None]:
 @pytest.mark.parametrize("failure", sorted(EXIT))
 @pytest.mark.parametrize("writer", sorted(WRITERS))
 def test_a_failed_write_leaves_the_previous_output_and_no_temporary_file(
-        writer: str, failure: str, demos: Path, tmp_path: Path,
-        monkeypatch: pytest.MonkeyPatch) -> None:
+    writer: str, failure: str, demos: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     args, name, at = WRITERS[writer]
     out = tmp_path / name
     out.write_bytes(PREVIOUS)
@@ -466,7 +593,8 @@ def test_a_failed_write_leaves_the_previous_output_and_no_temporary_file(
 
 
 def test_a_library_that_cannot_be_serialised_leaves_the_previous_file(
-        column: dict[str, Any], tmp_path: Path) -> None:
+    column: dict[str, Any], tmp_path: Path
+) -> None:
     out = tmp_path / "lib.json"
     out.write_bytes(PREVIOUS)
     with pytest.raises(TypeError):
@@ -475,8 +603,17 @@ def test_a_library_that_cannot_be_serialised_leaves_the_previous_file(
 
 
 def test_a_plot_into_a_missing_folder_fails_before_the_run(tmp_path: Path) -> None:
-    result = run_cli("run", str(TRAINER_COLUMN), "-b", "Column", "--steps", "5", "-q",
-                     "--plot", str(tmp_path / "nowhere" / "plot.png"))
+    result = run_cli(
+        "run",
+        str(TRAINER_COLUMN),
+        "-b",
+        "Column",
+        "--steps",
+        "5",
+        "-q",
+        "--plot",
+        str(tmp_path / "nowhere" / "plot.png"),
+    )
     assert result.exit_code == 1 and "cannot write" in result.output
     assert "after" not in result.output  # no run summary: it stopped before running
 
@@ -520,8 +657,15 @@ def _poison_free_text(lib: dict[str, Any], payloads: list[str]) -> dict[str, Any
             t["name"] = payloads[2]
     for b in lib["behaviors"].values():
         b["state_calls"] = {s: payloads[1] for s in b["state_calls"]}
-    for key in ("__reduce__", "__class__", "__init__", "py/object", "py/reduce", "$type",
-                "!!python/object"):
+    for key in (
+        "__reduce__",
+        "__class__",
+        "__init__",
+        "py/object",
+        "py/reduce",
+        "$type",
+        "!!python/object",
+    ):
         lib[key] = {"py/function": "os.system", "py/tuple": payloads, "args": payloads}
     return lib
 
@@ -529,15 +673,15 @@ def _poison_free_text(lib: dict[str, Any], payloads: list[str]) -> dict[str, Any
 def _poison_everything(lib: dict[str, Any], payload: str) -> Any:
     """Every string of the library, keys included, replaced by the payload."""
     if isinstance(lib, dict):
-        return {f"{payload}{i}": _poison_everything(v, payload) for i, v in enumerate(
-            lib.values())}
+        return {f"{payload}{i}": _poison_everything(v, payload) for i, v in enumerate(lib.values())}
     if isinstance(lib, list):
         return [_poison_everything(v, payload) for v in lib]
     return payload if isinstance(lib, str) else lib
 
 
-def test_a_crafted_library_cannot_run_code(demos: Path, tmp_path: Path,
-                                           monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_crafted_library_cannot_run_code(
+    demos: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.chdir(tmp_path)
     marker = tmp_path / "PWNED"
     payloads = _payloads(marker)
@@ -548,10 +692,13 @@ def test_a_crafted_library_cannot_run_code(demos: Path, tmp_path: Path,
     lib = load_library(poisoned)  # free text may be anything: it loads...
     program = RuntimeProgram(lib)
     simulate(program, "Column", {"Mid": 2}, 5)  # ... and runs, and nothing is evaluated
-    for args in (["tree", str(poisoned)], ["explain", str(poisoned)],
-                 ["render", str(poisoned), "--hierarchy"],
-                 ["run", str(poisoned), "-b", "Column", "--steps", "5", "-q"],
-                 ["train", str(poisoned), "--demos", str(demos), "-o", "re.json"]):
+    for args in (
+        ["tree", str(poisoned)],
+        ["explain", str(poisoned)],
+        ["render", str(poisoned), "--hierarchy"],
+        ["run", str(poisoned), "-b", "Column", "--steps", "5", "-q"],
+        ["train", str(poisoned), "--demos", str(demos), "-o", "re.json"],
+    ):
         result = run_cli(*args)
         assert result.exit_code == 0, (args, result.output)
     for i, payload in enumerate(payloads):
@@ -566,9 +713,17 @@ def test_a_crafted_library_cannot_run_code(demos: Path, tmp_path: Path,
 
 # ---- no module of ours can run code from data --------------------------------------------------
 #: Imports that load code or objects from data, and the one module allowed each.
-RISKY_IMPORTS = {"pickle": set(), "cPickle": set(), "marshal": set(), "shelve": set(),
-                 "dill": set(), "cloudpickle": set(), "jsonpickle": set(), "yaml": set(),
-                 "importlib": {"runtime/primitives.py"}}
+RISKY_IMPORTS = {
+    "pickle": set(),
+    "cPickle": set(),
+    "marshal": set(),
+    "shelve": set(),
+    "dill": set(),
+    "cloudpickle": set(),
+    "jsonpickle": set(),
+    "yaml": set(),
+    "importlib": {"runtime/primitives.py"},
+}
 #: importlib.resources only reads package data files (the grammar).
 SAFE_SUBMODULES = {"importlib.resources"}
 #: Functions that run code, however they are reached (eval(...), builtins.eval(...)).
@@ -576,8 +731,18 @@ RISKY_CALLS = {"eval", "exec", "__import__", "import_module", "run_path", "run_m
 #: Bare calls only: compile(...) is the builtin, Compiler(...).compile() is ours.
 RISKY_BUILTINS = {"compile"}
 #: x.load(...) and x.loads(...) of these modules unpickle (numpy's with allow_pickle).
-UNPICKLERS = {"pickle", "marshal", "shelve", "dill", "cloudpickle", "jsonpickle", "yaml",
-              "joblib", "np", "numpy"}
+UNPICKLERS = {
+    "pickle",
+    "marshal",
+    "shelve",
+    "dill",
+    "cloudpickle",
+    "jsonpickle",
+    "yaml",
+    "joblib",
+    "np",
+    "numpy",
+}
 
 
 def _sources() -> list[Path]:
@@ -588,23 +753,42 @@ def _risky(text: str, rel: str) -> list[str]:
     """Where the source `text` of module `rel` imports or calls something that loads code."""
     found = []
     for node in ast.walk(ast.parse(text)):
-        names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
-                 [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+        names = (
+            [a.name for a in node.names]
+            if isinstance(node, ast.Import)
+            else [node.module or ""]
+            if isinstance(node, ast.ImportFrom)
+            else []
+        )
         for name in names:
             top = name.split(".")[0]
-            if top in RISKY_IMPORTS and rel not in RISKY_IMPORTS[top] and not (
-                    name in SAFE_SUBMODULES or (isinstance(node, ast.ImportFrom)
-                                                and name == "importlib" and all(
-                        f"importlib.{a.name}" in SAFE_SUBMODULES for a in node.names))):
+            if (
+                top in RISKY_IMPORTS
+                and rel not in RISKY_IMPORTS[top]
+                and not (
+                    name in SAFE_SUBMODULES
+                    or (
+                        isinstance(node, ast.ImportFrom)
+                        and name == "importlib"
+                        and all(f"importlib.{a.name}" in SAFE_SUBMODULES for a in node.names)
+                    )
+                )
+            ):
                 found.append(f"{rel}:{node.lineno}: imports {name}")
         if isinstance(node, ast.Call):
             fn = node.func
             bare = isinstance(fn, ast.Name)
             name = fn.id if bare else (fn.attr if isinstance(fn, ast.Attribute) else "")
-            owner = fn.value.id if isinstance(fn, ast.Attribute) and isinstance(
-                fn.value, ast.Name) else ""
-            risky = (name in RISKY_CALLS or (bare and name in RISKY_BUILTINS)
-                     or (name in ("load", "loads") and owner in UNPICKLERS))
+            owner = (
+                fn.value.id
+                if isinstance(fn, ast.Attribute) and isinstance(fn.value, ast.Name)
+                else ""
+            )
+            risky = (
+                name in RISKY_CALLS
+                or (bare and name in RISKY_BUILTINS)
+                or (name in ("load", "loads") and owner in UNPICKLERS)
+            )
             if risky and not (name == "import_module" and rel == "runtime/primitives.py"):
                 found.append(f"{rel}:{node.lineno}: calls {owner + '.' if owner else ''}{name}")
     return found
@@ -613,33 +797,54 @@ def _risky(text: str, rel: str) -> list[str]:
 def test_no_module_loads_code_or_objects_from_data() -> None:
     sources = _sources()
     assert len(sources) > 20
-    assert [f for p in sources for f in _risky(p.read_text(encoding="utf-8"),
-                                               p.relative_to(ROOT).as_posix())] == []
+    assert [
+        f
+        for p in sources
+        for f in _risky(p.read_text(encoding="utf-8"), p.relative_to(ROOT).as_posix())
+    ] == []
 
 
 def test_the_one_dynamic_import_is_load_user_module_called_for_primitives_only() -> None:
     text = (ROOT / "runtime" / "primitives.py").read_text(encoding="utf-8")
     tree = ast.parse(text)
-    [fn] = [n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)
-            and any(isinstance(c, ast.Call) and getattr(c.func, "attr", "") == "import_module"
-                    for c in ast.walk(n))]
+    [fn] = [
+        n
+        for n in ast.walk(tree)
+        if isinstance(n, ast.FunctionDef)
+        and any(
+            isinstance(c, ast.Call) and getattr(c.func, "attr", "") == "import_module"
+            for c in ast.walk(n)
+        )
+    ]
     assert fn.name == "load_user_module"
-    callers = [p.relative_to(ROOT).as_posix() for p in _sources()
-               if "load_user_module(" in p.read_text(encoding="utf-8")
-               and p.name != "primitives.py"]
-    assert callers == ["hitabc/cli.py"]
+    callers = [
+        p.relative_to(ROOT).as_posix()
+        for p in _sources()
+        if "load_user_module(" in p.read_text(encoding="utf-8") and p.name != "primitives.py"
+    ]
+    assert callers == ["hitabc/cli/app.py"]
 
 
 def test_the_source_checker_sees_what_it_looks_for() -> None:
-    text = ("import pickle\nfrom importlib import import_module\nimport yaml.loader\n"
-            "x = eval('1')\nexec('x')\nbuiltins.__import__('os')\npickle.loads(b'')\n"
-            "joblib.load('f')\nimport_module('m')\ncompile('1', 'f', 'eval')\n"
-            "from importlib import resources\njson.loads('1')\nCompiler(p).compile()\n"
-            "self.load(x)\nre.compile('x')\n")
+    text = (
+        "import pickle\nfrom importlib import import_module\nimport yaml.loader\n"
+        "x = eval('1')\nexec('x')\nbuiltins.__import__('os')\npickle.loads(b'')\n"
+        "joblib.load('f')\nimport_module('m')\ncompile('1', 'f', 'eval')\n"
+        "from importlib import resources\njson.loads('1')\nCompiler(p).compile()\n"
+        "self.load(x)\nre.compile('x')\n"
+    )
     assert [f.split(": ", 1)[1] for f in _risky(text, "hitabc/x.py")] == [
-        "imports pickle", "imports importlib", "imports yaml.loader", "calls eval",
-        "calls exec", "calls builtins.__import__", "calls pickle.loads", "calls joblib.load",
-        "calls import_module", "calls compile"]
+        "imports pickle",
+        "imports importlib",
+        "imports yaml.loader",
+        "calls eval",
+        "calls exec",
+        "calls builtins.__import__",
+        "calls pickle.loads",
+        "calls joblib.load",
+        "calls import_module",
+        "calls compile",
+    ]
 
 
 # ---- regressions of the runtime ---------------------------------------------------------------

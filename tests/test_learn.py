@@ -14,22 +14,27 @@ from conftest import ROOT
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.tree import DecisionTreeClassifier
 
-from hitabc.runtime.learn import (
+from hitabc.learning.learners import (
     LearnOptions,
     export_tree,
     fit_slot,
     input_spec,
-    predictor_from_slot,
-    transform_inputs,
 )
+from hitabc.runtime.learned import predictor_from_slot, transform_inputs
 
 STATES = ["Start", "A", "B", "C", "Done"]
 
 
 def tree_slot(model: DecisionTreeClassifier, n_inputs: int, n_classes: int) -> dict:
-    return {"source": "trained", "learner": "tree", "classes": STATES[:n_classes],
-            "inputs": [{"feature": i, "transform": "identity"} for i in range(n_inputs)],
-            "samples": 0, "options": {}, **export_tree(model)}
+    return {
+        "source": "trained",
+        "learner": "tree",
+        "classes": STATES[:n_classes],
+        "inputs": [{"feature": i, "transform": "identity"} for i in range(n_inputs)],
+        "samples": 0,
+        "options": {},
+        **export_tree(model),
+    }
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -85,8 +90,11 @@ def test_no_features_learns_the_most_frequent_next_state() -> None:
 
 def test_angle_features_become_cos_and_sin() -> None:
     assert input_spec(["number", "angle", "flag"]) == [
-        {"feature": 0, "transform": "identity"}, {"feature": 1, "transform": "cos"},
-        {"feature": 1, "transform": "sin"}, {"feature": 2, "transform": "identity"}]
+        {"feature": 0, "transform": "identity"},
+        {"feature": 1, "transform": "cos"},
+        {"feature": 1, "transform": "sin"},
+        {"feature": 2, "transform": "identity"},
+    ]
     Z = transform_inputs(np.array([[2.0, 90.0, 1.0]]), input_spec(["number", "angle", "flag"]))
     np.testing.assert_allclose(Z, [[2.0, 0.0, 1.0, 1.0]], atol=1e-12)
 
@@ -143,18 +151,21 @@ def good_tree() -> dict:
     return fit_slot(X, ["A", "B", "A", "B"], STATES, ["number"])
 
 
-@pytest.mark.parametrize("corrupt", [
-    lambda s: s.update(children_left=[0, -1, -1, -1, -1, -1, -1][: len(s["children_left"])]),
-    lambda s: s.update(feature=[5] * len(s["feature"])),
-    lambda s: s.update(node_class=[9] * len(s["node_class"])),
-    lambda s: s.update(threshold=[float("nan")] * len(s["threshold"])),
-    lambda s: s.update(children_right=s["children_right"][:-1]),
-    lambda s: s.update(children_left=[1.5] * len(s["children_left"])),
-    lambda s: s.update(inputs=[{"feature": 0, "transform": "tan"}]),
-    lambda s: s.update(learner="forest"),
-    lambda s: s.update(source="learn"),
-    lambda s: s.update(classes=[]),
-])
+@pytest.mark.parametrize(
+    "corrupt",
+    [
+        lambda s: s.update(children_left=[0, -1, -1, -1, -1, -1, -1][: len(s["children_left"])]),
+        lambda s: s.update(feature=[5] * len(s["feature"])),
+        lambda s: s.update(node_class=[9] * len(s["node_class"])),
+        lambda s: s.update(threshold=[float("nan")] * len(s["threshold"])),
+        lambda s: s.update(children_right=s["children_right"][:-1]),
+        lambda s: s.update(children_left=[1.5] * len(s["children_left"])),
+        lambda s: s.update(inputs=[{"feature": 0, "transform": "tan"}]),
+        lambda s: s.update(learner="forest"),
+        lambda s: s.update(source="learn"),
+        lambda s: s.update(classes=[]),
+    ],
+)
 def test_corrupt_tree_slots_are_refused(corrupt) -> None:  # noqa: ANN001
     slot = copy.deepcopy(good_tree())
     corrupt(slot)
@@ -163,19 +174,28 @@ def test_corrupt_tree_slots_are_refused(corrupt) -> None:  # noqa: ANN001
 
 
 def test_corrupt_knn_slots_are_refused() -> None:
-    slot = fit_slot(np.array([[0.0], [1.0], [2.0]]), ["A", "B", "A"], STATES, ["number"],
-                    "knn", LearnOptions(k=5))
+    slot = fit_slot(
+        np.array([[0.0], [1.0], [2.0]]),
+        ["A", "B", "A"],
+        STATES,
+        ["number"],
+        "knn",
+        LearnOptions(k=5),
+    )
     assert slot["k"] == 3 and slot["options"] == {"k": 5}
-    for key, value in [("k", 4), ("labels", [0, 1, 7]), ("points", [[0.0], [1.0]]),
-                       ("scale", [0.0])]:
+    for key, value in [
+        ("k", 4),
+        ("labels", [0, 1, 7]),
+        ("points", [[0.0], [1.0]]),
+        ("scale", [0.0]),
+    ]:
         bad = {**slot, key: value}
         with pytest.raises(ValueError):
             predictor_from_slot(bad)
 
 
 def test_bad_options_are_refused() -> None:
-    for options in (LearnOptions(max_depth=0), LearnOptions(min_samples_leaf=0),
-                    LearnOptions(k=0)):
+    for options in (LearnOptions(max_depth=0), LearnOptions(min_samples_leaf=0), LearnOptions(k=0)):
         with pytest.raises(ValueError):
             fit_slot(np.zeros((2, 1)), ["A", "B"], STATES, ["number"], options=options)
     with pytest.raises(ValueError):

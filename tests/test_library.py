@@ -17,12 +17,13 @@ from conftest import ROOT, SPECS, rel_id
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hitabc.check import load_valid
-from hitabc.compile import LIBRARY_VERSION, compile_program
-from hitabc.errors import LibraryError
+from hitabc.compiler import compile_program
+from hitabc.core.errors import LibraryError
+from hitabc.core.vocabulary import LIBRARY_VERSION
 from hitabc.library import MAX_DEPTH, dumps, load_library, parse_library, save_library
+from hitabc.model.check import load_valid
 
-SCHEMA_PATH = ROOT / "hitabc" / "schemas" / "library.schema.json"
+SCHEMA_PATH = ROOT / "hitabc" / "library" / "schemas" / "library.schema.json"
 COLUMN = ROOT / "specs" / "formations" / "column.hitab"
 
 
@@ -62,19 +63,33 @@ def test_every_shipped_spec_compiles_to_a_library_the_schema_accepts(path: Path)
 
 def trained(lib: dict[str, Any]) -> dict[str, Any]:
     """The column library as the trainer leaves it: a constant slot, a tree slot with the
-    arrays runtime/learn.py writes, the record of the training."""
+    arrays hitabc/learning/learners.py writes, the record of the training."""
     lib = copy.deepcopy(lib)
     lib["kind"] = "trained"
     lib["training"] = {"learner": "tree", "seed": 0, "samples": {"GotoAvoid": 3}}
     slots = lib["behaviors"]["GotoAvoid"]["transitions"]
-    slots["Start"] = {"source": "trained", "learner": "constant", "classes": ["MoveToward"],
-                      "options": {}, "inputs": [], "samples": 1}
+    slots["Start"] = {
+        "source": "trained",
+        "learner": "constant",
+        "classes": ["MoveToward"],
+        "options": {},
+        "inputs": [],
+        "samples": 1,
+    }
     slots["MoveToward"] = {
-        "source": "trained", "learner": "tree", "classes": ["MoveToward", "Done"],
-        "inputs": [{"feature": 0, "transform": "identity"}], "samples": 2,
-        "options": {"criterion": "entropy"}, "children_left": [1, -1, -1],
-        "children_right": [2, -1, -1], "feature": [0, -1, -1], "threshold": [1.6, 0.0, 0.0],
-        "node_class": [0, 1, 0], "node_samples": [2, 1, 1]}
+        "source": "trained",
+        "learner": "tree",
+        "classes": ["MoveToward", "Done"],
+        "inputs": [{"feature": 0, "transform": "identity"}],
+        "samples": 2,
+        "options": {"criterion": "entropy"},
+        "children_left": [1, -1, -1],
+        "children_right": [2, -1, -1],
+        "feature": [0, -1, -1],
+        "threshold": [1.6, 0.0, 0.0],
+        "node_class": [0, 1, 0],
+        "node_samples": [2, 1, 1],
+    }
     return lib
 
 
@@ -115,9 +130,8 @@ def test_saving_is_canonical_and_loading_gives_back_the_same_library(tmp_path: P
     assert load_library(tmp_path / "a.json") == lib
 
 
-def test_saving_over_a_directory_is_refused_and_leaves_no_temporary_file(
-        tmp_path: Path) -> None:
-    from hitabc.fileio import OutputError
+def test_saving_over_a_directory_is_refused_and_leaves_no_temporary_file(tmp_path: Path) -> None:
+    from hitabc.core.fileio import OutputError
 
     (tmp_path / "lib.json").mkdir()
     with pytest.raises(OutputError):
@@ -174,15 +188,21 @@ def _unknown_behavior(doc: dict[str, Any]) -> dict[str, Any]:
 
 BAD_DOCS = {
     "unknown format": (lambda d: _set(d, "format", "something-else"), "not a hitabc library"),
-    "unknown version": (lambda d: _set(d, "version", LIBRARY_VERSION + 1),
-                        f"version {LIBRARY_VERSION + 1} is not supported"),
+    "unknown version": (
+        lambda d: _set(d, "version", LIBRARY_VERSION + 1),
+        f"version {LIBRARY_VERSION + 1} is not supported",
+    ),
     "version as a string": (lambda d: _set(d, "version", "1"), "version '1' is not supported"),
     "version as a boolean": (lambda d: _set(d, "version", True), "is not supported"),
     "unknown kind": (lambda d: _set(d, "kind", "frozen"), "unknown library kind 'frozen'"),
-    "behaviors of the wrong type": (lambda d: _set(d, "behaviors", []),
-                                    "field 'behaviors' is missing or not an object"),
-    "instances of the wrong type": (lambda d: _set(d, "instances", {}),
-                                    "field 'instances' is missing or not an array"),
+    "behaviors of the wrong type": (
+        lambda d: _set(d, "behaviors", []),
+        "field 'behaviors' is missing or not an object",
+    ),
+    "instances of the wrong type": (
+        lambda d: _set(d, "instances", {}),
+        "field 'instances' is missing or not an array",
+    ),
     "missing instances": (lambda d: _drop(d, "instances"), "field 'instances' is missing"),
     "missing entries": (lambda d: _drop(d, "entries"), "field 'entries' is missing"),
     "a dangling state reference": (_dangle_state, "refers to instance 99, which does not exist"),
@@ -219,8 +239,7 @@ def test_loading_refuses_non_finite_numbers(token: str, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("depth", [MAX_DEPTH + 5, 10_000, 100_000])
-def test_loading_refuses_deep_nesting_without_recursion_error(depth: int,
-                                                               tmp_path: Path) -> None:
+def test_loading_refuses_deep_nesting_without_recursion_error(depth: int, tmp_path: Path) -> None:
     nested = "[" * depth + "]" * depth
     text = _compiled(COLUMN).replace('"targets": {', f'"deep": {nested}, "targets": {{', 1)
     (tmp_path / "lib.json").write_text(text, encoding="utf-8")
@@ -235,8 +254,9 @@ def test_loading_refuses_text_that_is_not_utf8(tmp_path: Path) -> None:
 
 
 def test_loading_points_at_the_place_json_breaks(tmp_path: Path) -> None:
-    (tmp_path / "lib.json").write_text('{\n  "format": "hitabc-library",\n  oops\n}',
-                                       encoding="utf-8")
+    (tmp_path / "lib.json").write_text(
+        '{\n  "format": "hitabc-library",\n  oops\n}', encoding="utf-8"
+    )
     with pytest.raises(LibraryError, match="not valid JSON") as info:
         load_library(tmp_path / "lib.json")
     assert info.value.diagnostics[0].span.line == 3
@@ -251,12 +271,19 @@ def test_loading_a_directory_or_a_missing_file_is_a_clear_error(tmp_path: Path) 
 
 # ---- no malformed document gets past loading as anything but a LibraryError -----------------
 json_values = st.recursive(
-    st.none() | st.booleans() | st.integers(-3, 200) | st.text(max_size=5)
+    st.none()
+    | st.booleans()
+    | st.integers(-3, 200)
+    | st.text(max_size=5)
     | st.sampled_from(["done", "Start", "FormCol", "kind", "behavior"]),
-    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(
-        st.sampled_from(["kind", "name", "instance", "members", "id", "x"]), inner,
-        max_size=3),
-    max_leaves=8)
+    lambda inner: (
+        st.lists(inner, max_size=3)
+        | st.dictionaries(
+            st.sampled_from(["kind", "name", "instance", "members", "id", "x"]), inner, max_size=3
+        )
+    ),
+    max_leaves=8,
+)
 
 
 def _paths(doc: Any, prefix: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
@@ -275,8 +302,9 @@ COLUMN_PATHS = _paths(json.loads(_compiled(COLUMN)))[1:]
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(where=st.sampled_from(COLUMN_PATHS), value=json_values)
-def test_any_one_value_replaced_loads_or_is_a_library_error(where: tuple[Any, ...],
-                                                           value: Any) -> None:
+def test_any_one_value_replaced_loads_or_is_a_library_error(
+    where: tuple[Any, ...], value: Any
+) -> None:
     doc = compiled()
     node = doc
     for key in where[:-1]:

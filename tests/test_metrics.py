@@ -7,13 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from hitabc.runtime.metrics import FORMATIONS, Thresholds, formation_metrics
+from hitabc.formations.metrics import FORMATIONS, Thresholds, formation_metrics
 
 GOAL = (0.0, 100.0)  # straight up from the Head at the origin
 
 
-def line(formation: str, n: int, gap: float = 2.0, tilt_deg: float = 0.0,
-         bend: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def line(
+    formation: str, n: int, gap: float = 2.0, tilt_deg: float = 0.0, bend: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Head at the origin facing the goal, then n agents (the last is the Tail) at `gap`
     along the formation's direction turned by `tilt_deg`; `bend` pushes the middle agent
     sideways. Everyone faces like the Head."""

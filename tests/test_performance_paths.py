@@ -29,8 +29,11 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
 def edge_angles() -> np.ndarray:
     """Random angles and every float within 40 steps of the values where wrapping changes."""
     rng = np.random.default_rng(7)
-    values = [rng.uniform(-15.0, 15.0, 200_000), rng.uniform(-1e-15, 1e-15, 1000),
-              rng.uniform(-1e6, 1e6, 1000)]
+    values = [
+        rng.uniform(-15.0, 15.0, 200_000),
+        rng.uniform(-1e-15, 1e-15, 1000),
+        rng.uniform(-1e6, 1e6, 1000),
+    ]
     for c in (0.0, np.pi, -np.pi, 2 * np.pi, -2 * np.pi, 3 * np.pi, 4 * np.pi, -3 * np.pi):
         for direction in (np.inf, -np.inf):
             x, run = c, []
@@ -79,8 +82,7 @@ def test_take_rows_is_fancy_indexing() -> None:
     assert same_bits(take_rows(a, idx), a[idx])
 
 
-def brute_force_neighbours(pts: np.ndarray, q: np.ndarray, k: int
-                           ) -> tuple[np.ndarray, np.ndarray]:
+def brute_force_neighbours(pts: np.ndarray, q: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Every query point's k nearest points by (rounded distance, index), from all pairs."""
     d = np.sqrt((pts[None, :, 0] - q[:, None, 0]) ** 2 + (pts[None, :, 1] - q[:, None, 1]) ** 2)
     order = np.lexsort((np.broadcast_to(np.arange(len(pts)), d.shape), world_module.tie_key(d)))
@@ -126,8 +128,11 @@ def test_pykdtree_runs_on_one_openmp_thread() -> None:
     """The query shares its work with World's helper thread; an OpenMP team of its own would
     spin on the core the helper needs. Other OpenMP runtimes (scikit-learn's) keep theirs."""
     threadpoolctl = pytest.importorskip("threadpoolctl")
-    pools = [p for p in threadpoolctl.threadpool_info()
-             if p["internal_api"] == "openmp" and "pykdtree" in p["filepath"]]
+    pools = [
+        p
+        for p in threadpoolctl.threadpool_info()
+        if p["internal_api"] == "openmp" and "pykdtree" in p["filepath"]
+    ]
     if sys.platform.startswith("linux"):  # its Linux wheels bring OpenMP; others may not
         assert pools
     assert all(p["num_threads"] == 1 for p in pools)
@@ -160,8 +165,12 @@ def test_contact_cells_find_exactly_the_touching_pairs(seed: int) -> None:
         got = {tuple(p) for p in cells.pairs_touching(pos, asked).tolist()}
         d = pos[:, None, :] - pos[None, :, :]
         close = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] <= reach**2
-        touching = {(i, j) for i in range(len(pts)) for j in range(i + 1, len(pts))
-                    if close[i, j] and (i in set(asked) or j in set(asked))}
+        touching = {
+            (i, j)
+            for i in range(len(pts))
+            for j in range(i + 1, len(pts))
+            if close[i, j] and (i in set(asked) or j in set(asked))
+        }
         # Pairs with an agent where the cells have it are all found; a pair of two agents
         # that both moved since may be missed (World never needs them), but never made up.
         assert {p for p in touching if not moved[list(p)].all()} <= got <= touching
@@ -226,7 +235,7 @@ def test_guessed_commands_give_the_same_run(monkeypatch) -> None:
     """The engine's contact search started from the commands of the states before the
     transitions, repaired for the agents whose commands then differ, gives exactly the run
     of the plain sense-decide-act tick; and the repair is exercised."""
-    from hitabc.pipeline import library_from
+    from hitabc.compiler.pipeline import library_from
     from hitabc.runtime import engine as engine_module
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
@@ -272,7 +281,7 @@ def test_row_dot_is_einsum() -> None:
 def test_features_of_an_instance_are_evaluated_once_per_transit(monkeypatch) -> None:
     """An instance spread over several states has its features evaluated once for all of
     them, and every run is the same as with one evaluation per state group."""
-    from hitabc.pipeline import library_from
+    from hitabc.compiler.pipeline import library_from
     from hitabc.runtime.engine import Engine
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
@@ -280,8 +289,9 @@ def test_features_of_an_instance_are_evaluated_once_per_transit(monkeypatch) -> 
     program = RuntimeProgram(library_from("benchmarks/specs/bench.hitab"))
 
     def final(**kw) -> tuple[np.ndarray, np.ndarray]:
-        w = simulate(program, "BenchSpread", {"Mid": 60}, 40, seed=3, until_done=False,
-                     **kw).engine.world
+        w = simulate(
+            program, "BenchSpread", {"Mid": 60}, 40, seed=3, until_done=False, **kw
+        ).engine.world
         return w.pos.copy(), w.heading.copy()
 
     calls: list[int] = []
@@ -310,7 +320,7 @@ def test_features_of_an_instance_are_evaluated_once_per_transit(monkeypatch) -> 
 def test_features_share_their_resolved_targets(monkeypatch) -> None:
     """The features of one instance resolve each target once for all of them, and every
     run is the same as with a resolution per feature (as for a user's features)."""
-    from hitabc.pipeline import library_from
+    from hitabc.compiler.pipeline import library_from
     from hitabc.runtime import engine as engine_module
     from hitabc.runtime.engine import Engine
     from hitabc.runtime.program import RuntimeProgram
@@ -328,8 +338,7 @@ def test_features_share_their_resolved_targets(monkeypatch) -> None:
 
     def final() -> tuple[np.ndarray, np.ndarray, int]:
         calls.clear()
-        w = simulate(program, "BenchMove", {"Mid": 60}, 40, seed=4, until_done=False
-                     ).engine.world
+        w = simulate(program, "BenchMove", {"Mid": 60}, 40, seed=4, until_done=False).engine.world
         return w.pos.copy(), w.heading.copy(), len(calls)
 
     shared = final()

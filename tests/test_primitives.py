@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hitabc.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind
-from hitabc.errors import LibraryError, RunError
+from hitabc.core.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind
+from hitabc.core.errors import LibraryError, RunError
 from hitabc.runtime import primitives as prim
 from hitabc.runtime import targets
 from hitabc.runtime.primitives import ACTIONS, FEATURES
@@ -552,8 +552,9 @@ def test_orbit_holds_its_radius_for_a_full_circle(name: str, sense: float) -> No
 
 def test_orbit_goes_at_full_speed_far_from_its_centre() -> None:
     big = dataclasses.replace(SMALL, width=100.0, height=100.0)
-    world = World.from_arrays([(70.0, 50.0)], heading=[math.pi / 2], params=big,
-                              markers={"C": (50.0, 50.0)})  # radius 20 > 0.5 / orbit_step
+    world = World.from_arrays(
+        [(70.0, 50.0)], heading=[math.pi / 2], params=big, markers={"C": (50.0, 50.0)}
+    )  # radius 20 > 0.5 / orbit_step
     moved = []
 
     def track(w: World) -> None:
@@ -662,8 +663,9 @@ def test_move_to_midpoint_on_a_line_lands_on_the_line_between_its_neighbours() -
     a, b = point(world, [0], 2.0, 5.0), point(world, [0], 18.0, 5.0)
     x, y = agent(world, [0], 1), agent(world, [0], 2)
     for _ in range(40):
-        speed, turn = ACTIONS["MoveToMidpointOn"](world, np.array([0]), np.array([False]),
-                                                  x, y, a, b)
+        speed, turn = ACTIONS["MoveToMidpointOn"](
+            world, np.array([0]), np.array([False]), x, y, a, b
+        )
         world.step_motion(np.array([speed[0], 0.0, 0.0]), np.array([turn[0], 0.0, 0.0]))
         x, y = agent(world, [0], 1), agent(world, [0], 2)
     # The midpoint (7.5, 6) brought onto the line: (7.5, 5), to within the fine tolerance.
@@ -691,7 +693,8 @@ def test_a_midpoint_abeam_is_turned_to_not_backed_toward(offset: tuple[float, fl
     assert turn[0] > 0.0 and speed[0] >= 0.0
     refs = [RefTarget(*world.pos[j], float(world.heading[j]), True, j) for j in (1, 2)]
     assert action_ref("MoveToMidpoint", world, 0, False, *refs) == pytest.approx(
-        (speed[0], turn[0]))
+        (speed[0], turn[0])
+    )
     for _ in range(200):  # and it gets there
         speed, turn = ACTIONS["MoveToMidpoint"](world, np.array([0]), np.array([False]), x, y)
         world.step_motion(np.array([speed[0], 0.0, 0.0]), np.array([turn[0], 0.0, 0.0]))

@@ -23,10 +23,10 @@ from conftest import ROOT, run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hitabc.check import load_valid
-from hitabc.compile import compile_program
-from hitabc.compile.conditions import condition_to_json
-from hitabc.errors import UsageError
+from hitabc.compiler import compile_program
+from hitabc.compiler.conditions import condition_to_json
+from hitabc.core.errors import UsageError
+from hitabc.model.check import load_valid
 from hitabc.render import (
     condition_text,
     register_learner_edges,
@@ -61,10 +61,16 @@ def trained_column() -> dict[str, Any]:
     slots = lib["behaviors"]["GotoAvoid"]["transitions"]
     slots["Start"] = {"source": "trained", "learner": "constant", "classes": ["MoveToward"]}
     slots["MoveToward"] = {
-        "source": "trained", "learner": "tree", "classes": ["MoveToward", "Done"],
+        "source": "trained",
+        "learner": "tree",
+        "classes": ["MoveToward", "Done"],
         "inputs": [{"feature": 0, "transform": "identity"}],
-        "children_left": [1, -1, -1], "children_right": [2, -1, -1], "feature": [0, -1, -1],
-        "threshold": [1.6, 0.0, 0.0], "node_class": [0, 1, 0]}
+        "children_left": [1, -1, -1],
+        "children_right": [2, -1, -1],
+        "feature": [0, -1, -1],
+        "threshold": [1.6, 0.0, 0.0],
+        "node_class": [0, 1, 0],
+    }
     return lib
 
 
@@ -94,8 +100,7 @@ def test_golden(name: str) -> None:
 
 
 # ---- what the drawings say ---------------------------------------------------------------
-NODE = re.compile(r'^  "(?P<id>[^"]+)" \[shape="?(?P<shape>\w+)"?, label="(?P<label>[^"]*)"',
-                  re.M)
+NODE = re.compile(r'^  "(?P<id>[^"]+)" \[shape="?(?P<shape>\w+)"?, label="(?P<label>[^"]*)"', re.M)
 EDGE = re.compile(r'^  "(?P<src>[^"]+)" -> "(?P<dst>[^"]+)"(?: \[(?P<attrs>[^\]]*)\])?;', re.M)
 
 
@@ -142,7 +147,8 @@ def test_authored_edges_are_numbered_by_priority_and_labelled_with_conditions() 
     assert got == [
         ("Go", "Wait", 'label="1. Obstacle"'),
         ("Go", "Turn", 'label="2. not (AngleTo(Base) > -20\\nand AngleTo(Base) < 20)"'),
-        ("Go", "Done", 'label="3. DistanceTo(Base) - 1.5 < 0.1 * (2 + DistanceTo(Base))"')]
+        ("Go", "Done", 'label="3. DistanceTo(Base) - 1.5 < 0.1 * (2 + DistanceTo(Base))"'),
+    ]
 
 
 def test_trained_slots_render_through_their_learner() -> None:
@@ -150,7 +156,8 @@ def test_trained_slots_render_through_their_learner() -> None:
     slots = lib["behaviors"]["GotoAvoid"]["transitions"]
     assert slot_edges(slots["Start"], ["DistanceTo(H)"], "Start") == [("MoveToward", "always")]
     assert slot_edges(slots["MoveToward"], ["DistanceTo(H)"], "MoveToward") == [
-        ("Done", "DistanceTo(H) <= 1.6")]  # the leaf that stays is not drawn
+        ("Done", "DistanceTo(H) <= 1.6")
+    ]  # the leaf that stays is not drawn
     assert slot_edges({"source": "learn"}, [], "Start") is None
 
 
@@ -172,8 +179,15 @@ def test_a_slot_its_renderer_cannot_read_falls_back_to_its_classes() -> None:
 
 
 def test_knn_slots_read_as_hitabc_explain_reads_them() -> None:
-    slot = {"source": "trained", "learner": "knn", "classes": ["Go", "Done"], "k": 3,
-            "samples": 4, "labels": [0, 1, 1, 0], "inputs": []}
+    slot = {
+        "source": "trained",
+        "learner": "knn",
+        "classes": ["Go", "Done"],
+        "k": 3,
+        "samples": 4,
+        "labels": [0, 1, 1, 0],
+        "inputs": [],
+    }
     ways = slot_edges(slot, [], "Go")
     assert ways is not None and [t for t, _ in ways] == ["Done"]
 
@@ -182,11 +196,14 @@ def test_a_tree_slot_from_the_real_learner_renders() -> None:
     pytest.importorskip("sklearn")
     import numpy as np
 
-    from hitabc.runtime.learn import fit_slot
+    from hitabc.learning.learners import fit_slot
 
-    slot = fit_slot(np.array([[0.5], [3.0], [2.5], [0.2]]),
-                    ["Done", "MoveToward", "MoveToward", "Done"],
-                    ["Start", "MoveToward", "Done"], ["number"])
+    slot = fit_slot(
+        np.array([[0.5], [3.0], [2.5], [0.2]]),
+        ["Done", "MoveToward", "MoveToward", "Done"],
+        ["Start", "MoveToward", "Done"],
+        ["number"],
+    )
     ways = slot_edges(slot, ["DistanceTo(H)"], "Start")
     assert ways is not None and {t for t, _ in ways} == {"Done", "MoveToward"}
     assert all("DistanceTo(H)" in cond for _, cond in ways)
@@ -211,7 +228,8 @@ def test_output_does_not_depend_on_instance_numbering() -> None:
     together = render_behavior(library(FORMATIONS / "formations.hitab"), "FormCol")
     assert alone == together
     assert render_hierarchy(library(), "Column") == render_hierarchy(
-        library(FORMATIONS / "formations.hitab"), "Column")
+        library(FORMATIONS / "formations.hitab"), "Column"
+    )
 
 
 def test_the_hierarchy_names_joint_members_per_group_and_the_controller_groups() -> None:
@@ -221,9 +239,11 @@ def test_the_hierarchy_names_joint_members_per_group_and_the_controller_groups()
     assert got["i:FormCol(A=Goal)"] == ("ellipse", "FormCol (Goal)")
     assert got["g:Line.1"] == ("box", "group 1 Tail: Robot")
     joint_edges = {(d, a) for s, d, a in edges(dot) if s == "j:MoveMids(T, H)"}
-    assert joint_edges == {("done", 'label="Head"'),
-                           ("i:MoveAwaySome(X=CM, Y=H)", 'label="Tail: CreateSpace"'),
-                           ("i:MoveBetweenAvoid(X=T, Y=H)", 'label="Mid"')}
+    assert joint_edges == {
+        ("done", 'label="Head"'),
+        ("i:MoveAwaySome(X=CM, Y=H)", 'label="Tail: CreateSpace"'),
+        ("i:MoveBetweenAvoid(X=T, Y=H)", 'label="Mid"'),
+    }
     assert ("c:Line", "i:FormCol(A=Goal)", 'label="runs", style="dashed"') in edges(dot)
 
 
@@ -231,9 +251,13 @@ def test_the_tree_lists_joint_members_per_group_with_aliases() -> None:
     text = render_tree(library())
     assert text.startswith("Column = FormCol(A=Goal)\n")
     assert "── joint MoveMids(T, H)\n" in text
-    for line in ("Head: Done", "Tail: CreateSpace = MoveAwaySome(X=CM, Y=H)",
-                 "Mid: MoveBetweenAvoid(X=T, Y=H)", "Tail: GotoHead = GotoAvoid(X=H)",
-                 "Mid: AlignLike(X=H) (see above)"):
+    for line in (
+        "Head: Done",
+        "Tail: CreateSpace = MoveAwaySome(X=CM, Y=H)",
+        "Mid: MoveBetweenAvoid(X=T, Y=H)",
+        "Tail: GotoHead = GotoAvoid(X=H)",
+        "Mid: AlignLike(X=H) (see above)",
+    ):
         assert line in text
 
 
@@ -243,17 +267,23 @@ BINARY = ["+", "-", "*", "/", "<", "<=", ">", ">=", "==", "!=", "and", "or"]
 conditions = st.recursive(
     st.builds(lambda v: {"const": v}, st.sampled_from([0.0, 1.0, 2.5, 90.0, 0.125]))
     | st.builds(lambda i: {"feature": i}, st.integers(0, len(FEATURES) - 1)),
-    lambda inner: st.builds(lambda op, a: {"op": op, "args": [a]},
-                            st.sampled_from(["not", "neg"]), inner)
-    | st.builds(lambda op, a, b: {"op": op, "args": [a, b]}, st.sampled_from(BINARY), inner,
-                inner),
-    max_leaves=10)
+    lambda inner: (
+        st.builds(lambda op, a: {"op": op, "args": [a]}, st.sampled_from(["not", "neg"]), inner)
+        | st.builds(
+            lambda op, a, b: {"op": op, "args": [a, b]}, st.sampled_from(BINARY), inner, inner
+        )
+    ),
+    max_leaves=10,
+)
 
 
 def parse_condition(text: str) -> dict[str, Any]:
-    src = parse_source("hitab 1\nbehavior B for R {\n  states S\n  features "
-                       + ", ".join(FEATURES) + f"\n  transitions {{ S -> S when {text} }}\n}}\n",
-                       "<cond>")
+    src = parse_source(
+        "hitab 1\nbehavior B for R {\n  states S\n  features "
+        + ", ".join(FEATURES)
+        + f"\n  transitions {{ S -> S when {text} }}\n}}\n",
+        "<cond>",
+    )
     rule = src.decls[0].rules[0]
     return condition_to_json(rule.condition, FEATURES)
 
@@ -265,9 +295,13 @@ def test_a_condition_printed_as_text_parses_back_to_itself(expr: dict[str, Any])
 
 
 def test_conditions_print_with_only_the_parentheses_they_need() -> None:
-    for text in ["DistanceTo(X) < 1.5 and Obstacle", "not (Obstacle or DistanceTo(X) > 2)",
-                 "-(DistanceTo(X) + 1) * 2 >= 0.125", "(Obstacle < 1) == (DistanceTo(X) < 1)",
-                 "DistanceTo(X) - (1 - Obstacle)"]:
+    for text in [
+        "DistanceTo(X) < 1.5 and Obstacle",
+        "not (Obstacle or DistanceTo(X) > 2)",
+        "-(DistanceTo(X) + 1) * 2 >= 0.125",
+        "(Obstacle < 1) == (DistanceTo(X) < 1)",
+        "DistanceTo(X) - (1 - Obstacle)",
+    ]:
         assert condition_text(parse_condition(text), FEATURES) == text
 
 
@@ -284,12 +318,12 @@ def test_render_prints_dot_for_a_spec_or_a_library(tmp_path: Path) -> None:
 
 def test_render_writes_dot_and_the_hierarchy_to_a_file(tmp_path: Path) -> None:
     out = tmp_path / "h.dot"
-    result = run_cli("render", str(COLUMN), "--hierarchy", "--behavior", "Column", "-o",
-                     str(out))
+    result = run_cli("render", str(COLUMN), "--hierarchy", "--behavior", "Column", "-o", str(out))
     assert result.exit_code == 0, result.stderr
     assert result.stdout == ""
     assert out.read_text(encoding="utf-8") == (GOLDEN / "Column-hierarchy.dot").read_text(
-        encoding="utf-8")
+        encoding="utf-8"
+    )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["h.dot"]
 
 
@@ -309,13 +343,18 @@ def test_render_svg_to_stdout_and_explicit_format(tmp_path: Path) -> None:
     result = run_cli("render", str(COLUMN), "--behavior", "GotoHead", "--format", "svg")
     assert result.exit_code == 0 and "<svg" in result.stdout
     out = tmp_path / "picture"
-    assert run_cli("render", str(COLUMN), "--behavior", "GotoHead", "--format", "png", "-o",
-                   str(out)).exit_code == 0
+    assert (
+        run_cli(
+            "render", str(COLUMN), "--behavior", "GotoHead", "--format", "png", "-o", str(out)
+        ).exit_code
+        == 0
+    )
     assert out.read_bytes()[:4] == b"\x89PNG"
 
 
-def test_render_without_graphviz_says_so_and_exits_1(monkeypatch: pytest.MonkeyPatch,
-                                                     tmp_path: Path) -> None:
+def test_render_without_graphviz_says_so_and_exits_1(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     import hitabc.render.dot as dot
 
     monkeypatch.setattr(dot.shutil, "which", lambda name: None)
@@ -330,14 +369,15 @@ def test_render_without_graphviz_says_so_and_exits_1(monkeypatch: pytest.MonkeyP
 
 def test_render_usage_errors(tmp_path: Path) -> None:
     assert run_cli("render", str(COLUMN)).exit_code == 2  # what to draw?
-    assert run_cli("render", str(COLUMN), "--behavior", "FormCol", "--format",
-                   "png").exit_code == 2  # png needs -o
-    assert run_cli("render", str(COLUMN), "--behavior", "FormCol", "--format",
-                   "gif").exit_code == 2
+    assert (
+        run_cli("render", str(COLUMN), "--behavior", "FormCol", "--format", "png").exit_code == 2
+    )  # png needs -o
+    assert run_cli("render", str(COLUMN), "--behavior", "FormCol", "--format", "gif").exit_code == 2
     result = run_cli("render", str(COLUMN), "--behavior", "Colum")
     assert result.exit_code == 1
-    assert "error[E043]: no behavior 'Colum' in this library (did you mean 'Column'?)" in \
-        result.stderr
+    assert (
+        "error[E043]: no behavior 'Colum' in this library (did you mean 'Column'?)" in result.stderr
+    )
 
 
 def test_render_of_a_bad_spec_or_a_bad_library_prints_diagnostics(tmp_path: Path) -> None:
@@ -365,8 +405,12 @@ def test_tree_of_a_library_with_several_tops_prints_each(tmp_path: Path) -> None
     assert run_cli("compile", str(FORMATIONS / "formations.hitab"), "-o", str(out)).exit_code == 0
     text = run_cli("tree", str(out)).stdout
     tops = [line for line in text.splitlines() if line and line[0] not in "│├└ "]
-    assert tops == ["Column = FormCol(A=Goal)", "EchelonLeft = FormEchL(A=Goal)",
-                    "EchelonRight = FormEchR(A=Goal)", "Row = FormRow(A=Goal)"]
+    assert tops == [
+        "Column = FormCol(A=Goal)",
+        "EchelonLeft = FormEchL(A=Goal)",
+        "EchelonRight = FormEchR(A=Goal)",
+        "Row = FormRow(A=Goal)",
+    ]
 
 
 @pytest.mark.parametrize("name", ["FormCol", "FormLine"])

@@ -8,11 +8,11 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from hitabc.check import load_valid
 from hitabc.cli import cli
-from hitabc.compile import compile_program
-from hitabc.score import score_library
-from hitabc.train import train_library
+from hitabc.compiler import compile_program
+from hitabc.learning.score import score_library
+from hitabc.learning.train import train_library
+from hitabc.model.check import load_valid
 
 ROOT = Path(__file__).resolve().parents[1]
 FORMATIONS = ROOT / "specs" / "formations"
@@ -53,9 +53,18 @@ def test_trained_library_reproduces_heldout_demonstrations(trained: Path) -> Non
     assert result.switches_right / result.switches >= 0.95
     # Every learned behavior of the four formations is scored, each by a trained function.
     behaviors = result.by_behavior()
-    assert {"SpreadBetween", "FormCol", "FormRow", "FormEchL", "FormEchR", "FormLine",
-            "FaceAwayFrom", "LineAssoc",
-            "GotoAvoid", "AlignFront"} <= set(behaviors)
+    assert {
+        "SpreadBetween",
+        "FormCol",
+        "FormRow",
+        "FormEchL",
+        "FormEchR",
+        "FormLine",
+        "FaceAwayFrom",
+        "LineAssoc",
+        "GotoAvoid",
+        "AlignFront",
+    } <= set(behaviors)
     assert {s.source for s in result.states} == {"trained"}
 
 
@@ -80,22 +89,29 @@ def test_cli_table_misses_and_threshold(trained: Path) -> None:
     runner = CliRunner()
     ok = runner.invoke(cli, ["score", str(trained), "--demos", str(HELDOUT / "GotoAvoid.csv")])
     assert ok.exit_code == 0, ok.output
-    assert ok.output.splitlines()[0].split() == ["behavior", "state", "source", "samples",
-                                                 "reproduced"]
+    assert ok.output.splitlines()[0].split() == [
+        "behavior",
+        "state",
+        "source",
+        "samples",
+        "reproduced",
+    ]
     assert "overall: 48 of 48 samples reproduced (100.0%)" in ok.output
     # A demonstration that contradicts the learned threshold: GotoAvoid's trainer stops
     # within 1.6 of the goal; this one claims Done at 9.0.
     bad = tmp_path_csv(trained.parent, "GotoAvoid,0,0,0,MoveToward,Done,switch,9.0\n")
-    out = runner.invoke(cli, ["score", str(trained), "--demos", str(bad), "--misses",
-                              "--min-accuracy", "0.5"])
+    out = runner.invoke(
+        cli, ["score", str(trained), "--demos", str(bad), "--misses", "--min-accuracy", "0.5"]
+    )
     assert out.exit_code == 1
     assert f"    {bad}:2: MoveToward -> Done (switch), predicted MoveToward" in out.output
     assert "accuracy 0.0% is below --min-accuracy 50.0%" in out.output
 
 
 def test_cli_json(trained: Path) -> None:
-    out = CliRunner().invoke(cli, ["score", str(trained), "--demos",
-                                   str(HELDOUT / "AlignFront.csv"), "--json"])
+    out = CliRunner().invoke(
+        cli, ["score", str(trained), "--demos", str(HELDOUT / "AlignFront.csv"), "--json"]
+    )
     assert out.exit_code == 0, out.output
     data = json.loads(out.output)
     assert data["total"] == sum(s["total"] for s in data["states"])
@@ -108,8 +124,9 @@ def test_cli_bad_demos(trained: Path) -> None:
     missing = runner.invoke(cli, ["score", str(trained), "--demos", "no/such/dir"])
     assert missing.exit_code == 1
     assert "no/such/dir: error[E006]: no such file or directory" in missing.output
-    wrong = tmp_path_csv(trained.parent, "GotoAvoid,0,0,0,Flying,Done,switch,9.0\n",
-                         name="wrong.csv")
+    wrong = tmp_path_csv(
+        trained.parent, "GotoAvoid,0,0,0,Flying,Done,switch,9.0\n", name="wrong.csv"
+    )
     out = runner.invoke(cli, ["score", str(trained), "--demos", str(wrong)])
     assert out.exit_code == 1
     assert "E064" in out.output and "Traceback" not in out.output

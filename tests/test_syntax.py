@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 from conftest import GOOD, SPECS, rel_id
 
-from hitabc.check import check
-from hitabc.diagnostics import render_one
-from hitabc.errors import SourceError
+from hitabc.core.diagnostics import render_one
+from hitabc.core.errors import SourceError
 from hitabc.model import load_text, validate
+from hitabc.model.check import check
 from hitabc.syntax import ast, decode_source, parse_source
 
 SAMPLE = """\
@@ -57,10 +57,11 @@ def nodes(node: object) -> Iterator[object]:
 def text_at(text: str, span) -> str:
     """The source under a single-line span."""
     assert span.end_line == span.line, span
-    return text.split("\n")[span.line - 1][span.col - 1: span.end_col - 1]
+    return text.split("\n")[span.line - 1][span.col - 1 : span.end_col - 1]
 
 
 # -- the tree -------------------------------------------------------------------------------
+
 
 def test_sample_parses_into_declarations() -> None:
     src = parse(SAMPLE)
@@ -68,8 +69,11 @@ def test_sample_parses_into_declarations() -> None:
     agent, target, behavior, alias = src.decls
     assert isinstance(agent, ast.AgentDecl)
     assert [(p.kind, p.name.text, [n.text for n in p.params]) for p in agent.primitives] == [
-        ("atomic", "MoveToward", ["X"]), ("atomic", "Stop", []),
-        ("feature", "DistanceTo", ["X"]), ("feature", "Obstacle", [])]
+        ("atomic", "MoveToward", ["X"]),
+        ("atomic", "Stop", []),
+        ("feature", "DistanceTo", ["X"]),
+        ("feature", "Obstacle", []),
+    ]
     assert isinstance(target, ast.TargetDecl) and str(target.expr) == 'marker "HomeBase"'
     assert isinstance(behavior, ast.BehaviorDecl)
     assert [s.label.text for s in behavior.states] == ["Go", "Stop", "Done"]
@@ -92,19 +96,22 @@ def show(e: ast.Expr) -> str:
     return str(e.call)
 
 
-@pytest.mark.parametrize("condition, tree", [
-    ("A or B and C", "(A or (B and C))"),
-    ("A and B or C", "((A and B) or C)"),
-    ("not A and B", "((not A) and B)"),
-    ("not A < 1", "(not (A < 1))"),
-    ("A - B - C", "((A - B) - C)"),
-    ("A + B * C", "(A + (B * C))"),
-    ("-A * B", "((- A) * B)"),
-    ("(A + B) / 2", "((A + B) / 2)"),
-    ("A(X) >= 1.5e1", "(A(X) >= 15)"),
-    ("true or false", "(1 or 0)"),
-    ("A != .5 and B == 0", "((A != 0.5) and (B == 0))"),
-])
+@pytest.mark.parametrize(
+    "condition, tree",
+    [
+        ("A or B and C", "(A or (B and C))"),
+        ("A and B or C", "((A and B) or C)"),
+        ("not A and B", "((not A) and B)"),
+        ("not A < 1", "(not (A < 1))"),
+        ("A - B - C", "((A - B) - C)"),
+        ("A + B * C", "(A + (B * C))"),
+        ("-A * B", "((- A) * B)"),
+        ("(A + B) / 2", "((A + B) / 2)"),
+        ("A(X) >= 1.5e1", "(A(X) >= 15)"),
+        ("true or false", "(1 or 0)"),
+        ("A != .5 and B == 0", "((A != 0.5) and (B == 0))"),
+    ],
+)
 def test_condition_precedence(condition: str, tree: str) -> None:
     src = parse(f"hitab 1\nbehavior B for R {{ transitions {{ S -> T when {condition} }} }}")
     (behavior,) = src.decls
@@ -141,13 +148,17 @@ def test_spans_of_sample() -> None:
     rule = behavior.rules[0]
     assert (rule.span.line, rule.span.col) == (9, 9)
     assert text_at(SAMPLE, rule.condition.span) == (
-        "DistanceTo(X) < 1 or not Obstacle and DistanceTo(X) * 2 >= -3")
+        "DistanceTo(X) < 1 or not Obstacle and DistanceTo(X) * 2 >= -3"
+    )
     assert src.version_span.line == 1 and src.version_span.col == 7
 
 
 def positions(src: ast.SourceFile) -> list[tuple[str, int, int, int]]:
-    return [(n.text, n.span.line, n.span.col, n.span.end_col)
-            for n in nodes(src) if isinstance(n, ast.Name)]
+    return [
+        (n.text, n.span.line, n.span.col, n.span.end_col)
+        for n in nodes(src)
+        if isinstance(n, ast.Name)
+    ]
 
 
 def parse_bytes(data: bytes) -> ast.SourceFile:
@@ -181,7 +192,7 @@ def test_utf8_bom_is_dropped_and_keeps_positions() -> None:
 
 def test_bom_does_not_shift_a_bad_byte(tmp_path: Path) -> None:
     path = tmp_path / "t.hitab"
-    path.write_bytes(b"\xef\xbb\xbfhitab 1\ntarget A = marker \"\xff\"\n")
+    path.write_bytes(b'\xef\xbb\xbfhitab 1\ntarget A = marker "\xff"\n')
     (d,) = check([str(path)]).diagnostics
     assert (d.code, d.span.line, d.span.col) == ("E003", 2, 20)
     assert "0xff" in d.message
@@ -189,7 +200,7 @@ def test_bom_does_not_shift_a_bad_byte(tmp_path: Path) -> None:
 
 def test_bad_byte_column_counts_characters(tmp_path: Path) -> None:
     path = tmp_path / "t.hitab"
-    path.write_bytes('hitab 1\ntarget Café = marker "'.encode() + b"\xe9\"\n")
+    path.write_bytes('hitab 1\ntarget Café = marker "'.encode() + b'\xe9"\n')
     (d,) = check([str(path)]).diagnostics
     assert (d.code, d.span.line, d.span.col) == ("E003", 2, 23)
 
@@ -207,6 +218,7 @@ def test_tabs_count_as_one_column_and_the_caret_keeps_them() -> None:
 
 
 # -- comments, header, keywords -------------------------------------------------------------
+
 
 def test_comments_anywhere() -> None:
     text = """# before the header
@@ -227,19 +239,22 @@ def test_a_file_may_end_without_a_newline_or_with_a_comment() -> None:
     assert parse("hitab 1\n# the end").decls == []
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("", ("E001", 1, 1)),
-    ("agent R {}", ("E001", 1, 1)),
-    ("hitab\nagent R {}", ("E001", 2, 1)),
-    ("hitab one", ("E001", 1, 7)),
-    ("Hitab 1", ("E001", 1, 1)),
-    ("agent R {}\nhitab 1", ("E001", 1, 1)),
-    ("hitab 1\nhitab 1", ("E001", 2, 1)),
-    ("hitab 1.0", ("E001", 1, 8)),
-    ("hitab 2", ("E005", 1, 7)),
-    ("hitab 0", ("E005", 1, 7)),
-    ("# comment first\nhitab 99", ("E005", 2, 7)),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("", ("E001", 1, 1)),
+        ("agent R {}", ("E001", 1, 1)),
+        ("hitab\nagent R {}", ("E001", 2, 1)),
+        ("hitab one", ("E001", 1, 7)),
+        ("Hitab 1", ("E001", 1, 1)),
+        ("agent R {}\nhitab 1", ("E001", 1, 1)),
+        ("hitab 1\nhitab 1", ("E001", 2, 1)),
+        ("hitab 1.0", ("E001", 1, 8)),
+        ("hitab 2", ("E005", 1, 7)),
+        ("hitab 0", ("E005", 1, 7)),
+        ("# comment first\nhitab 99", ("E005", 2, 7)),
+    ],
+)
 def test_version_header(text: str, expected: tuple[str, int, int]) -> None:
     assert syntax_error(text)[:3] == expected
 
@@ -286,6 +301,7 @@ def test_not_names(text: str, col: int) -> None:
 
 # -- syntax errors and their hints ----------------------------------------------------------
 
+
 def test_syntax_error_names_what_was_expected() -> None:
     code, line, col, message = syntax_error("hitab 1\nbehavior B for { }")
     assert (code, line, col) == ("E001", 2, 16)
@@ -295,18 +311,25 @@ def test_syntax_error_names_what_was_expected() -> None:
 def test_unexpected_character() -> None:
     code, line, col, message = syntax_error("hitab 1\ntarget G = marker 'x'")
     assert (code, line, col) == ("E002", 2, 19)
-    assert message.startswith("unexpected character \"'\"")
+    assert message.startswith('unexpected character "\'"')
 
 
-@pytest.mark.parametrize("text, hint", [
-    ("hitab 1\nagent R {\n", "a '{' is never closed"),
-    ("hitab 1\nbehavior B for R { states X(A, B", "a '{' is never closed"),
-    ("hitab 1\njoint J on C = (A(X), B", "a '(' is never closed"),
-    ("hitab 1\nbehavior B for R { states A }\n features F\n}",
-     "a 'behavior' body line must be inside the braces of a behavior"),
-    ("hitab 1\nbehavior B for R { states A, B transitions { A = B } }",
-     "a transition is written 'From -> To when condition'"),
-])
+@pytest.mark.parametrize(
+    "text, hint",
+    [
+        ("hitab 1\nagent R {\n", "a '{' is never closed"),
+        ("hitab 1\nbehavior B for R { states X(A, B", "a '{' is never closed"),
+        ("hitab 1\njoint J on C = (A(X), B", "a '(' is never closed"),
+        (
+            "hitab 1\nbehavior B for R { states A }\n features F\n}",
+            "a 'behavior' body line must be inside the braces of a behavior",
+        ),
+        (
+            "hitab 1\nbehavior B for R { states A, B transitions { A = B } }",
+            "a transition is written 'From -> To when condition'",
+        ),
+    ],
+)
 def test_syntax_hints(text: str, hint: str) -> None:
     with pytest.raises(SourceError) as info:
         parse(text)

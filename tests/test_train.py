@@ -15,14 +15,14 @@ import numpy as np
 import pytest
 from conftest import CORPUS, ROOT, run_cli
 
-from hitabc import cli as cli_module
-from hitabc.demos import Sample, SampleKind, write_demo_csv
-from hitabc.errors import DemoError, UsageError
-from hitabc.explain import explain, input_text, transition_edges
+from hitabc.cli import spec_commands as cli_module
+from hitabc.compiler.pipeline import library_from
+from hitabc.core.errors import DemoError, UsageError
+from hitabc.learning.explain import explain, input_text, transition_edges
+from hitabc.learning.samples import Sample, SampleKind, write_demo_csv
+from hitabc.learning.train import train_library, untrained_states
 from hitabc.library import dumps, load_library, parse_library, save_library
-from hitabc.pipeline import library_from
-from hitabc.runtime.learn import predictor_from_slot
-from hitabc.train import train_library, untrained_states
+from hitabc.runtime.learned import predictor_from_slot
 
 COLUMN = ROOT / "specs" / "formations" / "column.hitab"
 AUTHORED = CORPUS / "demos" / "authored.hitab"
@@ -43,8 +43,10 @@ def goto_episode(rng: np.random.Generator, episode: int) -> list[Sample]:
     d = float(rng.uniform(0.2, 1.0) if rng.random() < 0.2 else rng.uniform(3.0, 15.0))
     if d < 1:
         return [Sample("GotoAvoid", episode, 0, "0", "Start", "Done", SWITCH, (d,))]
-    out = [Sample("GotoAvoid", episode, 0, "0", "Start", "MoveToward", SWITCH, (d,)),
-           Sample("GotoAvoid", episode, 0, "0", "MoveToward", "MoveToward", CONTINUE, (d,))]
+    out = [
+        Sample("GotoAvoid", episode, 0, "0", "Start", "MoveToward", SWITCH, (d,)),
+        Sample("GotoAvoid", episode, 0, "0", "MoveToward", "MoveToward", CONTINUE, (d,)),
+    ]
     step = 0
     while d >= 1:
         step += 1
@@ -61,8 +63,10 @@ def align_episode(rng: np.random.Generator, episode: int) -> list[Sample]:
         a = float(rng.uniform(-4.9, 4.9))
     if abs(a) < 5:
         return [Sample("AlignFront", episode, 0, "1", "Start", "Done", SWITCH, (a,))]
-    out = [Sample("AlignFront", episode, 0, "1", "Start", "TurnToward", SWITCH, (a,)),
-           Sample("AlignFront", episode, 0, "1", "TurnToward", "TurnToward", CONTINUE, (a,))]
+    out = [
+        Sample("AlignFront", episode, 0, "1", "Start", "TurnToward", SWITCH, (a,)),
+        Sample("AlignFront", episode, 0, "1", "TurnToward", "TurnToward", CONTINUE, (a,)),
+    ]
     step = 0
     while abs(a) >= 5:
         step += 1
@@ -104,8 +108,9 @@ def accuracy(trained: dict[str, Any], held_out: list[Sample]) -> float:
 # -- training -------------------------------------------------------------------------------
 @pytest.mark.parametrize("learner", ["tree", "knn"])
 @pytest.mark.parametrize("demonstrator", [goto_episode, align_episode])
-def test_held_out_switches_are_reproduced(tmp_path: Path, library: dict[str, Any],
-                                          demonstrator: Demonstrator, learner: str) -> None:
+def test_held_out_switches_are_reproduced(
+    tmp_path: Path, library: dict[str, Any], demonstrator: Demonstrator, learner: str
+) -> None:
     runs = episodes(demonstrator, 11, 80)
     train, held = runs[:60], [s for ep in runs[60:] for s in ep]
     name = held[0].behavior
@@ -134,8 +139,7 @@ def test_trained_library_records_its_training(library: dict[str, Any], demos: Pa
     assert slot["source"] == "trained" and slot["learner"] == "tree"
     assert slot["samples"] == record["samples"]["GotoAvoid"]["MoveToward"]
     assert trained["behaviors"]["AlignLike"]["transitions"]["Start"] == {"source": "learn"}
-    assert "GotoAvoid" not in untrained_states(trained) and "AlignLike" in untrained_states(
-        trained)
+    assert "GotoAvoid" not in untrained_states(trained) and "AlignLike" in untrained_states(trained)
     for key in ("instances", "entries", "targets", "joints", "group_features"):
         assert trained[key] == library[key]
 
@@ -154,8 +158,19 @@ def test_retraining_starts_over(tmp_path: Path, library: dict[str, Any], demos: 
 def test_authored_transitions_are_replaced_then_restored(tmp_path: Path) -> None:
     library = library_from(str(AUTHORED))
     authored = library["behaviors"]["Approach"]["transitions"]["MoveToward"]
-    rows = [Sample("Approach", 0, i, "0", "MoveToward", "Stop" if d < 2 else "MoveToward",
-                   SWITCH if d < 2 else CONTINUE, (d, 0.0)) for i, d in enumerate([5, 4, 3, 1.5])]
+    rows = [
+        Sample(
+            "Approach",
+            0,
+            i,
+            "0",
+            "MoveToward",
+            "Stop" if d < 2 else "MoveToward",
+            SWITCH if d < 2 else CONTINUE,
+            (d, 0.0),
+        )
+        for i, d in enumerate([5, 4, 3, 1.5])
+    ]
     write_demo_csv(tmp_path / "Approach.csv", library, "Approach", rows)
     trained = train_library(library, [tmp_path])
     slots = trained["behaviors"]["Approach"]["transitions"]
@@ -172,8 +187,12 @@ def test_authored_transitions_are_replaced_then_restored(tmp_path: Path) -> None
 def test_progress_is_reported_for_every_slot(library: dict[str, Any], demos: Path) -> None:
     calls: list[tuple[int, int, str]] = []
     train_library(library, [demos], progress=lambda *a: calls.append(a))
-    assert calls == [(1, 4, "AlignFront.Start"), (2, 4, "AlignFront.TurnToward"),
-                     (3, 4, "GotoAvoid.Start"), (4, 4, "GotoAvoid.MoveToward")]
+    assert calls == [
+        (1, 4, "AlignFront.Start"),
+        (2, 4, "AlignFront.TurnToward"),
+        (3, 4, "GotoAvoid.Start"),
+        (4, 4, "GotoAvoid.MoveToward"),
+    ]
 
 
 def test_bad_options_and_bad_demos_are_refused(library: dict[str, Any], demos: Path) -> None:
@@ -186,19 +205,22 @@ def test_bad_options_and_bad_demos_are_refused(library: dict[str, Any], demos: P
 
 
 # -- explain --------------------------------------------------------------------------------
-def test_explain_reads_trees_constants_and_untrained_states(library: dict[str, Any],
-                                                            demos: Path) -> None:
+def test_explain_reads_trees_constants_and_untrained_states(
+    library: dict[str, Any], demos: Path
+) -> None:
     trained = train_library(library, [demos])
     text = explain(trained, "GotoAvoid")
-    assert text.startswith("behavior GotoAvoid\n  features: DistanceTo(X) (number)\n"
-                           "  trained by tree (seed 0) from ")
+    assert text.startswith(
+        "behavior GotoAvoid\n  features: DistanceTo(X) (number)\n  trained by tree (seed 0) from "
+    )
     assert "  state MoveToward: decision tree from" in text
     assert "    if DistanceTo(X) <= " in text and "    else:\n      -> MoveToward" in text
     assert "Done" not in text.split("state")[0]
     align = explain(trained, "AlignFront")
     assert "|AngleTo(X)|" in align and "cos(" not in align
-    assert "state Orbit: not trained (no samples); stays in Orbit" in explain(trained,
-                                                                              "CircleAvoid")
+    assert "state Orbit: not trained (no samples); stays in Orbit" in explain(
+        trained, "CircleAvoid"
+    )
     with pytest.raises(UsageError, match="did you mean 'GotoAvoid'"):
         explain(trained, "GotoAvod")
 
@@ -217,8 +239,10 @@ def test_explain_names_what_a_state_reads(library: dict[str, Any], demos: Path) 
 def test_explain_constants_knn_and_authored(tmp_path: Path) -> None:
     library = library_from(str(AUTHORED))
     rows = [Sample("Wander", 0, i, "0", "Start", "Stop", SWITCH, (float(i),)) for i in range(3)]
-    rows += [Sample("Wander", 0, i, "0", "Stop", nxt, SWITCH, (float(i),))
-             for i, nxt in enumerate(["Stop", "MoveToward", "MoveToward"])]
+    rows += [
+        Sample("Wander", 0, i, "0", "Stop", nxt, SWITCH, (float(i),))
+        for i, nxt in enumerate(["Stop", "MoveToward", "MoveToward"])
+    ]
     write_demo_csv(tmp_path / "Wander.csv", library, "Wander", rows)
     trained = train_library(library, [tmp_path], learner="knn", k=2)
     text = explain(trained, "Wander")
@@ -234,43 +258,67 @@ def test_transition_edges(library: dict[str, Any], demos: Path) -> None:
     edges = transition_edges(b["transitions"]["MoveToward"], b["features"], b["feature_types"])
     assert [t for t, _ in edges] == ["MoveToward", "Done"]
     assert edges[0][1].startswith("DistanceTo(X) > ") and edges[1][1].startswith(
-        "DistanceTo(X) <= ")
+        "DistanceTo(X) <= "
+    )
     assert transition_edges(b["transitions"]["Start"], b["features"])[0][1] != ""
     assert transition_edges({"source": "learn"}, b["features"]) == []
     leaving = transition_edges(b["transitions"]["MoveToward"], b["features"], state="MoveToward")
     assert leaving == edges[1:]
-    slot = {"source": "authored", "rules": [{"to": "Done", "when": {"op": "and", "args": [
-        {"op": "<", "args": [{"feature": 0}, {"const": 1}]},
-        {"op": "not", "args": [{"feature": 1}]}]}}]}
+    slot = {
+        "source": "authored",
+        "rules": [
+            {
+                "to": "Done",
+                "when": {
+                    "op": "and",
+                    "args": [
+                        {"op": "<", "args": [{"feature": 0}, {"const": 1}]},
+                        {"op": "not", "args": [{"feature": 1}]},
+                    ],
+                },
+            }
+        ],
+    }
     assert transition_edges(slot, ["D", "F"]) == [("Done", "D < 1 and not F")]
 
 
 def test_tree_paths_merge_bounds() -> None:
-    slot = {"source": "trained", "learner": "tree", "classes": ["A", "B"], "samples": 3,
-            "inputs": [{"feature": 0, "transform": "identity"}],
-            "children_left": [1, 3, -1, -1, -1], "children_right": [2, 4, -1, -1, -1],
-            "feature": [0, 0, -1, -1, -1], "threshold": [5.0, 2.0, 0.0, 0.0, 0.0],
-            "node_class": [0, 0, 0, 1, 0], "node_samples": [3, 2, 1, 1, 1]}
+    slot = {
+        "source": "trained",
+        "learner": "tree",
+        "classes": ["A", "B"],
+        "samples": 3,
+        "inputs": [{"feature": 0, "transform": "identity"}],
+        "children_left": [1, 3, -1, -1, -1],
+        "children_right": [2, 4, -1, -1, -1],
+        "feature": [0, 0, -1, -1, -1],
+        "threshold": [5.0, 2.0, 0.0, 0.0, 0.0],
+        "node_class": [0, 0, 0, 1, 0],
+        "node_samples": [3, 2, 1, 1, 1],
+    }
     assert transition_edges(slot, ["D"]) == [("A", "(2 < D <= 5) or (D > 5)"), ("B", "D <= 2")]
 
 
-@pytest.mark.parametrize("transform,lo,hi,text", [
-    ("cos", None, float(np.cos(np.radians(11.5))), "|A| >= 11.5"),
-    ("cos", float(np.cos(np.radians(170))), None, "|A| < 170"),
-    ("cos", -0.5, 0.5, "60 <= |A| < 120"),
-    ("sin", None, 0.5, "(A <= 30 or A >= 150)"),
-    ("sin", None, -0.5, "-150 <= A <= -30"),
-    ("sin", 0.5, None, "30 < A < 150"),
-    ("sin", -0.5, None, "(A > -30 or A < -150)"),
-    ("sin", -0.5, 0.5, "-0.5 < sin(A) <= 0.5"),
-])
-def test_angle_splits_read_as_angles(transform: str, lo: float | None, hi: float | None,
-                                     text: str) -> None:
+@pytest.mark.parametrize(
+    "transform,lo,hi,text",
+    [
+        ("cos", None, float(np.cos(np.radians(11.5))), "|A| >= 11.5"),
+        ("cos", float(np.cos(np.radians(170))), None, "|A| < 170"),
+        ("cos", -0.5, 0.5, "60 <= |A| < 120"),
+        ("sin", None, 0.5, "(A <= 30 or A >= 150)"),
+        ("sin", None, -0.5, "-150 <= A <= -30"),
+        ("sin", 0.5, None, "30 < A < 150"),
+        ("sin", -0.5, None, "(A > -30 or A < -150)"),
+        ("sin", -0.5, 0.5, "-0.5 < sin(A) <= 0.5"),
+    ],
+)
+def test_angle_splits_read_as_angles(
+    transform: str, lo: float | None, hi: float | None, text: str
+) -> None:
     assert input_text({"feature": 0, "transform": transform}, ["A"], ["angle"], lo, hi) == text
 
 
-@pytest.mark.parametrize("transform,t", [("cos", 0.3), ("cos", -0.8), ("sin", 0.4),
-                                         ("sin", -0.7)])
+@pytest.mark.parametrize("transform,t", [("cos", 0.3), ("cos", -0.8), ("sin", 0.4), ("sin", -0.7)])
 def test_angle_texts_are_exact(transform: str, t: float) -> None:
     """The printed arc holds exactly the angles whose cos/sin is <= t (away from the edge)."""
     a = np.linspace(-179.9, 180, 4000)
@@ -293,8 +341,9 @@ def _holds(expr: str, a: np.ndarray) -> np.ndarray:
     out = np.ones_like(a, dtype=bool)
     for i in range(0, len(parts) - 2, 2):
         x, op, y = parts[i], parts[i + 1], parts[i + 2]
-        out &= ops[op](values[x] if x in values else float(x),
-                       values[y] if y in values else float(y))
+        out &= ops[op](
+            values[x] if x in values else float(x), values[y] if y in values else float(y)
+        )
     return out
 
 
@@ -317,21 +366,34 @@ def test_train_command_from_a_spec(tmp_path: Path, demos: Path) -> None:
     assert result.exit_code == 0 and "if DistanceTo(X) <= " in result.stdout
 
 
-def test_train_command_from_a_library_is_deterministic(tmp_path: Path, library: dict[str, Any],
-                                                       demos: Path) -> None:
+def test_train_command_from_a_library_is_deterministic(
+    tmp_path: Path, library: dict[str, Any], demos: Path
+) -> None:
     lib = tmp_path / "column.json"
     save_library(library, lib)
     outs = [tmp_path / "a.json", tmp_path / "b.json"]
     for out in outs:
-        result = run_cli("train", str(lib), "--demos", str(demos), "-o", str(out),
-                         "--learner", "tree", "--max-depth", "3", "--seed", "7")
+        result = run_cli(
+            "train",
+            str(lib),
+            "--demos",
+            str(demos),
+            "-o",
+            str(out),
+            "--learner",
+            "tree",
+            "--max-depth",
+            "3",
+            "--seed",
+            "7",
+        )
         assert result.exit_code == 0, result.stderr
     assert outs[0].read_bytes() == outs[1].read_bytes()
     assert json.loads(outs[0].read_text())["training"]["options"]["max_depth"] == 3
-    knn = run_cli("train", str(lib), "--demos", str(demos), "-o", str(outs[0]), "--learner",
-                  "knn", "--k", "3")
-    assert knn.exit_code == 0 and json.loads(outs[0].read_text())["training"]["options"] == {
-        "k": 3}
+    knn = run_cli(
+        "train", str(lib), "--demos", str(demos), "-o", str(outs[0]), "--learner", "knn", "--k", "3"
+    )
+    assert knn.exit_code == 0 and json.loads(outs[0].read_text())["training"]["options"] == {"k": 3}
 
 
 def previous(tmp_path: Path) -> Path:
@@ -353,8 +415,16 @@ def test_train_command_missing_and_empty_demos(tmp_path: Path) -> None:
 def test_train_command_reports_every_bad_row(tmp_path: Path) -> None:
     out = previous(tmp_path)
     bad = CORPUS / "demos" / "bad"
-    result = run_cli("train", str(COLUMN), "--demos", str(bad / "bad_numbers.csv"), "--demos",
-                     str(bad / "unknown_state.csv"), "-o", str(out))
+    result = run_cli(
+        "train",
+        str(COLUMN),
+        "--demos",
+        str(bad / "bad_numbers.csv"),
+        "--demos",
+        str(bad / "unknown_state.csv"),
+        "-o",
+        str(out),
+    )
     assert result.exit_code == 1
     assert result.stderr.count("error[E066]") == 8 and result.stderr.count("error[E064]") == 4
     assert "bad_numbers.csv:2:8: error[E066]" in result.stderr
@@ -362,9 +432,9 @@ def test_train_command_reports_every_bad_row(tmp_path: Path) -> None:
     assert out.read_text() == "previous\n"
 
 
-def test_train_command_unwritable_output_keeps_the_previous(tmp_path: Path, demos: Path,
-                                                            monkeypatch: pytest.MonkeyPatch
-                                                            ) -> None:
+def test_train_command_unwritable_output_keeps_the_previous(
+    tmp_path: Path, demos: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     out = previous(tmp_path)
 
     def disk_full(src: str, dst: str) -> None:
@@ -380,10 +450,8 @@ def test_train_command_unwritable_output_keeps_the_previous(tmp_path: Path, demo
     assert result.exit_code != 0
 
 
-@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0,
-                    reason="permissions do not bind root")
-def test_train_command_read_only_directory_keeps_the_previous(tmp_path: Path,
-                                                              demos: Path) -> None:
+@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="permissions do not bind root")
+def test_train_command_read_only_directory_keeps_the_previous(tmp_path: Path, demos: Path) -> None:
     locked = tmp_path / "locked"
     locked.mkdir()
     out = previous(locked)
@@ -398,14 +466,17 @@ def test_train_command_read_only_directory_keeps_the_previous(tmp_path: Path,
 
 def test_trained_library_matches_the_schema(library: dict[str, Any], demos: Path) -> None:
     jsonschema = pytest.importorskip("jsonschema")
-    schema = json.loads((ROOT / "hitabc" / "schemas" / "library.schema.json").read_text())
+    schema = json.loads(
+        (ROOT / "hitabc" / "library" / "schemas" / "library.schema.json").read_text()
+    )
     for learner in ("tree", "knn"):
         trained = json.loads(dumps(train_library(library, [demos], learner)))
         jsonschema.validate(trained, schema)
 
 
-def test_train_command_shows_progress_for_many_slots(tmp_path: Path, demos: Path,
-                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+def test_train_command_shows_progress_for_many_slots(
+    tmp_path: Path, demos: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setattr(cli_module, "PROGRESS_MIN_SLOTS", 2)
     result = run_cli("train", str(COLUMN), "--demos", str(demos), "-o", str(tmp_path / "t.json"))
     assert result.exit_code == 0 and "training" in result.stderr
@@ -418,8 +489,7 @@ def test_explain_command(tmp_path: Path, library: dict[str, Any]) -> None:
     lib = tmp_path / "column.json"
     save_library(library, lib)
     result = run_cli("explain", str(lib))
-    assert result.exit_code == 0 and result.stdout.count("behavior ") == len(
-        library["behaviors"])
+    assert result.exit_code == 0 and result.stdout.count("behavior ") == len(library["behaviors"])
     result = run_cli("explain", str(lib), "--behavior", "GotoAvod")
     assert result.exit_code == 1 and "did you mean 'GotoAvoid'" in result.stderr
     result = run_cli("explain", str(tmp_path / "missing.json"))
@@ -427,25 +497,33 @@ def test_explain_command(tmp_path: Path, library: dict[str, Any]) -> None:
 
 
 # -- reads: a state learned from some of the features ----------------------------------------
-def test_a_state_with_reads_learns_from_those_features_only(tmp_path: Path,
-                                                            library: dict[str, Any]) -> None:
+def test_a_state_with_reads_learns_from_those_features_only(
+    tmp_path: Path, library: dict[str, Any]
+) -> None:
     """FormLine's MoveMids reads MidsBetween alone (line.hitab): samples in which another
     feature (TailBehind) happens to separate the switches as well as MidsBetween does still
     train a tree on MidsBetween, which then decides alone wherever TailBehind is."""
     b = library["behaviors"]["FormLine"]
     assert b["reads"]["MoveMids"] == ["MidsBetween(T, H)"]
-    assert b["features"] == ["Done", "HeadDone", "MidsDone", "MidsBetween(T, H)",
-                             "TailBehind(T)"]
+    assert b["features"] == ["Done", "HeadDone", "MidsDone", "MidsBetween(T, H)", "TailBehind(T)"]
     # (Done, HeadDone, MidsDone, MidsBetween, TailBehind): the Tail happened to be at 170
     # while the Mids were far, and at 179 when they came near.
-    rows = [Sample("FormLine", 0, i, "0", "MoveMids", nxt, kind, (0.0, 1.0, 0.0, mids, angle))
-            for i, (mids, angle, nxt, kind) in enumerate([
-                (9.0, 170.0, "MoveMids", CONTINUE), (2.7, 170.0, "MoveMids", CONTINUE),
-                (2.3, 179.0, "SpreadMids", SWITCH), (0.9, 179.0, "SpreadMids", SWITCH)])]
+    rows = [
+        Sample("FormLine", 0, i, "0", "MoveMids", nxt, kind, (0.0, 1.0, 0.0, mids, angle))
+        for i, (mids, angle, nxt, kind) in enumerate(
+            [
+                (9.0, 170.0, "MoveMids", CONTINUE),
+                (2.7, 170.0, "MoveMids", CONTINUE),
+                (2.3, 179.0, "SpreadMids", SWITCH),
+                (0.9, 179.0, "SpreadMids", SWITCH),
+            ]
+        )
+    ]
     write_demo_csv(tmp_path / "FormLine.csv", library, "FormLine", rows)
     for seed in range(4):  # whichever tie the tree breaks
         slot = train_library(library, [tmp_path], seed=seed)["behaviors"]["FormLine"][
-            "transitions"]["MoveMids"]
+            "transitions"
+        ]["MoveMids"]
         assert slot["inputs"] == [{"feature": 3, "transform": "identity"}]
         predict = predictor_from_slot(slot)
         got = predict(np.array([[0.0, 1.0, 0.0, 2.0, 170.0], [1.0, 0.0, 1.0, 5.0, 179.0]]))
@@ -455,12 +533,11 @@ def test_a_state_with_reads_learns_from_those_features_only(tmp_path: Path,
 
 
 def test_a_library_whose_reads_name_no_feature_is_refused(library: dict[str, Any]) -> None:
-    from hitabc.errors import LibraryError
+    from hitabc.core.errors import LibraryError
 
     doc = json.loads(dumps(library))
     doc["behaviors"]["FormLine"]["reads"]["MoveMids"] = ["GapRange(CF)"]
-    with pytest.raises(LibraryError, match="reads must map its states to lists of its "
-                                           "features"):
+    with pytest.raises(LibraryError, match="reads must map its states to lists of its features"):
         parse_library(json.dumps(doc))
     doc["behaviors"]["FormLine"]["reads"] = {"Done": ["Done"]}
     with pytest.raises(LibraryError, match="reads must map"):

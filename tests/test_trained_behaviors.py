@@ -11,13 +11,13 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hitabc.check import load_valid
-from hitabc.compile import compile_program
-from hitabc.runtime.demonstrate import trainer_rules
+from hitabc.compiler import compile_program
+from hitabc.learning.demonstrate import trainer_rules
+from hitabc.learning.train import train_library
+from hitabc.model.check import load_valid
 from hitabc.runtime.primitives import FEATURES
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.simulate import simulate
-from hitabc.train import train_library
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMOS = ROOT / "specs" / "formations" / "demos"
@@ -39,8 +39,7 @@ def solo(tmp_path_factory: pytest.TempPathFactory) -> RuntimeProgram:
 
 
 @pytest.mark.parametrize("seed", range(8))
-def test_trained_gotoavoid_reaches_the_goal_and_finishes(solo: RuntimeProgram,
-                                                         seed: int) -> None:
+def test_trained_gotoavoid_reaches_the_goal_and_finishes(solo: RuntimeProgram, seed: int) -> None:
     result = simulate(solo, "GoHome", {"*": 1}, 600, seed=seed)
     w = result.engine.world
     goal = np.array(w.markers["HomeBase"])
@@ -71,7 +70,7 @@ def test_trained_alignfront_faces_the_goal(solo: RuntimeProgram, seed: int) -> N
 
 def test_trained_column_spreads_its_mids_evenly() -> None:
     """SpreadBetween (with the rest of the column) leaves even gaps along the line."""
-    from hitabc.runtime.metrics import formation_metrics
+    from hitabc.formations.metrics import formation_metrics
 
     lib = compile_program(load_valid([str(ROOT / "specs/formations/formations.hitab")]).program)
     program = RuntimeProgram(train_library(lib, [DEMOS]))
@@ -94,18 +93,25 @@ def _rows(path: Path) -> list[dict[str, str]]:
 #: more than 1.2 off the line while it centres) is shown by no episode of its session and
 #: asked for by no correction: Centre's own target lies on the line, and from Open, where
 #: a Mid goes when both its nearest agents lie on one side, Rejoin is shown.
-NEVER_SHOWN = {("FormCol", "Start", "Done"), ("FormRow", "Start", "Done"),
-               ("FormEchL", "Start", "Done"), ("FormEchR", "Start", "Done"),
-               ("GotoAvoid", "Start", "Done"), ("FaceAwayFrom", "Start", "Done"),
-               ("SpreadBetween", "Centre", "Rejoin"),
-               ("LineAssoc", "Start", "WithMate"), ("LineAssoc", "WithMate", "Done")}
+NEVER_SHOWN = {
+    ("FormCol", "Start", "Done"),
+    ("FormRow", "Start", "Done"),
+    ("FormEchL", "Start", "Done"),
+    ("FormEchR", "Start", "Done"),
+    ("GotoAvoid", "Start", "Done"),
+    ("FaceAwayFrom", "Start", "Done"),
+    ("SpreadBetween", "Centre", "Rejoin"),
+    ("LineAssoc", "Start", "WithMate"),
+    ("LineAssoc", "WithMate", "Done"),
+}
 
 
 def test_the_shipped_demonstrations_show_every_rule_of_the_trainer() -> None:
     """What is never shown is never learned: every rule of the trainer script that leaves a
     state is a switch of the shipped demonstrations, but for the few no episode can show."""
-    trainer = compile_program(load_valid(
-        [str(ROOT / "specs/formations/trainer/formations.hitab")]).program)
+    trainer = compile_program(
+        load_valid([str(ROOT / "specs/formations/trainer/formations.hitab")]).program
+    )
     missing = set()
     for path in sorted(DEMOS.glob("*.csv")):
         behavior = path.stem
@@ -124,7 +130,8 @@ def test_trained_lineassoc_associates_as_demonstrated() -> None:
     lib = compile_program(load_valid([str(trainer)]).program)
     program = RuntimeProgram(train_library(lib, [DEMOS / "LineAssoc.csv"]))
     assert program.library["behaviors"]["LineAssoc"]["transitions"]["Start"]["source"] == (
-        "trained")
+        "trained"
+    )
     checked = 0
     for seed in range(3):
         result = simulate(program, "ColumnThenAssoc", {"Mid": 4}, 4000, seed=seed)
@@ -134,10 +141,12 @@ def test_trained_lineassoc_associates_as_demonstrated() -> None:
         mids = np.flatnonzero(w.group == 2)
         tail, head = int(np.flatnonzero(w.group == 1)[0]), int(np.flatnonzero(w.group == 0)[0])
         mate = e.resolve("Mate", mids).index
-        ds_t = FEATURES["DirectionSimilarity"](w, mids, e.resolve("Mate", mids),
-                                               e.resolve("T", mids))
-        ds_h = FEATURES["DirectionSimilarity"](w, mids, e.resolve("Mate", mids),
-                                               e.resolve("H", mids))
+        ds_t = FEATURES["DirectionSimilarity"](
+            w, mids, e.resolve("Mate", mids), e.resolve("T", mids)
+        )
+        ds_h = FEATURES["DirectionSimilarity"](
+            w, mids, e.resolve("Mate", mids), e.resolve("H", mids)
+        )
         expected = np.where(ds_t < 0, tail, np.where(ds_h < 0, head, mate))
         assert w.assoc_valid[mids].all()
         assert w.assoc_agent[mids].tolist() == expected.tolist()

@@ -46,9 +46,15 @@ def test_every_tutorial_command_prints_what_the_tutorial_shows(tmp_path: Path) -
         words = command.split()
         assert words[0] == "hitabc", command
         # One stream, unbuffered, so that progress on stderr interleaves as a user sees it.
-        result = subprocess.run([str(HITABC), *words[1:]], cwd=ROOT, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True, timeout=300,
-                                env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        result = subprocess.run(
+            [str(HITABC), *words[1:]],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            timeout=300,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
         shown = result.stdout.rstrip("\n").split("\n") if result.stdout.strip() else []
         shown = [s for s in shown if s.strip() != "training"]  # the progress bar's label
         expected_error = any("error[" in line for line in documented)

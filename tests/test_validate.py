@@ -1,4 +1,4 @@
-"""The front door `hitabc.check`: the codes no committed file can show (E004, E006, E033), the
+"""The front door `hitabc.model.check`: the codes no committed file can show (E004, E006, E033), the
 order and scope of what it reports, and the docs, whose examples are run here so that they
 cannot rot."""
 
@@ -11,10 +11,10 @@ from pathlib import Path
 import pytest
 from conftest import ROOT
 
-from hitabc.check import check, load_valid
-from hitabc.codes import CODES
-from hitabc.diagnostics import render_text
-from hitabc.errors import SpecError
+from hitabc.core.codes import CODES
+from hitabc.core.diagnostics import render_text
+from hitabc.core.errors import SpecError
+from hitabc.model.check import check, load_valid
 from hitabc.model.loader import MAX_INCLUDE_DEPTH
 from hitabc.syntax.parser import MAX_SOURCE_BYTES
 
@@ -28,6 +28,7 @@ def codes_at(result) -> list[tuple[str, int, int]]:
 
 
 # -- codes that need a generated input ---------------------------------------------------------
+
 
 def test_e004_file_too_large(tmp_path: Path) -> None:
     path = tmp_path / "big.hitab"
@@ -88,14 +89,22 @@ def test_includes_exactly_at_the_depth_limit_load(tmp_path: Path) -> None:
 
 # -- what check() reports ---------------------------------------------------------------------
 
+
 def test_every_error_of_a_file_is_reported_sorted(tmp_path: Path) -> None:
     path = tmp_path / "x.hitab"
-    path.write_text("hitab 1\n"
-                    "agent Robot { atomic Forwrd feature Obstacl }\n"
-                    "behavior B for Robt { states Forward }\n"
-                    "target T = closest(group Nobody)\n")
+    path.write_text(
+        "hitab 1\n"
+        "agent Robot { atomic Forwrd feature Obstacl }\n"
+        "behavior B for Robt { states Forward }\n"
+        "target T = closest(group Nobody)\n"
+    )
     assert codes_at(check([str(path)])) == [
-        ("E025", 2, 22), ("E025", 2, 37), ("E015", 3, 16), ("W103", 4, 8), ("E019", 4, 26)]
+        ("E025", 2, 22),
+        ("E025", 2, 37),
+        ("E015", 3, 16),
+        ("W103", 4, 8),
+        ("E019", 4, 26),
+    ]
 
 
 def test_an_unreadable_include_stops_before_validation(tmp_path: Path) -> None:
@@ -116,8 +125,10 @@ def test_lints_only_look_at_the_files_named(tmp_path: Path) -> None:
 
 def test_a_file_given_twice_is_read_once(tmp_path: Path) -> None:
     path = tmp_path / "x.hitab"
-    path.write_text('hitab 1\ntarget Goal = marker "G"\nagent R { atomic MoveToward(X) }\n'
-                    "behavior B for R { states MoveToward(Goal) }\n")
+    path.write_text(
+        'hitab 1\ntarget Goal = marker "G"\nagent R { atomic MoveToward(X) }\n'
+        "behavior B for R { states MoveToward(Goal) }\n"
+    )
     assert check([str(path), str(path)]).diagnostics == []
 
 
@@ -139,10 +150,12 @@ def test_a_library_of_targets_needs_no_controller(tmp_path: Path) -> None:
     lib.write_text("hitab 1\ntarget H = closest(group 0)\ntarget CM = closest(group 2)\n")
     assert [d.code for d in check([str(lib)]).diagnostics] == ["W103", "W103"]
     pair = tmp_path / "pair.hitab"
-    pair.write_text('hitab 1\nuse "targets.hitab"\nagent R { atomic MoveToward(X) }\n'
-                    "controller P { group 0 A: R group 1 B: R }\n"
-                    "behavior Follow for R { states MoveToward(H) }\n"
-                    "joint Go on P = (Follow, Follow)\nbehavior Lead for P { states Go }\n")
+    pair.write_text(
+        'hitab 1\nuse "targets.hitab"\nagent R { atomic MoveToward(X) }\n'
+        "controller P { group 0 A: R group 1 B: R }\n"
+        "behavior Follow for R { states MoveToward(H) }\n"
+        "joint Go on P = (Follow, Follow)\nbehavior Lead for P { states Go }\n"
+    )
     assert check([str(pair)]).diagnostics == []
     pair.write_text(pair.read_text().replace("MoveToward(H)", "MoveToward(CM)"))
     assert codes_at(check([str(pair)]))[0][0] == "E019"
@@ -181,8 +194,9 @@ def test_language_reference_has_examples() -> None:
 
 
 @pytest.mark.parametrize("index", range(len(LANGUAGE_BLOCKS)))
-def test_language_examples_validate_clean(spec_dir: Path, index: int,
-                                          monkeypatch: pytest.MonkeyPatch) -> None:
+def test_language_examples_validate_clean(
+    spec_dir: Path, index: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
     text = LANGUAGE_BLOCKS[index]
     assert text.lstrip().startswith(("hitab 1", "#")), "a complete spec starts with its header"
     result = check_example(spec_dir, text, monkeypatch)
@@ -191,8 +205,7 @@ def test_language_examples_validate_clean(spec_dir: Path, index: int,
 
 def test_language_reference_shows_column_as_shipped() -> None:
     def code(text: str) -> list[str]:
-        return [ln.split("#")[0].strip() for ln in text.split("\n")
-                if ln.split("#")[0].strip()]
+        return [ln.split("#")[0].strip() for ln in text.split("\n") if ln.split("#")[0].strip()]
 
     shipped = (FORMATIONS / "column.hitab").read_text("utf-8")
     assert code(LANGUAGE_BLOCKS[0]) == code(shipped)
@@ -207,7 +220,7 @@ def diagnostic_sections() -> dict[str, str]:
     text = DIAGNOSTICS.read_text("utf-8")
     heads = list(HEADING.finditer(text))
     ends = [h.start() for h in heads[1:]] + [len(text)]
-    return {h["code"]: text[h.end():end] for h, end in zip(heads, ends, strict=True)}
+    return {h["code"]: text[h.end() : end] for h, end in zip(heads, ends, strict=True)}
 
 
 def test_every_code_has_a_heading_and_every_heading_a_code() -> None:
@@ -223,6 +236,8 @@ def test_headings_use_the_titles_of_codes_py() -> None:
 
 
 SECTIONS = diagnostic_sections()
+
+
 def _section_blocks(body: str, tag: str) -> list[str]:
     return [m["body"] for m in FENCE.finditer(body) if m["tag"] == tag]
 
@@ -238,7 +253,8 @@ def test_front_end_codes_have_runnable_examples() -> None:
 
 @pytest.mark.parametrize("code", sorted(RUNNABLE))
 def test_diagnostic_example_gives_its_code_and_the_output_shown(
-        spec_dir: Path, code: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    spec_dir: Path, code: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
     body = RUNNABLE[code]
     (example,) = _section_blocks(body, "hitab")
     result = check_example(spec_dir, example, monkeypatch)

@@ -10,15 +10,16 @@ from pathlib import Path
 import pytest
 from conftest import BAD, CORPUS, GOOD, SPECS, rel_id
 
-from hitabc.check import CheckResult, check
-from hitabc.codes import CODES
-from hitabc.errors import Diagnostic
+from hitabc.core.codes import CODES
+from hitabc.core.errors import Diagnostic
+from hitabc.model.check import CheckResult, check
 
 # `# expect: error[E012] at 5:13`, or `... at lib/other.hitab:3:5` for a diagnostic in an
 # included file (relative to the bad corpus folder).
 MARKER = re.compile(
     r"#\s*expect:\s*(?P<severity>error|warning)\[(?P<code>[EW]\d{3})\]\s+at\s+"
-    r"(?:(?P<file>\S+):)?(?P<line>\d+):(?P<col>\d+)\s*$")
+    r"(?:(?P<file>\S+):)?(?P<line>\d+):(?P<col>\d+)\s*$"
+)
 
 # Front-end codes that no committed file can show; test_validate.py builds their inputs.
 GENERATED = {
@@ -40,14 +41,15 @@ def expected(path: Path) -> set[Key]:
         m = MARKER.match(line)
         if m:
             where = (path.parent / m["file"]) if m["file"] else path
-            out.add((m["severity"], m["code"], str(where.resolve()), int(m["line"]),
-                     int(m["col"])))
+            out.add((m["severity"], m["code"], str(where.resolve()), int(m["line"]), int(m["col"])))
     return out
 
 
 def actual(result: CheckResult) -> set[Key]:
-    return {(d.severity.value, d.code, str(Path(d.span.file).resolve()), d.span.line,
-             d.span.col) for d in result.diagnostics}
+    return {
+        (d.severity.value, d.code, str(Path(d.span.file).resolve()), d.span.line, d.span.col)
+        for d in result.diagnostics
+    }
 
 
 @pytest.mark.parametrize("path", BAD, ids=rel_id)
@@ -60,8 +62,14 @@ def test_bad_file_gives_exactly_its_markers(path: Path) -> None:
 
 def _explain(got: set[Key], want: set[Key]) -> str:
     def show(keys: set[Key]) -> str:
-        return ", ".join(f"{s}[{c}] at {Path(f).name}:{ln}:{col}"
-                         for s, c, f, ln, col in sorted(keys, key=lambda k: k[2:])) or "-"
+        return (
+            ", ".join(
+                f"{s}[{c}] at {Path(f).name}:{ln}:{col}"
+                for s, c, f, ln, col in sorted(keys, key=lambda k: k[2:])
+            )
+            or "-"
+        )
+
     return f"missing: {show(want - got)}; unexpected: {show(got - want)}"
 
 
@@ -109,6 +117,7 @@ def test_bad_corpus_covers_every_front_end_code() -> None:
 
 # -- good corpus and shipped specs ------------------------------------------------------------
 
+
 @pytest.mark.parametrize("path", GOOD, ids=rel_id)
 def test_good_file_has_no_diagnostics(path: Path) -> None:
     result = check([str(path)])
@@ -118,13 +127,52 @@ def test_good_file_has_no_diagnostics(path: Path) -> None:
 def test_good_corpus_uses_every_construct() -> None:
     text = "\n".join(p.read_text("utf-8") for p in (CORPUS / "good").rglob("*.hitab"))
     constructs = [
-        "use ", "agent ", "atomic ", "feature ", 'marker "', "= self", "= associated",
-        "closest(my group)", "closest(group 0)", "closest(group Wingmen)", "closest(parent)",
-        "second_closest(parent)", "start ", "transitions {", " and ", " or ", "not ", " * ",
-        " / ", " + ", " - ", "-DistanceTo", "true", "false", "e1", "<=", ">=", "==", "!=",
-        "controller ", "joint ", "= (_,", "requires ", "group feature", "(all,", "(0,",
-        "(Wingmen,", "Max,", "Min,", "Average,", "Range,", "Sum,", "X: Y", "Face = ",
-        "transitions for ", "group 0 Front: Pair",
+        "use ",
+        "agent ",
+        "atomic ",
+        "feature ",
+        'marker "',
+        "= self",
+        "= associated",
+        "closest(my group)",
+        "closest(group 0)",
+        "closest(group Wingmen)",
+        "closest(parent)",
+        "second_closest(parent)",
+        "start ",
+        "transitions {",
+        " and ",
+        " or ",
+        "not ",
+        " * ",
+        " / ",
+        " + ",
+        " - ",
+        "-DistanceTo",
+        "true",
+        "false",
+        "e1",
+        "<=",
+        ">=",
+        "==",
+        "!=",
+        "controller ",
+        "joint ",
+        "= (_,",
+        "requires ",
+        "group feature",
+        "(all,",
+        "(0,",
+        "(Wingmen,",
+        "Max,",
+        "Min,",
+        "Average,",
+        "Range,",
+        "Sum,",
+        "X: Y",
+        "Face = ",
+        "transitions for ",
+        "group 0 Front: Pair",
     ]
     missing = [c for c in constructs if c not in text]
     assert not missing

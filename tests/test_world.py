@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import pdist
 
-from hitabc.errors import RunError
+from hitabc.core.errors import RunError
 from hitabc.runtime import world as world_module
 from hitabc.runtime.primitives import FEATURES
 from hitabc.runtime.reference_primitives import nearest_neighbour_ref, step_motion_ref

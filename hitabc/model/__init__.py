@@ -1,7 +1,8 @@
-"""Model phase: the program's symbol tables and graph, and its semantic validation."""
+"""Model phase: the program's symbol tables and graph, its semantic validation, and `check`,
+the front door that loads a spec with its includes and validates it."""
 
-from .loader import load_program, load_text
-from .program import AGGREGATORS, Program
-from .validate import START, validate
+from hitabc.model.loader import load_program, load_text
+from hitabc.model.program import Program
+from hitabc.model.validate import validate
 
-__all__ = ["AGGREGATORS", "START", "Program", "load_program", "load_text", "validate"]
+__all__ = ["Program", "load_program", "load_text", "validate"]

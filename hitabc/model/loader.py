@@ -7,11 +7,11 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from ..catalog import Catalog
-from ..errors import Diagnostic, SourceError, Span
-from ..syntax import ast, decode_source, parse_source
-from ..syntax.parser import MAX_SOURCE_BYTES
-from .program import Program
+from hitabc.core.catalog import Catalog
+from hitabc.core.errors import Diagnostic, SourceError, Span
+from hitabc.model.program import Program
+from hitabc.syntax import ast, decode_source, parse_source
+from hitabc.syntax.parser import MAX_SOURCE_BYTES
 
 MAX_INCLUDE_DEPTH = 32
 
@@ -28,12 +28,15 @@ class _Loader:
         try:
             real = Path(display).resolve()
         except (OSError, ValueError) as e:  # ValueError: a NUL character in the path
-            self._error("E006" if use is None else "E010", f"cannot read '{display}': {e}",
-                        use.span if use else Span(display, 0, 0))
+            self._error(
+                "E006" if use is None else "E010",
+                f"cannot read '{display}': {e}",
+                use.span if use else Span(display, 0, 0),
+            )
             return
         if real in self._stack:
             assert use is not None
-            chain = " -> ".join(p.name for p in [*self._stack[self._stack.index(real):], real])
+            chain = " -> ".join(p.name for p in [*self._stack[self._stack.index(real) :], real])
             self._error("E011", f"include cycle: {chain}", use.span)
             return
         if real in self._loaded:
@@ -55,8 +58,9 @@ class _Loader:
             return
         self._stack.append(real)
         for u in src.uses:
-            self.load(os.path.normpath(os.path.join(os.path.dirname(display), u.path)), u,
-                      depth + 1)
+            self.load(
+                os.path.normpath(os.path.join(os.path.dirname(display), u.path)), u, depth + 1
+            )
         self._stack.pop()
         self.program.files.append(src)
 
@@ -70,8 +74,12 @@ class _Loader:
             if use is None:
                 self._error("E006", "no such file", Span(display, 0, 0))
             else:
-                self._error("E010", f"included file '{use.path}' not found", use.span,
-                            hint=f"looked for {display}")
+                self._error(
+                    "E010",
+                    f"included file '{use.path}' not found",
+                    use.span,
+                    hint=f"looked for {display}",
+                )
         except IsADirectoryError:
             span = use.span if use else Span(display, 0, 0)
             self._error("E006" if use is None else "E010", f"'{display}' is a directory", span)
@@ -90,9 +98,12 @@ def register_declarations(program: Program) -> list[Diagnostic]:
     diags: list[Diagnostic] = []
     seen: dict[str, ast.Name] = {}
     tables = {
-        ast.AgentDecl: program.agents, ast.TargetDecl: program.targets,
-        ast.BehaviorDecl: program.hfas, ast.AliasDecl: program.aliases,
-        ast.ControllerDecl: program.controllers, ast.JointDecl: program.joints,
+        ast.AgentDecl: program.agents,
+        ast.TargetDecl: program.targets,
+        ast.BehaviorDecl: program.hfas,
+        ast.AliasDecl: program.aliases,
+        ast.ControllerDecl: program.controllers,
+        ast.JointDecl: program.joints,
         ast.GroupFeatureDecl: program.group_features,
     }
     overlays: list[ast.TransitionsFor] = []
@@ -104,37 +115,55 @@ def register_declarations(program: Program) -> list[Diagnostic]:
             name = decl.name
             first = seen.get(name.text)
             if first is not None:
-                diags.append(Diagnostic(
-                    "E016", f"'{name.text}' is already defined", name.span,
-                    hint=f"first defined at {first.span}", related=(("first", first.span),)))
+                diags.append(
+                    Diagnostic(
+                        "E016",
+                        f"'{name.text}' is already defined",
+                        name.span,
+                        hint=f"first defined at {first.span}",
+                        related=(("first", first.span),),
+                    )
+                )
                 continue
             seen[name.text] = name
             tables[type(decl)][name.text] = decl
     return diags + attach_transitions(program, overlays)
 
 
-def attach_transitions(program: Program, overlays: list[ast.TransitionsFor]
-                       ) -> list[Diagnostic]:
+def attach_transitions(program: Program, overlays: list[ast.TransitionsFor]) -> list[Diagnostic]:
     """Give each behavior named by a `transitions for` block that block's rules."""
     diags: list[Diagnostic] = []
     for t in overlays:
         b = program.hfas.get(t.name.text)
         if b is None:
-            from .validate import did_you_mean
+            from hitabc.core.names import did_you_mean
 
-            diags.append(Diagnostic("E012", f"transitions for unknown behavior '{t.name}'"
-                                    + did_you_mean(t.name.text, program.hfas), t.name.span))
+            diags.append(
+                Diagnostic(
+                    "E012",
+                    f"transitions for unknown behavior '{t.name}'"
+                    + did_you_mean(t.name.text, program.hfas),
+                    t.name.span,
+                )
+            )
         elif b.has_transitions:
-            diags.append(Diagnostic("E016", f"behavior '{t.name}' already has transitions",
-                                    t.name.span, hint=f"they are declared in {b.span.file}"))
+            diags.append(
+                Diagnostic(
+                    "E016",
+                    f"behavior '{t.name}' already has transitions",
+                    t.name.span,
+                    hint=f"they are declared in {b.span.file}",
+                )
+            )
         else:
-            program.hfas[t.name.text] = dataclasses.replace(b, rules=t.rules,
-                                                            has_transitions=True)
+            program.hfas[t.name.text] = dataclasses.replace(b, rules=t.rules, has_transitions=True)
     return diags
 
 
-def load_program(paths: Iterable[str], catalog: Catalog | None = None,
-                 ) -> tuple[Program, list[Diagnostic], dict[str, str]]:
+def load_program(
+    paths: Iterable[str],
+    catalog: Catalog | None = None,
+) -> tuple[Program, list[Diagnostic], dict[str, str]]:
     """Load the given root files and their includes. Returns the program, the diagnostics of
     reading, parsing and registration, and the source text of every file (for carets)."""
     loader = _Loader(catalog or Catalog.builtin())
@@ -153,7 +182,7 @@ def load_text(text: str, path: str = "<string>", catalog: Catalog | None = None)
     program.root_files = {path}
     diags = register_declarations(program)
     if diags:
-        from ..errors import SpecError
+        from hitabc.core.errors import SpecError
 
         raise SpecError(diags)
     return program

@@ -7,10 +7,9 @@ from dataclasses import dataclass, field
 
 import networkx as nx
 
-from ..catalog import DONE, Catalog, PrimitiveKind
-from ..syntax import ast
-
-AGGREGATORS = ("Max", "Min", "Average", "Range", "Sum", "Variation")
+from hitabc.core.catalog import Catalog, PrimitiveKind
+from hitabc.core.vocabulary import DONE
+from hitabc.syntax import ast
 
 
 @dataclass

@@ -1,7 +1,7 @@
 """Render phase: a compiled or trained library as Graphviz DOT (one HFA, or the hierarchy)
 and as an indented text tree."""
 
-from .dot import (
+from hitabc.render.dot import (
     LEARNER_EDGES,
     GraphvizError,
     condition_text,
@@ -12,10 +12,18 @@ from .dot import (
     slot_edges,
     to_image,
 )
-from .tree import hierarchy, render_tree
+from hitabc.render.tree import hierarchy, render_tree
 
 __all__ = [
-    "LEARNER_EDGES", "GraphvizError", "condition_text", "dot_available", "hierarchy",
-    "register_learner_edges", "render_behavior", "render_hierarchy", "render_tree",
-    "slot_edges", "to_image",
+    "LEARNER_EDGES",
+    "GraphvizError",
+    "condition_text",
+    "dot_available",
+    "hierarchy",
+    "register_learner_edges",
+    "render_behavior",
+    "render_hierarchy",
+    "render_tree",
+    "slot_edges",
+    "to_image",
 ]

@@ -11,8 +11,9 @@ import subprocess
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from ..compile.conditions import condition_text
-from .tree import (
+from hitabc.compiler.conditions import condition_text
+from hitabc.core.vocabulary import DONE, START
+from hitabc.render.tree import (
     Library,
     aliases_to,
     bound_call,
@@ -25,10 +26,10 @@ from .tree import (
     unknown_name,
 )
 
-START, DONE = "Start", "Done"
-
-_GRAPH = ('fontname="Helvetica", fontsize=16, labelloc=t, nodesep=0.35, ranksep=0.45, '
-          'pad=0.25, bgcolor=white')
+_GRAPH = (
+    'fontname="Helvetica", fontsize=16, labelloc=t, nodesep=0.35, ranksep=0.45, '
+    "pad=0.25, bgcolor=white"
+)
 _NODE = 'fontname="Helvetica", fontsize=13, penwidth=1.4, margin="0.12,0.06"'
 _EDGE = 'fontname="Helvetica", fontsize=11, penwidth=1.2, arrowsize=0.8'
 
@@ -60,8 +61,7 @@ def wrap_condition(text: str, width: int = 32) -> str:
 
 # ---- the ways out of a state --------------------------------------------------------------
 #: f(slot, bound feature labels, feature types, state) -> [(target state, condition text)]
-EdgeRenderer = Callable[[dict[str, Any], Sequence[str], Sequence[str], str],
-                        list[tuple[str, str]]]
+EdgeRenderer = Callable[[dict[str, Any], Sequence[str], Sequence[str], str], list[tuple[str, str]]]
 
 
 def _authored_edges(slot: dict[str, Any], features: Sequence[str]) -> list[tuple[str, str]]:
@@ -74,21 +74,26 @@ def _authored_edges(slot: dict[str, Any], features: Sequence[str]) -> list[tuple
     return out
 
 
-def _constant_edges(slot: dict[str, Any], features: Sequence[str], feature_types: Sequence[str],
-                    state: str) -> list[tuple[str, str]]:
+def _constant_edges(
+    slot: dict[str, Any], features: Sequence[str], feature_types: Sequence[str], state: str
+) -> list[tuple[str, str]]:
     return [(str(c), "always") for c in slot.get("classes", [])[:1]]
 
 
-def _explained_edges(slot: dict[str, Any], features: Sequence[str],
-                     feature_types: Sequence[str], state: str) -> list[tuple[str, str]]:
+def _explained_edges(
+    slot: dict[str, Any], features: Sequence[str], feature_types: Sequence[str], state: str
+) -> list[tuple[str, str]]:
     """Trees and k-NN read as `hitabc explain` reads them (one edge per next state)."""
-    from ..explain import transition_edges
+    from hitabc.learning.explain import transition_edges
 
     return transition_edges(slot, features, feature_types or None, state)
 
 
 LEARNER_EDGES: dict[str, EdgeRenderer] = {
-    "constant": _constant_edges, "tree": _explained_edges, "knn": _explained_edges}
+    "constant": _constant_edges,
+    "tree": _explained_edges,
+    "knn": _explained_edges,
+}
 
 
 def register_learner_edges(learner: str, renderer: EdgeRenderer) -> None:
@@ -98,8 +103,12 @@ def register_learner_edges(learner: str, renderer: EdgeRenderer) -> None:
     LEARNER_EDGES[learner] = renderer
 
 
-def slot_edges(slot: dict[str, Any], features: Sequence[str], state: str = "",
-               feature_types: Sequence[str] = ()) -> list[tuple[str, str]] | None:
+def slot_edges(
+    slot: dict[str, Any],
+    features: Sequence[str],
+    state: str = "",
+    feature_types: Sequence[str] = (),
+) -> list[tuple[str, str]] | None:
     """(target state, condition text) for each way out of `state`, in priority order; None
     while the state's transitions are still to be learned. A trained slot's edges that stay
     in `state` are not drawn: staying is what a state does when nothing fires."""
@@ -158,26 +167,44 @@ def render_behavior(library: Library, name: str) -> str:
     nodes, edges, untrained = [], [], []
     for label in decl["states"]:
         slot = decl["transitions"].get(label)
-        ways = (slot_edges(slot, features, label, decl.get("feature_types", ()))
-                if slot is not None else [])
+        ways = (
+            slot_edges(slot, features, label, decl.get("feature_types", ()))
+            if slot is not None
+            else []
+        )
         if ways is None:
             untrained.append(label)
         for target, cond in ways or []:
-            edges.append(f"  {quote(label)} -> {quote(target)} "
-                         f"[{_attrs(label=wrap_condition(cond))}];")
-        nodes.append(_state_node(library, label, decl["state_calls"].get(label, label), env,
-                                 label in untrained))
-    return "\n".join([
-        f"digraph {quote(behavior)} {{",
-        f"  graph [{_GRAPH}, rankdir=TB, label={quote(title)}];",
-        f"  node [{_NODE}];", f"  edge [{_EDGE}];",
-        *nodes, *edges, *_untrained_notes(decl["states"], untrained, bool(edges)),
-        _features_note(features, _reads_lines(decl, env)),
-        '  { rank=sink; "features"' + ('; "untrained"' if untrained else "") + " }", "}"]) + "\n"
+            edges.append(
+                f"  {quote(label)} -> {quote(target)} [{_attrs(label=wrap_condition(cond))}];"
+            )
+        nodes.append(
+            _state_node(
+                library, label, decl["state_calls"].get(label, label), env, label in untrained
+            )
+        )
+    return (
+        "\n".join(
+            [
+                f"digraph {quote(behavior)} {{",
+                f"  graph [{_GRAPH}, rankdir=TB, label={quote(title)}];",
+                f"  node [{_NODE}];",
+                f"  edge [{_EDGE}];",
+                *nodes,
+                *edges,
+                *_untrained_notes(decl["states"], untrained, bool(edges)),
+                _features_note(features, _reads_lines(decl, env)),
+                '  { rank=sink; "features"' + ('; "untrained"' if untrained else "") + " }",
+                "}",
+            ]
+        )
+        + "\n"
+    )
 
 
-def _state_node(library: Library, label: str, written: str, env: dict[str, str],
-                untrained: bool) -> str:
+def _state_node(
+    library: Library, label: str, written: str, env: dict[str, str], untrained: bool
+) -> str:
     shape = _state_shape(library, label, written)
     attrs = {"shape": shape, "label": _state_label(label, written, env)}
     if untrained:
@@ -186,8 +213,9 @@ def _state_node(library: Library, label: str, written: str, env: dict[str, str],
     return f"  {quote(label)} [{_attrs(**attrs)}{extra}];"
 
 
-def _untrained_notes(states: Sequence[str], untrained: Sequence[str],
-                     has_edges: bool) -> Iterator[str]:
+def _untrained_notes(
+    states: Sequence[str], untrained: Sequence[str], has_edges: bool
+) -> Iterator[str]:
     """States whose transitions are still to be learned get no edges (they are unknown) but
     dashed outlines, which a note explains. With no edges at all, invisible ones keep the
     states in declaration order."""
@@ -216,8 +244,10 @@ def _reads_lines(decl: dict[str, Any], env: dict[str, str]) -> list[str]:
         names = decl.get("reads", {}).get(state)
         if names is not None:
             groups.setdefault(tuple(names), []).append(state)
-    return [f"{', '.join(states)}: {', '.join(bound_call(f, env) for f in names)}"
-            for names, states in groups.items()]
+    return [
+        f"{', '.join(states)}: {', '.join(bound_call(f, env) for f in names)}"
+        for names, states in groups.items()
+    ]
 
 
 # ---- the hierarchy ------------------------------------------------------------------------
@@ -235,8 +265,9 @@ class _HierarchyBuilder:
         return key
 
     def edge(self, src: str, dst: str, **attrs: str) -> None:
-        self.edges[f"  {quote(src)} -> {quote(dst)}"
-                   + (f" [{_attrs(**attrs)}]" if attrs else "") + ";"] = None
+        self.edges[
+            f"  {quote(src)} -> {quote(dst)}" + (f" [{_attrs(**attrs)}]" if attrs else "") + ";"
+        ] = None
 
     def instance_key(self, iid: int) -> str:
         inst = self.lib["instances"][iid]
@@ -302,8 +333,11 @@ class _HierarchyBuilder:
                 continue
             self.node(key, shape="box", style="rounded,bold", label=f"controller {name}")
             for g in self.lib["controllers"][name]["groups"]:
-                group = self.node(f"g:{name}.{g['index']}", shape="box",
-                                  label=f"group {g['index']} {g['name']}: {g['type']}")
+                group = self.node(
+                    f"g:{name}.{g['index']}",
+                    shape="box",
+                    label=f"group {g['index']} {g['name']}: {g['type']}",
+                )
                 self.edge(key, group)
                 if g.get("type_kind") == "controller":
                     self.edge(group, f"c:{g['type']}")
@@ -322,14 +356,25 @@ def render_hierarchy(library: Library, root: str | None = None) -> str:
     for iid in roots:  # the controller a top behavior runs on
         inst = library["instances"][iid]
         if inst.get("owner_kind") == "controller":
-            builder.edge(f"c:{inst['owner']}", builder.instance_key(iid), label="runs",
-                         style="dashed")
-    title = root if root is not None else ", ".join(
-        ", ".join(aliases_to(library, i)) or library["instances"][i]["name"] for i in roots)
-    out = [f"digraph {quote(title)} {{",
-           f"  graph [{_GRAPH}, rankdir=LR, label={quote(title)}];",
-           f"  node [{_NODE}];", f"  edge [{_EDGE}];",
-           *builder.nodes.values(), *builder.edges, "}"]
+            builder.edge(
+                f"c:{inst['owner']}", builder.instance_key(iid), label="runs", style="dashed"
+            )
+    title = (
+        root
+        if root is not None
+        else ", ".join(
+            ", ".join(aliases_to(library, i)) or library["instances"][i]["name"] for i in roots
+        )
+    )
+    out = [
+        f"digraph {quote(title)} {{",
+        f"  graph [{_GRAPH}, rankdir=LR, label={quote(title)}];",
+        f"  node [{_NODE}];",
+        f"  edge [{_EDGE}];",
+        *builder.nodes.values(),
+        *builder.edges,
+        "}",
+    ]
     return "\n".join(out) + "\n"
 
 
@@ -346,11 +391,18 @@ def to_image(dot: str, fmt: str, timeout: float = 60.0) -> bytes:
     """Lay out DOT text with Graphviz and return the image (svg or png) bytes."""
     exe = shutil.which("dot")
     if exe is None:
-        raise GraphvizError("Graphviz's 'dot' program was not found on PATH; install Graphviz "
-                            "(e.g. 'apt-get install graphviz') or render with --format dot")
+        raise GraphvizError(
+            "Graphviz's 'dot' program was not found on PATH; install Graphviz "
+            "(e.g. 'apt-get install graphviz') or render with --format dot"
+        )
     try:
-        done = subprocess.run([exe, f"-T{fmt}"], input=dot.encode("utf-8"), capture_output=True,
-                              timeout=timeout, check=False)
+        done = subprocess.run(
+            [exe, f"-T{fmt}"],
+            input=dot.encode("utf-8"),
+            capture_output=True,
+            timeout=timeout,
+            check=False,
+        )
     except (OSError, subprocess.TimeoutExpired) as e:
         raise GraphvizError(f"running Graphviz failed: {e}") from e
     if done.returncode != 0:

@@ -9,8 +9,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..errors import Diagnostic, Span, UsageError
-from ..model.validate import did_you_mean
+from hitabc.core.errors import Diagnostic, Span, UsageError
+from hitabc.core.names import did_you_mean
 
 Library = dict[str, Any]
 
@@ -72,12 +72,15 @@ def atomic_label(state: dict[str, Any], sep: str = "") -> str:
 
 # ---- finding instances -----------------------------------------------------------------
 def unknown_name(library: Library, name: str, message: str = "") -> UsageError:
-    known = [*library["entries"], *library["behaviors"],
-             *(i["name"] for i in library["instances"])]
-    return UsageError(Diagnostic(
-        "E043", message or f"no behavior '{name}' in this library" + did_you_mean(name, known),
-        Span("<command line>", 0, 0),
-        hint="entries: " + ", ".join(sorted(library["entries"])) if library["entries"] else ""))
+    known = [*library["entries"], *library["behaviors"], *(i["name"] for i in library["instances"])]
+    return UsageError(
+        Diagnostic(
+            "E043",
+            message or f"no behavior '{name}' in this library" + did_you_mean(name, known),
+            Span("<command line>", 0, 0),
+            hint="entries: " + ", ".join(sorted(library["entries"])) if library["entries"] else "",
+        )
+    )
 
 
 def find_instance(library: Library, name: str) -> int | None:
@@ -99,8 +102,12 @@ def instance_for(library: Library, name: str) -> int:
         return iid
     many = [i["name"] for i in library["instances"] if i.get("behavior") == name]
     if many:
-        raise unknown_name(library, name, f"behavior '{name}' is compiled with several "
-                           f"bindings: {', '.join(many)}; name one of them")
+        raise unknown_name(
+            library,
+            name,
+            f"behavior '{name}' is compiled with several "
+            f"bindings: {', '.join(many)}; name one of them",
+        )
     raise unknown_name(library, name)
 
 
@@ -123,8 +130,9 @@ def root_instances(library: Library) -> list[int]:
 
 def aliases_to(library: Library, iid: int) -> list[str]:
     """Entry aliases (`Column`) that run this instance."""
-    return sorted(n for n, i in library["entries"].items()
-                  if i == iid and n in library.get("aliases", {}))
+    return sorted(
+        n for n, i in library["entries"].items() if i == iid and n in library.get("aliases", {})
+    )
 
 
 def written_as(library: Library, written: str | None, inst: dict[str, Any]) -> str:
@@ -174,8 +182,7 @@ class _TreeBuilder:
     def instance(self, iid: int, role: str = "", written: str | None = None) -> Node:
         inst = self.lib["instances"][iid]
         leaf = inst.get("behavior") is None
-        return Node(written_as(self.lib, written, inst), role,
-                    instance=None if leaf else iid)
+        return Node(written_as(self.lib, written, inst), role, instance=None if leaf else iid)
 
     def expand(self, node: Node) -> None:
         iid, node.instance = node.instance, None
@@ -237,15 +244,18 @@ def hierarchy(library: Library, root: str | None = None) -> list[Node]:
 def _lines(root: Node) -> Iterator[str]:
     yield root.line()
     # (node, prefix of its line, prefix of its children's lines), without recursion
-    stack = [(child, "", i == len(root.children) - 1)
-             for i, child in reversed(list(enumerate(root.children)))]
+    stack = [
+        (child, "", i == len(root.children) - 1)
+        for i, child in reversed(list(enumerate(root.children)))
+    ]
     while stack:
         node, prefix, last = stack.pop()
         yield f"{prefix}{'└── ' if last else '├── '}{node.line()}"
         inner = prefix + ("    " if last else "│   ")
         n = len(node.children)
-        stack.extend((child, inner, i == n - 1)
-                     for i, child in reversed(list(enumerate(node.children))))
+        stack.extend(
+            (child, inner, i == n - 1) for i, child in reversed(list(enumerate(node.children)))
+        )
 
 
 def render_tree(library: Library, root: str | None = None) -> str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..errors import Span
+from hitabc.core.errors import Span
 
 
 @dataclass(frozen=True)
@@ -247,8 +247,16 @@ class GroupFeatureDecl:
     span: Span
 
 
-Decl = (AgentDecl | TargetDecl | BehaviorDecl | AliasDecl | ControllerDecl | JointDecl
-        | GroupFeatureDecl | TransitionsFor)
+Decl = (
+    AgentDecl
+    | TargetDecl
+    | BehaviorDecl
+    | AliasDecl
+    | ControllerDecl
+    | JointDecl
+    | GroupFeatureDecl
+    | TransitionsFor
+)
 
 
 @dataclass

@@ -9,8 +9,8 @@ from importlib import resources
 from lark import Lark, Token, Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from ..errors import Diagnostic, SourceError, Span
-from . import ast
+from hitabc.core.errors import Diagnostic, SourceError, Span
+from hitabc.syntax import ast
 
 SUPPORTED_VERSIONS = (1,)
 MAX_SOURCE_BYTES = 8 * 1024 * 1024
@@ -120,7 +120,11 @@ class _Builder(Transformer):
         rank_tok, (scope, group, group_span) = children
         rank = 1 if str(rank_tok) == "closest" else 2
         return ast.TargetExpr(
-            "closest", self._cover(children), rank=rank, scope=scope, group=group,
+            "closest",
+            self._cover(children),
+            rank=rank,
+            scope=scope,
+            group=group,
             group_span=group_span,
         )
 
@@ -166,9 +170,16 @@ class _Builder(Transformer):
                 has_transitions = True
                 rules.extend(value)
         return ast.BehaviorDecl(
-            name, params, owner, tuple(states), tuple(features),
-            starts[0] if starts else None, tuple(rules), self._cover(children),
-            has_transitions, tuple(reads),
+            name,
+            params,
+            owner,
+            tuple(states),
+            tuple(features),
+            starts[0] if starts else None,
+            tuple(rules),
+            self._cover(children),
+            has_transitions,
+            tuple(reads),
         )
 
     def states_line(self, children):
@@ -199,7 +210,9 @@ class _Builder(Transformer):
     def rule(self, children):
         source, target, *cond = children
         return ast.Rule(
-            self._name(source), self._name(target), cond[0] if cond else None,
+            self._name(source),
+            self._name(target),
+            cond[0] if cond else None,
             self._cover(children),
         )
 
@@ -236,8 +249,7 @@ class _Builder(Transformer):
 
     def group_decl(self, children):
         index, name, type_ = children
-        return ast.GroupDecl(int(index), self._name(name), self._name(type_),
-                             self._cover(children))
+        return ast.GroupDecl(int(index), self._name(name), self._name(type_), self._cover(children))
 
     def joint(self, children):
         name = self._name(children[0])
@@ -249,8 +261,7 @@ class _Builder(Transformer):
         requires: tuple[ast.Requirement, ...] = ()
         if rest and isinstance(rest[-1], list):
             requires = tuple(rest.pop())
-        return ast.JointDecl(name, params, controller, tuple(rest), requires,
-                             self._cover(children))
+        return ast.JointDecl(name, params, controller, tuple(rest), requires, self._cover(children))
 
     def member_call(self, children):
         return ast.Member(children[0], self._cover(children))
@@ -273,7 +284,12 @@ class _Builder(Transformer):
             params = rest.pop(0)
         controller, scope, aggregator, feature = rest
         return ast.GroupFeatureDecl(
-            name, params, self._name(controller), scope, self._name(aggregator), feature,
+            name,
+            params,
+            self._name(controller),
+            scope,
+            self._name(aggregator),
+            feature,
             self._cover(children),
         )
 
@@ -348,16 +364,25 @@ _BUILDER = _Builder("<string>")
 def _parser() -> Lark:
     # One parser per process with the AST builder inlined into the LALR reductions (faster
     # and a quarter of the memory of parse-then-transform); the builder's path is set per file.
-    return Lark(grammar_text(), parser="lalr", propagate_positions=True,
-                maybe_placeholders=True, transformer=_BUILDER)
+    return Lark(
+        grammar_text(),
+        parser="lalr",
+        propagate_positions=True,
+        maybe_placeholders=True,
+        transformer=_BUILDER,
+    )
 
 
 def decode_source(data: bytes, path: str) -> str:
     """Decode UTF-8 (an optional byte-order mark is dropped); report the first bad byte."""
     if len(data) > MAX_SOURCE_BYTES:
-        raise SourceError(Diagnostic(
-            "E004", f"file is larger than the limit of {MAX_SOURCE_BYTES} bytes",
-            Span(path, 1, 1)))
+        raise SourceError(
+            Diagnostic(
+                "E004",
+                f"file is larger than the limit of {MAX_SOURCE_BYTES} bytes",
+                Span(path, 1, 1),
+            )
+        )
     try:
         # Newlines are normalised here, not in the parser, so the text kept for carets has
         # the same lines as the text parsed (a lone '\r' ends a line too).
@@ -368,9 +393,14 @@ def decode_source(data: bytes, path: str) -> str:
         before = raw[: e.start].decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")
         line = before.count("\n") + 1
         col = len(before) - (before.rfind("\n") + 1) + 1
-        raise SourceError(Diagnostic(
-            "E003", f"file is not UTF-8: byte 0x{raw[e.start]:02x} cannot be decoded",
-            Span(path, line, col, line, col + 1), hint="save the file as UTF-8")) from e
+        raise SourceError(
+            Diagnostic(
+                "E003",
+                f"file is not UTF-8: byte 0x{raw[e.start]:02x} cannot be decoded",
+                Span(path, line, col, line, col + 1),
+                hint="save the file as UTF-8",
+            )
+        ) from e
 
 
 def parse_source(text: str, path: str = "<string>") -> ast.SourceFile:
@@ -383,10 +413,14 @@ def parse_source(text: str, path: str = "<string>") -> ast.SourceFile:
     except UnexpectedInput as e:
         raise SourceError(_syntax_diagnostic(e, text, path)) from None
     if result.version not in SUPPORTED_VERSIONS:
-        raise SourceError(Diagnostic(
-            "E005", f"unsupported language version {result.version}",
-            result.version_span, hint="this hitabc reads version(s) "
-            + ", ".join(map(str, SUPPORTED_VERSIONS))))
+        raise SourceError(
+            Diagnostic(
+                "E005",
+                f"unsupported language version {result.version}",
+                result.version_span,
+                hint="this hitabc reads version(s) " + ", ".join(map(str, SUPPORTED_VERSIONS)),
+            )
+        )
     return result
 
 
@@ -414,15 +448,16 @@ def _syntax_diagnostic(e: UnexpectedInput, text: str, path: str) -> Diagnostic:
     if isinstance(e, UnexpectedCharacters):
         ch = text[e.pos_in_stream] if e.pos_in_stream < len(text) else ""
         line, col = e.line, e.column
-        return Diagnostic("E002", f"unexpected character {ch!r}{tail}",
-                          Span(path, line, col, line, col + 1))
-    if isinstance(e, UnexpectedEOF) or (isinstance(e, UnexpectedToken)
-                                        and e.token.type == "$END"):
+        return Diagnostic(
+            "E002", f"unexpected character {ch!r}{tail}", Span(path, line, col, line, col + 1)
+        )
+    if isinstance(e, UnexpectedEOF) or (isinstance(e, UnexpectedToken) and e.token.type == "$END"):
         lines = text.split("\n")
         line = len(lines)
         col = len(lines[-1]) + 1
-        return Diagnostic("E001", f"unexpected end of file{tail}", Span(path, line, col),
-                          hint=_hint_for_eof(text))
+        return Diagnostic(
+            "E001", f"unexpected end of file{tail}", Span(path, line, col), hint=_hint_for_eof(text)
+        )
     assert isinstance(e, UnexpectedToken)
     tok = e.token
     word = str(tok)
@@ -455,7 +490,8 @@ def _hint_for_eof(text: str) -> str:
 def _hint_for(word: str, expected: list[str]) -> str:
     # Inside another body ('}' expected) or after a behavior's brace closed too early.
     if word in ("states", "features", "start", "transitions") and (
-            "'}'" in expected or "'behavior'" in expected):
+        "'}'" in expected or "'behavior'" in expected
+    ):
         return "a 'behavior' body line must be inside the braces of a behavior"
     if word == "=" and "'->'" in expected:
         return "a transition is written 'From -> To when condition'"

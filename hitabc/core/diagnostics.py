@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping, Sequence
 
-from .errors import Diagnostic
+from hitabc.core.errors import Diagnostic
 
 
 def _caret_line(source_line: str, col: int, end_col: int, same_line: bool) -> str:
@@ -27,8 +27,9 @@ def render_one(d: Diagnostic, sources: Mapping[str, str]) -> str:
             gutter = f"{d.span.line:>4} | "
             same = d.span.end_line in (0, d.span.line)
             out.append(gutter + src)
-            out.append(" " * (len(gutter) - 2) + "| " + _caret_line(src, d.span.col,
-                                                                      d.span.end_col, same))
+            out.append(
+                " " * (len(gutter) - 2) + "| " + _caret_line(src, d.span.col, d.span.end_col, same)
+            )
     if d.hint:
         out.append(f"     = hint: {d.hint}")
     return "\n".join(out)
@@ -44,5 +45,11 @@ def render_text(diags: Sequence[Diagnostic], sources: Mapping[str, str]) -> str:
 
 def render_json(diags: Sequence[Diagnostic]) -> str:
     errors = sum(d.is_error for d in diags)
-    return json.dumps({"errors": errors, "warnings": len(diags) - errors,
-                       "diagnostics": [d.to_json() for d in diags]}, indent=2)
+    return json.dumps(
+        {
+            "errors": errors,
+            "warnings": len(diags) - errors,
+            "diagnostics": [d.to_json() for d in diags],
+        },
+        indent=2,
+    )

@@ -1,179 +1,27 @@
-"""Compiled and trained library files: versioned JSON, checked on load against the shape in
-docs/library-format.md (and hitabc/schemas/library.schema.json) and for meaning, so that a
-library that loads can be run, trained and drawn (docs/reliability.md). Loading never runs
-code: plain JSON only, with limits on size, nesting and the hierarchy."""
+"""The second half of loading a library: every name one part of it uses is defined, with the
+shape its user reads, and the behavior hierarchy is a finite tree of bounded size, so that a
+library that loaded can be run, trained, explained and drawn."""
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from collections.abc import Callable, Iterable
-from pathlib import Path
 from typing import Any
 
-from .catalog import Catalog, PrimitiveKind
-from .compile import LIBRARY_FORMAT, LIBRARY_VERSION
-from .errors import Diagnostic, LibraryError, Span
-from .fileio import write_text
-from .model.program import AGGREGATORS
-
-MAX_LIBRARY_BYTES = 256 * 1024 * 1024
-MAX_DEPTH = 200
-KINDS = ("compiled", "trained")
-_REQUIRED = {
-    "format": str, "version": int, "kind": str, "agent_types": dict, "controllers": dict,
-    "targets": dict, "targets_used": list, "behaviors": dict, "joints": dict,
-    "group_features": dict, "entries": dict, "instances": list,
-}
-_JSON_TYPE = {dict: "an object", list: "an array", str: "a string", int: "an integer"}
-
-
-def dumps(library: dict[str, Any]) -> str:
-    """Canonical text: the same library always gives the same bytes."""
-    return json.dumps(library, indent=1, sort_keys=True, ensure_ascii=False) + "\n"
-
-
-def save_library(library: dict[str, Any], path: str | Path) -> None:
-    write_text(path, dumps(library))
-
-
-def _error(path: str, message: str, hint: str = "") -> LibraryError:
-    return LibraryError(Diagnostic("E050", message, Span(path, 1, 1), hint=hint))
-
-
-def _depth(doc: Any) -> int:
-    deepest, stack = 0, [(doc, 1)]
-    while stack:
-        node, d = stack.pop()
-        deepest = max(deepest, d)
-        if d > MAX_DEPTH:
-            return d
-        if isinstance(node, dict):
-            stack.extend((v, d + 1) for v in node.values())
-        elif isinstance(node, list):
-            stack.extend((v, d + 1) for v in node)
-    return deepest
-
-
-def parse_library(text: str, path: str = "<library>",
-                  catalog: Catalog | None = None) -> dict[str, Any]:
-    try:
-        doc = json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float)
-    except RecursionError:
-        raise _error(path, f"library nests deeper than {MAX_DEPTH} levels") from None
-    except (json.JSONDecodeError, ValueError) as e:
-        line, col = getattr(e, "lineno", 1), getattr(e, "colno", 1)
-        raise LibraryError(Diagnostic("E050", f"not valid JSON: {getattr(e, 'msg', e)}",
-                                      Span(path, line, col))) from None
-    check_library(doc, path, catalog)
-    return doc
-
-
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"{name} is not allowed in a library")
-
-
-def _finite_float(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value):
-        raise ValueError(f"{text} is not finite; it is not allowed in a library")
-    return value
-
-
-def _is_index(value: Any, n: int) -> bool:
-    """An instance id: an int in range (JSON true is not 1 here)."""
-    return type(value) is int and 0 <= value < n
-
-
-def check_library(doc: Any, path: str = "<library>", catalog: Catalog | None = None) -> None:
-    """Checks that let the runtime, the trainer and the renderers trust the document: its
-    shape, then that every name in it is defined and used as its definition says.
-
-    Primitives of the built-in catalogue are checked for kind and number of targets. Given a
-    `catalog` (the one a run has: built-ins plus --primitives modules), a primitive it does
-    not hold is refused too; without one, unknown names are left to the run."""
-    if not isinstance(doc, dict):
-        raise _error(path, "a library is a JSON object")
-    if doc.get("format") != LIBRARY_FORMAT:
-        raise _error(path, f"not a hitabc library (format is {doc.get('format')!r})",
-                     hint="compile a spec with 'hitabc compile SPEC -o LIB.json'")
-    version = doc.get("version")
-    if type(version) is not int or version != LIBRARY_VERSION:
-        raise _error(path, f"library format version {version!r} is not supported; this "
-                     f"hitabc reads version {LIBRARY_VERSION}",
-                     hint="recompile the spec with this hitabc ('hitabc compile SPEC -o "
-                     "LIB.json'), then train it again")
-    if _depth(doc) > MAX_DEPTH:
-        raise _error(path, f"library nests deeper than {MAX_DEPTH} levels")
-    for key, kind in _REQUIRED.items():
-        if not isinstance(doc.get(key), kind):
-            raise _error(path, f"field '{key}' is missing or not {_JSON_TYPE[kind]}")
-    if doc["kind"] not in KINDS:
-        raise _error(path, f"unknown library kind {doc['kind']!r}")
-    _check_instances(doc, path)
-    problems = _Meaning(doc, catalog).run()
-    if problems:
-        raise LibraryError([Diagnostic("E050", p, Span(path, 1, 1))
-                            for p in problems[:MAX_REPORTED]])
-
-
-def _check_instances(doc: dict[str, Any], path: str) -> None:
-    n = len(doc["instances"])
-    for i, inst in enumerate(doc["instances"]):
-        where = f"instances[{i}]"
-        if not isinstance(inst, dict) or type(inst.get("id")) is not int or inst["id"] != i:
-            raise _error(path, f"{where}: id must equal its position")
-        if not isinstance(inst.get("states"), list) or not isinstance(inst.get("features"),
-                                                                        list):
-            raise _error(path, f"{where}: states and features must be lists")
-        for s in inst["states"]:
-            if not isinstance(s, dict) or not isinstance(s.get("kind"), str) or "name" not in s:
-                raise _error(path, f"{where}: a state needs a name and a kind")
-            members = s.get("members", [])
-            if not isinstance(members, list):
-                raise _error(path, f"{where}: the members of state '{s['name']}' must be a list")
-            # A joint member is an instance, "done" or null (continue).
-            refs = [s.get("instance")] if s["kind"] == "behavior" else [
-                m for m in members if m is not None and m != "done"]
-            for r in refs:
-                if not _is_index(r, n):
-                    raise _error(path, f"{where}: state '{s['name']}' refers to instance "
-                                 f"{r!r}, which does not exist")
-        behavior = inst.get("behavior")
-        if behavior is not None and (not isinstance(behavior, str)
-                                     or behavior not in doc["behaviors"]):
-            raise _error(path, f"{where}: unknown behavior {behavior!r}")
-    for name, iid in doc["entries"].items():
-        if not _is_index(iid, n):
-            raise _error(path, f"entry '{name}' refers to a missing instance")
-
-
-def load_library(path: str | Path, catalog: Catalog | None = None) -> dict[str, Any]:
-    p = Path(path)
-    try:
-        size = p.stat().st_size
-        if size > MAX_LIBRARY_BYTES:
-            raise _error(str(p), f"library is {size} bytes; the limit is {MAX_LIBRARY_BYTES}")
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise LibraryError(Diagnostic("E006", "no such file", Span(str(p), 0, 0))) from None
-    except IsADirectoryError:
-        raise LibraryError(Diagnostic("E006", "is a directory", Span(str(p), 0, 0))) from None
-    except OSError as e:
-        raise LibraryError(Diagnostic("E006", f"cannot read: {e.strerror}",
-                                      Span(str(p), 0, 0))) from None
-    try:
-        text = data.decode("utf-8-sig")  # a byte-order mark, as some editors write, is dropped
-    except UnicodeDecodeError as e:
-        raw = bytes(e.object)  # without the byte-order mark, as e.start counts
-        start = raw.rfind(b"\n", 0, e.start) + 1
-        line, col = raw.count(b"\n", 0, e.start) + 1, len(raw[start:e.start].decode()) + 1
-        raise LibraryError(Diagnostic("E050", f"library is not UTF-8 text: byte "
-                                      f"0x{raw[e.start]:02x} cannot be decoded",
-                                      Span(str(p), line, col))) from None
-    return parse_library(text, str(p), catalog)
-
+from hitabc.core.catalog import Catalog, PrimitiveKind
+from hitabc.core.vocabulary import (
+    AGGREGATORS,
+    BINARY_OPS,
+    FEATURE_TYPES,
+    LEARNERS,
+    OWNER_KINDS,
+    SCOPES,
+    STATE_KINDS,
+    TARGET_RANKS,
+    TRANSFORMS,
+    UNARY_OPS,
+)
 
 # ---- what the runtime, the trainer and the renderers may rely on ---------------------------
 #: Limits beyond which a library that is well formed would still exhaust the stack, memory
@@ -184,16 +32,6 @@ MAX_TEAM_NODES = 1_000_000
 MAX_REPORTED = 20
 #: Group indices beyond this cannot be compared with the runtime's int64 arrays.
 MAX_GROUP_INDEX = 2**31
-
-OWNER_KINDS = ("agent", "controller")
-STATE_KINDS = ("start", "done", "atomic", "behavior", "joint")
-FEATURE_TYPES = ("angle", "flag", "number")
-SCOPES = ("group", "mine", "parent")
-TARGET_RANKS = (1, 2)
-LEARNERS = ("constant", "tree", "knn")
-TRANSFORMS = ("identity", "cos", "sin")
-UNARY_OPS = ("not", "neg")
-BINARY_OPS = ("+", "-", "*", "/", "<", "<=", ">", ">=", "==", "!=", "and", "or")
 
 
 def _is_str_list(value: Any) -> bool:
@@ -226,7 +64,7 @@ def _r(value: Any, limit: int = 40) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-class _Meaning:
+class ReferenceCheck:
     """Checks that every name one part of a library uses is defined, with the shape its user
     reads, so that no KeyError, IndexError or TypeError can come out of a run, a training, an
     explanation or a drawing of a library that loaded. Problems are collected, phase by
@@ -251,8 +89,11 @@ class _Meaning:
     # -- declarations -------------------------------------------------------------------------
     def declarations(self) -> None:
         for name, t in self.doc["agent_types"].items():
-            if not isinstance(t, dict) or not _is_str_list(t.get("atomic")) or not _is_str_list(
-                    t.get("features")):
+            if (
+                not isinstance(t, dict)
+                or not _is_str_list(t.get("atomic"))
+                or not _is_str_list(t.get("features"))
+            ):
                 self.fail(f"agent type '{name}'", "needs lists of 'atomic' and 'features' names")
         for name, c in self.doc["controllers"].items():
             self.controller(name, c)
@@ -288,8 +129,9 @@ class _Meaning:
         controllers = self.doc["controllers"]
 
         def subs(name: str) -> list[str]:
-            return [g["type"] for g in controllers[name]["groups"]
-                    if g["type_kind"] == "controller"]
+            return [
+                g["type"] for g in controllers[name]["groups"] if g["type_kind"] == "controller"
+            ]
 
         order, cycle = _children_first(controllers, subs)
         if cycle is not None:
@@ -297,11 +139,16 @@ class _Meaning:
             return
         size: dict[str, int] = {}
         for name in order:
-            size[name] = 1 + sum(size[g["type"]] if g["type_kind"] == "controller" else 1
-                                 for g in controllers[name]["groups"])
+            size[name] = 1 + sum(
+                size[g["type"]] if g["type_kind"] == "controller" else 1
+                for g in controllers[name]["groups"]
+            )
             if size[name] > MAX_TEAM_NODES:
-                self.fail(f"controller '{name}'", f"one team has {size[name]} agents and "
-                          f"controllers at one agent per group; the limit is {MAX_TEAM_NODES}")
+                self.fail(
+                    f"controller '{name}'",
+                    f"one team has {size[name]} agents and "
+                    f"controllers at one agent per group; the limit is {MAX_TEAM_NODES}",
+                )
                 return
 
     def target(self, name: str, t: Any) -> None:
@@ -335,10 +182,16 @@ class _Meaning:
             return
         if b.get("start") not in states:
             self.fail(where, f"start state {_r(b.get('start'))} is not one of its states")
-        if not _is_str_list(features) or not isinstance(types, list) or len(types) != len(
-                features) or any(t not in FEATURE_TYPES for t in types):
-            self.fail(where, "needs a list of features and one feature type (angle, flag, "
-                      "number) for each")
+        if (
+            not _is_str_list(features)
+            or not isinstance(types, list)
+            or len(types) != len(features)
+            or any(t not in FEATURE_TYPES for t in types)
+        ):
+            self.fail(
+                where,
+                "needs a list of features and one feature type (angle, flag, number) for each",
+            )
             return
         if not _is_str_list(b.get("params")):
             self.fail(where, "params must be a list of names")
@@ -347,8 +200,9 @@ class _Meaning:
             self.fail(where, "state_calls must map states to text")
         reads = b.get("reads", {})
         if not isinstance(reads, dict) or not all(
-                s in states and s != "Done" and _is_str_list(fs) and fs
-                and set(fs) <= set(features) for s, fs in reads.items()):
+            s in states and s != "Done" and _is_str_list(fs) and fs and set(fs) <= set(features)
+            for s, fs in reads.items()
+        ):
             self.fail(where, "reads must map its states to lists of its features")
         slots = b.get("transitions")
         if not isinstance(slots, dict):
@@ -359,8 +213,9 @@ class _Meaning:
                 self.fail(where, f"transitions for '{state}', which is not one of its states")
             self.slot(f"{where}, state '{state}'", slot, states, len(features))
 
-    def slot(self, where: str, slot: Any, states: list[str], n_features: int,
-             replaced: bool = False) -> None:
+    def slot(
+        self, where: str, slot: Any, states: list[str], n_features: int, replaced: bool = False
+    ) -> None:
         source = slot.get("source") if isinstance(slot, dict) else None
         if source == "learn":
             return
@@ -379,8 +234,13 @@ class _Meaning:
         if source == "trained" and not replaced:
             self.trained(where, slot, states, n_features)
             if "replaces" in slot:
-                self.slot(f"{where} (the slot training replaced)", slot["replaces"], states,
-                          n_features, replaced=True)
+                self.slot(
+                    f"{where} (the slot training replaced)",
+                    slot["replaces"],
+                    states,
+                    n_features,
+                    replaced=True,
+                )
             return
         self.fail(where, f"unknown transition source {_r(source)}")
 
@@ -395,29 +255,34 @@ class _Meaning:
                     self.fail(where, f"constant {_r(e['const'])} is not a number")
             elif "feature" in e:
                 if not (_is_int(e["feature"]) and 0 <= e["feature"] < n_features):
-                    self.fail(where, f"condition reads feature {_r(e['feature'])} of "
-                              f"{n_features}")
+                    self.fail(where, f"condition reads feature {_r(e['feature'])} of {n_features}")
             elif isinstance(e.get("args"), list) and (
-                    (e.get("op") in UNARY_OPS and len(e["args"]) == 1)
-                    or (e.get("op") in BINARY_OPS and len(e["args"]) == 2)):
+                (e.get("op") in UNARY_OPS and len(e["args"]) == 1)
+                or (e.get("op") in BINARY_OPS and len(e["args"]) == 2)
+            ):
                 stack.extend(e["args"])
             else:
                 self.fail(where, f"malformed condition operator {_r(e.get('op'))}")
             if len(self.problems) > MAX_REPORTED:
                 return
 
-    def trained(self, where: str, slot: dict[str, Any], states: list[str],
-                n_features: int) -> None:
+    def trained(self, where: str, slot: dict[str, Any], states: list[str], n_features: int) -> None:
         classes, inputs, learner = slot.get("classes"), slot.get("inputs"), slot.get("learner")
         if not _is_str_list(classes) or not classes or any(c not in states for c in classes):
             self.fail(where, "the classes of a trained slot must be its behavior's states")
             return
         if not isinstance(inputs, list) or not all(
-                isinstance(i, dict) and _is_int(i.get("feature"))
-                and 0 <= i["feature"] < n_features and i.get("transform") in TRANSFORMS
-                for i in inputs):
-            self.fail(where, f"each input must read one of the {n_features} features with a "
-                      f"transform ({', '.join(TRANSFORMS)})")
+            isinstance(i, dict)
+            and _is_int(i.get("feature"))
+            and 0 <= i["feature"] < n_features
+            and i.get("transform") in TRANSFORMS
+            for i in inputs
+        ):
+            self.fail(
+                where,
+                f"each input must read one of the {n_features} features with a "
+                f"transform ({', '.join(TRANSFORMS)})",
+            )
             return
         if not _is_int(slot.get("samples")) or slot["samples"] < 0:
             self.fail(where, "samples must be a count")
@@ -432,15 +297,26 @@ class _Meaning:
         left, right = slot.get("children_left"), slot.get("children_right")
         arrays = [left, right, slot.get("feature"), slot.get("node_class")]
         samples = slot.get("node_samples", left)
-        if not (isinstance(left, list) and left and all(
+        if not (
+            isinstance(left, list)
+            and left
+            and all(
                 isinstance(a, list) and len(a) == len(left) and all(map(_is_int, a))
-                for a in [*arrays, samples])):
-            self.fail(where, "a tree needs children_left, children_right, feature, node_class "
-                      "(and node_samples) as lists of integers of one length")
+                for a in [*arrays, samples]
+            )
+        ):
+            self.fail(
+                where,
+                "a tree needs children_left, children_right, feature, node_class "
+                "(and node_samples) as lists of integers of one length",
+            )
             return
         threshold = slot.get("threshold")
-        if not isinstance(threshold, list) or len(threshold) != len(left) or not all(
-                map(_is_number, threshold)):
+        if (
+            not isinstance(threshold, list)
+            or len(threshold) != len(left)
+            or not all(map(_is_number, threshold))
+        ):
             self.fail(where, "a tree's thresholds must be one finite number per node")
             return
         n = len(left)
@@ -458,13 +334,21 @@ class _Meaning:
 
     def knn(self, where: str, slot: dict[str, Any], n_inputs: int, n_classes: int) -> None:
         labels, points, k = slot.get("labels"), slot.get("points"), slot.get("k")
-        if not (isinstance(labels, list) and labels and all(
-                _is_int(v) and 0 <= v < n_classes for v in labels)):
+        if not (
+            isinstance(labels, list)
+            and labels
+            and all(_is_int(v) and 0 <= v < n_classes for v in labels)
+        ):
             self.fail(where, "kNN labels must be class indices, at least one")
             return
-        if not (isinstance(points, list) and len(points) == len(labels) and all(
+        if not (
+            isinstance(points, list)
+            and len(points) == len(labels)
+            and all(
                 isinstance(p, list) and len(p) == n_inputs and all(map(_is_number, p))
-                for p in points)):
+                for p in points
+            )
+        ):
             self.fail(where, f"kNN points must be one row of {n_inputs} numbers per label")
         for key in ("mean", "scale"):
             v = slot.get(key)
@@ -478,30 +362,43 @@ class _Meaning:
     def tables(self) -> None:
         """The tables only renderers, the trainer and explain read."""
         doc = self.doc
-        for name, a in doc.get("aliases", {}).items() if isinstance(doc.get("aliases"),
-                                                                   dict) else ():
-            if not (isinstance(a, dict) and isinstance(a.get("base"), str)
-                    and _is_str_list(a.get("params")) and isinstance(a.get("bindings"), dict)):
+        for name, a in (
+            doc.get("aliases", {}).items() if isinstance(doc.get("aliases"), dict) else ()
+        ):
+            if not (
+                isinstance(a, dict)
+                and isinstance(a.get("base"), str)
+                and _is_str_list(a.get("params"))
+                and isinstance(a.get("bindings"), dict)
+            ):
                 self.fail(f"alias '{name}'", "needs a base, params and bindings")
         if "aliases" in doc and not isinstance(doc["aliases"], dict):
             self.fail("aliases", "must be an object")
         for name, j in doc["joints"].items():
-            if not (isinstance(j, dict) and _names_one_of(j.get("controller"), doc["controllers"])
-                    and _is_str_list(j.get("params")) and isinstance(j.get("members"), list)
-                    and all(m is None or isinstance(m, str) for m in j["members"])
-                    and isinstance(j.get("requires", []), list)):
+            if not (
+                isinstance(j, dict)
+                and _names_one_of(j.get("controller"), doc["controllers"])
+                and _is_str_list(j.get("params"))
+                and isinstance(j.get("members"), list)
+                and all(m is None or isinstance(m, str) for m in j["members"])
+                and isinstance(j.get("requires", []), list)
+            ):
                 self.fail(f"joint '{name}'", "needs a known controller, params and members")
         for name, g in doc["group_features"].items():
-            if not (isinstance(g, dict) and _names_one_of(g.get("controller"), doc["controllers"])
-                    and g.get("aggregator") in AGGREGATORS and _is_str_list(g.get("params"))):
+            if not (
+                isinstance(g, dict)
+                and _names_one_of(g.get("controller"), doc["controllers"])
+                and g.get("aggregator") in AGGREGATORS
+                and _is_str_list(g.get("params"))
+            ):
                 self.fail(f"group feature '{name}'", "needs a known controller and aggregator")
         training = doc.get("training", {})
         samples = training.get("samples", {}) if isinstance(training, dict) else None
         if not isinstance(samples, dict) or not all(
-                _is_int(per) or (isinstance(per, dict) and all(map(_is_int, per.values())))
-                for per in samples.values()):
-            self.fail("training", "must be an object whose samples count per behavior (and "
-                      "state)")
+            _is_int(per) or (isinstance(per, dict) and all(map(_is_int, per.values())))
+            for per in samples.values()
+        ):
+            self.fail("training", "must be an object whose samples count per behavior (and state)")
         if not _is_str_list(doc.get("sources", [])):
             self.fail("sources", "must be a list of file names")
 
@@ -523,27 +420,36 @@ class _Meaning:
             self.fail(where, f"unknown owner {_r(owner)} ({_r(kind)})")
             return
         names = [s["name"] for s in inst["states"]]
-        if not names or not all(isinstance(n, str) for n in names) or len(set(names)) != len(
-                names):
+        if not names or not all(isinstance(n, str) for n in names) or len(set(names)) != len(names):
             self.fail(where, "states must have distinct names, at least one")
             return
         if not _is_bindings(inst.get("bindings")):
             self.fail(where, "bindings must map parameters to targets")
         behavior = inst.get("behavior")
         base = self.doc["behaviors"].get(behavior) if behavior else None
-        if base is None and ([s["kind"] for s in inst["states"]] != ["start", "atomic"]
-                             or kind != "agent" or inst["features"]):
-            self.fail(where, "an instance of no behavior is a bare atomic member: a start "
-                      "state and one atomic state of a basic agent, without features")
+        if base is None and (
+            [s["kind"] for s in inst["states"]] != ["start", "atomic"]
+            or kind != "agent"
+            or inst["features"]
+        ):
+            self.fail(
+                where,
+                "an instance of no behavior is a bare atomic member: a start "
+                "state and one atomic state of a basic agent, without features",
+            )
         if base is not None:
             if (base["owner"], base["owner_kind"]) != (owner, kind):
-                self.fail(where, f"belongs to {owner}, but behavior '{behavior}' to "
-                          f"{base['owner']}")
+                self.fail(
+                    where, f"belongs to {owner}, but behavior '{behavior}' to {base['owner']}"
+                )
             if names != base["states"]:
                 self.fail(where, f"states {names} are not those of '{behavior}'")
             if len(inst["features"]) != len(base["features"]):
-                self.fail(where, f"has {len(inst['features'])} features, but "
-                          f"'{behavior}' declares {len(base['features'])}")
+                self.fail(
+                    where,
+                    f"has {len(inst['features'])} features, but "
+                    f"'{behavior}' declares {len(base['features'])}",
+                )
         for s in inst["states"]:
             self.state(f"{where}, state '{s['name']}'", s, owner, kind)
         for j, f in enumerate(inst["features"]):
@@ -561,8 +467,10 @@ class _Meaning:
         elif sk == "behavior":
             child = self.doc["instances"][s["instance"]]
             if (child.get("owner"), child.get("owner_kind")) != (owner, kind):
-                self.fail(where, f"runs instance {s['instance']} of another owner "
-                          f"({_r(child.get('owner'))})")
+                self.fail(
+                    where,
+                    f"runs instance {s['instance']} of another owner ({_r(child.get('owner'))})",
+                )
         elif sk == "joint":
             self.joint_state(where, s, owner, kind)
 
@@ -584,15 +492,21 @@ class _Meaning:
                 continue
             member = self.doc["instances"][m]
             if (member.get("owner"), member.get("owner_kind")) != (g["type"], g["type_kind"]):
-                self.fail(where, f"directs group {g['index']} ({g['type']}) to instance {m} "
-                          f"of {_r(member.get('owner'))}")
+                self.fail(
+                    where,
+                    f"directs group {g['index']} ({g['type']}) to instance {m} "
+                    f"of {_r(member.get('owner'))}",
+                )
 
     def primitive(self, where: str, name: Any, targets: Any, owner: str, kind: str) -> None:
         """An atomic behavior or feature primitive of agent type `owner` on its targets."""
         declared = self.doc["agent_types"][owner]["atomic" if kind == "atomic" else "features"]
         if not isinstance(name, str) or name not in declared:
-            self.fail(where, f"{_r(name)} is not {'an atomic' if kind == 'atomic' else 'a feature'}"
-                      f" of agent type '{owner}'")
+            self.fail(
+                where,
+                f"{_r(name)} is not {'an atomic' if kind == 'atomic' else 'a feature'}"
+                f" of agent type '{owner}'",
+            )
             return
         if not _is_str_list(targets) or any(t not in self.doc["targets"] for t in targets):
             self.fail(where, f"'{name}' needs a list of known targets, not {_r(targets)}")
@@ -601,8 +515,11 @@ class _Meaning:
         wanted = PrimitiveKind.ATOMIC if kind == "atomic" else PrimitiveKind.FEATURE
         if spec is None:
             if self.strict:
-                self.fail(where, f"primitive '{name}' is not known here; name the module that "
-                          "defines it with --primitives")
+                self.fail(
+                    where,
+                    f"primitive '{name}' is not known here; name the module that "
+                    "defines it with --primitives",
+                )
         elif spec.kind is not wanted:
             self.fail(where, f"'{name}' is {spec.kind.value}, not {wanted.value}")
         elif spec.arity != len(targets):
@@ -617,18 +534,26 @@ class _Meaning:
         elif fk == "group" and kind == "controller":
             self.group_feature(where, f, owner)
         else:
-            self.fail(where, f"a feature of a{'n agent' if kind == 'agent' else ' controller'}"
-                      f" cannot be of kind {_r(fk)}")
+            self.fail(
+                where,
+                f"a feature of a{'n agent' if kind == 'agent' else ' controller'}"
+                f" cannot be of kind {_r(fk)}",
+            )
 
     def group_feature(self, where: str, f: dict[str, Any], owner: str) -> None:
         groups = self.doc["controllers"][owner]["groups"]
         wanted, per = f.get("groups"), f.get("per_group")
         if f.get("aggregator") not in AGGREGATORS:
             self.fail(where, f"unknown aggregator {_r(f.get('aggregator'))}")
-        if not isinstance(wanted, list) or not isinstance(per, dict) or not all(
-                _is_int(g) and 0 <= g < len(groups) and str(g) in per for g in wanted):
-            self.fail(where, f"groups must be group indices of '{owner}', each with its "
-                      "feature in per_group")
+        if (
+            not isinstance(wanted, list)
+            or not isinstance(per, dict)
+            or not all(_is_int(g) and 0 <= g < len(groups) and str(g) in per for g in wanted)
+        ):
+            self.fail(
+                where,
+                f"groups must be group indices of '{owner}', each with its feature in per_group",
+            )
             return
         for g in wanted:
             group = groups[g]
@@ -639,8 +564,9 @@ class _Meaning:
         """Behavior states form a hierarchy without cycles, of a depth and size a run can
         walk."""
         instances = self.doc["instances"]
-        children = [[s["instance"] for s in inst["states"] if s["kind"] == "behavior"]
-                    for inst in instances]
+        children = [
+            [s["instance"] for s in inst["states"] if s["kind"] == "behavior"] for inst in instances
+        ]
         order, cycle = _children_first(range(len(instances)), children.__getitem__)
         if cycle is not None:
             self.fail(f"instances[{cycle}] ({_r(instances[cycle]['name'])})", "contains itself")
@@ -651,18 +577,24 @@ class _Meaning:
             depth[i] = 1 + max((depth[c] for c in children[i]), default=0)
             paths[i] = min(1 + sum(paths[c] for c in children[i]), MAX_HIERARCHY_PATHS + 1)
         if max(depth, default=0) > MAX_HIERARCHY_DEPTH:
-            self.fail("instances", f"the behavior hierarchy is {max(depth)} levels deep; the "
-                      f"limit is {MAX_HIERARCHY_DEPTH}")
+            self.fail(
+                "instances",
+                f"the behavior hierarchy is {max(depth)} levels deep; the "
+                f"limit is {MAX_HIERARCHY_DEPTH}",
+            )
         elif sum(paths) > MAX_HIERARCHY_PATHS:
-            self.fail("instances", f"the behavior hierarchy has more than "
-                      f"{MAX_HIERARCHY_PATHS} paths through it")
+            self.fail(
+                "instances",
+                f"the behavior hierarchy has more than {MAX_HIERARCHY_PATHS} paths through it",
+            )
 
 
 _END = object()
 
 
-def _children_first(roots: Iterable[Any], children: Callable[[Any], list[Any]]
-                    ) -> tuple[list[Any], Any]:
+def _children_first(
+    roots: Iterable[Any], children: Callable[[Any], list[Any]]
+) -> tuple[list[Any], Any]:
     """Every node reachable from `roots`, each after all its children, without recursion;
     and a node on a cycle, or None when there is none."""
     order: list[Any] = []

@@ -9,15 +9,13 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from .. import __version__
-from ..catalog import DONE, PrimitiveKind
-from ..errors import CompileError, Diagnostic, Span
-from ..model import START, Program
-from ..syntax import ast
-from .conditions import condition_to_json
-
-LIBRARY_FORMAT = "hitabc-library"
-LIBRARY_VERSION = 1
+from hitabc import __version__
+from hitabc.compiler.conditions import condition_to_json
+from hitabc.core.catalog import PrimitiveKind
+from hitabc.core.errors import CompileError, Diagnostic, Span
+from hitabc.core.vocabulary import DONE, LIBRARY_FORMAT, LIBRARY_VERSION, START
+from hitabc.model.program import Program
+from hitabc.syntax import ast
 
 Env = dict[str, str]  # parameter name -> global target name
 
@@ -62,18 +60,25 @@ class Compiler:
         p = self.program
         params = p.behavior_params(name)
         if params is None or name in p.joints or name == DONE:
-            self.error("E043", f"'{name}' is not a behavior that can be compiled as an entry",
-                       Span("<command line>", 0, 0))
+            self.error(
+                "E043",
+                f"'{name}' is not a behavior that can be compiled as an entry",
+                Span("<command line>", 0, 0),
+            )
             return None
         env = dict(env or {})
         missing = [q for q in params if q not in env]
         if missing:
             decl = p.hfas.get(name) or p.aliases.get(name)
             span = decl.name.span if decl is not None else Span("<command line>", 0, 0)
-            self.error("E040", f"parameter(s) {', '.join(missing)} of '{name}' are unbound at "
-                       "the top", span,
-                       hint=f"bind them with an alias, e.g. 'behavior My{name} = {name}("
-                       + ", ".join(f"{q}: Goal" for q in missing) + ")'")
+            self.error(
+                "E040",
+                f"parameter(s) {', '.join(missing)} of '{name}' are unbound at the top",
+                span,
+                hint=f"bind them with an alias, e.g. 'behavior My{name} = {name}("
+                + ", ".join(f"{q}: Goal" for q in missing)
+                + ")'",
+            )
             return None
         return self.instantiate(name, env)
 
@@ -95,8 +100,12 @@ class Compiler:
             elif value in self.program.targets:
                 out[param] = value
             else:
-                self.error("E040", f"'{value}' is unbound here", arg.value.span,
-                           hint="bind the enclosing behavior's parameter where it is used")
+                self.error(
+                    "E040",
+                    f"'{value}' is unbound here",
+                    arg.value.span,
+                    hint="bind the enclosing behavior's parameter where it is used",
+                )
                 ok = False
         return out if ok else None
 
@@ -142,10 +151,14 @@ class Compiler:
         features = [{"label": str(f), **self.feature_spec(f, owner, env)} for f in b.features]
         args = ", ".join(f"{q}={v}" for q, v in env.items())
         return {
-            "id": iid, "name": f"{b.name}({args})" if args else b.name.text,
-            "behavior": b.name.text, "owner": owner,
-            "owner_kind": self.program.owner_kind(owner), "bindings": dict(env),
-            "states": states, "features": features,
+            "id": iid,
+            "name": f"{b.name}({args})" if args else b.name.text,
+            "behavior": b.name.text,
+            "owner": owner,
+            "owner_kind": self.program.owner_kind(owner),
+            "bindings": dict(env),
+            "states": states,
+            "features": features,
         }
 
     def state_action(self, call: ast.Call, owner: str, env: Env) -> dict[str, Any]:
@@ -156,8 +169,11 @@ class Compiler:
         atomics = p.agent_primitives(owner, PrimitiveKind.ATOMIC)
         if name in atomics:
             bound = self.bind(call, tuple(q.text for q in atomics[name].params), env) or {}
-            return {"kind": "atomic", "primitive": name,
-                    "targets": [bound.get(q.text, "") for q in atomics[name].params]}
+            return {
+                "kind": "atomic",
+                "primitive": name,
+                "targets": [bound.get(q.text, "") for q in atomics[name].params],
+            }
         if name in p.joints:
             return self.joint_action(call, env)
         params = p.behavior_params(name) or ()
@@ -180,8 +196,7 @@ class Compiler:
                 members.append("done")
             else:
                 members.append(self.member_instance(m.call, g.type.text, jenv))
-        return {"kind": "joint", "joint": j.name.text, "bindings": dict(jenv),
-                "members": members}
+        return {"kind": "joint", "joint": j.name.text, "bindings": dict(jenv), "members": members}
 
     def member_instance(self, call: ast.Call, group_type: str, jenv: Env) -> int | str | None:
         """A joint member is a behavior of the group's type; a bare atomic becomes a one-state
@@ -190,8 +205,9 @@ class Compiler:
         name = call.name.text
         if name in atomics:
             bound = self.bind(call, tuple(q.text for q in atomics[name].params), jenv) or {}
-            return self.atomic_instance(name, group_type, [bound.get(q.text, "")
-                                                           for q in atomics[name].params])
+            return self.atomic_instance(
+                name, group_type, [bound.get(q.text, "") for q in atomics[name].params]
+            )
         bound = self.bind(call, self.program.behavior_params(name) or (), jenv)
         return self.instantiate(name, bound) if bound is not None else None
 
@@ -202,12 +218,24 @@ class Compiler:
         iid = len(self.instances)
         self._ids[key] = iid
         label = f"{prim}({', '.join(targets)})" if targets else prim
-        self.instances.append(_Instance(key, {
-            "id": iid, "name": label, "behavior": None, "owner": owner, "owner_kind": "agent",
-            "bindings": {}, "features": [],
-            "states": [{"name": START, "kind": "start"},
-                       {"name": prim, "kind": "atomic", "primitive": prim, "targets": targets}],
-        }))
+        self.instances.append(
+            _Instance(
+                key,
+                {
+                    "id": iid,
+                    "name": label,
+                    "behavior": None,
+                    "owner": owner,
+                    "owner_kind": "agent",
+                    "bindings": {},
+                    "features": [],
+                    "states": [
+                        {"name": START, "kind": "start"},
+                        {"name": prim, "kind": "atomic", "primitive": prim, "targets": targets},
+                    ],
+                },
+            )
+        )
         return iid
 
     def feature_spec(self, call: ast.Call, owner: str, env: Env) -> dict[str, Any]:
@@ -219,19 +247,28 @@ class Compiler:
             feats = p.agent_primitives(owner, PrimitiveKind.FEATURE)
             params = tuple(q.text for q in feats[name].params)
             bound = self.bind(call, params, env) or {}
-            return {"kind": "primitive", "primitive": name,
-                    "targets": [bound.get(q, "") for q in params]}
+            return {
+                "kind": "primitive",
+                "primitive": name,
+                "targets": [bound.get(q, "") for q in params],
+            }
         gf = p.group_features[name]
         bound = self.bind(call, tuple(q.text for q in gf.params), env) or {}
         ctl = p.controllers[gf.controller.text]
-        groups = [g for g in sorted(ctl.groups, key=lambda g: g.index)
-                  if gf.scope.kind == "all" or g.index == gf.scope.index
-                  or g.name.text == gf.scope.name]
+        groups = [
+            g
+            for g in sorted(ctl.groups, key=lambda g: g.index)
+            if gf.scope.kind == "all" or g.index == gf.scope.index or g.name.text == gf.scope.name
+        ]
         # The inner feature is read by every agent (or sub-controller) of those groups.
         inner = {g.index: self.feature_spec(gf.feature, g.type.text, bound) for g in groups}
-        return {"kind": "group", "group_feature": name, "aggregator": gf.aggregator.text,
-                "groups": [g.index for g in groups],
-                "per_group": {str(i): spec for i, spec in inner.items()}}
+        return {
+            "kind": "group",
+            "group_feature": name,
+            "aggregator": gf.aggregator.text,
+            "groups": [g.index for g in groups],
+            "per_group": {str(i): spec for i, spec in inner.items()},
+        }
 
     # -- parameter conflicts ---------------------------------------------------------------
     def check_requirements(self, j: ast.JointDecl, jenv: Env, use: ast.Call) -> None:
@@ -246,10 +283,13 @@ class Compiler:
             g = by_name[r.group.text]
             member = j.members[groups.index(g)].call
             assert member is not None
-            sharing = [f"{og.name} ({m.call.name})" for og, m in zip(groups, j.members,
-                                                                      strict=True)
-                       if m.call is not None and og is not g
-                       and any(a.value.text == r.param.text for a in m.call.args)]
+            sharing = [
+                f"{og.name} ({m.call.name})"
+                for og, m in zip(groups, j.members, strict=True)
+                if m.call is not None
+                and og is not g
+                and any(a.value.text == r.param.text for a in m.call.args)
+            ]
             tag = (j.name.text, r.param.text, g.name.text, bound, str(use.span))
             if tag in self._reported:
                 continue
@@ -260,15 +300,15 @@ class Compiler:
                 f"parameter conflict in joint behavior '{j.name}': {r.param} is bound to "
                 f"'{bound}' here{others}, but the {g.name} member '{member.name}' (group "
                 f"{g.index}) needs {r.param} = {r.target}",
-                use.span, hint=self.conflict_fix(j, g, member, jenv))
+                use.span,
+                hint=self.conflict_fix(j, g, member, jenv),
+            )
 
-    def conflict_fix(self, j: ast.JointDecl, g: ast.GroupDecl, member: ast.Call,
-                     jenv: Env) -> str:
+    def conflict_fix(self, j: ast.JointDecl, g: ast.GroupDecl, member: ast.Call, jenv: Env) -> str:
         p = self.program
         params = p.behavior_params(member.name.text) or ()
         wanted = {r.param.text: r.target.text for r in j.requires if r.group.text == g.name.text}
-        args = dict(zip(params, (a.value.text for a in member.args if a.key is None),
-                        strict=False))
+        args = dict(zip(params, (a.value.text for a in member.args if a.key is None), strict=False))
         args.update({a.key.text: a.value.text for a in member.args if a.key is not None})
         binds = []
         for q in params:
@@ -276,11 +316,14 @@ class Compiler:
             binds.append(f"{q}: {wanted.get(value, jenv.get(value, value))}")
         alias = f"{member.name}For{g.name}"
         # The alias takes no arguments, so the group's requirements no longer apply (E031).
-        reqs = [f"{r.group}.{r.param} = {r.target}" for r in j.requires
-                if r.group.text == g.name.text]
-        return (f"resolve it with a bound alias: 'behavior {alias} = {member.name}("
-                f"{', '.join(binds)})', use {alias} as the {g.name} member of {j.name}, and "
-                f"drop the requirement{'s' if len(reqs) > 1 else ''} '{', '.join(reqs)}'")
+        reqs = [
+            f"{r.group}.{r.param} = {r.target}" for r in j.requires if r.group.text == g.name.text
+        ]
+        return (
+            f"resolve it with a bound alias: 'behavior {alias} = {member.name}("
+            f"{', '.join(binds)})', use {alias} as the {g.name} member of {j.name}, and "
+            f"drop the requirement{'s' if len(reqs) > 1 else ''} '{', '.join(reqs)}'"
+        )
 
     # -- emit -----------------------------------------------------------------------------
     def emit(self, entry_ids: dict[str, int]) -> dict[str, Any]:
@@ -297,34 +340,62 @@ class Compiler:
             if len(ids) == 1:
                 entries.setdefault(name, ids[0])
         return {
-            "format": LIBRARY_FORMAT, "version": LIBRARY_VERSION, "kind": "compiled",
+            "format": LIBRARY_FORMAT,
+            "version": LIBRARY_VERSION,
+            "kind": "compiled",
             "hitabc_version": __version__,
             "sources": [f.path for f in p.files],
             "agent_types": {
-                n: {"atomic": [x.name.text for x in a.primitives if x.kind == "atomic"],
-                    "features": [x.name.text for x in a.primitives if x.kind == "feature"]}
-                for n, a in sorted(p.agents.items())},
+                n: {
+                    "atomic": [x.name.text for x in a.primitives if x.kind == "atomic"],
+                    "features": [x.name.text for x in a.primitives if x.kind == "feature"],
+                }
+                for n, a in sorted(p.agents.items())
+            },
             "controllers": {
-                n: {"groups": [{"index": g.index, "name": g.name.text, "type": g.type.text,
-                                "type_kind": p.owner_kind(g.type.text)}
-                               for g in sorted(c.groups, key=lambda g: g.index)]}
-                for n, c in sorted(p.controllers.items())},
+                n: {
+                    "groups": [
+                        {
+                            "index": g.index,
+                            "name": g.name.text,
+                            "type": g.type.text,
+                            "type_kind": p.owner_kind(g.type.text),
+                        }
+                        for g in sorted(c.groups, key=lambda g: g.index)
+                    ]
+                }
+                for n, c in sorted(p.controllers.items())
+            },
             "targets": {n: self.target_json(t.expr) for n, t in sorted(p.targets.items())},
             "targets_used": used_targets,
-            "target_kinds": sorted({_kind_of(self.target_json(p.targets[t].expr))
-                                    for t in used_targets}),
+            "target_kinds": sorted(
+                {_kind_of(self.target_json(p.targets[t].expr)) for t in used_targets}
+            ),
             "behaviors": {n: self.behavior_json(b) for n, b in sorted(p.hfas.items())},
-            "aliases": {n: {"base": a.call.name.text, "params": [q.text for q in a.params],
-                            "bindings": {str(x.key or q): x.value.text for q, x in zip(
-                                p.behavior_params(a.call.name.text) or (), a.call.args,
-                                strict=False)}}
-                        for n, a in sorted(p.aliases.items())},
+            "aliases": {
+                n: {
+                    "base": a.call.name.text,
+                    "params": [q.text for q in a.params],
+                    "bindings": {
+                        str(x.key or q): x.value.text
+                        for q, x in zip(
+                            p.behavior_params(a.call.name.text) or (), a.call.args, strict=False
+                        )
+                    },
+                }
+                for n, a in sorted(p.aliases.items())
+            },
             "joints": {n: self.joint_json(j) for n, j in sorted(p.joints.items())},
             "group_features": {
-                n: {"controller": g.controller.text, "params": [q.text for q in g.params],
-                    "scope": str(g.scope), "aggregator": g.aggregator.text,
-                    "feature": str(g.feature)}
-                for n, g in sorted(p.group_features.items())},
+                n: {
+                    "controller": g.controller.text,
+                    "params": [q.text for q in g.params],
+                    "scope": str(g.scope),
+                    "aggregator": g.aggregator.text,
+                    "feature": str(g.feature),
+                }
+                for n, g in sorted(p.group_features.items())
+            },
             "entries": dict(sorted(entries.items())),
             "instances": instances,
         }
@@ -338,8 +409,7 @@ class Compiler:
         if expr.scope == "group":
             group = expr.group
             if isinstance(group, ast.Name):
-                found = [self.program.group_index(c, group.text) for c in
-                         self.program.controllers]
+                found = [self.program.group_index(c, group.text) for c in self.program.controllers]
                 group = next(g for g in found if g is not None)
             out["group"] = group
         return out
@@ -352,23 +422,34 @@ class Compiler:
             if label == DONE:
                 continue  # Done returns to the start state at once; it has no transitions
             if b.has_transitions:
-                rules = [{"to": r.target.text,
-                          "when": condition_to_json(r.condition, features)
-                          if r.condition is not None else None}
-                         for r in b.rules if r.source.text == label]
+                rules = [
+                    {
+                        "to": r.target.text,
+                        "when": condition_to_json(r.condition, features)
+                        if r.condition is not None
+                        else None,
+                    }
+                    for r in b.rules
+                    if r.source.text == label
+                ]
                 transitions[label] = {"source": "authored", "rules": rules}
             else:
                 transitions[label] = {"source": "learn"}
         return {
-            "owner": b.owner.text, "owner_kind": self.program.owner_kind(b.owner.text),
+            "owner": b.owner.text,
+            "owner_kind": self.program.owner_kind(b.owner.text),
             "params": [q.text for q in b.params],
             "start": b.start.text if b.start else START,
-            "states": labels, "state_calls": {s.label.text: str(s.call) for s in b.states},
-            "features": features, "feature_types": [self.feature_type(f, b.owner.text)
-                                                     for f in b.features],
+            "states": labels,
+            "state_calls": {s.label.text: str(s.call) for s in b.states},
+            "features": features,
+            "feature_types": [self.feature_type(f, b.owner.text) for f in b.features],
             "transitions": transitions,
-            **({"reads": {s.text: [str(f) for f in r.features] for r in b.reads
-                          for s in r.states}} if b.reads else {}),
+            **(
+                {"reads": {s.text: [str(f) for f in r.features] for r in b.reads for s in r.states}}
+                if b.reads
+                else {}
+            ),
         }
 
     def feature_type(self, call: ast.Call, owner: str) -> str:
@@ -381,9 +462,13 @@ class Compiler:
         gf = p.group_features.get(name)
         if gf is not None and p.owner_kind(owner) == "controller":
             ctl = p.controllers[gf.controller.text]
-            inner = {self.feature_type(gf.feature, g.type.text) for g in ctl.groups
-                     if gf.scope.kind == "all" or g.index == gf.scope.index
-                     or g.name.text == gf.scope.name}
+            inner = {
+                self.feature_type(gf.feature, g.type.text)
+                for g in ctl.groups
+                if gf.scope.kind == "all"
+                or g.index == gf.scope.index
+                or g.name.text == gf.scope.name
+            }
             kind = inner.pop() if len(inner) == 1 else "number"
             if gf.aggregator.text in ("Range", "Sum", "Variation") and kind != "number":
                 return "number"
@@ -396,10 +481,15 @@ class Compiler:
         return "flag" if spec.units.startswith("0 or 1") else "number"
 
     def joint_json(self, j: ast.JointDecl) -> dict[str, Any]:
-        return {"controller": j.controller.text, "params": [q.text for q in j.params],
-                "members": [str(m.call) if m.call else None for m in j.members],
-                "requires": [{"group": r.group.text, "param": r.param.text,
-                              "target": r.target.text} for r in j.requires]}
+        return {
+            "controller": j.controller.text,
+            "params": [q.text for q in j.params],
+            "members": [str(m.call) if m.call else None for m in j.members],
+            "requires": [
+                {"group": r.group.text, "param": r.param.text, "target": r.target.text}
+                for r in j.requires
+            ],
+        }
 
 
 def _targets_of(inst: dict[str, Any]) -> set[str]:

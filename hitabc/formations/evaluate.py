@@ -10,16 +10,30 @@ from typing import Any
 
 import numpy as np
 
-from hitabc.errors import RunError
+from hitabc.core.errors import RunError
+from hitabc.formations.metrics import FORMATIONS, Thresholds, formation_metrics
+from hitabc.runtime.engine import Engine
+from hitabc.runtime.program import RuntimeProgram
+from hitabc.runtime.scenario import build_scenario
 
-from .engine import Engine
-from .metrics import FORMATIONS, Thresholds, formation_metrics
-from .program import RuntimeProgram
-from .scenario import build_scenario
-
-RUN_COLUMNS = ["formation", "mids", "seed", "success", "steps", "done", "head_facing_deg",
-               "line_deviation", "line_angle_deg", "spacing_cv", "min_gap", "max_gap",
-               "orientation_deg", "tail_at_end", "ideal_deviation", "seconds"]
+RUN_COLUMNS = [
+    "formation",
+    "mids",
+    "seed",
+    "success",
+    "steps",
+    "done",
+    "head_facing_deg",
+    "line_deviation",
+    "line_angle_deg",
+    "spacing_cv",
+    "min_gap",
+    "max_gap",
+    "orientation_deg",
+    "tail_at_end",
+    "ideal_deviation",
+    "seconds",
+]
 
 
 @dataclass(frozen=True)
@@ -36,8 +50,9 @@ class EvalJob:
 DEFAULT_THRESHOLDS = Thresholds()
 
 
-def run_job(library: dict[str, Any], job: EvalJob,
-            thresholds: Thresholds = DEFAULT_THRESHOLDS) -> dict[str, Any]:
+def run_job(
+    library: dict[str, Any], job: EvalJob, thresholds: Thresholds = DEFAULT_THRESHOLDS
+) -> dict[str, Any]:
     """One run from a random placement; success as soon as every metric is within its
     threshold (checked every `check_every` ticks and when the formation reports Done)."""
     import time
@@ -65,9 +80,16 @@ def run_job(library: dict[str, Any], job: EvalJob,
             if done:
                 steps = k
                 break
-    return {"formation": job.formation, "mids": job.mids, "seed": job.seed,
-            "success": success, "steps": steps, "done": engine.top_done(),
-            **metrics.as_dict(), "seconds": round(time.perf_counter() - t0, 3)}
+    return {
+        "formation": job.formation,
+        "mids": job.mids,
+        "seed": job.seed,
+        "success": success,
+        "steps": steps,
+        "done": engine.top_done(),
+        **metrics.as_dict(),
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
 
 
 @dataclass
@@ -85,14 +107,20 @@ class EvalPlan:
     def job_list(self) -> list[EvalJob]:
         unknown = [f for f in self.formations if f not in FORMATIONS]
         if unknown:
-            raise RunError(f"unknown formation '{unknown[0]}'; formations are "
-                           + ", ".join(FORMATIONS))
-        return [EvalJob(f, m, s, self.steps, area=self.area) for f in self.formations for m in self.mids
-                for s in range(self.first_seed, self.first_seed + self.seeds)]
+            raise RunError(
+                f"unknown formation '{unknown[0]}'; formations are " + ", ".join(FORMATIONS)
+            )
+        return [
+            EvalJob(f, m, s, self.steps, area=self.area)
+            for f in self.formations
+            for m in self.mids
+            for s in range(self.first_seed, self.first_seed + self.seeds)
+        ]
 
 
-def evaluate(library: dict[str, Any], plan: EvalPlan,
-             progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+def evaluate(
+    library: dict[str, Any], plan: EvalPlan, progress: Callable[[int], None] | None = None
+) -> list[dict[str, Any]]:
     jobs = plan.job_list()
     for f in plan.formations:
         entry = FORMATIONS[f][0]
@@ -102,12 +130,15 @@ def evaluate(library: dict[str, Any], plan: EvalPlan,
         rows = _on_dask(library, jobs, plan)
     else:
         rows = _on_joblib(library, jobs, plan, progress)
-    return sorted(rows, key=lambda r: (plan.formations.index(r["formation"]), r["mids"],
-                                       r["seed"]))
+    return sorted(rows, key=lambda r: (plan.formations.index(r["formation"]), r["mids"], r["seed"]))
 
 
-def _on_joblib(library: dict[str, Any], jobs: list[EvalJob], plan: EvalPlan,
-               progress: Callable[[int], None] | None) -> list[dict[str, Any]]:
+def _on_joblib(
+    library: dict[str, Any],
+    jobs: list[EvalJob],
+    plan: EvalPlan,
+    progress: Callable[[int], None] | None,
+) -> list[dict[str, Any]]:
     from joblib import Parallel, delayed
 
     rows: list[dict[str, Any]] = []
@@ -125,8 +156,7 @@ def _on_joblib(library: dict[str, Any], jobs: list[EvalJob], plan: EvalPlan,
     return rows
 
 
-def _on_dask(library: dict[str, Any], jobs: list[EvalJob], plan: EvalPlan
-             ) -> list[dict[str, Any]]:
+def _on_dask(library: dict[str, Any], jobs: list[EvalJob], plan: EvalPlan) -> list[dict[str, Any]]:
     try:
         from dask.distributed import Client
     except ImportError as e:
@@ -137,8 +167,9 @@ def _on_dask(library: dict[str, Any], jobs: list[EvalJob], plan: EvalPlan
         raise RunError(f"cannot reach the dask scheduler at {plan.scheduler}: {e}") from e
     try:
         lib = client.scatter(library, broadcast=True)
-        futures = client.map(run_job, [lib] * len(jobs), jobs,
-                             [plan.thresholds] * len(jobs), pure=False)
+        futures = client.map(
+            run_job, [lib] * len(jobs), jobs, [plan.thresholds] * len(jobs), pure=False
+        )
         return list(client.gather(futures))
     finally:
         client.close()
@@ -153,22 +184,31 @@ def summarise(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     out = []
     for (f, m), rs in cells.items():
         wins = [r for r in rs if r["success"]]
-        out.append({"formation": f, "mids": m, "runs": len(rs),
-                    "success_rate": len(wins) / len(rs),
-                    "median_steps": statistics.median(r["steps"] for r in wins) if wins
-                    else None,
-                    "worst_deviation": max(r["line_deviation"] for r in rs)})
+        out.append(
+            {
+                "formation": f,
+                "mids": m,
+                "runs": len(rs),
+                "success_rate": len(wins) / len(rs),
+                "median_steps": statistics.median(r["steps"] for r in wins) if wins else None,
+                "worst_deviation": max(r["line_deviation"] for r in rs),
+            }
+        )
     return out
 
 
 def markdown_table(summary: list[dict[str, Any]]) -> str:
-    lines = ["| formation | Mids | runs | success | median steps | worst deviation |",
-             "|---|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| formation | Mids | runs | success | median steps | worst deviation |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
     for s in summary:
         steps = "-" if s["median_steps"] is None else f"{s['median_steps']:.0f}"
-        lines.append(f"| {s['formation']} | {s['mids']} | {s['runs']} | "
-                     f"{100 * s['success_rate']:.0f}% | {steps} | "
-                     f"{s['worst_deviation']:.2f} |")
+        lines.append(
+            f"| {s['formation']} | {s['mids']} | {s['runs']} | "
+            f"{100 * s['success_rate']:.0f}% | {steps} | "
+            f"{s['worst_deviation']:.2f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -178,15 +218,18 @@ def plot_summary(summary: list[dict[str, Any]], path_success: str, path_steps: s
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hitabc.fileio import write_with
+    from hitabc.core.fileio import write_with
 
     formations = sorted({s["formation"] for s in summary})
-    for key, path, label in (("success_rate", path_success, "success rate"),
-                             ("median_steps", path_steps, "median ticks to form")):
+    for key, path, label in (
+        ("success_rate", path_success, "success rate"),
+        ("median_steps", path_steps, "median ticks to form"),
+    ):
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
         for f in formations:
-            pts = sorted((s["mids"], s[key]) for s in summary
-                         if s["formation"] == f and s[key] is not None)
+            pts = sorted(
+                (s["mids"], s[key]) for s in summary if s["formation"] == f and s[key] is not None
+            )
             if pts:
                 ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=f)
         ax.set_xscale("log")
@@ -196,8 +239,7 @@ def plot_summary(summary: list[dict[str, Any]], path_success: str, path_steps: s
         if ax.lines:
             ax.legend()
         else:  # e.g. steps to form when no run formed
-            ax.text(0.5, 0.5, "no run formed", ha="center", va="center",
-                    transform=ax.transAxes)
+            ax.text(0.5, 0.5, "no run formed", ha="center", va="center", transform=ax.transAxes)
         fig.tight_layout()
         write_with(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=110, format="png"))
         plt.close(fig)

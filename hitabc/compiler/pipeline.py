@@ -6,19 +6,20 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from .catalog import Catalog
-from .check import CheckResult, check
-from .compile import compile_program
-from .errors import HitabError, SpecError
-from .library import check_library, load_library
+from hitabc.compiler import compile_program
+from hitabc.core.catalog import Catalog
+from hitabc.core.errors import HitabError, SpecError
+from hitabc.library import check_library, load_library
+from hitabc.model.check import CheckResult, check
 
 
 def is_spec(path: str) -> bool:
     return path.endswith(".hitab")
 
 
-def compile_specs(files: Sequence[str], catalog: Catalog | None = None,
-                  entries: Sequence[str] | None = None) -> tuple[dict[str, Any], CheckResult]:
+def compile_specs(
+    files: Sequence[str], catalog: Catalog | None = None, entries: Sequence[str] | None = None
+) -> tuple[dict[str, Any], CheckResult]:
     """Check and compile. An error of either phase carries the sources (`e.sources`), so
     its diagnostics print with the spec line and a caret."""
     result = check(files, catalog)
@@ -35,8 +36,9 @@ def compile_specs(files: Sequence[str], catalog: Catalog | None = None,
         raise
 
 
-def library_from(path: str, catalog: Catalog | None = None,
-                 entries: list[str] | None = None) -> dict[str, Any]:
+def library_from(
+    path: str, catalog: Catalog | None = None, entries: list[str] | None = None
+) -> dict[str, Any]:
     """The library a path names: compile a spec, or load a compiled/trained library. Given
     a catalog, a library may use only the primitives it holds (see check_library)."""
     if not is_spec(path):

@@ -2,7 +2,7 @@
 with samples, written into a copy of the library as plain arrays (docs/learning.md).
 
 This is the one module of `hitabc` outside the CLI that imports `hitabc.runtime`: fitting and
-predicting share the learners in `hitabc.runtime.learn`, so that the arrays a trained library
+predicting share the learners in `hitabc.learning.learners`, so that the arrays a trained library
 holds are read by exactly the code that wrote them. Training is a runtime capability; the
 parser and the compiler still never see the runtime."""
 
@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
-from .demos import Demonstrations, load_demos
-from .errors import DemoError, Diagnostic, Span, UsageError
-from .runtime.learn import LEARNERS, LearnOptions, fit_slot, reads_of
+from hitabc import __version__
+from hitabc.core.errors import DemoError, Diagnostic, Span, UsageError
+from hitabc.learning.learners import LEARNERS, LearnOptions, fit_slot, reads_of
+from hitabc.learning.samples import Demonstrations, load_demos
 
 #: progress(done, total, "Behavior.State") after each slot is fitted.
 Progress = Callable[[int, int, str], None]
@@ -27,10 +27,17 @@ Progress = Callable[[int, int, str], None]
 MAX_LEARNABLE = float(np.finfo(np.float32).max)
 
 
-def train_library(library: Mapping[str, Any], demo_paths: Iterable[str | Path],
-                  learner: str = "tree", *, max_depth: int | None = None,
-                  min_samples_leaf: int = 1, k: int = 1, seed: int = 0,
-                  progress: Progress | None = None) -> dict[str, Any]:
+def train_library(
+    library: Mapping[str, Any],
+    demo_paths: Iterable[str | Path],
+    learner: str = "tree",
+    *,
+    max_depth: int | None = None,
+    min_samples_leaf: int = 1,
+    k: int = 1,
+    seed: int = 0,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
     """The trained library: a copy of `library` whose slots with samples hold classifiers.
     Raises DemoError listing every problem of every demonstration file."""
     options = checked_options(learner, max_depth, min_samples_leaf, k)
@@ -38,12 +45,16 @@ def train_library(library: Mapping[str, Any], demo_paths: Iterable[str | Path],
     return train_from_demos(library, demos, learner, options, seed, progress)
 
 
-def checked_options(learner: str, max_depth: int | None, min_samples_leaf: int,
-                    k: int) -> LearnOptions:
+def checked_options(
+    learner: str, max_depth: int | None, min_samples_leaf: int, k: int
+) -> LearnOptions:
     where = Span("<command line>", 0, 0)
     if learner not in LEARNERS:
-        raise UsageError(Diagnostic("E071", f"unknown learner '{learner}'; choose one of "
-                                    f"{', '.join(LEARNERS)}", where))
+        raise UsageError(
+            Diagnostic(
+                "E071", f"unknown learner '{learner}'; choose one of {', '.join(LEARNERS)}", where
+            )
+        )
     options = LearnOptions(max_depth=max_depth, min_samples_leaf=min_samples_leaf, k=k)
     try:
         options.check()
@@ -52,24 +63,31 @@ def checked_options(learner: str, max_depth: int | None, min_samples_leaf: int,
     return options
 
 
-def train_from_demos(library: Mapping[str, Any], demos: Demonstrations, learner: str,
-                     options: LearnOptions, seed: int = 0,
-                     progress: Progress | None = None) -> dict[str, Any]:
+def train_from_demos(
+    library: Mapping[str, Any],
+    demos: Demonstrations,
+    learner: str,
+    options: LearnOptions,
+    seed: int = 0,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
     """As train_library, from demonstrations already loaded and checked."""
     check_learnable(library, demos)
     trained = copy.deepcopy(dict(library))
     forget_training(trained)
     todo = [(b, s) for b in sorted(demos.samples) for s in _slot_order(trained, b, demos)]
     for done, (behavior, state) in enumerate(todo, start=1):
-        _train_slot(trained["behaviors"][behavior], demos, behavior, state, learner,
-                    options, seed)
+        _train_slot(trained["behaviors"][behavior], demos, behavior, state, learner, options, seed)
         if progress is not None:
             progress(done, len(todo), f"{behavior}.{state}")
     trained["kind"] = "trained"
     trained["hitabc_version"] = __version__
     trained["training"] = {
-        "learner": learner, "options": options.for_learner(learner), "seed": seed,
-        "samples": demos.counts(), "sources": list(demos.files),
+        "learner": learner,
+        "options": options.for_learner(learner),
+        "seed": seed,
+        "samples": demos.counts(),
+        "sources": list(demos.files),
     }
     return trained
 
@@ -79,11 +97,17 @@ def check_learnable(library: Mapping[str, Any], demos: Demonstrations) -> None:
     diags = []
     for behavior, samples in demos.samples.items():
         features = library["behaviors"][behavior]["features"]
-        diags += [Diagnostic("E066", f"{name}: {value!r} is too large to learn from; the "
-                             f"learners work in single precision (at most {MAX_LEARNABLE:.4g})",
-                             Span(s.file, s.line, 0))
-                  for s in samples for name, value in zip(features, s.values, strict=True)
-                  if abs(value) > MAX_LEARNABLE]
+        diags += [
+            Diagnostic(
+                "E066",
+                f"{name}: {value!r} is too large to learn from; the "
+                f"learners work in single precision (at most {MAX_LEARNABLE:.4g})",
+                Span(s.file, s.line, 0),
+            )
+            for s in samples
+            for name, value in zip(features, s.values, strict=True)
+            if abs(value) > MAX_LEARNABLE
+        ]
     if diags:
         raise DemoError(diags)
 
@@ -94,11 +118,19 @@ def _slot_order(library: Mapping[str, Any], behavior: str, demos: Demonstrations
     return [s for s in library["behaviors"][behavior]["states"] if s in have]
 
 
-def _train_slot(b: dict[str, Any], demos: Demonstrations, behavior: str, state: str,
-                learner: str, options: LearnOptions, seed: int) -> None:
+def _train_slot(
+    b: dict[str, Any],
+    demos: Demonstrations,
+    behavior: str,
+    state: str,
+    learner: str,
+    options: LearnOptions,
+    seed: int,
+) -> None:
     X, next_states = demos.for_state(behavior, state)
-    slot = fit_slot(X, next_states, b["states"], b["feature_types"], learner, options, seed,
-                    reads_of(b, state))
+    slot = fit_slot(
+        X, next_states, b["states"], b["feature_types"], learner, options, seed, reads_of(b, state)
+    )
     old = b["transitions"].get(state, {"source": "learn"})
     if old.get("source") == "authored":
         slot["replaces"] = old  # kept so that retraining can start from the spec again

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from .demos import Demonstrations, Sample, SampleKind, load_demos
-from .errors import HitabError
+from hitabc.core.errors import HitabError
+from hitabc.learning.samples import Demonstrations, Sample, SampleKind, load_demos
 
 
 class ScoreError(HitabError):
@@ -74,16 +74,32 @@ class Score:
 
     def as_dict(self) -> dict[str, Any]:
         return {
-            "right": self.right, "total": self.total, "accuracy": self.accuracy,
-            "switches": self.switches, "switches_right": self.switches_right,
-            "behaviors": {b: {"right": r, "total": t, "accuracy": r / t if t else 1.0}
-                          for b, (r, t) in self.by_behavior().items()},
-            "states": [{"behavior": s.behavior, "state": s.state, "source": s.source,
-                        "right": s.right, "total": s.total, "accuracy": s.accuracy,
-                        "switches": s.switches, "switches_right": s.switches_right,
-                        "misses": [{"file": m.file, "line": m.line, "expected": m.next_state,
-                                    "predicted": got} for m, got in s.misses]}
-                       for s in self.states],
+            "right": self.right,
+            "total": self.total,
+            "accuracy": self.accuracy,
+            "switches": self.switches,
+            "switches_right": self.switches_right,
+            "behaviors": {
+                b: {"right": r, "total": t, "accuracy": r / t if t else 1.0}
+                for b, (r, t) in self.by_behavior().items()
+            },
+            "states": [
+                {
+                    "behavior": s.behavior,
+                    "state": s.state,
+                    "source": s.source,
+                    "right": s.right,
+                    "total": s.total,
+                    "accuracy": s.accuracy,
+                    "switches": s.switches,
+                    "switches_right": s.switches_right,
+                    "misses": [
+                        {"file": m.file, "line": m.line, "expected": m.next_state, "predicted": got}
+                        for m, got in s.misses
+                    ],
+                }
+                for s in self.states
+            ],
         }
 
 
@@ -93,7 +109,7 @@ def score_library(library: Mapping[str, Any], demo_paths: Iterable[str | Path]) 
 
 
 def score_demos(library: Mapping[str, Any], demos: Demonstrations) -> Score:
-    from .runtime.transitions import transition_function
+    from hitabc.runtime.transitions import transition_function
 
     out: list[StateScore] = []
     for behavior in sorted(demos.samples):
@@ -102,8 +118,7 @@ def score_demos(library: Mapping[str, Any], demos: Demonstrations) -> Score:
         for state in sorted(demos.states(behavior)):
             rows = [s for s in samples if s.state == state]
             slot = base.get("transitions", {}).get(state)
-            fn = transition_function(slot, f"behavior {behavior}, state {state}") if slot \
-                else None
+            fn = transition_function(slot, f"behavior {behavior}, state {state}") if slot else None
             result = StateScore(behavior, state, slot.get("source", "none") if slot else "none")
             X = np.array([s.values for s in rows], dtype=np.float64).reshape(len(rows), -1)
             if fn is None:

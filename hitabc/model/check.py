@@ -7,9 +7,11 @@ import gc
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 
-from .catalog import Catalog
-from .errors import Diagnostic, SpecError
-from .model import Program, load_program, validate
+from hitabc.core.catalog import Catalog
+from hitabc.core.errors import Diagnostic, SpecError
+from hitabc.model.loader import load_program
+from hitabc.model.program import Program
+from hitabc.model.validate import validate
 
 _UNREADABLE = frozenset({"E001", "E002", "E003", "E004", "E005", "E006", "E010", "E011", "E033"})
 

@@ -8,11 +8,11 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from .compile.conditions import condition_text as spec_condition_text
-from .demos import did_you_mean
-from .errors import Diagnostic, Span, UsageError
+from hitabc.compiler.conditions import condition_text as spec_condition_text
+from hitabc.core.errors import Diagnostic, Span, UsageError
+from hitabc.core.names import did_you_mean
+from hitabc.core.vocabulary import DONE
 
-DONE = "Done"
 #: (lower bound, upper bound) of a tree input along a path: the path holds lo < x <= hi.
 Bounds = dict[int, tuple[float | None, float | None]]
 
@@ -69,8 +69,13 @@ def _sin_text(name: str, lo: float | None, hi: float | None) -> str:
     return f"({name} > {_deg(a)} or {name} < {_deg(-180 - a)})"
 
 
-def input_text(spec: Mapping[str, Any], features: Sequence[str], feature_types:
-               Sequence[str] | None, lo: float | None, hi: float | None) -> str:
+def input_text(
+    spec: Mapping[str, Any],
+    features: Sequence[str],
+    feature_types: Sequence[str] | None,
+    lo: float | None,
+    hi: float | None,
+) -> str:
     """The condition lo < input <= hi in the trainer's terms: angle inputs read as angles."""
     i = spec["feature"]
     name = features[i] if 0 <= i < len(features) else f"feature[{i}]"
@@ -101,15 +106,25 @@ def _leaf_paths(slot: Mapping[str, Any]) -> list[tuple[int, Bounds]]:
     return out
 
 
-def _path_text(bounds: Bounds, slot: Mapping[str, Any], features: Sequence[str],
-               feature_types: Sequence[str] | None) -> str:
-    parts = [input_text(slot["inputs"][j], features, feature_types, lo, hi)
-             for j, (lo, hi) in sorted(bounds.items())]
+def _path_text(
+    bounds: Bounds,
+    slot: Mapping[str, Any],
+    features: Sequence[str],
+    feature_types: Sequence[str] | None,
+) -> str:
+    parts = [
+        input_text(slot["inputs"][j], features, feature_types, lo, hi)
+        for j, (lo, hi) in sorted(bounds.items())
+    ]
     return " and ".join(parts) if parts else "always"
 
 
-def _tree_lines(slot: Mapping[str, Any], features: Sequence[str],
-                feature_types: Sequence[str] | None, indent: int) -> list[str]:
+def _tree_lines(
+    slot: Mapping[str, Any],
+    features: Sequence[str],
+    feature_types: Sequence[str] | None,
+    indent: int,
+) -> list[str]:
     left, right = slot["children_left"], slot["children_right"]
     lines: list[str] = []
     stack: list[tuple[int, int] | str] = [(0, indent)]
@@ -138,9 +153,12 @@ def condition_text(expr: Mapping[str, Any] | None, features: Sequence[str]) -> s
 
 
 # -- the two views ------------------------------------------------------------------------------
-def transition_edges(slot: Mapping[str, Any], features: Sequence[str],
-                     feature_types: Sequence[str] | None = None,
-                     state: str | None = None) -> list[tuple[str, str]]:
+def transition_edges(
+    slot: Mapping[str, Any],
+    features: Sequence[str],
+    feature_types: Sequence[str] | None = None,
+    state: str | None = None,
+) -> list[tuple[str, str]]:
     """(target state, condition) for each way out of a state: one edge per class of a trained
     slot, one per authored rule, none for a slot still to be learned. Given `state`, the
     edges that stay in it are left out."""
@@ -148,8 +166,9 @@ def transition_edges(slot: Mapping[str, Any], features: Sequence[str],
     return edges if state is None else [(t, c) for t, c in edges if t != state]
 
 
-def _edges(slot: Mapping[str, Any], features: Sequence[str],
-           feature_types: Sequence[str] | None) -> list[tuple[str, str]]:
+def _edges(
+    slot: Mapping[str, Any], features: Sequence[str], feature_types: Sequence[str] | None
+) -> list[tuple[str, str]]:
     source = slot.get("source")
     if source == "authored":
         return [(r["to"], condition_text(r.get("when"), features)) for r in slot["rules"]]
@@ -160,12 +179,16 @@ def _edges(slot: Mapping[str, Any], features: Sequence[str],
         return [(classes[0], "always")]
     if learner == "knn":
         labels = slot["labels"]
-        return [(c, f"most of the {slot['k']} nearest of {slot['samples']} samples")
-                for i, c in enumerate(classes) if i in labels]
+        return [
+            (c, f"most of the {slot['k']} nearest of {slot['samples']} samples")
+            for i, c in enumerate(classes)
+            if i in labels
+        ]
     by_class: dict[int, list[str]] = {}
     for leaf, bounds in _leaf_paths(slot):
         by_class.setdefault(slot["node_class"][leaf], []).append(
-            _path_text(bounds, slot, features, feature_types))
+            _path_text(bounds, slot, features, feature_types)
+        )
     edges = []
     for c in sorted(by_class):
         paths = by_class[c]
@@ -174,38 +197,50 @@ def _edges(slot: Mapping[str, Any], features: Sequence[str],
     return edges
 
 
-def slot_lines(state: str, slot: Mapping[str, Any], features: Sequence[str],
-               feature_types: Sequence[str] | None = None) -> list[str]:
+def slot_lines(
+    state: str,
+    slot: Mapping[str, Any],
+    features: Sequence[str],
+    feature_types: Sequence[str] | None = None,
+) -> list[str]:
     """One state's transition as indented if/else lines."""
     source = slot.get("source")
     if source == "learn":
         return [f"state {state}: not trained (no samples); stays in {state}"]
     if source == "authored":
         lines = [f"state {state}: authored rules, the first that holds wins"]
-        lines += [f"  if {condition_text(r.get('when'), features)} -> {r['to']}"
-                  for r in slot["rules"]]
+        lines += [
+            f"  if {condition_text(r.get('when'), features)} -> {r['to']}" for r in slot["rules"]
+        ]
         return lines + [f"  otherwise stay in {state}"]
     learner, n = slot["learner"], slot["samples"]
     samples = f"{n} sample{'s' if n != 1 else ''}"
     if learner == "constant":
         return [f"state {state}: always -> {slot['classes'][0]}  (constant, {samples})"]
     if learner == "knn":
-        counts = ", ".join(f"{c} {slot['labels'].count(i)}" for i, c in
-                           enumerate(slot["classes"]))
-        return [f"state {state}: k-nearest neighbours: goes to the next state most of the "
-                f"{slot['k']} demonstrated samples nearest to the current features went to "
-                f"(features standardised; {samples}: {counts})"]
-    return [f"state {state}: decision tree from {samples}",
-            *_tree_lines(slot, features, feature_types, 1)]
+        counts = ", ".join(f"{c} {slot['labels'].count(i)}" for i, c in enumerate(slot["classes"]))
+        return [
+            f"state {state}: k-nearest neighbours: goes to the next state most of the "
+            f"{slot['k']} demonstrated samples nearest to the current features went to "
+            f"(features standardised; {samples}: {counts})"
+        ]
+    return [
+        f"state {state}: decision tree from {samples}",
+        *_tree_lines(slot, features, feature_types, 1),
+    ]
 
 
 def explain(library: Mapping[str, Any], behavior: str) -> str:
     """Every state of `behavior` with its transition as readable rules."""
     behaviors = library.get("behaviors", {})
     if behavior not in behaviors:
-        raise UsageError(Diagnostic(
-            "E043", f"unknown behavior '{behavior}'{did_you_mean(behavior, behaviors)}",
-            Span("<command line>", 0, 0)))
+        raise UsageError(
+            Diagnostic(
+                "E043",
+                f"unknown behavior '{behavior}'{did_you_mean(behavior, behaviors)}",
+                Span("<command line>", 0, 0),
+            )
+        )
     b = behaviors[behavior]
     features, types = b["features"], b.get("feature_types")
     declared = ", ".join(f"{f} ({t})" for f, t in zip(features, types or [], strict=False))
@@ -213,9 +248,11 @@ def explain(library: Mapping[str, Any], behavior: str) -> str:
     training = library.get("training", {})
     counts = training.get("samples", {}).get(behavior)
     if counts:
-        lines.append(f"  trained by {training.get('learner')} (seed {training.get('seed')}) "
-                     f"from {sum(counts.values()) if isinstance(counts, dict) else counts} "
-                     "samples")
+        lines.append(
+            f"  trained by {training.get('learner')} (seed {training.get('seed')}) "
+            f"from {sum(counts.values()) if isinstance(counts, dict) else counts} "
+            "samples"
+        )
     reads = b.get("reads", {})
     for state in b["states"]:
         if state == DONE:

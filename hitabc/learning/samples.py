@@ -5,7 +5,6 @@ and column, all at once; a bad row is never silently dropped."""
 from __future__ import annotations
 
 import csv
-import difflib
 import enum
 import io
 import math
@@ -17,10 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DemoError, Diagnostic, Span
-from .fileio import atomic_open
+from hitabc.core.errors import DemoError, Diagnostic, Span
+from hitabc.core.fileio import atomic_open
+from hitabc.core.names import did_you_mean
+from hitabc.core.vocabulary import DONE
 
-START, DONE = "Start", "Done"
 #: The columns every demonstration file has, in their conventional order; the behavior's
 #: features follow, headed as written in the spec.
 FIXED_COLUMNS = ("behavior", "episode", "step", "agent", "state", "next_state", "kind")
@@ -101,16 +101,20 @@ def _find_files(paths: Iterable[str | Path]) -> tuple[list[Path], list[Diagnosti
         if p.is_dir():
             inside = sorted(x for x in p.glob("*.csv") if x.is_file())
             if not inside:
-                diags.append(Diagnostic("E060", f"no demonstration files (*.csv) in '{p}'",
-                                        Span(str(p), 0, 0)))
+                diags.append(
+                    Diagnostic(
+                        "E060", f"no demonstration files (*.csv) in '{p}'", Span(str(p), 0, 0)
+                    )
+                )
             found.extend(inside)
         elif p.exists():
             found.append(p)
         else:
             diags.append(Diagnostic("E006", "no such file or directory", Span(str(p), 0, 0)))
     if not given:
-        diags.append(Diagnostic("E060", "no demonstration files given",
-                                Span("<command line>", 0, 0)))
+        diags.append(
+            Diagnostic("E060", "no demonstration files given", Span("<command line>", 0, 0))
+        )
     return found, diags
 
 
@@ -129,8 +133,9 @@ def load_demos(paths: Iterable[str | Path], library: Mapping[str, Any]) -> Demon
     return demos
 
 
-def read_demo_file(path: str | Path, library: Mapping[str, Any]
-                   ) -> tuple[list[Sample], list[Diagnostic]]:
+def read_demo_file(
+    path: str | Path, library: Mapping[str, Any]
+) -> tuple[list[Sample], list[Diagnostic]]:
     """The samples of one file and every problem found in it."""
     text, diags = _read_text(Path(path))
     if text is None:
@@ -143,8 +148,7 @@ def _read_text(path: Path) -> tuple[str | None, list[Diagnostic]]:
     where = Span(str(path), 0, 0)
     try:
         if path.stat().st_size > MAX_DEMO_BYTES:
-            return None, [Diagnostic("E004", f"file is larger than {MAX_DEMO_BYTES} bytes",
-                                     where)]
+            return None, [Diagnostic("E004", f"file is larger than {MAX_DEMO_BYTES} bytes", where)]
         data = path.read_bytes()
     except OSError as e:
         return None, [Diagnostic("E006", f"cannot read: {e.strerror}", where)]
@@ -156,10 +160,17 @@ def _read_text(path: Path) -> tuple[str | None, list[Diagnostic]]:
         line = data[:start].count(b"\n") + 1
         line_start = max(data.rfind(b"\n", 0, start) + 1, bom)
         col = len(data[line_start:start].decode("utf-8")) + 1  # in characters
-        hint = "save the file as UTF-8" + (" (it looks like UTF-16)"
-                                           if data[:2] in (b"\xff\xfe", b"\xfe\xff") else "")
-        return None, [Diagnostic("E003", f"file is not UTF-8: byte 0x{data[start]:02x} "
-                                 "cannot be decoded", Span(str(path), line, col), hint=hint)]
+        hint = "save the file as UTF-8" + (
+            " (it looks like UTF-16)" if data[:2] in (b"\xff\xfe", b"\xfe\xff") else ""
+        )
+        return None, [
+            Diagnostic(
+                "E003",
+                f"file is not UTF-8: byte 0x{data[start]:02x} cannot be decoded",
+                Span(str(path), line, col),
+                hint=hint,
+            )
+        ]
 
 
 def _records(text: str) -> Iterator[tuple[int, list[str] | None, str]]:
@@ -189,11 +200,6 @@ def _csv_problem(err: str) -> str:
     if "end of data" in err:
         return "a quoted cell starting in this row is never closed"
     return f"malformed CSV: {err}"
-
-
-def did_you_mean(name: str, candidates: Iterable[str]) -> str:
-    close = difflib.get_close_matches(name, sorted(set(candidates)), n=1, cutoff=0.6)
-    return f" (did you mean '{close[0]}'?)" if close else ""
 
 
 # -- checking one file ---------------------------------------------------------------------
@@ -227,8 +233,9 @@ class _FileChecker:
         self.row_failed = True
         self.diags.append(Diagnostic(code, message, Span(self.path, line, col), hint=hint))
 
-    def repeat(self, code: str, message: str, line: int, col: int, value: str,
-               hint: str = "") -> None:
+    def repeat(
+        self, code: str, message: str, line: int, col: int, value: str, hint: str = ""
+    ) -> None:
         self.row_failed = True
         key = (code, col, value)
         if key not in self.repeats:
@@ -237,11 +244,19 @@ class _FileChecker:
 
     # -- the whole file ---------------------------------------------------------------------
     def run(self, text: str) -> list[Sample]:
-        records = [(n, cells, err) for n, cells, err in _records(text)
-                   if cells is None or any(c.strip() for c in cells)]
+        records = [
+            (n, cells, err)
+            for n, cells, err in _records(text)
+            if cells is None or any(c.strip() for c in cells)
+        ]
         if not records:
-            self.error("E060", "empty demonstration file", 1, 1,
-                       hint="the first line names the columns: " + ",".join(FIXED_COLUMNS))
+            self.error(
+                "E060",
+                "empty demonstration file",
+                1,
+                1,
+                hint="the first line names the columns: " + ",".join(FIXED_COLUMNS),
+            )
             return []
         (self.header_line, head, err), rows = records[0], records[1:]
         if head is None:
@@ -270,36 +285,58 @@ class _FileChecker:
         line = self.header_line
         self.header = names
         if not set(names) & set(FIXED_COLUMNS):
-            self.error("E061", "missing header: the first line must name the columns", line, 1,
-                       hint="start the file with: " + ",".join(FIXED_COLUMNS)
-                       + ",<each feature as written in the spec>")
+            self.error(
+                "E061",
+                "missing header: the first line must name the columns",
+                line,
+                1,
+                hint="start the file with: "
+                + ",".join(FIXED_COLUMNS)
+                + ",<each feature as written in the spec>",
+            )
             return False
         for i, name in enumerate(names, start=1):
             if not name:
                 self.error("E061", f"column {i} has no name", line, i)
             elif name in self.columns:
-                self.error("E061", f"duplicate column '{name}' (first at column "
-                           f"{self.columns[name] + 1})", line, i)
+                self.error(
+                    "E061",
+                    f"duplicate column '{name}' (first at column {self.columns[name] + 1})",
+                    line,
+                    i,
+                )
             else:
                 self.columns[name] = i - 1
         for name in FIXED_COLUMNS:
             if name not in self.columns:
-                self.error("E061", f"missing column '{name}'{did_you_mean(name, names)}",
-                           line, 0, hint="the fixed columns are " + ",".join(FIXED_COLUMNS))
+                self.error(
+                    "E061",
+                    f"missing column '{name}'{did_you_mean(name, names)}",
+                    line,
+                    0,
+                    hint="the fixed columns are " + ",".join(FIXED_COLUMNS),
+                )
         return True
 
-    def _check_shapes(self, rows: Sequence[tuple[int, list[str] | None, str]]
-                      ) -> Iterator[tuple[int, list[str]]]:
+    def _check_shapes(
+        self, rows: Sequence[tuple[int, list[str] | None, str]]
+    ) -> Iterator[tuple[int, list[str]]]:
         width = len(self.header)
         for line, cells, err in rows:
             if cells is None:
-                self.error("E069", _csv_problem(err), line, 0,
-                           hint="quote a cell that holds a comma or a quote, and double a "
-                           'quote inside a quoted cell (""), as in RFC 4180')
+                self.error(
+                    "E069",
+                    _csv_problem(err),
+                    line,
+                    0,
+                    hint="quote a cell that holds a comma or a quote, and double a "
+                    'quote inside a quoted cell (""), as in RFC 4180',
+                )
             elif len(cells) != width:
                 col = min(len(cells), width) + 1
-                self.error("E069", f"row has {len(cells)} cells but the header has {width}",
-                           line, col)
+                self.error(
+                    "E069", f"row has {len(cells)} cells but the header has {width}", line, col
+                )
             else:
                 yield line, [c.strip() for c in cells]
 
@@ -318,13 +355,23 @@ class _FileChecker:
         for line, cells in rows:
             name = cells[col]
             if name not in self.behaviors:
-                self.repeat("E062", self._unknown_behavior(name), line, col + 1, name,
-                            hint=self._alias_hint(name))
+                self.repeat(
+                    "E062",
+                    self._unknown_behavior(name),
+                    line,
+                    col + 1,
+                    name,
+                    hint=self._alias_hint(name),
+                )
             elif name != main:
-                self.repeat("E063", f"this file holds samples of '{main}', but this row is "
-                            f"for '{name}'", line, col + 1, name,
-                            hint=f"put the samples of '{name}' in a file of their own, "
-                            f"e.g. {name}.csv")
+                self.repeat(
+                    "E063",
+                    f"this file holds samples of '{main}', but this row is for '{name}'",
+                    line,
+                    col + 1,
+                    name,
+                    hint=f"put the samples of '{name}' in a file of their own, e.g. {name}.csv",
+                )
         self.behavior = main if main in self.behaviors else None
 
     def _unknown_behavior(self, name: str) -> str:
@@ -341,8 +388,10 @@ class _FileChecker:
             seen.add(name)
             name = aliases[name].get("base", "")
         if seen and name in self.behaviors:
-            return (f"aliases share the transitions of '{name}': record the behavior as "
-                    f"'{name}', with its features as written in its declaration")
+            return (
+                f"aliases share the transitions of '{name}': record the behavior as "
+                f"'{name}', with its features as written in its declaration"
+            )
         return ""
 
     def _check_feature_columns(self) -> None:
@@ -353,14 +402,23 @@ class _FileChecker:
         extra = [n for n in present if n not in declared]
         for name in declared:
             if name not in self.columns:
-                self.error("E065", f"missing feature column '{name}' of behavior "
-                           f"'{self.behavior}'{did_you_mean(name, extra)}", self.header_line,
-                           0, hint="head the column exactly as the feature is written in the "
-                           "spec; quote it when it holds a comma")
+                self.error(
+                    "E065",
+                    f"missing feature column '{name}' of behavior "
+                    f"'{self.behavior}'{did_you_mean(name, extra)}",
+                    self.header_line,
+                    0,
+                    hint="head the column exactly as the feature is written in the "
+                    "spec; quote it when it holds a comma",
+                )
         for name in extra:
-            self.error("E065", f"column '{name}' is not a feature of '{self.behavior}' "
-                       f"(its features: {', '.join(declared) or 'none'})", self.header_line,
-                       self.columns[name] + 1)
+            self.error(
+                "E065",
+                f"column '{name}' is not a feature of '{self.behavior}' "
+                f"(its features: {', '.join(declared) or 'none'})",
+                self.header_line,
+                self.columns[name] + 1,
+            )
 
     # -- rows -------------------------------------------------------------------------------
     def _check_row(self, line: int, cells: list[str]) -> Sample | None:
@@ -371,11 +429,20 @@ class _FileChecker:
         kind = self._kind(line, cells)
         state, next_state = self._states(line, cells, kind)
         values = self._values(line, cells)
-        if (self.row_failed or self.behavior is None or episode is None or step is None
-                or kind is None or state is None or next_state is None or values is None):
+        if (
+            self.row_failed
+            or self.behavior is None
+            or episode is None
+            or step is None
+            or kind is None
+            or state is None
+            or next_state is None
+            or values is None
+        ):
             return None
-        return Sample(self.behavior, episode, step, agent, state, next_state, kind, values,
-                      self.path, line)
+        return Sample(
+            self.behavior, episode, step, agent, state, next_state, kind, values, self.path, line
+        )
 
     def _cell(self, cells: list[str], name: str) -> tuple[str, int] | None:
         col = self.columns.get(name)
@@ -395,8 +462,13 @@ class _FileChecker:
     def _agent(self, line: int, cells: list[str]) -> str:
         found = self._cell(cells, "agent")
         if found is not None and not found[0]:
-            self.error("E068", "the agent cell is empty", line, found[1],
-                       hint="name the demonstrating agent, e.g. its index")
+            self.error(
+                "E068",
+                "the agent cell is empty",
+                line,
+                found[1],
+                hint="name the demonstrating agent, e.g. its index",
+            )
         return found[0] if found else ""
 
     def _kind(self, line: int, cells: list[str]) -> SampleKind | None:
@@ -407,26 +479,36 @@ class _FileChecker:
         try:
             return SampleKind(text)
         except ValueError:
-            self.repeat("E067", f"sample kind must be 'switch' or 'continuation', not "
-                        f"{_shown(text)}{did_you_mean(text, [k.value for k in SampleKind])}",
-                        line, col, text)
+            self.repeat(
+                "E067",
+                f"sample kind must be 'switch' or 'continuation', not "
+                f"{_shown(text)}{did_you_mean(text, [k.value for k in SampleKind])}",
+                line,
+                col,
+                text,
+            )
             return None
 
-    def _states(self, line: int, cells: list[str], kind: SampleKind | None
-                ) -> tuple[str | None, str | None]:
+    def _states(
+        self, line: int, cells: list[str], kind: SampleKind | None
+    ) -> tuple[str | None, str | None]:
         col = self.columns.get("behavior")
         if self.behavior is None or col is None or cells[col] != self.behavior:
             return None, None
         states = self.behaviors[self.behavior]["states"]
         state = self._state(line, cells, "state", states)
         next_state = self._state(line, cells, "next_state", states)
-        if (kind is SampleKind.CONTINUATION and state and next_state
-                and state != next_state):
+        if kind is SampleKind.CONTINUATION and state and next_state and state != next_state:
             col = self.columns["next_state"] + 1
-            self.error("E067", f"a continuation sample stays in its state, but this one goes "
-                       f"from '{state}' to '{next_state}'", line, col,
-                       hint="a switch changes state; the continuation after it repeats the "
-                       "new state as both state and next_state")
+            self.error(
+                "E067",
+                f"a continuation sample stays in its state, but this one goes "
+                f"from '{state}' to '{next_state}'",
+                line,
+                col,
+                hint="a switch changes state; the continuation after it repeats the "
+                "new state as both state and next_state",
+            )
             return None, None
         return state, next_state
 
@@ -438,15 +520,25 @@ class _FileChecker:
         if text in states and not (name == "state" and text == DONE):
             return text
         if text == DONE:
-            message = ("'Done' is never a current state: Done returns to Start at once, so "
-                       "record the sample with state 'Start'")
+            message = (
+                "'Done' is never a current state: Done returns to Start at once, so "
+                "record the sample with state 'Start'"
+            )
         elif not text:
             message = f"the {name} cell is empty"
         else:
-            message = (f"unknown {name.replace('_', ' ')} {_shown(text)} of '{self.behavior}'"
-                       f"{did_you_mean(text, states)}")
-        self.repeat("E064", message, line, col, text,
-                    hint=f"the states of '{self.behavior}' are {', '.join(states)}")
+            message = (
+                f"unknown {name.replace('_', ' ')} {_shown(text)} of '{self.behavior}'"
+                f"{did_you_mean(text, states)}"
+            )
+        self.repeat(
+            "E064",
+            message,
+            line,
+            col,
+            text,
+            hint=f"the states of '{self.behavior}' are {', '.join(states)}",
+        )
         return None
 
     def _values(self, line: int, cells: list[str]) -> tuple[float, ...] | None:
@@ -459,17 +551,22 @@ class _FileChecker:
         out: list[float | None] = []
         for name, ftype in zip(b["features"], b["feature_types"], strict=True):
             col = self.columns.get(name)
-            out.append(None if col is None else self._number(line, cells[col], col + 1, name,
-                                                             ftype))
+            out.append(
+                None if col is None else self._number(line, cells[col], col + 1, name, ftype)
+            )
         return None if None in out else tuple(v for v in out if v is not None)
 
     def _number(self, line: int, text: str, col: int, name: str, ftype: str) -> float | None:
         where = f"{name} (column {col})"
         if _NOT_FINITE.fullmatch(text):
             what = "NaN" if text.lower().lstrip("+-") == "nan" else "infinite"
-            self.error("E066", f"{where}: {what} ({_shown(text)}) is not a value a learner can use",
-                       line, col, hint="record the value the agent sensed; a missing target "
-                       "has a defined value")
+            self.error(
+                "E066",
+                f"{where}: {what} ({_shown(text)}) is not a value a learner can use",
+                line,
+                col,
+                hint="record the value the agent sensed; a missing target has a defined value",
+            )
             return None
         if not _DECIMAL.fullmatch(text):
             what = "the cell is empty" if not text else f"{_shown(text)} is not a number"
@@ -480,8 +577,7 @@ class _FileChecker:
             self.error("E066", f"{where}: {_shown(text)} is too large", line, col)
             return None
         if ftype == "flag" and value not in (0.0, 1.0):
-            self.error("E066", f"{where}: a flag feature is 0 or 1, not {_shown(text)}", line,
-                       col)
+            self.error("E066", f"{where}: a flag feature is 0 or 1, not {_shown(text)}", line, col)
             return None
         return value
 
@@ -494,12 +590,21 @@ def demo_header(library: Mapping[str, Any], behavior: str) -> list[str]:
 
 def demo_row(sample: Sample) -> list[str]:
     values = [repr(float(v)) for v in sample.values]
-    return [sample.behavior, str(sample.episode), str(sample.step), sample.agent,
-            sample.state, sample.next_state, sample.kind.value, *values]
+    return [
+        sample.behavior,
+        str(sample.episode),
+        str(sample.step),
+        sample.agent,
+        sample.state,
+        sample.next_state,
+        sample.kind.value,
+        *values,
+    ]
 
 
-def write_demo_csv(path: str | Path, library: Mapping[str, Any], behavior: str,
-                   samples: Iterable[Sample]) -> None:
+def write_demo_csv(
+    path: str | Path, library: Mapping[str, Any], behavior: str, samples: Iterable[Sample]
+) -> None:
     """Write one behavior's samples atomically, in the format load_demos reads."""
     with atomic_open(path, "w") as fh:
         writer = csv.writer(fh, lineterminator="\n")

@@ -13,13 +13,12 @@ from typing import Any
 
 import numpy as np
 
-from hitabc.errors import RunError
-
-from .engine import Engine, Stacks
-from .learn import LearnOptions, fit_slot, reads_of
-from .program import RuntimeProgram
-from .scenario import build_scenario
-from .transitions import TransitionFunction, transition_function
+from hitabc.core.errors import RunError
+from hitabc.learning.learners import LearnOptions, fit_slot, reads_of
+from hitabc.runtime.engine import Engine, Stacks
+from hitabc.runtime.program import RuntimeProgram
+from hitabc.runtime.scenario import build_scenario
+from hitabc.runtime.transitions import TransitionFunction, transition_function
 
 SAMPLE_COLUMNS = ["behavior", "episode", "step", "agent", "state", "next_state", "kind"]
 #: decimals of a feature value in a demonstration CSV
@@ -28,9 +27,13 @@ CSV_DIGITS = 6
 
 def trainer_rules(behavior: dict[str, Any]) -> set[tuple[str, str]]:
     """The (state, next state) pairs of a behavior's authored rules that leave the state."""
-    return {(state, rule["to"]) for state, slot in behavior["transitions"].items()
-            if slot.get("source") == "authored"
-            for rule in slot.get("rules", []) if rule["to"] != state}
+    return {
+        (state, rule["to"])
+        for state, slot in behavior["transitions"].items()
+        if slot.get("source") == "authored"
+        for rule in slot.get("rules", [])
+        if rule["to"] != state
+    }
 
 
 @dataclass
@@ -79,6 +82,7 @@ class DemoPlan:
 @dataclass
 class _Skipped:
     """A training-mode sample not recorded because the learner already got it right."""
+
     inst: Any
     s: int
     t: int
@@ -88,6 +92,7 @@ class _Skipped:
 @dataclass
 class _Pending:
     """A disagreement in testing mode, watched for the grace ticks."""
+
     start: int
     #: the state the trainer's rules would have the agent in now
     shadow: int
@@ -99,8 +104,14 @@ class _Pending:
 class _DemoEngine(Engine):
     """An engine whose transitions of one behavior go through the demonstrator."""
 
-    def __init__(self, program: RuntimeProgram, scenario: Any, demo: Demonstrator,
-                 episode: int, only_new: bool = False) -> None:
+    def __init__(
+        self,
+        program: RuntimeProgram,
+        scenario: Any,
+        demo: Demonstrator,
+        episode: int,
+        only_new: bool = False,
+    ) -> None:
         self.demo = demo
         self.episode = episode
         #: record only the switches of rules not shown yet (the coverage episodes)
@@ -115,8 +126,9 @@ class _DemoEngine(Engine):
         self.pending: dict[tuple[int, int], _Pending] = {}
         super().__init__(program, scenario)
 
-    def _transit_group(self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int,
-                       is_agent: bool) -> None:
+    def _transit_group(
+        self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int, is_agent: bool
+    ) -> None:
         inst = self.program.instances[iid]
         if inst.behavior != self.demo.plan.behavior:
             super()._transit_group(stacks, idx, level, iid, s, is_agent)
@@ -137,17 +149,27 @@ class _DemoEngine(Engine):
         self.apply_next(stacks, idx, level, iid, s, applied)
 
     @staticmethod
-    def _choose(fn: TransitionFunction | None, labels: list[int], X: np.ndarray,
-                s: int) -> np.ndarray:
+    def _choose(
+        fn: TransitionFunction | None, labels: list[int], X: np.ndarray, s: int
+    ) -> np.ndarray:
         if fn is None:
             return np.full(len(X), s, dtype=np.int64)
         choice = fn.next_states(X)
         mapping = np.asarray(labels + [s], dtype=np.int64)
         return mapping[np.where(choice >= 0, choice, len(labels))]
 
-    def _add(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str,
-             tick: int | None = None, correction: bool = False, at: int | None = None
-             ) -> bool:
+    def _add(
+        self,
+        agent: int,
+        X: np.ndarray,
+        inst: Any,
+        s: int,
+        t: int,
+        kind: str,
+        tick: int | None = None,
+        correction: bool = False,
+        at: int | None = None,
+    ) -> bool:
         """Record a sample (at index `at` of the session's samples: default the end). A
         correction is not recorded when the session holds the same sample (state, next state
         and features as the CSV writes them): a trainer who corrects a stopped agent twice
@@ -158,25 +180,44 @@ class _DemoEngine(Engine):
         self.demo.record(sample, at)
         return True
 
-    def _sample(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str,
-                tick: int | None) -> Sample:
-        return Sample(self.episode, self.tick if tick is None else tick, agent,
-                      inst.states[s].name, inst.states[t].name, kind, [float(v) for v in X])
+    def _sample(
+        self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str, tick: int | None
+    ) -> Sample:
+        return Sample(
+            self.episode,
+            self.tick if tick is None else tick,
+            agent,
+            inst.states[s].name,
+            inst.states[t].name,
+            kind,
+            [float(v) for v in X],
+        )
 
-    def _show(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str,
-              tick: int | None = None, at: int | None = None) -> bool:
+    def _show(
+        self,
+        agent: int,
+        X: np.ndarray,
+        inst: Any,
+        s: int,
+        t: int,
+        kind: str,
+        tick: int | None = None,
+        at: int | None = None,
+    ) -> bool:
         """Training mode: record a sample, unless (with skip_known) the learner would
         already choose t in s at these features; then it is kept aside, and recorded as soon
         as a later sample makes the learner get it wrong. Returns whether it was recorded
         now."""
         if self.demo.plan.skip_known and self.demo.predict(inst, s, X) == t:
             self.demo.skipped.setdefault(inst.states[s].name, []).append(
-                _Skipped(inst, s, t, self._sample(agent, X, inst, s, t, kind, tick)))
+                _Skipped(inst, s, t, self._sample(agent, X, inst, s, t, kind, tick))
+            )
             return False
         return self._add(agent, X, inst, s, t, kind, tick, at=at)
 
-    def _record_switches(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
-                         trainer: np.ndarray, iid: int) -> None:
+    def _record_switches(
+        self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int, trainer: np.ndarray, iid: int
+    ) -> None:
         for row in np.flatnonzero(trainer != s):
             t = int(trainer[row])
             agent = int(idx[row])
@@ -193,19 +234,39 @@ class _DemoEngine(Engine):
             shown = self._show(agent, X[row], inst, s, t, "switch")
             last = self.previous.get((iid, s, agent))  # only kept with before_samples
             if last is not None and last[0] == self.tick - 1:
-                self._show(agent, last[1], inst, s, s, "continuation", last[0],
-                           at=len(self.demo.samples) - 1 if shown else None)
+                self._show(
+                    agent,
+                    last[1],
+                    inst,
+                    s,
+                    s,
+                    "continuation",
+                    last[0],
+                    at=len(self.demo.samples) - 1 if shown else None,
+                )
             # A continuation sample only for a state meant to continue: one the trainer's
             # rules would keep at these features (RoughTailAt's Choose, say, is left at once).
-            if t != inst.done_index and self._choose(
-                    inst.transitions[t], inst.label_index[t], X[row:row + 1], t)[0] == t:
+            if (
+                t != inst.done_index
+                and self._choose(inst.transitions[t], inst.label_index[t], X[row : row + 1], t)[0]
+                == t
+            ):
                 self._show(agent, X[row], inst, t, t, "continuation")
         if self.demo.plan.before_samples:
             for row, agent in enumerate(idx.tolist()):
                 self.previous[(iid, s, agent)] = (self.tick, X[row].copy())
 
-    def _watch(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int, iid: int,
-               trainer: np.ndarray, learned: np.ndarray, applied: np.ndarray) -> None:
+    def _watch(
+        self,
+        idx: np.ndarray,
+        X: np.ndarray,
+        inst: Any,
+        s: int,
+        iid: int,
+        trainer: np.ndarray,
+        learned: np.ndarray,
+        applied: np.ndarray,
+    ) -> None:
         """Testing mode: the trainer follows, in its head, the state its own rules would be
         in. A disagreement starts a watch; it ends without a sample as soon as the learner
         catches up with the trainer's state. Past the grace (at once, with none), the trainer
@@ -222,16 +283,26 @@ class _DemoEngine(Engine):
                 if trainer[row] == learned[row]:
                     self.pending.pop(key, None)
                     continue
-                watch = _Pending(self.tick, int(trainer[row]),
-                                 (s, int(trainer[row]), X[row].copy()))
+                watch = _Pending(
+                    self.tick, int(trainer[row]), (s, int(trainer[row]), X[row].copy())
+                )
                 self.pending[key] = watch
             else:
                 shadow = watch.shadow
                 # Done is where the trainer's rules stop: the learner has caught up when it
                 # gets there too
-                expected = shadow if shadow == inst.done_index else int(self._choose(
-                    inst.transitions[shadow], inst.label_index[shadow], X[row:row + 1],
-                    shadow)[0])
+                expected = (
+                    shadow
+                    if shadow == inst.done_index
+                    else int(
+                        self._choose(
+                            inst.transitions[shadow],
+                            inst.label_index[shadow],
+                            X[row : row + 1],
+                            shadow,
+                        )[0]
+                    )
+                )
                 # Caught up: a late learner, still in the state it was in, now takes the
                 # trainer's choice; or the trainer's rules move on to where an early learner
                 # went. A learner that went elsewhere and came back (a state flickering each
@@ -252,8 +323,16 @@ class _DemoEngine(Engine):
             label = inst.states[s0].name
             if self.corrections.get(label, 0) >= self.demo.plan.corrections_per_episode:
                 continue
-            if self._add(agent, x0, inst, s0, t0, "switch" if t0 != s0 else "continuation",
-                         watch.start, correction=True):
+            if self._add(
+                agent,
+                x0,
+                inst,
+                s0,
+                t0,
+                "switch" if t0 != s0 else "continuation",
+                watch.start,
+                correction=True,
+            ):
                 self.corrections[label] = self.corrections.get(label, 0) + 1
             applied[row] = watch.shadow
 
@@ -268,8 +347,10 @@ class Demonstrator:
         if base is None:
             raise RunError(f"'{plan.behavior}' is not a behavior of the trainer library")
         if not any(s.get("source") == "authored" for s in base["transitions"].values()):
-            raise RunError(f"the trainer spec has no rules for '{plan.behavior}': write "
-                           f"'transitions for {plan.behavior} {{ ... }}' to demonstrate it")
+            raise RunError(
+                f"the trainer spec has no rules for '{plan.behavior}': write "
+                f"'transitions for {plan.behavior} {{ ... }}' to demonstrate it"
+            )
         if not any(i.behavior == plan.behavior for i in program.instances):
             raise RunError(f"'{plan.behavior}' never runs under '{plan.entry}'")
         self.base = base
@@ -338,8 +419,11 @@ class Demonstrator:
     @staticmethod
     def key(sample: Sample) -> tuple[str, str, tuple[float, ...]]:
         """A sample as the CSV writes it: state, next state, rounded features."""
-        return (sample.state, sample.next_state,
-                tuple(round(v, CSV_DIGITS) for v in sample.features))
+        return (
+            sample.state,
+            sample.next_state,
+            tuple(round(v, CSV_DIGITS) for v in sample.features),
+        )
 
     def record(self, sample: Sample, at: int | None = None) -> None:
         """Add a sample to the session (at index `at`: default the end). With skip_known,
@@ -349,8 +433,14 @@ class Demonstrator:
         self._insert(sample, len(self.samples) if at is None else at)
         pending = self.skipped.get(sample.state, [])
         while pending:
-            wrong = next((p for p in pending if self.predict(
-                p.inst, p.s, np.asarray(p.sample.features)) != p.t), None)
+            wrong = next(
+                (
+                    p
+                    for p in pending
+                    if self.predict(p.inst, p.s, np.asarray(p.sample.features)) != p.t
+                ),
+                None,
+            )
             if wrong is None:
                 return
             pending.remove(wrong)
@@ -387,13 +477,31 @@ class Demonstrator:
         rows = [x for x in self.samples if x.state == label]
         if not rows:
             return None
-        slot = fit_slot(np.array([r.features for r in rows]), [r.next_state for r in rows],
-                        self.base["states"], self.base["feature_types"], self.plan.learner,
-                        self.plan.options, self.plan.seed, reads_of(self.base, label))
+        slot = fit_slot(
+            np.array([r.features for r in rows]),
+            [r.next_state for r in rows],
+            self.base["states"],
+            self.base["feature_types"],
+            self.plan.learner,
+            self.plan.options,
+            self.plan.seed,
+            reads_of(self.base, label),
+        )
         return transition_function(slot, f"{self.plan.behavior}.{label}")
 
     def csv_rows(self) -> tuple[list[str], list[list[Any]]]:
         header = SAMPLE_COLUMNS + list(self.base["features"])
-        rows = [[self.plan.behavior, s.episode, s.step, s.agent, s.state, s.next_state, s.kind,
-                 *[repr(round(v, CSV_DIGITS)) for v in s.features]] for s in self.samples]
+        rows = [
+            [
+                self.plan.behavior,
+                s.episode,
+                s.step,
+                s.agent,
+                s.state,
+                s.next_state,
+                s.kind,
+                *[repr(round(v, CSV_DIGITS)) for v in s.features],
+            ]
+            for s in self.samples
+        ]
         return header, rows

@@ -50,7 +50,11 @@ BUILTIN_PRIMITIVES: tuple[PrimitiveSpec, ...] = (
     _atomic("MoveToward", ("X",), "Steer toward X and move, avoiding agents ahead."),
     _atomic("Approach", ("X",), "Steer straight toward X and move, without avoidance."),
     _atomic("MoveAway", ("X",), "Steer directly away from X and move, avoiding agents ahead."),
-    _atomic("Retreat", ("X",), "Steer straight away from X and move, without avoidance: the line it draws stays straight."),
+    _atomic(
+        "Retreat",
+        ("X",),
+        "Steer straight away from X and move, without avoidance: the line it draws stays straight.",
+    ),
     _atomic(
         "Orbit",
         ("X",),
@@ -63,8 +67,11 @@ BUILTIN_PRIMITIVES: tuple[PrimitiveSpec, ...] = (
     ),
     _atomic("MoveToLine", ("X", "Y"), "Steer to the nearest point of segment XY, avoiding."),
     _atomic("MoveToMidpoint", ("X", "Y"), "Steer to the midpoint of X and Y, avoiding."),
-    _atomic("MoveToMidpointOn", ("X", "Y", "A", "B"),
-            "Steer to the point of segment AB nearest the midpoint of X and Y, avoiding."),
+    _atomic(
+        "MoveToMidpointOn",
+        ("X", "Y", "A", "B"),
+        "Steer to the point of segment AB nearest the midpoint of X and Y, avoiding.",
+    ),
     _atomic("Associate", ("X",), "Remember X as this agent's associated target."),
     # features
     _feature("DistanceTo", ("X",), "Distance from the agent to X.", "world units, >= 0"),
@@ -117,9 +124,6 @@ BUILTIN_PRIMITIVES: tuple[PrimitiveSpec, ...] = (
         "world units per tick, >= 0",
     ),
 )
-
-#: Built into every agent type and controller; never declared.
-DONE = "Done"
 
 
 @dataclass

@@ -10,7 +10,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO
 
-from .errors import Diagnostic, HitabError, Span
+from hitabc.core.errors import Diagnostic, HitabError, Span
 
 
 class OutputError(HitabError):
@@ -18,15 +18,15 @@ class OutputError(HitabError):
 
 
 def _cannot_write(target: Path, e: OSError) -> OutputError:
-    return OutputError(Diagnostic("E006", f"cannot write '{target}': {e.strerror or e}",
-                                  Span(str(target), 0, 0)))
+    return OutputError(
+        Diagnostic("E006", f"cannot write '{target}': {e.strerror or e}", Span(str(target), 0, 0))
+    )
 
 
 def _temporary(target: Path, suffix: str) -> tuple[int, str]:
     """A new temporary file in the target's folder: (descriptor, name)."""
     if target.is_dir():
-        raise OutputError(Diagnostic("E006", f"'{target}' is a directory",
-                                     Span(str(target), 0, 0)))
+        raise OutputError(Diagnostic("E006", f"'{target}' is a directory", Span(str(target), 0, 0)))
     directory = target.parent if str(target.parent) else Path(".")
     try:
         return tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=directory)
@@ -62,8 +62,10 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
     """Open a temporary file next to `path`; on success it replaces `path` atomically."""
     target = Path(path)
     fd, tmp = _temporary(target, ".tmp")
-    with _replacing(target, tmp), os.fdopen(
-            fd, mode, **({} if "b" in mode else {"encoding": "utf-8", "newline": ""})) as fh:
+    with (
+        _replacing(target, tmp),
+        os.fdopen(fd, mode, **({} if "b" in mode else {"encoding": "utf-8", "newline": ""})) as fh,
+    ):
         yield fh
         fh.flush()
         os.fsync(fh.fileno())

@@ -43,11 +43,15 @@ class FormationMetrics:
     ideal_deviation: float = 0.0
 
     def ok(self, t: Thresholds) -> bool:
-        return (self.head_facing_deg <= t.head_facing_deg
-                and self.line_deviation <= t.line_deviation
-                and self.line_angle_deg <= t.line_angle_deg
-                and self.spacing_cv <= t.spacing_cv and self.min_gap >= t.min_gap
-                and self.orientation_deg <= t.orientation_deg and self.tail_at_end)
+        return (
+            self.head_facing_deg <= t.head_facing_deg
+            and self.line_deviation <= t.line_deviation
+            and self.line_angle_deg <= t.line_angle_deg
+            and self.spacing_cv <= t.spacing_cv
+            and self.min_gap >= t.min_gap
+            and self.orientation_deg <= t.orientation_deg
+            and self.tail_at_end
+        )
 
     def as_dict(self) -> dict[str, float | bool]:
         return asdict(self)
@@ -58,8 +62,14 @@ def _angle_deg(a: float) -> float:
     return abs(math.degrees(math.remainder(a, 2 * math.pi)))
 
 
-def formation_metrics(pos: np.ndarray, heading: np.ndarray, head: int, tail: int,
-                      goal: tuple[float, float], angle_deg: float) -> FormationMetrics:
+def formation_metrics(
+    pos: np.ndarray,
+    heading: np.ndarray,
+    head: int,
+    tail: int,
+    goal: tuple[float, float],
+    angle_deg: float,
+) -> FormationMetrics:
     """Metrics of one formation: agent `head` and `tail` by index; all rows of pos belong
     to it."""
     hp = pos[head]
@@ -84,9 +94,14 @@ def formation_metrics(pos: np.ndarray, heading: np.ndarray, head: int, tail: int
     cv = float(gaps.std() / mean) if len(gaps) > 1 and mean > 0 else (0.0 if len(gaps) else 1.0)
     orient = max((_angle_deg(float(h) - float(heading[head])) for h in heading), default=0.0)
     return FormationMetrics(
-        head_facing_deg=facing, line_deviation=deviation, line_angle_deg=line_angle,
-        spacing_cv=cv, min_gap=float(gaps.min(initial=math.inf)) if len(gaps) else 0.0,
-        max_gap=float(gaps.max(initial=0.0)), orientation_deg=orient,
+        head_facing_deg=facing,
+        line_deviation=deviation,
+        line_angle_deg=line_angle,
+        spacing_cv=cv,
+        min_gap=float(gaps.min(initial=math.inf)) if len(gaps) else 0.0,
+        max_gap=float(gaps.max(initial=0.0)),
+        orientation_deg=orient,
         tail_at_end=bool(along[tail] >= along[others].max(initial=-math.inf) - 1e-9)
         and bool(np.all(along[others] > 0.0)),
-        ideal_deviation=ideal)
+        ideal_deviation=ideal,
+    )

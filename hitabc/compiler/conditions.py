@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from ..syntax import ast
+from hitabc.syntax import ast
 
 
 def condition_to_json(expr: ast.Expr, features: list[str]) -> dict[str, Any]:
@@ -16,15 +16,33 @@ def condition_to_json(expr: ast.Expr, features: list[str]) -> dict[str, Any]:
     if isinstance(expr, ast.FeatureRef):
         return {"feature": features.index(str(expr.call))}
     if isinstance(expr, ast.Unary):
-        return {"op": "not" if expr.op == "not" else "neg",
-                "args": [condition_to_json(expr.operand, features)]}
-    return {"op": expr.op, "args": [condition_to_json(expr.left, features),
-                                    condition_to_json(expr.right, features)]}
+        return {
+            "op": "not" if expr.op == "not" else "neg",
+            "args": [condition_to_json(expr.operand, features)],
+        }
+    return {
+        "op": expr.op,
+        "args": [condition_to_json(expr.left, features), condition_to_json(expr.right, features)],
+    }
 
 
 # -- and back to text ------------------------------------------------------------------
-_PRECEDENCE = {"or": 1, "and": 2, "not": 3, "<": 4, "<=": 4, ">": 4, ">=": 4, "==": 4,
-               "!=": 4, "+": 5, "-": 5, "*": 6, "/": 6, "neg": 7}
+_PRECEDENCE = {
+    "or": 1,
+    "and": 2,
+    "not": 3,
+    "<": 4,
+    "<=": 4,
+    ">": 4,
+    ">=": 4,
+    "==": 4,
+    "!=": 4,
+    "+": 5,
+    "-": 5,
+    "*": 6,
+    "/": 6,
+    "neg": 7,
+}
 
 
 def _number(value: Any) -> str:

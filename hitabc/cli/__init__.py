@@ -1,0 +1,7 @@
+"""The `hitabc` command line (docs/cli.md). The commands register themselves on the group in
+`app`; importing this package loads them all."""
+
+from hitabc.cli import run_commands, spec_commands  # noqa: F401 - register the commands
+from hitabc.cli.app import cli, main
+
+__all__ = ["cli", "main"]

@@ -1,0 +1,500 @@
+"""The commands that execute behaviors: `hitabc run` and `hitabc demonstrate`. They are the
+only part of hitabc that imports the runtime."""
+
+from __future__ import annotations
+
+import math
+
+import click
+
+from hitabc.cli.app import FOLDER, INPUT, OUTPUT, cli, command, load_catalog, primitives_option
+from hitabc.compiler.pipeline import library_from
+from hitabc.core.errors import RunError, UsageError
+from hitabc.core.fileio import check_writable
+
+
+def _positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
+    if value is not None and value < 1:
+        raise click.BadParameter("must be at least 1")
+    return value
+
+
+def _counts(ctx: click.Context, param: click.Parameter, value: str) -> dict[str, int]:
+    from hitabc.runtime.scenario import parse_counts
+
+    try:
+        return parse_counts(value)
+    except RunError as e:
+        raise click.BadParameter(e.diagnostics[0].message) from None
+
+
+def _formations(ctx: click.Context, param: click.Parameter, value: str) -> list[str]:
+    from hitabc.formations.metrics import FORMATIONS
+
+    names = [f.strip() for f in value.split(",") if f.strip()]
+    unknown = [f for f in names if f not in FORMATIONS] or ([] if names else [value])
+    if unknown:
+        raise click.BadParameter(
+            f"unknown formation '{unknown[0]}'; formations are " + ", ".join(FORMATIONS)
+        )
+    return names
+
+
+def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime types
+    if entry.owner_kind == "agent":
+        return {-1: entry.owner}
+    names: dict[int, str] = {}
+    for ctl in program.controllers.values():
+        for g in ctl["groups"]:
+            if g["type_kind"] == "agent":
+                names.setdefault(g["index"], g["name"])
+    return names
+
+
+@cli.command()
+@click.argument("library", type=INPUT)
+@click.option("--behavior", "-b", required=True, help="Entry behavior to run (see 'tree').")
+@click.option(
+    "--agents",
+    "agents",
+    default="",
+    metavar="GROUP=N,...",
+    callback=_counts,
+    help="Agents per group, e.g. Head=1,Tail=1,Mid=10 (unnamed groups get 1); "
+    "for a behavior of basic agents, just a count.",
+)
+@click.option(
+    "--teams",
+    default=1,
+    show_default=True,
+    callback=_positive,
+    help="Independent copies of the controller hierarchy.",
+)
+@click.option(
+    "--steps", default=2000, show_default=True, callback=_positive, help="Most ticks to run."
+)
+@click.option("--seed", default=0, show_default=True, help="Random seed of the placement.")
+@click.option(
+    "--until-done/--no-until-done",
+    default=True,
+    show_default=True,
+    help="Stop as soon as the top-level behavior is Done.",
+)
+@click.option("--trace", type=OUTPUT, help="Per-tick CSV (.jsonl: JSON).")
+@click.option("--trace-every", default=1, show_default=True, callback=_positive)
+@click.option("--plot", type=OUTPUT, help="PNG of start and end.")
+@click.option("--gif", type=OUTPUT, help="Animated GIF of the run (up to 120 frames).")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+@click.option(
+    "--area-per-agent",
+    "area",
+    type=click.FloatRange(min=1.0, min_open=False),
+    default=None,
+    help="Start area per agent in square world units (default 400: "
+    "agents scattered about 20 apart; 16 is a dense start).",
+)
+@primitives_option
+@command
+def run(
+    library: str,
+    behavior: str,
+    agents: dict[str, int],
+    teams: int,
+    steps: int,
+    seed: int,
+    until_done: bool,
+    trace: str | None,
+    trace_every: int,
+    plot: str | None,
+    gif: str | None,
+    quiet: bool,
+    area: float | None,
+    primitives: tuple[str, ...],
+) -> None:
+    """Run BEHAVIOR of LIBRARY (a compiled or trained .json, or a .hitab spec)."""
+    from hitabc.runtime.program import RuntimeProgram
+    from hitabc.runtime.simulate import simulate
+
+    lib = library_from(library, load_catalog(primitives))
+    program = RuntimeProgram(lib)
+    program.entry(behavior)  # an unknown entry is reported before any output is started
+    counts = agents
+    for picture in (plot, gif):
+        if picture:
+            check_writable(picture)  # before the run, not after it
+    writer = None
+    if trace:
+        from hitabc.runtime.trace import TraceWriter
+
+        writer = TraceWriter(trace, trace_every)
+    bar = None
+    if not quiet and steps >= 200:
+        bar = click.progressbar(length=steps, label="running", file=click.get_text_stream("stderr"))
+        bar.__enter__()
+
+    def on_tick(engine) -> None:  # noqa: ANN001
+        if writer is not None:
+            writer.record(engine)
+        if bar is not None:
+            bar.update(1)
+
+    ok = False
+    try:
+        result = simulate(
+            program,
+            behavior,
+            counts,
+            steps,
+            seed=seed,
+            teams=teams,
+            until_done=until_done,
+            keep_trajectory=bool(plot or gif),
+            every=max(1, steps // 400),
+            on_tick=on_tick,
+            area=area,
+        )
+        ok = True
+    finally:
+        if bar is not None:
+            bar.__exit__(None, None, None)
+        if writer is not None:
+            writer.close(ok)
+    engine = result.engine
+    world = engine.world
+    names = _group_names(program, engine.scenario.entry)
+    title = f"{behavior}: {world.n} agents, seed {seed}"
+    if plot:
+        from hitabc.runtime.plot import plot_run
+
+        plot_run(
+            plot,
+            result.start_pos,
+            result.start_heading,
+            world.pos,
+            world.heading,
+            world.group,
+            names,
+            world.markers,
+            result.trajectory,
+            title=title,
+            subtitle=f"after {result.steps} ticks" + (" (done)" if result.done else ""),
+        )
+    if gif and result.trajectory is not None:
+        from hitabc.runtime.plot import animate_run
+
+        animate_run(gif, result.trajectory, world.group, names, world.markers, title=title)
+    status = "done" if result.done else "not done"
+    rate = result.agent_steps_per_s
+    click.echo(
+        f"{behavior}: {status} after {result.steps} ticks; {world.n} agents; "
+        f"{result.seconds:.2f} s ({rate:,.0f} agent-steps/s)"
+        if math.isfinite(rate)
+        else f"{behavior}: {status} after {result.steps} ticks"
+    )
+    for line in _summary_lines(engine):
+        click.echo(line)
+    for line in _formation_lines(behavior, engine):
+        click.echo(line)
+
+
+def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
+    """Formation metrics (docs/metrics.md) when the behavior is one of the line formations."""
+    import numpy as np
+
+    from hitabc.formations.metrics import FORMATIONS, Thresholds, formation_metrics
+
+    angle = next((a for e, a in FORMATIONS.values() if e == behavior), None)
+    w = engine.world
+    if angle is None or len(engine.ctl_parent) != 1 or not w.markers:
+        return []
+    heads, tails = np.flatnonzero(w.group == 0), np.flatnonzero(w.group == 1)
+    if len(heads) != 1 or len(tails) != 1:
+        return []
+    m = formation_metrics(
+        w.pos, w.heading, int(heads[0]), int(tails[0]), next(iter(w.markers.values())), angle
+    )
+    t = Thresholds()
+    verdict = "formed" if m.ok(t) else "not formed"
+    return [
+        f"formation: {verdict}",
+        f"  head facing goal   {m.head_facing_deg:7.2f} deg  (<= {t.head_facing_deg})",
+        f"  line straightness  {m.line_deviation:7.2f}      (<= {t.line_deviation})",
+        f"  line angle error   {m.line_angle_deg:7.2f} deg  (<= {t.line_angle_deg})",
+        f"  spacing CV         {m.spacing_cv:7.2f}      (<= {t.spacing_cv})",
+        f"  smallest gap       {m.min_gap:7.2f}      (>= {t.min_gap})",
+        f"  orientation spread {m.orientation_deg:7.2f} deg  (<= {t.orientation_deg})",
+        f"  tail at the end    {'yes' if m.tail_at_end else 'no':>7}",
+        f"  off the ideal line {m.ideal_deviation:7.2f}      (reported, not a criterion)",
+    ]
+
+
+@cli.command()
+@click.argument("trainer", type=INPUT)
+@click.option("--behavior", "-b", required=True, help="The behavior to demonstrate.")
+@click.option(
+    "--entry",
+    "-e",
+    required=True,
+    help="The entry behavior whose runs the demonstration watches (e.g. Column).",
+)
+@click.option(
+    "--agents", default="Mid=3", show_default=True, metavar="GROUP=N,...", callback=_counts
+)
+@click.option(
+    "--episodes", default=4, show_default=True, callback=_positive, help="Episodes per round."
+)
+@click.option(
+    "--rounds",
+    default=8,
+    show_default=True,
+    callback=_positive,
+    help="Most rounds of demonstrate-then-correct.",
+)
+@click.option(
+    "--training-episodes",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Episodes of the first round, training mode (default: --episodes; 0: "
+    "only the --cover episodes).",
+)
+@click.option(
+    "--steps", default=3000, show_default=True, callback=_positive, help="Most ticks per episode."
+)
+@click.option("--seed", default=0, show_default=True)
+@click.option(
+    "--corrections",
+    default=2,
+    show_default=True,
+    callback=_positive,
+    help="Most corrections per state in one episode of testing mode.",
+)
+@click.option(
+    "--before/--no-before",
+    "before",
+    default=False,
+    show_default=True,
+    help="With each switch of training mode, also record the tick before it as a "
+    "continuation sample.",
+)
+@click.option(
+    "--cover",
+    "cover",
+    default=0,
+    show_default=True,
+    type=click.IntRange(min=0),
+    metavar="N",
+    help="After the training episodes, up to N more in training mode "
+    "that record only switches of rules not shown yet.",
+)
+@click.option(
+    "--grace",
+    default=0,
+    show_default=True,
+    type=click.IntRange(min=0),
+    metavar="TICKS",
+    help="Testing mode: let pass a disagreement the learner makes good within TICKS ticks.",
+)
+@click.option(
+    "--skip-known",
+    is_flag=True,
+    help="Training mode: record a sample only where the transitions learned from "
+    "the samples so far would not already do the same.",
+)
+@click.option("-o", "--output", required=True, type=OUTPUT, help="The demonstration CSV to write.")
+@primitives_option
+@command
+def demonstrate(
+    trainer: str,
+    behavior: str,
+    entry: str,
+    agents: dict[str, int],
+    episodes: int,
+    training_episodes: int | None,
+    rounds: int,
+    steps: int,
+    seed: int,
+    corrections: int,
+    before: bool,
+    cover: int,
+    grace: int,
+    skip_known: bool,
+    output: str,
+    primitives: tuple[str, ...],
+) -> None:
+    """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
+    import csv
+
+    if training_episodes == 0 and cover == 0:
+        raise click.BadParameter(
+            "0 training episodes records nothing without --cover N",
+            param_hint="'--training-episodes'",
+        )
+
+    from hitabc.core.fileio import atomic_open
+    from hitabc.learning.demonstrate import Demonstrator, DemoPlan
+    from hitabc.runtime.program import RuntimeProgram
+
+    program = RuntimeProgram(library_from(trainer, load_catalog(primitives)))
+    plan = DemoPlan(
+        behavior,
+        entry,
+        agents,
+        episodes=episodes,
+        training_episodes=training_episodes,
+        rounds=rounds,
+        steps=steps,
+        seed=seed,
+        corrections_per_episode=corrections,
+        before_samples=before,
+        cover_episodes=cover,
+        grace=grace,
+        skip_known=skip_known,
+    )
+    demo = Demonstrator(program, plan)
+
+    def progress(rnd: int, n: int) -> None:
+        click.echo(f"  round {rnd}: {n} samples", err=True)
+
+    demo.run(progress)
+    header, rows = demo.csv_rows()
+    with atomic_open(output, "w") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header)
+        w.writerows(rows)
+    click.echo(f"{behavior}: {len(rows)} samples in {demo.rounds_run} round(s) -> {output}")
+    missing = demo.uncovered()
+    if missing:
+        shown = ", ".join(f"{a} -> {b}" for a, b in missing)
+        click.echo(
+            f"note: {behavior}: rules never demonstrated in training mode: {shown}", err=True
+        )
+
+
+def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[int]:
+    try:
+        out = [int(v) for v in value.split(",") if v.strip()]
+    except ValueError:
+        raise click.BadParameter(f"'{value}' is not a comma-separated list of numbers") from None
+    if not out or any(v < 0 for v in out):
+        raise click.BadParameter("give one or more counts, none negative")
+    return out
+
+
+@cli.command(name="eval")
+@click.argument("library", type=INPUT)
+@click.option(
+    "--formation",
+    "formations",
+    default="column,row,echelon_left,echelon_right",
+    show_default=True,
+    callback=_formations,
+    help="Comma-separated formations.",
+)
+@click.option(
+    "--mids",
+    default="1,3,10",
+    show_default=True,
+    callback=_int_list,
+    help="Comma-separated Mid counts.",
+)
+@click.option("--seeds", default=20, show_default=True, callback=_positive)
+@click.option("--first-seed", default=0, show_default=True)
+@click.option(
+    "--steps", default=6000, show_default=True, callback=_positive, help="Step limit of one run."
+)
+@click.option("--jobs", "-j", default=1, show_default=True, callback=_positive)
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDRESS",
+    help="Send the runs to this dask.distributed scheduler instead of joblib.",
+)
+@click.option(
+    "-o",
+    "--output",
+    default="out/eval",
+    show_default=True,
+    type=FOLDER,
+    help="Folder for runs.csv, summary.md, plots.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
+@click.option("--quiet", "-q", is_flag=True)
+@click.option(
+    "--area-per-agent",
+    "area",
+    type=click.FloatRange(min=1.0, min_open=False),
+    default=None,
+    help="Start area per agent in square world units (default 400: "
+    "agents scattered about 20 apart; 16 is a dense start).",
+)
+@command
+def evaluate(
+    library: str,
+    formations: list[str],
+    mids: list[int],
+    seeds: int,
+    first_seed: int,
+    steps: int,
+    jobs: int,
+    scheduler: str | None,
+    output: str,
+    as_json: bool,
+    quiet: bool,
+    area: float | None,
+) -> None:
+    """Run formations x Mid counts x seeds and report success, steps and deviation."""
+    import csv
+    import io
+    import json
+    from pathlib import Path
+
+    from hitabc.core.fileio import write_text
+    from hitabc.formations.evaluate import (
+        RUN_COLUMNS,
+        EvalPlan,
+        markdown_table,
+        plot_summary,
+        summarise,
+    )
+    from hitabc.formations.evaluate import evaluate as run_eval
+
+    lib = library_from(library, load_catalog(()))
+    plan = EvalPlan(formations, mids, seeds, first_seed, steps, jobs, scheduler, area=area)
+    total = len(plan.job_list())
+    out = Path(output)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"cannot create the output folder '{out}': {e.strerror}") from e
+    if quiet or as_json or scheduler:
+        rows = run_eval(lib, plan)
+    else:
+        with click.progressbar(
+            length=total, label="evaluating", file=click.get_text_stream("stderr")
+        ) as bar:
+            rows = run_eval(lib, plan, bar.update)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, RUN_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    write_text(out / "runs.csv", buf.getvalue())
+    summary = summarise(rows)
+    table = markdown_table(summary)
+    write_text(out / "summary.md", table)
+    plot_summary(summary, str(out / "success.png"), str(out / "steps.png"))
+    if as_json:
+        click.echo(json.dumps({"runs": len(rows), "summary": summary}, indent=1))
+    else:
+        click.echo(table, nl=False)
+        click.echo(f"{len(rows)} runs; results in {out}/")
+
+
+def _summary_lines(engine) -> list[str]:  # noqa: ANN001
+    behaviors, states = engine.leaf_names()
+    tally: dict[tuple[str, str], int] = {}
+    for b, s in zip(behaviors, states, strict=True):
+        tally[(b, s)] = tally.get((b, s), 0) + 1
+    return [f"  {n:>6} agents in {b} / {s}" for (b, s), n in sorted(tally.items())]
+
+
+__all__ = ["run", "RunError", "UsageError"]

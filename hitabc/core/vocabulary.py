@@ -1,0 +1,34 @@
+"""The closed vocabularies of hitabc, each defined once: reserved state names, group-feature
+aggregators, the kinds and types a library holds, learners and input transforms, and the
+operators of authored conditions. The language, the library, the learners and the runtime all
+read them from here."""
+
+from __future__ import annotations
+
+#: Reserved states of every HFA.
+START, DONE = "Start", "Done"
+RESERVED_STATES = (START, DONE)
+
+#: Group-feature aggregators (docs/language.md).
+AGGREGATORS = ("Max", "Min", "Average", "Range", "Sum", "Variation")
+
+#: Library files (docs/library-format.md).
+LIBRARY_FORMAT = "hitabc-library"
+LIBRARY_VERSION = 1
+LIBRARY_KINDS = ("compiled", "trained")
+OWNER_KINDS = ("agent", "controller")
+STATE_KINDS = ("start", "done", "atomic", "behavior", "joint")
+FEATURE_TYPES = ("angle", "flag", "number")
+#: Where a closest-agent target looks: my group, my own group's members, my parent's groups.
+SCOPES = ("group", "mine", "parent")
+TARGET_RANKS = (1, 2)
+
+#: Transition functions: learned by a tree or k-NN, or authored ("constant" holds no model).
+TRAINABLE_LEARNERS = ("tree", "knn")
+LEARNERS = ("constant", *TRAINABLE_LEARNERS)
+#: How a feature enters a learner: as it is, or an angle as its cosine or sine.
+TRANSFORMS = ("identity", "cos", "sin")
+
+#: Operators of authored conditions.
+UNARY_OPS = ("not", "neg")
+BINARY_OPS = ("+", "-", "*", "/", "<", "<=", ">", ">=", "==", "!=", "and", "or")

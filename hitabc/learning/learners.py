@@ -1,0 +1,166 @@
+"""Learning transition functions from demonstrations: one classifier per (behavior, state),
+fitted with scikit-learn and exported as plain arrays (never pickled), which
+hitabc.runtime.learned evaluates over every agent in a state at once (docs/learning.md)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hitabc.core.vocabulary import TRAINABLE_LEARNERS as LEARNERS
+from hitabc.runtime.learned import transform_inputs
+
+
+@dataclass(frozen=True)
+class LearnOptions:
+    """The learner's settings; those of the other learner are ignored."""
+
+    max_depth: int | None = None  # tree: deepest split (None: grow until pure)
+    min_samples_leaf: int = 1  # tree: fewest samples in a leaf
+    k: int = 1  # knn: neighbours that vote
+
+    def check(self) -> None:
+        if self.max_depth is not None and self.max_depth < 1:
+            raise ValueError(f"max_depth must be at least 1, not {self.max_depth}")
+        if self.min_samples_leaf < 1:
+            raise ValueError(f"min_samples_leaf must be at least 1, not {self.min_samples_leaf}")
+        if self.k < 1:
+            raise ValueError(f"k must be at least 1, not {self.k}")
+
+    def for_learner(self, learner: str) -> dict[str, Any]:
+        if learner == "tree":
+            return {
+                "criterion": "entropy",
+                "max_depth": self.max_depth,
+                "min_samples_leaf": self.min_samples_leaf,
+            }
+        if learner == "knn":
+            return {"k": self.k}
+        return {}
+
+
+# -- inputs: what the learner sees of the feature vector ------------------------------------
+def reads_of(behavior: Mapping[str, Any], state: str) -> list[int] | None:
+    """The indices of the features a state's transitions are learned from (its `reads`
+    line), or None: all of the behavior's features."""
+    names = behavior.get("reads", {}).get(state)
+    if names is None:
+        return None
+    return [behavior["features"].index(name) for name in names]
+
+
+def input_spec(
+    feature_types: Sequence[str], use: Sequence[int] | None = None
+) -> list[dict[str, Any]]:
+    """Angles (degrees, wrapping at +-180) become (cos, sin) so that no split or distance
+    is fooled by the wrap; flags and numbers are read as they are. `use`: only the features
+    of these indices (a state's `reads`)."""
+    inputs: list[dict[str, Any]] = []
+    for i, ftype in enumerate(feature_types):
+        if use is not None and i not in use:
+            continue
+        if ftype == "angle":
+            inputs += [{"feature": i, "transform": "cos"}, {"feature": i, "transform": "sin"}]
+        else:
+            inputs.append({"feature": i, "transform": "identity"})
+    return inputs
+
+
+# -- fitting --------------------------------------------------------------------------------
+def fit_slot(
+    X: np.ndarray,
+    next_states: Sequence[str],
+    states: Sequence[str],
+    feature_types: Sequence[str],
+    learner: str = "tree",
+    options: LearnOptions | None = None,
+    seed: int = 0,
+    use: Sequence[int] | None = None,
+) -> dict[str, Any]:
+    """The trained slot for one state: X (n, features), the demonstrated next state of each
+    row; `states` orders the classes (the behavior's states, Start first); `use` the
+    features the state reads (None: all)."""
+    options = options or LearnOptions()
+    options.check()
+    if learner not in LEARNERS:
+        raise ValueError(f"unknown learner {learner!r}; choose one of {', '.join(LEARNERS)}")
+    X = np.asarray(X, dtype=np.float64)
+    if len(next_states) == 0 or len(X) != len(next_states):
+        raise ValueError("a slot needs at least one sample and one next state per row")
+    if X.ndim != 2 or X.shape[1] != len(feature_types) or not np.all(np.isfinite(X)):
+        raise ValueError(
+            f"X must be finite numbers, one column per feature "
+            f"({len(feature_types)}), not of shape {X.shape}"
+        )
+    seen = set(next_states)
+    classes = [s for s in states if s in seen]
+    if len(classes) != len(seen):
+        raise ValueError(f"next states {sorted(seen - set(classes))} are not states")
+    y = np.array([classes.index(s) for s in next_states], dtype=np.intp)
+    inputs = input_spec(feature_types, use)
+    slot: dict[str, Any] = {
+        "source": "trained",
+        "classes": classes,
+        "inputs": inputs,
+        "samples": len(y),
+    }
+    if not inputs:  # nothing to tell the samples apart: the most frequent next state
+        counts = np.bincount(y, minlength=len(classes))
+        slot.update(classes=[classes[int(np.argmax(counts))]])
+    if len(slot["classes"]) == 1:
+        return {**slot, "learner": "constant", "options": {}}
+    Z = transform_inputs(X, inputs)
+    arrays = _fit_tree(Z, y, options, seed) if learner == "tree" else _fit_knn(Z, y, options)
+    return {**slot, "learner": learner, "options": options.for_learner(learner), **arrays}
+
+
+def _fit_tree(Z: np.ndarray, y: np.ndarray, options: LearnOptions, seed: int) -> dict[str, Any]:
+    from sklearn.tree import DecisionTreeClassifier  # only training pays for the import
+
+    model = DecisionTreeClassifier(
+        criterion="entropy",
+        max_depth=options.max_depth,
+        min_samples_leaf=options.min_samples_leaf,
+        random_state=seed,
+    ).fit(Z, y)
+    return export_tree(model)
+
+
+def export_tree(model: Any) -> dict[str, Any]:
+    """A fitted DecisionTreeClassifier as plain lists. Leaves have children -1, feature -1
+    and threshold 0; node_class is each node's majority class (at a leaf, its answer)."""
+    t = model.tree_
+    leaf = t.children_left < 0
+    # The model's classes_ are the indices 0..C-1 it was fitted on, in order.
+    node_class = np.asarray(model.classes_)[np.argmax(t.value[:, 0, :], axis=1)]
+    return {
+        "children_left": [int(v) for v in t.children_left],
+        "children_right": [int(v) for v in t.children_right],
+        "feature": [-1 if is_leaf else int(f) for f, is_leaf in zip(t.feature, leaf, strict=True)],
+        "threshold": [
+            0.0 if is_leaf else float(v) for v, is_leaf in zip(t.threshold, leaf, strict=True)
+        ],
+        "node_class": [int(c) for c in node_class],
+        "node_samples": [int(n) for n in t.n_node_samples],
+    }
+
+
+def _standardise(Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    mean = Z.mean(axis=0)
+    scale = Z.std(axis=0)
+    scale[scale == 0] = 1.0  # a constant input neither helps nor hurts a distance
+    return mean, scale
+
+
+def _fit_knn(Z: np.ndarray, y: np.ndarray, options: LearnOptions) -> dict[str, Any]:
+    mean, scale = _standardise(Z)
+    return {
+        "k": min(options.k, len(y)),
+        "mean": [float(v) for v in mean],
+        "scale": [float(v) for v in scale],
+        "points": [[float(v) for v in row] for row in Z],
+        "labels": [int(v) for v in y],
+    }

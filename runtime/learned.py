@@ -1,0 +1,189 @@
+"""Running learned transition functions: a trained slot's plain arrays (a decision tree or
+k-NN points, docs/learning.md) evaluated with numpy over every agent in that state at once.
+The learners that write these arrays live in hitabc.learning.learners."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from hitabc.core.vocabulary import TRANSFORMS
+
+#: f(X (k, features) float64) -> (k,) indices into the slot's "classes".
+Predictor = Callable[[np.ndarray], np.ndarray]
+
+#: Rows of a kNN query whose distances are computed at once, times the sample count.
+KNN_CHUNK_CELLS = 1 << 22
+
+
+def transform_inputs(X: np.ndarray, inputs: Sequence[Mapping[str, Any]]) -> np.ndarray:
+    """The (k, inputs) matrix a classifier reads, from the (k, features) feature matrix."""
+    X = np.asarray(X, dtype=np.float64)
+    out = np.empty((X.shape[0], len(inputs)), dtype=np.float64)
+    for j, spec in enumerate(inputs):
+        column = X[:, spec["feature"]]
+        transform = spec["transform"]
+        if transform == "cos":
+            column = np.cos(np.deg2rad(column))
+        elif transform == "sin":
+            column = np.sin(np.deg2rad(column))
+        elif transform != "identity":
+            raise ValueError(f"unknown input transform {transform!r}")
+        out[:, j] = column
+    return out
+
+
+# -- predicting -----------------------------------------------------------------------------
+def predictor_from_slot(slot: Mapping[str, Any]) -> Predictor:
+    """The vectorised predictor of a trained slot; raises ValueError when the slot's arrays
+    are inconsistent, so a corrupt library cannot index out of range or loop."""
+    if slot.get("source") != "trained":
+        raise ValueError(f"not a trained slot (source {slot.get('source')!r})")
+    classes = slot["classes"]
+    if not isinstance(classes, list) or not classes:
+        raise ValueError("a trained slot needs a non-empty list of classes")
+    inputs = _checked_inputs(slot["inputs"])
+    learner = slot["learner"]
+    if learner == "constant":
+        return _constant_predictor()
+    if learner == "tree":
+        return _tree_predictor(slot, inputs, len(classes))
+    if learner == "knn":
+        return _knn_predictor(slot, inputs, len(classes))
+    raise ValueError(f"unknown learner {learner!r}")
+
+
+def _checked_inputs(inputs: Any) -> list[dict[str, Any]]:
+    if not isinstance(inputs, list):
+        raise ValueError("inputs must be a list")
+    out = []
+    for spec in inputs:
+        feature, transform = spec["feature"], spec["transform"]
+        if not isinstance(feature, int) or feature < 0 or transform not in TRANSFORMS:
+            raise ValueError(f"bad input {spec!r}")
+        out.append({"feature": feature, "transform": transform})
+    return out
+
+
+def _constant_predictor() -> Predictor:
+    def predict(X: np.ndarray) -> np.ndarray:
+        return np.zeros(len(X), dtype=np.intp)
+
+    return predict
+
+
+def _int_array(slot: Mapping[str, Any], key: str, n: int | None = None) -> np.ndarray:
+    values = slot[key]
+    if not isinstance(values, list) or any(
+        isinstance(v, bool) or not isinstance(v, int) for v in values
+    ):
+        raise ValueError(f"'{key}' must be a list of integers")
+    if n is not None and len(values) != n:
+        raise ValueError(f"'{key}' has {len(values)} entries, expected {n}")
+    return np.array(values, dtype=np.intp).reshape(len(values))
+
+
+def _float_array(slot: Mapping[str, Any], key: str, shape: tuple[int, ...]) -> np.ndarray:
+    a = np.array(slot[key], dtype=np.float64)
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        raise ValueError(f"'{key}' must be finite numbers of shape {shape}")
+    return a
+
+
+def _tree_depth(
+    left: np.ndarray,
+    right: np.ndarray,
+    feature: np.ndarray,
+    node_class: np.ndarray,
+    n_inputs: int,
+    n_classes: int,
+) -> int:
+    """Check the tree's shape and return its depth. Every child comes after its parent (as
+    scikit-learn numbers them), which rules out cycles."""
+    n = len(left)
+    if n == 0:
+        raise ValueError("a tree needs at least one node")
+    leaf = left < 0
+    nodes = np.arange(n)
+    if np.any(leaf != (right < 0)) or np.any(leaf & ((left != -1) | (right != -1))):
+        raise ValueError("a node must have both children or none (-1)")
+    inner = ~leaf
+    if np.any(inner & ((left <= nodes) | (right <= nodes) | (left >= n) | (right >= n))):
+        raise ValueError("a child must come after its parent and exist")
+    if np.any(inner & ((feature < 0) | (feature >= n_inputs))):
+        raise ValueError("a split reads an input that does not exist")
+    if np.any((node_class < 0) | (node_class >= n_classes)):
+        raise ValueError("a node's class is not one of the slot's classes")
+    depth = np.zeros(n, dtype=np.intp)
+    for i in np.flatnonzero(inner):  # parents before children: one pass finds every depth
+        depth[left[i]] = depth[right[i]] = depth[i] + 1
+    return int(depth.max())
+
+
+def _tree_predictor(
+    slot: Mapping[str, Any], inputs: list[dict[str, Any]], n_classes: int
+) -> Predictor:
+    left = _int_array(slot, "children_left")
+    n = len(left)
+    right = _int_array(slot, "children_right", n)
+    feature = _int_array(slot, "feature", n)
+    node_class = _int_array(slot, "node_class", n)
+    threshold = _float_array(slot, "threshold", (n,))
+    depth = _tree_depth(left, right, feature, node_class, len(inputs), n_classes)
+    split_on = np.maximum(feature, 0)  # leaves read input 0 and ignore it
+
+    def predict(X: np.ndarray) -> np.ndarray:
+        # The tree was fitted on float32 copies of the inputs; compare the same values.
+        Z = transform_inputs(X, inputs).astype(np.float32)
+        node = np.zeros(len(Z), dtype=np.intp)
+        rows = np.arange(len(Z))
+        for _ in range(depth):  # one level of the tree for every row at once
+            go_left = Z[rows, split_on[node]] <= threshold[node]
+            step = np.where(go_left, left[node], right[node])
+            node = np.where(left[node] >= 0, step, node)
+        return node_class[node]
+
+    return predict
+
+
+def _knn_predictor(
+    slot: Mapping[str, Any], inputs: list[dict[str, Any]], n_classes: int
+) -> Predictor:
+    labels = _int_array(slot, "labels")
+    n, m = len(labels), len(inputs)
+    if n == 0 or np.any((labels < 0) | (labels >= n_classes)):
+        raise ValueError("kNN labels must be class indices, at least one")
+    points = _float_array(slot, "points", (n, m))
+    mean = _float_array(slot, "mean", (m,))
+    scale = _float_array(slot, "scale", (m,))
+    k = slot["k"]
+    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= n:
+        raise ValueError(f"k must be an integer from 1 to {n}")
+    if np.any(scale <= 0):
+        raise ValueError("kNN scales must be positive")
+    P = (points - mean) / scale
+    chunk = max(1, KNN_CHUNK_CELLS // n)
+
+    def predict(X: np.ndarray) -> np.ndarray:
+        Q = (transform_inputs(X, inputs) - mean) / scale
+        out = np.empty(len(Q), dtype=np.intp)
+        for start in range(0, len(Q), chunk):
+            out[start : start + chunk] = _knn_vote(
+                Q[start : start + chunk], P, labels, k, n_classes
+            )
+        return out
+
+    return predict
+
+
+def _knn_vote(
+    Q: np.ndarray, P: np.ndarray, labels: np.ndarray, k: int, n_classes: int
+) -> np.ndarray:
+    """Majority class of the k nearest samples; equal distances go to the earlier sample,
+    equal votes to the earlier class."""
+    d = ((Q[:, None, :] - P[None, :, :]) ** 2).sum(axis=2)
+    nearest = np.argsort(d, axis=1, kind="stable")[:, :k]
+    votes = (labels[nearest][:, :, None] == np.arange(n_classes)).sum(axis=1)
+    return np.argmax(votes, axis=1).astype(np.intp)

@@ -3,7 +3,10 @@ only part of hitabc that imports the runtime."""
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import click
 
@@ -115,13 +118,38 @@ def run(
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
 
-    lib = library_from(library, load_catalog(primitives))
-    program = RuntimeProgram(lib)
+    program = RuntimeProgram(library_from(library, load_catalog(primitives)))
     program.entry(behavior)  # an unknown entry is reported before any output is started
-    counts = agents
     for picture in (plot, gif):
         if picture:
             check_writable(picture)  # before the run, not after it
+    with _run_watchers(trace, trace_every, steps, quiet) as on_tick:
+        result = simulate(
+            program,
+            behavior,
+            agents,
+            steps,
+            seed=seed,
+            teams=teams,
+            until_done=until_done,
+            keep_trajectory=bool(plot or gif),
+            every=max(1, steps // 400),
+            on_tick=on_tick,
+            area=area,
+        )
+    _draw_run(
+        program, result, f"{behavior}: {result.engine.world.n} agents, seed {seed}", plot, gif
+    )
+    for line in _run_report(behavior, result):
+        click.echo(line)
+
+
+@contextlib.contextmanager
+def _run_watchers(
+    trace: str | None, trace_every: int, steps: int, quiet: bool
+) -> Iterator[Callable[[Any], None]]:
+    """The per-tick callback of `run`: the trace writer and the progress bar, both closed when
+    the run ends (a trace is kept only when the run finished)."""
     writer = None
     if trace:
         from hitabc.runtime.trace import TraceWriter
@@ -132,7 +160,7 @@ def run(
         bar = click.progressbar(length=steps, label="running", file=click.get_text_stream("stderr"))
         bar.__enter__()
 
-    def on_tick(engine) -> None:  # noqa: ANN001
+    def on_tick(engine: Any) -> None:
         if writer is not None:
             writer.record(engine)
         if bar is not None:
@@ -140,29 +168,19 @@ def run(
 
     ok = False
     try:
-        result = simulate(
-            program,
-            behavior,
-            counts,
-            steps,
-            seed=seed,
-            teams=teams,
-            until_done=until_done,
-            keep_trajectory=bool(plot or gif),
-            every=max(1, steps // 400),
-            on_tick=on_tick,
-            area=area,
-        )
+        yield on_tick
         ok = True
     finally:
         if bar is not None:
             bar.__exit__(None, None, None)
         if writer is not None:
             writer.close(ok)
-    engine = result.engine
-    world = engine.world
-    names = _group_names(program, engine.scenario.entry)
-    title = f"{behavior}: {world.n} agents, seed {seed}"
+
+
+def _draw_run(program: Any, result: Any, title: str, plot: str | None, gif: str | None) -> None:
+    """The PNG of start and end and the animated GIF of a run, when asked for."""
+    world = result.engine.world
+    names = _group_names(program, result.engine.scenario.entry)
     if plot:
         from hitabc.runtime.plot import plot_run
 
@@ -183,49 +201,22 @@ def run(
         from hitabc.runtime.plot import animate_run
 
         animate_run(gif, result.trajectory, world.group, names, world.markers, title=title)
+
+
+def _run_report(behavior: str, result: Any) -> list[str]:
+    """What `run` prints: the status line, where the agents are, the formation metrics."""
+    from hitabc.formations.metrics import formation_report
+
+    engine = result.engine
     status = "done" if result.done else "not done"
     rate = result.agent_steps_per_s
-    click.echo(
-        f"{behavior}: {status} after {result.steps} ticks; {world.n} agents; "
+    head = (
+        f"{behavior}: {status} after {result.steps} ticks; {engine.world.n} agents; "
         f"{result.seconds:.2f} s ({rate:,.0f} agent-steps/s)"
         if math.isfinite(rate)
         else f"{behavior}: {status} after {result.steps} ticks"
     )
-    for line in _summary_lines(engine):
-        click.echo(line)
-    for line in _formation_lines(behavior, engine):
-        click.echo(line)
-
-
-def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
-    """Formation metrics (docs/metrics.md) when the behavior is one of the line formations."""
-    import numpy as np
-
-    from hitabc.formations.metrics import FORMATIONS, Thresholds, formation_metrics
-
-    angle = next((a for e, a in FORMATIONS.values() if e == behavior), None)
-    w = engine.world
-    if angle is None or len(engine.ctl_parent) != 1 or not w.markers:
-        return []
-    heads, tails = np.flatnonzero(w.group == 0), np.flatnonzero(w.group == 1)
-    if len(heads) != 1 or len(tails) != 1:
-        return []
-    m = formation_metrics(
-        w.pos, w.heading, int(heads[0]), int(tails[0]), next(iter(w.markers.values())), angle
-    )
-    t = Thresholds()
-    verdict = "formed" if m.ok(t) else "not formed"
-    return [
-        f"formation: {verdict}",
-        f"  head facing goal   {m.head_facing_deg:7.2f} deg  (<= {t.head_facing_deg})",
-        f"  line straightness  {m.line_deviation:7.2f}      (<= {t.line_deviation})",
-        f"  line angle error   {m.line_angle_deg:7.2f} deg  (<= {t.line_angle_deg})",
-        f"  spacing CV         {m.spacing_cv:7.2f}      (<= {t.spacing_cv})",
-        f"  smallest gap       {m.min_gap:7.2f}      (>= {t.min_gap})",
-        f"  orientation spread {m.orientation_deg:7.2f} deg  (<= {t.orientation_deg})",
-        f"  tail at the end    {'yes' if m.tail_at_end else 'no':>7}",
-        f"  off the ideal line {m.ideal_deviation:7.2f}      (reported, not a criterion)",
-    ]
+    return [head, *_summary_lines(engine), *formation_report(behavior, engine)]
 
 
 @cli.command()
@@ -322,15 +313,12 @@ def demonstrate(
     primitives: tuple[str, ...],
 ) -> None:
     """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
-    import csv
-
     if training_episodes == 0 and cover == 0:
         raise click.BadParameter(
             "0 training episodes records nothing without --cover N",
             param_hint="'--training-episodes'",
         )
 
-    from hitabc.core.fileio import atomic_open
     from hitabc.learning.demonstrate import Demonstrator, DemoPlan
     from hitabc.runtime.program import RuntimeProgram
 
@@ -356,18 +344,27 @@ def demonstrate(
         click.echo(f"  round {rnd}: {n} samples", err=True)
 
     demo.run(progress)
-    header, rows = demo.csv_rows()
-    with atomic_open(output, "w") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(rows)
-    click.echo(f"{behavior}: {len(rows)} samples in {demo.rounds_run} round(s) -> {output}")
+    n = _write_rows(output, *demo.csv_rows())
+    click.echo(f"{behavior}: {n} samples in {demo.rounds_run} round(s) -> {output}")
     missing = demo.uncovered()
     if missing:
         shown = ", ".join(f"{a} -> {b}" for a, b in missing)
         click.echo(
             f"note: {behavior}: rules never demonstrated in training mode: {shown}", err=True
         )
+
+
+def _write_rows(output: str, header: list[str], rows: list[list[Any]]) -> int:
+    """Write the demonstration CSV (replacing `output` only once it is whole); the row count."""
+    import csv
+
+    from hitabc.core.fileio import atomic_open
+
+    with atomic_open(output, "w") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header)
+        w.writerows(rows)
+    return len(rows)
 
 
 def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[int]:

@@ -90,7 +90,7 @@ def plot_run(
     import matplotlib.pyplot as plt
 
     lo, hi = _padded_bounds(
-        np.concatenate([start_pos, end_pos, np.array(list(markers.values()) or [[0.0, 0.0]])])
+        np.concatenate([start_pos, end_pos, np.array(list(markers.values()) or [(0.0, 0.0)])])
     )
     arrow = 0.04 * float(np.max(hi - lo))
     fig, axes = plt.subplots(1, 2, figsize=(11, 5.4))
@@ -146,7 +146,7 @@ def animate_run(
     )
     shown = trajectory[picks]
     lo, hi = _padded_bounds(
-        np.concatenate([shown.reshape(-1, 2), np.array(list(markers.values()) or [[0.0, 0.0]])])
+        np.concatenate([shown.reshape(-1, 2), np.array(list(markers.values()) or [(0.0, 0.0)])])
     )
     fig, ax = plt.subplots(figsize=(6, 6))
     _frame(ax, markers, lo, hi, title)

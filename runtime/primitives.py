@@ -16,7 +16,7 @@ from hitabc.runtime.world import CONTACT, World, row_dot, take_rows, wrap_angle
 #: f(world, idx, *targets) -> (k,) float64
 Feature = Callable[..., np.ndarray]
 #: a(world, idx, entered, *targets) -> (speed (k,), turn (k,))
-Action = Callable[..., tuple[np.ndarray, np.ndarray]]
+Action = Callable[..., tuple[np.ndarray, ...]]
 
 FEATURES: dict[str, Feature] = {}
 ACTIONS: dict[str, Action] = {}

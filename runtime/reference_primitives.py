@@ -199,7 +199,7 @@ def feature_ref(name: str, world: World, i: int, *targets: RefTarget) -> float:
         db = math.hypot(targets[1].x - px, targets[1].y - py)
         return 0.0 if da + db == 0.0 else (da - db) / (da + db)
     if name == "DistanceBetween":
-        qx, qy, _ = _segment_point(px, py, *targets)
+        qx, qy, _ = _segment_point(px, py, targets[0], targets[1])
         return math.hypot(px - qx, py - qy)
     if name == "RelativeDirection":
         a, b, c = targets
@@ -309,7 +309,7 @@ def _settle(
     return _go_to(world, i, gx, gy, body, ignore, tolerance=p.midpoint_tolerance)
 
 
-def _orbit(world: World, i: int, entered: bool, x: RefTarget, sense: float) -> tuple[float, ...]:
+def _orbit(world: World, i: int, entered: bool, x: RefTarget, sense: float) -> tuple[float, float]:
     p = world.params
     px, py = xy(world, i)
     ox, oy = px - x.x, py - x.y

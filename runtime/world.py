@@ -9,6 +9,7 @@ import threading
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -226,7 +227,7 @@ class PointIndex:
         # A copy, as cKDTree makes one: the index stays valid if the points change after.
         self.data = np.array(points, dtype=np.float64, order="C")
         self.n = len(self.data)
-        self._knn: KDTree | None = None
+        self._knn: Any = None  # a KDTree, built on first use
 
     def query(
         self, points: np.ndarray, k: int, bound: float = np.inf
@@ -241,7 +242,7 @@ class PointIndex:
         )
         return dist.reshape(m, k), index.reshape(m, k).astype(np.int64)
 
-    def build(self) -> KDTree:
+    def build(self) -> Any:
         if self._knn is None:
             self._knn = KDTree(self.data, leafsize=KNN_LEAF_SIZE)
         return self._knn
@@ -591,7 +592,7 @@ class World:
             if changed is None or len(changed) > self.n * PATCH_MAX_SHARE:
                 prepared.job.cancel()
                 prepared, changed = None, None
-        if prepared is not None and len(changed) == 0:
+        if prepared is not None and changed is not None and len(changed) == 0:
             speed, heading, pos = prepared.speed, prepared.moved_heading, prepared.moved
         else:
             speed, heading, pos = self._moved(speed_cmd, turn_cmd)

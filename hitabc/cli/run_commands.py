@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import contextlib
 import math
+import sys
 from collections.abc import Callable, Iterator
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -14,6 +15,10 @@ from hitabc.cli.app import FOLDER, INPUT, OUTPUT, cli, command, load_catalog, pr
 from hitabc.compiler.pipeline import library_from
 from hitabc.core.errors import RunError, UsageError
 from hitabc.core.fileio import check_writable
+
+if TYPE_CHECKING:
+    from hitabc.runtime.engine import Engine
+    from hitabc.runtime.program import Instance, RuntimeProgram
 
 
 def _positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
@@ -43,7 +48,7 @@ def _formations(ctx: click.Context, param: click.Parameter, value: str) -> list[
     return names
 
 
-def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime types
+def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
     if entry.owner_kind == "agent":
         return {-1: entry.owner}
     names: dict[int, str] = {}
@@ -157,7 +162,7 @@ def _run_watchers(
         writer = TraceWriter(trace, trace_every)
     bar = None
     if not quiet and steps >= 200:
-        bar = click.progressbar(length=steps, label="running", file=click.get_text_stream("stderr"))
+        bar = click.progressbar(length=steps, label="running", file=sys.stderr)
         bar.__enter__()
 
     def on_tick(engine: Any) -> None:
@@ -466,9 +471,7 @@ def evaluate(
     if quiet or as_json or scheduler:
         rows = run_eval(lib, plan)
     else:
-        with click.progressbar(
-            length=total, label="evaluating", file=click.get_text_stream("stderr")
-        ) as bar:
+        with click.progressbar(length=total, label="evaluating", file=sys.stderr) as bar:
             rows = run_eval(lib, plan, bar.update)
     buf = io.StringIO()
     w = csv.DictWriter(buf, RUN_COLUMNS, extrasaction="ignore", lineterminator="\n")
@@ -486,7 +489,7 @@ def evaluate(
         click.echo(f"{len(rows)} runs; results in {out}/")
 
 
-def _summary_lines(engine) -> list[str]:  # noqa: ANN001
+def _summary_lines(engine: Engine) -> list[str]:
     behaviors, states = engine.leaf_names()
     tally: dict[tuple[str, str], int] = {}
     for b, s in zip(behaviors, states, strict=True):

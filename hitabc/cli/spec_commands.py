@@ -201,8 +201,8 @@ def _train_report(library: dict[str, Any], output: str) -> None:
     from hitabc.learning.train import replaced_authored, untrained_states
 
     for behavior, per_state in library["training"]["samples"].items():
-        states = ", ".join(f"{s} {n}" for s, n in per_state.items())
-        click.echo(f"{behavior}: {sum(per_state.values())} samples ({states})")
+        counts = ", ".join(f"{s} {n}" for s, n in per_state.items())
+        click.echo(f"{behavior}: {sum(per_state.values())} samples ({counts})")
     for behavior, states in replaced_authored(library).items():
         click.echo(
             f"note: {behavior}: trained transitions replace the authored ones of "

@@ -177,8 +177,8 @@ class Compiler:
         if name in p.joints:
             return self.joint_action(call, env)
         params = p.behavior_params(name) or ()
-        bound = self.bind(call, params, env)
-        iid = self.instantiate(name, bound) if bound is not None else None
+        callee_env = self.bind(call, params, env)
+        iid = self.instantiate(name, callee_env) if callee_env is not None else None
         return {"kind": "behavior", "instance": iid if iid is not None else -1}
 
     def joint_action(self, call: ast.Call, env: Env) -> dict[str, Any]:
@@ -208,8 +208,8 @@ class Compiler:
             return self.atomic_instance(
                 name, group_type, [bound.get(q.text, "") for q in atomics[name].params]
             )
-        bound = self.bind(call, self.program.behavior_params(name) or (), jenv)
-        return self.instantiate(name, bound) if bound is not None else None
+        callee_env = self.bind(call, self.program.behavior_params(name) or (), jenv)
+        return self.instantiate(name, callee_env) if callee_env is not None else None
 
     def atomic_instance(self, prim: str, owner: str, targets: list[str]) -> int:
         key = (f"atomic:{prim}", tuple((str(i), t) for i, t in enumerate(targets)))

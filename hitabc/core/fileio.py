@@ -62,9 +62,10 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
     """Open a temporary file next to `path`; on success it replaces `path` atomically."""
     target = Path(path)
     fd, tmp = _temporary(target, ".tmp")
+    text = "b" not in mode
     with (
         _replacing(target, tmp),
-        os.fdopen(fd, mode, **({} if "b" in mode else {"encoding": "utf-8", "newline": ""})) as fh,
+        os.fdopen(fd, mode, encoding="utf-8" if text else None, newline="" if text else None) as fh,
     ):
         yield fh
         fh.flush()

@@ -3,6 +3,7 @@ joblib, or to a dask.distributed cluster, summarised as a table and plots."""
 
 from __future__ import annotations
 
+import functools
 import statistics
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -241,5 +242,5 @@ def plot_summary(summary: list[dict[str, Any]], path_success: str, path_steps: s
         else:  # e.g. steps to form when no run formed
             ax.text(0.5, 0.5, "no run formed", ha="center", va="center", transform=ax.transAxes)
         fig.tight_layout()
-        write_with(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=110, format="png"))
+        write_with(path, functools.partial(fig.savefig, dpi=110, format="png"))
         plt.close(fig)

@@ -253,8 +253,8 @@ class _DemoEngine(Engine):
             ):
                 self._show(agent, X[row], inst, t, t, "continuation")
         if self.demo.plan.before_samples:
-            for row, agent in enumerate(idx.tolist()):
-                self.previous[(iid, s, agent)] = (self.tick, X[row].copy())
+            for i, agent in enumerate(idx.tolist()):
+                self.previous[(iid, s, agent)] = (self.tick, X[i].copy())
 
     def _watch(
         self,

@@ -42,7 +42,10 @@ def _identity_text(name: str, ftype: str, lo: float | None, hi: float | None) ->
             return name if one else f"not {name}"
     if lo is not None and hi is not None:
         return f"{_num(lo)} < {name} <= {_num(hi)}"
-    return f"{name} <= {_num(hi)}" if hi is not None else f"{name} > {_num(lo)}"
+    if hi is not None:
+        return f"{name} <= {_num(hi)}"
+    assert lo is not None, "an interval bounded on neither side is no condition"
+    return f"{name} > {_num(lo)}"
 
 
 def _cos_text(name: str, lo: float | None, hi: float | None) -> str:
@@ -50,7 +53,10 @@ def _cos_text(name: str, lo: float | None, hi: float | None) -> str:
     near, far = (_acos(hi) if hi is not None else None), (_acos(lo) if lo is not None else None)
     if near is not None and far is not None:
         return f"{_deg(near)} <= |{name}| < {_deg(far)}"
-    return f"|{name}| >= {_deg(near)}" if near is not None else f"|{name}| < {_deg(far)}"
+    if near is not None:
+        return f"|{name}| >= {_deg(near)}"
+    assert far is not None, "an interval bounded on neither side is no condition"
+    return f"|{name}| < {_deg(far)}"
 
 
 def _sin_text(name: str, lo: float | None, hi: float | None) -> str:

@@ -550,9 +550,11 @@ class _FileChecker:
         b = self.behaviors[self.behavior]
         out: list[float | None] = []
         for name, ftype in zip(b["features"], b["feature_types"], strict=True):
-            col = self.columns.get(name)
+            column = self.columns.get(name)
             out.append(
-                None if col is None else self._number(line, cells[col], col + 1, name, ftype)
+                None
+                if column is None
+                else self._number(line, cells[column], column + 1, name, ftype)
             )
         return None if None in out else tuple(v for v in out if v is not None)
 

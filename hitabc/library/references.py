@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Callable, Iterable
-from typing import Any
+from typing import Any, TypeGuard
 
 from hitabc.core.catalog import Catalog, PrimitiveKind
 from hitabc.core.vocabulary import (
@@ -34,11 +34,11 @@ MAX_REPORTED = 20
 MAX_GROUP_INDEX = 2**31
 
 
-def _is_str_list(value: Any) -> bool:
+def _is_str_list(value: Any) -> TypeGuard[list[str]]:
     return isinstance(value, list) and all(isinstance(v, str) for v in value)
 
 
-def _is_int(value: Any) -> bool:
+def _is_int(value: Any) -> TypeGuard[int]:
     return type(value) is int
 
 
@@ -49,7 +49,7 @@ def _is_number(value: Any) -> bool:
     return type(value) is float and math.isfinite(value)
 
 
-def _names_one_of(value: Any, table: dict[str, Any]) -> bool:
+def _names_one_of(value: Any, table: dict[str, Any]) -> TypeGuard[str]:
     """A name defined in `table` (a value that is no string, say a list, is no name)."""
     return isinstance(value, str) and value in table
 

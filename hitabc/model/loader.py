@@ -6,6 +6,7 @@ import dataclasses
 import os
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 from hitabc.core.catalog import Catalog
 from hitabc.core.errors import Diagnostic, SourceError, Span
@@ -97,7 +98,7 @@ def register_declarations(program: Program) -> list[Diagnostic]:
     """Fill the program's symbol tables; report names defined twice (E016)."""
     diags: list[Diagnostic] = []
     seen: dict[str, ast.Name] = {}
-    tables = {
+    tables: dict[type, dict[str, Any]] = {
         ast.AgentDecl: program.agents,
         ast.TargetDecl: program.targets,
         ast.BehaviorDecl: program.hfas,

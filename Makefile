@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 OUT     := out
 
-.PHONY: demo test test-slow lint fuzz bench clean
+.PHONY: demo test test-slow lint fuzz bench architecture clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -37,6 +37,9 @@ fuzz: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/compile_bench.py
 	$(BIN)/python benchmarks/runtime.py
+
+architecture: $(STAMP)
+	$(BIN)/python scripts/package_graph.py --write
 
 clean:
 	rm -rf $(VENV) $(OUT) build dist *.egg-info

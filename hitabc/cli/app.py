@@ -77,14 +77,9 @@ def command(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def load_catalog(modules: tuple[str, ...]) -> Catalog:
-    catalog = Catalog.builtin()
-    if modules:
-        from hitabc.runtime.primitives import load_user_module  # only when the user names one
+    from hitabc.api import primitive_catalog  # the runtime is imported only when a module is named
 
-        for name in modules:
-            for spec in load_user_module(name):
-                catalog.add(spec)
-    return catalog
+    return primitive_catalog(modules)
 
 
 #: Files named on the command line are checked by hitabc, not by click, so that a missing file,

@@ -17,7 +17,7 @@ from conftest import CORPUS, ROOT, run_cli
 
 from hitabc.compiler import compile_program
 from hitabc.core.errors import CompileError, SpecError
-from hitabc.core.vocabulary import LIBRARY_FORMAT, LIBRARY_VERSION
+from hitabc.core.vocabulary import LIBRARY_FORMAT, LIBRARY_SCHEMA_VERSION
 from hitabc.model.check import load_valid
 
 FORMATIONS = ROOT / "specs" / "formations"
@@ -55,9 +55,9 @@ def feature(inst: dict[str, Any], label: str) -> dict[str, Any]:
 
 # ---- the instance graph of the column ----------------------------------------------------
 def test_the_column_entry_runs_formcol_bound_to_the_goal(lib: dict[str, Any]) -> None:
-    assert (lib["format"], lib["version"], lib["kind"]) == (
+    assert (lib["format"], lib["schema_version"], lib["kind"]) == (
         LIBRARY_FORMAT,
-        LIBRARY_VERSION,
+        LIBRARY_SCHEMA_VERSION,
         "compiled",
     )
     top = lib["instances"][lib["entries"]["Column"]]

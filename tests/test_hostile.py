@@ -271,7 +271,9 @@ def test_huge_numbers_in_a_library_are_refused(
     value: str, column: dict[str, Any], tmp_path: Path
 ) -> None:
     path = tmp_path / "huge.json"
-    path.write_text(dumps(column).replace('"version": 1', f'"version": 1, "x": {value}', 1))
+    path.write_text(
+        dumps(column).replace('"schema_version": 2', f'"schema_version": 2, "x": {value}', 1)
+    )
     with pytest.raises(LibraryError) as info:
         load_library(path)
     assert info.value.diagnostics[0].code == "E050"

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from hitabc.compiler import compile_program
 from hitabc.core.errors import LibraryError
-from hitabc.core.vocabulary import LIBRARY_VERSION
+from hitabc.core.vocabulary import LIBRARY_SCHEMA_ID, LIBRARY_SCHEMA_VERSION
 from hitabc.library import MAX_DEPTH, dumps, load_library, parse_library, save_library
 from hitabc.model.check import load_valid
 
@@ -188,29 +188,57 @@ def _unknown_behavior(doc: dict[str, Any]) -> dict[str, Any]:
 
 BAD_DOCS = {
     "unknown format": (lambda d: _set(d, "format", "something-else"), "not a hitabc library"),
-    "unknown version": (
-        lambda d: _set(d, "version", LIBRARY_VERSION + 1),
-        f"version {LIBRARY_VERSION + 1} is not supported",
+    "a newer schema version": (
+        lambda d: _set(d, "schema_version", LIBRARY_SCHEMA_VERSION + 1),
+        f"library is schema version {LIBRARY_SCHEMA_VERSION + 1}; this hitabc reads schema "
+        f"version {LIBRARY_SCHEMA_VERSION} only",
     ),
-    "version as a string": (lambda d: _set(d, "version", "1"), "version '1' is not supported"),
-    "version as a boolean": (lambda d: _set(d, "version", True), "is not supported"),
-    "unknown kind": (lambda d: _set(d, "kind", "frozen"), "unknown library kind 'frozen'"),
+    "schema version as a string": (
+        lambda d: _set(d, "schema_version", "2"),
+        "library is schema version '2'; this hitabc reads",
+    ),
+    "schema version as a boolean": (
+        lambda d: _set(d, "schema_version", True),
+        "library is schema version True",
+    ),
+    "no schema version": (
+        lambda d: _drop(d, "schema_version"),
+        "library names no schema version; this hitabc reads schema version",
+    ),
+    "unknown kind": (
+        lambda d: _set(d, "kind", "frozen"),
+        "kind: 'frozen' is not one of ['compiled', 'trained']",
+    ),
     "behaviors of the wrong type": (
         lambda d: _set(d, "behaviors", []),
-        "field 'behaviors' is missing or not an object",
+        "behaviors: [] is not of type 'object'",
     ),
     "instances of the wrong type": (
         lambda d: _set(d, "instances", {}),
-        "field 'instances' is missing or not an array",
+        "instances: {} is not of type 'array'",
     ),
-    "missing instances": (lambda d: _drop(d, "instances"), "field 'instances' is missing"),
-    "missing entries": (lambda d: _drop(d, "entries"), "field 'entries' is missing"),
+    "missing instances": (
+        lambda d: _drop(d, "instances"),
+        "the library: 'instances' is a required property",
+    ),
+    "missing entries": (
+        lambda d: _drop(d, "entries"),
+        "the library: 'entries' is a required property",
+    ),
     "a dangling state reference": (_dangle_state, "refers to instance 99, which does not exist"),
     "a dangling joint member": (_dangle_member, "refers to instance 99, which does not exist"),
-    "a joint member that is no instance": (_float_member, "refers to instance 0.5"),
+    "a joint member that is no instance": (
+        _float_member,
+        "instances[1].states[2].members[0]: 0.5 is not valid under any of the given schemas "
+        "(0.5 is not of type 'integer'; 'done' was expected; 0.5 is not of type 'null')",
+    ),
     "a dangling entry": (_dangle_entry, "entry 'Column' refers to a missing instance"),
-    "an id that is a boolean": (_bool_id, "id must equal its position"),
-    "a behavior name that is a list": (_unknown_behavior, "unknown behavior"),
+    "an id that is a boolean": (_bool_id, "instances[1].id: True is not of type 'integer'"),
+    "a behavior name that is a list": (
+        _unknown_behavior,
+        "instances[1].behavior: ['FormCol'] is not valid under any of the given schemas "
+        "(['FormCol'] is not of type 'string'; ['FormCol'] is not of type 'null')",
+    ),
     "a top-level array": (lambda d: [d], "a library is a JSON object"),
 }
 
@@ -223,16 +251,29 @@ def test_loading_refuses_a_malformed_library(case: str, tmp_path: Path) -> None:
     assert err.diagnostics[0].code == "E050"
 
 
-def test_a_library_of_another_version_tells_the_user_to_recompile(tmp_path: Path) -> None:
-    err = refusal(_set(compiled(), "version", 2), tmp_path)
-    d = err.diagnostics[0]
-    assert "this hitabc reads version 1" in d.message
+def test_a_library_of_schema_version_1_names_both_versions_and_says_recompile(
+    tmp_path: Path,
+) -> None:
+    old = _drop(compiled(), "schema_version")
+    old["version"] = 1  # what schema version 1 called it
+    d = refusal(old, tmp_path).diagnostics[0]
+    assert d.message == (
+        f"library is schema version 1; this hitabc reads schema version {LIBRARY_SCHEMA_VERSION} only"
+    )
     assert "recompile" in d.hint and "hitabc compile" in d.hint
+
+
+def test_the_schema_names_its_version_in_its_id() -> None:
+    schema = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
+    assert schema["$id"] == LIBRARY_SCHEMA_ID
+    assert LIBRARY_SCHEMA_ID.endswith(f"/{LIBRARY_SCHEMA_VERSION}.json")
+    assert schema["properties"]["schema_version"] == {"const": LIBRARY_SCHEMA_VERSION}
+    assert compiled()["schema_version"] == LIBRARY_SCHEMA_VERSION
 
 
 @pytest.mark.parametrize("token", ["NaN", "Infinity", "-Infinity", "1e999", "-1e999"])
 def test_loading_refuses_non_finite_numbers(token: str, tmp_path: Path) -> None:
-    text = _compiled(COLUMN).replace('"version": 1', f'"version": 1, "x": {token}', 1)
+    text = _compiled(COLUMN).replace('"schema_version": 2', f'"schema_version": 2, "x": {token}', 1)
     (tmp_path / "lib.json").write_text(text, encoding="utf-8")
     with pytest.raises(LibraryError, match="not allowed|not finite"):
         load_library(tmp_path / "lib.json")

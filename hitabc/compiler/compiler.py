@@ -13,7 +13,7 @@ from hitabc import __version__
 from hitabc.compiler.conditions import condition_to_json
 from hitabc.core.catalog import PrimitiveKind
 from hitabc.core.errors import CompileError, Diagnostic, Span
-from hitabc.core.vocabulary import DONE, LIBRARY_FORMAT, LIBRARY_VERSION, START
+from hitabc.core.vocabulary import DONE, LIBRARY_FORMAT, LIBRARY_SCHEMA_VERSION, START
 from hitabc.model.program import Program
 from hitabc.syntax import ast
 
@@ -341,7 +341,7 @@ class Compiler:
                 entries.setdefault(name, ids[0])
         return {
             "format": LIBRARY_FORMAT,
-            "version": LIBRARY_VERSION,
+            "schema_version": LIBRARY_SCHEMA_VERSION,
             "kind": "compiled",
             "hitabc_version": __version__,
             "sources": [f.path for f in p.files],

@@ -14,7 +14,10 @@ AGGREGATORS = ("Max", "Min", "Average", "Range", "Sum", "Variation")
 
 #: Library files (docs/library-format.md).
 LIBRARY_FORMAT = "hitabc-library"
-LIBRARY_VERSION = 1
+#: The version of the library JSON Schema (hitabc/library/schemas/library.schema.json) that
+#: every library file names in `schema_version`; its `$id` ends in the same number.
+LIBRARY_SCHEMA_VERSION = 2
+LIBRARY_SCHEMA_ID = f"https://hitabc.dev/schemas/library/{LIBRARY_SCHEMA_VERSION}.json"
 LIBRARY_KINDS = ("compiled", "trained")
 OWNER_KINDS = ("agent", "controller")
 STATE_KINDS = ("start", "done", "atomic", "behavior", "joint")

@@ -5,39 +5,38 @@ code: plain JSON only, with limits on size, nesting and the hierarchy."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
+from importlib import resources
 from pathlib import Path
 from typing import Any
+
+import jsonschema
+from jsonschema.exceptions import best_match
 
 from hitabc.core.catalog import Catalog
 from hitabc.core.errors import Diagnostic, LibraryError, Span
 from hitabc.core.fileio import write_text
-from hitabc.core.vocabulary import (
-    LIBRARY_FORMAT,
-    LIBRARY_KINDS,
-    LIBRARY_VERSION,
-)
+from hitabc.core.vocabulary import LIBRARY_FORMAT, LIBRARY_KINDS, LIBRARY_SCHEMA_VERSION
 from hitabc.library.references import MAX_REPORTED, ReferenceCheck
 
 MAX_LIBRARY_BYTES = 256 * 1024 * 1024
 MAX_DEPTH = 200
 KINDS = LIBRARY_KINDS
-_REQUIRED = {
-    "format": str,
-    "version": int,
-    "kind": str,
-    "agent_types": dict,
-    "controllers": dict,
-    "targets": dict,
-    "targets_used": list,
-    "behaviors": dict,
-    "joints": dict,
-    "group_features": dict,
-    "entries": dict,
-    "instances": list,
-}
-_JSON_TYPE = {dict: "an object", list: "an array", str: "a string", int: "an integer"}
+
+
+@functools.cache
+def library_schema() -> dict[str, Any]:
+    """The shipped JSON Schema of library files (draft 2020-12)."""
+    text = resources.files("hitabc.library").joinpath("schemas/library.schema.json").read_text()
+    schema: dict[str, Any] = json.loads(text)
+    return schema
+
+
+@functools.cache
+def _validator() -> jsonschema.Draft202012Validator:
+    return jsonschema.Draft202012Validator(library_schema())
 
 
 def dumps(library: dict[str, Any]) -> str:
@@ -114,28 +113,63 @@ def check_library(doc: Any, path: str = "<library>", catalog: Catalog | None = N
             f"not a hitabc library (format is {doc.get('format')!r})",
             hint="compile a spec with 'hitabc compile SPEC -o LIB.json'",
         )
-    version = doc.get("version")
-    if type(version) is not int or version != LIBRARY_VERSION:
-        raise _error(
-            path,
-            f"library format version {version!r} is not supported; this "
-            f"hitabc reads version {LIBRARY_VERSION}",
-            hint="recompile the spec with this hitabc ('hitabc compile SPEC -o "
-            "LIB.json'), then train it again",
-        )
+    _check_version(doc, path)
     if _depth(doc) > MAX_DEPTH:
         raise _error(path, f"library nests deeper than {MAX_DEPTH} levels")
-    for key, kind in _REQUIRED.items():
-        if not isinstance(doc.get(key), kind):
-            raise _error(path, f"field '{key}' is missing or not {_JSON_TYPE[kind]}")
-    if doc["kind"] not in KINDS:
-        raise _error(path, f"unknown library kind {doc['kind']!r}")
+    _check_schema(doc, path)
     _check_instances(doc, path)
     problems = ReferenceCheck(doc, catalog).run()
     if problems:
         raise LibraryError(
             [Diagnostic("E050", p, Span(path, 1, 1)) for p in problems[:MAX_REPORTED]]
         )
+
+
+def _check_version(doc: dict[str, Any], path: str) -> None:
+    """The schema version the file names against the one this hitabc reads (a file of schema
+    version 1 named it `version`)."""
+    version = doc.get("schema_version", doc.get("version"))
+    if type(version) is int and version == LIBRARY_SCHEMA_VERSION:
+        return
+    named = "names no schema version" if version is None else f"is schema version {version!r}"
+    raise _error(
+        path,
+        f"library {named}; this hitabc reads schema version {LIBRARY_SCHEMA_VERSION} only",
+        hint="recompile the spec with this hitabc ('hitabc compile SPEC -o "
+        "LIB.json'), then train it again",
+    )
+
+
+def _json_path(error: jsonschema.ValidationError) -> str:
+    """Where in the document: `instances[3].states[0]`, or `the library` at the top."""
+    out = ""
+    for part in error.absolute_path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "the library"
+
+
+def _check_schema(doc: dict[str, Any], path: str) -> None:
+    """The shape of the document, against the shipped JSON Schema: each error says where and
+    what (the most precise error of each failing part)."""
+    errors = list(_validator().iter_errors(doc))
+    if not errors:
+        return
+    shown = [best_match([e]) or e for e in errors[:MAX_REPORTED]]
+    raise LibraryError(
+        [
+            Diagnostic("E050", f"{_json_path(e)}: {_schema_message(e)}", Span(path, 1, 1))
+            for e in shown
+        ]
+    )
+
+
+def _schema_message(error: jsonschema.ValidationError) -> str:
+    """The validator's message; for a value that matches none of some alternatives, what each
+    alternative says of it (jsonschema alone says only that none matched)."""
+    if error.validator not in ("oneOf", "anyOf") or not error.context:
+        return str(error.message)
+    said = [e.message for e in error.context if not e.relative_path]
+    return f"{error.message} ({'; '.join(dict.fromkeys(said))})" if said else str(error.message)
 
 
 def _check_instances(doc: dict[str, Any], path: str) -> None:

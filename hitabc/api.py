@@ -20,7 +20,7 @@ from hitabc.learning.explain import explain as explain_behavior
 from hitabc.learning.samples import Demonstrations, demo_files, load_demos
 from hitabc.learning.score import Score, score_demos
 from hitabc.learning.train import checked_options, train_from_demos
-from hitabc.library import check_library, dumps, save_library
+from hitabc.library import LibraryData, dumps, save_library
 from hitabc.model.check import CheckResult
 from hitabc.model.check import check as check_specs
 from hitabc.render import render_behavior, render_hierarchy, render_tree
@@ -132,7 +132,7 @@ class Library:
 
     def __init__(
         self,
-        data: Mapping[str, Any],
+        data: LibraryData,
         *,
         catalog: Catalog | None = None,
         warnings: tuple[Any, ...] = (),
@@ -148,17 +148,17 @@ class Library:
     @property
     def kind(self) -> str:
         """'compiled' or 'trained'."""
-        return str(self.data["kind"])
+        return self.data.kind
 
     @property
     def behaviors(self) -> list[str]:
         """Every behavior name, sorted."""
-        return sorted(self.data["behaviors"])
+        return sorted(self.data.behaviors)
 
     @property
     def entries(self) -> list[str]:
         """The behaviors that can be run, sorted."""
-        return sorted(self.data["entries"])
+        return sorted(self.data.entries)
 
     def train(
         self,
@@ -244,9 +244,8 @@ class Library:
 
     def to_json(self) -> str:
         """The library file's text (docs/library-format.md)."""
-        return dumps(dict(self.data))
+        return dumps(self.data)
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the library file atomically: a failure never leaves half a file."""
-        check_library(self.data, os.fspath(path), None)
-        save_library(dict(self.data), path)
+        save_library(self.data, path)

@@ -3,10 +3,13 @@ features and transition functions resolved to indices, ready for execution."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from hitabc.core.errors import LibraryError, RunError
+from hitabc.library.model import Controller, LibraryData
+from hitabc.library.model import Instance as LibraryInstance
 from hitabc.runtime.transitions import TransitionFunction, transition_function
 
 IDLE, ATOMIC, BEHAVIOR, JOINT = "start", "atomic", "behavior", "joint"
@@ -66,45 +69,47 @@ def hierarchy_depth(instances: list[Instance]) -> int:
 class RuntimeProgram:
     """Instances, targets and controllers of a library, checked for what execution needs."""
 
-    def __init__(self, library: dict[str, Any]) -> None:
+    def __init__(self, library: LibraryData) -> None:
         self.library = library
-        self.targets: dict[str, dict[str, Any]] = library["targets"]
-        self.controllers: dict[str, Any] = library["controllers"]
-        self.agent_types: list[str] = sorted(library["agent_types"])
-        self.instances = [self._instance(d) for d in library["instances"]]
+        #: Declared targets in the form the target resolver reads (docs/library-format.md).
+        self.targets: dict[str, dict[str, Any]] = {
+            n: t.to_json() for n, t in library.targets.items()
+        }
+        self.controllers: Mapping[str, Controller] = library.controllers
+        self.agent_types: list[str] = sorted(library.agent_types)
+        self.instances = [self._instance(d) for d in library.instances]
         self.depth = hierarchy_depth(self.instances)
-        self.targets_used = [t for t in library.get("targets_used", []) if t in self.targets]
+        self.targets_used = [t for t in library.targets_used if t in self.targets]
 
-    def _instance(self, d: dict[str, Any]) -> Instance:
+    def _instance(self, d: LibraryInstance) -> Instance:
         states = [
             State(
-                s["name"],
-                s["kind"],
-                s.get("primitive", ""),
-                tuple(s.get("targets", ())),
-                s.get("instance", -1),
-                tuple(s.get("members", ())),
+                s.name,
+                s.kind,
+                s.primitive or "",
+                s.targets or (),
+                -1 if s.instance is None else s.instance,
+                s.members or (),
             )
-            for s in d["states"]
+            for s in d.states
         ]
         names = [s.name for s in states]
-        base = self.library["behaviors"].get(d["behavior"]) if d.get("behavior") else None
-        start_label = base["start"] if base else "Start"
-        done_index = names.index("Done") if "Done" in names else -1
+        base = self.library.behaviors.get(d.behavior) if d.behavior else None
+        start_label = base.start if base else "Start"
         inst = Instance(
-            d["id"],
-            d["name"],
-            d.get("behavior"),
-            d["owner"],
-            d.get("owner_kind", "agent"),
+            d.id,
+            d.name,
+            d.behavior,
+            d.owner,
+            d.owner_kind,
             states,
-            d["features"],
+            [f.to_json() for f in d.features],  # the form the engine's feature readers take
             names.index(start_label) if start_label in names else 0,
-            done_index,
+            names.index("Done") if "Done" in names else -1,
         )
         for s, state in enumerate(states):
-            slot = base["transitions"].get(state.name) if base else None
-            where = f"behavior {d.get('behavior')}, state {state.name}"
+            slot = base.transitions.get(state.name) if base else None
+            where = f"behavior {d.behavior}, state {state.name}"
             fn = transition_function(slot, where) if slot else None
             if slot is None and base is None and s == 0 and len(states) > 1:
                 fn = TransitionFunction([states[1].name], _always_first, "implicit")
@@ -117,7 +122,7 @@ class RuntimeProgram:
         return inst
 
     def entry(self, name: str) -> Instance:
-        entries = self.library["entries"]
+        entries = self.library.entries
         if name not in entries:
             close = sorted(entries)
             raise RunError(

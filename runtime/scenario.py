@@ -106,7 +106,9 @@ def build_scenario(
     base = params or WorldParams()
     params = WorldParams(**{**base.__dict__, "width": side, "height": side})
     markers = {
-        t["name"]: (side / 2, side / 2) for t in program.targets.values() if t["kind"] == "marker"
+        t.name: (side / 2, side / 2)
+        for t in program.library.targets.values()
+        if t.kind == "marker" and t.name is not None
     }
     types = sorted(set(type_names))
     counts_per_type = [type_names.count(t) for t in types]
@@ -127,10 +129,10 @@ def build_scenario(
 
 def _group_names(program: RuntimeProgram, ctl: str, seen: frozenset[str] = frozenset()) -> set[str]:
     out: set[str] = set()
-    for g in program.controllers[ctl]["groups"]:
-        out.add(g["name"])
-        if g["type_kind"] == "controller" and g["type"] not in seen:
-            out |= _group_names(program, g["type"], seen | {ctl})
+    for g in program.controllers[ctl].groups:
+        out.add(g.name)
+        if g.type_kind == "controller" and g.type not in seen:
+            out |= _group_names(program, g.type, seen | {ctl})
     return out
 
 
@@ -144,10 +146,10 @@ def _add_controller(
     agents: list[tuple[str, int, int]],
 ) -> None:
     cid = hierarchy.add(ctl, parent, group)
-    for g in program.controllers[ctl]["groups"]:
-        count = counts.get(g["name"], 1)
+    for g in program.controllers[ctl].groups:
+        count = counts.get(g.name, 1)
         for _ in range(count):
-            if g["type_kind"] == "agent":
-                agents.append((g["type"], cid, g["index"]))
+            if g.type_kind == "agent":
+                agents.append((g.type, cid, g.index))
             else:
-                _add_controller(program, g["type"], cid, g["index"], counts, hierarchy, agents)
+                _add_controller(program, g.type, cid, g.index, counts, hierarchy, agents)

@@ -3,12 +3,13 @@ classifiers from a trained library both map a (k, F) feature matrix to next-stat
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from hitabc.core.errors import LibraryError
+from hitabc.library.model import Rule, Slot
 
 #: f(X (k, F) float64) -> (k,) int: indices into the function's `labels`, or -1 for "stay".
 Predict = Callable[[np.ndarray], np.ndarray]
@@ -35,7 +36,7 @@ def _divide(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def evaluate_condition(expr: dict[str, Any], X: np.ndarray) -> np.ndarray:
+def evaluate_condition(expr: Mapping[str, Any], X: np.ndarray) -> np.ndarray:
     """Evaluate an authored condition tree over every row of X (float64, 1.0 = true)."""
     if "const" in expr:
         return np.full(len(X), float(expr["const"]))
@@ -64,13 +65,13 @@ class TransitionFunction:
         return self.predict(X)
 
 
-def _authored(rules: list[dict[str, Any]]) -> TransitionFunction:
-    labels = [r["to"] for r in rules]
+def _authored(rules: Sequence[Rule]) -> TransitionFunction:
+    labels = [r.to for r in rules]
 
     def predict(X: np.ndarray) -> np.ndarray:
         out = np.full(len(X), -1, dtype=np.int64)
         for i, rule in enumerate(rules):
-            when = rule.get("when")
+            when = rule.when
             hit = np.ones(len(X), bool) if when is None else evaluate_condition(when, X) != 0
             out = np.where((out < 0) & hit, i, out)
         return out
@@ -78,20 +79,19 @@ def _authored(rules: list[dict[str, Any]]) -> TransitionFunction:
     return TransitionFunction(labels, predict, "authored")
 
 
-def transition_function(slot: dict[str, Any], where: str) -> TransitionFunction | None:
+def transition_function(slot: Slot, where: str) -> TransitionFunction | None:
     """The function for one slot of a library, or None when the state has no transitions."""
-    source = slot.get("source")
+    source = slot.source
     if source == "learn":
         return None
     if source == "authored":
-        rules = slot.get("rules", [])
-        return _authored(rules) if rules else None
+        return _authored(slot.rules) if slot.rules else None
     if source == "trained":
         from hitabc.runtime.learned import predictor_from_slot
 
         try:
-            predict = predictor_from_slot(slot)
+            predict = predictor_from_slot(slot.to_json())
         except (KeyError, TypeError, ValueError, IndexError) as e:
             raise LibraryError(f"{where}: malformed trained transition: {e}") from e
-        return TransitionFunction(slot["classes"], predict, "trained")
+        return TransitionFunction(slot.classes, predict, "trained")
     raise LibraryError(f"{where}: unknown transition source {source!r}")

@@ -4,8 +4,11 @@ runs the click CLI in-process."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from click.testing import CliRunner, Result
+
+from hitabc.library import LibraryData
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS: list[Path] = sorted((ROOT / "specs").rglob("*.hitab"))
@@ -28,3 +31,9 @@ def run_cli(*args: str) -> Result:
 def rel_id(path: Path) -> str:
     """A short test id for a corpus or spec file."""
     return path.relative_to(ROOT).as_posix()
+
+
+def typed(doc: dict[str, Any]) -> LibraryData:
+    """A library document (as a test builds or changes it) as the typed library every phase
+    reads; the document is not checked first."""
+    return LibraryData.from_json(doc)

@@ -19,13 +19,14 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import ROOT, run_cli
+from conftest import ROOT, run_cli, typed
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hitabc.compiler import compile_program
 from hitabc.compiler.conditions import condition_to_json
 from hitabc.core.errors import UsageError
+from hitabc.library.model import Slot
 from hitabc.model.check import load_valid
 from hitabc.render import (
     condition_text,
@@ -84,13 +85,13 @@ def check_golden(name: str, text: str) -> None:
 
 
 CASES = {
-    "FormCol.dot": lambda: render_behavior(library(), "FormCol"),
-    "AlignTailCol.dot": lambda: render_behavior(library(), "AlignTailCol"),
-    "GotoAvoid.dot": lambda: render_behavior(library(), "GotoAvoid"),
-    "Approach.dot": lambda: render_behavior(library(AUTHORED), "ApproachBase"),
-    "GotoAvoid-trained.dot": lambda: render_behavior(trained_column(), "GotoHead"),
-    "Column-hierarchy.dot": lambda: render_hierarchy(library(), "Column"),
-    "Column-tree.txt": lambda: render_tree(library(), "Column"),
+    "FormCol.dot": lambda: render_behavior(typed(library()), "FormCol"),
+    "AlignTailCol.dot": lambda: render_behavior(typed(library()), "AlignTailCol"),
+    "GotoAvoid.dot": lambda: render_behavior(typed(library()), "GotoAvoid"),
+    "Approach.dot": lambda: render_behavior(typed(library(AUTHORED)), "ApproachBase"),
+    "GotoAvoid-trained.dot": lambda: render_behavior(typed(trained_column()), "GotoHead"),
+    "Column-hierarchy.dot": lambda: render_hierarchy(typed(library()), "Column"),
+    "Column-tree.txt": lambda: render_tree(typed(library()), "Column"),
 }
 
 
@@ -113,13 +114,13 @@ def edges(dot: str) -> list[tuple[str, str, str]]:
 
 
 def test_formcol_is_drawn_as_in_figure_6() -> None:
-    got = nodes(render_behavior(library(), "FormCol"))
+    got = nodes(render_behavior(typed(library()), "FormCol"))
     assert got["AlignTailCol"] == ("ellipse", "AlignTailCol (Goal)")
     assert got["FaceAway"] == ("hexagon", "FaceAway (T)")
     assert got["FormLine"] == ("ellipse", "FormLine (Goal)")
     assert got["Done"] == ("hexagon", "Done")
     assert got["Start"][0] == "circle"
-    line = nodes(render_behavior(library(), "FormLine"))
+    line = nodes(render_behavior(typed(library()), "FormLine"))
     assert line["MoveMids"] == ("hexagon", "MoveMids (T, H)")
     assert line["SpreadMids"] == ("hexagon", "SpreadMids (T, H)")
     assert line["FinishLine"] == ("ellipse", "FinishLine")
@@ -127,7 +128,7 @@ def test_formcol_is_drawn_as_in_figure_6() -> None:
 
 
 def test_untrained_states_have_no_edges_only_dashed_outlines_and_a_note() -> None:
-    dot = render_behavior(library(), "FormCol")
+    dot = render_behavior(typed(library()), "FormCol")
     assert all("style=invis" in attrs for _, _, attrs in edges(dot))
     states = library()["behaviors"]["FormCol"]["states"]
     assert dot.count('style="dashed"') == len(states) - 1  # all but Done wait to be learned
@@ -135,14 +136,14 @@ def test_untrained_states_have_no_edges_only_dashed_outlines_and_a_note() -> Non
 
 
 def test_agent_hfas_show_atomic_states_with_their_bound_targets() -> None:
-    got = nodes(render_behavior(library(), "GotoHead"))
+    got = nodes(render_behavior(typed(library()), "GotoHead"))
     assert got["MoveToward"] == ("ellipse", "MoveToward (H)")
-    labelled = nodes(render_behavior(library(), "SpreadBetween"))
+    labelled = nodes(render_behavior(typed(library()), "SpreadBetween"))
     assert labelled["Centre"] == ("ellipse", "Centre\\nMoveToMidpointOn (CF, SCF, T, H)")
 
 
 def test_authored_edges_are_numbered_by_priority_and_labelled_with_conditions() -> None:
-    dot = render_behavior(library(AUTHORED), "ApproachBase")
+    dot = render_behavior(typed(library(AUTHORED)), "ApproachBase")
     got = [(s, d, a) for s, d, a in edges(dot) if s == "Go"]
     assert got == [
         ("Go", "Wait", 'label="1. Obstacle"'),
@@ -154,20 +155,22 @@ def test_authored_edges_are_numbered_by_priority_and_labelled_with_conditions() 
 def test_trained_slots_render_through_their_learner() -> None:
     lib = trained_column()
     slots = lib["behaviors"]["GotoAvoid"]["transitions"]
-    assert slot_edges(slots["Start"], ["DistanceTo(H)"], "Start") == [("MoveToward", "always")]
-    assert slot_edges(slots["MoveToward"], ["DistanceTo(H)"], "MoveToward") == [
+    assert slot_edges(Slot.from_json(slots["Start"]), ["DistanceTo(H)"], "Start") == [
+        ("MoveToward", "always")
+    ]
+    assert slot_edges(Slot.from_json(slots["MoveToward"]), ["DistanceTo(H)"], "MoveToward") == [
         ("Done", "DistanceTo(H) <= 1.6")
     ]  # the leaf that stays is not drawn
-    assert slot_edges({"source": "learn"}, [], "Start") is None
+    assert slot_edges(Slot.from_json({"source": "learn"}), [], "Start") is None
 
 
 def test_a_learner_without_a_renderer_draws_the_states_it_can_choose() -> None:
     slot = {"source": "trained", "learner": "svm", "classes": ["Go", "Done"]}
-    assert slot_edges(slot, [], "Go") == [("Done", "learned (svm)")]
+    assert slot_edges(Slot.from_json(slot), [], "Go") == [("Done", "learned (svm)")]
     saved = dict(LEARNER_EDGES)
     try:
         register_learner_edges("svm", lambda s, f, types, state: [("Done", "margin > 0")])
-        assert slot_edges(slot, [], "Go") == [("Done", "margin > 0")]
+        assert slot_edges(Slot.from_json(slot), [], "Go") == [("Done", "margin > 0")]
     finally:
         LEARNER_EDGES.clear()
         LEARNER_EDGES.update(saved)
@@ -175,7 +178,7 @@ def test_a_learner_without_a_renderer_draws_the_states_it_can_choose() -> None:
 
 def test_a_slot_its_renderer_cannot_read_falls_back_to_its_classes() -> None:
     slot = {"source": "trained", "learner": "tree", "classes": ["Go", "Done"]}  # no arrays
-    assert slot_edges(slot, [], "Go") == [("Done", "learned (tree)")]
+    assert slot_edges(Slot.from_json(slot), [], "Go") == [("Done", "learned (tree)")]
 
 
 def test_knn_slots_read_as_hitabc_explain_reads_them() -> None:
@@ -188,7 +191,7 @@ def test_knn_slots_read_as_hitabc_explain_reads_them() -> None:
         "labels": [0, 1, 1, 0],
         "inputs": [],
     }
-    ways = slot_edges(slot, [], "Go")
+    ways = slot_edges(Slot.from_json(slot), [], "Go")
     assert ways is not None and [t for t, _ in ways] == ["Done"]
 
 
@@ -204,7 +207,7 @@ def test_a_tree_slot_from_the_real_learner_renders() -> None:
         ["Start", "MoveToward", "Done"],
         ["number"],
     )
-    ways = slot_edges(slot, ["DistanceTo(H)"], "Start")
+    ways = slot_edges(Slot.from_json(slot), ["DistanceTo(H)"], "Start")
     assert ways is not None and {t for t, _ in ways} == {"Done", "MoveToward"}
     assert all("DistanceTo(H)" in cond for _, cond in ways)
 
@@ -212,28 +215,28 @@ def test_a_tree_slot_from_the_real_learner_renders() -> None:
 def test_a_behavior_compiled_with_several_bindings_is_drawn_as_declared() -> None:
     lib = library()
     lib["entries"].pop("AlignFront")
-    got = nodes(render_behavior(lib, "AlignFront"))
+    got = nodes(render_behavior(typed(lib), "AlignFront"))
     assert got["TurnToward"] == ("ellipse", "TurnToward (X)")
-    assert 'label="AlignFront (X)"' in render_behavior(lib, "AlignFront")
+    assert 'label="AlignFront (X)"' in render_behavior(typed(lib), "AlignFront")
 
 
 def test_an_unknown_name_is_a_usage_error_with_a_suggestion() -> None:
     with pytest.raises(UsageError, match="did you mean 'FormCol'"):
-        render_behavior(library(), "FormColl")
+        render_behavior(typed(library()), "FormColl")
 
 
 def test_output_does_not_depend_on_instance_numbering() -> None:
     """The four-formation library numbers its instances differently; FormCol reads alike."""
-    alone = render_behavior(library(), "FormCol")
-    together = render_behavior(library(FORMATIONS / "formations.hitab"), "FormCol")
+    alone = render_behavior(typed(library()), "FormCol")
+    together = render_behavior(typed(library(FORMATIONS / "formations.hitab")), "FormCol")
     assert alone == together
-    assert render_hierarchy(library(), "Column") == render_hierarchy(
-        library(FORMATIONS / "formations.hitab"), "Column"
+    assert render_hierarchy(typed(library()), "Column") == render_hierarchy(
+        typed(library(FORMATIONS / "formations.hitab")), "Column"
     )
 
 
 def test_the_hierarchy_names_joint_members_per_group_and_the_controller_groups() -> None:
-    dot = render_hierarchy(library())
+    dot = render_hierarchy(typed(library()))
     got = nodes(dot)
     assert got["j:MoveMids(T, H)"] == ("hexagon", "MoveMids (T, H)")
     assert got["i:FormCol(A=Goal)"] == ("ellipse", "FormCol (Goal)")
@@ -248,7 +251,7 @@ def test_the_hierarchy_names_joint_members_per_group_and_the_controller_groups()
 
 
 def test_the_tree_lists_joint_members_per_group_with_aliases() -> None:
-    text = render_tree(library())
+    text = render_tree(typed(library()))
     assert text.startswith("Column = FormCol(A=Goal)\n")
     assert "── joint MoveMids(T, H)\n" in text
     for line in (
@@ -422,9 +425,9 @@ def test_the_documented_png_is_committed_and_is_a_png(name: str) -> None:
 def test_rendering_never_mutates_the_library() -> None:
     lib = trained_column()
     before = copy.deepcopy(lib)
-    render_behavior(lib, "GotoHead")
-    render_hierarchy(lib)
-    render_tree(lib)
+    render_behavior(typed(lib), "GotoHead")
+    render_hierarchy(typed(lib))
+    render_tree(typed(lib))
     assert lib == before
 
 
@@ -433,7 +436,7 @@ def test_a_hierarchy_deeper_than_the_stack_renders(tmp_path: Path) -> None:
 
     spec = chain_spec(tmp_path / "chain.hitab", 1500)
     lib = compile_program(load_valid([str(spec)]).program, ["B0"])
-    lines = render_tree(lib).splitlines()
+    lines = render_tree(typed(lib)).splitlines()
     assert len(lines) == 1 + 2 * 1500  # B0, then under each level its call and Done
     assert lines[1500].endswith("├── Stop") and lines[-1] == "└── Done"
-    assert render_hierarchy(lib).count(" -> ") == 1499
+    assert render_hierarchy(typed(lib)).count(" -> ") == 1499

@@ -53,9 +53,9 @@ def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
         return {-1: entry.owner}
     names: dict[int, str] = {}
     for ctl in program.controllers.values():
-        for g in ctl["groups"]:
-            if g["type_kind"] == "agent":
-                names.setdefault(g["index"], g["name"])
+        for g in ctl.groups:
+            if g.type_kind == "agent":
+                names.setdefault(g.index, g.name)
     return names
 
 

@@ -21,7 +21,7 @@ from hitabc.cli.app import (
 from hitabc.compiler.pipeline import compile_specs, library_from
 from hitabc.core.diagnostics import render_json, render_text
 from hitabc.core.fileio import atomic_open
-from hitabc.library import load_library, save_library
+from hitabc.library import LibraryData, read_library, save_library
 from hitabc.model.check import check
 from hitabc.render import (
     GraphvizError,
@@ -57,7 +57,7 @@ def validate(files: tuple[str, ...], fmt: str, werror: bool, primitives: tuple[s
     click.get_current_context().exit(EXIT_ERRORS if failed else EXIT_OK)
 
 
-def _library_from(source: str, primitives: tuple[str, ...]) -> dict[str, Any]:
+def _library_from(source: str, primitives: tuple[str, ...]) -> LibraryData:
     """A .hitab spec compiled in memory, or a library file as loaded."""
     return library_from(source, load_catalog(primitives))
 
@@ -89,10 +89,10 @@ def compile_command(
     save_library(library, output)
     warnings = len(result.diagnostics) - len(result.errors)
     note = f"; {warnings} warning(s), see 'hitabc validate'" if warnings else ""
-    used = library["targets_used"]
+    used = library.targets_used
     click.echo(
-        f"{output}: {len(library['behaviors'])} behaviors, "
-        f"{len(library['instances'])} instances; targets used: "
+        f"{output}: {len(library.behaviors)} behaviors, "
+        f"{len(library.instances)} instances; targets used: "
         f"{', '.join(used) or 'none'}{note}"
     )
 
@@ -197,10 +197,12 @@ class _TrainProgress:
             self.bar.__exit__(None, None, None)
 
 
-def _train_report(library: dict[str, Any], output: str) -> None:
+def _train_report(library: LibraryData, output: str) -> None:
     from hitabc.learning.train import replaced_authored, untrained_states
 
-    for behavior, per_state in library["training"]["samples"].items():
+    assert library.training is not None  # a trained library
+    samples, learner = library.training.samples, library.training.learner
+    for behavior, per_state in samples.items():
         counts = ", ".join(f"{s} {n}" for s, n in per_state.items())
         click.echo(f"{behavior}: {sum(per_state.values())} samples ({counts})")
     for behavior, states in replaced_authored(library).items():
@@ -209,7 +211,6 @@ def _train_report(library: dict[str, Any], output: str) -> None:
             f"{', '.join(states)}",
             err=True,
         )
-    samples = library["training"]["samples"]
     waiting = untrained_states(library)
     for behavior, states in waiting.items():
         if behavior in samples:
@@ -225,11 +226,8 @@ def _train_report(library: dict[str, Any], output: str) -> None:
             f"run time: {', '.join(idle)}",
             err=True,
         )
-    trained = sum(len(v) for v in library["training"]["samples"].values())
-    click.echo(
-        f"{output}: {trained} state(s) of {len(library['training']['samples'])} "
-        f"behavior(s) trained by {library['training']['learner']}"
-    )
+    trained = sum(len(v) for v in samples.values())
+    click.echo(f"{output}: {trained} state(s) of {len(samples)} behavior(s) trained by {learner}")
 
 
 @cli.command()
@@ -336,8 +334,8 @@ def explain(library_path: str, behaviors: tuple[str, ...]) -> None:
     """Print each state's transition of a (trained) LIBRARY as if/else rules."""
     from hitabc.learning.explain import explain as explain_behavior
 
-    library = load_library(library_path)
-    names = behaviors or tuple(sorted(library["behaviors"]))
+    library = read_library(library_path)
+    names = behaviors or tuple(sorted(library.behaviors))
     click.echo("\n".join(explain_behavior(library, name) for name in names), nl=False)
 
 

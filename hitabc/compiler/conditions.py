@@ -3,7 +3,7 @@ and those trees back as spec text."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from hitabc.syntax import ast
@@ -50,7 +50,7 @@ def _number(value: Any) -> str:
     return str(int(f)) if f.is_integer() and abs(f) < 1e15 else repr(f)
 
 
-def condition_text(expr: dict[str, Any], features: Sequence[str]) -> str:
+def condition_text(expr: Mapping[str, Any], features: Sequence[str]) -> str:
     """An authored condition tree (docs/library-format.md) back as spec text, with only the
     parentheses the precedence needs."""
     if "const" in expr:
@@ -68,7 +68,7 @@ def condition_text(expr: dict[str, Any], features: Sequence[str]) -> str:
     return f"{left} {op} {right}"
 
 
-def _operand(expr: dict[str, Any], features: Sequence[str], parent: int, tight: bool) -> str:
+def _operand(expr: Mapping[str, Any], features: Sequence[str], parent: int, tight: bool) -> str:
     text = condition_text(expr, features)
     prec = _PRECEDENCE.get(expr.get("op", ""), 8)
     return f"({text})" if prec < parent or (tight and prec == parent) else text

@@ -13,6 +13,7 @@ import numpy as np
 
 from hitabc.core.errors import RunError
 from hitabc.formations.metrics import FORMATIONS, Thresholds, formation_metrics
+from hitabc.library.model import LibraryData
 from hitabc.runtime.engine import Engine
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
@@ -52,7 +53,7 @@ DEFAULT_THRESHOLDS = Thresholds()
 
 
 def run_job(
-    library: dict[str, Any], job: EvalJob, thresholds: Thresholds = DEFAULT_THRESHOLDS
+    library: LibraryData, job: EvalJob, thresholds: Thresholds = DEFAULT_THRESHOLDS
 ) -> dict[str, Any]:
     """One run from a random placement; success as soon as every metric is within its
     threshold (checked every `check_every` ticks and when the formation reports Done)."""
@@ -120,12 +121,12 @@ class EvalPlan:
 
 
 def evaluate(
-    library: dict[str, Any], plan: EvalPlan, progress: Callable[[int], None] | None = None
+    library: LibraryData, plan: EvalPlan, progress: Callable[[int], None] | None = None
 ) -> list[dict[str, Any]]:
     jobs = plan.job_list()
     for f in plan.formations:
         entry = FORMATIONS[f][0]
-        if entry not in library["entries"]:
+        if entry not in library.entries:
             raise RunError(f"the library has no entry '{entry}' for formation {f}")
     if plan.scheduler:
         rows = _on_dask(library, jobs, plan)
@@ -135,7 +136,7 @@ def evaluate(
 
 
 def _on_joblib(
-    library: dict[str, Any],
+    library: LibraryData,
     jobs: list[EvalJob],
     plan: EvalPlan,
     progress: Callable[[int], None] | None,
@@ -157,7 +158,7 @@ def _on_joblib(
     return rows
 
 
-def _on_dask(library: dict[str, Any], jobs: list[EvalJob], plan: EvalPlan) -> list[dict[str, Any]]:
+def _on_dask(library: LibraryData, jobs: list[EvalJob], plan: EvalPlan) -> list[dict[str, Any]]:
     try:
         from dask.distributed import Client
     except ImportError as e:

@@ -15,6 +15,7 @@ import numpy as np
 
 from hitabc.core.errors import RunError
 from hitabc.learning.learners import LearnOptions, fit_slot, reads_of
+from hitabc.library.model import Behavior, Slot
 from hitabc.runtime.engine import Engine, Stacks
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
@@ -25,14 +26,14 @@ SAMPLE_COLUMNS = ["behavior", "episode", "step", "agent", "state", "next_state",
 CSV_DIGITS = 6
 
 
-def trainer_rules(behavior: dict[str, Any]) -> set[tuple[str, str]]:
+def trainer_rules(behavior: Behavior) -> set[tuple[str, str]]:
     """The (state, next state) pairs of a behavior's authored rules that leave the state."""
     return {
-        (state, rule["to"])
-        for state, slot in behavior["transitions"].items()
-        if slot.get("source") == "authored"
-        for rule in slot.get("rules", [])
-        if rule["to"] != state
+        (state, rule.to)
+        for state, slot in behavior.transitions.items()
+        if slot.source == "authored"
+        for rule in slot.rules
+        if rule.to != state
     }
 
 
@@ -343,10 +344,10 @@ class Demonstrator:
     def __init__(self, program: RuntimeProgram, plan: DemoPlan) -> None:
         self.program = program
         self.plan = plan
-        base = program.library["behaviors"].get(plan.behavior)
+        base = program.library.behaviors.get(plan.behavior)
         if base is None:
             raise RunError(f"'{plan.behavior}' is not a behavior of the trainer library")
-        if not any(s.get("source") == "authored" for s in base["transitions"].values()):
+        if not any(s.source == "authored" for s in base.transitions.values()):
             raise RunError(
                 f"the trainer spec has no rules for '{plan.behavior}': write "
                 f"'transitions for {plan.behavior} {{ ... }}' to demonstrate it"
@@ -467,7 +468,7 @@ class Demonstrator:
 
     def _fit(self) -> dict[str, TransitionFunction]:
         out: dict[str, TransitionFunction] = {}
-        for label in self.base["states"]:
+        for label in self.base.states:
             fn = self._fit_state(label)
             if fn is not None:
                 out[label] = fn
@@ -480,17 +481,17 @@ class Demonstrator:
         slot = fit_slot(
             np.array([r.features for r in rows]),
             [r.next_state for r in rows],
-            self.base["states"],
-            self.base["feature_types"],
+            self.base.states,
+            self.base.feature_types,
             self.plan.learner,
             self.plan.options,
             self.plan.seed,
             reads_of(self.base, label),
         )
-        return transition_function(slot, f"{self.plan.behavior}.{label}")
+        return transition_function(Slot.from_json(slot), f"{self.plan.behavior}.{label}")
 
     def csv_rows(self) -> tuple[list[str], list[list[Any]]]:
-        header = SAMPLE_COLUMNS + list(self.base["features"])
+        header = SAMPLE_COLUMNS + list(self.base.features)
         rows = [
             [
                 self.plan.behavior,

@@ -12,6 +12,7 @@ from hitabc.compiler.conditions import condition_text as spec_condition_text
 from hitabc.core.errors import Diagnostic, Span, UsageError
 from hitabc.core.names import did_you_mean
 from hitabc.core.vocabulary import DONE
+from hitabc.library.model import LibraryData, Slot
 
 #: (lower bound, upper bound) of a tree input along a path: the path holds lo < x <= hi.
 Bounds = dict[int, tuple[float | None, float | None]]
@@ -236,9 +237,9 @@ def slot_lines(
     ]
 
 
-def explain(library: Mapping[str, Any], behavior: str) -> str:
+def explain(library: LibraryData, behavior: str) -> str:
     """Every state of `behavior` with its transition as readable rules."""
-    behaviors = library.get("behaviors", {})
+    behaviors = library.behaviors
     if behavior not in behaviors:
         raise UsageError(
             Diagnostic(
@@ -248,24 +249,23 @@ def explain(library: Mapping[str, Any], behavior: str) -> str:
             )
         )
     b = behaviors[behavior]
-    features, types = b["features"], b.get("feature_types")
-    declared = ", ".join(f"{f} ({t})" for f, t in zip(features, types or [], strict=False))
+    features, types = b.features, b.feature_types
+    declared = ", ".join(f"{f} ({t})" for f, t in zip(features, types, strict=False))
     lines = [f"behavior {behavior}", f"  features: {declared or 'none'}"]
-    training = library.get("training", {})
-    counts = training.get("samples", {}).get(behavior)
-    if counts:
+    training = library.training
+    counts = training.samples.get(behavior) if training is not None else None
+    if training is not None and counts:
         lines.append(
-            f"  trained by {training.get('learner')} (seed {training.get('seed')}) "
-            f"from {sum(counts.values()) if isinstance(counts, dict) else counts} "
-            "samples"
+            f"  trained by {training.learner} (seed {training.record.get('seed')}) "
+            f"from {sum(counts.values())} samples"
         )
-    reads = b.get("reads", {})
-    for state in b["states"]:
+    for state in b.states:
         if state == DONE:
             continue  # Done returns to Start at once; it has no transition of its own
-        slot = b["transitions"].get(state, {"source": "learn"})
-        out = slot_lines(state, slot, features, types)
-        if reads.get(state):  # the features the state's `reads` line allows
-            out[0] += f"  [reads {', '.join(reads[state])}]"
+        slot = b.transitions.get(state, Slot("learn"))
+        out = slot_lines(state, slot.to_json(), features, types)
+        reads = b.reads_of(state)
+        if reads:  # the features the state's `reads` line allows
+            out[0] += f"  [reads {', '.join(reads)}]"
         lines += ["  " + line for line in out]
     return "\n".join(lines) + "\n"

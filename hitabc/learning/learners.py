@@ -4,13 +4,14 @@ hitabc.runtime.learned evaluates over every agent in a state at once (docs/learn
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from hitabc.core.vocabulary import TRAINABLE_LEARNERS as LEARNERS
+from hitabc.library.model import Behavior
 from hitabc.runtime.learned import transform_inputs
 
 
@@ -43,13 +44,13 @@ class LearnOptions:
 
 
 # -- inputs: what the learner sees of the feature vector ------------------------------------
-def reads_of(behavior: Mapping[str, Any], state: str) -> list[int] | None:
+def reads_of(behavior: Behavior, state: str) -> list[int] | None:
     """The indices of the features a state's transitions are learned from (its `reads`
     line), or None: all of the behavior's features."""
-    names = behavior.get("reads", {}).get(state)
+    names = behavior.reads_of(state)
     if names is None:
         return None
-    return [behavior["features"].index(name) for name in names]
+    return [behavior.features.index(name) for name in names]
 
 
 def input_spec(

@@ -12,7 +12,6 @@ import re
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -20,6 +19,7 @@ from hitabc.core.errors import DemoError, Diagnostic, Span
 from hitabc.core.fileio import atomic_open
 from hitabc.core.names import did_you_mean
 from hitabc.core.vocabulary import DONE
+from hitabc.library.model import Behavior, LibraryData
 
 #: The columns every demonstration file has, in their conventional order; the behavior's
 #: features follow, headed as written in the spec.
@@ -118,7 +118,7 @@ def _find_files(paths: Iterable[str | Path]) -> tuple[list[Path], list[Diagnosti
     return found, diags
 
 
-def load_demos(paths: Iterable[str | Path], library: Mapping[str, Any]) -> Demonstrations:
+def load_demos(paths: Iterable[str | Path], library: LibraryData) -> Demonstrations:
     """Read and check every demonstration file; raise DemoError listing every problem."""
     files, diags = _find_files(paths)
     demos = Demonstrations()
@@ -133,9 +133,7 @@ def load_demos(paths: Iterable[str | Path], library: Mapping[str, Any]) -> Demon
     return demos
 
 
-def read_demo_file(
-    path: str | Path, library: Mapping[str, Any]
-) -> tuple[list[Sample], list[Diagnostic]]:
+def read_demo_file(path: str | Path, library: LibraryData) -> tuple[list[Sample], list[Diagnostic]]:
     """The samples of one file and every problem found in it."""
     text, diags = _read_text(Path(path))
     if text is None:
@@ -217,10 +215,10 @@ class _Repeat:
 class _FileChecker:
     """Checks one demonstration file: the header, then each row; collects every diagnostic."""
 
-    def __init__(self, path: str, library: Mapping[str, Any]) -> None:
+    def __init__(self, path: str, library: LibraryData) -> None:
         self.path = path
         self.library = library
-        self.behaviors: Mapping[str, Any] = library.get("behaviors", {})
+        self.behaviors: Mapping[str, Behavior] = library.behaviors
         self.diags: list[Diagnostic] = []
         self.columns: dict[str, int] = {}  # header name -> 0-based cell index
         self.header: list[str] = []
@@ -377,16 +375,16 @@ class _FileChecker:
     def _unknown_behavior(self, name: str) -> str:
         if not name:
             return "the behavior cell is empty"
-        if name in self.library.get("aliases", {}):
+        if name in self.library.aliases:
             return f"'{name}' is an alias; demonstrations train the behavior it renames"
         return f"unknown behavior {_shown(name)}{did_you_mean(name, self.behaviors)}"
 
     def _alias_hint(self, name: str) -> str:
-        aliases = self.library.get("aliases", {})
+        aliases = self.library.aliases
         seen = set()
         while name in aliases and name not in seen:
             seen.add(name)
-            name = aliases[name].get("base", "")
+            name = aliases[name].base
         if seen and name in self.behaviors:
             return (
                 f"aliases share the transitions of '{name}': record the behavior as "
@@ -397,7 +395,7 @@ class _FileChecker:
     def _check_feature_columns(self) -> None:
         if self.behavior is None:
             return
-        declared = self.behaviors[self.behavior]["features"]
+        declared = self.behaviors[self.behavior].features
         present = [n for n in self.columns if n not in FIXED_COLUMNS]
         extra = [n for n in present if n not in declared]
         for name in declared:
@@ -495,7 +493,7 @@ class _FileChecker:
         col = self.columns.get("behavior")
         if self.behavior is None or col is None or cells[col] != self.behavior:
             return None, None
-        states = self.behaviors[self.behavior]["states"]
+        states = self.behaviors[self.behavior].states
         state = self._state(line, cells, "state", states)
         next_state = self._state(line, cells, "next_state", states)
         if kind is SampleKind.CONTINUATION and state and next_state and state != next_state:
@@ -512,7 +510,7 @@ class _FileChecker:
             return None, None
         return state, next_state
 
-    def _state(self, line: int, cells: list[str], name: str, states: list[str]) -> str | None:
+    def _state(self, line: int, cells: list[str], name: str, states: Sequence[str]) -> str | None:
         found = self._cell(cells, name)
         if found is None:
             return None
@@ -549,7 +547,7 @@ class _FileChecker:
             return None
         b = self.behaviors[self.behavior]
         out: list[float | None] = []
-        for name, ftype in zip(b["features"], b["feature_types"], strict=True):
+        for name, ftype in zip(b.features, b.feature_types, strict=True):
             column = self.columns.get(name)
             out.append(
                 None
@@ -585,9 +583,9 @@ class _FileChecker:
 
 
 # -- writing -------------------------------------------------------------------------------
-def demo_header(library: Mapping[str, Any], behavior: str) -> list[str]:
+def demo_header(library: LibraryData, behavior: str) -> list[str]:
     """The header row of a demonstration file for `behavior`."""
-    return [*FIXED_COLUMNS, *library["behaviors"][behavior]["features"]]
+    return [*FIXED_COLUMNS, *library.behaviors[behavior].features]
 
 
 def demo_row(sample: Sample) -> list[str]:
@@ -605,7 +603,7 @@ def demo_row(sample: Sample) -> list[str]:
 
 
 def write_demo_csv(
-    path: str | Path, library: Mapping[str, Any], behavior: str, samples: Iterable[Sample]
+    path: str | Path, library: LibraryData, behavior: str, samples: Iterable[Sample]
 ) -> None:
     """Write one behavior's samples atomically, in the format load_demos reads."""
     with atomic_open(path, "w") as fh:

@@ -7,7 +7,7 @@ is replayed sample by sample through the learned (or authored) transitions."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,6 +16,7 @@ import numpy as np
 
 from hitabc.core.errors import HitabError
 from hitabc.learning.samples import Demonstrations, Sample, SampleKind, load_demos
+from hitabc.library.model import LibraryData
 
 
 class ScoreError(HitabError):
@@ -103,23 +104,23 @@ class Score:
         }
 
 
-def score_library(library: Mapping[str, Any], demo_paths: Iterable[str | Path]) -> Score:
+def score_library(library: LibraryData, demo_paths: Iterable[str | Path]) -> Score:
     """Replay every sample of the demonstrations through the library's transitions."""
     return score_demos(library, load_demos(demo_paths, library))
 
 
-def score_demos(library: Mapping[str, Any], demos: Demonstrations) -> Score:
+def score_demos(library: LibraryData, demos: Demonstrations) -> Score:
     from hitabc.runtime.transitions import transition_function
 
     out: list[StateScore] = []
     for behavior in sorted(demos.samples):
-        base = library["behaviors"][behavior]
+        base = library.behaviors[behavior]
         samples = demos.samples[behavior]
         for state in sorted(demos.states(behavior)):
             rows = [s for s in samples if s.state == state]
-            slot = base.get("transitions", {}).get(state)
+            slot = base.transitions.get(state)
             fn = transition_function(slot, f"behavior {behavior}, state {state}") if slot else None
-            result = StateScore(behavior, state, slot.get("source", "none") if slot else "none")
+            result = StateScore(behavior, state, slot.source if slot else "none")
             X = np.array([s.values for s in rows], dtype=np.float64).reshape(len(rows), -1)
             if fn is None:
                 predicted = [state] * len(rows)

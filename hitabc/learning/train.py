@@ -8,10 +8,10 @@ parser and the compiler still never see the runtime."""
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from types import MappingProxyType
 
 import numpy as np
 
@@ -19,6 +19,7 @@ from hitabc import __version__
 from hitabc.core.errors import DemoError, Diagnostic, Span, UsageError
 from hitabc.learning.learners import LEARNERS, LearnOptions, fit_slot, reads_of
 from hitabc.learning.samples import Demonstrations, load_demos
+from hitabc.library.model import Behavior, LibraryData, Slot, Training, freeze
 
 #: progress(done, total, "Behavior.State") after each slot is fitted.
 Progress = Callable[[int, int, str], None]
@@ -28,7 +29,7 @@ MAX_LEARNABLE = float(np.finfo(np.float32).max)
 
 
 def train_library(
-    library: Mapping[str, Any],
+    library: LibraryData,
     demo_paths: Iterable[str | Path],
     learner: str = "tree",
     *,
@@ -37,7 +38,7 @@ def train_library(
     k: int = 1,
     seed: int = 0,
     progress: Progress | None = None,
-) -> dict[str, Any]:
+) -> LibraryData:
     """The trained library: a copy of `library` whose slots with samples hold classifiers.
     Raises DemoError listing every problem of every demonstration file."""
     options = checked_options(learner, max_depth, min_samples_leaf, k)
@@ -64,39 +65,56 @@ def checked_options(
 
 
 def train_from_demos(
-    library: Mapping[str, Any],
+    library: LibraryData,
     demos: Demonstrations,
     learner: str,
     options: LearnOptions,
     seed: int = 0,
     progress: Progress | None = None,
-) -> dict[str, Any]:
-    """As train_library, from demonstrations already loaded and checked."""
+) -> LibraryData:
+    """As train_library, from demonstrations already loaded and checked. The library given
+    is left as it is: the trained one is a new object."""
     check_learnable(library, demos)
-    trained = copy.deepcopy(dict(library))
-    forget_training(trained)
-    todo = [(b, s) for b in sorted(demos.samples) for s in _slot_order(trained, b, demos)]
+    base = forget_training(library)
+    slots: dict[str, dict[str, Slot]] = {}
+    todo = [(b, s) for b in sorted(demos.samples) for s in _slot_order(base, b, demos)]
     for done, (behavior, state) in enumerate(todo, start=1):
-        _train_slot(trained["behaviors"][behavior], demos, behavior, state, learner, options, seed)
+        b = base.behaviors[behavior]
+        slots.setdefault(behavior, {})[state] = _trained_slot(
+            b, demos, behavior, state, learner, options, seed
+        )
         if progress is not None:
             progress(done, len(todo), f"{behavior}.{state}")
-    trained["kind"] = "trained"
-    trained["hitabc_version"] = __version__
-    trained["training"] = {
+    record = {
         "learner": learner,
         "options": options.for_learner(learner),
         "seed": seed,
         "samples": demos.counts(),
         "sources": list(demos.files),
     }
-    return trained
+    return dataclasses.replace(
+        _with_slots(base, slots),
+        kind="trained",
+        hitabc_version=__version__,
+        training=Training(freeze(record)),
+    )
 
 
-def check_learnable(library: Mapping[str, Any], demos: Demonstrations) -> None:
+def _with_slots(library: LibraryData, slots: Mapping[str, Mapping[str, Slot]]) -> LibraryData:
+    """The library with some transition slots replaced (behavior -> state -> slot)."""
+    behaviors = dict(library.behaviors)
+    for name, new in slots.items():
+        b = behaviors[name]
+        transitions = MappingProxyType({**b.transitions, **new})
+        behaviors[name] = dataclasses.replace(b, transitions=transitions)
+    return dataclasses.replace(library, behaviors=MappingProxyType(behaviors))
+
+
+def check_learnable(library: LibraryData, demos: Demonstrations) -> None:
     """Raise DemoError for every sample value too large for the learners (E066)."""
     diags = []
     for behavior, samples in demos.samples.items():
-        features = library["behaviors"][behavior]["features"]
+        features = library.behaviors[behavior].features
         diags += [
             Diagnostic(
                 "E066",
@@ -112,56 +130,62 @@ def check_learnable(library: Mapping[str, Any], demos: Demonstrations) -> None:
         raise DemoError(diags)
 
 
-def _slot_order(library: Mapping[str, Any], behavior: str, demos: Demonstrations) -> list[str]:
+def _slot_order(library: LibraryData, behavior: str, demos: Demonstrations) -> list[str]:
     """The states of `behavior` that have samples, in the behavior's own order."""
     have = set(demos.states(behavior))
-    return [s for s in library["behaviors"][behavior]["states"] if s in have]
+    return [s for s in library.behaviors[behavior].states if s in have]
 
 
-def _train_slot(
-    b: dict[str, Any],
+def _trained_slot(
+    b: Behavior,
     demos: Demonstrations,
     behavior: str,
     state: str,
     learner: str,
     options: LearnOptions,
     seed: int,
-) -> None:
+) -> Slot:
     X, next_states = demos.for_state(behavior, state)
-    slot = fit_slot(
-        X, next_states, b["states"], b["feature_types"], learner, options, seed, reads_of(b, state)
+    fitted = fit_slot(
+        X, next_states, b.states, b.feature_types, learner, options, seed, reads_of(b, state)
     )
-    old = b["transitions"].get(state, {"source": "learn"})
-    if old.get("source") == "authored":
-        slot["replaces"] = old  # kept so that retraining can start from the spec again
-    b["transitions"][state] = slot
+    slot = Slot.from_json(fitted)
+    old = b.transitions.get(state, Slot("learn"))
+    if old.source == "authored":  # kept so that retraining can start from the spec again
+        slot = dataclasses.replace(slot, replaces=old)
+    return slot
 
 
-def forget_training(library: dict[str, Any]) -> None:
-    """Undo a previous training in place: trained slots go back to what the spec said."""
-    for b in library["behaviors"].values():
-        for state, slot in b["transitions"].items():
-            if slot.get("source") == "trained":
-                b["transitions"][state] = slot.get("replaces", {"source": "learn"})
-    library.pop("training", None)
-    library["kind"] = "compiled"
+def forget_training(library: LibraryData) -> LibraryData:
+    """The library as compiled: trained slots go back to what the spec said."""
+    slots = {
+        name: {
+            state: slot.replaces or Slot("learn")
+            for state, slot in b.transitions.items()
+            if slot.trained
+        }
+        for name, b in library.behaviors.items()
+    }
+    return dataclasses.replace(
+        _with_slots(library, {n: s for n, s in slots.items() if s}), kind="compiled", training=None
+    )
 
 
-def untrained_states(library: Mapping[str, Any]) -> dict[str, list[str]]:
+def untrained_states(library: LibraryData) -> dict[str, list[str]]:
     """Per behavior, the states still waiting to be learned (they stay put at run time)."""
     out: dict[str, list[str]] = {}
-    for name, b in sorted(library["behaviors"].items()):
-        waiting = [s for s, slot in b["transitions"].items() if slot.get("source") == "learn"]
+    for name, b in sorted(library.behaviors.items()):
+        waiting = [s for s, slot in b.transitions.items() if slot.source == "learn"]
         if waiting:
-            out[name] = [s for s in b["states"] if s in waiting]
+            out[name] = [s for s in b.states if s in waiting]
     return out
 
 
-def replaced_authored(library: Mapping[str, Any]) -> dict[str, list[str]]:
+def replaced_authored(library: LibraryData) -> dict[str, list[str]]:
     """Per behavior, the states whose authored transitions training replaced."""
     out: dict[str, list[str]] = {}
-    for name, b in sorted(library["behaviors"].items()):
-        replaced = [s for s in b["states"] if "replaces" in b["transitions"].get(s, {})]
+    for name, b in sorted(library.behaviors.items()):
+        replaced = [s for s in b.states if s in b.transitions and b.transitions[s].replaces]
         if replaced:
             out[name] = replaced
     return out

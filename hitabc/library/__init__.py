@@ -6,10 +6,14 @@ from hitabc.library.files import (
     MAX_LIBRARY_BYTES,
     check_library,
     dumps,
+    library_data,
+    library_schema,
     load_library,
     parse_library,
+    read_library,
     save_library,
 )
+from hitabc.library.model import LibraryData
 from hitabc.library.references import MAX_HIERARCHY_DEPTH, MAX_HIERARCHY_PATHS
 
 __all__ = [
@@ -18,8 +22,12 @@ __all__ = [
     "MAX_HIERARCHY_PATHS",
     "MAX_LIBRARY_BYTES",
     "check_library",
+    "LibraryData",
     "dumps",
+    "library_data",
+    "library_schema",
     "load_library",
     "parse_library",
+    "read_library",
     "save_library",
 ]

@@ -8,6 +8,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import os
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,7 @@ from hitabc.core.catalog import Catalog
 from hitabc.core.errors import Diagnostic, LibraryError, Span
 from hitabc.core.fileio import write_text
 from hitabc.core.vocabulary import LIBRARY_FORMAT, LIBRARY_KINDS, LIBRARY_SCHEMA_VERSION
+from hitabc.library.model import LibraryData
 from hitabc.library.references import MAX_REPORTED, ReferenceCheck
 
 MAX_LIBRARY_BYTES = 256 * 1024 * 1024
@@ -39,13 +41,25 @@ def _validator() -> jsonschema.Draft202012Validator:
     return jsonschema.Draft202012Validator(library_schema())
 
 
-def dumps(library: dict[str, Any]) -> str:
+def dumps(library: LibraryData | dict[str, Any]) -> str:
     """Canonical text: the same library always gives the same bytes."""
-    return json.dumps(library, indent=1, sort_keys=True, ensure_ascii=False) + "\n"
+    doc = library.to_json() if isinstance(library, LibraryData) else library
+    return json.dumps(doc, indent=1, sort_keys=True, ensure_ascii=False) + "\n"
 
 
-def save_library(library: dict[str, Any], path: str | Path) -> None:
+def save_library(library: LibraryData | dict[str, Any], path: str | os.PathLike[str]) -> None:
     write_text(path, dumps(library))
+
+
+def library_data(doc: Any, path: str = "<library>", catalog: Catalog | None = None) -> LibraryData:
+    """The typed library of a JSON document, once it passed every check (check_library)."""
+    check_library(doc, path, catalog)
+    return LibraryData.from_json(doc)
+
+
+def read_library(path: str | Path, catalog: Catalog | None = None) -> LibraryData:
+    """A library file, checked and built into its typed objects."""
+    return LibraryData.from_json(load_library(path, catalog))
 
 
 def _error(path: str, message: str, hint: str = "") -> LibraryError:

@@ -8,13 +8,13 @@ from __future__ import annotations
 import re
 import shutil
 import subprocess
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 from hitabc.compiler.conditions import condition_text
 from hitabc.core.vocabulary import DONE, START
+from hitabc.library.model import Behavior, InstanceState, LibraryData, Slot
 from hitabc.render.tree import (
-    Library,
     aliases_to,
     bound_call,
     call_name,
@@ -64,13 +64,13 @@ def wrap_condition(text: str, width: int = 32) -> str:
 EdgeRenderer = Callable[[dict[str, Any], Sequence[str], Sequence[str], str], list[tuple[str, str]]]
 
 
-def _authored_edges(slot: dict[str, Any], features: Sequence[str]) -> list[tuple[str, str]]:
+def _authored_edges(slot: Slot, features: Sequence[str]) -> list[tuple[str, str]]:
     """The first rule that holds wins, so rules are numbered when there are several."""
-    rules = slot.get("rules", [])
+    rules = slot.rules
     out = []
     for i, r in enumerate(rules, 1):
-        cond = condition_text(r["when"], features) if r.get("when") else "always"
-        out.append((r["to"], f"{i}. {cond}" if len(rules) > 1 else cond))
+        cond = condition_text(r.when, features) if r.when else "always"
+        out.append((r.to, f"{i}. {cond}" if len(rules) > 1 else cond))
     return out
 
 
@@ -104,7 +104,7 @@ def register_learner_edges(learner: str, renderer: EdgeRenderer) -> None:
 
 
 def slot_edges(
-    slot: dict[str, Any],
+    slot: Slot,
     features: Sequence[str],
     state: str = "",
     feature_types: Sequence[str] = (),
@@ -112,66 +112,61 @@ def slot_edges(
     """(target state, condition text) for each way out of `state`, in priority order; None
     while the state's transitions are still to be learned. A trained slot's edges that stay
     in `state` are not drawn: staying is what a state does when nothing fires."""
-    source = slot.get("source")
-    if source == "authored":
+    if slot.source == "authored":
         return _authored_edges(slot, features)
-    if source != "trained":
+    if slot.source != "trained":
         return None
-    learner = str(slot.get("learner"))
+    learner = slot.learner
     renderer = LEARNER_EDGES.get(learner)
     edges = None
     if renderer is not None:
-        try:
-            edges = renderer(slot, features, feature_types, state)
+        try:  # a renderer reads the slot's JSON form (docs/library-format.md)
+            edges = renderer(slot.to_json(), features, feature_types, state)
         except (ImportError, KeyError, IndexError, TypeError, ValueError):
             edges = None  # a slot this renderer cannot read: draw what it can choose
     if edges is None:
-        edges = [(str(c), f"learned ({learner})") for c in slot.get("classes", [])]
+        edges = [(c, f"learned ({learner})") for c in slot.classes]
     return [(t, c) for t, c in edges if t != state]
 
 
 # ---- one HFA ---------------------------------------------------------------------------
-def _state_shape(library: Library, label: str, written: str) -> str:
+def _state_shape(library: LibraryData, label: str, written: str) -> str:
     name = call_name(written)
     if label == START:
         return "circle"
-    if label == DONE or name == DONE or name in library["joints"]:
+    if label == DONE or name == DONE or name in library.joints:
         return "hexagon"
     return "ellipse"
 
 
-def _state_label(label: str, written: str, env: dict[str, str]) -> str:
+def _state_label(label: str, written: str, env: Mapping[str, str]) -> str:
     call = bound_call(written, env, sep=" ")
     return call if call_name(written) == label else f"{label}\n{call}"
 
 
-def _behavior_and_env(library: Library, name: str) -> tuple[str, dict[str, str], str]:
+def _behavior_and_env(library: LibraryData, name: str) -> tuple[str, dict[str, str], str]:
     """(behavior, bindings, title): an instance's bindings, or none for a behavior that is
     drawn as declared (not compiled once, or with several bindings)."""
     iid = find_instance(library, name)
     if iid is not None:
-        inst = library["instances"][iid]
-        if inst.get("behavior") is not None:
-            return inst["behavior"], dict(inst["bindings"]), instance_label(library, inst)
-    if name in library["behaviors"]:
-        params = library["behaviors"][name]["params"]
+        inst = library.instances[iid]
+        if inst.behavior is not None:
+            return inst.behavior, dict(inst.bindings), instance_label(library, inst)
+    if name in library.behaviors:
+        params = library.behaviors[name].params
         return name, {}, f"{name} ({', '.join(params)})" if params else name
     raise unknown_name(library, name)
 
 
-def render_behavior(library: Library, name: str) -> str:
+def render_behavior(library: LibraryData, name: str) -> str:
     """DOT for one HFA: its states and the edges of its transitions."""
     behavior, env, title = _behavior_and_env(library, name)
-    decl = library["behaviors"][behavior]
-    features = [bound_call(f, env) for f in decl["features"]]
+    decl = library.behaviors[behavior]
+    features = [bound_call(f, env) for f in decl.features]
     nodes, edges, untrained = [], [], []
-    for label in decl["states"]:
-        slot = decl["transitions"].get(label)
-        ways = (
-            slot_edges(slot, features, label, decl.get("feature_types", ()))
-            if slot is not None
-            else []
-        )
+    for label in decl.states:
+        slot = decl.transitions.get(label)
+        ways = slot_edges(slot, features, label, decl.feature_types) if slot is not None else []
         if ways is None:
             untrained.append(label)
         for target, cond in ways or []:
@@ -179,9 +174,7 @@ def render_behavior(library: Library, name: str) -> str:
                 f"  {quote(label)} -> {quote(target)} [{_attrs(label=wrap_condition(cond))}];"
             )
         nodes.append(
-            _state_node(
-                library, label, decl["state_calls"].get(label, label), env, label in untrained
-            )
+            _state_node(library, label, decl.state_calls.get(label, label), env, label in untrained)
         )
     return (
         "\n".join(
@@ -192,7 +185,7 @@ def render_behavior(library: Library, name: str) -> str:
                 f"  edge [{_EDGE}];",
                 *nodes,
                 *edges,
-                *_untrained_notes(decl["states"], untrained, bool(edges)),
+                *_untrained_notes(decl.states, untrained, bool(edges)),
                 _features_note(features, _reads_lines(decl, env)),
                 '  { rank=sink; "features"' + ('; "untrained"' if untrained else "") + " }",
                 "}",
@@ -203,7 +196,7 @@ def render_behavior(library: Library, name: str) -> str:
 
 
 def _state_node(
-    library: Library, label: str, written: str, env: dict[str, str], untrained: bool
+    library: LibraryData, label: str, written: str, env: Mapping[str, str], untrained: bool
 ) -> str:
     shape = _state_shape(library, label, written)
     attrs = {"shape": shape, "label": _state_label(label, written, env)}
@@ -236,12 +229,12 @@ def _features_note(features: Sequence[str], reads: Sequence[str] = ()) -> str:
     return f'  "features" [shape=note, fontsize=11, label={label}];'
 
 
-def _reads_lines(decl: dict[str, Any], env: dict[str, str]) -> list[str]:
+def _reads_lines(decl: Behavior, env: Mapping[str, str]) -> list[str]:
     """'State: features' for each state whose transitions read only some features, the
     states that read the same ones together, in state order."""
     groups: dict[tuple[str, ...], list[str]] = {}
-    for state in decl["states"]:
-        names = decl.get("reads", {}).get(state)
+    for state in decl.states:
+        names = decl.reads_of(state)
         if names is not None:
             groups.setdefault(tuple(names), []).append(state)
     return [
@@ -254,7 +247,7 @@ def _reads_lines(decl: dict[str, Any], env: dict[str, str]) -> list[str]:
 class _HierarchyBuilder:
     """Behavior -> sub-behaviors, joint -> member per group, controller -> groups."""
 
-    def __init__(self, library: Library) -> None:
+    def __init__(self, library: LibraryData) -> None:
         self.lib = library
         self.nodes: dict[str, str] = {}
         self.edges: dict[str, None] = {}  # ordered and without repeats
@@ -270,8 +263,8 @@ class _HierarchyBuilder:
         ] = None
 
     def instance_key(self, iid: int) -> str:
-        inst = self.lib["instances"][iid]
-        return f"i:{inst['name']}" if inst.get("behavior") else f"a:{inst['name']}"
+        inst = self.lib.instances[iid]
+        return f"i:{inst.name}" if inst.behavior else f"a:{inst.name}"
 
     def add(self, iid: int) -> None:
         """The instance and everything under it, from a worklist (no recursion)."""
@@ -281,44 +274,44 @@ class _HierarchyBuilder:
 
     def instance(self, iid: int) -> list[int]:
         """Add one instance's node and edges; the instances under it still to be added."""
-        inst = self.lib["instances"][iid]
+        inst = self.lib.instances[iid]
         key = self.instance_key(iid)
         if key in self.nodes:
             return []
         self.node(key, shape="ellipse", label=instance_label(self.lib, inst))
-        if inst.get("owner_kind") == "controller":
-            self.controllers.add(inst["owner"])
-        if inst.get("behavior") is None:
+        if inst.owner_kind == "controller":
+            self.controllers.add(inst.owner)
+        if inst.behavior is None:
             return []
-        calls = self.lib["behaviors"][inst["behavior"]]["state_calls"]
+        calls = self.lib.behaviors[inst.behavior].state_calls
         below: list[int] = []
-        for s in inst["states"]:
-            written = calls.get(s["name"], s["name"])
-            role = {"label": s["name"]} if s["name"] != call_name(written) else {}
-            if s["kind"] == "behavior":
-                self.edge(key, self.instance_key(s["instance"]), **role)
-                below.append(s["instance"])
-            elif s["kind"] == "joint":
+        for s in inst.states:
+            written = calls.get(s.name, s.name)
+            role = {"label": s.name} if s.name != call_name(written) else {}
+            if s.kind == "behavior" and s.instance is not None:
+                self.edge(key, self.instance_key(s.instance), **role)
+                below.append(s.instance)
+            elif s.kind == "joint":
                 self.edge(key, f"j:{joint_label(s, self.lib)}", **role)
                 below.extend(self.joint(s))
         return below
 
-    def joint(self, state: dict[str, Any]) -> list[int]:
+    def joint(self, state: InstanceState) -> list[int]:
         key = f"j:{joint_label(state, self.lib)}"
         if key in self.nodes:
             return []
         self.node(key, shape="hexagon", label=joint_label(state, self.lib, sep=" "))
-        joint = self.lib["joints"][state["joint"]]
-        groups = self.lib["controllers"][joint["controller"]]["groups"]
+        joint = self.lib.joints[state.joint or ""]
+        groups = self.lib.controllers[joint.controller].groups
         below: list[int] = []
-        for g, m, written in zip(groups, state["members"], joint["members"], strict=False):
+        for g, m, written in zip(groups, state.members or (), joint.members, strict=False):
             if m is None:
                 continue
             name = call_name(written or "")
-            role = f"{g['name']}: {name}" if name in self.lib.get("aliases", {}) else g["name"]
+            role = f"{g.name}: {name}" if name in self.lib.aliases else g.name
             if m == "done":
                 self.edge(key, self.node("done", shape="hexagon", label=DONE), label=role)
-            else:
+            elif isinstance(m, int):
                 self.edge(key, self.instance_key(m), label=role)
                 below.append(m)
         return below
@@ -332,19 +325,17 @@ class _HierarchyBuilder:
             if key in self.nodes:
                 continue
             self.node(key, shape="box", style="rounded,bold", label=f"controller {name}")
-            for g in self.lib["controllers"][name]["groups"]:
+            for g in self.lib.controllers[name].groups:
                 group = self.node(
-                    f"g:{name}.{g['index']}",
-                    shape="box",
-                    label=f"group {g['index']} {g['name']}: {g['type']}",
+                    f"g:{name}.{g.index}", shape="box", label=f"group {g.index} {g.name}: {g.type}"
                 )
                 self.edge(key, group)
-                if g.get("type_kind") == "controller":
-                    self.edge(group, f"c:{g['type']}")
-                    todo.append(g["type"])
+                if g.type_kind == "controller":
+                    self.edge(group, f"c:{g.type}")
+                    todo.append(g.type)
 
 
-def render_hierarchy(library: Library, root: str | None = None) -> str:
+def render_hierarchy(library: LibraryData, root: str | None = None) -> str:
     """DOT for the hierarchy under `root` (an entry or instance name), or under every
     instance nothing else runs."""
     builder = _HierarchyBuilder(library)
@@ -354,16 +345,14 @@ def render_hierarchy(library: Library, root: str | None = None) -> str:
     for name in sorted(builder.controllers):
         builder.controller(name)
     for iid in roots:  # the controller a top behavior runs on
-        inst = library["instances"][iid]
-        if inst.get("owner_kind") == "controller":
-            builder.edge(
-                f"c:{inst['owner']}", builder.instance_key(iid), label="runs", style="dashed"
-            )
+        inst = library.instances[iid]
+        if inst.owner_kind == "controller":
+            builder.edge(f"c:{inst.owner}", builder.instance_key(iid), label="runs", style="dashed")
     title = (
         root
         if root is not None
         else ", ".join(
-            ", ".join(aliases_to(library, i)) or library["instances"][i]["name"] for i in roots
+            ", ".join(aliases_to(library, i)) or library.instances[i].name for i in roots
         )
     )
     out = [

@@ -5,14 +5,12 @@ its rendering as indented text (`hitabc tree`)."""
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 from hitabc.core.errors import Diagnostic, Span, UsageError
 from hitabc.core.names import did_you_mean
-
-Library = dict[str, Any]
+from hitabc.library.model import Instance, InstanceState, LibraryData
 
 _CALL = re.compile(r"^\s*([A-Za-z][A-Za-z0-9_]*)\s*(?:\((.*)\))?\s*$")
 
@@ -37,70 +35,71 @@ def call_name(text: str) -> str:
     return call_parts(text)[0]
 
 
-def bound_args(text: str, env: dict[str, str]) -> list[str]:
+def bound_args(text: str, env: Mapping[str, str]) -> list[str]:
     """The call's arguments with the enclosing behavior's parameters replaced by targets."""
     _, args = call_parts(text)
     return [f"{k}={env.get(v, v)}" if k else env.get(v, v) for k, v in args]
 
 
-def bound_call(text: str, env: dict[str, str], sep: str = "") -> str:
+def bound_call(text: str, env: Mapping[str, str], sep: str = "") -> str:
     """`AlignTailCol(A)` under {A: Goal} -> `AlignTailCol(Goal)` (`sep=" "`: the paper's
     `AlignTailCol (Goal)`)."""
     args = bound_args(text, env)
     return f"{call_name(text)}{sep}({', '.join(args)})" if args else call_name(text)
 
 
-def instance_label(library: Library, inst: dict[str, Any], sep: str = " ") -> str:
+def instance_label(library: LibraryData, inst: Instance, sep: str = " ") -> str:
     """`FormCol (Goal)`: the behavior and its bound targets in parameter order."""
-    if inst.get("behavior") is None:  # a bare atomic member
-        return atomic_label(inst["states"][-1], sep)
-    params = library["behaviors"][inst["behavior"]]["params"]
-    values = [inst["bindings"].get(q, q) for q in params]
-    return f"{inst['behavior']}{sep}({', '.join(values)})" if values else inst["behavior"]
+    if inst.behavior is None:  # a bare atomic member
+        return atomic_label(inst.states[-1], sep)
+    params = library.behaviors[inst.behavior].params
+    values = [inst.bindings.get(q, q) for q in params]
+    return f"{inst.behavior}{sep}({', '.join(values)})" if values else inst.behavior
 
 
-def joint_label(state: dict[str, Any], library: Library, sep: str = "") -> str:
-    params = library["joints"][state["joint"]]["params"]
-    values = [state["bindings"].get(q, q) for q in params]
-    return f"{state['joint']}{sep}({', '.join(values)})" if values else state["joint"]
+def joint_label(state: InstanceState, library: LibraryData, sep: str = "") -> str:
+    joint = state.joint or ""
+    bindings = state.bindings or {}
+    values = [bindings.get(q, q) for q in library.joints[joint].params]
+    return f"{joint}{sep}({', '.join(values)})" if values else joint
 
 
-def atomic_label(state: dict[str, Any], sep: str = "") -> str:
-    targets = state.get("targets", [])
-    return f"{state['primitive']}{sep}({', '.join(targets)})" if targets else state["primitive"]
+def atomic_label(state: InstanceState, sep: str = "") -> str:
+    targets, primitive = state.targets or (), state.primitive or ""
+    return f"{primitive}{sep}({', '.join(targets)})" if targets else primitive
 
 
 # ---- finding instances -----------------------------------------------------------------
-def unknown_name(library: Library, name: str, message: str = "") -> UsageError:
-    known = [*library["entries"], *library["behaviors"], *(i["name"] for i in library["instances"])]
+def unknown_name(library: LibraryData, name: str, message: str = "") -> UsageError:
+    known = [*library.entries, *library.behaviors, *(i.name for i in library.instances)]
     return UsageError(
         Diagnostic(
             "E043",
             message or f"no behavior '{name}' in this library" + did_you_mean(name, known),
             Span("<command line>", 0, 0),
-            hint="entries: " + ", ".join(sorted(library["entries"])) if library["entries"] else "",
+            hint="entries: " + ", ".join(sorted(library.entries)) if library.entries else "",
         )
     )
 
 
-def find_instance(library: Library, name: str) -> int | None:
+def find_instance(library: LibraryData, name: str) -> int | None:
     """The instance an entry name (`Column`, `FormCol`) or an instance name
     (`FormCol(A=Goal)`) means; None when the name is none of those."""
-    if name in library["entries"]:
-        return int(library["entries"][name])
+    if name in library.entries:
+        return library.entries[name]
     compact = name.replace(" ", "")
-    for inst in library["instances"]:
-        if inst["name"].replace(" ", "") == compact:
-            return int(inst["id"])
+    for inst in library.instances:
+        if inst.name.replace(" ", "") == compact:
+            return inst.id
     return None
 
 
-def instance_for(library: Library, name: str) -> int:
+def instance_for(library: LibraryData, name: str) -> int:
     """As find_instance, but a name that means no single instance is a usage error."""
     iid = find_instance(library, name)
     if iid is not None:
         return iid
-    many = [i["name"] for i in library["instances"] if i.get("behavior") == name]
+    many = [i.name for i in library.instances if i.behavior == name]
     if many:
         raise unknown_name(
             library,
@@ -111,37 +110,36 @@ def instance_for(library: Library, name: str) -> int:
     raise unknown_name(library, name)
 
 
-def referenced(library: Library) -> set[int]:
+def referenced(library: LibraryData) -> set[int]:
+    """The ids of the instances some state runs (as a child or a joint's member)."""
     out: set[int] = set()
-    for inst in library["instances"]:
-        for s in inst["states"]:
-            if s["kind"] == "behavior":
-                out.add(s["instance"])
-            elif s["kind"] == "joint":
-                out.update(m for m in s["members"] if isinstance(m, int))
+    for inst in library.instances:
+        for s in inst.states:
+            if s.kind == "behavior" and s.instance is not None:
+                out.add(s.instance)
+            elif s.kind == "joint":
+                out.update(m for m in s.members or () if isinstance(m, int))
     return out
 
 
-def root_instances(library: Library) -> list[int]:
+def root_instances(library: LibraryData) -> list[int]:
     """Instances nothing else runs: the tops of the hierarchy, by id."""
     used = referenced(library)
-    return [i["id"] for i in library["instances"] if i["id"] not in used]
+    return [i.id for i in library.instances if i.id not in used]
 
 
-def aliases_to(library: Library, iid: int) -> list[str]:
+def aliases_to(library: LibraryData, iid: int) -> list[str]:
     """Entry aliases (`Column`) that run this instance."""
-    return sorted(
-        n for n, i in library["entries"].items() if i == iid and n in library.get("aliases", {})
-    )
+    return sorted(n for n, i in library.entries.items() if i == iid and n in library.aliases)
 
 
-def written_as(library: Library, written: str | None, inst: dict[str, Any]) -> str:
+def written_as(library: LibraryData, written: str | None, inst: Instance) -> str:
     """`CreateSpace = MoveAwaySome(X=CM, Y=H)` when the spec called the instance through an
     alias, else the instance's own name."""
     name = call_name(written) if written else None
-    if name and name != inst.get("behavior") and name in library.get("aliases", {}):
-        return f"{name} = {inst['name']}"
-    return inst["name"]
+    if name and name != inst.behavior and name in library.aliases:
+        return f"{name} = {inst.name}"
+    return inst.name
 
 
 # ---- the tree --------------------------------------------------------------------------
@@ -165,7 +163,7 @@ class _TreeBuilder:
     """Builds top-down from a worklist, in the order the lines print, so a hierarchy deeper
     than Python's stack is no problem and 'see above' is true."""
 
-    def __init__(self, library: Library) -> None:
+    def __init__(self, library: LibraryData) -> None:
         self.lib = library
         self.expanded: set[int] = set()
 
@@ -180,8 +178,8 @@ class _TreeBuilder:
         return root
 
     def instance(self, iid: int, role: str = "", written: str | None = None) -> Node:
-        inst = self.lib["instances"][iid]
-        leaf = inst.get("behavior") is None
+        inst = self.lib.instances[iid]
+        leaf = inst.behavior is None
         return Node(written_as(self.lib, written, inst), role, instance=None if leaf else iid)
 
     def expand(self, node: Node) -> None:
@@ -191,44 +189,45 @@ class _TreeBuilder:
             node.repeat = True
             return
         self.expanded.add(iid)
-        node.children = list(self.states(self.lib["instances"][iid]))
+        node.children = list(self.states(self.lib.instances[iid]))
 
-    def states(self, inst: dict[str, Any]) -> Iterator[Node]:
-        calls = self.lib["behaviors"][inst["behavior"]]["state_calls"]
-        for s in inst["states"]:
-            if s["kind"] == "start":
+    def states(self, inst: Instance) -> Iterator[Node]:
+        assert inst.behavior is not None  # a bare atomic member is a leaf, never expanded
+        calls = self.lib.behaviors[inst.behavior].state_calls
+        for s in inst.states:
+            if s.kind == "start":
                 continue
-            written = calls.get(s["name"], s["name"])
-            role = "" if s["name"] == call_name(written) else s["name"]
-            if s["kind"] == "done":
+            written = calls.get(s.name, s.name)
+            role = "" if s.name == call_name(written) else s.name
+            if s.kind == "done":
                 yield Node("Done", role)
-            elif s["kind"] == "atomic":
+            elif s.kind == "atomic":
                 yield Node(atomic_label(s), role)
-            elif s["kind"] == "behavior":
-                yield self.instance(s["instance"], role, written)
-            elif s["kind"] == "joint":
+            elif s.kind == "behavior" and s.instance is not None:
+                yield self.instance(s.instance, role, written)
+            elif s.kind == "joint":
                 yield self.joint(s, role)
 
-    def joint(self, state: dict[str, Any], role: str) -> Node:
-        joint = self.lib["joints"][state["joint"]]
-        groups = self.lib["controllers"][joint["controller"]]["groups"]
+    def joint(self, state: InstanceState, role: str) -> Node:
+        joint = self.lib.joints[state.joint or ""]
+        groups = self.lib.controllers[joint.controller].groups
         members = []
-        for g, m, written in zip(groups, state["members"], joint["members"], strict=False):
+        for g, m, written in zip(groups, state.members or (), joint.members, strict=False):
             if m is None:
-                members.append(Node("_", g["name"]))
+                members.append(Node("_", g.name))
             elif m == "done":
-                members.append(Node("Done", g["name"]))
-            else:
-                members.append(self.instance(m, g["name"], written))
+                members.append(Node("Done", g.name))
+            elif isinstance(m, int):
+                members.append(self.instance(m, g.name, written))
         return Node(f"joint {joint_label(state, self.lib)}", role, members)
 
 
-def hierarchy(library: Library, root: str | None = None) -> list[Node]:
+def hierarchy(library: LibraryData, root: str | None = None) -> list[Node]:
     """The tree under one named behavior, or under every root instance."""
     builder = _TreeBuilder(library)
     if root is not None:
         node = builder.build(instance_for(library, root))
-        if root in library.get("aliases", {}):
+        if root in library.aliases:
             node.text = f"{root} = {node.text}"
         return [node]
     out = []
@@ -258,7 +257,7 @@ def _lines(root: Node) -> Iterator[str]:
         )
 
 
-def render_tree(library: Library, root: str | None = None) -> str:
+def render_tree(library: LibraryData, root: str | None = None) -> str:
     """`hitabc tree`: the hierarchy as an indented text tree with box-drawing characters."""
     blocks = ["\n".join(_lines(node)) for node in hierarchy(library, root)]
     return "\n\n".join(blocks) + "\n"

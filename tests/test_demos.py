@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import CORPUS, ROOT, rel_id
+from conftest import CORPUS, ROOT, rel_id, typed
 
 from hitabc.compiler.pipeline import library_from
 from hitabc.core.codes import CODES
@@ -32,7 +32,7 @@ COLUMN = ROOT / "specs" / "formations" / "column.hitab"
 
 @pytest.fixture(scope="module")
 def library() -> dict[str, Any]:
-    return library_from(str(COLUMN))
+    return library_from(str(COLUMN)).to_json()
 
 
 def expected(path: Path) -> list[str]:
@@ -49,7 +49,7 @@ def test_every_bad_file_has_its_expectations() -> None:
 
 @pytest.mark.parametrize("path", BAD_DEMOS, ids=rel_id)
 def test_bad_demo_gives_its_diagnostics(path: Path, library: dict[str, Any]) -> None:
-    samples, diags = read_demo_file(path, library)
+    samples, diags = read_demo_file(path, typed(library))
     assert samples == []
     got = sorted(f"{d.code} {d.span.line} {d.span.col}" for d in diags)
     assert got == expected(path), "\n".join(d.headline() for d in diags)
@@ -59,12 +59,12 @@ def test_bad_demo_gives_its_diagnostics(path: Path, library: dict[str, Any]) -> 
 
 @pytest.mark.parametrize("path", GOOD_DEMOS, ids=rel_id)
 def test_good_demo_loads_clean(path: Path, library: dict[str, Any]) -> None:
-    samples, diags = read_demo_file(path, library)
+    samples, diags = read_demo_file(path, typed(library))
     assert diags == [] and samples
 
 
 def test_bom_and_crlf(library: dict[str, Any]) -> None:
-    samples, _ = read_demo_file(DEMOS / "good" / "bom_crlf.csv", library)
+    samples, _ = read_demo_file(DEMOS / "good" / "bom_crlf.csv", typed(library))
     assert [(s.behavior, s.state, s.next_state, s.kind, s.values) for s in samples] == [
         ("GotoAvoid", "Start", "MoveToward", SampleKind.SWITCH, (8.5,)),
         ("GotoAvoid", "MoveToward", "MoveToward", SampleKind.CONTINUATION, (8.5,)),
@@ -74,7 +74,7 @@ def test_bom_and_crlf(library: dict[str, Any]) -> None:
 
 
 def test_columns_in_any_order_and_values_in_feature_order(library: dict[str, Any]) -> None:
-    samples, _ = read_demo_file(DEMOS / "good" / "quoted_header.csv", library)
+    samples, _ = read_demo_file(DEMOS / "good" / "quoted_header.csv", typed(library))
     assert library["behaviors"]["AlignTailCol"]["features"] == [
         "TailProximal(H)",
         "TailAligned(Me, A, T)",
@@ -86,7 +86,7 @@ def test_a_directory_reports_every_file_at_once(tmp_path: Path, library: dict[st
     for name in ("unknown_state", "bad_numbers", "ragged"):
         shutil.copy(DEMOS / "bad" / f"{name}.csv", tmp_path)
     with pytest.raises(DemoError) as info:
-        load_demos([tmp_path], library)
+        load_demos([tmp_path], typed(library))
     files = {Path(d.span.file).stem for d in info.value.diagnostics}
     assert files == {"unknown_state", "bad_numbers", "ragged"}
     assert len(info.value.diagnostics) == 4 + 8 + 2
@@ -110,10 +110,10 @@ def test_written_demos_read_back_exactly(tmp_path: Path, library: dict[str, Any]
         Sample("GotoAvoid", 3, i, "7", "MoveToward", "MoveToward", SampleKind.CONTINUATION, v)
         for i, v in enumerate(values)
     ]
-    write_demo_csv(tmp_path / "GotoAvoid.csv", library, "GotoAvoid", samples)
+    write_demo_csv(tmp_path / "GotoAvoid.csv", typed(library), "GotoAvoid", samples)
     header = (tmp_path / "GotoAvoid.csv").read_text().splitlines()[0]
     assert header == ",".join([*FIXED_COLUMNS, "DistanceTo(X)"])
-    demos = load_demos([tmp_path], library)
+    demos = load_demos([tmp_path], typed(library))
     assert [s.values for s in demos.samples["GotoAvoid"]] == values
     X, y = demos.for_state("GotoAvoid", "MoveToward")
     assert X.shape == (4, 1) and y == ["MoveToward"] * 4
@@ -124,9 +124,9 @@ def test_quoted_feature_headers_are_written_and_read(
     tmp_path: Path, library: dict[str, Any]
 ) -> None:
     sample = Sample("AlignTailCol", 0, 0, "c", "Start", "InitHT", SampleKind.SWITCH, (3.0, -170.0))
-    write_demo_csv(tmp_path / "AlignTailCol.csv", library, "AlignTailCol", [sample])
+    write_demo_csv(tmp_path / "AlignTailCol.csv", typed(library), "AlignTailCol", [sample])
     assert '"TailAligned(Me, A, T)"' in (tmp_path / "AlignTailCol.csv").read_text()
-    demos = load_demos([tmp_path / "AlignTailCol.csv"], library)
+    demos = load_demos([tmp_path / "AlignTailCol.csv"], typed(library))
     assert demos.samples["AlignTailCol"][0].values == (3.0, -170.0)
 
 
@@ -144,7 +144,7 @@ def _block(doc: str, lang: str) -> str:
 
 def test_documented_csv_example_loads(tmp_path: Path, library: dict[str, Any]) -> None:
     (tmp_path / "GotoAvoid.csv").write_text(_block("demonstrations.md", "csv"))
-    demos = load_demos([tmp_path], library)
+    demos = load_demos([tmp_path], typed(library))
     assert demos.counts() == {"GotoAvoid": {"MoveToward": 4, "Start": 2}}
 
 
@@ -153,5 +153,5 @@ def test_documented_python_example_runs(
 ) -> None:
     (tmp_path / "demos").mkdir()
     monkeypatch.chdir(tmp_path)
-    exec(_block("demonstrations.md", "python"), {"library": library})  # noqa: S102
-    assert load_demos(["demos"], library).counts() == {"GotoAvoid": {"Start": 1}}
+    exec(_block("demonstrations.md", "python"), {"library": typed(library)})  # noqa: S102
+    assert load_demos(["demos"], typed(library)).counts() == {"GotoAvoid": {"Start": 1}}

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import typed
 
 from hitabc.compiler import compile_program
 from hitabc.core.errors import RunError
@@ -22,7 +23,7 @@ TRAINER = ROOT / "specs" / "formations" / "trainer"
 
 
 def program_of(path: Path) -> RuntimeProgram:
-    return RuntimeProgram(compile_program(load_valid([str(path)]).program))
+    return RuntimeProgram(typed(compile_program(load_valid([str(path)]).program)))
 
 
 @pytest.fixture(scope="module")

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import CORPUS, GOOD, ROOT, SPECS, run_cli
+from conftest import CORPUS, GOOD, ROOT, SPECS, run_cli, typed
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -82,7 +82,7 @@ def workdir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="session")
 def column() -> dict[str, Any]:
-    return library_from(str(COLUMN))
+    return library_from(str(COLUMN)).to_json()
 
 
 @pytest.fixture(scope="session")
@@ -119,11 +119,13 @@ def library_seeds(
     for i, data in enumerate(demo_seeds[: 1 + len(GOOD_DEMOS)]):
         (folder / f"{i}.csv").write_bytes(data)
         try:  # the good corpus may lag behind a spec that is being edited
-            load_demos([folder / f"{i}.csv"], column)
+            load_demos([folder / f"{i}.csv"], typed(column))
         except HitabError:
             (folder / f"{i}.csv").unlink()
-    libs = [column, library_from(str(TRAINER_COLUMN)), library_from(str(TEAMS))]
-    libs += [train_library(column, [folder], learner) for learner in ("tree", "knn")]
+    libs = [column, library_from(str(TRAINER_COLUMN)).to_json(), library_from(str(TEAMS)).to_json()]
+    libs += [
+        train_library(typed(column), [folder], learner).to_json() for learner in ("tree", "knn")
+    ]
     return [dumps(lib) for lib in libs]
 
 
@@ -154,7 +156,7 @@ def exercise_library(lib: dict[str, Any], choice: int, demo: Path | None = None)
     """What users do with a library that loaded: run an entry for 3 ticks, explain, draw and
     retrain it, check a demonstration against it. Only our errors may come out."""
     try:
-        program = RuntimeProgram(lib)
+        program = RuntimeProgram(typed(lib))
         entries = sorted(lib["entries"])
         if entries:
             simulate(program, entries[choice % len(entries)], {}, 3)
@@ -167,9 +169,9 @@ def exercise_library(lib: dict[str, Any], choice: int, demo: Path | None = None)
             show(lib, name if show in (explain, render_behavior) else None)
         except HitabError as e:
             assert_ours(e.diagnostics)
-    forget_training(copy.deepcopy(lib))
+    forget_training(typed(copy.deepcopy(lib))).to_json()
     if demo is not None:
-        _, diags = read_demo_file(demo, lib)
+        _, diags = read_demo_file(demo, typed(lib))
         if diags:
             assert_ours(diags, demo)
 
@@ -192,13 +194,15 @@ def demo_outcome(workdir: Path, library: dict[str, Any], data: bytes, choice: in
     path = workdir / "fuzzed.csv"
     path.write_bytes(data)
     try:
-        demos = load_demos([path], library)
+        demos = load_demos([path], typed(library))
     except HitabError as e:
         assert_ours(e.diagnostics, path, data)
         return
     learner = ("tree", "knn")[choice % 2]
     try:
-        trained = train_from_demos(library, demos, learner, LearnOptions(k=1 + choice % 3))
+        trained = train_from_demos(
+            typed(library), demos, learner, LearnOptions(k=1 + choice % 3)
+        ).to_json()
     except HitabError as e:
         assert_ours(e.diagnostics, path, data)
         return

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import CORPUS, ROOT, run_cli
+from conftest import CORPUS, ROOT, run_cli, typed
 
 from hitabc.compiler import compile_program
 from hitabc.compiler.pipeline import library_from
@@ -52,7 +52,7 @@ DEMO_HEADER = "behavior,episode,step,agent,state,next_state,kind,DistanceTo(X)\n
 
 @pytest.fixture(scope="module")
 def column() -> dict[str, Any]:
-    return library_from(str(COLUMN))
+    return library_from(str(COLUMN)).to_json()
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +87,7 @@ def checked(path: Path) -> list[Diagnostic]:
     if result.ok:
         lib = compile_program(result.program)
         check_library(json.loads(dumps(lib)), str(path))
-        program = RuntimeProgram(lib)
+        program = RuntimeProgram(typed(lib))
         for entry in sorted(lib["entries"])[:1]:
             simulate(program, entry, {}, 3)
     return result.errors
@@ -178,7 +178,7 @@ def test_a_hierarchy_of_two_hundred_behaviors_validates_compiles_and_runs(tmp_pa
     path = tmp_path / "deep.hitab"
     path.write_text(chain_of_behaviors(200))
     assert checked(path) == []
-    program = RuntimeProgram(library_from(str(path)))
+    program = RuntimeProgram(typed(library_from(str(path)).to_json()))
     assert program.depth == 200
 
 
@@ -187,7 +187,7 @@ def test_a_hierarchy_too_deep_to_run_is_refused_before_the_run(tmp_path: Path) -
     path.write_text(chain_of_behaviors(MAX_HIERARCHY_DEPTH + 100))
     assert check([str(path)]).ok  # legal in the language...
     with pytest.raises(LibraryError, match="levels deep; the limit is"):
-        library_from(str(path))  # ...but not what the runtime can run
+        library_from(str(path)).to_json()  # ...but not what the runtime can run
 
 
 def test_five_thousand_states_in_one_behavior(tmp_path: Path) -> None:
@@ -299,10 +299,10 @@ def test_a_hundred_thousand_demonstration_rows_load_and_train_in_seconds(
         )
     (tmp_path / "big.csv").write_text("".join(rows))
     start = time.perf_counter()
-    demos = load_demos([tmp_path / "big.csv"], column)
+    demos = load_demos([tmp_path / "big.csv"], typed(column))
     assert len(demos.samples["GotoAvoid"]) == 100_000
     assert time.perf_counter() - start < 20
-    trained = train_library(column, [tmp_path / "big.csv"])
+    trained = train_library(typed(column), [tmp_path / "big.csv"]).to_json()
     assert trained["training"]["samples"]["GotoAvoid"] == {"MoveToward": 100_000}
     assert time.perf_counter() - start < 40
 
@@ -311,7 +311,7 @@ def test_a_one_megabyte_cell_is_a_malformed_row(column: dict[str, Any], tmp_path
     (tmp_path / "long.csv").write_text(
         DEMO_HEADER + "GotoAvoid,0,0,0,Start,Done,switch," + "1" * 1_000_000 + "\n"
     )
-    _, diags = read_demo_file(tmp_path / "long.csv", column)
+    _, diags = read_demo_file(tmp_path / "long.csv", typed(column))
     assert [(d.code, d.span.line) for d in diags] == [("E069", 2)]
 
 
@@ -320,7 +320,7 @@ def test_a_value_too_large_to_learn_is_reported_at_its_row(
 ) -> None:
     regression = CORPUS / "regressions" / "demo_value_too_large_for_the_learner.csv"
     with pytest.raises(HitabError) as info:
-        train_library(column, [regression])
+        train_library(typed(column), [regression]).to_json()
     assert [(d.code, d.span.file, d.span.line) for d in info.value.diagnostics] == [
         ("E066", str(regression), 3)
     ]
@@ -402,7 +402,7 @@ def test_demonstration_positions_survive_encodings(
 ) -> None:
     path = tmp_path / "demo.csv"
     path.write_bytes(data)
-    _, diags = read_demo_file(path, column)
+    _, diags = read_demo_file(path, typed(column))
     assert [(d.code, d.span.line, d.span.col) for d in diags] == [where]
 
 
@@ -687,12 +687,12 @@ def test_a_crafted_library_cannot_run_code(
     monkeypatch.chdir(tmp_path)
     marker = tmp_path / "PWNED"
     payloads = _payloads(marker)
-    trained = train_library(library_from(str(TRAINER_COLUMN)), [demos])
+    trained = train_library(typed(library_from(str(TRAINER_COLUMN))), [demos]).to_json()
     poisoned = tmp_path / "poisoned.json"
     poisoned.write_text(json.dumps(_poison_free_text(trained, payloads)))
     modules = set(sys.modules)
     lib = load_library(poisoned)  # free text may be anything: it loads...
-    program = RuntimeProgram(lib)
+    program = RuntimeProgram(typed(lib))
     simulate(program, "Column", {"Mid": 2}, 5)  # ... and runs, and nothing is evaluated
     for args in (
         ["tree", str(poisoned)],
@@ -853,6 +853,6 @@ def test_the_source_checker_sees_what_it_looks_for() -> None:
 def test_an_entry_of_basic_agents_with_a_group_target_runs_without_a_controller() -> None:
     # Was an IndexError in runtime/targets.py: no agent has a controller, so no group target
     # exists; the target now reads as missing (the agent itself) and the run goes on.
-    program = RuntimeProgram(library_from(str(TRAINER_COLUMN)))
+    program = RuntimeProgram(typed(library_from(str(TRAINER_COLUMN)).to_json()))
     result = simulate(program, "GotoHead", {}, 3)
     assert result.agents == 1

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from conftest import typed
 
 from hitabc.cli import cli
 from hitabc.compiler import compile_program
@@ -26,7 +27,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("score") / "trained.json"
     from hitabc.library import save_library
 
-    save_library(train_library(lib, [DEMOS]), out)
+    save_library(train_library(typed(lib), [DEMOS]).to_json(), out)
     return out
 
 
@@ -44,9 +45,9 @@ def test_heldout_sessions_are_fresh() -> None:
 def test_trained_library_reproduces_heldout_demonstrations(trained: Path) -> None:
     """Issue 5's bar: at least 95% of the held-out samples, and of the held-out switches to
     another state, come out as the trainer demonstrated them."""
-    from hitabc.library import load_library
+    from hitabc.library import read_library
 
-    result = score_library(load_library(trained), [HELDOUT])
+    result = score_library(read_library(trained), [HELDOUT])
     assert result.total > 500
     assert result.accuracy >= 0.95, result.by_behavior()
     assert result.switches > 300
@@ -72,7 +73,7 @@ def test_trainer_rules_reproduce_their_own_sessions() -> None:
     """The held-out sessions were recorded in training mode: the scripted trainer's rules
     drove, so replaying them through those rules reproduces every sample."""
     lib = compile_program(load_valid([str(FORMATIONS / "trainer" / "formations.hitab")]).program)
-    result = score_library(lib, [HELDOUT])
+    result = score_library(typed(lib), [HELDOUT])
     assert (result.right, result.switches_right) == (result.total, result.switches)
 
 
@@ -80,7 +81,7 @@ def test_untrained_library_only_stays(tmp_path: Path) -> None:
     """A library that was never trained keeps every state: it reproduces the continuations
     and none of the switches to another state."""
     lib = compile_program(load_valid([str(FORMATIONS / "formations.hitab")]).program)
-    result = score_library(lib, [HELDOUT / "GotoAvoid.csv"])
+    result = score_library(typed(lib), [HELDOUT / "GotoAvoid.csv"])
     assert result.switches > 0 and result.switches_right == 0
     assert {s.source for s in result.states} == {"learn"}
 

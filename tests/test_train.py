@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import CORPUS, ROOT, run_cli
+from conftest import CORPUS, ROOT, run_cli, typed
 
 from hitabc.cli import spec_commands as cli_module
 from hitabc.compiler.pipeline import library_from
@@ -31,7 +31,7 @@ SWITCH, CONTINUE = SampleKind.SWITCH, SampleKind.CONTINUATION
 
 @pytest.fixture(scope="module")
 def library() -> dict[str, Any]:
-    return library_from(str(COLUMN))
+    return library_from(str(COLUMN)).to_json()
 
 
 # -- scripted demonstrators -----------------------------------------------------------------
@@ -85,7 +85,7 @@ def write_demos(directory: Path, library: dict[str, Any], seed: int = 0, n: int 
     directory.mkdir(parents=True, exist_ok=True)
     for name, demonstrator in (("GotoAvoid", goto_episode), ("AlignFront", align_episode)):
         rows = [s for ep in episodes(demonstrator, seed, n) for s in ep]
-        write_demo_csv(directory / f"{name}.csv", library, name, rows)
+        write_demo_csv(directory / f"{name}.csv", typed(library), name, rows)
 
 
 @pytest.fixture
@@ -114,21 +114,23 @@ def test_held_out_switches_are_reproduced(
     runs = episodes(demonstrator, 11, 80)
     train, held = runs[:60], [s for ep in runs[60:] for s in ep]
     name = held[0].behavior
-    write_demo_csv(tmp_path / f"{name}.csv", library, name, [s for ep in train for s in ep])
-    trained = train_library(library, [tmp_path], learner)
+    write_demo_csv(tmp_path / f"{name}.csv", typed(library), name, [s for ep in train for s in ep])
+    trained = train_library(typed(library), [tmp_path], learner).to_json()
     assert accuracy(trained, held) >= 0.95
     switches = [s for s in held if s.kind is SWITCH and s.state != s.next_state]
     assert accuracy(trained, switches) >= 0.95
 
 
 def test_training_is_byte_identical_for_a_seed(library: dict[str, Any], demos: Path) -> None:
-    first = dumps(train_library(library, [demos], seed=3))
-    assert first == dumps(train_library(library, [demos], seed=3))
+    first = dumps(train_library(typed(library), [demos], seed=3).to_json())
+    assert first == dumps(train_library(typed(library), [demos], seed=3).to_json())
     parse_library(first)  # the library loader accepts what training writes
 
 
 def test_trained_library_records_its_training(library: dict[str, Any], demos: Path) -> None:
-    trained = train_library(library, [demos], max_depth=4, min_samples_leaf=2, seed=5)
+    trained = train_library(
+        typed(library), [demos], max_depth=4, min_samples_leaf=2, seed=5
+    ).to_json()
     assert trained["kind"] == "trained" and library["kind"] == "compiled"
     record = trained["training"]
     assert record["learner"] == "tree" and record["seed"] == 5
@@ -139,7 +141,9 @@ def test_trained_library_records_its_training(library: dict[str, Any], demos: Pa
     assert slot["source"] == "trained" and slot["learner"] == "tree"
     assert slot["samples"] == record["samples"]["GotoAvoid"]["MoveToward"]
     assert trained["behaviors"]["AlignLike"]["transitions"]["Start"] == {"source": "learn"}
-    assert "GotoAvoid" not in untrained_states(trained) and "AlignLike" in untrained_states(trained)
+    assert "GotoAvoid" not in untrained_states(typed(trained)) and "AlignLike" in untrained_states(
+        typed(trained)
+    )
     for key in ("instances", "entries", "targets", "joints", "group_features"):
         assert trained[key] == library[key]
 
@@ -148,15 +152,17 @@ def test_retraining_starts_over(tmp_path: Path, library: dict[str, Any], demos: 
     other = tmp_path / "other"
     other.mkdir()
     rows = [s for ep in episodes(goto_episode, 99, 10) for s in ep]
-    write_demo_csv(other / "GotoAvoid.csv", library, "GotoAvoid", rows)
-    once = train_library(library, [demos])
-    again = train_library(once, [other], learner="knn", k=3)
-    assert dumps(again) == dumps(train_library(library, [other], learner="knn", k=3))
+    write_demo_csv(other / "GotoAvoid.csv", typed(library), "GotoAvoid", rows)
+    once = train_library(typed(library), [demos]).to_json()
+    again = train_library(typed(once), [other], learner="knn", k=3).to_json()
+    assert dumps(again) == dumps(
+        train_library(typed(library), [other], learner="knn", k=3).to_json()
+    )
     assert again["behaviors"]["AlignFront"]["transitions"]["TurnToward"] == {"source": "learn"}
 
 
 def test_authored_transitions_are_replaced_then_restored(tmp_path: Path) -> None:
-    library = library_from(str(AUTHORED))
+    library = library_from(str(AUTHORED)).to_json()
     authored = library["behaviors"]["Approach"]["transitions"]["MoveToward"]
     rows = [
         Sample(
@@ -171,22 +177,22 @@ def test_authored_transitions_are_replaced_then_restored(tmp_path: Path) -> None
         )
         for i, d in enumerate([5, 4, 3, 1.5])
     ]
-    write_demo_csv(tmp_path / "Approach.csv", library, "Approach", rows)
-    trained = train_library(library, [tmp_path])
+    write_demo_csv(tmp_path / "Approach.csv", typed(library), "Approach", rows)
+    trained = train_library(typed(library), [tmp_path]).to_json()
     slots = trained["behaviors"]["Approach"]["transitions"]
     assert slots["MoveToward"]["source"] == "trained"
     assert slots["MoveToward"]["replaces"] == authored
     assert slots["Stop"]["source"] == "authored"  # no samples: the spec's rules stay
     (tmp_path / "Approach.csv").unlink()
     wander = [Sample("Wander", 0, 0, "0", "Start", "Stop", SWITCH, (1.0,))]
-    write_demo_csv(tmp_path / "Wander.csv", library, "Wander", wander)
-    retrained = train_library(trained, [tmp_path])
+    write_demo_csv(tmp_path / "Wander.csv", typed(library), "Wander", wander)
+    retrained = train_library(typed(trained), [tmp_path]).to_json()
     assert retrained["behaviors"]["Approach"] == library["behaviors"]["Approach"]
 
 
 def test_progress_is_reported_for_every_slot(library: dict[str, Any], demos: Path) -> None:
     calls: list[tuple[int, int, str]] = []
-    train_library(library, [demos], progress=lambda *a: calls.append(a))
+    train_library(typed(library), [demos], progress=lambda *a: calls.append(a)).to_json()
     assert calls == [
         (1, 4, "AlignFront.Start"),
         (2, 4, "AlignFront.TurnToward"),
@@ -197,39 +203,39 @@ def test_progress_is_reported_for_every_slot(library: dict[str, Any], demos: Pat
 
 def test_bad_options_and_bad_demos_are_refused(library: dict[str, Any], demos: Path) -> None:
     with pytest.raises(UsageError):
-        train_library(library, [demos], learner="svm")
+        train_library(typed(library), [demos], learner="svm").to_json()
     with pytest.raises(UsageError):
-        train_library(library, [demos], max_depth=0)
+        train_library(typed(library), [demos], max_depth=0).to_json()
     with pytest.raises(DemoError):
-        train_library(library, [CORPUS / "demos" / "bad" / "ragged.csv"])
+        train_library(typed(library), [CORPUS / "demos" / "bad" / "ragged.csv"]).to_json()
 
 
 # -- explain --------------------------------------------------------------------------------
 def test_explain_reads_trees_constants_and_untrained_states(
     library: dict[str, Any], demos: Path
 ) -> None:
-    trained = train_library(library, [demos])
-    text = explain(trained, "GotoAvoid")
+    trained = train_library(typed(library), [demos]).to_json()
+    text = explain(typed(trained), "GotoAvoid")
     assert text.startswith(
         "behavior GotoAvoid\n  features: DistanceTo(X) (number)\n  trained by tree (seed 0) from "
     )
     assert "  state MoveToward: decision tree from" in text
     assert "    if DistanceTo(X) <= " in text and "    else:\n      -> MoveToward" in text
     assert "Done" not in text.split("state")[0]
-    align = explain(trained, "AlignFront")
+    align = explain(typed(trained), "AlignFront")
     assert "|AngleTo(X)|" in align and "cos(" not in align
     assert "state Orbit: not trained (no samples); stays in Orbit" in explain(
-        trained, "CircleAvoid"
+        typed(trained), "CircleAvoid"
     )
     with pytest.raises(UsageError, match="did you mean 'GotoAvoid'"):
-        explain(trained, "GotoAvod")
+        explain(typed(trained), "GotoAvod")
 
 
 def test_explain_names_what_a_state_reads(library: dict[str, Any], demos: Path) -> None:
     """A state with a `reads` line says which features its transition may read."""
     lib = copy.deepcopy(library)
     lib["behaviors"]["GotoAvoid"]["reads"] = {"MoveToward": ["DistanceTo(X)"]}
-    text = explain(train_library(lib, [demos]), "GotoAvoid")
+    text = explain(train_library(typed(lib), [demos]), "GotoAvoid")
     assert "  state MoveToward: decision tree from" in text
     line = next(x for x in text.splitlines() if x.startswith("  state MoveToward:"))
     assert line.endswith("  [reads DistanceTo(X)]")
@@ -237,23 +243,23 @@ def test_explain_names_what_a_state_reads(library: dict[str, Any], demos: Path) 
 
 
 def test_explain_constants_knn_and_authored(tmp_path: Path) -> None:
-    library = library_from(str(AUTHORED))
+    library = library_from(str(AUTHORED)).to_json()
     rows = [Sample("Wander", 0, i, "0", "Start", "Stop", SWITCH, (float(i),)) for i in range(3)]
     rows += [
         Sample("Wander", 0, i, "0", "Stop", nxt, SWITCH, (float(i),))
         for i, nxt in enumerate(["Stop", "MoveToward", "MoveToward"])
     ]
-    write_demo_csv(tmp_path / "Wander.csv", library, "Wander", rows)
-    trained = train_library(library, [tmp_path], learner="knn", k=2)
-    text = explain(trained, "Wander")
+    write_demo_csv(tmp_path / "Wander.csv", typed(library), "Wander", rows)
+    trained = train_library(typed(library), [tmp_path], learner="knn", k=2).to_json()
+    text = explain(typed(trained), "Wander")
     assert "state Start: always -> Stop  (constant, 3 samples)" in text
     assert "state Stop: k-nearest neighbours" in text and "Stop 1, MoveToward 2" in text
-    approach = explain(trained, "Approach")
+    approach = explain(typed(trained), "Approach")
     assert "  if DistanceTo(X) < 2 -> Stop" in approach and "  if always -> MoveToward" in approach
 
 
 def test_transition_edges(library: dict[str, Any], demos: Path) -> None:
-    trained = train_library(library, [demos])
+    trained = train_library(typed(library), [demos]).to_json()
     b = trained["behaviors"]["GotoAvoid"]
     edges = transition_edges(b["transitions"]["MoveToward"], b["features"], b["feature_types"])
     assert [t for t, _ in edges] == ["MoveToward", "Done"]
@@ -470,7 +476,7 @@ def test_trained_library_matches_the_schema(library: dict[str, Any], demos: Path
         (ROOT / "hitabc" / "library" / "schemas" / "library.schema.json").read_text()
     )
     for learner in ("tree", "knn"):
-        trained = json.loads(dumps(train_library(library, [demos], learner)))
+        trained = json.loads(dumps(train_library(typed(library), [demos], learner).to_json()))
         jsonschema.validate(trained, schema)
 
 
@@ -519,11 +525,11 @@ def test_a_state_with_reads_learns_from_those_features_only(
             ]
         )
     ]
-    write_demo_csv(tmp_path / "FormLine.csv", library, "FormLine", rows)
+    write_demo_csv(tmp_path / "FormLine.csv", typed(library), "FormLine", rows)
     for seed in range(4):  # whichever tie the tree breaks
-        slot = train_library(library, [tmp_path], seed=seed)["behaviors"]["FormLine"][
-            "transitions"
-        ]["MoveMids"]
+        slot = train_library(typed(library), [tmp_path], seed=seed).to_json()["behaviors"][
+            "FormLine"
+        ]["transitions"]["MoveMids"]
         assert slot["inputs"] == [{"feature": 3, "transform": "identity"}]
         predict = predictor_from_slot(slot)
         got = predict(np.array([[0.0, 1.0, 0.0, 2.0, 170.0], [1.0, 0.0, 1.0, 5.0, 179.0]]))

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import typed
 
 from hitabc.compiler import compile_program
 from hitabc.learning.demonstrate import trainer_rules
@@ -34,8 +35,10 @@ def solo(tmp_path_factory: pytest.TempPathFactory) -> RuntimeProgram:
     spec = tmp_path_factory.mktemp("solo") / "solo.hitab"
     spec.write_text(SOLO.format(behaviors=ROOT / "specs" / "formations" / "behaviors.hitab"))
     lib = compile_program(load_valid([str(spec)]).program)
-    trained = train_library(lib, [DEMOS / "GotoAvoid.csv", DEMOS / "AlignFront.csv"])
-    return RuntimeProgram(trained)
+    trained = train_library(
+        typed(lib), [DEMOS / "GotoAvoid.csv", DEMOS / "AlignFront.csv"]
+    ).to_json()
+    return RuntimeProgram(typed(trained))
 
 
 @pytest.mark.parametrize("seed", range(8))
@@ -73,7 +76,7 @@ def test_trained_column_spreads_its_mids_evenly() -> None:
     from hitabc.formations.metrics import formation_metrics
 
     lib = compile_program(load_valid([str(ROOT / "specs/formations/formations.hitab")]).program)
-    program = RuntimeProgram(train_library(lib, [DEMOS]))
+    program = RuntimeProgram(typed(train_library(lib, [DEMOS]).to_json()))
     formed = 0
     for seed in range(4):
         w = simulate(program, "Column", {"Mid": 5}, 3000, seed=seed).engine.world
@@ -128,7 +131,7 @@ def test_trained_lineassoc_associates_as_demonstrated() -> None:
     the Head, else with that Mid."""
     trainer = ROOT / "specs" / "formations" / "trainer" / "formations.hitab"
     lib = compile_program(load_valid([str(trainer)]).program)
-    program = RuntimeProgram(train_library(lib, [DEMOS / "LineAssoc.csv"]))
+    program = RuntimeProgram(typed(train_library(lib, [DEMOS / "LineAssoc.csv"]).to_json()))
     assert program.library["behaviors"]["LineAssoc"]["transitions"]["Start"]["source"] == (
         "trained"
     )

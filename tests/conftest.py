@@ -33,7 +33,7 @@ def rel_id(path: Path) -> str:
     return path.relative_to(ROOT).as_posix()
 
 
-def typed(doc: dict[str, Any]) -> LibraryData:
+def typed(doc: dict[str, Any] | LibraryData) -> LibraryData:
     """A library document (as a test builds or changes it) as the typed library every phase
     reads; the document is not checked first."""
-    return LibraryData.from_json(doc)
+    return doc if isinstance(doc, LibraryData) else LibraryData.from_json(doc)

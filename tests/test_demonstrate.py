@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, run_cli, typed
+from conftest import ROOT, run_cli
 
 from hitabc.compiler.pipeline import library_from
 from hitabc.learning.demonstrate import Demonstrator, DemoPlan, Sample, _DemoEngine
@@ -18,7 +18,7 @@ TRAINER = ROOT / "specs" / "formations" / "trainer" / "column.hitab"
 
 @pytest.fixture(scope="module")
 def program() -> RuntimeProgram:
-    return RuntimeProgram(typed(library_from(str(TRAINER)).to_json()))
+    return RuntimeProgram(library_from(str(TRAINER)))
 
 
 def demonstrate(program: RuntimeProgram, behavior: str, **plan: object) -> Demonstrator:

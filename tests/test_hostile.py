@@ -178,7 +178,7 @@ def test_a_hierarchy_of_two_hundred_behaviors_validates_compiles_and_runs(tmp_pa
     path = tmp_path / "deep.hitab"
     path.write_text(chain_of_behaviors(200))
     assert checked(path) == []
-    program = RuntimeProgram(typed(library_from(str(path)).to_json()))
+    program = RuntimeProgram(library_from(str(path)))
     assert program.depth == 200
 
 
@@ -853,6 +853,6 @@ def test_the_source_checker_sees_what_it_looks_for() -> None:
 def test_an_entry_of_basic_agents_with_a_group_target_runs_without_a_controller() -> None:
     # Was an IndexError in runtime/targets.py: no agent has a controller, so no group target
     # exists; the target now reads as missing (the agent itself) and the run goes on.
-    program = RuntimeProgram(typed(library_from(str(TRAINER_COLUMN)).to_json()))
+    program = RuntimeProgram(library_from(str(TRAINER_COLUMN)))
     result = simulate(program, "GotoHead", {}, 3)
     assert result.agents == 1

@@ -14,7 +14,6 @@ from concurrent.futures import Future
 
 import numpy as np
 import pytest
-from conftest import typed
 from scipy.spatial import cKDTree
 
 from hitabc.runtime import primitives
@@ -241,9 +240,7 @@ def test_guessed_commands_give_the_same_run(monkeypatch) -> None:
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
 
-    program = RuntimeProgram(
-        typed(library_from("specs/formations/trainer/formations.hitab").to_json())
-    )
+    program = RuntimeProgram(library_from("specs/formations/trainer/formations.hitab"))
     repaired: list[int] = []
     real = world_module._repaired_pairs
 
@@ -289,7 +286,7 @@ def test_features_of_an_instance_are_evaluated_once_per_transit(monkeypatch) -> 
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
 
-    program = RuntimeProgram(typed(library_from("benchmarks/specs/bench.hitab").to_json()))
+    program = RuntimeProgram(library_from("benchmarks/specs/bench.hitab"))
 
     def final(**kw) -> tuple[np.ndarray, np.ndarray]:
         w = simulate(
@@ -329,7 +326,7 @@ def test_features_share_their_resolved_targets(monkeypatch) -> None:
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
 
-    program = RuntimeProgram(typed(library_from("benchmarks/specs/bench.hitab").to_json()))
+    program = RuntimeProgram(library_from("benchmarks/specs/bench.hitab"))
     calls: list[str] = []
     real = Engine.resolve
 

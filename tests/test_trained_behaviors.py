@@ -35,10 +35,9 @@ def solo(tmp_path_factory: pytest.TempPathFactory) -> RuntimeProgram:
     spec = tmp_path_factory.mktemp("solo") / "solo.hitab"
     spec.write_text(SOLO.format(behaviors=ROOT / "specs" / "formations" / "behaviors.hitab"))
     lib = compile_program(load_valid([str(spec)]).program)
-    trained = train_library(
-        typed(lib), [DEMOS / "GotoAvoid.csv", DEMOS / "AlignFront.csv"]
-    ).to_json()
-    return RuntimeProgram(typed(trained))
+    return RuntimeProgram(
+        train_library(typed(lib), [DEMOS / "GotoAvoid.csv", DEMOS / "AlignFront.csv"])
+    )
 
 
 @pytest.mark.parametrize("seed", range(8))
@@ -76,7 +75,7 @@ def test_trained_column_spreads_its_mids_evenly() -> None:
     from hitabc.formations.metrics import formation_metrics
 
     lib = compile_program(load_valid([str(ROOT / "specs/formations/formations.hitab")]).program)
-    program = RuntimeProgram(typed(train_library(lib, [DEMOS]).to_json()))
+    program = RuntimeProgram(train_library(typed(lib), [DEMOS]))
     formed = 0
     for seed in range(4):
         w = simulate(program, "Column", {"Mid": 5}, 3000, seed=seed).engine.world
@@ -119,7 +118,7 @@ def test_the_shipped_demonstrations_show_every_rule_of_the_trainer() -> None:
     for path in sorted(DEMOS.glob("*.csv")):
         behavior = path.stem
         shown = {(r["state"], r["next_state"]) for r in _rows(path) if r["kind"] == "switch"}
-        rules = trainer_rules(trainer["behaviors"][behavior])
+        rules = trainer_rules(typed(trainer).behaviors[behavior])
         missing |= {(behavior, state, to) for state, to in rules - shown}
     assert missing == NEVER_SHOWN
 
@@ -131,10 +130,8 @@ def test_trained_lineassoc_associates_as_demonstrated() -> None:
     the Head, else with that Mid."""
     trainer = ROOT / "specs" / "formations" / "trainer" / "formations.hitab"
     lib = compile_program(load_valid([str(trainer)]).program)
-    program = RuntimeProgram(typed(train_library(lib, [DEMOS / "LineAssoc.csv"]).to_json()))
-    assert program.library["behaviors"]["LineAssoc"]["transitions"]["Start"]["source"] == (
-        "trained"
-    )
+    program = RuntimeProgram(train_library(typed(lib), [DEMOS / "LineAssoc.csv"]))
+    assert program.library.behaviors["LineAssoc"].transitions["Start"].source == ("trained")
     checked = 0
     for seed in range(3):
         result = simulate(program, "ColumnThenAssoc", {"Mid": 4}, 4000, seed=seed)

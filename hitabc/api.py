@@ -132,7 +132,7 @@ class Library:
 
     def __init__(
         self,
-        data: Mapping[str, Any],
+        data: dict[str, Any],
         *,
         catalog: Catalog | None = None,
         warnings: tuple[Any, ...] = (),
@@ -244,9 +244,9 @@ class Library:
 
     def to_json(self) -> str:
         """The library file's text (docs/library-format.md)."""
-        return dumps(dict(self.data))
+        return dumps(self.data)
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the library file atomically: a failure never leaves half a file."""
         check_library(self.data, os.fspath(path), None)
-        save_library(dict(self.data), path)
+        save_library(self.data, os.fspath(path))

@@ -9,10 +9,10 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from hitabc import __version__
 from hitabc.compiler.conditions import condition_to_json
 from hitabc.core.catalog import PrimitiveKind
 from hitabc.core.errors import CompileError, Diagnostic, Span
+from hitabc.core.version import __version__
 from hitabc.core.vocabulary import DONE, LIBRARY_FORMAT, LIBRARY_VERSION, START
 from hitabc.model.program import Program
 from hitabc.syntax import ast

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from hitabc import __version__
 from hitabc.core.errors import DemoError, Diagnostic, Span, UsageError
+from hitabc.core.version import __version__
 from hitabc.learning.learners import LEARNERS, LearnOptions, fit_slot, reads_of
 from hitabc.learning.samples import Demonstrations, load_demos
 

@@ -12,31 +12,30 @@ cheap."""
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING, Any
 
 from hitabc.core.version import __version__
 
-#: Public name -> the module that defines it.
-_EXPORTS = {
-    "check": "hitabc.api",
-    "compile": "hitabc.api",
-    "load": "hitabc.api",
-    "read_demonstrations": "hitabc.api",
-    "primitive_catalog": "hitabc.api",
-    "Library": "hitabc.api",
-    "Run": "hitabc.api",
-    "DemonstrationFiles": "hitabc.api",
-    "CheckResult": "hitabc.model.check",
-    "Score": "hitabc.learning.score",
-    "Diagnostic": "hitabc.core.errors",
-    "Span": "hitabc.core.errors",
-    "HitabError": "hitabc.core.errors",
-    "SpecError": "hitabc.core.errors",
-    "LibraryError": "hitabc.core.errors",
-    "DemoError": "hitabc.core.errors",
-    "RunError": "hitabc.core.errors",
-    "UsageError": "hitabc.core.errors",
+#: Public names, by the module that defines them.
+_API = {
+    "check",
+    "compile",
+    "load",
+    "read_demonstrations",
+    "primitive_catalog",
+    "Library",
+    "Run",
+    "DemonstrationFiles",
+}
+_ERRORS = {
+    "Diagnostic",
+    "Span",
+    "HitabError",
+    "SpecError",
+    "LibraryError",
+    "DemoError",
+    "RunError",
+    "UsageError",
 }
 
 __all__ = [
@@ -87,10 +86,19 @@ if TYPE_CHECKING:
 
 
 def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
+    # Each name is looked up in a fixed module, imported on first use (no name from outside
+    # chooses what is imported).
+    if name in _API:
+        from hitabc import api as module
+    elif name in _ERRORS:
+        from hitabc.core import errors as module
+    elif name == "CheckResult":
+        from hitabc.model import check as module
+    elif name == "Score":
+        from hitabc.learning import score as module
+    else:
         raise AttributeError(f"module 'hitabc' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
+    value = getattr(module, name)
     globals()[name] = value
     return value
 

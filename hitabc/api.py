@@ -248,4 +248,4 @@ class Library:
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the library file atomically: a failure never leaves half a file."""
-        save_library(self.data, path)
+        save_library(self.data, os.fspath(path))

@@ -10,7 +10,8 @@ import pytest
 from conftest import ROOT, run_cli
 
 from hitabc.compiler.pipeline import library_from
-from hitabc.learning.demonstrate import Demonstrator, DemoPlan, Sample, _DemoEngine
+from hitabc.learning.demonstrate import Demonstrator, DemoPlan, _DemoEngine
+from hitabc.learning.samples import Sample, SampleKind
 from hitabc.runtime.program import RuntimeProgram
 
 TRAINER = ROOT / "specs" / "formations" / "trainer" / "column.hitab"
@@ -75,9 +76,9 @@ def test_every_switch_is_bracketed_by_the_tick_before(
             ]
             assert entered, sw
     for before, switch in pairs:
-        assert trainer_choice(program, behavior, before.state, before.features) == before.state
-        assert trainer_choice(program, behavior, switch.state, switch.features) == switch.next_state
-        assert before.features != switch.features
+        assert trainer_choice(program, behavior, before.state, before.values) == before.state
+        assert trainer_choice(program, behavior, switch.state, switch.values) == switch.next_state
+        assert before.values != switch.values
 
 
 def test_without_before_samples_no_switch_is_bracketed(program: RuntimeProgram) -> None:
@@ -419,7 +420,7 @@ def test_a_correction_is_not_recorded_twice(program: RuntimeProgram) -> None:
     samples = _testing_round(
         program, grace=0, late=0, AlignTail={"always": "Done"}, AlignTailNeg={"always": "Done"}
     )
-    keys = [(s.state, s.next_state, tuple(round(v, 6) for v in s.features)) for s in samples]
+    keys = [(s.state, s.next_state, tuple(round(v, 6) for v in s.values)) for s in samples]
     assert samples and len(keys) == len(set(keys))
 
 
@@ -434,12 +435,12 @@ def test_skip_known_records_only_what_the_learner_would_get_wrong(program: Runti
     kinds = Counter(s.kind for s in lean.samples)
     assert kinds["switch"] and kinds["continuation"]
     assert len(lean.samples) < 0.8 * len(full.samples)
-    key = lambda s: (s.episode, s.step, s.state, s.next_state, tuple(s.features))  # noqa: E731
+    key = lambda s: (s.episode, s.step, s.state, s.next_state, tuple(s.values))  # noqa: E731
     assert {key(s) for s in lean.samples} <= {key(s) for s in full.samples}
     inst = next(i for i in program.instances if i.behavior == "AlignTailCol")
     names = [st.name for st in inst.states]
     for s in full.samples:
-        got = lean.predict(inst, names.index(s.state), np.asarray(s.features))
+        got = lean.predict(inst, names.index(s.state), np.asarray(s.values))
         assert names[got] == s.next_state, s
     # In the order of their ticks, the tick before a switch first.
     assert [(s.episode, s.step) for s in lean.samples] == sorted(
@@ -453,7 +454,11 @@ def test_skip_known_learner_stays_in_a_state_it_has_no_samples_of(program: Runti
     inst = next(i for i in program.instances if i.behavior == "AlignTailCol")
     s = [st.name for st in inst.states].index("InitHT")
     assert demo.predict(inst, s, np.array([1.0, 90.0])) == s
-    demo.samples.append(Sample(0, 5, 0, "InitHT", "AlignTailNeg", "switch", [1.0, -90.0]))
+    demo.samples.append(
+        Sample(
+            demo.plan.behavior, 0, 5, "0", "InitHT", "AlignTailNeg", SampleKind.SWITCH, (1.0, -90.0)
+        )
+    )
     demo.models.clear()  # what recording a sample does for its state
     t = [st.name for st in inst.states].index("AlignTailNeg")
     assert demo.predict(inst, s, np.array([9.0, 90.0])) == t  # one sample: it switches

@@ -349,7 +349,7 @@ def demonstrate(
         click.echo(f"  round {rnd}: {n} samples", err=True)
 
     demo.run(progress)
-    n = _write_rows(output, *demo.csv_rows())
+    n = demo.write_csv(output)
     click.echo(f"{behavior}: {n} samples in {demo.rounds_run} round(s) -> {output}")
     missing = demo.uncovered()
     if missing:
@@ -357,19 +357,6 @@ def demonstrate(
         click.echo(
             f"note: {behavior}: rules never demonstrated in training mode: {shown}", err=True
         )
-
-
-def _write_rows(output: str, header: list[str], rows: list[list[Any]]) -> int:
-    """Write the demonstration CSV (replacing `output` only once it is whole); the row count."""
-    import csv
-
-    from hitabc.core.fileio import atomic_open
-
-    with atomic_open(output, "w") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(rows)
-    return len(rows)
 
 
 def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[int]:

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from hitabc.compiler.conditions import condition_to_json
+from hitabc.compiler.declarations import declaration_tables
 from hitabc.core.catalog import PrimitiveKind
 from hitabc.core.errors import CompileError, Diagnostic, Span
 from hitabc.core.version import __version__
@@ -345,57 +346,14 @@ class Compiler:
             "kind": "compiled",
             "hitabc_version": __version__,
             "sources": [f.path for f in p.files],
-            "agent_types": {
-                n: {
-                    "atomic": [x.name.text for x in a.primitives if x.kind == "atomic"],
-                    "features": [x.name.text for x in a.primitives if x.kind == "feature"],
-                }
-                for n, a in sorted(p.agents.items())
-            },
-            "controllers": {
-                n: {
-                    "groups": [
-                        {
-                            "index": g.index,
-                            "name": g.name.text,
-                            "type": g.type.text,
-                            "type_kind": p.owner_kind(g.type.text),
-                        }
-                        for g in sorted(c.groups, key=lambda g: g.index)
-                    ]
-                }
-                for n, c in sorted(p.controllers.items())
-            },
+            **declaration_tables(p),
             "targets": {n: self.target_json(t.expr) for n, t in sorted(p.targets.items())},
             "targets_used": used_targets,
             "target_kinds": sorted(
                 {_kind_of(self.target_json(p.targets[t].expr)) for t in used_targets}
             ),
             "behaviors": {n: self.behavior_json(b) for n, b in sorted(p.hfas.items())},
-            "aliases": {
-                n: {
-                    "base": a.call.name.text,
-                    "params": [q.text for q in a.params],
-                    "bindings": {
-                        str(x.key or q): x.value.text
-                        for q, x in zip(
-                            p.behavior_params(a.call.name.text) or (), a.call.args, strict=False
-                        )
-                    },
-                }
-                for n, a in sorted(p.aliases.items())
-            },
             "joints": {n: self.joint_json(j) for n, j in sorted(p.joints.items())},
-            "group_features": {
-                n: {
-                    "controller": g.controller.text,
-                    "params": [q.text for q in g.params],
-                    "scope": str(g.scope),
-                    "aggregator": g.aggregator.text,
-                    "feature": str(g.feature),
-                }
-                for n, g in sorted(p.group_features.items())
-            },
             "entries": dict(sorted(entries.items())),
             "instances": instances,
         }

@@ -15,14 +15,14 @@ import numpy as np
 
 from hitabc.core.errors import RunError
 from hitabc.learning.learners import LearnOptions, fit_slot, reads_of
+from hitabc.learning.samples import Sample, SampleKind, write_demo_csv
 from hitabc.library.model import Behavior, Slot
 from hitabc.runtime.engine import Engine, Stacks
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
 from hitabc.runtime.transitions import TransitionFunction, transition_function
 
-SAMPLE_COLUMNS = ["behavior", "episode", "step", "agent", "state", "next_state", "kind"]
-#: decimals of a feature value in a demonstration CSV
+#: decimals of a feature value in a recorded demonstration CSV
 CSV_DIGITS = 6
 
 
@@ -35,17 +35,6 @@ def trainer_rules(behavior: Behavior) -> set[tuple[str, str]]:
         for rule in slot.rules
         if rule.to != state
     }
-
-
-@dataclass
-class Sample:
-    episode: int
-    step: int
-    agent: int
-    state: str
-    next_state: str
-    kind: str
-    features: list[float]
 
 
 @dataclass
@@ -185,13 +174,14 @@ class _DemoEngine(Engine):
         self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str, tick: int | None
     ) -> Sample:
         return Sample(
+            self.demo.plan.behavior,
             self.episode,
             self.tick if tick is None else tick,
-            agent,
+            str(agent),
             inst.states[s].name,
             inst.states[t].name,
-            kind,
-            [float(v) for v in X],
+            SampleKind(kind),
+            tuple(float(v) for v in X),
         )
 
     def _show(
@@ -423,7 +413,7 @@ class Demonstrator:
         return (
             sample.state,
             sample.next_state,
-            tuple(round(v, CSV_DIGITS) for v in sample.features),
+            tuple(round(v, CSV_DIGITS) for v in sample.values),
         )
 
     def record(self, sample: Sample, at: int | None = None) -> None:
@@ -438,7 +428,7 @@ class Demonstrator:
                 (
                     p
                     for p in pending
-                    if self.predict(p.inst, p.s, np.asarray(p.sample.features)) != p.t
+                    if self.predict(p.inst, p.s, np.asarray(p.sample.values)) != p.t
                 ),
                 None,
             )
@@ -479,7 +469,7 @@ class Demonstrator:
         if not rows:
             return None
         slot = fit_slot(
-            np.array([r.features for r in rows]),
+            np.array([r.values for r in rows]),
             [r.next_state for r in rows],
             self.base.states,
             self.base.feature_types,
@@ -490,19 +480,8 @@ class Demonstrator:
         )
         return transition_function(Slot.from_json(slot), f"{self.plan.behavior}.{label}")
 
-    def csv_rows(self) -> tuple[list[str], list[list[Any]]]:
-        header = SAMPLE_COLUMNS + list(self.base.features)
-        rows = [
-            [
-                self.plan.behavior,
-                s.episode,
-                s.step,
-                s.agent,
-                s.state,
-                s.next_state,
-                s.kind,
-                *[repr(round(v, CSV_DIGITS)) for v in s.features],
-            ]
-            for s in self.samples
-        ]
-        return header, rows
+    def write_csv(self, path: str) -> int:
+        """Write the session's samples as a demonstration file (values to CSV_DIGITS
+        decimals); the number of samples written."""
+        write_demo_csv(path, self.program.library, self.plan.behavior, self.samples, CSV_DIGITS)
+        return len(self.samples)

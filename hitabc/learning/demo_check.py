@@ -1,0 +1,433 @@
+"""Checking one demonstration file, row by row, against the library it trains: the header
+names the fixed columns and the behavior's features, every cell parses, every name is one the
+library defines. Every problem is a diagnostic with its row and column (docs/demonstrations.md)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+
+from hitabc.core.errors import Diagnostic, Span
+from hitabc.core.names import did_you_mean
+from hitabc.core.vocabulary import DONE
+from hitabc.learning.samples import FIXED_COLUMNS, Sample, SampleKind
+from hitabc.library.model import Behavior, LibraryData
+
+_INTEGER = re.compile(r"[0-9]+")
+_DECIMAL = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
+_NOT_FINITE = re.compile(r"[+-]?(nan|inf|infinity)", re.IGNORECASE)
+
+
+def _records(text: str) -> Iterator[tuple[int, list[str] | None, str]]:
+    """(first line of the record, its cells or None when malformed, the CSV error)."""
+    reader = csv.reader(io.StringIO(text, newline=""), strict=True)
+    line = 1
+    while True:
+        try:
+            cells = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as e:
+            yield line, None, str(e)
+            line = reader.line_num + 1
+            continue
+        yield line, cells, ""
+        line = reader.line_num + 1
+
+
+def _shown(text: str, limit: int = 40) -> str:
+    """A cell as it may appear in a message: quoted, control characters escaped, short."""
+    safe = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    return f"'{safe[:limit]}...'" if len(safe) > limit else f"'{safe}'"
+
+
+def _csv_problem(err: str) -> str:
+    if "end of data" in err:
+        return "a quoted cell starting in this row is never closed"
+    return f"malformed CSV: {err}"
+
+
+# -- checking one file ---------------------------------------------------------------------
+@dataclass
+class _Repeat:
+    """A bad name repeated over many rows is reported once, at its first row, with a count."""
+
+    code: str
+    message: str
+    span: Span
+    hint: str = ""
+    rows: int = 0
+
+
+class FileChecker:
+    """Checks one demonstration file: the header, then each row; collects every diagnostic."""
+
+    def __init__(self, path: str, library: LibraryData) -> None:
+        self.path = path
+        self.library = library
+        self.behaviors: Mapping[str, Behavior] = library.behaviors
+        self.diags: list[Diagnostic] = []
+        self.columns: dict[str, int] = {}  # header name -> 0-based cell index
+        self.header: list[str] = []
+        self.header_line = 0
+        self.behavior: str | None = None  # the file's behavior, when it is known
+        self.repeats: dict[tuple[str, int, str], _Repeat] = {}
+        self.row_failed = False
+
+    def error(self, code: str, message: str, line: int, col: int, hint: str = "") -> None:
+        self.row_failed = True
+        self.diags.append(Diagnostic(code, message, Span(self.path, line, col), hint=hint))
+
+    def repeat(
+        self, code: str, message: str, line: int, col: int, value: str, hint: str = ""
+    ) -> None:
+        self.row_failed = True
+        key = (code, col, value)
+        if key not in self.repeats:
+            self.repeats[key] = _Repeat(code, message, Span(self.path, line, col), hint)
+        self.repeats[key].rows += 1
+
+    # -- the whole file ---------------------------------------------------------------------
+    def run(self, text: str) -> list[Sample]:
+        records = [
+            (n, cells, err)
+            for n, cells, err in _records(text)
+            if cells is None or any(c.strip() for c in cells)
+        ]
+        if not records:
+            self.error(
+                "E060",
+                "empty demonstration file",
+                1,
+                1,
+                hint="the first line names the columns: " + ",".join(FIXED_COLUMNS),
+            )
+            return []
+        (self.header_line, head, err), rows = records[0], records[1:]
+        if head is None:
+            self.error("E069", f"{_csv_problem(err)} (in the header)", self.header_line, 0)
+            return []
+        if not self._check_header([c.strip() for c in head]):
+            return []
+        if not rows:
+            self.error("E060", "the file has a header but no samples", self.header_line, 1)
+            return []
+        good = list(self._check_shapes(rows))
+        self._choose_behavior(good)
+        self._check_feature_columns()
+        samples = [s for n, cells in good if (s := self._check_row(n, cells)) is not None]
+        self._flush_repeats()
+        return samples if not any(d.is_error for d in self.diags) else []
+
+    def _flush_repeats(self) -> None:
+        for r in self.repeats.values():
+            more = f"; {r.rows} rows, the first here" if r.rows > 1 else ""
+            self.diags.append(Diagnostic(r.code, r.message + more, r.span, hint=r.hint))
+
+    # -- header -----------------------------------------------------------------------------
+    def _check_header(self, names: list[str]) -> bool:
+        """Map column names to positions; False when the first line is no header at all."""
+        line = self.header_line
+        self.header = names
+        if not set(names) & set(FIXED_COLUMNS):
+            self.error(
+                "E061",
+                "missing header: the first line must name the columns",
+                line,
+                1,
+                hint="start the file with: "
+                + ",".join(FIXED_COLUMNS)
+                + ",<each feature as written in the spec>",
+            )
+            return False
+        for i, name in enumerate(names, start=1):
+            if not name:
+                self.error("E061", f"column {i} has no name", line, i)
+            elif name in self.columns:
+                self.error(
+                    "E061",
+                    f"duplicate column '{name}' (first at column {self.columns[name] + 1})",
+                    line,
+                    i,
+                )
+            else:
+                self.columns[name] = i - 1
+        for name in FIXED_COLUMNS:
+            if name not in self.columns:
+                self.error(
+                    "E061",
+                    f"missing column '{name}'{did_you_mean(name, names)}",
+                    line,
+                    0,
+                    hint="the fixed columns are " + ",".join(FIXED_COLUMNS),
+                )
+        return True
+
+    def _check_shapes(
+        self, rows: Sequence[tuple[int, list[str] | None, str]]
+    ) -> Iterator[tuple[int, list[str]]]:
+        width = len(self.header)
+        for line, cells, err in rows:
+            if cells is None:
+                self.error(
+                    "E069",
+                    _csv_problem(err),
+                    line,
+                    0,
+                    hint="quote a cell that holds a comma or a quote, and double a "
+                    'quote inside a quoted cell (""), as in RFC 4180',
+                )
+            elif len(cells) != width:
+                col = min(len(cells), width) + 1
+                self.error(
+                    "E069", f"row has {len(cells)} cells but the header has {width}", line, col
+                )
+            else:
+                yield line, [c.strip() for c in cells]
+
+    # -- which behavior the file trains ------------------------------------------------------
+    def _choose_behavior(self, rows: Sequence[tuple[int, list[str]]]) -> None:
+        """One behavior per file: the most common value of the behavior column; a row naming
+        another is an error (E063), and an unknown name is reported once (E062)."""
+        col = self.columns.get("behavior")
+        if col is None or not rows:
+            return
+        values = [cells[col] for _, cells in rows]
+        tally: dict[str, int] = {}
+        for v in values:
+            tally[v] = tally.get(v, 0) + 1
+        main = max(tally, key=lambda v: tally[v])  # the first among equals
+        for line, cells in rows:
+            name = cells[col]
+            if name not in self.behaviors:
+                self.repeat(
+                    "E062",
+                    self._unknown_behavior(name),
+                    line,
+                    col + 1,
+                    name,
+                    hint=self._alias_hint(name),
+                )
+            elif name != main:
+                self.repeat(
+                    "E063",
+                    f"this file holds samples of '{main}', but this row is for '{name}'",
+                    line,
+                    col + 1,
+                    name,
+                    hint=f"put the samples of '{name}' in a file of their own, e.g. {name}.csv",
+                )
+        self.behavior = main if main in self.behaviors else None
+
+    def _unknown_behavior(self, name: str) -> str:
+        if not name:
+            return "the behavior cell is empty"
+        if name in self.library.aliases:
+            return f"'{name}' is an alias; demonstrations train the behavior it renames"
+        return f"unknown behavior {_shown(name)}{did_you_mean(name, self.behaviors)}"
+
+    def _alias_hint(self, name: str) -> str:
+        aliases = self.library.aliases
+        seen = set()
+        while name in aliases and name not in seen:
+            seen.add(name)
+            name = aliases[name].base
+        if seen and name in self.behaviors:
+            return (
+                f"aliases share the transitions of '{name}': record the behavior as "
+                f"'{name}', with its features as written in its declaration"
+            )
+        return ""
+
+    def _check_feature_columns(self) -> None:
+        if self.behavior is None:
+            return
+        declared = self.behaviors[self.behavior].features
+        present = [n for n in self.columns if n not in FIXED_COLUMNS]
+        extra = [n for n in present if n not in declared]
+        for name in declared:
+            if name not in self.columns:
+                self.error(
+                    "E065",
+                    f"missing feature column '{name}' of behavior "
+                    f"'{self.behavior}'{did_you_mean(name, extra)}",
+                    self.header_line,
+                    0,
+                    hint="head the column exactly as the feature is written in the "
+                    "spec; quote it when it holds a comma",
+                )
+        for name in extra:
+            self.error(
+                "E065",
+                f"column '{name}' is not a feature of '{self.behavior}' "
+                f"(its features: {', '.join(declared) or 'none'})",
+                self.header_line,
+                self.columns[name] + 1,
+            )
+
+    # -- rows -------------------------------------------------------------------------------
+    def _check_row(self, line: int, cells: list[str]) -> Sample | None:
+        self.row_failed = False
+        episode = self._integer(line, cells, "episode")
+        step = self._integer(line, cells, "step")
+        agent = self._agent(line, cells)
+        kind = self._kind(line, cells)
+        state, next_state = self._states(line, cells, kind)
+        values = self._values(line, cells)
+        if (
+            self.row_failed
+            or self.behavior is None
+            or episode is None
+            or step is None
+            or kind is None
+            or state is None
+            or next_state is None
+            or values is None
+        ):
+            return None
+        return Sample(
+            self.behavior, episode, step, agent, state, next_state, kind, values, self.path, line
+        )
+
+    def _cell(self, cells: list[str], name: str) -> tuple[str, int] | None:
+        col = self.columns.get(name)
+        return None if col is None else (cells[col], col + 1)
+
+    def _integer(self, line: int, cells: list[str], name: str) -> int | None:
+        found = self._cell(cells, name)
+        if found is None:
+            return None
+        text, col = found
+        if not _INTEGER.fullmatch(text):
+            what = "empty" if not text else _shown(text)
+            self.error("E068", f"{name} must be a non-negative integer, not {what}", line, col)
+            return None
+        return int(text)
+
+    def _agent(self, line: int, cells: list[str]) -> str:
+        found = self._cell(cells, "agent")
+        if found is not None and not found[0]:
+            self.error(
+                "E068",
+                "the agent cell is empty",
+                line,
+                found[1],
+                hint="name the demonstrating agent, e.g. its index",
+            )
+        return found[0] if found else ""
+
+    def _kind(self, line: int, cells: list[str]) -> SampleKind | None:
+        found = self._cell(cells, "kind")
+        if found is None:
+            return None
+        text, col = found
+        try:
+            return SampleKind(text)
+        except ValueError:
+            self.repeat(
+                "E067",
+                f"sample kind must be 'switch' or 'continuation', not "
+                f"{_shown(text)}{did_you_mean(text, [k.value for k in SampleKind])}",
+                line,
+                col,
+                text,
+            )
+            return None
+
+    def _states(
+        self, line: int, cells: list[str], kind: SampleKind | None
+    ) -> tuple[str | None, str | None]:
+        col = self.columns.get("behavior")
+        if self.behavior is None or col is None or cells[col] != self.behavior:
+            return None, None
+        states = self.behaviors[self.behavior].states
+        state = self._state(line, cells, "state", states)
+        next_state = self._state(line, cells, "next_state", states)
+        if kind is SampleKind.CONTINUATION and state and next_state and state != next_state:
+            col = self.columns["next_state"] + 1
+            self.error(
+                "E067",
+                f"a continuation sample stays in its state, but this one goes "
+                f"from '{state}' to '{next_state}'",
+                line,
+                col,
+                hint="a switch changes state; the continuation after it repeats the "
+                "new state as both state and next_state",
+            )
+            return None, None
+        return state, next_state
+
+    def _state(self, line: int, cells: list[str], name: str, states: Sequence[str]) -> str | None:
+        found = self._cell(cells, name)
+        if found is None:
+            return None
+        text, col = found
+        if text in states and not (name == "state" and text == DONE):
+            return text
+        if text == DONE:
+            message = (
+                "'Done' is never a current state: Done returns to Start at once, so "
+                "record the sample with state 'Start'"
+            )
+        elif not text:
+            message = f"the {name} cell is empty"
+        else:
+            message = (
+                f"unknown {name.replace('_', ' ')} {_shown(text)} of '{self.behavior}'"
+                f"{did_you_mean(text, states)}"
+            )
+        self.repeat(
+            "E064",
+            message,
+            line,
+            col,
+            text,
+            hint=f"the states of '{self.behavior}' are {', '.join(states)}",
+        )
+        return None
+
+    def _values(self, line: int, cells: list[str]) -> tuple[float, ...] | None:
+        if self.behavior is None:
+            for name, col in self.columns.items():
+                if name not in FIXED_COLUMNS:
+                    self._number(line, cells[col], col + 1, name, "number")
+            return None
+        b = self.behaviors[self.behavior]
+        out: list[float | None] = []
+        for name, ftype in zip(b.features, b.feature_types, strict=True):
+            column = self.columns.get(name)
+            out.append(
+                None
+                if column is None
+                else self._number(line, cells[column], column + 1, name, ftype)
+            )
+        return None if None in out else tuple(v for v in out if v is not None)
+
+    def _number(self, line: int, text: str, col: int, name: str, ftype: str) -> float | None:
+        where = f"{name} (column {col})"
+        if _NOT_FINITE.fullmatch(text):
+            what = "NaN" if text.lower().lstrip("+-") == "nan" else "infinite"
+            self.error(
+                "E066",
+                f"{where}: {what} ({_shown(text)}) is not a value a learner can use",
+                line,
+                col,
+                hint="record the value the agent sensed; a missing target has a defined value",
+            )
+            return None
+        if not _DECIMAL.fullmatch(text):
+            what = "the cell is empty" if not text else f"{_shown(text)} is not a number"
+            self.error("E066", f"{where}: {what}", line, col)
+            return None
+        value = float(text)
+        if not math.isfinite(value):
+            self.error("E066", f"{where}: {_shown(text)} is too large", line, col)
+            return None
+        if ftype == "flag" and value not in (0.0, 1.0):
+            self.error("E066", f"{where}: a flag feature is 0 or 1, not {_shown(text)}", line, col)
+            return None
+        return value

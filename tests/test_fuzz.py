@@ -166,7 +166,7 @@ def exercise_library(lib: dict[str, Any], choice: int, demo: Path | None = None)
     name = behaviors[choice % len(behaviors)] if behaviors else "Nothing"
     for show in (explain, render_behavior, render_tree, render_hierarchy):
         try:
-            show(lib, name if show in (explain, render_behavior) else None)
+            show(typed(lib), name if show in (explain, render_behavior) else None)
         except HitabError as e:
             assert_ours(e.diagnostics)
     forget_training(typed(copy.deepcopy(lib))).to_json()

@@ -27,8 +27,8 @@ def compile_specs(
             raise SpecError(result.errors)
         doc = compile_program(result.program, list(entries) if entries else None)
         # What the runtime may rely on holds for compiled specs too (a hierarchy too deep to
-        # run is legal in the language, say).
-        return library_data(doc, files[0], catalog), result
+        # run is legal in the language, say); their shape is the compiler's, not a file's.
+        return library_data(doc, files[0], catalog, schema=False), result
     except HitabError as e:
         e.sources = result.sources  # type: ignore[attr-defined]
         raise

@@ -112,7 +112,9 @@ def _is_index(value: Any, n: int) -> bool:
     return type(value) is int and 0 <= value < n
 
 
-def check_library(doc: Any, path: str = "<library>", catalog: Catalog | None = None) -> None:
+def check_library(
+    doc: Any, path: str = "<library>", catalog: Catalog | None = None, *, schema: bool = True
+) -> None:
     """Checks that let the runtime, the trainer and the renderers trust the document: its
     shape, then that every name in it is defined and used as its definition says.
 
@@ -130,7 +132,8 @@ def check_library(doc: Any, path: str = "<library>", catalog: Catalog | None = N
     _check_version(doc, path)
     if _depth(doc) > MAX_DEPTH:
         raise _error(path, f"library nests deeper than {MAX_DEPTH} levels")
-    _check_schema(doc, path)
+    if schema:
+        _check_schema(doc, path)
     _check_instances(doc, path)
     problems = ReferenceCheck(doc, catalog).run()
     if problems:

@@ -278,54 +278,51 @@ class _DemoEngine(Engine):
                     self.tick, int(trainer[row]), (s, int(trainer[row]), X[row].copy())
                 )
                 self.pending[key] = watch
-            else:
-                shadow = watch.shadow
-                # Done is where the trainer's rules stop: the learner has caught up when it
-                # gets there too
-                expected = (
-                    shadow
-                    if shadow == inst.done_index
-                    else int(
-                        self._choose(
-                            inst.transitions[shadow],
-                            inst.label_index[shadow],
-                            X[row : row + 1],
-                            shadow,
-                        )[0]
-                    )
-                )
-                # Caught up: a late learner, still in the state it was in, now takes the
-                # trainer's choice; or the trainer's rules move on to where an early learner
-                # went. A learner that went elsewhere and came back (a state flickering each
-                # tick) has not.
-                s0, t0, _ = watch.sample
-                nxt = int(learned[row])
-                if (s == s0 and nxt == t0) or (expected != shadow and nxt == expected):
-                    del self.pending[key]
-                    continue
-                watch.shadow = expected
+            elif self._caught_up(watch, inst, X[row : row + 1], s, int(learned[row])):
+                del self.pending[key]
+                continue
             watch.seen = self.tick
             # Done ends the behavior (its parent moves on): the trainer cannot wait and see
             finishing = int(learned[row]) == inst.done_index != watch.shadow
             if self.tick - watch.start < grace and not finishing:
                 continue
             del self.pending[key]
-            s0, t0, x0 = watch.sample
-            label = inst.states[s0].name
-            if self.corrections.get(label, 0) >= self.demo.plan.corrections_per_episode:
-                continue
-            if self._add(
-                agent,
-                x0,
-                inst,
-                s0,
-                t0,
-                "switch" if t0 != s0 else "continuation",
-                watch.start,
-                correction=True,
-            ):
-                self.corrections[label] = self.corrections.get(label, 0) + 1
-            applied[row] = watch.shadow
+            if self._correct(agent, watch, inst):
+                applied[row] = watch.shadow
+
+    def _caught_up(self, watch: _Pending, inst: Any, x: np.ndarray, s: int, nxt: int) -> bool:
+        """Whether the learner has caught up with a watched disagreement (x: the agent's
+        features, one row; nxt: the state the learner chose); if not, the trainer's shadow
+        state moves on by its rules."""
+        shadow = watch.shadow
+        # Done is where the trainer's rules stop: the learner has caught up when it
+        # gets there too
+        expected = (
+            shadow
+            if shadow == inst.done_index
+            else int(self._choose(inst.transitions[shadow], inst.label_index[shadow], x, shadow)[0])
+        )
+        # Caught up: a late learner, still in the state it was in, now takes the
+        # trainer's choice; or the trainer's rules move on to where an early learner
+        # went. A learner that went elsewhere and came back (a state flickering each
+        # tick) has not.
+        s0, t0, _ = watch.sample
+        if (s == s0 and nxt == t0) or (expected != shadow and nxt == expected):
+            return True
+        watch.shadow = expected
+        return False
+
+    def _correct(self, agent: int, watch: _Pending, inst: Any) -> bool:
+        """The trainer corrects a watched disagreement, within the per-state budget: the
+        sample is the tick it began. Whether the agent takes the trainer's state."""
+        s0, t0, x0 = watch.sample
+        label = inst.states[s0].name
+        if self.corrections.get(label, 0) >= self.demo.plan.corrections_per_episode:
+            return False
+        kind = "switch" if t0 != s0 else "continuation"
+        if self._add(agent, x0, inst, s0, t0, kind, watch.start, correction=True):
+            self.corrections[label] = self.corrections.get(label, 0) + 1
+        return True
 
 
 class Demonstrator:

@@ -51,9 +51,14 @@ def save_library(library: LibraryData | dict[str, Any], path: str | os.PathLike[
     write_text(path, dumps(library))
 
 
-def library_data(doc: Any, path: str = "<library>", catalog: Catalog | None = None) -> LibraryData:
-    """The typed library of a JSON document, once it passed every check (check_library)."""
-    check_library(doc, path, catalog)
+def library_data(
+    doc: Any, path: str = "<library>", catalog: Catalog | None = None, *, schema: bool = True
+) -> LibraryData:
+    """The typed library of a JSON document, once it passed every check (check_library).
+    `schema=False`: a document the compiler made in this process, whose shape the tests
+    hold to the schema; only its meaning is checked (the schema's pure-Python validator
+    takes seconds on a behavior of thousands of states)."""
+    check_library(doc, path, catalog, schema=schema)
     return LibraryData.from_json(doc)
 
 

@@ -324,17 +324,18 @@ def test_a_correction_hands_the_agent_the_trainers_state(program: RuntimeProgram
     """Testing mode: where the trainer corrects, the agent takes the trainer's state, so a
     state the learner never picks is still entered (and demonstrated there)."""
     from hitabc.learning.learners import fit_slot
+    from hitabc.library.model import Slot
     from hitabc.runtime.transitions import transition_function
 
     demo = Demonstrator(
         program, DemoPlan("RoughTailAt", "LineDrill", {"Mid": 3}, episodes=1, steps=1500)
     )
-    states = demo.base["states"]
-    types = demo.base["feature_types"]
+    states = demo.base.states
+    types = demo.base.feature_types
 
     def learned(label: str, X: list[list[float]], targets: list[str]) -> object:
         slot = fit_slot(np.asarray(X), targets, states, types)
-        return transition_function(slot, f"RoughTailAt.{label}")
+        return transition_function(Slot.from_json(slot), f"RoughTailAt.{label}")
 
     # Features: TailProximal(H), TailAligned(Me, A, T). A learner that stops the Tail when
     # it is near, as the trainer does, but then always circles counter-clockwise: it never

@@ -4,7 +4,7 @@ for. The CLI, the demonstrators and the evaluator all run through here."""
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -72,3 +72,188 @@ def simulate(
     done = done or engine.top_done()
     trajectory = np.stack(frames) if frames else None
     return RunResult(ran, done, seconds, world.n, start_pos, start_heading, engine, trajectory)
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One independent run of simulate_many: its entry behavior, agents per group, seed of
+    the placement and most ticks (fewer when it finishes first)."""
+
+    entry: str
+    counts: Mapping[str, int]
+    seed: int = 0
+    steps: int = 2000
+    teams: int = 1
+    #: start area per agent (None: the scenario's default)
+    area: float | None = None
+
+
+@dataclass
+class EpisodeView:
+    """An episode as a stop check sees it: its tick, Done flag and world rows (views into
+    the batch's arrays: copy what you keep), and a dict kept into its result."""
+
+    index: int
+    tick: int
+    done: bool
+    pos: np.ndarray
+    heading: np.ndarray
+    group: np.ndarray
+    markers: dict[str, tuple[float, float]]
+    extra: dict[str, Any]
+
+
+@dataclass
+class EpisodeResult:
+    episode: Episode
+    #: ticks run: the tick it finished (Done with until_done, or stopped), else its steps
+    steps: int
+    #: whether the top-level behavior had finished when the episode ended
+    done: bool
+    #: whether the stop check ended it
+    stopped: bool
+    start_pos: np.ndarray
+    start_heading: np.ndarray
+    pos: np.ndarray
+    heading: np.ndarray
+    group: np.ndarray
+    markers: dict[str, tuple[float, float]]
+    #: wall time of its batch from the first tick until this episode ended
+    seconds: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+#: A batch holds episodes up to about this many agents in all: beyond it the fixed cost of
+#: a tick is already small against the work, and episodes that finish early would idle
+#: longer in a larger batch (speed only).
+BATCH_AGENTS = 2000
+
+StopCheck = Callable[[EpisodeView], bool]
+
+
+def simulate_many(
+    program: RuntimeProgram,
+    episodes: Sequence[Episode],
+    until_done: bool = True,
+    check_every: int = 1,
+    stop: StopCheck | None = None,
+    params: WorldParams | None = None,
+    batch_agents: int = BATCH_AGENTS,
+) -> list[EpisodeResult]:
+    """Run every episode, in batches stepped by one engine (runtime/batch.py), each exactly
+    as simulate() would run it alone. `stop` is asked every `check_every` ticks and at the
+    tick an episode reports Done; True ends the episode there. Results in episode order."""
+    results: list[EpisodeResult | None] = [None] * len(episodes)
+    for batch in plan_batches(program, episodes, batch_agents):
+        scenarios = [_scenario(program, episodes[i], params) for i in batch]
+        done = _run_batch(
+            program, scenarios, [episodes[i] for i in batch], until_done, check_every, stop
+        )
+        for i, r in zip(batch, done, strict=True):
+            results[i] = r
+    return [r for r in results if r is not None]
+
+
+def plan_batches(
+    program: RuntimeProgram, episodes: Sequence[Episode], batch_agents: int = BATCH_AGENTS
+) -> list[list[int]]:
+    """Episode indices in batches: episodes of one entry and team count, in their order,
+    up to about batch_agents agents a batch (an episode larger than that runs alone)."""
+    by_kind: dict[tuple[str, int], list[int]] = {}
+    for i, ep in enumerate(episodes):
+        by_kind.setdefault((ep.entry, ep.teams), []).append(i)
+    batches: list[list[int]] = []
+    for members in by_kind.values():
+        current: list[int] = []
+        agents = 0
+        for i in members:
+            size = _agents_of(episodes[i])
+            if current and agents + size > batch_agents:
+                batches.append(current)
+                current, agents = [], 0
+            current.append(i)
+            agents += size
+        if current:
+            batches.append(current)
+    return batches
+
+
+def _agents_of(ep: Episode) -> int:
+    """A rough count of an episode's agents, for sizing batches only."""
+    return ep.teams * (sum(ep.counts.values()) + 2)
+
+
+def _scenario(program: RuntimeProgram, ep: Episode, params: WorldParams | None) -> Any:
+    rng = np.random.default_rng(ep.seed)
+    return build_scenario(
+        program, ep.entry, dict(ep.counts), rng, teams=ep.teams, params=params, spacing=ep.area
+    )
+
+
+def _run_batch(
+    program: RuntimeProgram,
+    scenarios: list[Any],
+    episodes: list[Episode],
+    until_done: bool,
+    check_every: int,
+    stop: StopCheck | None,
+) -> list[EpisodeResult]:
+    from hitabc.runtime.batch import BatchEngine
+
+    batch = BatchEngine.build(program, scenarios)
+    world = batch.world
+    m = len(episodes)
+    start_pos, start_heading = world.pos.copy(), world.heading.copy()
+    markers = [dict(sc.world.markers) for sc in scenarios]
+    extras: list[dict[str, Any]] = [{} for _ in range(m)]
+    out: list[EpisodeResult | None] = [None] * m
+    limit = np.array([ep.steps for ep in episodes])
+    active = np.ones(m, dtype=bool)
+    t0 = time.perf_counter()
+
+    def finish(e: int, tick: int, done: bool, stopped: bool) -> None:
+        rows = batch.rows(e)
+        out[e] = EpisodeResult(
+            episodes[e],
+            tick,
+            done,
+            stopped,
+            start_pos[rows].copy(),
+            start_heading[rows].copy(),
+            world.pos[rows].copy(),
+            world.heading[rows].copy(),
+            world.group[rows].copy(),
+            markers[e],
+            time.perf_counter() - t0,
+            extras[e],
+        )
+        active[e] = False
+
+    for e in np.flatnonzero(limit <= 0):
+        finish(int(e), 0, bool(batch.done()[e]), False)
+    tick = 0
+    while active.any():
+        batch.step()
+        tick += 1
+        done = batch.done()
+        due = active & (done | (tick % check_every == 0)) if stop else active & done
+        for e in np.flatnonzero(due):
+            e = int(e)
+            rows = batch.rows(e)
+            view = EpisodeView(
+                e,
+                tick,
+                bool(done[e]),
+                world.pos[rows],
+                world.heading[rows],
+                world.group[rows],
+                markers[e],
+                extras[e],
+            )
+            if stop is not None and stop(view):
+                finish(e, tick, bool(done[e]), True)
+            elif done[e] and until_done:
+                finish(e, tick, True, False)
+        for e in np.flatnonzero(active & (limit <= tick)):
+            finish(int(e), tick, bool(done[e]), False)
+    return [r for r in out if r is not None]

@@ -389,6 +389,9 @@ class TargetResolver:
         world = self.world
         point = world.markers.get(name)
         none = np.full(len(idx), -1, dtype=np.int64)
+        if world.agent_markers is not None and name in world.agent_markers:
+            at = take_rows(world.agent_markers[name], idx)
+            return Resolved(at, np.zeros(len(idx)), np.ones(len(idx), bool), none)
         if point is None:
             return Resolved(world.pos[idx], world.heading[idx], np.zeros(len(idx), bool), none)
         # A marker has no orientation of its own; it reads as facing +x.

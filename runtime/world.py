@@ -427,6 +427,15 @@ class World:
     )
     #: Positions at the start of the last tick (None before the first), for `Speed`.
     prev_pos: np.ndarray | None = field(default=None, init=False, repr=False)
+    #: Batched episodes (runtime/batch.py): per agent, the episode it belongs to; None for a
+    #: world of one episode. Agents of different episodes never find, touch or push each
+    #: other: spatial searches lift each episode along a third axis (see lifted).
+    episode: np.ndarray | None = field(default=None, repr=False)
+    #: Per agent, the upper clamp (width - radius, height - radius) of its episode's field,
+    #: as an (N, 2) array; None: the params' field for every agent.
+    field_hi: np.ndarray | None = field(default=None, repr=False)
+    #: Per agent, where each marker of its episode is ((N, 2) per name); None: `markers`.
+    agent_markers: dict[str, np.ndarray] | None = field(default=None, repr=False)
 
     # -- construction -------------------------------------------------------------------
 
@@ -528,10 +537,31 @@ class World:
         self.tick += 1
 
     def tree(self) -> PointIndex:
-        """The neighbour index of all agent positions, made at most once per tick."""
+        """The neighbour index of all agent positions (lifted: see `lifted`), made at most
+        once per tick."""
         if self._tree is None:
-            self._tree = PointIndex(self.pos)
+            self._tree = PointIndex(self.lifted(self.pos))
         return self._tree
+
+    @property
+    def lift(self) -> float:
+        """The separation of episodes along the third axis: far beyond any distance within
+        one field (searches bounded by half of it never cross episodes)."""
+        return max(1e6, 1e3 * float(np.hypot(self.params.width, self.params.height)))
+
+    def lifted(self, pos: np.ndarray) -> np.ndarray:
+        """Positions as the spatial searches see them: as they are in a world of one episode,
+        with a third coordinate episode * lift in a batched world. Within an episode that
+        coordinate is equal, so distances are the same bit for bit (the squared differences
+        summed, plus 0.0)."""
+        if self.episode is None:
+            return pos
+        return np.column_stack((pos, self.episode * self.lift))
+
+    @property
+    def search_bound(self) -> float:
+        """Upper bound of neighbour searches: none in one episode, half the lift in a batch."""
+        return np.inf if self.episode is None else self.lift / 2.0
 
     def want_neighbours(self, k: int) -> None:
         """Declare that up to k nearest agents (self included) will be asked for, so the one
@@ -552,7 +582,9 @@ class World:
 
     def _query_neighbours(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         tree = self.tree()
-        return nearest_by_index(tree, tree.data, k, order=self._query_order())
+        return nearest_by_index(
+            tree, tree.data, k, bound=self.search_bound, order=self._query_order()
+        )
 
     def _query_order(self) -> np.ndarray | None:
         """The order of the shared query in large worlds: made anew every KNN_ORDER_TICKS
@@ -630,7 +662,7 @@ class World:
             speed=speed,
             moved_heading=heading,
             moved=pos,
-            job=helper.submit(_contact_search, pos, 2.0 * self.params.radius),
+            job=helper.submit(_contact_search, self.lifted(pos), 2.0 * self.params.radius),
         )
 
     def _moved(
@@ -652,6 +684,10 @@ class World:
 
     def _clamp_to_field(self, pos: np.ndarray) -> None:
         r = self.params.radius
+        if self.field_hi is not None:
+            np.clip(pos[:, 0], r, self.field_hi[:, 0], out=pos[:, 0])
+            np.clip(pos[:, 1], r, self.field_hi[:, 1], out=pos[:, 1])
+            return
         np.clip(pos[:, 0], r, self.params.width - r, out=pos[:, 0])
         np.clip(pos[:, 1], r, self.params.height - r, out=pos[:, 1])
 
@@ -672,9 +708,9 @@ class World:
         if prepared is not None and not prepared.job.cancel():
             pairs = prepared.job.result()
             if changed is not None and len(changed):
-                pairs = _repaired_pairs(pairs, self.pos, changed, reach)
+                pairs = _repaired_pairs(pairs, self.pos, changed, reach, self.episode)
         else:
-            pairs = _contact_search(self.pos, reach)
+            pairs = _contact_search(self.lifted(self.pos), reach)
         # One order for the pairs however they were found: the pushes are summed in it.
         pairs = _sorted_pairs(pairs, self.n)
         cells = None
@@ -683,7 +719,7 @@ class World:
                 return
             self._separate_pairs(pairs)
             self._keep_in_bounds()
-            cells = _ContactCells(self.pos, reach)
+            cells = _ContactCells(self.pos, reach, self.episode)
             pairs = cells.pairs_touching(self.pos, _unique_agents(pairs, self.n))
         # From here on agents only go back to where they started the tick. The cells keep
         # the positions of the last pass: exact for every agent not yet put back. A pair of
@@ -691,7 +727,7 @@ class World:
         # it changes nothing, as neither has moved, so neither is put back for it (and a
         # round that finds only such pairs ends the loop as a round that finds none).
         if cells is None:
-            cells = _ContactCells(self.pos, reach)
+            cells = _ContactCells(self.pos, reach, self.episode)
         for _ in range(REVERT_ROUNDS):
             if len(pairs) == 0:
                 return
@@ -757,14 +793,18 @@ def _contact_search(pos: np.ndarray, reach: float) -> np.ndarray:
 
 
 def _repaired_pairs(
-    pairs: np.ndarray, pos: np.ndarray, changed: np.ndarray, reach: float
+    pairs: np.ndarray,
+    pos: np.ndarray,
+    changed: np.ndarray,
+    reach: float,
+    episode: np.ndarray | None = None,
 ) -> np.ndarray:
     """The prepared contact pairs with those of the `changed` agents found again at their
     real positions `pos` (every other agent is where the prepared search had it)."""
     mark = np.zeros(len(pos), dtype=bool)
     mark[changed] = True
     kept = pairs[~(mark[pairs[:, 0]] | mark[pairs[:, 1]])] if len(pairs) else pairs
-    found = _ContactCells(pos, reach).pairs_touching(pos, changed)
+    found = _ContactCells(pos, reach, episode).pairs_touching(pos, changed)
     return np.concatenate((kept.reshape(-1, 2), found.reshape(-1, 2))).astype(np.intp)
 
 
@@ -821,9 +861,15 @@ class _ContactCells:
     a tick cost a sort of the keys and two binary searches per run, against a k-d tree's
     per-search set-up; the pairs found are exactly the same."""
 
-    def __init__(self, pos: np.ndarray, reach: float) -> None:
+    def __init__(self, pos: np.ndarray, reach: float, episode: np.ndarray | None = None) -> None:
         self.reach = reach
         self.inv_cell = 1.0 / (reach * CELL_WIDENING)
+        #: Batched episodes: each episode's cells are shifted along x by this many columns
+        #: times its number, so cells of two episodes are never neighbours.
+        self.episode = episode
+        self.shift = 0
+        if episode is not None:
+            self.shift = int(np.floor(np.clip(pos[:, 0] * self.inv_cell, -1e9, 1e9)).max()) + 8
         cell = self._cell(pos)
         # Rows of cells are this far apart in key space; a cell's key is row * stride +
         # column + 1, so the three cells of a row around a column are consecutive keys.
@@ -835,9 +881,13 @@ class _ContactCells:
         self.order = np.argsort(key)
         self.keys = key[self.order]
 
-    def _cell(self, pos: np.ndarray) -> np.ndarray:
+    def _cell(self, pos: np.ndarray, agents: np.ndarray | None = None) -> np.ndarray:
         # Clipped so that a position far outside any field cannot overflow the keys.
-        return np.floor(np.clip(pos * self.inv_cell, -1e9, 1e9)).astype(np.int64)
+        cell = np.floor(np.clip(pos * self.inv_cell, -1e9, 1e9)).astype(np.int64)
+        if self.episode is not None:
+            ep = self.episode if agents is None else self.episode[agents]
+            cell[:, 0] += ep * self.shift
+        return cell
 
     def pairs_touching(self, pos: np.ndarray, agents: np.ndarray) -> np.ndarray:
         """Unique pairs (i < j), at least one of them in `agents`, at most `reach` apart at
@@ -846,13 +896,15 @@ class _ContactCells:
         n = len(pos)
         d = take_rows(pos, b) - take_rows(pos, a)
         touching = (a != b) & (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= self.reach**2)
+        if self.episode is not None:
+            touching &= self.episode[a] == self.episode[b]
         lo, hi = np.minimum(a, b)[touching], np.maximum(a, b)[touching]
         key = np.unique(lo * n + hi)
         return np.column_stack((key // n, key % n))
 
     def _near(self, pos: np.ndarray, agents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Candidate pairs (agent, agent of a neighbouring cell)."""
-        cell = self._cell(take_rows(pos, agents))
+        cell = self._cell(take_rows(pos, agents), agents)
         row_start = cell[:, 0] * self.stride + cell[:, 1]  # key of the cell below-left
         first = np.concatenate((row_start - self.stride, row_start, row_start + self.stride))
         asker = np.concatenate((agents, agents, agents))

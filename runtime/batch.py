@@ -1,0 +1,139 @@
+"""Batched episodes: many independent runs stepped by one engine over one world. Each
+episode keeps its own field, markers, seed, agent counts and controllers; its agents are
+lifted apart from every other episode's in all spatial searches (World.episode), so no
+episode sees, touches or pushes another, and each one runs tick for tick as it would alone.
+A tick's fixed cost (the Python and numpy calls of the engine, about the same for 5 agents
+as for 500) is then paid once for the whole batch instead of once per run."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from hitabc.core.errors import RunError
+from hitabc.runtime.engine import Engine
+from hitabc.runtime.program import RuntimeProgram
+from hitabc.runtime.scenario import Hierarchy, Scenario
+from hitabc.runtime.world import World
+
+#: World arrays with one row per agent, concatenated episode after episode.
+_PER_AGENT = ("pos", "heading", "assoc_point", "assoc_valid", "memory")
+
+
+def _check_compatible(scenarios: Sequence[Scenario]) -> None:
+    """Episodes of one batch share the entry, the physics (but for the field size) and the
+    obstacles: a RunError names the first that differs."""
+    first = scenarios[0]
+    base = {**first.world.params.__dict__, "width": 0.0, "height": 0.0}
+    for k, sc in enumerate(scenarios[1:], start=1):
+        if sc.entry.id != first.entry.id:
+            raise RunError(f"episode {k} runs '{sc.entry.name}', the batch '{first.entry.name}'")
+        if {**sc.world.params.__dict__, "width": 0.0, "height": 0.0} != base:
+            raise RunError(f"episode {k} has other world parameters than episode 0")
+        if not np.array_equal(sc.world.obstacles, first.world.obstacles):
+            raise RunError(f"episode {k} has other obstacles than episode 0")
+        if set(sc.world.markers) != set(first.world.markers):
+            raise RunError(f"episode {k} has other markers than episode 0")
+
+
+def merge_scenarios(scenarios: Sequence[Scenario]) -> Scenario:
+    """One scenario of all the episodes' agents and controllers, episode after episode (so
+    indices keep their order within an episode: ties between equal distances break the same
+    way), with World.episode, field_hi and agent_markers set."""
+    if not scenarios:
+        raise RunError("a batch needs at least one episode")
+    _check_compatible(scenarios)
+    worlds = [sc.world for sc in scenarios]
+    sizes = [w.n for w in worlds]
+    params = worlds[0].params
+    width = max(w.params.width for w in worlds)
+    height = max(w.params.height for w in worlds)
+    hierarchy = Hierarchy()
+    controller, group = [], []
+    for sc in scenarios:
+        offset = hierarchy.n
+        h = sc.hierarchy
+        for t, p, g in zip(h.ctl_type, h.ctl_parent, h.ctl_group, strict=True):
+            hierarchy.add(t, p + offset if p >= 0 else -1, g)
+        ctl = sc.world.controller
+        controller.append(np.where(ctl >= 0, ctl + offset, -1))
+        group.append(sc.world.group)
+    type_names = [t for sc in scenarios for t in sc.type_names]
+    types = sorted(set(type_names))
+    world = World.from_arrays(
+        np.concatenate([w.pos for w in worlds]),
+        heading=np.concatenate([w.heading for w in worlds]),
+        agent_type=np.array([types.index(t) for t in type_names], dtype=np.int64),
+        controller=np.concatenate(controller),
+        group=np.concatenate(group),
+        params=type(params)(**{**params.__dict__, "width": width, "height": height}),
+        obstacles=worlds[0].obstacles,
+    )
+    for name in _PER_AGENT[2:]:
+        getattr(world, name)[:] = np.concatenate([getattr(w, name) for w in worlds])
+    world.episode = np.repeat(np.arange(len(worlds)), sizes)
+    r = params.radius
+    sides = np.array([(w.params.width - r, w.params.height - r) for w in worlds])
+    world.field_hi = np.repeat(sides, sizes, axis=0)
+    world.agent_markers = {
+        name: np.repeat(np.array([w.markers[name] for w in worlds], dtype=np.float64), sizes, 0)
+        for name in worlds[0].markers
+    }
+    world.markers = dict(worlds[0].markers)
+    return Scenario(world, hierarchy, scenarios[0].entry, type_names)
+
+
+@dataclass
+class BatchEngine:
+    """An Engine over merged episodes, with each episode's agent rows and Done state."""
+
+    engine: Engine
+    #: episode e's agents are rows starts[e]:starts[e + 1] of the world
+    starts: np.ndarray
+    #: the top-level nodes (agents or controllers) of every episode, episode after episode,
+    #: and where each episode's run of them starts
+    top: np.ndarray
+    top_starts: np.ndarray
+
+    @classmethod
+    def build(cls, program: RuntimeProgram, scenarios: Sequence[Scenario]) -> BatchEngine:
+        merged = scenarios[0] if len(scenarios) == 1 else merge_scenarios(scenarios)
+        engine = Engine(program, merged)
+        sizes = [sc.world.n for sc in scenarios]
+        starts = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
+        if merged.entry.owner_kind == "agent":
+            top = np.flatnonzero(merged.world.controller < 0)
+            owner = merged.world.episode[top] if merged.world.episode is not None else top * 0
+        else:
+            top = np.flatnonzero(engine.ctl_parent < 0)
+            ctl_sizes = [sc.hierarchy.n for sc in scenarios]
+            owner = np.repeat(np.arange(len(scenarios)), ctl_sizes)[top]
+        counts = np.bincount(owner, minlength=len(scenarios))
+        if np.any(counts == 0):
+            raise RunError("every episode of a batch needs a top-level agent or controller")
+        top_starts = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
+        return cls(engine, starts, top, top_starts)
+
+    @property
+    def world(self) -> World:
+        return self.engine.world
+
+    def __len__(self) -> int:
+        return len(self.starts) - 1
+
+    def rows(self, e: int) -> slice:
+        return slice(int(self.starts[e]), int(self.starts[e + 1]))
+
+    def step(self) -> None:
+        self.engine.step()
+
+    def done(self) -> np.ndarray:
+        """Per episode: has every top-level node's behavior finished (Engine.top_done)?"""
+        stacks = self.engine.agents if self.top_is_agents else self.engine.ctls
+        return np.logical_and.reduceat(stacks.done[self.top, 0], self.top_starts)
+
+    @property
+    def top_is_agents(self) -> bool:
+        return self.engine.scenario.entry.owner_kind == "agent"

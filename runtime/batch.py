@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -137,3 +138,90 @@ class BatchEngine:
     @property
     def top_is_agents(self) -> bool:
         return self.engine.scenario.entry.owner_kind == "agent"
+
+    def ctl_episode(self) -> np.ndarray:
+        """Per controller, its episode (its agents', or its parent's for one without)."""
+        h = self.engine.scenario.hierarchy
+        ep = np.full(h.n, -1, dtype=np.int64)
+        world = self.world
+        episode = world.episode if world.episode is not None else np.zeros(world.n, np.int64)
+        has = world.controller >= 0
+        ep[world.controller[has]] = episode[has]
+        for c in range(h.n):  # parents come before their sub-controllers
+            if ep[c] < 0 and h.ctl_parent[c] >= 0:
+                ep[c] = ep[h.ctl_parent[c]]
+        return ep
+
+    def compact(self, keep: np.ndarray) -> BatchEngine:
+        """A batch of only the episodes where `keep` (bool per episode) is True, in the same
+        order and state, mid-run: the others' agents and controllers are dropped, so the
+        next ticks cost what the remaining episodes need."""
+        old, w = self.engine, self.world
+        agents = np.flatnonzero(np.repeat(keep, np.diff(self.starts)))
+        ctls = np.flatnonzero(keep[self.ctl_episode()])
+        world = _sliced_world(w, agents)
+        new_ctl = np.full(len(old.ctl_parent) + 1, -1, dtype=np.int64)
+        new_ctl[ctls] = np.arange(len(ctls))
+        world.controller = new_ctl[w.controller[agents]]
+        h = old.scenario.hierarchy
+        hierarchy = Hierarchy(
+            [h.ctl_type[c] for c in ctls],
+            [int(new_ctl[h.ctl_parent[c]]) for c in ctls],
+            [h.ctl_group[c] for c in ctls],
+        )
+        names = [old.scenario.type_names[i] for i in agents]
+        scenario = Scenario(world, hierarchy, old.scenario.entry, names)
+        engine = Engine(old.program, scenario, start=False)
+        _copy_stacks(old.agents, engine.agents, agents)
+        _copy_stacks(old.ctls, engine.ctls, ctls)
+        engine.tick = old.tick
+        engine.resolver._ranks = dict(old.resolver._ranks)
+        sizes = np.diff(self.starts)[keep]
+        starts = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
+        top_owner = np.repeat(
+            np.arange(len(keep)), np.diff(np.append(self.top_starts, len(self.top)))
+        )
+        top_keep = keep[top_owner]
+        if self.top_is_agents:
+            remap = np.full(w.n, -1, dtype=np.int64)
+            remap[agents] = np.arange(len(agents))
+        else:
+            remap = new_ctl[:-1]
+        top = remap[self.top[top_keep]]
+        counts = np.bincount(top_owner[top_keep], minlength=len(keep))[keep]
+        top_starts = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
+        return BatchEngine(engine, starts, top, top_starts)
+
+
+def _sliced_world(w: World, agents: np.ndarray) -> World:
+    """The rows `agents` of world w, with every array and the tick they were at."""
+    new_index = np.full(w.n, -1, dtype=np.int64)
+    new_index[agents] = np.arange(len(agents))
+    world = World.from_arrays(
+        w.pos[agents],
+        heading=w.heading[agents],
+        agent_type=w.agent_type[agents],
+        group=w.group[agents],
+        params=w.params,
+        markers=w.markers,
+        obstacles=w.obstacles,
+    )
+    assoc = w.assoc_agent[agents]
+    world.assoc_agent = np.where(assoc >= 0, new_index[np.maximum(assoc, 0)], -1)
+    world.assoc_point = w.assoc_point[agents]
+    world.assoc_valid = w.assoc_valid[agents]
+    world.memory = w.memory[agents]
+    world.prev_pos = None if w.prev_pos is None else w.prev_pos[agents]
+    if w.episode is not None:
+        world.episode = np.unique(w.episode[agents], return_inverse=True)[1].astype(np.int64)
+    world.field_hi = None if w.field_hi is None else w.field_hi[agents]
+    if w.agent_markers is not None:
+        world.agent_markers = {k: v[agents] for k, v in w.agent_markers.items()}
+    world.tick = w.tick
+    world._knn_k = w._knn_k
+    return world
+
+
+def _copy_stacks(src: Any, dst: Any, rows: np.ndarray) -> None:
+    for name in ("inst", "state", "done", "depth", "entered"):
+        setattr(dst, name, getattr(src, name)[rows].copy())

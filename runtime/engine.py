@@ -62,7 +62,9 @@ def controller_levels(scenario: Scenario) -> np.ndarray:
 class Engine:
     """Runs a RuntimeProgram in a Scenario, one synchronous tick at a time."""
 
-    def __init__(self, program: RuntimeProgram, scenario: Scenario) -> None:
+    def __init__(self, program: RuntimeProgram, scenario: Scenario, start: bool = True) -> None:
+        """start=False leaves every stack empty, for a caller that fills them itself (a
+        batch dropping its finished episodes, runtime/batch.py)."""
         self.program = program
         self.scenario = scenario
         self.world: World = scenario.world
@@ -94,7 +96,8 @@ class Engine:
         self._ready: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._ready_for: tuple[Any, ...] | None = None
         self._state_stride = 1 + max((len(i.states) for i in program.instances), default=1)
-        self._start(scenario.entry)
+        if start:
+            self._start(scenario.entry)
 
     # -- set-up ---------------------------------------------------------------------------
     def _start(self, entry: Instance) -> None:

@@ -147,7 +147,7 @@ def simulate_many(
     for batch in plan_batches(program, episodes, batch_agents):
         scenarios = [_scenario(program, episodes[i], params) for i in batch]
         done = _run_batch(
-            program, scenarios, [episodes[i] for i in batch], until_done, check_every, stop
+            program, scenarios, [episodes[i] for i in batch], batch, until_done, check_every, stop
         )
         for i, r in zip(batch, done, strict=True):
             results[i] = r
@@ -190,70 +190,104 @@ def _scenario(program: RuntimeProgram, ep: Episode, params: WorldParams | None) 
     )
 
 
+#: A batch drops its finished episodes once they hold at least this share of its agents.
+COMPACT_SHARE = 0.5
+
+
 def _run_batch(
     program: RuntimeProgram,
     scenarios: list[Any],
     episodes: list[Episode],
+    numbers: list[int],
     until_done: bool,
     check_every: int,
     stop: StopCheck | None,
 ) -> list[EpisodeResult]:
+    """Run one batch; numbers are its episodes' places in simulate_many's list."""
     from hitabc.runtime.batch import BatchEngine
 
     batch = BatchEngine.build(program, scenarios)
-    world = batch.world
-    m = len(episodes)
-    start_pos, start_heading = world.pos.copy(), world.heading.copy()
-    markers = [dict(sc.world.markers) for sc in scenarios]
-    extras: list[dict[str, Any]] = [{} for _ in range(m)]
-    out: list[EpisodeResult | None] = [None] * m
-    limit = np.array([ep.steps for ep in episodes])
-    active = np.ones(m, dtype=bool)
+    runs = [_EpisodeRun(ep, sc, k) for ep, sc, k in zip(episodes, scenarios, numbers, strict=True)]
+    ids = np.arange(len(runs))  # the episode of each of the batch's current episodes
     t0 = time.perf_counter()
-
-    def finish(e: int, tick: int, done: bool, stopped: bool) -> None:
-        rows = batch.rows(e)
-        out[e] = EpisodeResult(
-            episodes[e],
-            tick,
-            done,
-            stopped,
-            start_pos[rows].copy(),
-            start_heading[rows].copy(),
-            world.pos[rows].copy(),
-            world.heading[rows].copy(),
-            world.group[rows].copy(),
-            markers[e],
-            time.perf_counter() - t0,
-            extras[e],
-        )
-        active[e] = False
-
-    for e in np.flatnonzero(limit <= 0):
-        finish(int(e), 0, bool(batch.done()[e]), False)
+    for e in np.flatnonzero([ep.steps <= 0 for ep in episodes]):
+        runs[e].finish(batch, int(e), 0, bool(batch.done()[e]), False, t0)
     tick = 0
-    while active.any():
+    while True:
+        live = np.array([runs[i].result is None for i in ids])
+        if not live.any():
+            break
+        sizes = np.diff(batch.starts)
+        if len(ids) > 1 and sizes[~live].sum() >= COMPACT_SHARE * sizes.sum():
+            batch, ids = batch.compact(live), ids[live]
         batch.step()
         tick += 1
-        done = batch.done()
-        due = active & (done | (tick % check_every == 0)) if stop else active & done
-        for e in np.flatnonzero(due):
-            e = int(e)
+        _after_tick(batch, runs, ids, tick, until_done, check_every, stop, t0)
+    return [r.result for r in runs if r.result is not None]
+
+
+def _after_tick(
+    batch: Any,
+    runs: list[_EpisodeRun],
+    ids: np.ndarray,
+    tick: int,
+    until_done: bool,
+    check_every: int,
+    stop: StopCheck | None,
+    t0: float,
+) -> None:
+    """Ask the stop check of every live episode that is due, and end the finished ones."""
+    done = batch.done()
+    world = batch.world
+    for e, i in enumerate(ids.tolist()):
+        run = runs[i]
+        if run.result is not None:
+            continue
+        d = bool(done[e])
+        if stop is not None and (d or tick % check_every == 0):
             rows = batch.rows(e)
             view = EpisodeView(
-                e,
+                run.number,
                 tick,
-                bool(done[e]),
+                d,
                 world.pos[rows],
                 world.heading[rows],
                 world.group[rows],
-                markers[e],
-                extras[e],
+                run.markers,
+                run.extra,
             )
-            if stop is not None and stop(view):
-                finish(e, tick, bool(done[e]), True)
-            elif done[e] and until_done:
-                finish(e, tick, True, False)
-        for e in np.flatnonzero(active & (limit <= tick)):
-            finish(int(e), tick, bool(done[e]), False)
-    return [r for r in out if r is not None]
+            if stop(view):
+                run.finish(batch, e, tick, d, True, t0)
+                continue
+        if (d and until_done) or tick >= run.episode.steps:
+            run.finish(batch, e, tick, d, False, t0)
+
+
+class _EpisodeRun:
+    """One episode's start, markers, extra dict and (once it ended) result."""
+
+    def __init__(self, episode: Episode, scenario: Any, number: int) -> None:
+        self.episode = episode
+        self.number = number
+        self.start_pos = scenario.world.pos.copy()
+        self.start_heading = scenario.world.heading.copy()
+        self.markers = dict(scenario.world.markers)
+        self.extra: dict[str, Any] = {}
+        self.result: EpisodeResult | None = None
+
+    def finish(self, batch: Any, e: int, tick: int, done: bool, stopped: bool, t0: float) -> None:
+        rows, world = batch.rows(e), batch.world
+        self.result = EpisodeResult(
+            self.episode,
+            tick,
+            done,
+            stopped,
+            self.start_pos,
+            self.start_heading,
+            world.pos[rows].copy(),
+            world.heading[rows].copy(),
+            world.group[rows].copy(),
+            self.markers,
+            time.perf_counter() - t0,
+            self.extra,
+        )

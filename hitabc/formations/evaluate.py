@@ -3,6 +3,7 @@ joblib, or to a dask.distributed cluster, summarised as a table and plots."""
 
 from __future__ import annotations
 
+import math
 import statistics
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -11,7 +12,12 @@ from typing import Any
 import numpy as np
 
 from hitabc.core.errors import RunError
-from hitabc.formations.metrics import FORMATIONS, Thresholds, formation_metrics
+from hitabc.formations.metrics import (
+    FORMATIONS,
+    FormationMetrics,
+    Thresholds,
+    formation_metrics,
+)
 from hitabc.runtime.engine import Engine
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
@@ -92,6 +98,66 @@ def run_job(
     }
 
 
+def run_jobs(
+    library: dict[str, Any],
+    jobs: list[EvalJob],
+    thresholds: Thresholds = DEFAULT_THRESHOLDS,
+    batch_agents: int | None = None,
+) -> list[dict[str, Any]]:
+    """The rows of many jobs, batched by runtime.simulate.simulate_many (each run exactly as
+    run_job runs it alone); `seconds` is then the batch's wall time until that run ended."""
+    from hitabc.runtime.simulate import BATCH_AGENTS, Episode, EpisodeView, simulate_many
+
+    program = RuntimeProgram(library)
+    episodes = [
+        Episode(FORMATIONS[j.formation][0], {"Mid": j.mids}, j.seed, j.steps, area=j.area)
+        for j in jobs
+    ]
+
+    def check(view: EpisodeView) -> bool:
+        job = jobs[view.index]
+        if view.tick % job.check_every and not view.done:
+            return False  # a job's own check_every, when the batch's is finer
+        view.extra["metrics"] = _metrics(view.pos, view.heading, view.group, view.markers, job)
+        return view.extra["metrics"].ok(thresholds)
+
+    every = math.gcd(*(j.check_every for j in jobs)) if jobs else 1
+    results = simulate_many(
+        program, episodes, check_every=every, stop=check, batch_agents=batch_agents or BATCH_AGENTS
+    )
+    rows = []
+    for job, r in zip(jobs, results, strict=True):
+        m = r.extra.get("metrics") or _metrics(
+            r.start_pos, r.start_heading, r.group, r.markers, job
+        )
+        rows.append(
+            {
+                "formation": job.formation,
+                "mids": job.mids,
+                "seed": job.seed,
+                "success": r.stopped,
+                "steps": r.steps,
+                "done": r.done,
+                **m.as_dict(),
+                "seconds": round(r.seconds, 3),
+            }
+        )
+    return rows
+
+
+def _metrics(
+    pos: np.ndarray,
+    heading: np.ndarray,
+    group: np.ndarray,
+    markers: dict[str, tuple[float, float]],
+    job: EvalJob,
+) -> FormationMetrics:
+    head = int(np.flatnonzero(group == 0)[0])
+    tail = int(np.flatnonzero(group == 1)[0])
+    goal = next(iter(markers.values()))
+    return formation_metrics(pos, heading, head, tail, goal, FORMATIONS[job.formation][1])
+
+
 @dataclass
 class EvalPlan:
     formations: list[str]
@@ -133,6 +199,27 @@ def evaluate(
     return sorted(rows, key=lambda r: (plan.formations.index(r["formation"]), r["mids"], r["seed"]))
 
 
+def job_chunks(jobs: list[EvalJob], batch_agents: int | None = None) -> list[list[EvalJob]]:
+    """The jobs in batches of one formation and area (runtime.simulate.plan_batches, in job
+    order), the largest batches first so that workers taking them in turn end together."""
+    from hitabc.runtime.simulate import BATCH_AGENTS
+
+    limit = batch_agents or BATCH_AGENTS
+    chunks: list[list[EvalJob]] = []
+    by_kind: dict[tuple[str, float | None], list[EvalJob]] = {}
+    for job in jobs:
+        by_kind.setdefault((job.formation, job.area), []).append(job)
+    for members in by_kind.values():
+        current: list[EvalJob] = []
+        for job in members:
+            if current and sum(j.mids + 2 for j in current) + job.mids + 2 > limit:
+                chunks.append(current)
+                current = []
+            current.append(job)
+        chunks.append(current)
+    return sorted(chunks, key=lambda c: -sum(j.mids + 2 for j in c))
+
+
 def _on_joblib(
     library: dict[str, Any],
     jobs: list[EvalJob],
@@ -142,17 +229,18 @@ def _on_joblib(
     from joblib import Parallel, delayed
 
     rows: list[dict[str, Any]] = []
+    chunks = job_chunks(jobs)
     if plan.jobs == 1:
-        for job in jobs:
-            rows.append(run_job(library, job, plan.thresholds))
+        for chunk in chunks:
+            rows.extend(run_jobs(library, chunk, plan.thresholds))
             if progress:
-                progress(1)
+                progress(len(chunk))
         return rows
     parallel = Parallel(n_jobs=plan.jobs, return_as="generator_unordered")
-    for row in parallel(delayed(run_job)(library, j, plan.thresholds) for j in jobs):
-        rows.append(row)
+    for part in parallel(delayed(run_jobs)(library, c, plan.thresholds) for c in chunks):
+        rows.extend(part)
         if progress:
-            progress(1)
+            progress(len(part))
     return rows
 
 
@@ -167,10 +255,11 @@ def _on_dask(library: dict[str, Any], jobs: list[EvalJob], plan: EvalPlan) -> li
         raise RunError(f"cannot reach the dask scheduler at {plan.scheduler}: {e}") from e
     try:
         lib = client.scatter(library, broadcast=True)
+        chunks = job_chunks(jobs)
         futures = client.map(
-            run_job, [lib] * len(jobs), jobs, [plan.thresholds] * len(jobs), pure=False
+            run_jobs, [lib] * len(chunks), chunks, [plan.thresholds] * len(chunks), pure=False
         )
-        return list(client.gather(futures))
+        return [row for part in client.gather(futures) for row in part]
     finally:
         client.close()
 

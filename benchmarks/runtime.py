@@ -1,32 +1,45 @@
-"""Runtime benchmark: agent-steps per second of controller-driven formations at 1k, 10k and
-100k agents, against the per-agent reference executor at 1k in the same run.
+"""Runtime benchmark: ticks per second of small teams (12 and 100 agents), agent-steps per
+second at 1k, 10k, 100k and 1M agents, the paper's evaluation table end to end, and honest
+baselines measured in the same run: a per-agent Python loop over a scipy k-d tree
+(benchmarks/naive.py) and, when the `bench` extra is installed, Mesa's Boids example
+(benchmarks/mesa_boids.py).
 
-    .venv/bin/python benchmarks/runtime.py            # full run (about two minutes)
-    .venv/bin/python benchmarks/runtime.py --quick    # 1k and 10k only
+    .venv/bin/python benchmarks/runtime.py            # everything (about ten minutes quiet)
+    .venv/bin/python benchmarks/runtime.py --quick    # no 100k, 1M or evaluation
+    .venv/bin/python benchmarks/runtime.py --reference   # also the per-agent oracle at 1k
 
-Each size runs in its own process so its peak memory (max RSS) is its own; the 10k cases
-run five times and the headline takes each workload's median. The last line is
-`agent_steps_per_s_10k=<number> ratio_vs_reference_1k=<number>`."""
+Each case runs in its own process, so its peak memory (max RSS) is its own; the small-team
+and 10k cases run REPEATS times and the headline takes their medians. Every case reports
+wall-clock and CPU time (the CPU time moves less when the machine is shared). The last line
+is `ticks_per_s_12=N ticks_per_s_100=N agent_steps_per_s_10k=N ticks_per_s_100k=N
+eval_paper_s=N ratio_vs_naive_1k=N` (N/A for what --quick skips)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
+import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
 SPEC = HERE / "specs" / "bench.hitab"
-#: Runs of each 10k-agent case (the headline is their median).
+#: Runs of each small-team and 10k-agent case (the headline is their median).
 REPEATS = 5
+#: The paper's table: the shipped formations x these Mid counts x 20 seeds, on 2 workers.
+PAPER_MIDS = "1,2,3,5,10,20,50,100"
 
 
 def measure(
     entry: str, agents: int, teams: int, ticks: int, warmup: int, reference: bool, seed: int = 0
-) -> dict:
+) -> dict[str, Any]:
     import numpy as np
 
     from hitabc.compiler import compile_program
@@ -49,10 +62,10 @@ def measure(
     engine = (ReferenceEngine if reference else Engine)(program, scenario)
     for _ in range(warmup):
         engine.step()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(ticks):
         engine.step()
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
     n = scenario.world.n
     return {
         "entry": entry,
@@ -61,13 +74,60 @@ def measure(
         "ticks": ticks,
         "executor": "reference" if reference else "vectorised",
         "seconds": dt,
+        "cpu_seconds": cpu,
         "agent_steps_per_s": n * ticks / dt,
         "ticks_per_s": ticks / dt,
         "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
 
 
-def in_subprocess(**kw) -> dict:
+def baseline(kind: str, agents: int, ticks: int) -> dict[str, Any]:
+    """benchmarks/naive.py or benchmarks/mesa_boids.py at one size, in the same shape."""
+    sys.path.insert(0, str(HERE))
+    module = __import__("naive" if kind == "naive" else "mesa_boids")
+    t0, c0 = time.perf_counter(), time.process_time()
+    r = module.measure(agents, ticks)
+    return {
+        "entry": kind,
+        "agents": agents,
+        "teams": 1,
+        "ticks": ticks,
+        "executor": kind,
+        "seconds": agents * ticks / r["agent_steps_per_s"],
+        "cpu_seconds": time.process_time() - c0,
+        "agent_steps_per_s": r["agent_steps_per_s"],
+        "ticks_per_s": r["ticks_per_s"],
+        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "wall_total": time.perf_counter() - t0,
+    }
+
+
+def paper_eval() -> dict[str, Any]:
+    """The paper's table through the CLI (compile, train from the shipped demonstrations,
+    then `hitabc eval ... --seeds 20 -j 2`); only the eval is timed."""
+    hitabc = [sys.executable, "-m", "hitabc.cli"]
+    spec = ROOT / "specs" / "formations" / "formations.hitab"
+    with tempfile.TemporaryDirectory() as tmp:
+        lib, trained = Path(tmp) / "f.json", Path(tmp) / "t.json"
+        run = dict(check=True, capture_output=True, cwd=ROOT)
+        subprocess.run([*hitabc, "compile", str(spec), "-o", str(lib)], **run)  # type: ignore[call-overload]
+        demos = ROOT / "specs" / "formations" / "demos"
+        subprocess.run(  # type: ignore[call-overload]
+            [*hitabc, "train", str(lib), "--demos", str(demos), "-o", str(trained)], **run
+        )
+        cmd = [*hitabc, "eval", str(trained), "--mids", PAPER_MIDS, "--seeds", "20", "-j", "2"]
+        t0 = time.perf_counter()
+        before = os.times()
+        subprocess.run([*cmd, "-o", str(Path(tmp) / "eval"), "-q"], **run)  # type: ignore[call-overload]
+        after = os.times()
+        wall = time.perf_counter() - t0
+    cpu = (after.children_user - before.children_user) + (
+        after.children_system - before.children_system
+    )
+    return {"seconds": wall, "cpu_seconds": cpu}
+
+
+def in_subprocess(**kw: Any) -> dict[str, Any]:
     out = subprocess.run(
         [sys.executable, __file__, "--one", json.dumps(kw)],
         capture_output=True,
@@ -77,65 +137,123 @@ def in_subprocess(**kw) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def engine_cases(quick: bool, reference: bool) -> list[dict[str, Any]]:
+    """(agents, ticks, repeats) per size for both workloads, small teams first."""
+    sizes = [(12, 600, REPEATS), (100, 300, REPEATS), (1000, 100, 1), (10_000, 60, REPEATS)]
+    if not quick:
+        sizes += [(100_000, 10, 1), (1_000_000, 3, 1)]
+    cases: list[dict[str, Any]] = []
+    for entry in ("BenchMove", "BenchSpread"):
+        if reference:
+            cases.append(dict(entry=entry, agents=1000, teams=1, ticks=3, warmup=2, reference=True))
+        for agents, ticks, repeats in sizes:
+            if agents == 1_000_000 and entry == "BenchMove":
+                continue  # one workload is enough at a million
+            warmup = 20 if agents <= 100 else (1 if agents >= 1_000_000 else 3)
+            case = dict(
+                entry=entry, agents=agents, teams=1, ticks=ticks, warmup=warmup, reference=False
+            )
+            cases += [case] * repeats
+        cases.append(
+            dict(entry=entry, agents=10_000, teams=1000, ticks=60, warmup=3, reference=False)
+        )
+    return cases
+
+
+def baseline_cases() -> list[dict[str, Any]]:
+    cases = [
+        dict(baseline="naive", agents=100, ticks=100),
+        dict(baseline="naive", agents=1000, ticks=10),
+        dict(baseline="naive", agents=10_000, ticks=2),
+    ]
+    try:
+        import mesa  # noqa: F401
+    except ImportError:
+        print("(Mesa not installed: pip install -e '.[bench]' to compare with it)")
+        return cases
+    return cases + [
+        dict(baseline="mesa", agents=100, ticks=30),
+        dict(baseline="mesa", agents=10_000, ticks=1),
+    ]
+
+
+def show(r: dict[str, Any]) -> None:
+    print(
+        f"{r['entry']:12} {r['executor']:10} {r['agents']:>7} {r['teams']:>5} "
+        f"{r['agent_steps_per_s']:>14,.0f} {r['ticks_per_s']:>9.2f} "
+        f"{r['seconds'] / max(r['cpu_seconds'], 1e-9):>6.2f} {r['max_rss_mb']:>10.0f}",
+        flush=True,
+    )
+
+
+def median_of(results: list[dict[str, Any]], key: str, **match: Any) -> float:
+    """The median of `key` over the results matching every field of `match` (nan: none)."""
+    vals = [r[key] for r in results if all(r.get(k) == v for k, v in match.items())]
+    return statistics.median(vals) if vals else float("nan")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--one", help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--reference", action="store_true", help="also the per-agent oracle at 1k")
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(measure(**json.loads(args.one))))
+        kw = json.loads(args.one)
+        if "baseline" in kw:
+            print(json.dumps(baseline(kw["baseline"], kw["agents"], kw["ticks"])))
+        else:
+            print(json.dumps(measure(**kw)))
         return
-    cases = []
-    for entry in ("BenchMove", "BenchSpread"):
-        cases.append(dict(entry=entry, agents=1000, teams=1, ticks=3, warmup=2, reference=True))
-        for agents, ticks in ((1000, 200), (10_000, 60), (100_000, 12)):
-            if args.quick and agents > 10_000:
-                continue
-            # The headline size runs REPEATS times: on this noisy machine one run of a
-            # second can be off by a third.
-            for _ in range(REPEATS if agents == 10_000 else 1):
-                cases.append(
-                    dict(
-                        entry=entry, agents=agents, teams=1, ticks=ticks, warmup=3, reference=False
-                    )
-                )
-        cases.append(
-            dict(entry=entry, agents=10_000, teams=1000, ticks=60, warmup=3, reference=False)
-        )
-    results = []
     print(
         f"{'workload':12} {'executor':10} {'agents':>7} {'teams':>5} {'agent-steps/s':>14} "
-        f"{'ticks/s':>8} {'max RSS MB':>10}"
+        f"{'ticks/s':>9} {'wall/cpu':>6} {'max RSS MB':>10}"
     )
-    for case in cases:
+    results = []
+    for case in engine_cases(args.quick, args.reference) + baseline_cases():
         r = in_subprocess(**case)
         results.append(r)
+        show(r)
+    headline(results, None if args.quick else paper_eval())
+
+
+def headline(results: list[dict[str, Any]], ev: dict[str, Any] | None) -> None:
+    def rate(agents: int, key: str = "agent_steps_per_s", entry: str | None = None) -> float:
+        """The slower workload's median at this size (one team)."""
+        entries = [entry] if entry else ["BenchMove", "BenchSpread"]
+        return min(
+            median_of(results, key, entry=e, agents=agents, teams=1, executor="vectorised")
+            for e in entries
+        )
+
+    naive_1k = median_of(results, "agent_steps_per_s", executor="naive", agents=1000)
+    for size in (100, 10_000):
+        mesa = median_of(results, "agent_steps_per_s", executor="mesa", agents=size)
+        naive = median_of(results, "agent_steps_per_s", executor="naive", agents=size)
         print(
-            f"{r['entry']:12} {r['executor']:10} {r['agents']:>7} {r['teams']:>5} "
-            f"{r['agent_steps_per_s']:>14,.0f} {r['ticks_per_s']:>8.2f} "
-            f"{r['max_rss_mb']:>10.0f}",
-            flush=True,
+            f"{size} agents: hitabc / naive {rate(size) / naive:.1f}x, "
+            f"hitabc / Mesa boids {rate(size) / mesa:.1f}x"
+        )
+    if ev is not None:
+        print(f"paper eval: {ev['seconds']:.1f} s wall, {ev['cpu_seconds']:.1f} s CPU")
+    big = rate(1_000_000, "max_rss_mb", "BenchSpread")
+    if big == big:
+        print(
+            f"1M agents: {rate(1_000_000, 'ticks_per_s', 'BenchSpread'):.2f} ticks/s, "
+            f"{big:.0f} MB max RSS"
         )
 
-    def rate(entry: str, agents: int, executor: str, teams: int = 1) -> float:
-        """The median over the repeats of one case (one run for most)."""
-        rates = sorted(
-            r["agent_steps_per_s"]
-            for r in results
-            if r["entry"] == entry
-            and r["agents"] == agents
-            and r["executor"] == executor
-            and r["teams"] == teams
-        )
-        return rates[len(rates) // 2]
+    def num(x: float, digits: int = 0) -> str:
+        return "N/A" if x != x else f"{x:.{digits}f}"
 
-    # The headline is the slower workload's median at 10k.
-    headline = min(rate(e, 10_000, "vectorised") for e in ("BenchMove", "BenchSpread"))
-    ratio = min(
-        rate(e, 1000, "vectorised") / rate(e, 1000, "reference")
-        for e in ("BenchMove", "BenchSpread")
+    print(
+        f"ticks_per_s_12={num(rate(12, 'ticks_per_s'))} "
+        f"ticks_per_s_100={num(rate(100, 'ticks_per_s'))} "
+        f"agent_steps_per_s_10k={num(rate(10_000))} "
+        f"ticks_per_s_100k={num(rate(100_000, 'ticks_per_s'), 2)} "
+        f"eval_paper_s={num(ev['seconds'] if ev else float('nan'), 1)} "
+        f"ratio_vs_naive_1k={num(rate(1000) / naive_1k, 1)}"
     )
-    print(f"agent_steps_per_s_10k={headline:.0f} ratio_vs_reference_1k={ratio:.0f}")
 
 
 if __name__ == "__main__":

@@ -41,11 +41,16 @@ def group_by(keys: np.ndarray, idx: np.ndarray) -> Iterator[tuple[int, np.ndarra
     """(key, the idx rows with that key) for each distinct key, keys ascending."""
     if len(idx) == 0:
         return
+    first = int(keys[0])
+    if len(keys) < 2 or not (keys != first).any():
+        yield first, idx  # one key (all agents in one state): nothing to sort
+        return
     order = np.argsort(keys, kind="stable")
     sk = keys[order]
-    cuts = np.flatnonzero(sk[1:] != sk[:-1]) + 1
-    for chunk in np.split(order, cuts):
-        yield int(keys[chunk[0]]), idx[chunk]
+    cuts = (np.flatnonzero(sk[1:] != sk[:-1]) + 1).tolist()
+    for lo, hi in zip([0, *cuts], [*cuts, len(order)], strict=True):
+        chunk = order[lo:hi]
+        yield int(sk[lo]), idx[chunk]
 
 
 def controller_levels(scenario: Scenario) -> np.ndarray:

@@ -133,10 +133,13 @@ def _tree_predictor(
     threshold = _float_array(slot, "threshold", (n,))
     depth = _tree_depth(left, right, feature, node_class, len(inputs), n_classes)
     split_on = np.maximum(feature, 0)  # leaves read input 0 and ignore it
+    walk = _row_walker(left, right, split_on, threshold, node_class)
 
     def predict(X: np.ndarray) -> np.ndarray:
         # The tree was fitted on float32 copies of the inputs; compare the same values.
         Z = transform_inputs(X, inputs).astype(np.float32)
+        if len(Z) <= WALK_ROWS_MAX:
+            return walk(Z)
         node = np.zeros(len(Z), dtype=np.intp)
         rows = np.arange(len(Z))
         for _ in range(depth):  # one level of the tree for every row at once
@@ -146,6 +149,35 @@ def _tree_predictor(
         return node_class[node]
 
     return predict
+
+
+#: Trees answer this few rows by walking each row down in Python: a dozen rows of a tree a
+#: few levels deep take a few microseconds that way, a level-at-a-time numpy walk tens.
+WALK_ROWS_MAX = 16
+
+
+def _row_walker(
+    left: np.ndarray,
+    right: np.ndarray,
+    split_on: np.ndarray,
+    threshold: np.ndarray,
+    node_class: np.ndarray,
+) -> Callable[[np.ndarray], np.ndarray]:
+    """The tree's classes for a few rows, each walked down from the root as Python floats:
+    float32 inputs and float64 thresholds compare as in numpy (both exactly as doubles)."""
+    lt, rt, sp = left.tolist(), right.tolist(), split_on.tolist()
+    th, cls = threshold.tolist(), node_class.tolist()
+
+    def walk(Z: np.ndarray) -> np.ndarray:
+        out = []
+        for z in Z.tolist():
+            node = 0
+            while lt[node] >= 0:
+                node = lt[node] if z[sp[node]] <= th[node] else rt[node]
+            out.append(cls[node])
+        return np.array(out, dtype=node_class.dtype)
+
+    return walk
 
 
 def _knn_predictor(

@@ -134,12 +134,15 @@ def animate_run(
     fps: int = 15,
 ) -> None:
     """An animated GIF of the recorded positions (at most `frames` of them, evenly spaced,
-    the last always included), written atomically."""
+    the last always included), written atomically. Matplotlib draws the still parts once
+    (axes, markers, legend); every frame is that picture with the agents drawn on it as
+    dots by Pillow, in a palette fixed up front, so a frame costs a copy and a few hundred
+    ellipses instead of a figure render and a quantisation."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from PIL import Image, ImageDraw
 
     picks = np.unique(
         np.linspace(0, len(trajectory) - 1, min(frames, len(trajectory))).round().astype(int)
@@ -148,31 +151,64 @@ def animate_run(
     lo, hi = _padded_bounds(
         np.concatenate([shown.reshape(-1, 2), np.array(list(markers.values()) or [[0.0, 0.0]])])
     )
-    fig, ax = plt.subplots(figsize=(6, 6))
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=100)
     _frame(ax, markers, lo, hi, title)
-    dots = {}
-    for g in sorted(set(groups.tolist())):
-        m = groups == g
-        dots[g] = (
-            m,
-            ax.scatter(
-                shown[0, m, 0],
-                shown[0, m, 1],
-                s=22,
-                c=_colour(g),
-                label=group_names.get(g, f"group {g}"),
-                zorder=3,
-                edgecolors="black",
-                linewidths=0.3,
-            ),
+    present = sorted(set(groups.tolist()))
+    for g in present:
+        ax.scatter(
+            [],
+            [],
+            s=22,
+            c=_colour(g),
+            label=group_names.get(g, f"group {g}"),
+            edgecolors="black",
+            linewidths=0.3,
         )
     ax.legend(loc="upper right", fontsize=8)
-
-    def draw(k: int) -> list[Any]:
-        for m, artist in dots.values():
-            artist.set_offsets(shown[k][m])
-        return [artist for _, artist in dots.values()]
-
-    anim = FuncAnimation(fig, draw, frames=len(shown), blit=True)
-    write_with(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps)))
+    fig.canvas.draw()
+    still = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy())
+    to_pixels = ax.transData.transform
+    radius = max(2.0, float(np.sqrt(22.0) / 2.0 * fig.dpi / 72.0))
     plt.close(fig)
+    base, ink = _palette_image(still, [_colour(g) for g in present])
+    height = base.height
+    pixels = to_pixels(shown.reshape(-1, 2)).reshape(shown.shape)
+    pixels[..., 1] = height - pixels[..., 1]
+    colour_of = {g: ink[k] for k, g in enumerate(present)}
+    order = [(colour_of[int(g)], i) for i, g in enumerate(groups.tolist())]
+    images = []
+    for k in range(len(shown)):
+        img = base.copy()
+        draw = ImageDraw.Draw(img)
+        for colour, i in order:
+            x, y = pixels[k, i]
+            draw.ellipse(
+                (x - radius, y - radius, x + radius, y + radius), fill=colour, outline=ink[-1]
+            )
+        images.append(img)
+    duration = int(round(1000 / fps))
+
+    def save(tmp: str) -> None:
+        images[0].save(
+            tmp, format="GIF", save_all=True, append_images=images[1:], duration=duration, loop=0
+        )
+
+    write_with(path, save)
+
+
+def _palette_image(still: Any, colours: list[str]) -> tuple[Any, list[int]]:
+    """The still picture in a palette of its own colours plus the groups' and black, and
+    the palette indices of the groups' colours (then black's, last)."""
+    from PIL import Image, ImageColor
+
+    wanted = [ImageColor.getrgb(c)[:3] for c in colours] + [(0, 0, 0)]
+    # A strip of the wanted colours, so the adaptive palette keeps each of them exactly.
+    strip = Image.new("RGB", (still.width, 8 * len(wanted)))
+    for k, rgb in enumerate(wanted):
+        strip.paste(rgb, (0, 8 * k, still.width, 8 * k + 8))
+    both = Image.new("RGB", (still.width, still.height + strip.height))
+    both.paste(still, (0, 0))
+    both.paste(strip, (0, still.height))
+    pal = both.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    ink = [int(pal.getpixel((0, still.height + 8 * k + 4))) for k in range(len(wanted))]
+    return pal.crop((0, 0, still.width, still.height)), ink

@@ -1,0 +1,88 @@
+"""Small-team ticks per second of two checkouts in one run, interleaved (A/B): the code of
+this checkout and that of another (`--base DIR`, e.g. a git worktree of an older commit).
+
+    .venv/bin/python benchmarks/small_ab.py --base /tmp/base --mids 3,10,98 --repeat 5
+
+Each measurement runs in its own process (the checkout's `hitabc` first on the path) and
+times `--ticks` ticks of the column formation of the shipped formations library after a
+warm-up, as wall time and as the process's CPU time: on a shared machine the CPU time moves
+less with the load. The medians of the repeats are printed, and their ratio new / base."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+ONE = r"""
+import sys, json, time
+root, lib, mids, ticks = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in type(f).__module__.lower()
+                    and "editable" not in type(f).__name__.lower()]
+sys.path.insert(0, root)
+import numpy as np
+from hitabc.runtime.engine import Engine
+from hitabc.runtime.program import RuntimeProgram
+from hitabc.runtime.scenario import build_scenario
+import hitabc.runtime.engine as where
+assert where.__file__.startswith(root), where.__file__
+program = RuntimeProgram(json.load(open(lib)))
+scenario = build_scenario(program, "Column", {"Mid": mids}, np.random.default_rng(1))
+engine = Engine(program, scenario)
+for _ in range(20):
+    engine.step()
+w0, c0 = time.perf_counter(), time.process_time()
+for _ in range(ticks):
+    engine.step()
+w, c = time.perf_counter() - w0, time.process_time() - c0
+print(json.dumps({"agents": scenario.world.n, "wall": ticks / w, "cpu": ticks / c}))
+"""
+
+
+def measure(root: Path, lib: Path, mids: int, ticks: int) -> dict:
+    out = subprocess.run(
+        [sys.executable, "-c", ONE, str(root), str(lib), str(mids), str(ticks)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--base", type=Path, required=True)
+    ap.add_argument("--library", type=Path, default=ROOT / "out" / "trained.json")
+    ap.add_argument("--mids", default="3,10,98")
+    ap.add_argument("--ticks", type=int, default=300)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    print(
+        f"{'agents':>6} {'base ticks/s':>13} {'new ticks/s':>12} {'ratio':>6}  (median wall; cpu)"
+    )
+    for mids in (int(m) for m in args.mids.split(",")):
+        runs: dict[str, list[dict]] = {"base": [], "new": []}
+        for _ in range(args.repeat):
+            runs["base"].append(measure(args.base, args.library, mids, args.ticks))
+            runs["new"].append(measure(ROOT, args.library, mids, args.ticks))
+        med = {
+            k: {m: statistics.median(r[m] for r in v) for m in ("wall", "cpu")}
+            for k, v in runs.items()
+        }
+        n = runs["new"][0]["agents"]
+        print(
+            f"{n:>6} {med['base']['wall']:>13.0f} {med['new']['wall']:>12.0f} "
+            f"{med['new']['wall'] / med['base']['wall']:>6.2f}  cpu: {med['base']['cpu']:.0f} -> "
+            f"{med['new']['cpu']:.0f} ({med['new']['cpu'] / med['base']['cpu']:.2f}x)",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -11,6 +11,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
+from pykdtree.kdtree import KDTree
 from scipy.spatial import cKDTree
 
 from hitabc.core.errors import RunError
@@ -153,29 +154,29 @@ def _helper_thread() -> ThreadPoolExecutor | None:
     if (os.cpu_count() or 1) < 2:
         return None
     if _helper is None or _helper[0] != os.getpid():
-        _helper = (os.getpid(), ThreadPoolExecutor(1, thread_name_prefix="hitabc-query"))
+        pool = ThreadPoolExecutor(
+            1, thread_name_prefix="hitabc-query", initializer=_one_openmp_thread
+        )
+        _helper = (os.getpid(), pool)
     return _helper[1]
 
 
-def _one_thread_kdtree() -> type:
-    """pykdtree's KDTree, its OpenMP runtime started with one thread (it reads the setting
-    when it loads, and the process's environment is left as it was): large queries are
-    shared with this module's own helper thread instead (query_knn), which balances
-    itself when the other core is busy, and an OpenMP thread left spinning after a query
-    would take the core the helper needs for the contact search."""
-    saved = os.environ.get("OMP_NUM_THREADS")
-    os.environ["OMP_NUM_THREADS"] = "1"
-    try:
-        from pykdtree.kdtree import KDTree
-    finally:
-        if saved is None:
-            del os.environ["OMP_NUM_THREADS"]
-        else:
-            os.environ["OMP_NUM_THREADS"] = saved
-    return KDTree
+def _one_openmp_thread() -> None:
+    """Hold pykdtree's own OpenMP runtime (the libgomp its wheel bundles; every OpenMP
+    runtime when it has none of its own) to one thread in the calling thread, through
+    threadpoolctl. Large queries are shared with this module's helper thread instead
+    (query_knn), which balances itself when the other core is busy, and an OpenMP thread
+    left spinning after a query would take the core the helper needs for the contact
+    search. OpenMP keeps this setting per thread: the main thread sets it when this module
+    loads, the helper thread when it starts."""
+    from threadpoolctl import ThreadpoolController
+
+    openmp = ThreadpoolController().select(user_api="openmp")
+    own = [c.filepath for c in openmp.lib_controllers if "pykdtree" in c.filepath]
+    (ThreadpoolController().select(filepath=own) if own else openmp).limit(limits=1)
 
 
-KDTree = _one_thread_kdtree()
+_one_openmp_thread()
 
 
 def query_knn(

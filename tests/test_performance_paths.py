@@ -138,14 +138,21 @@ def test_pykdtree_runs_on_one_openmp_thread() -> None:
     assert all(p["num_threads"] == 1 for p in pools)
 
 
-def test_one_thread_kdtree_leaves_the_environment_alone(monkeypatch) -> None:
-    for value in (None, "3"):
-        if value is None:
-            monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
-        else:
-            monkeypatch.setenv("OMP_NUM_THREADS", value)
-        assert world_module._one_thread_kdtree() is world_module.KDTree
-        assert os.environ.get("OMP_NUM_THREADS") == value
+def test_pykdtree_runs_one_openmp_thread_in_the_main_and_helper_threads() -> None:
+    """OpenMP keeps its thread count per thread: the module limits pykdtree's runtime in the
+    thread that loads it and in its helper thread."""
+    from threadpoolctl import ThreadpoolController
+
+    def openmp_threads() -> list[int]:
+        return [
+            i["num_threads"] for i in ThreadpoolController().info() if "pykdtree" in i["filepath"]
+        ]
+
+    world_module._one_openmp_thread()
+    assert set(openmp_threads()) <= {1}
+    helper = world_module._helper_thread()
+    if helper is not None:
+        assert set(helper.submit(openmp_threads).result()) <= {1}
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

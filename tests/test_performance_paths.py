@@ -7,7 +7,6 @@ repaired where they were wrong)."""
 
 from __future__ import annotations
 
-import os
 import sys
 import warnings
 from concurrent.futures import Future

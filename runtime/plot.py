@@ -138,42 +138,14 @@ def animate_run(
     (axes, markers, legend); every frame is that picture with the agents drawn on it as
     dots by Pillow, in a palette fixed up front, so a frame costs a copy and a few hundred
     ellipses instead of a figure render and a quantisation."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from PIL import Image, ImageDraw
+    from PIL import ImageDraw
 
     picks = np.unique(
         np.linspace(0, len(trajectory) - 1, min(frames, len(trajectory))).round().astype(int)
     )
     shown = trajectory[picks]
-    lo, hi = _padded_bounds(
-        np.concatenate([shown.reshape(-1, 2), np.array(list(markers.values()) or [(0.0, 0.0)])])
-    )
-    fig, ax = plt.subplots(figsize=(6, 6), dpi=100)
-    _frame(ax, markers, lo, hi, title)
     present = sorted(set(groups.tolist()))
-    for g in present:
-        ax.scatter(
-            [],
-            [],
-            s=22,
-            c=_colour(g),
-            label=group_names.get(g, f"group {g}"),
-            edgecolors="black",
-            linewidths=0.3,
-        )
-    ax.legend(loc="upper right", fontsize=8)
-    fig.canvas.draw()
-    still = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy())
-    to_pixels = ax.transData.transform
-    radius = max(2.0, float(np.sqrt(22.0) / 2.0 * fig.dpi / 72.0))
-    plt.close(fig)
-    base, ink = _palette_image(still, [_colour(g) for g in present])
-    height = base.height
-    pixels = to_pixels(shown.reshape(-1, 2)).reshape(shown.shape)
-    pixels[..., 1] = height - pixels[..., 1]
+    base, ink, pixels, radius = _still_picture(shown, present, group_names, markers, title)
     colour_of = {g: ink[k] for k, g in enumerate(present)}
     order = [(colour_of[int(g)], i) for i, g in enumerate(groups.tolist())]
     images = []
@@ -182,9 +154,8 @@ def animate_run(
         draw = ImageDraw.Draw(img)
         for colour, i in order:
             x, y = pixels[k, i]
-            draw.ellipse(
-                (x - radius, y - radius, x + radius, y + radius), fill=colour, outline=ink[-1]
-            )
+            box = (x - radius, y - radius, x + radius, y + radius)
+            draw.ellipse(box, fill=colour, outline=ink[-1])
         images.append(img)
     duration = int(round(1000 / fps))
 
@@ -194,6 +165,41 @@ def animate_run(
         )
 
     write_with(path, save)
+
+
+def _still_picture(
+    shown: np.ndarray,
+    present: list[int],
+    group_names: dict[int, str],
+    markers: dict[str, tuple[float, float]],
+    title: str,
+) -> tuple[Any, list[int], np.ndarray, float]:
+    """(the still parts of every frame as a palette image, the palette indices of the
+    groups' colours and of black, the agents' pixel positions per frame, a dot's radius)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    lo, hi = _padded_bounds(
+        np.concatenate([shown.reshape(-1, 2), np.array(list(markers.values()) or [(0.0, 0.0)])])
+    )
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=100)
+    _frame(ax, markers, lo, hi, title)
+    for g in present:
+        label = group_names.get(g, f"group {g}")
+        ax.scatter([], [], s=22, c=_colour(g), label=label, edgecolors="black", linewidths=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())  # type: ignore[attr-defined]
+    still = Image.fromarray(rgba[:, :, :3].copy())
+    pixels = ax.transData.transform(shown.reshape(-1, 2)).reshape(shown.shape)
+    radius = max(2.0, float(np.sqrt(22.0) / 2.0 * fig.dpi / 72.0))
+    plt.close(fig)
+    base, ink = _palette_image(still, [_colour(g) for g in present])
+    pixels[..., 1] = base.height - pixels[..., 1]
+    return base, ink, pixels, radius
 
 
 def _palette_image(still: Any, colours: list[str]) -> tuple[Any, list[int]]:
@@ -210,5 +216,8 @@ def _palette_image(still: Any, colours: list[str]) -> tuple[Any, list[int]]:
     both.paste(still, (0, 0))
     both.paste(strip, (0, still.height))
     pal = both.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-    ink = [int(pal.getpixel((0, still.height + 8 * k + 4))) for k in range(len(wanted))]
+    ink: list[int] = []
+    for k in range(len(wanted)):
+        value = pal.getpixel((0, still.height + 8 * k + 4))
+        ink.append(int(value) if isinstance(value, int | float) else 0)
     return pal.crop((0, 0, still.width, still.height)), ink

@@ -20,11 +20,17 @@ def measure(agents: int, ticks: int, warmup: int = 1) -> dict[str, float]:
     model = BoidFlockers(population_size=agents, width=side, height=side, seed=0)
     for _ in range(warmup):
         model.step()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(ticks):
         model.step()
-    dt = time.perf_counter() - t0
-    return {"agents": agents, "ticks_per_s": ticks / dt, "agent_steps_per_s": agents * ticks / dt}
+    dt, cpu = time.perf_counter() - t0, max(time.process_time() - c0, 1e-9)
+    return {
+        "agents": agents,
+        "ticks_per_s": ticks / dt,
+        "agent_steps_per_s": agents * ticks / dt,
+        "cpu_ticks_per_s": ticks / cpu,
+        "cpu_agent_steps_per_s": agents * ticks / cpu,
+    }
 
 
 def main() -> None:

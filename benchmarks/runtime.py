@@ -38,12 +38,22 @@ PAPER_MIDS = "1,2,3,5,10,20,50,100"
 
 
 def measure(
-    entry: str, agents: int, teams: int, ticks: int, warmup: int, reference: bool, seed: int = 0
+    entry: str,
+    agents: int,
+    teams: int,
+    ticks: int,
+    warmup: int,
+    reference: bool,
+    seed: int = 0,
+    episodes: int = 1,
 ) -> dict[str, Any]:
+    """One case; with episodes > 1, that many independent runs (seeds seed, seed + 1, ...)
+    stepped as one batch (runtime/batch.py), its rates counted per episode."""
     import numpy as np
 
     from hitabc.compiler import compile_program
     from hitabc.model.check import load_valid
+    from hitabc.runtime.batch import BatchEngine
     from hitabc.runtime.engine import Engine
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.reference import ReferenceEngine
@@ -51,15 +61,22 @@ def measure(
 
     program = RuntimeProgram(compile_program(load_valid([str(SPEC)]).program))
     per_team = agents // teams
-    scenario = build_scenario(
-        program,
-        entry,
-        {"Mid": per_team - 2},
-        np.random.default_rng(seed),
-        teams=teams,
-        spacing=16.0,
-    )
-    engine = (ReferenceEngine if reference else Engine)(program, scenario)
+    scenarios = [
+        build_scenario(
+            program,
+            entry,
+            {"Mid": per_team - 2},
+            np.random.default_rng(seed + e),
+            teams=teams,
+            spacing=16.0,
+        )
+        for e in range(episodes)
+    ]
+    scenario = scenarios[0]
+    if episodes > 1:
+        engine: Any = BatchEngine.build(program, scenarios)
+    else:
+        engine = (ReferenceEngine if reference else Engine)(program, scenario)
     for _ in range(warmup):
         engine.step()
     t0, c0 = time.perf_counter(), time.process_time()
@@ -72,12 +89,15 @@ def measure(
         "agents": n,
         "teams": teams,
         "ticks": ticks,
-        "executor": "reference" if reference else "vectorised",
+        "executor": "reference" if reference else ("batched" if episodes > 1 else "vectorised"),
+        "episodes": episodes,
         "seconds": dt,
         "cpu_seconds": cpu,
-        "agent_steps_per_s": n * ticks / dt,
-        "ticks_per_s": ticks / dt,
+        "agent_steps_per_s": episodes * n * ticks / dt,
+        "ticks_per_s": episodes * ticks / dt,
         "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "cpu_agent_steps_per_s": episodes * n * ticks / cpu,
+        "cpu_ticks_per_s": episodes * ticks / cpu,
     }
 
 
@@ -85,16 +105,18 @@ def baseline(kind: str, agents: int, ticks: int) -> dict[str, Any]:
     """benchmarks/naive.py or benchmarks/mesa_boids.py at one size, in the same shape."""
     sys.path.insert(0, str(HERE))
     module = __import__("naive" if kind == "naive" else "mesa_boids")
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0 = time.perf_counter()
     r = module.measure(agents, ticks)
     return {
+        "cpu_agent_steps_per_s": r["cpu_agent_steps_per_s"],
+        "cpu_ticks_per_s": r["cpu_ticks_per_s"],
         "entry": kind,
         "agents": agents,
         "teams": 1,
         "ticks": ticks,
         "executor": kind,
         "seconds": agents * ticks / r["agent_steps_per_s"],
-        "cpu_seconds": time.process_time() - c0,
+        "cpu_seconds": agents * ticks / r["cpu_agent_steps_per_s"],
         "agent_steps_per_s": r["agent_steps_per_s"],
         "ticks_per_s": r["ticks_per_s"],
         "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
@@ -157,6 +179,9 @@ def engine_cases(quick: bool, reference: bool) -> list[dict[str, Any]]:
         cases.append(
             dict(entry=entry, agents=10_000, teams=1000, ticks=60, warmup=3, reference=False)
         )
+        for agents in (12, 100):  # many small runs at once, as eval steps them
+            batched = dict(entry=entry, agents=agents, teams=1, ticks=200, warmup=20)
+            cases += [dict(batched, reference=False, episodes=20)] * 3
     return cases
 
 
@@ -197,6 +222,13 @@ def main() -> None:
     ap.add_argument("--one", help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--reference", action="store_true", help="also the per-agent oracle at 1k")
+    ap.add_argument(
+        "--clock",
+        choices=("wall", "cpu"),
+        default="wall",
+        help="rates from wall-clock time (default) or from the process's CPU time, which moves "
+        "less on a shared machine (at 10k+ agents it leaves out the helper thread's overlap)",
+    )
     args = ap.parse_args()
     if args.one:
         kw = json.loads(args.one)
@@ -214,22 +246,31 @@ def main() -> None:
         r = in_subprocess(**case)
         results.append(r)
         show(r)
-    headline(results, None if args.quick else paper_eval())
+    headline(results, None if args.quick else paper_eval(), args.clock)
 
 
-def headline(results: list[dict[str, Any]], ev: dict[str, Any] | None) -> None:
+def headline(results: list[dict[str, Any]], ev: dict[str, Any] | None, clock: str) -> None:
+    cpu = "cpu_" if clock == "cpu" else ""
+
     def rate(agents: int, key: str = "agent_steps_per_s", entry: str | None = None) -> float:
         """The slower workload's median at this size (one team)."""
         entries = [entry] if entry else ["BenchMove", "BenchSpread"]
+        key = key if key == "max_rss_mb" else cpu + key
         return min(
             median_of(results, key, entry=e, agents=agents, teams=1, executor="vectorised")
             for e in entries
         )
 
-    naive_1k = median_of(results, "agent_steps_per_s", executor="naive", agents=1000)
+    for size in (12, 100):
+        per_run = min(
+            median_of(results, cpu + "ticks_per_s", entry=e, agents=size, executor="batched")
+            for e in ("BenchMove", "BenchSpread")
+        )
+        print(f"{size} agents, 20 runs batched: {per_run:,.0f} ticks/s per run")
+    naive_1k = median_of(results, cpu + "agent_steps_per_s", executor="naive", agents=1000)
     for size in (100, 10_000):
-        mesa = median_of(results, "agent_steps_per_s", executor="mesa", agents=size)
-        naive = median_of(results, "agent_steps_per_s", executor="naive", agents=size)
+        mesa = median_of(results, cpu + "agent_steps_per_s", executor="mesa", agents=size)
+        naive = median_of(results, cpu + "agent_steps_per_s", executor="naive", agents=size)
         print(
             f"{size} agents: hitabc / naive {rate(size) / naive:.1f}x, "
             f"hitabc / Mesa boids {rate(size) / mesa:.1f}x"

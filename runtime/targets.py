@@ -12,7 +12,8 @@ import numpy as np
 
 from hitabc.core.errors import LibraryError
 from hitabc.core.vocabulary import SCOPES
-from hitabc.runtime.world import PointIndex, World, nearest_by_index, take_rows, tie_key
+from hitabc.runtime.spatial import PointIndex, nearest_by_index, take_rows, tie_key
+from hitabc.runtime.world import World
 
 #: Smallest separation of hierarchy keys along the k-d tree's third axis.
 BIG_MIN = 1e6

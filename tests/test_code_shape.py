@@ -12,9 +12,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "hitabc"
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 60
-#: Modules split elsewhere (the runtime's world, primitives, engine and targets are being split
-#: for speed); they are measured again once that lands.
-PENDING = {"runtime/world.py", "runtime/primitives.py", "runtime/engine.py", "runtime/targets.py"}
+#: Modules still to split (the runtime's primitives); measured again once that lands.
+PENDING = {"runtime/primitives.py"}
 
 
 def _modules() -> list[tuple[str, Path]]:

@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from hitabc.runtime import contacts as contacts_module
 from hitabc.runtime import primitives
+from hitabc.runtime import spatial as spatial_module
 from hitabc.runtime import world as world_module
 from hitabc.runtime.world import PointIndex, World, nearest_by_index, take_rows, wrap_angle
 
@@ -84,7 +86,7 @@ def test_take_rows_is_fancy_indexing() -> None:
 def brute_force_neighbours(pts: np.ndarray, q: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Every query point's k nearest points by (rounded distance, index), from all pairs."""
     d = np.sqrt((pts[None, :, 0] - q[:, None, 0]) ** 2 + (pts[None, :, 1] - q[:, None, 1]) ** 2)
-    order = np.lexsort((np.broadcast_to(np.arange(len(pts)), d.shape), world_module.tie_key(d)))
+    order = np.lexsort((np.broadcast_to(np.arange(len(pts)), d.shape), spatial_module.tie_key(d)))
     index = order[:, :k]
     return index, np.take_along_axis(d, index, axis=1)
 
@@ -101,13 +103,13 @@ def test_neighbour_query_is_exact_under_ties(k: int) -> None:
     pts = np.concatenate([lattice, lattice[:20], pile, rng.uniform(0, 30, (500, 2))])
     want = brute_force_neighbours(pts, pts, k)
     tree = PointIndex(pts)
-    for order in (None, world_module.spatial_order(pts), rng.permutation(len(pts))):
+    for order in (None, spatial_module.spatial_order(pts), rng.permutation(len(pts))):
         for points in (tree.data, pts.copy()):
             got = nearest_by_index(tree, points, k, order=order)
             assert same_bits(got[0], want[0]) and same_bits(got[1], want[1])
     # With a bound: the rows of the brute-force search, cut at the bound.
     far = want[1] > 1.2
-    got = nearest_by_index(tree, pts, k, bound=1.2, order=world_module.spatial_order(pts))
+    got = nearest_by_index(tree, pts, k, bound=1.2, order=spatial_module.spatial_order(pts))
     assert same_bits(got[0], np.where(far, -1, want[0]))
     assert same_bits(got[1], np.where(far, np.inf, want[1]))
 
@@ -147,9 +149,9 @@ def test_pykdtree_runs_one_openmp_thread_in_the_main_and_helper_threads() -> Non
             i["num_threads"] for i in ThreadpoolController().info() if "pykdtree" in i["filepath"]
         ]
 
-    world_module._one_openmp_thread()
+    spatial_module._one_openmp_thread()
     assert set(openmp_threads()) <= {1}
-    helper = world_module._helper_thread()
+    helper = spatial_module._helper_thread()
     if helper is not None:
         assert set(helper.submit(openmp_threads).result()) <= {1}
 
@@ -163,7 +165,7 @@ def test_contact_cells_find_exactly_the_touching_pairs(seed: int) -> None:
     lattice = np.stack(np.meshgrid(np.arange(12.0), np.arange(12.0)), -1).reshape(-1, 2)
     pts = np.concatenate([lattice, lattice[:7], rng.uniform(0, 12, (300, 2))])
     reach = 1.0
-    cells = world_module._ContactCells(pts, reach)
+    cells = contacts_module._ContactCells(pts, reach)
     asked = np.sort(rng.choice(len(pts), 60, replace=False))
     moved = np.zeros(len(pts), dtype=bool)
     moved[asked[::2]] = True
@@ -191,9 +193,9 @@ def test_split_query_matches_one_query(k: int, monkeypatch) -> None:
     q = rng.uniform(0, 100, (4321, 2))
     d, i = tree.query(q, k, 2.0)
     for chunks in (1, 7, 16):
-        monkeypatch.setattr(world_module, "SPLIT_QUERY_MIN", 10)
-        monkeypatch.setattr(world_module, "SPLIT_CHUNKS", chunks)
-        got = world_module.query_knn(tree, q, k, 2.0)
+        monkeypatch.setattr(spatial_module, "SPLIT_QUERY_MIN", 10)
+        monkeypatch.setattr(spatial_module, "SPLIT_CHUNKS", chunks)
+        got = spatial_module.query_knn(tree, q, k, 2.0)
         assert same_bits(got[0], d) and same_bits(got[1], i)
 
 
@@ -248,13 +250,13 @@ def test_guessed_commands_give_the_same_run(monkeypatch) -> None:
 
     program = RuntimeProgram(library_from("specs/formations/trainer/formations.hitab"))
     repaired: list[int] = []
-    real = world_module._repaired_pairs
+    real = contacts_module._repaired_pairs
 
-    def counting(pairs, pos, changed, reach):
+    def counting(pairs, pos, changed, reach, episode=None):
         repaired.append(len(changed))
-        return real(pairs, pos, changed, reach)
+        return real(pairs, pos, changed, reach, episode)
 
-    monkeypatch.setattr(world_module, "_repaired_pairs", counting)
+    monkeypatch.setattr(contacts_module, "_repaired_pairs", counting)
     monkeypatch.setattr(world_module, "_helper_thread", _AtOnce)
 
     def final(prepare_min: int) -> tuple[np.ndarray, np.ndarray]:
@@ -358,5 +360,5 @@ def test_features_share_their_resolved_targets(monkeypatch) -> None:
 def test_unique_agents_is_np_unique(m: int) -> None:
     """Both of _unique_agents' paths (sort for few, mask for many) give np.unique's array."""
     ids = np.random.default_rng(m).integers(0, 10_000, (m, 2))
-    got, want = world_module._unique_agents(ids, 10_000), np.unique(ids)
+    got, want = contacts_module._unique_agents(ids, 10_000), np.unique(ids)
     assert got.dtype == want.dtype and np.array_equal(got, want)

@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial.distance import pdist
 
 from hitabc.core.errors import RunError
-from hitabc.runtime import world as world_module
+from hitabc.runtime import contacts as contacts_module
 from hitabc.runtime.primitives import FEATURES
 from hitabc.runtime.reference_primitives import nearest_neighbour_ref, step_motion_ref
 from hitabc.runtime.targets import TargetResolver
@@ -203,4 +203,4 @@ def test_pressing_puts_back_the_one_that_came_closer() -> None:
     pos = np.array([[0.4, 0.0], [1.1, 0.0], [3.0, 0.3], [4.0, -0.3]])
     pairs = np.array([[0, 1], [2, 3]])
     # 0 closed 0.4 on 1, 1 opened 0.1: only 0; 2 and 3 moved across equally: both.
-    assert sorted(world_module._pressing(pairs, pos, before).tolist()) == [0, 2, 3]
+    assert sorted(contacts_module._pressing(pairs, pos, before).tolist()) == [0, 2, 3]

@@ -1,0 +1,262 @@
+"""Nearest-neighbour searches of the runtime: pykdtree trees of agent positions (or positions
+lifted along a third axis, see World.lifted), k-nearest queries shared with one helper
+thread, and exact (distance, lower index) ranking under ties."""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+from pykdtree.kdtree import KDTree
+
+#: Distances are ranked after rounding to this many decimals (see tie_key).
+TIE_DECIMALS = 9
+
+#: The shared neighbour query asks the agents in a spatial order in worlds of at least this
+#: size (speed only).
+KNN_ORDER_MIN = 1000
+
+#: Nearest-neighbour queries of at least SPLIT_QUERY_MIN points are cut into SPLIT_CHUNKS
+#: chunks that this thread and one helper thread take in turn (pykdtree releases the GIL
+#: while it searches); speed only, since every row's search is independent.
+SPLIT_QUERY_MIN = 4000
+SPLIT_CHUNKS = 16
+
+#: The shared query's spatial order (World._query_order) is made anew this often, in ticks.
+KNN_ORDER_TICKS = 16
+
+#: Leaf size of the k-nearest-neighbour trees (pykdtree's default; speed only).
+KNN_LEAF_SIZE = 16
+
+
+def take_rows(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """a[idx] for an integer index array (never a mask): the same rows, copied by np.take,
+    which this numpy (2.4) runs about ten times faster than fancy indexing of a 2-D array
+    (8 us against 90 us for 10k rows of two floats)."""
+    return np.take(a, idx, axis=0)
+
+
+_helper: tuple[int, ThreadPoolExecutor] | None = None
+
+
+def _helper_thread() -> ThreadPoolExecutor | None:
+    """The one helper thread of this process (a new one after a fork); None on one core."""
+    global _helper
+    if (os.cpu_count() or 1) < 2:
+        return None
+    if _helper is None or _helper[0] != os.getpid():
+        pool = ThreadPoolExecutor(
+            1, thread_name_prefix="hitabc-query", initializer=_one_openmp_thread
+        )
+        _helper = (os.getpid(), pool)
+    return _helper[1]
+
+
+def _one_openmp_thread() -> None:
+    """Hold pykdtree's own OpenMP runtime (the libgomp its wheel bundles; every OpenMP
+    runtime when it has none of its own) to one thread in the calling thread, through
+    threadpoolctl. Large queries are shared with this module's helper thread instead
+    (query_knn), which balances itself when the other core is busy, and an OpenMP thread
+    left spinning after a query would take the core the helper needs for the contact
+    search. OpenMP keeps this setting per thread: the main thread sets it when this module
+    loads, the helper thread when it starts."""
+    from threadpoolctl import ThreadpoolController
+
+    openmp = ThreadpoolController().select(user_api="openmp")
+    own = [c.filepath for c in openmp.lib_controllers if "pykdtree" in c.filepath]
+    (ThreadpoolController().select(filepath=own) if own else openmp).limit(limits=1)
+
+
+_one_openmp_thread()
+
+
+def query_knn(
+    tree: PointIndex, points: np.ndarray, k: int, bound: float = np.inf
+) -> tuple[np.ndarray, np.ndarray]:
+    """tree.query(points, k, bound), row for row. A large query is cut into chunks that this
+    thread and the helper thread take one at a time from a shared counter, so the work
+    balances itself when the other core is busy: with both cores free it takes about two
+    thirds of the time of one query (10k points: 3.0 against 4.5 ms), and no more than that
+    one query when the helper never gets a core."""
+    m = len(points)
+    helper = _helper_thread() if m >= SPLIT_QUERY_MIN else None
+    if helper is None:
+        return tree.query(points, k, bound)
+    tree.build()  # once, before two threads use it
+    dist = np.empty((m, k))
+    index = np.empty((m, k), dtype=np.int64)
+    cuts = np.linspace(0, m, SPLIT_CHUNKS + 1).astype(np.int64).tolist()
+    chunks = iter(range(SPLIT_CHUNKS))
+    lock = threading.Lock()
+
+    def work() -> None:
+        while True:
+            with lock:
+                c = next(chunks, None)
+            if c is None:
+                return
+            lo, hi = cuts[c], cuts[c + 1]
+            dist[lo:hi], index[lo:hi] = tree.query(points[lo:hi], k, bound)
+
+    job = helper.submit(work)
+    try:
+        work()
+    finally:
+        # A helper that has not started yet finds nothing left: no need to wait for it.
+        if not job.cancel():
+            job.result()
+    return dist, index
+
+
+class PointIndex:
+    """k-nearest-neighbour searches over fixed points (2-D positions, or lifted 3-D ones),
+    on a pykdtree tree built at the first query: it builds in 70% and answers in 50-70% of
+    cKDTree's time, with the same distances bit for bit (the sum of squared differences,
+    then its square root)."""
+
+    def __init__(self, points: np.ndarray) -> None:
+        # A copy, as cKDTree makes one: the index stays valid if the points change after.
+        self.data = np.array(points, dtype=np.float64, order="C")
+        self.n = len(self.data)
+        self._knn: Any = None  # a KDTree, built on first use
+
+    def query(
+        self, points: np.ndarray, k: int, bound: float = np.inf
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(dist (m, k), index (m, k)) of the k nearest points, nearest first, as
+        cKDTree.query gives them: a missing neighbour is index n, distance inf."""
+        m = len(points)
+        dist, index = self.build().query(
+            np.ascontiguousarray(points, dtype=np.float64),
+            k=k,
+            distance_upper_bound=None if bound == np.inf else bound,
+        )
+        return dist.reshape(m, k), index.reshape(m, k).astype(np.int64)
+
+    def build(self) -> Any:
+        if self._knn is None:
+            self._knn = KDTree(self.data, leafsize=KNN_LEAF_SIZE)
+        return self._knn
+
+
+def nearest_by_index(
+    tree: PointIndex,
+    points: np.ndarray,
+    k: int,
+    bound: float = np.inf,
+    order: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The k nearest tree points of each query point as (index (m, k), distance (m, k)),
+    ordered by distance and then by lower index, exactly even under ties; a missing
+    neighbour is index -1, distance inf. One extra column shows whether a tie straddles
+    the k-th place; only such (rare) rows are redone with every point within reach.
+    The points are asked in `order` when given (a permutation of the rows, see
+    spatial_order; speed only, as every row's search is independent)."""
+    m, kq = len(points), min(k + 1, tree.n)
+    if m == 0 or kq == 0:
+        return np.full((m, k), -1, dtype=np.int64), np.full((m, k), np.inf)
+    if order is None:
+        dist, index = query_knn(tree, points, kq, bound)
+    else:
+        answer = query_knn(tree, take_rows(points, order), kq, bound)
+        dist, index = _rows_in_callers_order(answer, order)
+    index, dist, key = _sort_ties(index, dist)
+    if kq > k:
+        tied = np.flatnonzero(np.isfinite(dist[:, k]) & (key[:, k] == key[:, k - 1]))
+        if len(tied):
+            index[tied, :k], dist[tied, :k] = _redo_tied_rows(
+                tree, points[tied], dist[tied, k - 1] + 10.0**-TIE_DECIMALS, k
+            )
+        index, dist = index[:, :k], dist[:, :k]
+    if kq < k:
+        index = np.hstack([index, np.full((m, k - kq), tree.n, dtype=index.dtype)])
+        dist = np.hstack([dist, np.full((m, k - kq), np.inf)])
+    return np.where(index < tree.n, index, -1), dist
+
+
+def spatial_order(points: np.ndarray) -> np.ndarray:
+    """A permutation of 2-D points by square cells, row after row of cells, about one point
+    a cell: queries asked in this order walk the same tree nodes one after another, which
+    makes a query of 10k-100k agents' own positions 35-55% faster than in agent order (the
+    cells' size hardly matters)."""
+    x, y = points[:, 0], points[:, 1]
+    # Column by column: min over axis 0 of a two-column array costs several times as much.
+    x0, y0 = x.min(), y.min()
+    per_side = math.ceil(math.sqrt(len(points)))
+    side = max(x.max() - x0, y.max() - y0, 1e-300) / per_side
+    cx = np.floor((x - x0) / side).astype(np.int64)
+    cy = np.floor((y - y0) / side).astype(np.int64)
+    return np.argsort(cx * (per_side + 1) + cy)
+
+
+def _rows_in_callers_order(
+    arrays: tuple[np.ndarray, ...], order: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """Rows answered in `order` (row r answers row order[r]) put back in the callers' order."""
+    inverse = np.empty_like(order)
+    inverse[order] = np.arange(len(order))
+    return tuple(take_rows(a, inverse) for a in arrays)
+
+
+def tie_key(dist: np.ndarray) -> np.ndarray:
+    """Distances as compared for ranking: rounded to TIE_DECIMALS, so that two distances
+    equal but for floating-point noise count as a tie, broken by the lower index (the
+    reference implementation rounds the same way)."""
+    return np.round(dist, TIE_DECIMALS)
+
+
+def _sort_ties(index: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Reorder rows already sorted by distance so that equal distances go by lower index;
+    also return the reordered tie keys. Only rows with a tie are sorted (a few of 10k in a
+    typical tick): any other row is already in (distance, index) order. Sorts in place:
+    the arrays are the fresh ones a query returned."""
+    key = tie_key(dist)
+    if dist.shape[1] < 2:
+        return index, dist, key
+    # Column by column: np.any(..., axis=1) over rows this short costs 7x as much.
+    tie = key[:, 1] == key[:, 0]
+    for c in range(2, key.shape[1]):
+        tie |= key[:, c] == key[:, c - 1]
+    tied = np.flatnonzero(tie)
+    if len(tied) == 0:
+        return index, dist, key
+    order = np.lexsort((index[tied], key[tied]), axis=-1)
+    for a in (index, dist, key):
+        a[tied] = np.take_along_axis(a[tied], order, axis=1)
+    return index, dist, key
+
+
+def _redo_tied_rows(
+    tree: PointIndex, points: np.ndarray, reach: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every tree point within `reach` of each query point, ranked by (distance, index).
+    The candidates come from k-nearest queries asked for more neighbours until each row's
+    last one lies beyond its reach (or every point is in); their distances are then
+    computed here, so they do not depend on how they were found."""
+    m = len(points)
+    row_parts, cand_parts = [], []
+    ask, want = np.arange(m), min(tree.n, max(2 * k + 2, 8))
+    while len(ask):
+        dist, index = tree.query(points[ask], want, float(np.max(reach[ask])))
+        found = dist <= reach[ask, None]
+        counts = found.sum(axis=1)
+        done = (counts < want) | (want == tree.n)
+        row_parts.append(np.repeat(ask[done], counts[done]))
+        cand_parts.append(index[done][found[done]])
+        ask, want = ask[~done], min(tree.n, 4 * want)
+    row, cand = np.concatenate(row_parts), np.concatenate(cand_parts)
+    d = np.sqrt(np.sum((tree.data[cand] - points[row]) ** 2, axis=1))
+    order = np.lexsort((cand, tie_key(d), row))
+    row, cand, d = row[order], cand[order], d[order]
+    counts = np.bincount(row, minlength=m)
+    place = np.arange(len(row)) - np.repeat(np.cumsum(counts) - counts, counts)
+    keep = place < k
+    index = np.full((m, k), tree.n, dtype=np.int64)
+    dist = np.full((m, k), np.inf)
+    index[row[keep], place[keep]] = cand[keep]
+    dist[row[keep], place[keep]] = d[keep]
+    return index, dist

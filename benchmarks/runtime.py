@@ -159,9 +159,9 @@ def in_subprocess(**kw: Any) -> dict[str, Any]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def engine_cases(quick: bool, reference: bool) -> list[dict[str, Any]]:
+def engine_cases(quick: bool, reference: bool, repeats: int = REPEATS) -> list[dict[str, Any]]:
     """(agents, ticks, repeats) per size for both workloads, small teams first."""
-    sizes = [(12, 600, REPEATS), (100, 300, REPEATS), (1000, 100, 1), (10_000, 60, REPEATS)]
+    sizes = [(12, 600, repeats), (100, 300, repeats), (1000, 100, 1), (10_000, 60, repeats)]
     if not quick:
         sizes += [(100_000, 10, 1), (1_000_000, 3, 1)]
     cases: list[dict[str, Any]] = []
@@ -222,6 +222,7 @@ def main() -> None:
     ap.add_argument("--one", help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--reference", action="store_true", help="also the per-agent oracle at 1k")
+    ap.add_argument("--repeats", type=int, default=REPEATS, help="runs of the headline cases")
     ap.add_argument(
         "--clock",
         choices=("wall", "cpu"),
@@ -242,7 +243,7 @@ def main() -> None:
         f"{'ticks/s':>9} {'wall/cpu':>6} {'max RSS MB':>10}"
     )
     results = []
-    for case in engine_cases(args.quick, args.reference) + baseline_cases():
+    for case in engine_cases(args.quick, args.reference, args.repeats) + baseline_cases():
         r = in_subprocess(**case)
         results.append(r)
         show(r)

@@ -96,5 +96,7 @@ def test_episodes_of_other_entries_do_not_share_a_batch(program: RuntimeProgram)
         build_scenario(program, "Column", {"Mid": 1}, rng(0)),
         build_scenario(program, "Row", {"Mid": 1}, rng(0)),
     ]
-    with pytest.raises(RunError, match=r"episode 1 runs 'FormRow\(A=Goal\)', the batch 'FormCol\(A=Goal\)'"):
+    with pytest.raises(
+        RunError, match=r"episode 1 runs 'FormRow\(A=Goal\)', the batch 'FormCol\(A=Goal\)'"
+    ):
         merge_scenarios(mixed)

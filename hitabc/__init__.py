@@ -12,6 +12,7 @@ cheap."""
 
 from __future__ import annotations
 
+from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 from hitabc.core.version import __version__
@@ -88,14 +89,23 @@ if TYPE_CHECKING:
 def __getattr__(name: str) -> Any:
     # Each name is looked up in a fixed module, imported on first use (no name from outside
     # chooses what is imported).
+    module: ModuleType
     if name in _API:
-        from hitabc import api as module
+        from hitabc import api
+
+        module = api
     elif name in _ERRORS:
-        from hitabc.core import errors as module
+        from hitabc.core import errors
+
+        module = errors
     elif name == "CheckResult":
-        from hitabc.model import check as module
+        from hitabc.model import check
+
+        module = check
     elif name == "Score":
-        from hitabc.learning import score as module
+        from hitabc.learning import score
+
+        module = score
     else:
         raise AttributeError(f"module 'hitabc' has no attribute {name!r}")
     value = getattr(module, name)

@@ -210,14 +210,11 @@ def demonstrate(trainer: str, behavior: str, entry: str, agents: dict[str, int],
                 cover: int, grace: int, skip_known: bool, output: str,
                 primitives: tuple[str, ...]) -> None:
     """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
-    import csv
-
     if training_episodes == 0 and cover == 0:
         raise click.BadParameter("0 training episodes records nothing without --cover N",
                                  param_hint="'--training-episodes'")
 
-    from .fileio import atomic_open
-    from .runtime.demonstrate import Demonstrator, DemoPlan
+    from .runtime.demonstrate import Demonstrator, DemoPlan, write_samples
     from .runtime.program import RuntimeProgram
 
     program = RuntimeProgram(library_from(trainer, load_catalog(primitives)))
@@ -232,12 +229,8 @@ def demonstrate(trainer: str, behavior: str, entry: str, agents: dict[str, int],
         click.echo(f"  round {rnd}: {n} samples", err=True)
 
     demo.run(progress)
-    header, rows = demo.csv_rows()
-    with atomic_open(output, "w") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(rows)
-    click.echo(f"{behavior}: {len(rows)} samples in {demo.rounds_run} round(s) -> {output}")
+    write_samples(output, behavior, list(demo.base["features"]), demo.samples)
+    click.echo(f"{behavior}: {len(demo.samples)} samples in {demo.rounds_run} round(s) -> {output}")
     missing = demo.uncovered()
     if missing:
         shown = ", ".join(f"{a} -> {b}" for a, b in missing)

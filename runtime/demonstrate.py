@@ -7,6 +7,7 @@ docs/demonstrations.md."""
 
 from __future__ import annotations
 
+import csv
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -14,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from hitabc.errors import RunError
+from hitabc.fileio import atomic_open
 
 from .engine import Engine, Stacks
 from .learn import LearnOptions, fit_slot, reads_of
@@ -37,7 +39,8 @@ def trainer_rules(behavior: dict[str, Any]) -> set[tuple[str, str]]:
 class Sample:
     episode: int
     step: int
-    agent: int
+    #: the agent's (or controller's) index; text when read back from a CSV
+    agent: int | str
     state: str
     next_state: str
     kind: str
@@ -96,6 +99,178 @@ class _Pending:
     seen: int = -1
 
 
+def choose(fn: TransitionFunction | None, labels: list[int], X: np.ndarray,
+           s: int) -> np.ndarray:
+    """The state (an index of the instance) a transition function picks in state s for each
+    row of X; s itself where it stays, or where the state has no transitions."""
+    if fn is None:
+        return np.full(len(X), s, dtype=np.int64)
+    choice = fn.next_states(X)
+    mapping = np.asarray(labels + [s], dtype=np.int64)
+    return mapping[np.where(choice >= 0, choice, len(labels))]
+
+
+class SampleStore:
+    """The samples of one session, in the order of their ticks, and what they hold."""
+
+    def __init__(self) -> None:
+        self.samples: list[Sample] = []
+        #: (state, next state, features as written) of every sample: a correction the
+        #: session already holds is not recorded again
+        self.recorded: set[tuple[str, str, tuple[float, ...]]] = set()
+
+    @staticmethod
+    def key(sample: Sample) -> tuple[str, str, tuple[float, ...]]:
+        """A sample as the CSV writes it: state, next state, rounded features."""
+        return (sample.state, sample.next_state,
+                tuple(round(v, CSV_DIGITS) for v in sample.features))
+
+    def record(self, sample: Sample, at: int | None = None) -> None:
+        """Add a sample (at index `at`: default the end)."""
+        self._insert(sample, len(self.samples) if at is None else at)
+
+    def _insert(self, sample: Sample, at: int) -> None:
+        self.recorded.add(self.key(sample))
+        self.samples.insert(at, sample)
+
+
+class PressRecorder:
+    """What one press of the trainer's button records: the one rule shared by the scripted
+    demonstrator (`hitabc demonstrate`, whose trainer's rules press) and the studio (where a
+    person does). A press switching agent from state s to t at a tick records
+
+    - the switch (s, features, t), unless the agent's last press was the same switch (an
+      agent that sits in Done, Start -> Done every tick, is one press, not one a tick);
+    - with `before`, the tick before as a continuation (s, its features, s), when the agent
+      was in s on that tick (the trainer's last "not yet"; `observe` keeps those features);
+    - a continuation (t, features, t) when t is meant to continue: not Done, and the rules
+      of t (`rules_of`, default: the instance's own transitions; none at all: it continues)
+      keep t at these features.
+
+    A correction (testing mode) is one sample, not recorded again when the store holds it."""
+
+    def __init__(self, store: SampleStore, episode: int, before: bool = False,
+                 rules_of: Callable[[Any], Any] | None = None) -> None:
+        self.store = store
+        self.episode = episode
+        self.before = before
+        self.rules_of = rules_of
+        #: per agent, the last switch recorded: sitting in Done (Start -> Done each tick)
+        #: is not a new action of the trainer, so a repeat is not recorded again
+        self.last_switch: dict[int, tuple[str, str]] = {}
+        #: (instance, state, agent) -> (tick, features) of the last tick the agent spent there
+        self.previous: dict[tuple[int, int, int], tuple[int, np.ndarray]] = {}
+
+    def sample(self, tick: int, agent: int, x: np.ndarray, inst: Any, s: int, t: int,
+               kind: str) -> Sample:
+        return Sample(self.episode, tick, agent, inst.states[s].name, inst.states[t].name,
+                      kind, [float(v) for v in x])
+
+    def add(self, tick: int, agent: int, x: np.ndarray, inst: Any, s: int, t: int, kind: str,
+            correction: bool = False, at: int | None = None) -> bool:
+        """Record a sample (at index `at` of the store: default the end). A correction is
+        not recorded when the store holds the same sample (state, next state and features as
+        the CSV writes them): a trainer who corrects a stopped agent twice teaches nothing
+        the first time did not. Returns whether it was recorded."""
+        sample = self.sample(tick, agent, x, inst, s, t, kind)
+        if correction and self.store.key(sample) in self.store.recorded:
+            return False
+        self.store.record(sample, at)
+        return True
+
+    def show(self, tick: int, agent: int, x: np.ndarray, inst: Any, s: int, t: int, kind: str,
+             at: int | None = None) -> bool:
+        """Training mode: record a sample; returns whether it was recorded."""
+        return self.add(tick, agent, x, inst, s, t, kind, at=at)
+
+    def admit(self, pair: tuple[str, str]) -> bool:
+        """Whether a new switch (state, next state) is recorded at all."""
+        return True
+
+    def continues(self, inst: Any, t: int, x: np.ndarray) -> bool:
+        """Whether state t is meant to continue at features x (see the class)."""
+        if t == inst.done_index:
+            return False
+        rules = inst if self.rules_of is None else self.rules_of(inst)
+        return bool(choose(rules.transitions[t], rules.label_index[t], x[None, :], t)[0] == t)
+
+    def press(self, tick: int, agent: int, x: np.ndarray, inst: Any, s: int, t: int) -> None:
+        """The trainer switches `agent`, running instance inst in state s, to state t."""
+        pair = (inst.states[s].name, inst.states[t].name)
+        if self.last_switch.get(agent) == pair:
+            return
+        self.last_switch[agent] = pair
+        if not self.admit(pair):
+            return
+        # The switch is weighed before the tick before it (which, in the CSV, comes first):
+        # a "not yet" is news to a learner only once it knows the switch. A recorded switch
+        # is the last sample (what it made news again is earlier).
+        shown = self.show(tick, agent, x, inst, s, t, "switch")
+        last = self.previous.get((inst.id, s, agent))  # only kept with `before`
+        if last is not None and last[0] == tick - 1:
+            self.show(last[0], agent, last[1], inst, s, s, "continuation",
+                      at=len(self.store.samples) - 1 if shown else None)
+        # A continuation sample only for a state meant to continue: one the trainer's rules
+        # would keep at these features (RoughTailAt's Choose, say, is left at once).
+        if self.continues(inst, t, x):
+            self.show(tick, agent, x, inst, t, t, "continuation")
+
+    def observe(self, tick: int, idx: np.ndarray, X: np.ndarray, inst: Any, s: int) -> None:
+        """The agents idx spent this tick in state s at features X (rows of idx); kept
+        with `before` for the sample of the tick before a switch."""
+        if not self.before:
+            return
+        for row, agent in enumerate(idx.tolist()):
+            self.previous[(inst.id, s, agent)] = (tick, X[row].copy())
+
+
+class _DemoRecorder(PressRecorder):
+    """The scripted demonstrator's presses: only rules not shown yet in the coverage
+    episodes, and with skip_known only what the learner would get wrong."""
+
+    def __init__(self, demo: Demonstrator, episode: int, only_new: bool) -> None:
+        super().__init__(demo, episode, demo.plan.before_samples)
+        self.demo = demo
+        #: record only the switches of rules not shown yet (the coverage episodes)
+        self.only_new = only_new
+
+    def admit(self, pair: tuple[str, str]) -> bool:
+        if self.only_new and (pair in self.demo.shown or pair not in self.demo.rules):
+            return False
+        self.demo.shown.add(pair)
+        return True
+
+    def show(self, tick: int, agent: int, x: np.ndarray, inst: Any, s: int, t: int, kind: str,
+             at: int | None = None) -> bool:
+        """Training mode: record a sample, unless (with skip_known) the learner would
+        already choose t in s at these features; then it is kept aside, and recorded as soon
+        as a later sample makes the learner get it wrong. Returns whether it was recorded
+        now."""
+        if self.demo.plan.skip_known and self.demo.predict(inst, s, x) == t:
+            self.demo.skipped.setdefault(inst.states[s].name, []).append(
+                _Skipped(inst, s, t, self.sample(tick, agent, x, inst, s, t, kind)))
+            return False
+        return self.add(tick, agent, x, inst, s, t, kind, at=at)
+
+
+def csv_rows(behavior: str, features: list[str], samples: list[Sample]
+             ) -> tuple[list[str], list[list[Any]]]:
+    """The header and rows of a demonstration CSV of samples (docs/demonstrations.md)."""
+    header = SAMPLE_COLUMNS + list(features)
+    rows = [[behavior, s.episode, s.step, s.agent, s.state, s.next_state, s.kind,
+             *[repr(round(v, CSV_DIGITS)) for v in s.features]] for s in samples]
+    return header, rows
+
+
+def write_samples(path: str, behavior: str, features: list[str], samples: list[Sample]) -> None:
+    """Write one behavior's samples as a demonstration CSV, atomically."""
+    header, rows = csv_rows(behavior, features, samples)
+    with atomic_open(path, "w") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header)
+        w.writerows(rows)
+
+
 class _DemoEngine(Engine):
     """An engine whose transitions of one behavior go through the demonstrator."""
 
@@ -103,14 +278,8 @@ class _DemoEngine(Engine):
                  episode: int, only_new: bool = False) -> None:
         self.demo = demo
         self.episode = episode
-        #: record only the switches of rules not shown yet (the coverage episodes)
-        self.only_new = only_new
+        self.recorder = _DemoRecorder(demo, episode, only_new)
         self.corrections: dict[str, int] = {}
-        #: per agent, the last switch recorded: sitting in Done (Start -> Done each tick)
-        #: is not a new action of the trainer, so a repeat is not recorded again
-        self.last_switch: dict[int, tuple[str, str]] = {}
-        #: (instance, state, agent) -> (tick, features) of the last tick the agent spent there
-        self.previous: dict[tuple[int, int, int], tuple[int, np.ndarray]] = {}
         #: testing mode with grace: (instance, agent) -> the disagreement being watched
         self.pending: dict[tuple[int, int], _Pending] = {}
         super().__init__(program, scenario)
@@ -139,70 +308,14 @@ class _DemoEngine(Engine):
     @staticmethod
     def _choose(fn: TransitionFunction | None, labels: list[int], X: np.ndarray,
                 s: int) -> np.ndarray:
-        if fn is None:
-            return np.full(len(X), s, dtype=np.int64)
-        choice = fn.next_states(X)
-        mapping = np.asarray(labels + [s], dtype=np.int64)
-        return mapping[np.where(choice >= 0, choice, len(labels))]
-
-    def _add(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str,
-             tick: int | None = None, correction: bool = False, at: int | None = None
-             ) -> bool:
-        """Record a sample (at index `at` of the session's samples: default the end). A
-        correction is not recorded when the session holds the same sample (state, next state
-        and features as the CSV writes them): a trainer who corrects a stopped agent twice
-        teaches nothing the first time did not. Returns whether it was recorded."""
-        sample = self._sample(agent, X, inst, s, t, kind, tick)
-        if correction and self.demo.key(sample) in self.demo.recorded:
-            return False
-        self.demo.record(sample, at)
-        return True
-
-    def _sample(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str,
-                tick: int | None) -> Sample:
-        return Sample(self.episode, self.tick if tick is None else tick, agent,
-                      inst.states[s].name, inst.states[t].name, kind, [float(v) for v in X])
-
-    def _show(self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str,
-              tick: int | None = None, at: int | None = None) -> bool:
-        """Training mode: record a sample, unless (with skip_known) the learner would
-        already choose t in s at these features; then it is kept aside, and recorded as soon
-        as a later sample makes the learner get it wrong. Returns whether it was recorded
-        now."""
-        if self.demo.plan.skip_known and self.demo.predict(inst, s, X) == t:
-            self.demo.skipped.setdefault(inst.states[s].name, []).append(
-                _Skipped(inst, s, t, self._sample(agent, X, inst, s, t, kind, tick)))
-            return False
-        return self._add(agent, X, inst, s, t, kind, tick, at=at)
+        return choose(fn, labels, X, s)
 
     def _record_switches(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int,
                          trainer: np.ndarray, iid: int) -> None:
         for row in np.flatnonzero(trainer != s):
-            t = int(trainer[row])
-            agent = int(idx[row])
-            pair = (inst.states[s].name, inst.states[t].name)
-            if self.last_switch.get(agent) == pair:
-                continue
-            self.last_switch[agent] = pair
-            if self.only_new and (pair in self.demo.shown or pair not in self.demo.rules):
-                continue
-            self.demo.shown.add(pair)
-            # The switch is weighed before the tick before it (which, in the CSV, comes
-            # first): a "not yet" is news to a learner only once it knows the switch. A
-            # recorded switch is the last sample (what it made news again is earlier).
-            shown = self._show(agent, X[row], inst, s, t, "switch")
-            last = self.previous.get((iid, s, agent))  # only kept with before_samples
-            if last is not None and last[0] == self.tick - 1:
-                self._show(agent, last[1], inst, s, s, "continuation", last[0],
-                           at=len(self.demo.samples) - 1 if shown else None)
-            # A continuation sample only for a state meant to continue: one the trainer's
-            # rules would keep at these features (RoughTailAt's Choose, say, is left at once).
-            if t != inst.done_index and self._choose(
-                    inst.transitions[t], inst.label_index[t], X[row:row + 1], t)[0] == t:
-                self._show(agent, X[row], inst, t, t, "continuation")
+            self.recorder.press(self.tick, int(idx[row]), X[row], inst, s, int(trainer[row]))
         if self.demo.plan.before_samples:
-            for row, agent in enumerate(idx.tolist()):
-                self.previous[(iid, s, agent)] = (self.tick, X[row].copy())
+            self.recorder.observe(self.tick, idx, X, inst, s)
 
     def _watch(self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int, iid: int,
                trainer: np.ndarray, learned: np.ndarray, applied: np.ndarray) -> None:
@@ -252,16 +365,17 @@ class _DemoEngine(Engine):
             label = inst.states[s0].name
             if self.corrections.get(label, 0) >= self.demo.plan.corrections_per_episode:
                 continue
-            if self._add(agent, x0, inst, s0, t0, "switch" if t0 != s0 else "continuation",
-                         watch.start, correction=True):
+            if self.recorder.add(watch.start, agent, x0, inst, s0, t0,
+                                 "switch" if t0 != s0 else "continuation", correction=True):
                 self.corrections[label] = self.corrections.get(label, 0) + 1
             applied[row] = watch.shadow
 
 
-class Demonstrator:
+class Demonstrator(SampleStore):
     """Demonstrates one behavior of a trainer library in the scenario of an entry behavior."""
 
     def __init__(self, program: RuntimeProgram, plan: DemoPlan) -> None:
+        super().__init__()
         self.program = program
         self.plan = plan
         base = program.library["behaviors"].get(plan.behavior)
@@ -273,10 +387,6 @@ class Demonstrator:
         if not any(i.behavior == plan.behavior for i in program.instances):
             raise RunError(f"'{plan.behavior}' never runs under '{plan.entry}'")
         self.base = base
-        self.samples: list[Sample] = []
-        #: (state, next state, features as written) of every sample: a correction the
-        #: session already holds is not recorded again
-        self.recorded: set[tuple[str, str, tuple[float, ...]]] = set()
         self.learned: dict[str, TransitionFunction] = {}
         #: with skip_known: per state, the transitions learned from the samples so far (None:
         #: no samples, the learner stays); dropped when a sample of that state is recorded
@@ -335,12 +445,6 @@ class Demonstrator:
             if engine.top_done():
                 break
 
-    @staticmethod
-    def key(sample: Sample) -> tuple[str, str, tuple[float, ...]]:
-        """A sample as the CSV writes it: state, next state, rounded features."""
-        return (sample.state, sample.next_state,
-                tuple(round(v, CSV_DIGITS) for v in sample.features))
-
     def record(self, sample: Sample, at: int | None = None) -> None:
         """Add a sample to the session (at index `at`: default the end). With skip_known,
         every sample kept aside for its state is weighed again against the transitions the
@@ -361,9 +465,8 @@ class Demonstrator:
             self._insert(wrong.sample, i)
 
     def _insert(self, sample: Sample, at: int) -> None:
-        self.recorded.add(self.key(sample))
+        super()._insert(sample, at)
         self.models.pop(sample.state, None)
-        self.samples.insert(at, sample)
 
     def predict(self, inst: Any, s: int, x: np.ndarray) -> int:
         """The state the transitions learned from the session's samples so far choose in
@@ -373,7 +476,7 @@ class Demonstrator:
             self.models[label] = self._fit_state(label)
         fn = self.models[label]
         labels = [] if fn is None else self.label_index(inst, fn)
-        return int(_DemoEngine._choose(fn, labels, x[None, :], s)[0])
+        return int(choose(fn, labels, x[None, :], s)[0])
 
     def _fit(self) -> dict[str, TransitionFunction]:
         out: dict[str, TransitionFunction] = {}
@@ -393,7 +496,4 @@ class Demonstrator:
         return transition_function(slot, f"{self.plan.behavior}.{label}")
 
     def csv_rows(self) -> tuple[list[str], list[list[Any]]]:
-        header = SAMPLE_COLUMNS + list(self.base["features"])
-        rows = [[self.plan.behavior, s.episode, s.step, s.agent, s.state, s.next_state, s.kind,
-                 *[repr(round(v, CSV_DIGITS)) for v in s.features]] for s in self.samples]
-        return header, rows
+        return csv_rows(self.plan.behavior, list(self.base["features"]), self.samples)

@@ -1,0 +1,683 @@
+"""The studio's training session, with no web code: a world run by the real engine, a
+behavior whose transitions the trainer gives by pressing buttons (training mode) or learns
+and corrects (testing mode), and the samples so recorded. Samples are recorded by
+`PressRecorder`, the very rule `hitabc demonstrate` records with, so the same presses give
+the same CSV (docs/studio.md)."""
+
+from __future__ import annotations
+
+import colorsys
+import copy
+import hashlib
+import html
+import math
+import shutil
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hitabc.demos import Demonstrations, SampleKind, load_demos
+from hitabc.demos import Sample as DemoSample
+from hitabc.errors import RunError, UsageError
+from hitabc.explain import explain
+from hitabc.library import save_library
+from hitabc.render.dot import GraphvizError, dot_available, render_behavior, to_image
+from hitabc.runtime.demonstrate import (
+    CSV_DIGITS,
+    PressRecorder,
+    Sample,
+    SampleStore,
+    csv_rows,
+    write_samples,
+)
+from hitabc.runtime.engine import Engine, Stacks
+from hitabc.runtime.learn import LearnOptions
+from hitabc.runtime.program import BEHAVIOR, Instance, RuntimeProgram
+from hitabc.runtime.scenario import build_scenario
+from hitabc.train import train_from_demos
+
+TRAINING, TESTING, WATCH = "training", "testing", "watch"
+AGENT, CONTROLLER = "agent", "controller"
+#: Shortcut keys of the trainer's buttons, in the order of the behavior's states.
+KEYS = "123456789abcdefghijklmnopqrstuvwxyz"
+#: Decimals of positions and headings in a frame.
+FRAME_DIGITS = 3
+
+
+@dataclass
+class Origin:
+    """Where a sample of the session comes from: a file loaded, or this session."""
+
+    file: str = ""
+
+    @property
+    def new(self) -> bool:
+        return not self.file
+
+
+@dataclass
+class Press:
+    """The samples one press recorded (undone together)."""
+
+    samples: list[Sample] = field(default_factory=list)
+
+
+class _StudioEngine(Engine):
+    """An engine whose trained behavior goes through the session: in training mode its
+    states change only when the trainer presses; in testing mode its transitions (learned,
+    or the spec's) drive and a press is a correction."""
+
+    def __init__(self, program: RuntimeProgram, scenario: Any, session: StudioSession) -> None:
+        self.session = session
+        super().__init__(program, scenario)
+
+    def _transit_group(self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int,
+                       is_agent: bool) -> None:
+        inst = self.program.instances[iid]
+        session = self.session
+        if inst.behavior != session.behavior or session.mode == WATCH:
+            super()._transit_group(stacks, idx, level, iid, s, is_agent)
+            return
+        kind = AGENT if is_agent else CONTROLLER
+        pressed = [(row, session.pending.pop((kind, int(node))))
+                   for row, node in enumerate(idx.tolist()) if (kind, node) in session.pending]
+        if session.mode == TRAINING and not pressed:
+            # the trainer drives: nothing changes without a press; the features of every
+            # tick are kept for the sample of the tick before a switch
+            if session.recorder.before:
+                X = self.features(stacks, inst, level, idx, is_agent)
+                session.recorder.observe(self.tick, idx, X, inst, s)
+            return
+        X = self.features(stacks, inst, level, idx, is_agent)
+        if session.mode == TRAINING:
+            nxt = np.full(len(idx), s, dtype=np.int64)
+        else:
+            fn = inst.transitions[s]
+            nxt = np.full(len(idx), -1, dtype=np.int64)
+            if fn is not None:
+                choice = fn.next_states(X)
+                mapping = np.asarray(inst.label_index[s] + [-1], dtype=np.int64)
+                nxt = mapping[np.where(choice >= 0, choice, -1)]
+        names = [st.name for st in inst.states]
+        for row, state in pressed:
+            t = names.index(state)
+            node = int(idx[row])
+            before = len(session.store.samples)
+            if session.mode == TRAINING:
+                if t != s:
+                    session.recorder.press(self.tick, node, X[row], inst, s, t)
+            else:
+                kind_ = "switch" if t != s else "continuation"
+                session.recorder.add(self.tick, node, X[row], inst, s, t, kind_,
+                                     correction=True)
+                session.needs_training = True
+            session.log_press(before, f"{kind} {node}: {inst.states[s].name} -> {state}")
+            nxt[row] = t
+        if session.mode == TRAINING:
+            session.recorder.observe(self.tick, idx, X, inst, s)
+        self.apply_next(stacks, idx, level, iid, s, nxt)
+
+
+def _hue(label: str) -> str:
+    """A stable colour for a state label."""
+    if label in ("-", "Start"):
+        return "#9aa0a6"
+    h = int(hashlib.sha1(label.encode()).hexdigest()[:6], 16) / 0xFFFFFF
+    r, g, b = colorsys.hls_to_rgb(h, 0.55, 0.65)
+    return f"#{int(r * 255):02x}{int(g * 255):02x}{int(b * 255):02x}"
+
+
+def _num(v: float) -> float:
+    return round(float(v), FRAME_DIGITS) if math.isfinite(v) else 0.0
+
+
+class StudioSession:
+    """One trainer's session: the library, the world, the behavior trained and its samples.
+
+    `library` is the compiled (untrained) spec, or a trained library to watch; `demos`
+    every demonstration loaded (they train the other behaviors, and the trained behavior's
+    become the session's first samples); `behavior` the behavior trained (None: watch)."""
+
+    def __init__(self, library: Mapping[str, Any], entry: str, counts: dict[str, int],
+                 behavior: str | None = None, demos: Demonstrations | None = None,
+                 demos_dir: str | None = None, seed: int = 0, before: bool = True,
+                 learner: str = "tree", options: LearnOptions | None = None,
+                 watch: bool = False) -> None:
+        self.spec = copy.deepcopy(dict(library))
+        self.entry = entry
+        self.counts = dict(counts)
+        self.learner = learner
+        self.options = options or LearnOptions()
+        self.before = before
+        self.demos = demos or Demonstrations()
+        self.demos_dir = demos_dir
+        self.messages: list[str] = []
+        self.store = SampleStore()
+        self.origins: dict[int, Origin] = {}
+        self.presses: list[Press] = []
+        self.pending: dict[tuple[str, int], str] = {}
+        self.selected: tuple[str, int] | None = None
+        self.needs_training = False
+        self.trained: dict[str, Any] | None = None
+        #: the loaded files' contents, by path: a file changed since is kept as a backup
+        self._loaded_hash: dict[str, str] = {}
+        for f in self.demos.files:
+            try:
+                self._loaded_hash[str(Path(f).resolve())] = _hash(Path(f).read_bytes())
+            except OSError:
+                pass
+        self.mode = WATCH if watch else TRAINING
+        self.behavior: str | None = None
+        self.rules = RuntimeProgram(self.spec)  # the spec's own transitions
+        self.rules.entry(entry)
+        self.base_library = self._train_others()
+        self.library = self.base_library
+        self.program = RuntimeProgram(self.library)
+        self.episode = 0
+        self.seed = seed
+        if behavior is not None and not watch:
+            self.set_behavior(behavior)
+        else:
+            self.reset(seed)
+
+    # -- set-up ---------------------------------------------------------------------------
+    def _train_others(self) -> dict[str, Any]:
+        """The spec trained on every demonstration loaded (the behaviors not trained here
+        then run as `hitabc train` would have them)."""
+        if not self.demos.samples:
+            return copy.deepcopy(self.spec)
+        return train_from_demos(self.spec, self.demos, self.learner, self.options)
+
+    def behaviors(self) -> list[str]:
+        """The behaviors that can be trained: those of the spec that run under the entry."""
+        running = {i.behavior for i in self.program.instances if i.behavior}
+        return sorted(b for b in self.spec["behaviors"] if b in running)
+
+    def set_behavior(self, behavior: str) -> None:
+        """Train `behavior` from now on: its samples loaded so far become the session's."""
+        if behavior not in self.spec["behaviors"]:
+            raise UsageError(f"'{behavior}' is not a behavior of the spec; behaviors are: "
+                             + ", ".join(sorted(self.spec["behaviors"])))
+        if behavior not in self.behaviors():
+            raise RunError(f"'{behavior}' never runs under '{self.entry}'; choose another "
+                           "scenario (--scenario) that runs it")
+        self.behavior = behavior
+        self.store = SampleStore()
+        self.origins = {}
+        self.presses = []
+        episodes = [-1]
+        for s in self.demos.samples.get(behavior, []):
+            sample = Sample(s.episode, s.step, s.agent, s.state, s.next_state, s.kind.value,
+                            list(s.values))
+            self.store.record(sample)
+            self.origins[id(sample)] = Origin(s.file)
+            episodes.append(s.episode)
+        self.episode = max(episodes) + 1
+        self.mode = TRAINING
+        self.trained = None
+        self.library = self.base_library
+        self.program = RuntimeProgram(self.library)
+        if self.store.samples:
+            self.train()
+        self.reset(self.seed, next_episode=False)
+
+    def reset(self, seed: int | None = None, next_episode: bool = True) -> None:
+        """A new episode: the scenario placed anew from `seed` (default: the next seed)."""
+        if seed is None:
+            seed = self.seed + 1
+        if next_episode and hasattr(self, "engine"):
+            self.episode += 1
+        self.seed = seed
+        scenario = build_scenario(self.program, self.entry, self.counts,
+                                  np.random.default_rng(seed))
+        self.engine = _StudioEngine(self.program, scenario, self)
+        self.recorder = PressRecorder(self.store, self.episode, self.before,
+                                      rules_of=lambda inst: self.rules.instances[inst.id])
+        self.pending.clear()
+        if self.selected is not None and self.selected[1] >= self._count(self.selected[0]):
+            self.selected = None
+        if self.selected is None:
+            self.selected = self._default_selection()
+
+    def _count(self, kind: str) -> int:
+        return self.engine.world.n if kind == AGENT else len(self.engine.ctl_parent)
+
+    def _default_selection(self) -> tuple[str, int] | None:
+        """The first agent or controller that runs the trained behavior somewhere."""
+        if self.behavior is None:
+            return (AGENT, 0) if self.engine.world.n else None
+        owners = {i.owner_kind for i in self.program.instances if i.behavior == self.behavior}
+        kind = CONTROLLER if owners == {"controller"} else AGENT
+        return (kind, 0) if self._count(kind) else None
+
+    # -- running ----------------------------------------------------------------------------
+    def step(self, ticks: int = 1) -> None:
+        for _ in range(ticks):
+            self.engine.step()
+            for (kind, node), state in list(self.pending.items()):
+                self.messages.append(f"{kind} {node} does not run {self.behavior} now: the "
+                                     f"press of {state} is dropped")
+            self.pending.clear()
+            if self.needs_training:
+                self.needs_training = False
+                self.train()
+
+    def done(self) -> bool:
+        return self.engine.top_done()
+
+    def select(self, kind: str, index: int) -> None:
+        if kind not in (AGENT, CONTROLLER) or not 0 <= index < self._count(kind):
+            raise UsageError(f"no {kind} {index} in this world")
+        self.selected = (kind, index)
+
+    def set_mode(self, mode: str) -> None:
+        if mode not in (TRAINING, TESTING) or self.behavior is None:
+            raise UsageError(f"mode must be {TRAINING} or {TESTING}, with a behavior trained")
+        if mode == TESTING and self.trained is None:
+            self.train()
+        self.mode = mode
+
+    def states(self) -> list[dict[str, str]]:
+        """The trainer's buttons: the trained behavior's states (not Start) and their keys."""
+        if self.behavior is None:
+            return []
+        names = [s for s in self.spec["behaviors"][self.behavior]["states"] if s != "Start"]
+        return [{"state": s, "key": KEYS[i] if i < len(KEYS) else ""}
+                for i, s in enumerate(names)]
+
+    def press(self, state: str, node: tuple[str, int] | None = None) -> None:
+        """The trainer presses `state` for the selected agent or controller (or `node`): it
+        takes effect, and records its samples, at the next tick."""
+        if self.behavior is None or self.mode == WATCH:
+            raise UsageError("nothing is being trained: start the studio with a spec")
+        if state not in {s["state"] for s in self.states()}:
+            raise UsageError(f"'{state}' is not a state of {self.behavior}")
+        node = node or self.selected
+        if node is None:
+            raise UsageError("select an agent or a controller first")
+        self.pending[node] = state
+
+    def log_press(self, before: int, text: str) -> None:
+        """Called by the engine after a press: the samples it added form one press."""
+        added = [s for s in self.store.samples if id(s) not in self.origins]
+        for s in added:
+            self.origins[id(s)] = Origin()
+        self.presses.append(Press(added))
+        self.messages.append(f"{text}: {len(added)} sample(s)")
+
+    # -- samples ----------------------------------------------------------------------------
+    def sample_rows(self) -> list[dict[str, Any]]:
+        assert self.behavior is not None or not self.store.samples
+        return [{"index": i, "episode": s.episode, "step": s.step, "agent": s.agent,
+                 "state": s.state, "next_state": s.next_state, "kind": s.kind,
+                 "features": [round(v, CSV_DIGITS) for v in s.features],
+                 "file": self.origins.get(id(s), Origin()).file}
+                for i, s in enumerate(self.store.samples)]
+
+    def delete(self, index: int) -> None:
+        if not 0 <= index < len(self.store.samples):
+            raise UsageError(f"no sample {index}")
+        self._remove([self.store.samples[index]])
+
+    def undo(self) -> int:
+        """Remove the samples of the last press still held; returns how many."""
+        while self.presses:
+            press = self.presses.pop()
+            held = [s for s in press.samples if any(s is x for x in self.store.samples)]
+            if held:
+                self._remove(held)
+                return len(held)
+        return 0
+
+    def _remove(self, samples: list[Sample]) -> None:
+        ids = {id(s) for s in samples}
+        self.store.samples = [s for s in self.store.samples if id(s) not in ids]
+        self.store.recorded = {self.store.key(s) for s in self.store.samples}
+        self.trained = None if not self.store.samples else self.trained
+        if self.mode == TESTING:
+            self.train()
+
+    def demonstrations(self, include_session: bool = True) -> Demonstrations:
+        """Every sample loaded, the trained behavior's replaced by the session's (rounded
+        as the CSV writes them, so training here equals `hitabc train` on the saved file)."""
+        out = Demonstrations(list(self.demos.files),
+                             {b: list(v) for b, v in self.demos.samples.items()})
+        if self.behavior is not None:
+            out.samples.pop(self.behavior, None)
+            if include_session and self.store.samples:
+                out.samples[self.behavior] = [self._demo_sample(s) for s in self.store.samples]
+        return out
+
+    def _demo_sample(self, s: Sample) -> DemoSample:
+        assert self.behavior is not None
+        return DemoSample(self.behavior, s.episode, s.step, str(s.agent), s.state,
+                          s.next_state, SampleKind(s.kind),
+                          tuple(round(v, CSV_DIGITS) for v in s.features),
+                          self.origins.get(id(s), Origin()).file)
+
+    # -- training ---------------------------------------------------------------------------
+    def train(self) -> None:
+        """Learn the behavior's transitions from the session's samples, with the learner of
+        `hitabc train`, and run them from now on."""
+        assert self.behavior is not None
+        if not self.store.samples:
+            self.trained = None
+            self.library = copy.deepcopy(self.base_library)
+            self.library["behaviors"][self.behavior] = copy.deepcopy(
+                self.spec["behaviors"][self.behavior])
+        else:
+            only = Demonstrations([], {self.behavior: [self._demo_sample(s)
+                                                        for s in self.store.samples]})
+            learned = train_from_demos(self.spec, only, self.learner, self.options)
+            library = copy.deepcopy(self.base_library)
+            library["behaviors"][self.behavior] = learned["behaviors"][self.behavior]
+            training = library.setdefault("training", dict(learned["training"]))
+            training.setdefault("samples", {})[self.behavior] = \
+                learned["training"]["samples"][self.behavior]
+            library["kind"] = "trained"
+            self.trained = library
+            self.library = library
+        self.program = RuntimeProgram(self.library)
+        self.engine.program = self.program  # the same instances, new transitions
+
+    def explain_text(self) -> str:
+        if self.behavior is None:
+            return ""
+        return explain(self.library, self.behavior)
+
+    def svg(self) -> str:
+        """The trained behavior's HFA as SVG: Graphviz when installed, else a ring."""
+        if self.behavior is None:
+            return ""
+        if dot_available():
+            try:
+                return to_image(render_behavior(self.library, self.behavior), "svg").decode()
+            except GraphvizError as e:
+                self.messages.append(str(e))
+        return ring_svg(self.library, self.behavior)
+
+    # -- saving -----------------------------------------------------------------------------
+    def demo_path(self, folder: str | None = None) -> Path:
+        assert self.behavior is not None
+        where = folder or self.demos_dir
+        if not where:
+            raise UsageError("no demos folder: give one to save into")
+        return Path(where) / f"{self.behavior}.csv"
+
+    def save_demos(self, folder: str | None = None) -> str:
+        """Write the behavior's samples (loaded from its own file, or new) to
+        FOLDER/BEHAVIOR.csv atomically. A file there that is not what was loaded (or last
+        saved) is first kept as BEHAVIOR.csv.bak, .bak2 and so on: nothing is lost. Samples
+        loaded from other files stay in theirs."""
+        if self.behavior is None:
+            raise UsageError("nothing is being trained")
+        path = self.demo_path(folder)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        mine = [s for s in self.store.samples
+                if self.origins.get(id(s), Origin()).new
+                or Path(self.origins[id(s)].file).resolve() == path.resolve()]
+        features = list(self.spec["behaviors"][self.behavior]["features"])
+        key = str(path.resolve())
+        if path.exists():
+            old = path.read_bytes()
+            if self._loaded_hash.get(key) != _hash(old):
+                backup = _free_backup(path)
+                shutil.copyfile(path, backup)
+                self.messages.append(f"kept the earlier {path.name} as {backup.name}")
+        write_samples(str(path), self.behavior, features, mine)
+        self._loaded_hash[key] = _hash(path.read_bytes())
+        for s in mine:
+            self.origins[id(s)] = Origin(str(path))
+        self.messages.append(f"{len(mine)} samples -> {path}")
+        return str(path)
+
+    def csv_text(self) -> str:
+        """The behavior's session samples as the CSV that save_demos writes."""
+        import csv
+        import io
+
+        assert self.behavior is not None
+        header, rows = csv_rows(self.behavior,
+                                list(self.spec["behaviors"][self.behavior]["features"]),
+                                self.store.samples)
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(header)
+        w.writerows(rows)
+        return buf.getvalue()
+
+    def save_library(self, path: str) -> str:
+        """The spec trained on every demonstration, the session's included, as `hitabc
+        train` would write it from the saved CSVs."""
+        demos = self.demonstrations()
+        if not demos.samples:
+            raise UsageError("no samples to train from")
+        library = train_from_demos(self.spec, demos, self.learner, self.options)
+        save_library(library, path)
+        self.messages.append(f"trained library -> {path}")
+        return path
+
+    # -- what the page shows ----------------------------------------------------------------
+    def scene(self) -> dict[str, Any]:
+        """What does not change during an episode."""
+        w = self.engine.world
+        types = sorted(set(self.engine.scenario.type_names))
+        return {
+            "episode": self.episode, "seed": self.seed, "width": w.params.width,
+            "height": w.params.height, "radius": w.params.radius,
+            "types": types, "type": [types.index(t) for t in self.engine.scenario.type_names],
+            "group": w.group.tolist(), "controller": w.controller.tolist(),
+            "ctl_parent": self.engine.ctl_parent.tolist(),
+            "ctl_type": list(self.engine.scenario.hierarchy.ctl_type),
+            "markers": {k: [_num(x), _num(y)] for k, (x, y) in w.markers.items()},
+            "obstacles": [[_num(v) for v in o] for o in w.obstacles.tolist()],
+            "behavior": self.behavior, "mode": self.mode, "buttons": self.states(),
+            "behaviors": self.behaviors() if self.mode != WATCH else [],
+            "entry": self.entry,
+        }
+
+    def frame(self) -> dict[str, Any]:
+        """The world now: poses, each agent's leaf state (label and colour), the panel."""
+        e = self.engine
+        w = e.world
+        behaviors, states = e.leaf_names()
+        labels = [f"{b}/{s}" for b, s in zip(behaviors, states, strict=True)]
+        palette: dict[str, str] = {}
+        for lab, s in zip(labels, states, strict=True):
+            palette.setdefault(lab, _hue(s))
+        return {
+            "tick": e.tick, "episode": self.episode, "done": e.top_done(),
+            "x": [_num(v) for v in w.pos[:, 0]], "y": [_num(v) for v in w.pos[:, 1]],
+            "h": [_num(v) for v in w.heading], "label": labels, "palette": palette,
+            "mode": self.mode, "samples": len(self.store.samples),
+            "trained": self.trained is not None, "selected": self.panel(),
+            "messages": self.messages[-8:],
+        }
+
+    def panel(self) -> dict[str, Any] | None:
+        """The selected agent's or controller's stack: every level's behavior, state and
+        feature values (what a press now would record), and its action's targets."""
+        if self.selected is None:
+            return None
+        kind, node = self.selected
+        e = self.engine
+        is_agent = kind == AGENT
+        stacks = e.agents if is_agent else e.ctls
+        levels = []
+        trained_level = None
+        for level in range(int(stacks.depth[node])):
+            inst = self.program.instances[int(stacks.inst[node, level])]
+            state = inst.states[int(stacks.state[node, level])].name
+            X = e.features(stacks, inst, level, np.array([node]), is_agent)[0]
+            labels = self.spec["behaviors"][inst.behavior]["features"] if inst.behavior else []
+            features = [{"name": str(labels[j]) if j < len(labels) else f["kind"],
+                         "value": round(float(v), CSV_DIGITS)}
+                        for j, (f, v) in enumerate(zip(inst.features, X, strict=True))]
+            levels.append({"instance": inst.name, "behavior": inst.behavior, "state": state,
+                           "features": features})
+            if inst.behavior == self.behavior:
+                trained_level = level
+        out: dict[str, Any] = {"kind": kind, "index": node, "levels": levels,
+                               "trained_level": trained_level, "done": bool(stacks.done[node, 0])}
+        if is_agent:
+            out["type"] = e.scenario.type_names[node]
+            out["targets"] = self._targets(node)
+        else:
+            out["type"] = e.scenario.hierarchy.ctl_type[node]
+            out["members"] = self.members(node)
+        return out
+
+    def _targets(self, agent: int) -> list[dict[str, Any]]:
+        """Where the targets of the agent's current action (and behaviors) are."""
+        e = self.engine
+        a = e.agents
+        names: list[str] = []
+        for level in range(int(a.depth[agent])):
+            inst = self.program.instances[int(a.inst[agent, level])]
+            st = inst.states[int(a.state[agent, level])]
+            for t in (*st.targets, *(t for f in inst.features for t in f.get("targets", ()))):
+                if t not in names and t in self.program.targets:
+                    names.append(t)
+        out = []
+        for t in names:
+            r = e.resolve(t, np.array([agent]))
+            if bool(r.valid[0]):
+                out.append({"name": t, "x": _num(r.pos[0, 0]), "y": _num(r.pos[0, 1])})
+        return out
+
+    def members(self, ctl: int) -> list[int]:
+        """Every agent under controller ctl, its sub-controllers' included."""
+        e = self.engine
+        under = {ctl}
+        changed = True
+        while changed:
+            changed = False
+            for c, p in enumerate(e.ctl_parent.tolist()):
+                if p in under and c not in under:
+                    under.add(c)
+                    changed = True
+        return [i for i, c in enumerate(e.world.controller.tolist()) if c in under]
+
+    def status(self) -> dict[str, Any]:
+        return {"scene": self.scene(), "frame": self.frame(), "samples": self.sample_rows(),
+                "explain": self.explain_text()}
+
+
+def _hash(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _free_backup(path: Path) -> Path:
+    n = 1
+    while True:
+        candidate = path.with_name(path.name + (".bak" if n == 1 else f".bak{n}"))
+        if not candidate.exists():
+            return candidate
+        n += 1
+
+
+def ring_svg(library: Mapping[str, Any], behavior: str) -> str:
+    """A simple SVG of an HFA when Graphviz is missing: the states on a ring, an arrow for
+    every transition a slot can take. Each state is a <g class="node"> with a <title>, as
+    Graphviz writes them, so the page lights the current one the same way."""
+    decl = library["behaviors"][behavior]
+    states = list(decl["states"])
+    n = max(len(states), 1)
+    size, r = 360, 130
+    pos = {s: (size / 2 + r * math.cos(2 * math.pi * i / n - math.pi / 2),
+               size / 2 + r * math.sin(2 * math.pi * i / n - math.pi / 2))
+           for i, s in enumerate(states)}
+    parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="{size}" '
+             f'viewBox="0 0 {size} {size}"><defs><marker id="a" viewBox="0 0 10 10" refX="10" '
+             'refY="5" markerWidth="6" markerHeight="6" orient="auto"><path d="M0,0L10,5L0,10z"/>'
+             '</marker></defs>']
+    for src, slot in decl["transitions"].items():
+        targets = set(slot.get("classes", [])) | {r_["to"] for r_ in slot.get("rules", [])}
+        for dst in sorted(targets - {src}):
+            if src in pos and dst in pos:
+                (x1, y1), (x2, y2) = pos[src], pos[dst]
+                d = math.hypot(x2 - x1, y2 - y1) or 1
+                k = 34 / d
+                parts.append(f'<line x1="{x1 + (x2 - x1) * k:.1f}" y1="{y1 + (y2 - y1) * k:.1f}"'
+                             f' x2="{x2 - (x2 - x1) * k:.1f}" y2="{y2 - (y2 - y1) * k:.1f}" '
+                             'stroke="#555" marker-end="url(#a)"/>')
+    for s, (x, y) in pos.items():
+        t = html.escape(s)
+        parts.append(f'<g class="node"><title>{t}</title><ellipse cx="{x:.1f}" cy="{y:.1f}" '
+                     f'rx="34" ry="20" fill="white" stroke="black"/><text x="{x:.1f}" '
+                     f'y="{y + 4:.1f}" text-anchor="middle" font-size="11">{t}</text></g>')
+    parts.append("</svg>")
+    return "".join(parts)
+
+
+# -- replays --------------------------------------------------------------------------------
+class Replay:
+    """A `hitabc run --trace` file as frames the page plays back (CSV or JSON Lines)."""
+
+    def __init__(self, path: str) -> None:
+        import csv
+        import json
+
+        self.path = path
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as e:
+            raise UsageError(f"cannot read the trace '{path}': {e}") from e
+        rows: list[dict[str, Any]] = []
+        try:
+            if path.endswith((".jsonl", ".ndjson")):
+                rows = [json.loads(line) for line in text.splitlines() if line.strip()]
+            else:
+                rows = list(csv.DictReader(text.splitlines()))
+            self._build(rows)
+        except (KeyError, ValueError, TypeError) as e:
+            raise UsageError(f"{path}: not a trace of 'hitabc run --trace' ({e})") from e
+        if not self.ticks:
+            raise UsageError(f"{path}: the trace holds no ticks")
+
+    def _build(self, rows: list[dict[str, Any]]) -> None:
+        by_tick: dict[int, list[dict[str, Any]]] = {}
+        for r in rows:
+            by_tick.setdefault(int(r["tick"]), []).append(r)
+        self.ticks = sorted(by_tick)
+        first = sorted(by_tick[self.ticks[0]], key=lambda r: int(r["agent"])) if rows else []
+        self.types = sorted({str(r["type"]) for r in first})
+        self.first = first
+        self.frames = []
+        for t in self.ticks:
+            tick_rows = sorted(by_tick[t], key=lambda r: int(r["agent"]))
+            self.frames.append({
+                "tick": t, "x": [float(r["x"]) for r in tick_rows],
+                "y": [float(r["y"]) for r in tick_rows],
+                "h": [math.radians(float(r["heading_deg"])) for r in tick_rows],
+                "label": [f"{r['behavior']}/{r['state']}" for r in tick_rows],
+                "palette": {f"{r['behavior']}/{r['state']}": _hue(str(r["state"]))
+                            for r in tick_rows}})
+        xs = [v for f in self.frames for v in f["x"]] or [0.0]
+        ys = [v for f in self.frames for v in f["y"]] or [0.0]
+        self.extent = (min(xs), min(ys), max(xs), max(ys))
+
+    def scene(self) -> dict[str, Any]:
+        x0, y0, x1, y1 = self.extent
+        pad = 5.0
+        return {"replay": True, "path": self.path, "types": self.types,
+                "type": [self.types.index(str(r["type"])) for r in self.first],
+                "group": [int(r["group"]) for r in self.first],
+                "controller": [int(r["controller"]) for r in self.first],
+                "origin": [x0 - pad, y0 - pad], "width": max(x1 - x0, y1 - y0) + 2 * pad,
+                "height": max(x1 - x0, y1 - y0) + 2 * pad, "radius": 0.5,
+                "markers": {}, "obstacles": [], "ticks": self.ticks, "mode": "replay",
+                "buttons": [], "behaviors": []}
+
+
+def load_session_demos(paths: list[str], library: Mapping[str, Any]) -> Demonstrations:
+    """Every demonstration of the folders and files given, checked against the library
+    (a bad file is an error here, as in `hitabc train`)."""
+    existing = [p for p in paths if Path(p).is_file()
+                or (Path(p).is_dir() and any(Path(p).glob("*.csv")))]
+    if not existing:
+        return Demonstrations()
+    return load_demos(existing, library)

@@ -225,6 +225,7 @@ def tree(source: str, behavior: str | None, primitives: tuple[str, ...]) -> None
 
 
 from . import cli_run  # noqa: E402,F401 - registers the commands that run behaviors
+from . import cli_studio  # noqa: E402,F401 - registers studio and view
 
 # ---- train, explain ----------------------------------------------------------------------
 #: More slots than this and `train` shows a progress bar on stderr.

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import colorsys
 import copy
+import functools
 import hashlib
 import html
 import math
@@ -121,6 +122,7 @@ class _StudioEngine(Engine):
         self.apply_next(stacks, idx, level, iid, s, nxt)
 
 
+@functools.lru_cache(maxsize=4096)
 def _hue(label: str) -> str:
     """A stable colour for a state label."""
     if label in ("-", "Start"):
@@ -320,6 +322,9 @@ class StudioSession:
     def delete(self, index: int) -> None:
         if not 0 <= index < len(self.store.samples):
             raise UsageError(f"no sample {index}")
+        origin = self.origins.get(id(self.store.samples[index]), Origin())
+        if not origin.new and Path(origin.file).resolve() != self.demo_path().resolve():
+            raise UsageError(f"sample {index} comes from {origin.file}: edit that file")
         self._remove([self.store.samples[index]])
 
     def undo(self) -> int:
@@ -381,7 +386,8 @@ class StudioSession:
             self.trained = library
             self.library = library
         self.program = RuntimeProgram(self.library)
-        self.engine.program = self.program  # the same instances, new transitions
+        if hasattr(self, "engine"):
+            self.engine.program = self.program  # the same instances, new transitions
 
     def explain_text(self) -> str:
         if self.behavior is None:

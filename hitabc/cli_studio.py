@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 
@@ -15,10 +16,8 @@ from .errors import UsageError
 def _open_browser(url: str) -> None:
     import webbrowser
 
-    try:
+    with contextlib.suppress(webbrowser.Error):
         webbrowser.open(url)
-    except webbrowser.Error:
-        pass
 
 
 def _serve(studio, port: int, no_browser: bool, what: str) -> None:  # noqa: ANN001
@@ -47,29 +46,76 @@ def _serve(studio, port: int, no_browser: bool, what: str) -> None:  # noqa: ANN
 
 @cli.command()
 @click.argument("specs", nargs=-1, type=INPUT)
-@click.option("--library", "library_path", type=INPUT, default=None,
-              help="A trained library to watch run, without training (no SPEC needed).")
-@click.option("--scenario", "--entry", "-e", "entry", default=None, metavar="NAME",
-              help="The entry behavior whose runs the studio shows (e.g. Column, GoHome).")
-@click.option("--agents", default="", metavar="GROUP=N,...", callback=_counts,
-              help="Agents per group, e.g. Mid=3 (for a behavior of basic agents, a count).")
-@click.option("--train", "-b", "behavior", default=None, metavar="NAME",
-              help="The behavior to train (it can be picked in the page too).")
-@click.option("--demos", "demos", default=None, type=click.Path(),
-              help="Folder of demonstration CSVs to load and save into (default: the "
-                   "first spec's demos/ folder).")
+@click.option(
+    "--library",
+    "library_path",
+    type=INPUT,
+    default=None,
+    help="A trained library to watch run, without training (no SPEC needed).",
+)
+@click.option(
+    "--scenario",
+    "--entry",
+    "-e",
+    "entry",
+    default=None,
+    metavar="NAME",
+    help="The entry behavior whose runs the studio shows (e.g. Column, GoHome).",
+)
+@click.option(
+    "--agents",
+    default="",
+    metavar="GROUP=N,...",
+    callback=_counts,
+    help="Agents per group, e.g. Mid=3 (for a behavior of basic agents, a count).",
+)
+@click.option(
+    "--train",
+    "-b",
+    "behavior",
+    default=None,
+    metavar="NAME",
+    help="The behavior to train (it can be picked in the page too).",
+)
+@click.option(
+    "--demos",
+    "demos",
+    default=None,
+    type=click.Path(),
+    help="Folder of demonstration CSVs to load and save into (default: the "
+    "first spec's demos/ folder).",
+)
 @click.option("--seed", default=0, show_default=True, help="Seed of the first placement.")
-@click.option("--before/--no-before", default=True, show_default=True,
-              help="With each switch of training mode, also record the tick before it, as "
-                   "`hitabc demonstrate --before` does.")
-@click.option("--port", default=8765, show_default=True, type=click.IntRange(0, 65535),
-              help="Port on 127.0.0.1 (0: any free port).")
+@click.option(
+    "--before/--no-before",
+    default=True,
+    show_default=True,
+    help="With each switch of training mode, also record the tick before it, as "
+    "`hitabc demonstrate --before` does.",
+)
+@click.option(
+    "--port",
+    default=8765,
+    show_default=True,
+    type=click.IntRange(0, 65535),
+    help="Port on 127.0.0.1 (0: any free port).",
+)
 @click.option("--no-browser", is_flag=True, help="Print the URL, do not open a browser.")
 @primitives_option
 @command
-def studio(specs: tuple[str, ...], library_path: str | None, entry: str | None,
-           agents: dict[str, int], behavior: str | None, demos: str | None, seed: int,
-           before: bool, port: int, no_browser: bool, primitives: tuple[str, ...]) -> None:
+def studio(
+    specs: tuple[str, ...],
+    library_path: str | None,
+    entry: str | None,
+    agents: dict[str, int],
+    behavior: str | None,
+    demos: str | None,
+    seed: int,
+    before: bool,
+    port: int,
+    no_browser: bool,
+    primitives: tuple[str, ...],
+) -> None:
     """Demonstrate, train, test and correct a behavior of SPEC in the browser.
 
     The studio serves a page on 127.0.0.1 only, behind a token printed in its URL."""
@@ -91,18 +137,30 @@ def studio(specs: tuple[str, ...], library_path: str | None, entry: str | None,
         if behavior is not None and behavior in library["entries"]:
             entry = behavior
         else:
-            raise UsageError("name the entry behavior to run with --scenario NAME; entries "
-                             "are: " + ", ".join(sorted(library["entries"])))
+            raise UsageError(
+                "name the entry behavior to run with --scenario NAME; entries "
+                "are: " + ", ".join(sorted(library["entries"]))
+            )
     loaded = None
     folder = None
     if not watch:
         folder = demos or str(Path(specs[0]).parent / "demos")
         loaded = load_session_demos([folder], library)
-    session = StudioSession(library, entry, agents or {}, behavior=behavior, demos=loaded,
-                            demos_dir=folder, seed=seed, before=before, watch=watch)
+    session = StudioSession(
+        library,
+        entry,
+        agents or {},
+        behavior=behavior,
+        demos=loaded,
+        demos_dir=folder,
+        seed=seed,
+        before=before,
+        watch=watch,
+    )
     if not watch and loaded is not None and loaded.samples:
-        click.echo(f"loaded {sum(map(len, loaded.samples.values()))} samples from {folder}",
-                   err=True)
+        click.echo(
+            f"loaded {sum(map(len, loaded.samples.values()))} samples from {folder}", err=True
+        )
     _serve(Studio(session), port, no_browser, "hitabc studio")
 
 

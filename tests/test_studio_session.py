@@ -18,7 +18,6 @@ from hitabc.library import load_library
 from hitabc.pipeline import library_from
 from hitabc.runtime.demonstrate import Demonstrator, DemoPlan, csv_rows
 from hitabc.runtime.program import RuntimeProgram
-from hitabc.runtime.simulate import simulate
 from hitabc.studio.server import Studio, create_app
 from hitabc.studio.session import TESTING, Replay, StudioSession, load_session_demos
 from hitabc.train import train_library
@@ -46,26 +45,33 @@ def replay_presses(session: StudioSession, switches: list[Any]) -> None:
         session.step()
 
 
-@pytest.mark.parametrize(("behavior", "entry", "seed"), [
-    ("GotoAvoid", "GoHome", 3), ("GotoAvoid", "GoHome", 4), ("AlignFront", "FaceHome", 5)])
+@pytest.mark.parametrize(
+    ("behavior", "entry", "seed"),
+    [("GotoAvoid", "GoHome", 3), ("GotoAvoid", "GoHome", 4), ("AlignFront", "FaceHome", 5)],
+)
 @pytest.mark.parametrize("before", [True, False])
 def test_studio_records_what_demonstrate_records_for_the_same_presses(
-        trainer: dict[str, Any], behavior: str, entry: str, seed: int, before: bool) -> None:
-    demo = Demonstrator(RuntimeProgram(trainer), DemoPlan(
-        behavior, entry, {"*": 1}, episodes=1, rounds=1, seed=seed, before_samples=before))
+    trainer: dict[str, Any], behavior: str, entry: str, seed: int, before: bool
+) -> None:
+    demo = Demonstrator(
+        RuntimeProgram(trainer),
+        DemoPlan(behavior, entry, {"*": 1}, episodes=1, rounds=1, seed=seed, before_samples=before),
+    )
     demo.run()
     switches = [s for s in demo.samples if s.kind == "switch"]
     assert len(switches) >= 2
-    session = StudioSession(trainer, entry, {"*": 1}, behavior=behavior, seed=seed,
-                            before=before)
+    session = StudioSession(trainer, entry, {"*": 1}, behavior=behavior, seed=seed, before=before)
     replay_presses(session, switches)
     features = list(trainer["behaviors"][behavior]["features"])
-    assert csv_rows(behavior, features, session.store.samples) == \
-        csv_rows(behavior, features, demo.samples)
+    assert csv_rows(behavior, features, session.store.samples) == csv_rows(
+        behavior, features, demo.samples
+    )
     # the tick before each switch is there exactly when asked for
     ticks_before = {w.step - 1 for w in switches}
-    assert any(s.kind == "continuation" and s.step in ticks_before
-               for s in session.store.samples) == before
+    assert (
+        any(s.kind == "continuation" and s.step in ticks_before for s in session.store.samples)
+        == before
+    )
 
 
 def test_a_press_records_the_features_the_panel_shows(gohome: dict[str, Any]) -> None:
@@ -81,13 +87,14 @@ def test_a_press_records_the_features_the_panel_shows(gohome: dict[str, Any]) ->
     s.step()
     rows = s.sample_rows()
     assert [(r["state"], r["next_state"], r["kind"], r["step"]) for r in rows] == [
-        ("Start", "MoveToward", "switch", 3), ("MoveToward", "MoveToward", "continuation", 3)]
+        ("Start", "MoveToward", "switch", 3),
+        ("MoveToward", "MoveToward", "continuation", 3),
+    ]
     assert rows[0]["features"] == [value]
     assert s.panel()["levels"][0]["state"] == "MoveToward"  # type: ignore[index]
 
 
-def test_training_mode_stays_until_pressed_and_undo_removes_a_press(
-        gohome: dict[str, Any]) -> None:
+def test_training_mode_stays_until_pressed_and_undo_removes_a_press(gohome: dict[str, Any]) -> None:
     s = StudioSession(gohome, "GoHome", {"*": 1}, behavior="GotoAvoid", seed=2)
     start = s.engine.world.pos.copy()
     s.step(10)
@@ -100,7 +107,11 @@ def test_training_mode_stays_until_pressed_and_undo_removes_a_press(
     s.press("Done")
     s.step()
     assert [r["kind"] for r in s.sample_rows()] == [
-        "switch", "continuation", "continuation", "switch"]
+        "switch",
+        "continuation",
+        "continuation",
+        "switch",
+    ]
     assert s.undo() == 2  # the Done press and its tick before
     assert [r["next_state"] for r in s.sample_rows()] == ["MoveToward", "MoveToward"]
     s.delete(1)
@@ -123,7 +134,8 @@ def demonstrate_by_hand(s: StudioSession, threshold: float = 1.6) -> None:
 
 
 def test_testing_mode_runs_the_learned_behavior_and_a_press_corrects_it(
-        gohome: dict[str, Any]) -> None:
+    gohome: dict[str, Any],
+) -> None:
     s = StudioSession(gohome, "GoHome", {"*": 1}, behavior="GotoAvoid", seed=0)
     demonstrate_by_hand(s)
     assert s.done()
@@ -147,21 +159,29 @@ def test_testing_mode_runs_the_learned_behavior_and_a_press_corrects_it(
     rows = s.sample_rows()
     assert len(rows) == before + 1
     assert (rows[-1]["state"], rows[-1]["next_state"], rows[-1]["kind"]) == (
-        "MoveToward", "MoveToward", "continuation")
-    assert s.trained["training"]["samples"]["GotoAvoid"]["MoveToward"] == \
-        sum(1 for r in rows if r["state"] == "MoveToward")  # type: ignore[index]
+        "MoveToward",
+        "MoveToward",
+        "continuation",
+    )
+    assert s.trained["training"]["samples"]["GotoAvoid"]["MoveToward"] == sum(
+        1 for r in rows if r["state"] == "MoveToward"
+    )  # type: ignore[index]
 
 
 def test_saved_demonstrations_train_with_hitabc_train_and_load_again(
-        gohome: dict[str, Any], tmp_path: Path) -> None:
-    s = StudioSession(gohome, "GoHome", {"*": 1}, behavior="GotoAvoid", seed=0,
-                      demos_dir=str(tmp_path))
+    gohome: dict[str, Any], tmp_path: Path
+) -> None:
+    s = StudioSession(
+        gohome, "GoHome", {"*": 1}, behavior="GotoAvoid", seed=0, demos_dir=str(tmp_path)
+    )
     demonstrate_by_hand(s)
     path = Path(s.save_demos())
     assert path == tmp_path / "GotoAvoid.csv"
     assert path.read_text() == s.csv_text()
-    assert path.read_text().splitlines()[0] == \
-        "behavior,episode,step,agent,state,next_state,kind,DistanceTo(X)"
+    assert (
+        path.read_text().splitlines()[0]
+        == "behavior,episode,step,agent,state,next_state,kind,DistanceTo(X)"
+    )
     trained = train_library(gohome, [tmp_path])
     assert trained["training"]["samples"]["GotoAvoid"] == {"MoveToward": 3, "Start": 1}
     lib_path = tmp_path / "trained.json"
@@ -169,9 +189,15 @@ def test_saved_demonstrations_train_with_hitabc_train_and_load_again(
     saved = load_library(lib_path)
     assert saved["behaviors"]["GotoAvoid"] == trained["behaviors"]["GotoAvoid"]
     # a second session continues: the samples come back, the episodes go on
-    again = StudioSession(gohome, "GoHome", {"*": 1}, behavior="GotoAvoid", seed=7,
-                          demos=load_session_demos([str(tmp_path)], gohome),
-                          demos_dir=str(tmp_path))
+    again = StudioSession(
+        gohome,
+        "GoHome",
+        {"*": 1},
+        behavior="GotoAvoid",
+        seed=7,
+        demos=load_session_demos([str(tmp_path)], gohome),
+        demos_dir=str(tmp_path),
+    )
     assert len(again.store.samples) == 4 and again.episode == 1
     assert again.trained is not None
     demonstrate_by_hand(again)
@@ -181,13 +207,15 @@ def test_saved_demonstrations_train_with_hitabc_train_and_load_again(
     assert not list(tmp_path.glob("*.bak*"))  # it was the file loaded: nothing to keep
 
 
-def test_saving_over_a_file_not_loaded_keeps_it(gohome: dict[str, Any],
-                                                tmp_path: Path) -> None:
+def test_saving_over_a_file_not_loaded_keeps_it(gohome: dict[str, Any], tmp_path: Path) -> None:
     earlier = tmp_path / "GotoAvoid.csv"
-    earlier.write_text("behavior,episode,step,agent,state,next_state,kind,DistanceTo(X)\n"
-                       "GotoAvoid,0,0,0,Start,MoveToward,switch,5.0\n")
-    s = StudioSession(gohome, "GoHome", {"*": 1}, behavior="GotoAvoid", seed=0,
-                      demos_dir=str(tmp_path))
+    earlier.write_text(
+        "behavior,episode,step,agent,state,next_state,kind,DistanceTo(X)\n"
+        "GotoAvoid,0,0,0,Start,MoveToward,switch,5.0\n"
+    )
+    s = StudioSession(
+        gohome, "GoHome", {"*": 1}, behavior="GotoAvoid", seed=0, demos_dir=str(tmp_path)
+    )
     demonstrate_by_hand(s)
     s.save_demos()
     assert (tmp_path / "GotoAvoid.csv.bak").read_text().endswith("switch,5.0\n")
@@ -209,9 +237,21 @@ def test_watching_a_trained_library() -> None:
 
 def test_replay_of_a_trace(tmp_path: Path) -> None:
     trace = tmp_path / "run.csv"
-    result = run_cli("run", str(ROOT / "specs" / "formations" / "formations.hitab"), "-b",
-                     "Column", "--agents", "Mid=2", "--steps", "30", "--trace", str(trace),
-                     "--trace-every", "10", "-q")
+    result = run_cli(
+        "run",
+        str(ROOT / "specs" / "formations" / "formations.hitab"),
+        "-b",
+        "Column",
+        "--agents",
+        "Mid=2",
+        "--steps",
+        "30",
+        "--trace",
+        str(trace),
+        "--trace-every",
+        "10",
+        "-q",
+    )
     assert result.exit_code == 0, result.output
     r = Replay(str(trace))
     assert r.ticks == [10, 20, 30]
@@ -226,8 +266,9 @@ def client(gohome: dict[str, Any]) -> TestClient:
     return TestClient(create_app(studio, "s3cret"))
 
 
-@pytest.mark.parametrize("path", ["/", "/static/studio.js", "/api/status", "/api/svg",
-                                  "/api/samples.csv"])
+@pytest.mark.parametrize(
+    "path", ["/", "/static/studio.js", "/api/status", "/api/svg", "/api/samples.csv"]
+)
 def test_every_request_needs_the_token(client: TestClient, path: str) -> None:
     assert client.get(path).status_code == 403
     assert client.get(path + "?token=wrong").status_code == 403
@@ -262,8 +303,17 @@ def test_a_busy_port_is_an_error() -> None:
     sock.listen(1)
     port = sock.getsockname()[1]
     try:
-        result = run_cli("studio", str(GOHOME), "--scenario", "GoHome", "--train", "GotoAvoid",
-                         "--port", str(port), "--no-browser")
+        result = run_cli(
+            "studio",
+            str(GOHOME),
+            "--scenario",
+            "GoHome",
+            "--train",
+            "GotoAvoid",
+            "--port",
+            str(port),
+            "--no-browser",
+        )
     finally:
         sock.close()
     assert result.exit_code == 1

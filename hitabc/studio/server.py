@@ -31,8 +31,7 @@ COOKIE = "hitabc_studio"
 FPS = 30
 #: Ticks per second at speed 1 (the page's speed multiplies it).
 TICKS_PER_SECOND = 30.0
-STATIC = {"studio.js": "text/javascript", "studio.css": "text/css",
-          "index.html": "text/html"}
+STATIC = {"studio.js": "text/javascript", "studio.css": "text/css", "index.html": "text/html"}
 
 
 def new_token() -> str:
@@ -48,8 +47,12 @@ class TokenGuard:
         self.token = token
 
     def allowed(self, conn: HTTPConnection) -> bool:
-        given = (conn.query_params.get("token") or conn.headers.get("x-studio-token")
-                 or conn.cookies.get(COOKIE) or "")
+        given = (
+            conn.query_params.get("token")
+            or conn.headers.get("x-studio-token")
+            or conn.cookies.get(COOKIE)
+            or ""
+        )
         return hmac.compare_digest(given.encode(), self.token.encode())
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
@@ -63,16 +66,16 @@ class TokenGuard:
         if scope["type"] == "websocket":
             await send({"type": "websocket.close", "code": 1008})
             return
-        response = PlainTextResponse("403: this studio needs the token of the URL it printed",
-                                     status_code=403)
+        response = PlainTextResponse(
+            "403: this studio needs the token of the URL it printed", status_code=403
+        )
         await response(scope, receive, send)
 
 
 class Studio:
     """The session and what plays it: play/pause, speed, the clients to stream to."""
 
-    def __init__(self, session: StudioSession | None = None, replay: Replay | None = None
-                 ) -> None:
+    def __init__(self, session: StudioSession | None = None, replay: Replay | None = None) -> None:
         self.session = session
         self.replay = replay
         self.playing = False
@@ -202,8 +205,9 @@ def create_app(studio: Studio, token: str) -> ASGIApp:
         name = request.path_params["name"]
         if name not in STATIC:
             return PlainTextResponse("not found", status_code=404)
-        return Response(_static(name), media_type=STATIC[name],
-                        headers={"Cache-Control": "no-store"})
+        return Response(
+            _static(name), media_type=STATIC[name], headers={"Cache-Control": "no-store"}
+        )
 
     async def status(request: Request) -> Response:
         return JSONResponse(studio.status())
@@ -264,12 +268,19 @@ def create_app(studio: Studio, token: str) -> ASGIApp:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
 
-    app = Starlette(routes=[
-        Route("/", index), Route("/static/{name}", static), Route("/api/status", status),
-        Route("/api/command", command, methods=["POST"]), Route("/api/svg", svg),
-        Route("/api/samples.csv", samples_csv), Route("/api/replay", replay),
-        WebSocketRoute("/ws", ws),
-    ], lifespan=lifespan)
+    app = Starlette(
+        routes=[
+            Route("/", index),
+            Route("/static/{name}", static),
+            Route("/api/status", status),
+            Route("/api/command", command, methods=["POST"]),
+            Route("/api/svg", svg),
+            Route("/api/samples.csv", samples_csv),
+            Route("/api/replay", replay),
+            WebSocketRoute("/ws", ws),
+        ],
+        lifespan=lifespan,
+    )
     return TokenGuard(app, token)
 
 
@@ -284,8 +295,10 @@ def bind(port: int) -> socket.socket:
         sock.bind((HOST, port))
     except OSError as e:
         sock.close()
-        raise PortBusy(f"port {port} on {HOST} is already in use ({e.strerror}); is another "
-                       "studio running? Choose another with --port") from None
+        raise PortBusy(
+            f"port {port} on {HOST} is already in use ({e.strerror}); is another "
+            "studio running? Choose another with --port"
+        ) from None
     sock.listen(64)
     return sock
 
@@ -294,11 +307,22 @@ def serve(studio: Studio, sock: socket.socket, token: str) -> None:
     """Serve until interrupted (Ctrl-C stops uvicorn cleanly)."""
     import uvicorn
 
-    config = uvicorn.Config(create_app(studio, token), log_level="warning", lifespan="on",
-                            ws="websockets-sansio")
+    config = uvicorn.Config(
+        create_app(studio, token), log_level="warning", lifespan="on", ws="websockets-sansio"
+    )
     server = uvicorn.Server(config)
     server.run(sockets=[sock])
 
 
-__all__ = ["AGENT", "CONTROLLER", "TRAINING", "TESTING", "Studio", "create_app", "bind",
-           "serve", "new_token", "PortBusy"]
+__all__ = [
+    "AGENT",
+    "CONTROLLER",
+    "TRAINING",
+    "TESTING",
+    "Studio",
+    "create_app",
+    "bind",
+    "serve",
+    "new_token",
+    "PortBusy",
+]

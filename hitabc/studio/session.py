@@ -7,6 +7,7 @@ the same CSV (docs/studio.md)."""
 from __future__ import annotations
 
 import colorsys
+import contextlib
 import copy
 import functools
 import hashlib
@@ -36,7 +37,7 @@ from hitabc.runtime.demonstrate import (
 )
 from hitabc.runtime.engine import Engine, Stacks
 from hitabc.runtime.learn import LearnOptions
-from hitabc.runtime.program import BEHAVIOR, Instance, RuntimeProgram
+from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
 from hitabc.train import train_from_demos
 
@@ -75,16 +76,20 @@ class _StudioEngine(Engine):
         self.session = session
         super().__init__(program, scenario)
 
-    def _transit_group(self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int,
-                       is_agent: bool) -> None:
+    def _transit_group(
+        self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int, is_agent: bool
+    ) -> None:
         inst = self.program.instances[iid]
         session = self.session
         if inst.behavior != session.behavior or session.mode == WATCH:
             super()._transit_group(stacks, idx, level, iid, s, is_agent)
             return
         kind = AGENT if is_agent else CONTROLLER
-        pressed = [(row, session.pending.pop((kind, int(node))))
-                   for row, node in enumerate(idx.tolist()) if (kind, node) in session.pending]
+        pressed = [
+            (row, session.pending.pop((kind, int(node))))
+            for row, node in enumerate(idx.tolist())
+            if (kind, node) in session.pending
+        ]
         if session.mode == TRAINING and not pressed:
             # the trainer drives: nothing changes without a press; the features of every
             # tick are kept for the sample of the tick before a switch
@@ -112,8 +117,7 @@ class _StudioEngine(Engine):
                     session.recorder.press(self.tick, node, X[row], inst, s, t)
             else:
                 kind_ = "switch" if t != s else "continuation"
-                session.recorder.add(self.tick, node, X[row], inst, s, t, kind_,
-                                     correction=True)
+                session.recorder.add(self.tick, node, X[row], inst, s, t, kind_, correction=True)
                 session.needs_training = True
             session.log_press(before, f"{kind} {node}: {inst.states[s].name} -> {state}")
             nxt[row] = t
@@ -143,11 +147,20 @@ class StudioSession:
     every demonstration loaded (they train the other behaviors, and the trained behavior's
     become the session's first samples); `behavior` the behavior trained (None: watch)."""
 
-    def __init__(self, library: Mapping[str, Any], entry: str, counts: dict[str, int],
-                 behavior: str | None = None, demos: Demonstrations | None = None,
-                 demos_dir: str | None = None, seed: int = 0, before: bool = True,
-                 learner: str = "tree", options: LearnOptions | None = None,
-                 watch: bool = False) -> None:
+    def __init__(
+        self,
+        library: Mapping[str, Any],
+        entry: str,
+        counts: dict[str, int],
+        behavior: str | None = None,
+        demos: Demonstrations | None = None,
+        demos_dir: str | None = None,
+        seed: int = 0,
+        before: bool = True,
+        learner: str = "tree",
+        options: LearnOptions | None = None,
+        watch: bool = False,
+    ) -> None:
         self.spec = copy.deepcopy(dict(library))
         self.entry = entry
         self.counts = dict(counts)
@@ -167,10 +180,8 @@ class StudioSession:
         #: the loaded files' contents, by path: a file changed since is kept as a backup
         self._loaded_hash: dict[str, str] = {}
         for f in self.demos.files:
-            try:
+            with contextlib.suppress(OSError):
                 self._loaded_hash[str(Path(f).resolve())] = _hash(Path(f).read_bytes())
-            except OSError:
-                pass
         self.mode = WATCH if watch else TRAINING
         self.behavior: str | None = None
         self.rules = RuntimeProgram(self.spec)  # the spec's own transitions
@@ -201,19 +212,24 @@ class StudioSession:
     def set_behavior(self, behavior: str) -> None:
         """Train `behavior` from now on: its samples loaded so far become the session's."""
         if behavior not in self.spec["behaviors"]:
-            raise UsageError(f"'{behavior}' is not a behavior of the spec; behaviors are: "
-                             + ", ".join(sorted(self.spec["behaviors"])))
+            raise UsageError(
+                f"'{behavior}' is not a behavior of the spec; behaviors are: "
+                + ", ".join(sorted(self.spec["behaviors"]))
+            )
         if behavior not in self.behaviors():
-            raise RunError(f"'{behavior}' never runs under '{self.entry}'; choose another "
-                           "scenario (--scenario) that runs it")
+            raise RunError(
+                f"'{behavior}' never runs under '{self.entry}'; choose another "
+                "scenario (--scenario) that runs it"
+            )
         self.behavior = behavior
         self.store = SampleStore()
         self.origins = {}
         self.presses = []
         episodes = [-1]
         for s in self.demos.samples.get(behavior, []):
-            sample = Sample(s.episode, s.step, s.agent, s.state, s.next_state, s.kind.value,
-                            list(s.values))
+            sample = Sample(
+                s.episode, s.step, s.agent, s.state, s.next_state, s.kind.value, list(s.values)
+            )
             self.store.record(sample)
             self.origins[id(sample)] = Origin(s.file)
             episodes.append(s.episode)
@@ -233,11 +249,16 @@ class StudioSession:
         if next_episode and hasattr(self, "engine"):
             self.episode += 1
         self.seed = seed
-        scenario = build_scenario(self.program, self.entry, self.counts,
-                                  np.random.default_rng(seed))
+        scenario = build_scenario(
+            self.program, self.entry, self.counts, np.random.default_rng(seed)
+        )
         self.engine = _StudioEngine(self.program, scenario, self)
-        self.recorder = PressRecorder(self.store, self.episode, self.before,
-                                      rules_of=lambda inst: self.rules.instances[inst.id])
+        self.recorder = PressRecorder(
+            self.store,
+            self.episode,
+            self.before,
+            rules_of=lambda inst: self.rules.instances[inst.id],
+        )
         self.pending.clear()
         if self.selected is not None and self.selected[1] >= self._count(self.selected[0]):
             self.selected = None
@@ -260,8 +281,10 @@ class StudioSession:
         for _ in range(ticks):
             self.engine.step()
             for (kind, node), state in list(self.pending.items()):
-                self.messages.append(f"{kind} {node} does not run {self.behavior} now: the "
-                                     f"press of {state} is dropped")
+                self.messages.append(
+                    f"{kind} {node} does not run {self.behavior} now: the "
+                    f"press of {state} is dropped"
+                )
             self.pending.clear()
             if self.needs_training:
                 self.needs_training = False
@@ -287,8 +310,7 @@ class StudioSession:
         if self.behavior is None:
             return []
         names = [s for s in self.spec["behaviors"][self.behavior]["states"] if s != "Start"]
-        return [{"state": s, "key": KEYS[i] if i < len(KEYS) else ""}
-                for i, s in enumerate(names)]
+        return [{"state": s, "key": KEYS[i] if i < len(KEYS) else ""} for i, s in enumerate(names)]
 
     def press(self, state: str, node: tuple[str, int] | None = None) -> None:
         """The trainer presses `state` for the selected agent or controller (or `node`): it
@@ -313,11 +335,20 @@ class StudioSession:
     # -- samples ----------------------------------------------------------------------------
     def sample_rows(self) -> list[dict[str, Any]]:
         assert self.behavior is not None or not self.store.samples
-        return [{"index": i, "episode": s.episode, "step": s.step, "agent": s.agent,
-                 "state": s.state, "next_state": s.next_state, "kind": s.kind,
-                 "features": [round(v, CSV_DIGITS) for v in s.features],
-                 "file": self.origins.get(id(s), Origin()).file}
-                for i, s in enumerate(self.store.samples)]
+        return [
+            {
+                "index": i,
+                "episode": s.episode,
+                "step": s.step,
+                "agent": s.agent,
+                "state": s.state,
+                "next_state": s.next_state,
+                "kind": s.kind,
+                "features": [round(v, CSV_DIGITS) for v in s.features],
+                "file": self.origins.get(id(s), Origin()).file,
+            }
+            for i, s in enumerate(self.store.samples)
+        ]
 
     def delete(self, index: int) -> None:
         if not 0 <= index < len(self.store.samples):
@@ -348,8 +379,9 @@ class StudioSession:
     def demonstrations(self, include_session: bool = True) -> Demonstrations:
         """Every sample loaded, the trained behavior's replaced by the session's (rounded
         as the CSV writes them, so training here equals `hitabc train` on the saved file)."""
-        out = Demonstrations(list(self.demos.files),
-                             {b: list(v) for b, v in self.demos.samples.items()})
+        out = Demonstrations(
+            list(self.demos.files), {b: list(v) for b, v in self.demos.samples.items()}
+        )
         if self.behavior is not None:
             out.samples.pop(self.behavior, None)
             if include_session and self.store.samples:
@@ -358,10 +390,17 @@ class StudioSession:
 
     def _demo_sample(self, s: Sample) -> DemoSample:
         assert self.behavior is not None
-        return DemoSample(self.behavior, s.episode, s.step, str(s.agent), s.state,
-                          s.next_state, SampleKind(s.kind),
-                          tuple(round(v, CSV_DIGITS) for v in s.features),
-                          self.origins.get(id(s), Origin()).file)
+        return DemoSample(
+            self.behavior,
+            s.episode,
+            s.step,
+            str(s.agent),
+            s.state,
+            s.next_state,
+            SampleKind(s.kind),
+            tuple(round(v, CSV_DIGITS) for v in s.features),
+            self.origins.get(id(s), Origin()).file,
+        )
 
     # -- training ---------------------------------------------------------------------------
     def train(self) -> None:
@@ -372,16 +411,19 @@ class StudioSession:
             self.trained = None
             self.library = copy.deepcopy(self.base_library)
             self.library["behaviors"][self.behavior] = copy.deepcopy(
-                self.spec["behaviors"][self.behavior])
+                self.spec["behaviors"][self.behavior]
+            )
         else:
-            only = Demonstrations([], {self.behavior: [self._demo_sample(s)
-                                                        for s in self.store.samples]})
+            only = Demonstrations(
+                [], {self.behavior: [self._demo_sample(s) for s in self.store.samples]}
+            )
             learned = train_from_demos(self.spec, only, self.learner, self.options)
             library = copy.deepcopy(self.base_library)
             library["behaviors"][self.behavior] = learned["behaviors"][self.behavior]
             training = library.setdefault("training", dict(learned["training"]))
-            training.setdefault("samples", {})[self.behavior] = \
-                learned["training"]["samples"][self.behavior]
+            training.setdefault("samples", {})[self.behavior] = learned["training"]["samples"][
+                self.behavior
+            ]
             library["kind"] = "trained"
             self.trained = library
             self.library = library
@@ -422,9 +464,12 @@ class StudioSession:
             raise UsageError("nothing is being trained")
         path = self.demo_path(folder)
         path.parent.mkdir(parents=True, exist_ok=True)
-        mine = [s for s in self.store.samples
-                if self.origins.get(id(s), Origin()).new
-                or Path(self.origins[id(s)].file).resolve() == path.resolve()]
+        mine = [
+            s
+            for s in self.store.samples
+            if self.origins.get(id(s), Origin()).new
+            or Path(self.origins[id(s)].file).resolve() == path.resolve()
+        ]
         features = list(self.spec["behaviors"][self.behavior]["features"])
         key = str(path.resolve())
         if path.exists():
@@ -446,9 +491,11 @@ class StudioSession:
         import io
 
         assert self.behavior is not None
-        header, rows = csv_rows(self.behavior,
-                                list(self.spec["behaviors"][self.behavior]["features"]),
-                                self.store.samples)
+        header, rows = csv_rows(
+            self.behavior,
+            list(self.spec["behaviors"][self.behavior]["features"]),
+            self.store.samples,
+        )
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(header)
@@ -472,15 +519,22 @@ class StudioSession:
         w = self.engine.world
         types = sorted(set(self.engine.scenario.type_names))
         return {
-            "episode": self.episode, "seed": self.seed, "width": w.params.width,
-            "height": w.params.height, "radius": w.params.radius,
-            "types": types, "type": [types.index(t) for t in self.engine.scenario.type_names],
-            "group": w.group.tolist(), "controller": w.controller.tolist(),
+            "episode": self.episode,
+            "seed": self.seed,
+            "width": w.params.width,
+            "height": w.params.height,
+            "radius": w.params.radius,
+            "types": types,
+            "type": [types.index(t) for t in self.engine.scenario.type_names],
+            "group": w.group.tolist(),
+            "controller": w.controller.tolist(),
             "ctl_parent": self.engine.ctl_parent.tolist(),
             "ctl_type": list(self.engine.scenario.hierarchy.ctl_type),
             "markers": {k: [_num(x), _num(y)] for k, (x, y) in w.markers.items()},
             "obstacles": [[_num(v) for v in o] for o in w.obstacles.tolist()],
-            "behavior": self.behavior, "mode": self.mode, "buttons": self.states(),
+            "behavior": self.behavior,
+            "mode": self.mode,
+            "buttons": self.states(),
             "behaviors": self.behaviors() if self.mode != WATCH else [],
             "entry": self.entry,
         }
@@ -495,11 +549,18 @@ class StudioSession:
         for lab, s in zip(labels, states, strict=True):
             palette.setdefault(lab, _hue(s))
         return {
-            "tick": e.tick, "episode": self.episode, "done": e.top_done(),
-            "x": [_num(v) for v in w.pos[:, 0]], "y": [_num(v) for v in w.pos[:, 1]],
-            "h": [_num(v) for v in w.heading], "label": labels, "palette": palette,
-            "mode": self.mode, "samples": len(self.store.samples),
-            "trained": self.trained is not None, "selected": self.panel(),
+            "tick": e.tick,
+            "episode": self.episode,
+            "done": e.top_done(),
+            "x": [_num(v) for v in w.pos[:, 0]],
+            "y": [_num(v) for v in w.pos[:, 1]],
+            "h": [_num(v) for v in w.heading],
+            "label": labels,
+            "palette": palette,
+            "mode": self.mode,
+            "samples": len(self.store.samples),
+            "trained": self.trained is not None,
+            "selected": self.panel(),
             "messages": self.messages[-8:],
         }
 
@@ -519,15 +580,30 @@ class StudioSession:
             state = inst.states[int(stacks.state[node, level])].name
             X = e.features(stacks, inst, level, np.array([node]), is_agent)[0]
             labels = self.spec["behaviors"][inst.behavior]["features"] if inst.behavior else []
-            features = [{"name": str(labels[j]) if j < len(labels) else f["kind"],
-                         "value": round(float(v), CSV_DIGITS)}
-                        for j, (f, v) in enumerate(zip(inst.features, X, strict=True))]
-            levels.append({"instance": inst.name, "behavior": inst.behavior, "state": state,
-                           "features": features})
+            features = [
+                {
+                    "name": str(labels[j]) if j < len(labels) else f["kind"],
+                    "value": round(float(v), CSV_DIGITS),
+                }
+                for j, (f, v) in enumerate(zip(inst.features, X, strict=True))
+            ]
+            levels.append(
+                {
+                    "instance": inst.name,
+                    "behavior": inst.behavior,
+                    "state": state,
+                    "features": features,
+                }
+            )
             if inst.behavior == self.behavior:
                 trained_level = level
-        out: dict[str, Any] = {"kind": kind, "index": node, "levels": levels,
-                               "trained_level": trained_level, "done": bool(stacks.done[node, 0])}
+        out: dict[str, Any] = {
+            "kind": kind,
+            "index": node,
+            "levels": levels,
+            "trained_level": trained_level,
+            "done": bool(stacks.done[node, 0]),
+        }
         if is_agent:
             out["type"] = e.scenario.type_names[node]
             out["targets"] = self._targets(node)
@@ -568,8 +644,12 @@ class StudioSession:
         return [i for i, c in enumerate(e.world.controller.tolist()) if c in under]
 
     def status(self) -> dict[str, Any]:
-        return {"scene": self.scene(), "frame": self.frame(), "samples": self.sample_rows(),
-                "explain": self.explain_text()}
+        return {
+            "scene": self.scene(),
+            "frame": self.frame(),
+            "samples": self.sample_rows(),
+            "explain": self.explain_text(),
+        }
 
 
 def _hash(data: bytes) -> str:
@@ -593,13 +673,19 @@ def ring_svg(library: Mapping[str, Any], behavior: str) -> str:
     states = list(decl["states"])
     n = max(len(states), 1)
     size, r = 360, 130
-    pos = {s: (size / 2 + r * math.cos(2 * math.pi * i / n - math.pi / 2),
-               size / 2 + r * math.sin(2 * math.pi * i / n - math.pi / 2))
-           for i, s in enumerate(states)}
-    parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="{size}" '
-             f'viewBox="0 0 {size} {size}"><defs><marker id="a" viewBox="0 0 10 10" refX="10" '
-             'refY="5" markerWidth="6" markerHeight="6" orient="auto"><path d="M0,0L10,5L0,10z"/>'
-             '</marker></defs>']
+    pos = {
+        s: (
+            size / 2 + r * math.cos(2 * math.pi * i / n - math.pi / 2),
+            size / 2 + r * math.sin(2 * math.pi * i / n - math.pi / 2),
+        )
+        for i, s in enumerate(states)
+    }
+    parts = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="{size}" '
+        f'viewBox="0 0 {size} {size}"><defs><marker id="a" viewBox="0 0 10 10" refX="10" '
+        'refY="5" markerWidth="6" markerHeight="6" orient="auto"><path d="M0,0L10,5L0,10z"/>'
+        "</marker></defs>"
+    ]
     for src, slot in decl["transitions"].items():
         targets = set(slot.get("classes", [])) | {r_["to"] for r_ in slot.get("rules", [])}
         for dst in sorted(targets - {src}):
@@ -607,14 +693,18 @@ def ring_svg(library: Mapping[str, Any], behavior: str) -> str:
                 (x1, y1), (x2, y2) = pos[src], pos[dst]
                 d = math.hypot(x2 - x1, y2 - y1) or 1
                 k = 34 / d
-                parts.append(f'<line x1="{x1 + (x2 - x1) * k:.1f}" y1="{y1 + (y2 - y1) * k:.1f}"'
-                             f' x2="{x2 - (x2 - x1) * k:.1f}" y2="{y2 - (y2 - y1) * k:.1f}" '
-                             'stroke="#555" marker-end="url(#a)"/>')
+                parts.append(
+                    f'<line x1="{x1 + (x2 - x1) * k:.1f}" y1="{y1 + (y2 - y1) * k:.1f}"'
+                    f' x2="{x2 - (x2 - x1) * k:.1f}" y2="{y2 - (y2 - y1) * k:.1f}" '
+                    'stroke="#555" marker-end="url(#a)"/>'
+                )
     for s, (x, y) in pos.items():
         t = html.escape(s)
-        parts.append(f'<g class="node"><title>{t}</title><ellipse cx="{x:.1f}" cy="{y:.1f}" '
-                     f'rx="34" ry="20" fill="white" stroke="black"/><text x="{x:.1f}" '
-                     f'y="{y + 4:.1f}" text-anchor="middle" font-size="11">{t}</text></g>')
+        parts.append(
+            f'<g class="node"><title>{t}</title><ellipse cx="{x:.1f}" cy="{y:.1f}" '
+            f'rx="34" ry="20" fill="white" stroke="black"/><text x="{x:.1f}" '
+            f'y="{y + 4:.1f}" text-anchor="middle" font-size="11">{t}</text></g>'
+        )
     parts.append("</svg>")
     return "".join(parts)
 
@@ -655,13 +745,18 @@ class Replay:
         self.frames = []
         for t in self.ticks:
             tick_rows = sorted(by_tick[t], key=lambda r: int(r["agent"]))
-            self.frames.append({
-                "tick": t, "x": [float(r["x"]) for r in tick_rows],
-                "y": [float(r["y"]) for r in tick_rows],
-                "h": [math.radians(float(r["heading_deg"])) for r in tick_rows],
-                "label": [f"{r['behavior']}/{r['state']}" for r in tick_rows],
-                "palette": {f"{r['behavior']}/{r['state']}": _hue(str(r["state"]))
-                            for r in tick_rows}})
+            self.frames.append(
+                {
+                    "tick": t,
+                    "x": [float(r["x"]) for r in tick_rows],
+                    "y": [float(r["y"]) for r in tick_rows],
+                    "h": [math.radians(float(r["heading_deg"])) for r in tick_rows],
+                    "label": [f"{r['behavior']}/{r['state']}" for r in tick_rows],
+                    "palette": {
+                        f"{r['behavior']}/{r['state']}": _hue(str(r["state"])) for r in tick_rows
+                    },
+                }
+            )
         xs = [v for f in self.frames for v in f["x"]] or [0.0]
         ys = [v for f in self.frames for v in f["y"]] or [0.0]
         self.extent = (min(xs), min(ys), max(xs), max(ys))
@@ -669,21 +764,32 @@ class Replay:
     def scene(self) -> dict[str, Any]:
         x0, y0, x1, y1 = self.extent
         pad = 5.0
-        return {"replay": True, "path": self.path, "types": self.types,
-                "type": [self.types.index(str(r["type"])) for r in self.first],
-                "group": [int(r["group"]) for r in self.first],
-                "controller": [int(r["controller"]) for r in self.first],
-                "origin": [x0 - pad, y0 - pad], "width": max(x1 - x0, y1 - y0) + 2 * pad,
-                "height": max(x1 - x0, y1 - y0) + 2 * pad, "radius": 0.5,
-                "markers": {}, "obstacles": [], "ticks": self.ticks, "mode": "replay",
-                "buttons": [], "behaviors": []}
+        return {
+            "replay": True,
+            "path": self.path,
+            "types": self.types,
+            "type": [self.types.index(str(r["type"])) for r in self.first],
+            "group": [int(r["group"]) for r in self.first],
+            "controller": [int(r["controller"]) for r in self.first],
+            "origin": [x0 - pad, y0 - pad],
+            "width": max(x1 - x0, y1 - y0) + 2 * pad,
+            "height": max(x1 - x0, y1 - y0) + 2 * pad,
+            "radius": 0.5,
+            "markers": {},
+            "obstacles": [],
+            "ticks": self.ticks,
+            "mode": "replay",
+            "buttons": [],
+            "behaviors": [],
+        }
 
 
 def load_session_demos(paths: list[str], library: Mapping[str, Any]) -> Demonstrations:
     """Every demonstration of the folders and files given, checked against the library
     (a bad file is an error here, as in `hitabc train`)."""
-    existing = [p for p in paths if Path(p).is_file()
-                or (Path(p).is_dir() and any(Path(p).glob("*.csv")))]
+    existing = [
+        p for p in paths if Path(p).is_file() or (Path(p).is_dir() and any(Path(p).glob("*.csv")))
+    ]
     if not existing:
         return Demonstrations()
     return load_demos(existing, library)

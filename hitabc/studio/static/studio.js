@@ -415,3 +415,9 @@ async function start() {
 }
 
 start();
+
+// a clicked button gives the focus back, so that Space and Enter stay the studio's keys
+document.addEventListener("click", (ev) => {
+  const b = ev.target instanceof Element ? ev.target.closest("button") : null;
+  if (b) b.blur();
+});

@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 OUT     := out
 
-.PHONY: demo test test-slow lint fuzz bench clean
+.PHONY: demo test test-slow test-browser chromium lint fuzz bench clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -19,9 +19,18 @@ $(STAMP): pyproject.toml | $(BIN)/python
 demo: $(STAMP)
 	bash scripts/demo.sh $(BIN) $(OUT)
 
-test: $(STAMP)
+test: $(STAMP) chromium
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
+
+# The studio's tests in a real browser (docs/studio.md): headless Chromium, about two minutes.
+test-browser: $(STAMP) chromium
+	$(BIN)/python -m pytest -q -m browser tests/test_studio_browser.py
+
+# Debian's Chromium for the browser tests; nothing to do when it is installed.
+chromium:
+	@test -x /usr/bin/chromium || (apt-get update && DEBIAN_FRONTEND=noninteractive \
+		apt-get install -y chromium)
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow

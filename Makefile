@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 OUT     := out
 
-.PHONY: demo test test-slow test-browser chromium lint fuzz bench clean
+.PHONY: demo test test-slow test-browser chromium lint fuzz bench architecture clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -19,8 +19,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 demo: $(STAMP)
 	bash scripts/demo.sh $(BIN) $(OUT)
 
-test: $(STAMP) chromium
-	$(BIN)/ruff check .
+test: lint chromium
 	$(BIN)/python -m pytest -q
 
 # The studio's tests in a real browser (docs/studio.md): headless Chromium, about two minutes.
@@ -38,6 +37,8 @@ test-slow: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports
+	$(BIN)/mypy
 
 fuzz: $(STAMP)
 	HITABC_FUZZ_EXAMPLES=10000 $(BIN)/python -m pytest -q -m slow tests/test_fuzz.py
@@ -45,6 +46,9 @@ fuzz: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/compile_bench.py
 	$(BIN)/python benchmarks/runtime.py
+
+architecture: $(STAMP)
+	$(BIN)/python scripts/package_graph.py --write
 
 clean:
 	rm -rf $(VENV) $(OUT) build dist *.egg-info

@@ -39,9 +39,20 @@ class Server:
 
     def __init__(self, *args: str) -> None:
         self.proc = subprocess.Popen(
-            [sys.executable, "-c", "from hitabc.cli import main; main()", *args, "--port", "0",
-             "--no-browser"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+            [
+                sys.executable,
+                "-c",
+                "from hitabc.cli import main; main()",
+                *args,
+                "--port",
+                "0",
+                "--no-browser",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=ROOT,
+        )
         assert self.proc.stdout is not None
         line = self.proc.stdout.readline()
         match = re.search(r"(http://127\.0\.0\.1:(\d+)/\?token=(\S+))", line)
@@ -87,14 +98,16 @@ def api(page: Any, server: Server, path: str = "/api/status") -> Any:
 
 
 def canvas_is_drawn(page: Any) -> bool:
-    return bool(page.evaluate("""() => {
+    return bool(
+        page.evaluate("""() => {
         const c = document.getElementById('canvas');
         const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
         let coloured = 0;
         for (let i = 0; i < d.length; i += 4 * 7)
             if (d[i] < 200 || d[i + 1] < 200 || d[i + 2] < 200) coloured++;
         return coloured > 30;
-    }"""))
+    }""")
+    )
 
 
 def wait_for(predicate: Any, timeout: float = 20.0, what: str = "") -> None:
@@ -106,10 +119,10 @@ def wait_for(predicate: Any, timeout: float = 20.0, what: str = "") -> None:
     raise AssertionError(f"timed out waiting for {what}")
 
 
-def test_the_formations_page_loads_draws_and_needs_the_token(browser: Any,
-                                                             page: Any) -> None:
-    server = Server("studio", str(FORMATIONS), "--scenario", "Column", "--agents", "Mid=3",
-                    "--train", "FormCol")
+def test_the_formations_page_loads_draws_and_needs_the_token(browser: Any, page: Any) -> None:
+    server = Server(
+        "studio", str(FORMATIONS), "--scenario", "Column", "--agents", "Mid=3", "--train", "FormCol"
+    )
     try:
         # without the token: refused, for the page, its script, the API and the websocket
         for path in ("/", "/static/studio.js", "/api/status"):
@@ -117,15 +130,22 @@ def test_the_formations_page_loads_draws_and_needs_the_token(browser: Any,
         page.goto(server.url)
         wait_for(lambda: canvas_is_drawn(page), what="a drawn canvas")
         assert page.locator("#buttons button").all_inner_texts() == [
-            "1AlignTailCol", "2FaceAway", "3FormLine", "4Done"]
+            "1AlignTailCol",
+            "2FaceAway",
+            "3FormLine",
+            "4Done",
+        ]
         # a websocket from a browser without the page's cookie and without the token
         stranger = browser.new_context()
         try:
-            closed = stranger.new_page().evaluate("""(url) => new Promise((done) => {
+            closed = stranger.new_page().evaluate(
+                """(url) => new Promise((done) => {
                 const ws = new WebSocket(url);
                 ws.onmessage = () => done('message');
                 ws.onclose = () => done('closed');
-            })""", f"ws://127.0.0.1:{server.port}/ws")
+            })""",
+                f"ws://127.0.0.1:{server.port}/ws",
+            )
         finally:
             stranger.close()
         assert closed == "closed"
@@ -141,8 +161,16 @@ def test_the_formations_page_loads_draws_and_needs_the_token(browser: Any,
 
 
 def test_a_key_press_records_the_sample_the_api_says(page: Any) -> None:
-    server = Server("studio", str(GOHOME), "--scenario", "GoHome", "--train", "GotoAvoid",
-                    "--demos", str(ROOT / "tests" / "specs" / "studio" / "no-demos"))
+    server = Server(
+        "studio",
+        str(GOHOME),
+        "--scenario",
+        "GoHome",
+        "--train",
+        "GotoAvoid",
+        "--demos",
+        str(ROOT / "tests" / "specs" / "studio" / "no-demos"),
+    )
     try:
         page.goto(server.url)
         wait_for(lambda: canvas_is_drawn(page), what="a drawn canvas")
@@ -155,11 +183,15 @@ def test_a_key_press_records_the_sample_the_api_says(page: Any) -> None:
         page.keyboard.press("1")
         wait_for(lambda: len(api(page, server)["samples"]) == 2, what="the press's samples")
         samples = api(page, server)["samples"]
-        assert [(s["state"], s["next_state"], s["kind"], s["step"], s["features"])
-                for s in samples] == [("Start", "MoveToward", "switch", 0, [value]),
-                                      ("MoveToward", "MoveToward", "continuation", 0, [value])]
-        csv = page.request.get(server.base + "/api/samples.csv",
-                               headers={"X-Studio-Token": server.token}).text()
+        assert [
+            (s["state"], s["next_state"], s["kind"], s["step"], s["features"]) for s in samples
+        ] == [
+            ("Start", "MoveToward", "switch", 0, [value]),
+            ("MoveToward", "MoveToward", "continuation", 0, [value]),
+        ]
+        csv = page.request.get(
+            server.base + "/api/samples.csv", headers={"X-Studio-Token": server.token}
+        ).text()
         assert csv.splitlines()[1] == f"GotoAvoid,0,0,0,Start,MoveToward,switch,{value!r}"
         page.keyboard.press("Backspace")  # undo the press
         wait_for(lambda: api(page, server)["samples"] == [], what="the undo")
@@ -181,10 +213,14 @@ def demonstrate_episode(page: Any, server: Server) -> None:
     page.select_option("#speed", "0.25")  # a quarter of 30 ticks a second
     page.keyboard.press("1")
     page.keyboard.press("Space")
-    page.wait_for_function("""(near) => {
+    page.wait_for_function(
+        """(near) => {
         const f = document.querySelector('.level.trained .feature[data-name="DistanceTo(X)"]');
         return f !== null && parseFloat(f.dataset.value) <= near;
-    }""", arg=HOME + 4.0, timeout=60_000)
+    }""",
+        arg=HOME + 4.0,
+        timeout=60_000,
+    )
     page.keyboard.press("Space")
     wait_for(lambda: not api(page, server)["playing"], what="the pause")
     for _ in range(100):
@@ -201,22 +237,38 @@ def demonstrate_episode(page: Any, server: Server) -> None:
 
 
 def test_a_person_demonstrates_gotoavoid_in_the_browser_and_it_is_learned(
-        page: Any, tmp_path: Path) -> None:
+    page: Any, tmp_path: Path
+) -> None:
     demos = tmp_path / "demos"
-    server = Server("studio", str(GOHOME), "--scenario", "GoHome", "--train", "GotoAvoid",
-                    "--demos", str(demos), "--seed", "0")
+    server = Server(
+        "studio",
+        str(GOHOME),
+        "--scenario",
+        "GoHome",
+        "--train",
+        "GotoAvoid",
+        "--demos",
+        str(demos),
+        "--seed",
+        "0",
+    )
     try:
         page.goto(server.url)
         wait_for(lambda: canvas_is_drawn(page), what="a drawn canvas")
         demonstrate_episode(page, server)
         samples = api(page, server)["samples"]
         assert [(s["state"], s["next_state"], s["kind"]) for s in samples] == [
-            ("Start", "MoveToward", "switch"), ("MoveToward", "MoveToward", "continuation"),
-            ("MoveToward", "MoveToward", "continuation"), ("MoveToward", "Done", "switch")]
+            ("Start", "MoveToward", "switch"),
+            ("MoveToward", "MoveToward", "continuation"),
+            ("MoveToward", "MoveToward", "continuation"),
+            ("MoveToward", "Done", "switch"),
+        ]
         page.keyboard.press("Enter")  # train, and test
         wait_for(lambda: api(page, server)["scene"]["mode"] == "testing", what="testing mode")
-        wait_for(lambda: "decision tree" in page.locator("#explain").inner_text(),
-                 what="the learned transitions")
+        wait_for(
+            lambda: "decision tree" in page.locator("#explain").inner_text(),
+            what="the learned transitions",
+        )
         page.keyboard.press("Shift+R")  # a new seed
         page.keyboard.press("Space")
         wait_for(lambda: api(page, server)["frame"]["tick"] > 8, what="the learned run")
@@ -237,7 +289,7 @@ def test_a_person_demonstrates_gotoavoid_in_the_browser_and_it_is_learned(
     result = run_cli("train", str(GOHOME), "--demos", str(demos), "-o", str(out))
     assert result.exit_code == 0, result.output
     assert "GotoAvoid: 4 samples (MoveToward 3, Start 1)" in result.output
-    from hitabc.library import load_library
+    from hitabc.library.files import load_library
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
 
@@ -253,16 +305,30 @@ def test_a_person_demonstrates_gotoavoid_in_the_browser_and_it_is_learned(
 
 
 def test_view_replays_a_trace_with_a_scrubber(page: Any, tmp_path: Path) -> None:
-    from hitabc.library import save_library
-    from hitabc.pipeline import library_from
-    from hitabc.train import train_library
+    from hitabc.compiler.pipeline import library_from
+    from hitabc.learning.train import train_library
+    from hitabc.library.files import save_library
 
     lib = tmp_path / "formations.json"
-    save_library(train_library(library_from(str(FORMATIONS)),
-                               [ROOT / "specs" / "formations" / "demos"]), lib)
+    save_library(
+        train_library(library_from(str(FORMATIONS)), [ROOT / "specs" / "formations" / "demos"]), lib
+    )
     trace = tmp_path / "column.csv"
-    result = run_cli("run", str(lib), "-b", "Column", "--agents", "Mid=3", "--steps", "600",
-                     "--trace", str(trace), "--trace-every", "5", "-q")
+    result = run_cli(
+        "run",
+        str(lib),
+        "-b",
+        "Column",
+        "--agents",
+        "Mid=3",
+        "--steps",
+        "600",
+        "--trace",
+        str(trace),
+        "--trace-every",
+        "5",
+        "-q",
+    )
     assert result.exit_code == 0, result.output
     server = Server("view", str(trace))
     try:
@@ -284,15 +350,15 @@ def test_view_replays_a_trace_with_a_scrubber(page: Any, tmp_path: Path) -> None
 def test_a_trained_library_streams_100_agents(page: Any, tmp_path: Path) -> None:
     """--library watches without training; the page reports the frames it gets per second
     (measured, not asserted: the machine may be busy)."""
-    from hitabc.library import save_library
-    from hitabc.pipeline import library_from
-    from hitabc.train import train_library
+    from hitabc.compiler.pipeline import library_from
+    from hitabc.learning.train import train_library
+    from hitabc.library.files import save_library
 
     lib = tmp_path / "formations.json"
-    save_library(train_library(library_from(str(FORMATIONS)),
-                               [ROOT / "specs" / "formations" / "demos"]), lib)
-    server = Server("studio", "--library", str(lib), "--scenario", "Column", "--agents",
-                    "Mid=98")
+    save_library(
+        train_library(library_from(str(FORMATIONS)), [ROOT / "specs" / "formations" / "demos"]), lib
+    )
+    server = Server("studio", "--library", str(lib), "--scenario", "Column", "--agents", "Mid=98")
     try:
         page.goto(server.url)
         wait_for(lambda: canvas_is_drawn(page), what="a drawn canvas")

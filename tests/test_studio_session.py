@@ -13,14 +13,14 @@ import pytest
 from conftest import ROOT, run_cli
 from starlette.testclient import TestClient
 
-from hitabc.demos import load_demos
-from hitabc.library import load_library
-from hitabc.pipeline import library_from
-from hitabc.runtime.demonstrate import Demonstrator, DemoPlan, csv_rows
+from hitabc.compiler.pipeline import library_from
+from hitabc.learning.demonstrate import Demonstrator, DemoPlan, csv_rows
+from hitabc.learning.samples import load_demos
+from hitabc.learning.train import train_library
+from hitabc.library.files import load_library
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.studio.server import Studio, create_app
 from hitabc.studio.session import TESTING, Replay, StudioSession, load_session_demos
-from hitabc.train import train_library
 
 TRAINER = ROOT / "specs" / "formations" / "trainer" / "behaviors.hitab"
 GOHOME = ROOT / "tests" / "specs" / "studio" / "gohome.hitab"

@@ -21,7 +21,7 @@ from starlette.routing import Route, WebSocketRoute
 from starlette.types import ASGIApp, Receive, Scope, Send
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
-from hitabc.errors import HitabError, UsageError
+from hitabc.core.errors import HitabError, UsageError
 
 from .session import AGENT, CONTROLLER, TESTING, TRAINING, Replay, StudioSession
 

@@ -21,13 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from hitabc.demos import Demonstrations, SampleKind, load_demos
-from hitabc.demos import Sample as DemoSample
-from hitabc.errors import RunError, UsageError
-from hitabc.explain import explain
-from hitabc.library import save_library
-from hitabc.render.dot import GraphvizError, dot_available, render_behavior, to_image
-from hitabc.runtime.demonstrate import (
+from hitabc.core.errors import RunError, UsageError
+from hitabc.learning.demonstrate import (
     CSV_DIGITS,
     PressRecorder,
     Sample,
@@ -35,11 +30,16 @@ from hitabc.runtime.demonstrate import (
     csv_rows,
     write_samples,
 )
+from hitabc.learning.explain import explain
+from hitabc.learning.learners import LearnOptions
+from hitabc.learning.samples import Demonstrations, SampleKind, load_demos
+from hitabc.learning.samples import Sample as DemoSample
+from hitabc.learning.train import train_from_demos
+from hitabc.library.files import save_library
+from hitabc.render.dot import GraphvizError, dot_available, render_behavior, to_image
 from hitabc.runtime.engine import Engine, Stacks
-from hitabc.runtime.learn import LearnOptions
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
-from hitabc.train import train_from_demos
 
 TRAINING, TESTING, WATCH = "training", "testing", "watch"
 AGENT, CONTROLLER = "agent", "controller"

@@ -4,13 +4,15 @@ their source spans, and syntax errors rendered as diagnostics."""
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from importlib import resources
+from typing import Any
 
 from lark import Lark, Token, Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from ..errors import Diagnostic, SourceError, Span
-from . import ast
+from hitabc.core.errors import Diagnostic, SourceError, Span
+from hitabc.syntax import ast
 
 SUPPORTED_VERSIONS = (1,)
 MAX_SOURCE_BYTES = 8 * 1024 * 1024
@@ -54,7 +56,21 @@ def _tok_span(path: str, tok: Token) -> Span:
     return Span(path, tok.line or 0, tok.column or 0, tok.end_line or 0, tok.end_column or 0)
 
 
-class _Builder(Transformer):
+def _binary_rule(op: str) -> Callable[[_Builder, list[Any]], ast.Binary]:
+    """The builder method of one arithmetic rule (`add`, `sub`, ...): a Binary node of `op`."""
+
+    def build(self: _Builder, children: list[Any]) -> ast.Binary:
+        left, right = children
+        return ast.Binary(op, left, right, self._cover(children))
+
+    return build
+
+
+#: The scope of a `closest` target: its kind, then the group named and where (group scope only).
+_Scope = tuple[str, int | ast.Name | None, Span | None]
+
+
+class _Builder(Transformer[Token, Any]):
     """Turns parse-tree nodes into AST dataclasses as the LALR parser reduces them."""
 
     def __init__(self, path: str) -> None:
@@ -69,78 +85,82 @@ class _Builder(Transformer):
         return ast.Name(str(tok), _tok_span(self.path, tok))
 
     # -- file structure ---------------------------------------------------------------
-    def start(self, children):
+    def start(self, children: list[Any]) -> ast.SourceFile:
         header, *items = children
         src = ast.SourceFile(self.path, header[0], header[1])
         for item in items:
             (src.uses if isinstance(item, ast.Use) else src.decls).append(item)
         return src
 
-    def header(self, children):
+    def header(self, children: list[Any]) -> tuple[int, Span]:
         (tok,) = children
         return int(tok), _tok_span(self.path, tok)
 
-    def use(self, children):
+    def use(self, children: list[Any]) -> ast.Use:
         (tok,) = children
         return ast.Use(str(tok)[1:-1], _tok_span(self.path, tok))
 
     # -- agents ---------------------------------------------------------------------
-    def agent(self, children):
+    def agent(self, children: list[Any]) -> ast.AgentDecl:
         name, *lines = children
         prims = tuple(p for line in lines for p in line)
         return ast.AgentDecl(self._name(name), prims, self._cover(children))
 
-    def agent_line(self, children):
+    def agent_line(self, children: list[Any]) -> list[ast.PrimDecl]:
         kind, *decls = children
         return [ast.PrimDecl(str(kind), d[0], d[1], d[2]) for d in decls]
 
-    def prim_decl(self, children):
+    def prim_decl(self, children: list[Any]) -> tuple[ast.Name, tuple[ast.Name, ...], Span]:
         name = self._name(children[0])
         params = children[1] if len(children) > 1 else ()
         return name, params, self._cover(children)
 
-    def param_list(self, children):
+    def param_list(self, children: list[Any]) -> tuple[ast.Name, ...]:
         return tuple(self._name(t) for t in children if t is not None)
 
     # -- targets --------------------------------------------------------------------
-    def target(self, children):
+    def target(self, children: list[Any]) -> ast.TargetDecl:
         name, expr = children
         return ast.TargetDecl(self._name(name), expr, self._cover(children))
 
-    def marker_target(self, children):
+    def marker_target(self, children: list[Any]) -> ast.TargetExpr:
         return ast.TargetExpr("marker", self._cover(children), marker=str(children[0])[1:-1])
 
-    def self_target(self, children):
+    def self_target(self, children: list[Any]) -> ast.TargetExpr:
         return ast.TargetExpr("self", self._cover(children))
 
-    def associated_target(self, children):
+    def associated_target(self, children: list[Any]) -> ast.TargetExpr:
         return ast.TargetExpr("associated", self._cover(children))
 
-    def closest_target(self, children):
+    def closest_target(self, children: list[Any]) -> ast.TargetExpr:
         rank_tok, (scope, group, group_span) = children
         rank = 1 if str(rank_tok) == "closest" else 2
         return ast.TargetExpr(
-            "closest", self._cover(children), rank=rank, scope=scope, group=group,
+            "closest",
+            self._cover(children),
+            rank=rank,
+            scope=scope,
+            group=group,
             group_span=group_span,
         )
 
-    def group_scope(self, children):
+    def group_scope(self, children: list[Any]) -> _Scope:
         (ref,) = children
         return "group", ref[0], ref[1]
 
-    def mine_scope(self, children):
+    def mine_scope(self, children: list[Any]) -> _Scope:
         return "mine", None, None
 
-    def parent_scope(self, children):
+    def parent_scope(self, children: list[Any]) -> _Scope:
         return "parent", None, None
 
-    def group_ref(self, children):
+    def group_ref(self, children: list[Any]) -> tuple[int | ast.Name, Span]:
         (tok,) = children
         span = _tok_span(self.path, tok)
         return (int(tok), span) if tok.type == "INT" else (self._name(tok), span)
 
     # -- behaviors ------------------------------------------------------------------
-    def behavior(self, children):
+    def behavior(self, children: list[Any]) -> ast.BehaviorDecl:
         name = self._name(children[0])
         rest = list(children[1:])
         params: tuple[ast.Name, ...] = ()
@@ -166,80 +186,88 @@ class _Builder(Transformer):
                 has_transitions = True
                 rules.extend(value)
         return ast.BehaviorDecl(
-            name, params, owner, tuple(states), tuple(features),
-            starts[0] if starts else None, tuple(rules), self._cover(children),
-            has_transitions, tuple(reads),
+            name,
+            params,
+            owner,
+            tuple(states),
+            tuple(features),
+            starts[0] if starts else None,
+            tuple(rules),
+            self._cover(children),
+            has_transitions,
+            tuple(reads),
         )
 
-    def states_line(self, children):
+    def states_line(self, children: list[Any]) -> tuple[str, list[ast.StateDecl]]:
         return "states", children
 
-    def features_line(self, children):
+    def features_line(self, children: list[Any]) -> tuple[str, list[ast.Call]]:
         return "features", children
 
-    def reads_line(self, children):
+    def reads_line(self, children: list[Any]) -> tuple[str, ast.ReadsDecl]:
         names = tuple(self._name(c) for c in children if isinstance(c, Token))
         calls = tuple(c for c in children if isinstance(c, ast.Call))
         return "reads", ast.ReadsDecl(names, calls, self._cover(children))
 
-    def start_line(self, children):
+    def start_line(self, children: list[Any]) -> tuple[str, ast.Name]:
         return "start", self._name(children[0])
 
-    def transitions_block(self, children):
+    def transitions_block(self, children: list[Any]) -> tuple[str, list[Any]]:
         return "transitions", children
 
-    def state_plain(self, children):
+    def state_plain(self, children: list[Any]) -> ast.StateDecl:
         (call,) = children
         return ast.StateDecl(call.name, call, self._cover(children))
 
-    def state_labelled(self, children):
+    def state_labelled(self, children: list[Any]) -> ast.StateDecl:
         label, call = children
         return ast.StateDecl(self._name(label), call, self._cover(children))
 
-    def rule(self, children):
+    def rule(self, children: list[Any]) -> ast.Rule:
         source, target, *cond = children
         return ast.Rule(
-            self._name(source), self._name(target), cond[0] if cond else None,
+            self._name(source),
+            self._name(target),
+            cond[0] if cond else None,
             self._cover(children),
         )
 
-    def transitions_for(self, children):
+    def transitions_for(self, children: list[Any]) -> ast.TransitionsFor:
         name, *rules = children
         return ast.TransitionsFor(self._name(name), tuple(rules), self._cover(children))
 
-    def alias(self, children):
+    def alias(self, children: list[Any]) -> ast.AliasDecl:
         name = self._name(children[0])
         params = children[1] if len(children) == 3 else ()
         return ast.AliasDecl(name, params, children[-1], self._cover(children))
 
-    def call(self, children):
+    def call(self, children: list[Any]) -> ast.Call:
         name = self._name(children[0])
         if len(children) == 1:
             return ast.Call(name, (), name.span)
         args, close = children[1]
         return ast.Call(name, args, self._cover([children[0], close]), True)
 
-    def call_args(self, children):
+    def call_args(self, children: list[Any]) -> tuple[tuple[ast.Arg, ...], Token]:
         # The rule keeps its parentheses, so a call's span runs from its name to its ')'.
         return tuple(a for a in children if isinstance(a, ast.Arg)), children[-1]
 
-    def pos_arg(self, children):
+    def pos_arg(self, children: list[Any]) -> ast.Arg:
         return ast.Arg(self._name(children[0]))
 
-    def kw_arg(self, children):
+    def kw_arg(self, children: list[Any]) -> ast.Arg:
         return ast.Arg(self._name(children[1]), self._name(children[0]))
 
     # -- controllers ----------------------------------------------------------------
-    def controller(self, children):
+    def controller(self, children: list[Any]) -> ast.ControllerDecl:
         name, *groups = children
         return ast.ControllerDecl(self._name(name), tuple(groups), self._cover(children))
 
-    def group_decl(self, children):
+    def group_decl(self, children: list[Any]) -> ast.GroupDecl:
         index, name, type_ = children
-        return ast.GroupDecl(int(index), self._name(name), self._name(type_),
-                             self._cover(children))
+        return ast.GroupDecl(int(index), self._name(name), self._name(type_), self._cover(children))
 
-    def joint(self, children):
+    def joint(self, children: list[Any]) -> ast.JointDecl:
         name = self._name(children[0])
         rest = list(children[1:])
         params: tuple[ast.Name, ...] = ()
@@ -249,23 +277,22 @@ class _Builder(Transformer):
         requires: tuple[ast.Requirement, ...] = ()
         if rest and isinstance(rest[-1], list):
             requires = tuple(rest.pop())
-        return ast.JointDecl(name, params, controller, tuple(rest), requires,
-                             self._cover(children))
+        return ast.JointDecl(name, params, controller, tuple(rest), requires, self._cover(children))
 
-    def member_call(self, children):
+    def member_call(self, children: list[Any]) -> ast.Member:
         return ast.Member(children[0], self._cover(children))
 
-    def member_continue(self, children):
+    def member_continue(self, children: list[Any]) -> ast.Member:
         return ast.Member(None, self._cover(children))
 
-    def requires(self, children):
+    def requires(self, children: list[Any]) -> list[ast.Requirement]:
         return list(children)
 
-    def requirement(self, children):
+    def requirement(self, children: list[Any]) -> ast.Requirement:
         group, param, target = (self._name(t) for t in children)
         return ast.Requirement(group, param, target, self._cover(children))
 
-    def group_feature(self, children):
+    def group_feature(self, children: list[Any]) -> ast.GroupFeatureDecl:
         name = self._name(children[0])
         rest = list(children[1:])
         params: tuple[ast.Name, ...] = ()
@@ -273,66 +300,64 @@ class _Builder(Transformer):
             params = rest.pop(0)
         controller, scope, aggregator, feature = rest
         return ast.GroupFeatureDecl(
-            name, params, self._name(controller), scope, self._name(aggregator), feature,
+            name,
+            params,
+            self._name(controller),
+            scope,
+            self._name(aggregator),
+            feature,
             self._cover(children),
         )
 
-    def gf_group_index(self, children):
+    def gf_group_index(self, children: list[Any]) -> ast.GroupScope:
         (tok,) = children
         return ast.GroupScope("index", _tok_span(self.path, tok), index=int(tok))
 
-    def gf_group_name(self, children):
+    def gf_group_name(self, children: list[Any]) -> ast.GroupScope:
         (tok,) = children
         return ast.GroupScope("name", _tok_span(self.path, tok), name=str(tok))
 
-    def gf_all(self, children):
+    def gf_all(self, children: list[Any]) -> ast.GroupScope:
         return ast.GroupScope("all", self._cover(children))
 
     # -- conditions -----------------------------------------------------------------
-    def _fold(self, op: str, children):
+    def _fold(self, op: str, children: list[Any]) -> ast.Expr:
         expr = children[0]
         for right in children[1:]:
             expr = ast.Binary(op, expr, right, self._cover([expr, right]))
         return expr
 
-    def or_(self, children):
+    def or_(self, children: list[Any]) -> ast.Expr:
         return self._fold("or", children)
 
-    def and_(self, children):
+    def and_(self, children: list[Any]) -> ast.Expr:
         return self._fold("and", children)
 
-    def not_(self, children):
+    def not_(self, children: list[Any]) -> ast.Unary:
         return ast.Unary("not", children[0], self._cover(children))
 
-    def neg(self, children):
+    def neg(self, children: list[Any]) -> ast.Unary:
         return ast.Unary("-", children[0], self._cover(children))
 
-    def compare(self, children):
+    def compare(self, children: list[Any]) -> ast.Binary:
         left, op, right = children
         return ast.Binary(str(op), left, right, self._cover(children))
 
-    def _arith(op: str):  # noqa: N805 - a factory used while the class body is built
-        def build(self, children):
-            left, right = children
-            return ast.Binary(op, left, right, self._cover(children))
+    add = _binary_rule("+")
+    sub = _binary_rule("-")
+    mul = _binary_rule("*")
+    div = _binary_rule("/")
 
-        return build
-
-    add = _arith("+")
-    sub = _arith("-")
-    mul = _arith("*")
-    div = _arith("/")
-
-    def number(self, children):
+    def number(self, children: list[Any]) -> ast.Number:
         return ast.Number(float(children[0]), self._cover(children))
 
-    def true_(self, children):
+    def true_(self, children: list[Any]) -> ast.Number:
         return ast.Number(1.0, self._cover(children))
 
-    def false_(self, children):
+    def false_(self, children: list[Any]) -> ast.Number:
         return ast.Number(0.0, self._cover(children))
 
-    def feature_ref(self, children):
+    def feature_ref(self, children: list[Any]) -> ast.FeatureRef:
         return ast.FeatureRef(children[0], self._cover(children))
 
 
@@ -348,16 +373,25 @@ _BUILDER = _Builder("<string>")
 def _parser() -> Lark:
     # One parser per process with the AST builder inlined into the LALR reductions (faster
     # and a quarter of the memory of parse-then-transform); the builder's path is set per file.
-    return Lark(grammar_text(), parser="lalr", propagate_positions=True,
-                maybe_placeholders=True, transformer=_BUILDER)
+    return Lark(
+        grammar_text(),
+        parser="lalr",
+        propagate_positions=True,
+        maybe_placeholders=True,
+        transformer=_BUILDER,
+    )
 
 
 def decode_source(data: bytes, path: str) -> str:
     """Decode UTF-8 (an optional byte-order mark is dropped); report the first bad byte."""
     if len(data) > MAX_SOURCE_BYTES:
-        raise SourceError(Diagnostic(
-            "E004", f"file is larger than the limit of {MAX_SOURCE_BYTES} bytes",
-            Span(path, 1, 1)))
+        raise SourceError(
+            Diagnostic(
+                "E004",
+                f"file is larger than the limit of {MAX_SOURCE_BYTES} bytes",
+                Span(path, 1, 1),
+            )
+        )
     try:
         # Newlines are normalised here, not in the parser, so the text kept for carets has
         # the same lines as the text parsed (a lone '\r' ends a line too).
@@ -368,9 +402,14 @@ def decode_source(data: bytes, path: str) -> str:
         before = raw[: e.start].decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")
         line = before.count("\n") + 1
         col = len(before) - (before.rfind("\n") + 1) + 1
-        raise SourceError(Diagnostic(
-            "E003", f"file is not UTF-8: byte 0x{raw[e.start]:02x} cannot be decoded",
-            Span(path, line, col, line, col + 1), hint="save the file as UTF-8")) from e
+        raise SourceError(
+            Diagnostic(
+                "E003",
+                f"file is not UTF-8: byte 0x{raw[e.start]:02x} cannot be decoded",
+                Span(path, line, col, line, col + 1),
+                hint="save the file as UTF-8",
+            )
+        ) from e
 
 
 def parse_source(text: str, path: str = "<string>") -> ast.SourceFile:
@@ -382,11 +421,16 @@ def parse_source(text: str, path: str = "<string>") -> ast.SourceFile:
         result = lark.parse(text)
     except UnexpectedInput as e:
         raise SourceError(_syntax_diagnostic(e, text, path)) from None
+    assert isinstance(result, ast.SourceFile)  # the builder's `start` makes the root
     if result.version not in SUPPORTED_VERSIONS:
-        raise SourceError(Diagnostic(
-            "E005", f"unsupported language version {result.version}",
-            result.version_span, hint="this hitabc reads version(s) "
-            + ", ".join(map(str, SUPPORTED_VERSIONS))))
+        raise SourceError(
+            Diagnostic(
+                "E005",
+                f"unsupported language version {result.version}",
+                result.version_span,
+                hint="this hitabc reads version(s) " + ", ".join(map(str, SUPPORTED_VERSIONS)),
+            )
+        )
     return result
 
 
@@ -412,17 +456,19 @@ def _syntax_diagnostic(e: UnexpectedInput, text: str, path: str) -> Diagnostic:
     expected = _expected(e)
     tail = f"; expected {_join(expected)}" if expected else ""
     if isinstance(e, UnexpectedCharacters):
-        ch = text[e.pos_in_stream] if e.pos_in_stream < len(text) else ""
+        pos = e.pos_in_stream or 0
+        ch = text[pos] if pos < len(text) else ""
         line, col = e.line, e.column
-        return Diagnostic("E002", f"unexpected character {ch!r}{tail}",
-                          Span(path, line, col, line, col + 1))
-    if isinstance(e, UnexpectedEOF) or (isinstance(e, UnexpectedToken)
-                                        and e.token.type == "$END"):
+        return Diagnostic(
+            "E002", f"unexpected character {ch!r}{tail}", Span(path, line, col, line, col + 1)
+        )
+    if isinstance(e, UnexpectedEOF) or (isinstance(e, UnexpectedToken) and e.token.type == "$END"):
         lines = text.split("\n")
         line = len(lines)
         col = len(lines[-1]) + 1
-        return Diagnostic("E001", f"unexpected end of file{tail}", Span(path, line, col),
-                          hint=_hint_for_eof(text))
+        return Diagnostic(
+            "E001", f"unexpected end of file{tail}", Span(path, line, col), hint=_hint_for_eof(text)
+        )
     assert isinstance(e, UnexpectedToken)
     tok = e.token
     word = str(tok)
@@ -455,7 +501,8 @@ def _hint_for_eof(text: str) -> str:
 def _hint_for(word: str, expected: list[str]) -> str:
     # Inside another body ('}' expected) or after a behavior's brace closed too early.
     if word in ("states", "features", "start", "transitions") and (
-            "'}'" in expected or "'behavior'" in expected):
+        "'}'" in expected or "'behavior'" in expected
+    ):
         return "a 'behavior' body line must be inside the braces of a behavior"
     if word == "=" and "'->'" in expected:
         return "a transition is written 'From -> To when condition'"

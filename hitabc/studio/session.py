@@ -6,13 +6,9 @@ the same CSV (docs/studio.md)."""
 
 from __future__ import annotations
 
-import colorsys
 import contextlib
 import copy
-import functools
 import hashlib
-import html
-import math
 import shutil
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -22,7 +18,9 @@ from typing import Any
 import numpy as np
 
 from hitabc.core.errors import RunError, UsageError
-from hitabc.learning.demonstrate import (
+from hitabc.learning.explain import explain
+from hitabc.learning.learners import LearnOptions
+from hitabc.learning.presses import (
     CSV_DIGITS,
     PressRecorder,
     Sample,
@@ -30,23 +28,19 @@ from hitabc.learning.demonstrate import (
     csv_rows,
     write_samples,
 )
-from hitabc.learning.explain import explain
-from hitabc.learning.learners import LearnOptions
 from hitabc.learning.samples import Demonstrations, SampleKind, load_demos
 from hitabc.learning.samples import Sample as DemoSample
 from hitabc.learning.train import train_from_demos
 from hitabc.library.files import save_library
 from hitabc.render.dot import GraphvizError, dot_available, render_behavior, to_image
-from hitabc.runtime.engine import Engine, Stacks
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
+from hitabc.studio import view
+from hitabc.studio.engine import AGENT, CONTROLLER, TESTING, TRAINING, WATCH, StudioEngine
+from hitabc.studio.replay import Replay
 
-TRAINING, TESTING, WATCH = "training", "testing", "watch"
-AGENT, CONTROLLER = "agent", "controller"
 #: Shortcut keys of the trainer's buttons, in the order of the behavior's states.
 KEYS = "123456789abcdefghijklmnopqrstuvwxyz"
-#: Decimals of positions and headings in a frame.
-FRAME_DIGITS = 3
 
 
 @dataclass
@@ -65,79 +59,6 @@ class Press:
     """The samples one press recorded (undone together)."""
 
     samples: list[Sample] = field(default_factory=list)
-
-
-class _StudioEngine(Engine):
-    """An engine whose trained behavior goes through the session: in training mode its
-    states change only when the trainer presses; in testing mode its transitions (learned,
-    or the spec's) drive and a press is a correction."""
-
-    def __init__(self, program: RuntimeProgram, scenario: Any, session: StudioSession) -> None:
-        self.session = session
-        super().__init__(program, scenario)
-
-    def _transit_group(
-        self, stacks: Stacks, idx: np.ndarray, level: int, iid: int, s: int, is_agent: bool
-    ) -> None:
-        inst = self.program.instances[iid]
-        session = self.session
-        if inst.behavior != session.behavior or session.mode == WATCH:
-            super()._transit_group(stacks, idx, level, iid, s, is_agent)
-            return
-        kind = AGENT if is_agent else CONTROLLER
-        pressed = [
-            (row, session.pending.pop((kind, int(node))))
-            for row, node in enumerate(idx.tolist())
-            if (kind, node) in session.pending
-        ]
-        if session.mode == TRAINING and not pressed:
-            # the trainer drives: nothing changes without a press; the features of every
-            # tick are kept for the sample of the tick before a switch
-            if session.recorder.before:
-                X = self.features(stacks, inst, level, idx, is_agent)
-                session.recorder.observe(self.tick, idx, X, inst, s)
-            return
-        X = self.features(stacks, inst, level, idx, is_agent)
-        if session.mode == TRAINING:
-            nxt = np.full(len(idx), s, dtype=np.int64)
-        else:
-            fn = inst.transitions[s]
-            nxt = np.full(len(idx), -1, dtype=np.int64)
-            if fn is not None:
-                choice = fn.next_states(X)
-                mapping = np.asarray(inst.label_index[s] + [-1], dtype=np.int64)
-                nxt = mapping[np.where(choice >= 0, choice, -1)]
-        names = [st.name for st in inst.states]
-        for row, state in pressed:
-            t = names.index(state)
-            node = int(idx[row])
-            before = len(session.store.samples)
-            if session.mode == TRAINING:
-                if t != s:
-                    session.recorder.press(self.tick, node, X[row], inst, s, t)
-            else:
-                kind_ = "switch" if t != s else "continuation"
-                session.recorder.add(self.tick, node, X[row], inst, s, t, kind_, correction=True)
-                session.needs_training = True
-            session.log_press(before, f"{kind} {node}: {inst.states[s].name} -> {state}")
-            nxt[row] = t
-        if session.mode == TRAINING:
-            session.recorder.observe(self.tick, idx, X, inst, s)
-        self.apply_next(stacks, idx, level, iid, s, nxt)
-
-
-@functools.lru_cache(maxsize=4096)
-def _hue(label: str) -> str:
-    """A stable colour for a state label."""
-    if label in ("-", "Start"):
-        return "#9aa0a6"
-    h = int(hashlib.sha1(label.encode()).hexdigest()[:6], 16) / 0xFFFFFF
-    r, g, b = colorsys.hls_to_rgb(h, 0.55, 0.65)
-    return f"#{int(r * 255):02x}{int(g * 255):02x}{int(b * 255):02x}"
-
-
-def _num(v: float) -> float:
-    return round(float(v), FRAME_DIGITS) if math.isfinite(v) else 0.0
 
 
 class StudioSession:
@@ -252,7 +173,7 @@ class StudioSession:
         scenario = build_scenario(
             self.program, self.entry, self.counts, np.random.default_rng(seed)
         )
-        self.engine = _StudioEngine(self.program, scenario, self)
+        self.engine = StudioEngine(self.program, scenario, self)
         self.recorder = PressRecorder(
             self.store,
             self.episode,
@@ -445,7 +366,7 @@ class StudioSession:
                 return to_image(render_behavior(self.library, self.behavior), "svg").decode()
             except GraphvizError as e:
                 self.messages.append(str(e))
-        return ring_svg(self.library, self.behavior)
+        return view.ring_svg(self.library, self.behavior)
 
     # -- saving -----------------------------------------------------------------------------
     def demo_path(self, folder: str | None = None) -> Path:
@@ -515,133 +436,16 @@ class StudioSession:
 
     # -- what the page shows ----------------------------------------------------------------
     def scene(self) -> dict[str, Any]:
-        """What does not change during an episode."""
-        w = self.engine.world
-        types = sorted(set(self.engine.scenario.type_names))
-        return {
-            "episode": self.episode,
-            "seed": self.seed,
-            "width": w.params.width,
-            "height": w.params.height,
-            "radius": w.params.radius,
-            "types": types,
-            "type": [types.index(t) for t in self.engine.scenario.type_names],
-            "group": w.group.tolist(),
-            "controller": w.controller.tolist(),
-            "ctl_parent": self.engine.ctl_parent.tolist(),
-            "ctl_type": list(self.engine.scenario.hierarchy.ctl_type),
-            "markers": {k: [_num(x), _num(y)] for k, (x, y) in w.markers.items()},
-            "obstacles": [[_num(v) for v in o] for o in w.obstacles.tolist()],
-            "behavior": self.behavior,
-            "mode": self.mode,
-            "buttons": self.states(),
-            "behaviors": self.behaviors() if self.mode != WATCH else [],
-            "entry": self.entry,
-        }
+        """What does not change during an episode (view.scene)."""
+        return view.scene(self)
 
     def frame(self) -> dict[str, Any]:
-        """The world now: poses, each agent's leaf state (label and colour), the panel."""
-        e = self.engine
-        w = e.world
-        behaviors, states = e.leaf_names()
-        labels = [f"{b}/{s}" for b, s in zip(behaviors, states, strict=True)]
-        palette: dict[str, str] = {}
-        for lab, s in zip(labels, states, strict=True):
-            palette.setdefault(lab, _hue(s))
-        return {
-            "tick": e.tick,
-            "episode": self.episode,
-            "done": e.top_done(),
-            "x": [_num(v) for v in w.pos[:, 0]],
-            "y": [_num(v) for v in w.pos[:, 1]],
-            "h": [_num(v) for v in w.heading],
-            "label": labels,
-            "palette": palette,
-            "mode": self.mode,
-            "samples": len(self.store.samples),
-            "trained": self.trained is not None,
-            "selected": self.panel(),
-            "messages": self.messages[-8:],
-        }
+        """The world now (view.frame)."""
+        return view.frame(self)
 
     def panel(self) -> dict[str, Any] | None:
-        """The selected agent's or controller's stack: every level's behavior, state and
-        feature values (what a press now would record), and its action's targets."""
-        if self.selected is None:
-            return None
-        kind, node = self.selected
-        e = self.engine
-        is_agent = kind == AGENT
-        stacks = e.agents if is_agent else e.ctls
-        levels = []
-        trained_level = None
-        for level in range(int(stacks.depth[node])):
-            inst = self.program.instances[int(stacks.inst[node, level])]
-            state = inst.states[int(stacks.state[node, level])].name
-            X = e.features(stacks, inst, level, np.array([node]), is_agent)[0]
-            labels = self.spec["behaviors"][inst.behavior]["features"] if inst.behavior else []
-            features = [
-                {
-                    "name": str(labels[j]) if j < len(labels) else f["kind"],
-                    "value": round(float(v), CSV_DIGITS),
-                }
-                for j, (f, v) in enumerate(zip(inst.features, X, strict=True))
-            ]
-            levels.append(
-                {
-                    "instance": inst.name,
-                    "behavior": inst.behavior,
-                    "state": state,
-                    "features": features,
-                }
-            )
-            if inst.behavior == self.behavior:
-                trained_level = level
-        out: dict[str, Any] = {
-            "kind": kind,
-            "index": node,
-            "levels": levels,
-            "trained_level": trained_level,
-            "done": bool(stacks.done[node, 0]),
-        }
-        if is_agent:
-            out["type"] = e.scenario.type_names[node]
-            out["targets"] = self._targets(node)
-        else:
-            out["type"] = e.scenario.hierarchy.ctl_type[node]
-            out["members"] = self.members(node)
-        return out
-
-    def _targets(self, agent: int) -> list[dict[str, Any]]:
-        """Where the targets of the agent's current action (and behaviors) are."""
-        e = self.engine
-        a = e.agents
-        names: list[str] = []
-        for level in range(int(a.depth[agent])):
-            inst = self.program.instances[int(a.inst[agent, level])]
-            st = inst.states[int(a.state[agent, level])]
-            for t in (*st.targets, *(t for f in inst.features for t in f.get("targets", ()))):
-                if t not in names and t in self.program.targets:
-                    names.append(t)
-        out = []
-        for t in names:
-            r = e.resolve(t, np.array([agent]))
-            if bool(r.valid[0]):
-                out.append({"name": t, "x": _num(r.pos[0, 0]), "y": _num(r.pos[0, 1])})
-        return out
-
-    def members(self, ctl: int) -> list[int]:
-        """Every agent under controller ctl, its sub-controllers' included."""
-        e = self.engine
-        under = {ctl}
-        changed = True
-        while changed:
-            changed = False
-            for c, p in enumerate(e.ctl_parent.tolist()):
-                if p in under and c not in under:
-                    under.add(c)
-                    changed = True
-        return [i for i, c in enumerate(e.world.controller.tolist()) if c in under]
+        """The selected agent's or controller's stack (view.panel)."""
+        return view.panel(self)
 
     def status(self) -> dict[str, Any]:
         return {
@@ -665,125 +469,6 @@ def _free_backup(path: Path) -> Path:
         n += 1
 
 
-def ring_svg(library: Mapping[str, Any], behavior: str) -> str:
-    """A simple SVG of an HFA when Graphviz is missing: the states on a ring, an arrow for
-    every transition a slot can take. Each state is a <g class="node"> with a <title>, as
-    Graphviz writes them, so the page lights the current one the same way."""
-    decl = library["behaviors"][behavior]
-    states = list(decl["states"])
-    n = max(len(states), 1)
-    size, r = 360, 130
-    pos = {
-        s: (
-            size / 2 + r * math.cos(2 * math.pi * i / n - math.pi / 2),
-            size / 2 + r * math.sin(2 * math.pi * i / n - math.pi / 2),
-        )
-        for i, s in enumerate(states)
-    }
-    parts = [
-        f'<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="{size}" '
-        f'viewBox="0 0 {size} {size}"><defs><marker id="a" viewBox="0 0 10 10" refX="10" '
-        'refY="5" markerWidth="6" markerHeight="6" orient="auto"><path d="M0,0L10,5L0,10z"/>'
-        "</marker></defs>"
-    ]
-    for src, slot in decl["transitions"].items():
-        targets = set(slot.get("classes", [])) | {r_["to"] for r_ in slot.get("rules", [])}
-        for dst in sorted(targets - {src}):
-            if src in pos and dst in pos:
-                (x1, y1), (x2, y2) = pos[src], pos[dst]
-                d = math.hypot(x2 - x1, y2 - y1) or 1
-                k = 34 / d
-                parts.append(
-                    f'<line x1="{x1 + (x2 - x1) * k:.1f}" y1="{y1 + (y2 - y1) * k:.1f}"'
-                    f' x2="{x2 - (x2 - x1) * k:.1f}" y2="{y2 - (y2 - y1) * k:.1f}" '
-                    'stroke="#555" marker-end="url(#a)"/>'
-                )
-    for s, (x, y) in pos.items():
-        t = html.escape(s)
-        parts.append(
-            f'<g class="node"><title>{t}</title><ellipse cx="{x:.1f}" cy="{y:.1f}" '
-            f'rx="34" ry="20" fill="white" stroke="black"/><text x="{x:.1f}" '
-            f'y="{y + 4:.1f}" text-anchor="middle" font-size="11">{t}</text></g>'
-        )
-    parts.append("</svg>")
-    return "".join(parts)
-
-
-# -- replays --------------------------------------------------------------------------------
-class Replay:
-    """A `hitabc run --trace` file as frames the page plays back (CSV or JSON Lines)."""
-
-    def __init__(self, path: str) -> None:
-        import csv
-        import json
-
-        self.path = path
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as e:
-            raise UsageError(f"cannot read the trace '{path}': {e}") from e
-        rows: list[dict[str, Any]] = []
-        try:
-            if path.endswith((".jsonl", ".ndjson")):
-                rows = [json.loads(line) for line in text.splitlines() if line.strip()]
-            else:
-                rows = list(csv.DictReader(text.splitlines()))
-            self._build(rows)
-        except (KeyError, ValueError, TypeError) as e:
-            raise UsageError(f"{path}: not a trace of 'hitabc run --trace' ({e})") from e
-        if not self.ticks:
-            raise UsageError(f"{path}: the trace holds no ticks")
-
-    def _build(self, rows: list[dict[str, Any]]) -> None:
-        by_tick: dict[int, list[dict[str, Any]]] = {}
-        for r in rows:
-            by_tick.setdefault(int(r["tick"]), []).append(r)
-        self.ticks = sorted(by_tick)
-        first = sorted(by_tick[self.ticks[0]], key=lambda r: int(r["agent"])) if rows else []
-        self.types = sorted({str(r["type"]) for r in first})
-        self.first = first
-        self.frames = []
-        for t in self.ticks:
-            tick_rows = sorted(by_tick[t], key=lambda r: int(r["agent"]))
-            self.frames.append(
-                {
-                    "tick": t,
-                    "x": [float(r["x"]) for r in tick_rows],
-                    "y": [float(r["y"]) for r in tick_rows],
-                    "h": [math.radians(float(r["heading_deg"])) for r in tick_rows],
-                    "label": [f"{r['behavior']}/{r['state']}" for r in tick_rows],
-                    "palette": {
-                        f"{r['behavior']}/{r['state']}": _hue(str(r["state"])) for r in tick_rows
-                    },
-                }
-            )
-        xs = [v for f in self.frames for v in f["x"]] or [0.0]
-        ys = [v for f in self.frames for v in f["y"]] or [0.0]
-        self.extent = (min(xs), min(ys), max(xs), max(ys))
-
-    def scene(self) -> dict[str, Any]:
-        x0, y0, x1, y1 = self.extent
-        pad = 5.0
-        return {
-            "replay": True,
-            "path": self.path,
-            "types": self.types,
-            "type": [self.types.index(str(r["type"])) for r in self.first],
-            "group": [int(r["group"]) for r in self.first],
-            "controller": [int(r["controller"]) for r in self.first],
-            "origin": [x0 - pad, y0 - pad],
-            "width": max(x1 - x0, y1 - y0) + 2 * pad,
-            "height": max(x1 - x0, y1 - y0) + 2 * pad,
-            "radius": 0.5,
-            "markers": {},
-            "obstacles": [],
-            "ticks": self.ticks,
-            "mode": "replay",
-            "buttons": [],
-            "behaviors": [],
-        }
-
-
 def load_session_demos(paths: list[str], library: Mapping[str, Any]) -> Demonstrations:
     """Every demonstration of the folders and files given, checked against the library
     (a bad file is an error here, as in `hitabc train`)."""
@@ -793,3 +478,6 @@ def load_session_demos(paths: list[str], library: Mapping[str, Any]) -> Demonstr
     if not existing:
         return Demonstrations()
     return load_demos(existing, library)
+
+
+__all__ = ["AGENT", "CONTROLLER", "TESTING", "TRAINING", "WATCH", "Replay", "StudioSession"]

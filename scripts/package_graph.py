@@ -21,6 +21,7 @@ PACKAGE = ROOT / "hitabc"
 LAYERS = (
     "cli",
     "api",
+    "studio",
     "formations",
     "render",
     "learning",

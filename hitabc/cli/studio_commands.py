@@ -5,8 +5,12 @@ from __future__ import annotations
 import contextlib
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
+
+if TYPE_CHECKING:
+    from hitabc.studio.server import Studio
 
 from hitabc.cli.app import INPUT, cli, command, load_catalog, primitives_option
 from hitabc.cli.run_commands import _counts
@@ -20,7 +24,7 @@ def _open_browser(url: str) -> None:
         webbrowser.open(url)
 
 
-def _serve(studio, port: int, no_browser: bool, what: str) -> None:  # noqa: ANN001
+def _serve(studio: Studio, port: int, no_browser: bool, what: str) -> None:
     from hitabc.studio.server import HOST, PortBusy, bind, new_token, serve
 
     try:
@@ -129,7 +133,7 @@ def studio(
     if specs and library_path:
         raise UsageError("give either SPECs to train or --library LIB to watch, not both")
     watch = library_path is not None
-    if watch:
+    if library_path is not None:
         library = library_from(library_path, catalog)
     else:
         library = compile_specs(list(specs), catalog)[0]

@@ -42,7 +42,7 @@ class Replay:
         first = sorted(by_tick[self.ticks[0]], key=lambda r: int(r["agent"])) if rows else []
         self.types = sorted({str(r["type"]) for r in first})
         self.first = first
-        self.frames = []
+        self.frames: list[dict[str, Any]] = []
         for t in self.ticks:
             tick_rows = sorted(by_tick[t], key=lambda r: int(r["agent"]))
             self.frames.append(

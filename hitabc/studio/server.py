@@ -11,6 +11,7 @@ import json
 import secrets
 import socket
 import time
+from collections.abc import AsyncIterator
 from importlib import resources
 from typing import Any
 
@@ -193,15 +194,19 @@ def _static(name: str) -> bytes:
     return resources.files("hitabc.studio").joinpath("static", name).read_bytes()
 
 
-def create_app(studio: Studio, token: str) -> ASGIApp:
-    """The studio's ASGI app, behind the token guard."""
+class _Handlers:
+    """The routes of the studio's app, over one Studio."""
 
-    async def index(request: Request) -> Response:
+    def __init__(self, studio: Studio, token: str) -> None:
+        self.studio = studio
+        self.token = token
+
+    async def index(self, request: Request) -> Response:
         response = Response(_static("index.html"), media_type="text/html")
-        response.set_cookie(COOKIE, token, httponly=True, samesite="strict")
+        response.set_cookie(COOKIE, self.token, httponly=True, samesite="strict")
         return response
 
-    async def static(request: Request) -> Response:
+    async def static(self, request: Request) -> Response:
         name = request.path_params["name"]
         if name not in STATIC:
             return PlainTextResponse("not found", status_code=404)
@@ -209,46 +214,48 @@ def create_app(studio: Studio, token: str) -> ASGIApp:
             _static(name), media_type=STATIC[name], headers={"Cache-Control": "no-store"}
         )
 
-    async def status(request: Request) -> Response:
-        return JSONResponse(studio.status())
+    async def status(self, request: Request) -> Response:
+        return JSONResponse(self.studio.status())
 
-    async def command(request: Request) -> Response:
+    async def command(self, request: Request) -> Response:
         try:
             body = await request.json()
             op = str(body.pop("op"))
         except (ValueError, KeyError, AttributeError):
             return JSONResponse({"error": "a command is a JSON object with an 'op'"}, 400)
         try:
-            return JSONResponse(studio.command(op, body))
+            return JSONResponse(self.studio.command(op, body))
         except HitabError as e:
             return JSONResponse({"error": _message(e)}, 400)
         except (KeyError, ValueError, TypeError) as e:
             return JSONResponse({"error": f"bad command {op!r}: {e}"}, 400)
 
-    async def svg(request: Request) -> Response:
-        if studio.session is None:
-            return Response("", media_type="image/svg+xml")
-        return Response(studio.session.svg(), media_type="image/svg+xml")
+    async def svg(self, request: Request) -> Response:
+        session = self.studio.session
+        return Response("" if session is None else session.svg(), media_type="image/svg+xml")
 
-    async def samples_csv(request: Request) -> Response:
-        if studio.session is None or studio.session.behavior is None:
+    async def samples_csv(self, request: Request) -> Response:
+        session = self.studio.session
+        if session is None or session.behavior is None:
             return PlainTextResponse("", media_type="text/csv")
-        return PlainTextResponse(studio.session.csv_text(), media_type="text/csv")
+        return PlainTextResponse(session.csv_text(), media_type="text/csv")
 
-    async def replay(request: Request) -> Response:
-        if studio.replay is None:
+    async def replay(self, request: Request) -> Response:
+        replay = self.studio.replay
+        if replay is None:
             return JSONResponse({"error": "not a replay"}, 404)
-        return JSONResponse({"scene": studio.replay.scene(), "frames": studio.replay.frames})
+        return JSONResponse({"scene": replay.scene(), "frames": replay.frames})
 
-    async def ws(websocket: WebSocket) -> None:
+    async def ws(self, websocket: WebSocket) -> None:
+        """Frames go out from Studio.loop; commands come in, each answered."""
         await websocket.accept()
-        studio.clients.add(websocket)
+        self.studio.clients.add(websocket)
         try:
             while True:
                 msg = json.loads(await websocket.receive_text())
                 op = str(msg.pop("op", ""))
                 try:
-                    reply = studio.command(op, msg)
+                    reply = self.studio.command(op, msg)
                     await websocket.send_text(json.dumps({"status": reply}))
                 except (HitabError, KeyError, ValueError, TypeError) as e:
                     text = _message(e) if isinstance(e, HitabError) else f"bad command {op!r}"
@@ -256,10 +263,15 @@ def create_app(studio: Studio, token: str) -> ASGIApp:
         except (WebSocketDisconnect, json.JSONDecodeError):
             pass
         finally:
-            studio.clients.discard(websocket)
+            self.studio.clients.discard(websocket)
+
+
+def create_app(studio: Studio, token: str) -> ASGIApp:
+    """The studio's ASGI app, behind the token guard."""
+    h = _Handlers(studio, token)
 
     @contextlib.asynccontextmanager
-    async def lifespan(app: Starlette) -> Any:
+    async def lifespan(app: Starlette) -> AsyncIterator[None]:
         task = asyncio.create_task(studio.loop())
         try:
             yield
@@ -268,20 +280,17 @@ def create_app(studio: Studio, token: str) -> ASGIApp:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
 
-    app = Starlette(
-        routes=[
-            Route("/", index),
-            Route("/static/{name}", static),
-            Route("/api/status", status),
-            Route("/api/command", command, methods=["POST"]),
-            Route("/api/svg", svg),
-            Route("/api/samples.csv", samples_csv),
-            Route("/api/replay", replay),
-            WebSocketRoute("/ws", ws),
-        ],
-        lifespan=lifespan,
-    )
-    return TokenGuard(app, token)
+    routes = [
+        Route("/", h.index),
+        Route("/static/{name}", h.static),
+        Route("/api/status", h.status),
+        Route("/api/command", h.command, methods=["POST"]),
+        Route("/api/svg", h.svg),
+        Route("/api/samples.csv", h.samples_csv),
+        Route("/api/replay", h.replay),
+        WebSocketRoute("/ws", h.ws),
+    ]
+    return TokenGuard(Starlette(routes=routes, lifespan=lifespan), token)
 
 
 class PortBusy(Exception):

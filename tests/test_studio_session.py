@@ -324,3 +324,41 @@ def test_an_unknown_scenario_is_an_error() -> None:
     result = run_cli("studio", str(GOHOME), "--scenario", "Nowhere", "--no-browser")
     assert result.exit_code == 1
     assert "no entry behavior 'Nowhere'" in result.stderr
+
+
+def test_a_flag_raised_inside_a_tick_is_pressed_on_the_next_and_learned() -> None:
+    """A controller's step ends on its sub-behavior's Done, raised inside the tick: the
+    person sees it after the tick and presses on the next, and the tick before (what the
+    page showed when the person let a tick run) has the flag down, so the switch is learned
+    on the flag."""
+    column = library_from(str(ROOT / "specs" / "formations" / "trainer" / "column.hitab"))
+    s = StudioSession(column, "Column", {"Mid": 3}, behavior="FormCol", seed=0)
+    after = {
+        "Start": ("AlignTailCol", None),
+        "AlignTailCol": ("FaceAway", "Done"),
+        "FaceAway": ("FormLine", "HeadDone"),
+        "FormLine": ("Done", "Done"),
+    }
+    for _ in range(3000):
+        panel = s.panel()
+        assert panel is not None and panel["kind"] == "controller"
+        level = panel["levels"][panel["trained_level"]]
+        state, flag = after[level["state"]]
+        values = {f["name"]: f["value"] for f in level["features"]}
+        if flag is None or values[flag] > 0.5:
+            s.press(state)
+        s.step()
+        if s.done():
+            break
+    assert s.done()
+    rows = s.sample_rows()
+    names = list(column["behaviors"]["FormCol"]["features"])
+    for i, r in enumerate(rows):
+        if r["kind"] == "switch" and r["state"] != "Start":
+            flag = names.index(after[r["state"]][1])
+            before = rows[i - 1]
+            assert (before["kind"], before["step"]) == ("continuation", r["step"] - 1)
+            assert (before["features"][flag], r["features"][flag]) == (0.0, 1.0)
+    assert len(rows) == 10
+    s.train()
+    assert "else:\n      -> FaceAway" in s.explain_text()

@@ -41,12 +41,7 @@ class StudioEngine(Engine):
             if (kind, node) in session.pending
         ]
         if session.mode == TRAINING and not pressed:
-            # the trainer drives: nothing changes without a press; the features of every
-            # tick are kept for the sample of the tick before a switch
-            if session.recorder.before:
-                X = self.features(stacks, inst, level, idx, is_agent)
-                session.recorder.observe(self.tick, idx, X, inst, s)
-            return
+            return  # the trainer drives: nothing changes without a press
         X = self.features(stacks, inst, level, idx, is_agent)
         if session.mode == TRAINING:
             nxt = np.full(len(idx), s, dtype=np.int64)
@@ -71,6 +66,29 @@ class StudioEngine(Engine):
                 session.needs_training = True
             session.log_press(before, f"{kind} {node}: {inst.states[s].name} -> {state}")
             nxt[row] = t
-        if session.mode == TRAINING:
-            session.recorder.observe(self.tick, idx, X, inst, s)
         self.apply_next(stacks, idx, level, iid, s, nxt)
+
+    def observe_unpressed(self) -> None:
+        """Before a tick runs: every agent or controller running the trained behavior that
+        the trainer lets run this tick without a press said "not yet" at the features the
+        page shows now; they are kept for the sample of the tick before a switch. (The
+        scripted demonstrator keeps the features its rules read inside the tick; they are
+        the same but for a flag a sub-behavior raises within that tick, which a person
+        cannot see before it happens, and so presses one tick later.)"""
+        session = self.session
+        for is_agent, stacks in ((True, self.agents), (False, self.ctls)):
+            kind = AGENT if is_agent else CONTROLLER
+            for inst in self.program.instances:
+                if inst.behavior != session.behavior:
+                    continue
+                for level in range(stacks.levels):
+                    running = (stacks.inst[:, level] == inst.id) & (stacks.depth > level)
+                    for s in np.unique(stacks.state[running, level]).tolist():
+                        idx = np.flatnonzero(running & (stacks.state[:, level] == s))
+                        idx = np.asarray(
+                            [n for n in idx.tolist() if (kind, n) not in session.pending],
+                            dtype=np.int64,
+                        )
+                        if len(idx):
+                            X = self.features(stacks, inst, level, idx, is_agent)
+                            session.recorder.observe(self.tick, idx, X, inst, int(s))

@@ -200,6 +200,8 @@ class StudioSession:
     # -- running ----------------------------------------------------------------------------
     def step(self, ticks: int = 1) -> None:
         for _ in range(ticks):
+            if self.mode == TRAINING and self.recorder.before:
+                self.engine.observe_unpressed()
             self.engine.step()
             for (kind, node), state in list(self.pending.items()):
                 self.messages.append(

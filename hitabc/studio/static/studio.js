@@ -401,6 +401,7 @@ function showTick() {
   const f = ui.replay.frames[ui.replayIndex];
   $("scrub-tick").textContent = `tick ${f.tick}`;
   $("replay-play").textContent = ui.replayPlaying ? "Pause" : "Play";
+  showInfo();
 }
 
 async function start() {

@@ -15,14 +15,20 @@ import numpy as np
 
 from hitabc.core.errors import RunError
 from hitabc.learning.learners import LearnOptions, fit_slot, reads_of
+from hitabc.learning.presses import (
+    CSV_DIGITS,
+    SAMPLE_COLUMNS,
+    PressRecorder,
+    Sample,
+    SampleStore,
+    choose,
+    csv_rows,
+    write_samples,
+)
 from hitabc.runtime.engine import Engine, Stacks
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
 from hitabc.runtime.transitions import TransitionFunction, transition_function
-
-SAMPLE_COLUMNS = ["behavior", "episode", "step", "agent", "state", "next_state", "kind"]
-#: decimals of a feature value in a demonstration CSV
-CSV_DIGITS = 6
 
 
 def trainer_rules(behavior: dict[str, Any]) -> set[tuple[str, str]]:
@@ -34,17 +40,6 @@ def trainer_rules(behavior: dict[str, Any]) -> set[tuple[str, str]]:
         for rule in slot.get("rules", [])
         if rule["to"] != state
     }
-
-
-@dataclass
-class Sample:
-    episode: int
-    step: int
-    agent: int
-    state: str
-    next_state: str
-    kind: str
-    features: list[float]
 
 
 @dataclass
@@ -101,6 +96,45 @@ class _Pending:
     seen: int = -1
 
 
+class _DemoRecorder(PressRecorder):
+    """The scripted demonstrator's presses: only rules not shown yet in the coverage
+    episodes, and with skip_known only what the learner would get wrong."""
+
+    def __init__(self, demo: Demonstrator, episode: int, only_new: bool) -> None:
+        super().__init__(demo, episode, demo.plan.before_samples)
+        self.demo = demo
+        #: record only the switches of rules not shown yet (the coverage episodes)
+        self.only_new = only_new
+
+    def admit(self, pair: tuple[str, str]) -> bool:
+        if self.only_new and (pair in self.demo.shown or pair not in self.demo.rules):
+            return False
+        self.demo.shown.add(pair)
+        return True
+
+    def show(
+        self,
+        tick: int,
+        agent: int,
+        x: np.ndarray,
+        inst: Any,
+        s: int,
+        t: int,
+        kind: str,
+        at: int | None = None,
+    ) -> bool:
+        """Training mode: record a sample, unless (with skip_known) the learner would
+        already choose t in s at these features; then it is kept aside, and recorded as soon
+        as a later sample makes the learner get it wrong. Returns whether it was recorded
+        now."""
+        if self.demo.plan.skip_known and self.demo.predict(inst, s, x) == t:
+            self.demo.skipped.setdefault(inst.states[s].name, []).append(
+                _Skipped(inst, s, t, self.sample(tick, agent, x, inst, s, t, kind))
+            )
+            return False
+        return self.add(tick, agent, x, inst, s, t, kind, at=at)
+
+
 class _DemoEngine(Engine):
     """An engine whose transitions of one behavior go through the demonstrator."""
 
@@ -114,14 +148,8 @@ class _DemoEngine(Engine):
     ) -> None:
         self.demo = demo
         self.episode = episode
-        #: record only the switches of rules not shown yet (the coverage episodes)
-        self.only_new = only_new
+        self.recorder = _DemoRecorder(demo, episode, only_new)
         self.corrections: dict[str, int] = {}
-        #: per agent, the last switch recorded: sitting in Done (Start -> Done each tick)
-        #: is not a new action of the trainer, so a repeat is not recorded again
-        self.last_switch: dict[int, tuple[str, str]] = {}
-        #: (instance, state, agent) -> (tick, features) of the last tick the agent spent there
-        self.previous: dict[tuple[int, int, int], tuple[int, np.ndarray]] = {}
         #: testing mode with grace: (instance, agent) -> the disagreement being watched
         self.pending: dict[tuple[int, int], _Pending] = {}
         super().__init__(program, scenario)
@@ -152,109 +180,15 @@ class _DemoEngine(Engine):
     def _choose(
         fn: TransitionFunction | None, labels: list[int], X: np.ndarray, s: int
     ) -> np.ndarray:
-        if fn is None:
-            return np.full(len(X), s, dtype=np.int64)
-        choice = fn.next_states(X)
-        mapping = np.asarray(labels + [s], dtype=np.int64)
-        return mapping[np.where(choice >= 0, choice, len(labels))]
-
-    def _add(
-        self,
-        agent: int,
-        X: np.ndarray,
-        inst: Any,
-        s: int,
-        t: int,
-        kind: str,
-        tick: int | None = None,
-        correction: bool = False,
-        at: int | None = None,
-    ) -> bool:
-        """Record a sample (at index `at` of the session's samples: default the end). A
-        correction is not recorded when the session holds the same sample (state, next state
-        and features as the CSV writes them): a trainer who corrects a stopped agent twice
-        teaches nothing the first time did not. Returns whether it was recorded."""
-        sample = self._sample(agent, X, inst, s, t, kind, tick)
-        if correction and self.demo.key(sample) in self.demo.recorded:
-            return False
-        self.demo.record(sample, at)
-        return True
-
-    def _sample(
-        self, agent: int, X: np.ndarray, inst: Any, s: int, t: int, kind: str, tick: int | None
-    ) -> Sample:
-        return Sample(
-            self.episode,
-            self.tick if tick is None else tick,
-            agent,
-            inst.states[s].name,
-            inst.states[t].name,
-            kind,
-            [float(v) for v in X],
-        )
-
-    def _show(
-        self,
-        agent: int,
-        X: np.ndarray,
-        inst: Any,
-        s: int,
-        t: int,
-        kind: str,
-        tick: int | None = None,
-        at: int | None = None,
-    ) -> bool:
-        """Training mode: record a sample, unless (with skip_known) the learner would
-        already choose t in s at these features; then it is kept aside, and recorded as soon
-        as a later sample makes the learner get it wrong. Returns whether it was recorded
-        now."""
-        if self.demo.plan.skip_known and self.demo.predict(inst, s, X) == t:
-            self.demo.skipped.setdefault(inst.states[s].name, []).append(
-                _Skipped(inst, s, t, self._sample(agent, X, inst, s, t, kind, tick))
-            )
-            return False
-        return self._add(agent, X, inst, s, t, kind, tick, at=at)
+        return choose(fn, labels, X, s)
 
     def _record_switches(
         self, idx: np.ndarray, X: np.ndarray, inst: Any, s: int, trainer: np.ndarray, iid: int
     ) -> None:
         for row in np.flatnonzero(trainer != s):
-            t = int(trainer[row])
-            agent = int(idx[row])
-            pair = (inst.states[s].name, inst.states[t].name)
-            if self.last_switch.get(agent) == pair:
-                continue
-            self.last_switch[agent] = pair
-            if self.only_new and (pair in self.demo.shown or pair not in self.demo.rules):
-                continue
-            self.demo.shown.add(pair)
-            # The switch is weighed before the tick before it (which, in the CSV, comes
-            # first): a "not yet" is news to a learner only once it knows the switch. A
-            # recorded switch is the last sample (what it made news again is earlier).
-            shown = self._show(agent, X[row], inst, s, t, "switch")
-            last = self.previous.get((iid, s, agent))  # only kept with before_samples
-            if last is not None and last[0] == self.tick - 1:
-                self._show(
-                    agent,
-                    last[1],
-                    inst,
-                    s,
-                    s,
-                    "continuation",
-                    last[0],
-                    at=len(self.demo.samples) - 1 if shown else None,
-                )
-            # A continuation sample only for a state meant to continue: one the trainer's
-            # rules would keep at these features (RoughTailAt's Choose, say, is left at once).
-            if (
-                t != inst.done_index
-                and self._choose(inst.transitions[t], inst.label_index[t], X[row : row + 1], t)[0]
-                == t
-            ):
-                self._show(agent, X[row], inst, t, t, "continuation")
+            self.recorder.press(self.tick, int(idx[row]), X[row], inst, s, int(trainer[row]))
         if self.demo.plan.before_samples:
-            for i, agent in enumerate(idx.tolist()):
-                self.previous[(iid, s, agent)] = (self.tick, X[i].copy())
+            self.recorder.observe(self.tick, idx, X, inst, s)
 
     def _watch(
         self,
@@ -323,24 +257,25 @@ class _DemoEngine(Engine):
             label = inst.states[s0].name
             if self.corrections.get(label, 0) >= self.demo.plan.corrections_per_episode:
                 continue
-            if self._add(
+            if self.recorder.add(
+                watch.start,
                 agent,
                 x0,
                 inst,
                 s0,
                 t0,
                 "switch" if t0 != s0 else "continuation",
-                watch.start,
                 correction=True,
             ):
                 self.corrections[label] = self.corrections.get(label, 0) + 1
             applied[row] = watch.shadow
 
 
-class Demonstrator:
+class Demonstrator(SampleStore):
     """Demonstrates one behavior of a trainer library in the scenario of an entry behavior."""
 
     def __init__(self, program: RuntimeProgram, plan: DemoPlan) -> None:
+        super().__init__()
         self.program = program
         self.plan = plan
         base = program.library["behaviors"].get(plan.behavior)
@@ -354,10 +289,6 @@ class Demonstrator:
         if not any(i.behavior == plan.behavior for i in program.instances):
             raise RunError(f"'{plan.behavior}' never runs under '{plan.entry}'")
         self.base = base
-        self.samples: list[Sample] = []
-        #: (state, next state, features as written) of every sample: a correction the
-        #: session already holds is not recorded again
-        self.recorded: set[tuple[str, str, tuple[float, ...]]] = set()
         self.learned: dict[str, TransitionFunction] = {}
         #: with skip_known: per state, the transitions learned from the samples so far (None:
         #: no samples, the learner stays); dropped when a sample of that state is recorded
@@ -416,15 +347,6 @@ class Demonstrator:
             if engine.top_done():
                 break
 
-    @staticmethod
-    def key(sample: Sample) -> tuple[str, str, tuple[float, ...]]:
-        """A sample as the CSV writes it: state, next state, rounded features."""
-        return (
-            sample.state,
-            sample.next_state,
-            tuple(round(v, CSV_DIGITS) for v in sample.features),
-        )
-
     def record(self, sample: Sample, at: int | None = None) -> None:
         """Add a sample to the session (at index `at`: default the end). With skip_known,
         every sample kept aside for its state is weighed again against the transitions the
@@ -451,9 +373,8 @@ class Demonstrator:
             self._insert(wrong.sample, i)
 
     def _insert(self, sample: Sample, at: int) -> None:
-        self.recorded.add(self.key(sample))
+        super()._insert(sample, at)
         self.models.pop(sample.state, None)
-        self.samples.insert(at, sample)
 
     def predict(self, inst: Any, s: int, x: np.ndarray) -> int:
         """The state the transitions learned from the session's samples so far choose in
@@ -463,7 +384,7 @@ class Demonstrator:
             self.models[label] = self._fit_state(label)
         fn = self.models[label]
         labels = [] if fn is None else self.label_index(inst, fn)
-        return int(_DemoEngine._choose(fn, labels, x[None, :], s)[0])
+        return int(choose(fn, labels, x[None, :], s)[0])
 
     def _fit(self) -> dict[str, TransitionFunction]:
         out: dict[str, TransitionFunction] = {}
@@ -490,18 +411,19 @@ class Demonstrator:
         return transition_function(slot, f"{self.plan.behavior}.{label}")
 
     def csv_rows(self) -> tuple[list[str], list[list[Any]]]:
-        header = SAMPLE_COLUMNS + list(self.base["features"])
-        rows = [
-            [
-                self.plan.behavior,
-                s.episode,
-                s.step,
-                s.agent,
-                s.state,
-                s.next_state,
-                s.kind,
-                *[repr(round(v, CSV_DIGITS)) for v in s.features],
-            ]
-            for s in self.samples
-        ]
-        return header, rows
+        return csv_rows(self.plan.behavior, list(self.base["features"]), self.samples)
+
+
+__all__ = [
+    "CSV_DIGITS",
+    "SAMPLE_COLUMNS",
+    "DemoPlan",
+    "Demonstrator",
+    "PressRecorder",
+    "Sample",
+    "SampleStore",
+    "choose",
+    "csv_rows",
+    "trainer_rules",
+    "write_samples",
+]

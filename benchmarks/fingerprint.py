@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import json
 import subprocess
 import sys
 import tempfile
@@ -50,6 +49,8 @@ def digest(case: dict) -> str:
     """Run one case and hash the world and the HFA stacks after every tick."""
     import numpy as np
 
+    from hitabc.library.files import read_library
+    from hitabc.library.model import LibraryData
     from hitabc.runtime.engine import Engine
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.scenario import build_scenario
@@ -58,7 +59,9 @@ def digest(case: dict) -> str:
         from hitabc.compiler import compile_program
         from hitabc.model.check import load_valid
 
-        program = RuntimeProgram(compile_program(load_valid([str(BENCH_SPEC)]).program))
+        program = RuntimeProgram(
+            LibraryData.from_json(compile_program(load_valid([str(BENCH_SPEC)]).program))
+        )
         agents = case["agents"]
         scenario = build_scenario(
             program,
@@ -68,7 +71,7 @@ def digest(case: dict) -> str:
             spacing=16.0,
         )
     else:
-        program = RuntimeProgram(json.loads(Path(case["library"]).read_text()))
+        program = RuntimeProgram(read_library(case["library"]))
         scenario = build_scenario(
             program, case["entry"], {"Mid": case["mids"]}, np.random.default_rng(case["seed"])
         )

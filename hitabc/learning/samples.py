@@ -9,6 +9,7 @@ import enum
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 
@@ -20,6 +21,9 @@ from hitabc.library.model import LibraryData
 #: features follow, headed as written in the spec.
 FIXED_COLUMNS = ("behavior", "episode", "step", "agent", "state", "next_state", "kind")
 MAX_DEMO_BYTES = 512 * 1024 * 1024
+#: decimals of a feature value in a demonstration CSV recorded from presses (the scripted
+#: demonstrator's and the studio's)
+CSV_DIGITS = 6
 
 
 class SampleKind(enum.StrEnum):
@@ -195,6 +199,17 @@ def write_demo_csv(
     """Write one behavior's samples atomically, in the format load_demos reads (the one
     writer of demonstration files). `digits`: values rounded to so many decimals."""
     with atomic_open(path, "w") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
-        writer.writerow(demo_header(library, behavior))
-        writer.writerows(demo_row(s, digits) for s in samples)
+        write_demo_rows(fh, library, behavior, samples, digits)
+
+
+def write_demo_rows(
+    fh: IO[str],
+    library: LibraryData,
+    behavior: str,
+    samples: Iterable[Sample],
+    digits: int | None = None,
+) -> None:
+    """Write a demonstration file's header and rows to an open text file (write_demo_csv)."""
+    writer = csv.writer(fh, lineterminator="\n")
+    writer.writerow(demo_header(library, behavior))
+    writer.writerows(demo_row(s, digits) for s in samples)

@@ -19,7 +19,7 @@ from hitabc.core.errors import DemoError, Diagnostic, Span, UsageError
 from hitabc.core.version import __version__
 from hitabc.learning.learners import LEARNERS, LearnOptions, fit_slot, reads_of
 from hitabc.learning.samples import Demonstrations, load_demos
-from hitabc.library.model import Behavior, LibraryData, Slot, Training, freeze
+from hitabc.library.model import Behavior, LibraryData, Slot, Training, freeze, thaw
 
 #: progress(done, total, "Behavior.State") after each slot is fitted.
 Progress = Callable[[int, int, str], None]
@@ -108,6 +108,22 @@ def _with_slots(library: LibraryData, slots: Mapping[str, Mapping[str, Slot]]) -
         transitions = MappingProxyType({**b.transitions, **new})
         behaviors[name] = dataclasses.replace(b, transitions=transitions)
     return dataclasses.replace(library, behaviors=MappingProxyType(behaviors))
+
+
+def with_behavior(library: LibraryData, source: LibraryData, behavior: str) -> LibraryData:
+    """A new library: `library` with `behavior` as `source` has it (a behavior trained on its
+    own, as the studio does, put into a library trained on the rest). A trained `source`
+    makes the result trained, its sample counts of the behavior in the training record
+    (library's record, or source's when library has none)."""
+    behaviors = MappingProxyType({**library.behaviors, behavior: source.behaviors[behavior]})
+    out = dataclasses.replace(library, behaviors=behaviors)
+    if source.training is None:
+        return out
+    record = (library.training or source.training).to_json()
+    samples = source.training.samples.get(behavior)
+    if samples is not None:
+        record.setdefault("samples", {})[behavior] = thaw(samples)
+    return dataclasses.replace(out, kind="trained", training=Training(freeze(record)))
 
 
 def check_learnable(library: LibraryData, demos: Demonstrations) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 
 from .catalog import Catalog
@@ -42,10 +42,12 @@ def _gc_paused() -> Iterator[None]:
             gc.enable()
 
 
-def check(paths: Iterable[str], catalog: Catalog | None = None) -> CheckResult:
-    """Load and validate; every diagnostic of every phase, sorted by position."""
+def check(paths: Iterable[str], catalog: Catalog | None = None,
+          overlay: Mapping[str, str] | None = None) -> CheckResult:
+    """Load and validate; every diagnostic of every phase, sorted by position. `overlay` maps
+    resolved paths to texts that replace those files (an editor's unsaved buffers)."""
     with _gc_paused():
-        program, diags, sources = load_program(paths, catalog)
+        program, diags, sources = load_program(paths, catalog, overlay)
         # A file that did not load leaves holes; validating the rest would mostly echo them.
         if not any(d.code in _UNREADABLE for d in diags):
             diags = diags + validate(program)

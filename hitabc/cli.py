@@ -18,7 +18,7 @@ from . import __version__
 from .catalog import Catalog
 from .check import check
 from .diagnostics import render_json, render_text
-from .errors import HitabError
+from .errors import HitabError, UsageError
 
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
 #: 128 + SIGPIPE, what a shell reports for a command whose reader went away.
@@ -369,6 +369,21 @@ def score(source: str, demos: tuple[str, ...], min_accuracy: float | None, show_
 
 
 # ---- end of train, explain, score ---------------------------------------------------------------
+
+
+# ---- editor support ------------------------------------------------------------------------
+
+
+@cli.command()
+@command
+def lsp() -> None:
+    """Serve the Language Server Protocol on stdin/stdout (for editors; docs/editors.md)."""
+    try:
+        from .editor.lsp import serve
+    except ImportError as e:  # the optional 'lsp' extra is not installed
+        raise UsageError(f"the language server needs pygls and lsprotocol ({e}); install "
+                         "them with: pip install 'hitabc[lsp]'") from None
+    serve()
 
 
 def main() -> None:

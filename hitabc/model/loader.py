@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 from ..catalog import Catalog
@@ -17,8 +17,10 @@ MAX_INCLUDE_DEPTH = 32
 
 
 class _Loader:
-    def __init__(self, catalog: Catalog) -> None:
+    def __init__(self, catalog: Catalog, overlay: Mapping[str, str] | None = None) -> None:
         self.program = Program(catalog)
+        #: Texts that stand in for files on disk, by resolved path (an editor's open buffers).
+        self.overlay = overlay or {}
         self.diagnostics: list[Diagnostic] = []
         self.sources: dict[str, str] = {}
         self._loaded: set[Path] = set()
@@ -61,6 +63,9 @@ class _Loader:
         self.program.files.append(src)
 
     def _read(self, real: Path, display: str, use: ast.Use | None) -> bytes | None:
+        buffer = self.overlay.get(str(real))
+        if buffer is not None:
+            return buffer.encode("utf-8")
         try:
             with real.open("rb") as f:
                 # At most one byte over the limit: decode_source reports E004, and a device
@@ -134,10 +139,12 @@ def attach_transitions(program: Program, overlays: list[ast.TransitionsFor]
 
 
 def load_program(paths: Iterable[str], catalog: Catalog | None = None,
+                 overlay: Mapping[str, str] | None = None,
                  ) -> tuple[Program, list[Diagnostic], dict[str, str]]:
     """Load the given root files and their includes. Returns the program, the diagnostics of
-    reading, parsing and registration, and the source text of every file (for carets)."""
-    loader = _Loader(catalog or Catalog.builtin())
+    reading, parsing and registration, and the source text of every file (for carets).
+    `overlay` maps resolved paths to texts read instead of those files (unsaved buffers)."""
+    loader = _Loader(catalog or Catalog.builtin(), overlay)
     roots = list(paths)
     for path in roots:
         loader.load(os.path.normpath(path), None, 0)

@@ -1,0 +1,436 @@
+"""`hitabc lsp`: a Language Server Protocol server over stdio (pygls). Every diagnostic comes
+from hitabc.check run on the editor's buffers (an open buffer stands in for its file, for
+`use` too), so the editor shows exactly what `hitabc validate` prints."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from lsprotocol import types as lsp
+from pygls.lsp.server import LanguageServer
+from pygls.uris import from_fs_path, to_fs_path
+
+from .. import __version__
+from ..catalog import Catalog, PrimitiveKind
+from ..check import CheckResult, check
+from ..errors import Diagnostic, Severity, Span
+from .index import Key, SymbolIndex, build_index, describe, document_symbols
+
+#: Seconds a change waits for the next before the buffer is checked again.
+DEFAULT_DEBOUNCE = 0.2
+#: Most .hitab files of the workspace read for find references and rename.
+MAX_WORKSPACE_FILES = 500
+
+KEYWORDS = ("hitab", "use", "agent", "atomic", "feature", "target", "marker", "self",
+            "associated", "closest", "second_closest", "group", "my", "parent", "behavior",
+            "for", "states", "features", "reads", "start", "transitions", "when", "controller",
+            "joint", "on", "requires", "all", "and", "or", "not", "true", "false")
+NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+_DID_YOU_MEAN = re.compile(r"\(did you mean '([A-Za-z][A-Za-z0-9_]*)'\?\)")
+_ADD_TO_AGENT = re.compile(r"add '([A-Za-z][A-Za-z0-9_]*)' to the '(atomic|feature)' line of "
+                           r"agent ([A-Za-z][A-Za-z0-9_]*)")
+_KIND_OF_KEY = {"param": lsp.CompletionItemKind.Variable, "state": lsp.CompletionItemKind.EnumMember}
+_SYMBOL_KIND = {"agent": lsp.SymbolKind.Class, "controller": lsp.SymbolKind.Class,
+                "target": lsp.SymbolKind.Constant, "behavior": lsp.SymbolKind.Function,
+                "alias": lsp.SymbolKind.Function, "joint": lsp.SymbolKind.Function,
+                "group feature": lsp.SymbolKind.Property,
+                "transitions": lsp.SymbolKind.Event}
+
+
+@dataclass
+class Checked:
+    """The last check of one root file: its result, index, and the document version."""
+
+    result: CheckResult
+    index: SymbolIndex
+    version: int | None
+    path: str
+
+
+def span_range(span: Span) -> lsp.Range:
+    """An LSP range (0-based) from a Span (1-based, end exclusive; no end: one character)."""
+    line, col = max(span.line - 1, 0), max(span.col - 1, 0)
+    if span.end_line <= 0:
+        return lsp.Range(lsp.Position(line, col), lsp.Position(line, col + 1))
+    return lsp.Range(lsp.Position(line, col),
+                     lsp.Position(span.end_line - 1, max(span.end_col - 1, 0)))
+
+
+def to_lsp_diagnostic(d: Diagnostic) -> lsp.Diagnostic:
+    message = d.message + (f"\nhint: {d.hint}" if d.hint else "")
+    related = [lsp.DiagnosticRelatedInformation(
+        lsp.Location(from_fs_path(os.path.abspath(s.file)) or s.file, span_range(s)), what)
+        for what, s in d.related if s.line > 0]
+    return lsp.Diagnostic(
+        range=span_range(d.span), message=message, code=d.code, source="hitabc",
+        severity=(lsp.DiagnosticSeverity.Error if d.severity is Severity.ERROR
+                  else lsp.DiagnosticSeverity.Warning),
+        related_information=related or None)
+
+
+class HitabLanguageServer(LanguageServer):
+    def __init__(self) -> None:
+        super().__init__("hitabc", __version__,
+                         text_document_sync_kind=lsp.TextDocumentSyncKind.Incremental)
+        self.catalog = Catalog.builtin()
+        self.debounce = DEFAULT_DEBOUNCE
+        self.checked: dict[str, Checked] = {}
+        self.pending: dict[str, asyncio.Task[None]] = {}
+        self.published: dict[str, set[str]] = {}
+
+    # -- checking -------------------------------------------------------------------------
+    def overlay(self) -> dict[str, str]:
+        out = {}
+        for doc in self.workspace.text_documents.values():
+            path = to_fs_path(doc.uri)
+            if path:
+                out[str(Path(path).resolve())] = doc.source
+        return out
+
+    def check_uri(self, uri: str) -> Checked | None:
+        path = to_fs_path(uri)
+        if path is None:
+            return None
+        doc = self.workspace.text_documents.get(uri)
+        result = check([path], self.catalog, self.overlay())
+        entry = Checked(result, build_index(result.program), doc.version if doc else None,
+                        os.path.normpath(path))
+        self.checked[uri] = entry
+        return entry
+
+    def current(self, uri: str) -> Checked | None:
+        """The check of this buffer as it is now (checked again if it changed since)."""
+        entry = self.checked.get(uri)
+        doc = self.workspace.text_documents.get(uri)
+        if entry is None or (doc is not None and entry.version != doc.version):
+            task = self.pending.pop(uri, None)
+            if task is not None:
+                task.cancel()
+            entry = self.check_uri(uri)
+            if entry is not None:
+                self.publish(uri, entry)
+        return entry
+
+    def publish(self, uri: str, entry: Checked) -> None:
+        mine = [to_lsp_diagnostic(d) for d in entry.result.diagnostics
+                if d.span.file == entry.path or d.span.line == 0 and d.span.file == "<none>"]
+        self.text_document_publish_diagnostics(
+            lsp.PublishDiagnosticsParams(uri=uri, diagnostics=mine, version=entry.version))
+
+    def recheck(self, uri: str) -> None:
+        """Check a buffer, then every other open buffer that reads its file."""
+        entry = self.check_uri(uri)
+        if entry is None:
+            return
+        self.publish(uri, entry)
+        changed = entry.path
+        for other, e in list(self.checked.items()):
+            if other != uri and other in self.workspace.text_documents and (
+                    changed in {os.path.normpath(p) for p in e.result.sources}):
+                again = self.check_uri(other)
+                if again is not None:
+                    self.publish(other, again)
+
+    def schedule(self, uri: str) -> None:
+        old = self.pending.pop(uri, None)
+        if old is not None:
+            old.cancel()
+        if self.debounce <= 0:
+            self.recheck(uri)
+            return
+
+        async def later() -> None:
+            await asyncio.sleep(self.debounce)
+            self.pending.pop(uri, None)
+            self.recheck(uri)
+
+        self.pending[uri] = asyncio.get_running_loop().create_task(later())
+
+    # -- lookups across files -------------------------------------------------------------
+    def workspace_roots(self) -> list[str]:
+        """Every open buffer and every .hitab file of the workspace folders."""
+        uris = dict.fromkeys(self.workspace.text_documents)
+        folders = [to_fs_path(f.uri) for f in self.workspace.folders.values()]
+        if not folders and self.workspace.root_path:
+            folders = [self.workspace.root_path]
+        count = 0
+        for folder in folders:
+            if not folder or not os.path.isdir(folder):
+                continue
+            for path in sorted(Path(folder).rglob("*.hitab")):
+                if any(part.startswith(".") or part == "node_modules" for part in path.parts):
+                    continue
+                uris.setdefault(from_fs_path(str(path)) or "", None)
+                count += 1
+                if count >= MAX_WORKSPACE_FILES:
+                    break
+        return [u for u in uris if u]
+
+    def occurrences_everywhere(self, key: Key, uri: str) -> list[tuple[str, Span, bool]]:
+        """(uri, span, is_def) of every occurrence of a symbol in any program of the
+        workspace; each place once."""
+        seen: set[tuple[str, int, int]] = set()
+        out: list[tuple[str, Span, bool]] = []
+        overlay = self.overlay()
+        for root in [uri, *self.workspace_roots()]:
+            if root in self.checked and root in self.workspace.text_documents:
+                entry = self.current(root)
+                index = entry.index if entry else None
+            else:
+                path = to_fs_path(root)
+                if path is None:
+                    continue
+                index = build_index(check([path], self.catalog, overlay).program)
+            if index is None:
+                continue
+            for occ in index.references(key):
+                place = (os.path.abspath(occ.span.file), occ.span.line, occ.span.col)
+                if place not in seen:
+                    seen.add(place)
+                    out.append((from_fs_path(place[0]) or place[0], occ.span, occ.is_def))
+        return out
+
+
+server = HitabLanguageServer()
+
+
+def _position(entry: Checked, pos: lsp.Position) -> tuple[str, int, int]:
+    return entry.path, pos.line + 1, pos.character + 1
+
+
+def _location(span: Span) -> lsp.Location:
+    return lsp.Location(from_fs_path(os.path.abspath(span.file)) or span.file, span_range(span))
+
+
+@server.feature(lsp.INITIALIZE)
+def initialize(ls: HitabLanguageServer, params: lsp.InitializeParams) -> None:
+    options = params.initialization_options
+    if isinstance(options, dict) and "debounce" in options:
+        with contextlib.suppress(TypeError, ValueError):
+            ls.debounce = float(options["debounce"])
+    env = os.environ.get("HITABC_LSP_DEBOUNCE")
+    if env:
+        with contextlib.suppress(ValueError):
+            ls.debounce = float(env)
+
+
+@server.feature(lsp.TEXT_DOCUMENT_DID_OPEN)
+def did_open(ls: HitabLanguageServer, params: lsp.DidOpenTextDocumentParams) -> None:
+    ls.recheck(params.text_document.uri)
+
+
+@server.feature(lsp.TEXT_DOCUMENT_DID_CHANGE)
+def did_change(ls: HitabLanguageServer, params: lsp.DidChangeTextDocumentParams) -> None:
+    ls.schedule(params.text_document.uri)
+
+
+@server.feature(lsp.TEXT_DOCUMENT_DID_SAVE)
+def did_save(ls: HitabLanguageServer, params: lsp.DidSaveTextDocumentParams) -> None:
+    ls.recheck(params.text_document.uri)
+
+
+@server.feature(lsp.TEXT_DOCUMENT_DID_CLOSE)
+def did_close(ls: HitabLanguageServer, params: lsp.DidCloseTextDocumentParams) -> None:
+    uri = params.text_document.uri
+    task = ls.pending.pop(uri, None)
+    if task is not None:
+        task.cancel()
+    ls.checked.pop(uri, None)
+    ls.text_document_publish_diagnostics(lsp.PublishDiagnosticsParams(uri=uri, diagnostics=[]))
+
+
+@server.feature(lsp.TEXT_DOCUMENT_HOVER)
+def hover(ls: HitabLanguageServer, params: lsp.HoverParams) -> lsp.Hover | None:
+    entry = ls.current(params.text_document.uri)
+    if entry is None:
+        return None
+    occ = entry.index.at(*_position(entry, params.position))
+    if occ is None:
+        return None
+    text = describe(entry.index, occ.key, entry.result.sources, ls.catalog)
+    return lsp.Hover(lsp.MarkupContent(lsp.MarkupKind.Markdown, text), span_range(occ.span))
+
+
+@server.feature(lsp.TEXT_DOCUMENT_DEFINITION)
+def definition(ls: HitabLanguageServer, params: lsp.DefinitionParams) -> list[lsp.Location]:
+    entry = ls.current(params.text_document.uri)
+    if entry is None:
+        return []
+    occ = entry.index.at(*_position(entry, params.position))
+    if occ is None:
+        return []
+    if occ.state_decl is not None:
+        return [_location(occ.state_decl)]
+    return [_location(d.span) for d in entry.index.definitions(occ.key)]
+
+
+@server.feature(lsp.TEXT_DOCUMENT_REFERENCES)
+def references(ls: HitabLanguageServer, params: lsp.ReferenceParams) -> list[lsp.Location]:
+    uri = params.text_document.uri
+    entry = ls.current(uri)
+    if entry is None:
+        return []
+    occ = entry.index.at(*_position(entry, params.position))
+    if occ is None or occ.key[0] == "builtin":
+        return []
+    with_decl = params.context.include_declaration
+    return [lsp.Location(u, span_range(s)) for u, s, is_def in ls.occurrences_everywhere(
+        occ.key, uri) if with_decl or not is_def]
+
+
+_RENAMABLE = {"global", "param", "state", "group"}
+
+
+@server.feature(lsp.TEXT_DOCUMENT_PREPARE_RENAME)
+def prepare_rename(ls: HitabLanguageServer,
+                   params: lsp.PrepareRenameParams) -> lsp.PrepareRenamePlaceholder | None:
+    entry = ls.current(params.text_document.uri)
+    occ = entry.index.at(*_position(entry, params.position)) if entry else None
+    if occ is None or occ.key[0] not in _RENAMABLE:
+        return None
+    return lsp.PrepareRenamePlaceholder(span_range(occ.span), occ.key[-1])
+
+
+@server.feature(lsp.TEXT_DOCUMENT_RENAME)
+def rename(ls: HitabLanguageServer, params: lsp.RenameParams) -> lsp.WorkspaceEdit | None:
+    uri = params.text_document.uri
+    entry = ls.current(uri)
+    occ = entry.index.at(*_position(entry, params.position)) if entry else None
+    if occ is None or occ.key[0] not in _RENAMABLE:
+        return None
+    new = params.new_name
+    if not NAME_RE.match(new) or new in KEYWORDS:
+        raise ValueError(f"'{new}' is not a name: a letter, then letters, digits or '_', "
+                         "and not a keyword")
+    changes: dict[str, list[lsp.TextEdit]] = {}
+    for u, span, _ in ls.occurrences_everywhere(occ.key, uri):
+        changes.setdefault(u, []).append(lsp.TextEdit(span_range(span), new))
+    return lsp.WorkspaceEdit(changes=changes)
+
+
+@server.feature(lsp.TEXT_DOCUMENT_DOCUMENT_SYMBOL)
+def symbols(ls: HitabLanguageServer,
+            params: lsp.DocumentSymbolParams) -> list[lsp.DocumentSymbol]:
+    entry = ls.current(params.text_document.uri)
+    if entry is None:
+        return []
+    out = []
+    for src in entry.result.program.files:
+        if src.path != entry.path:
+            continue
+        for name, kind, whole, name_span, children in document_symbols(src):
+            out.append(lsp.DocumentSymbol(
+                name=name, kind=_SYMBOL_KIND[kind], detail=kind, range=span_range(whole),
+                selection_range=span_range(name_span),
+                children=[lsp.DocumentSymbol(
+                    name=c, kind=lsp.SymbolKind.EnumMember, range=span_range(s),
+                    selection_range=span_range(s)) for c, s in children] or None))
+    return out
+
+
+@server.feature(lsp.TEXT_DOCUMENT_COMPLETION,
+                lsp.CompletionOptions(trigger_characters=["(", ",", " "]))
+def completion(ls: HitabLanguageServer, params: lsp.CompletionParams) -> lsp.CompletionList:
+    entry = ls.current(params.text_document.uri)
+    items: list[lsp.CompletionItem] = [
+        lsp.CompletionItem(k, kind=lsp.CompletionItemKind.Keyword) for k in KEYWORDS]
+    if entry is None:
+        return lsp.CompletionList(is_incomplete=False, items=items)
+    p = entry.result.program
+    line = params.position.line + 1
+    for table, kind in ((p.hfas, lsp.CompletionItemKind.Function),
+                        (p.aliases, lsp.CompletionItemKind.Function),
+                        (p.joints, lsp.CompletionItemKind.Function),
+                        (p.group_features, lsp.CompletionItemKind.Property),
+                        (p.targets, lsp.CompletionItemKind.Constant),
+                        (p.agents, lsp.CompletionItemKind.Class),
+                        (p.controllers, lsp.CompletionItemKind.Class)):
+        for name, decl in table.items():
+            from .index import signature
+
+            params_ = [q.text for q in getattr(decl, "params", ())]
+            items.append(lsp.CompletionItem(
+                name, kind=kind, detail=signature(decl),
+                insert_text=_snippet(name, params_), insert_text_format=(
+                    lsp.InsertTextFormat.Snippet if params_ else lsp.InsertTextFormat.PlainText)))
+    for spec in ls.catalog.specs.values():
+        kind = (lsp.CompletionItemKind.Method if spec.kind is PrimitiveKind.ATOMIC
+                else lsp.CompletionItemKind.Field)
+        args = f"({', '.join(spec.params)})" if spec.params else ""
+        items.append(lsp.CompletionItem(
+            spec.name, kind=kind, detail=f"{spec.kind.value} {spec.name}{args}",
+            documentation=spec.doc, insert_text=_snippet(spec.name, list(spec.params)),
+            insert_text_format=(lsp.InsertTextFormat.Snippet if spec.params
+                                else lsp.InsertTextFormat.PlainText)))
+    items.append(lsp.CompletionItem("Done", kind=lsp.CompletionItemKind.Constant,
+                                    detail="built-in state and feature"))
+    for decl in (*p.hfas.values(), *p.aliases.values(), *p.joints.values(),
+                 *p.group_features.values()):
+        s = decl.span
+        if s.file == entry.path and s.line <= line <= s.end_line:
+            for q in decl.params:
+                items.append(lsp.CompletionItem(q.text, kind=_KIND_OF_KEY["param"],
+                                                detail=f"parameter of {decl.name}"))
+            for st in getattr(decl, "states", ()):
+                items.append(lsp.CompletionItem(st.label.text, kind=_KIND_OF_KEY["state"],
+                                                detail=f"state of {decl.name}"))
+    return lsp.CompletionList(is_incomplete=False, items=items)
+
+
+def _snippet(name: str, params: list[str]) -> str:
+    if not params:
+        return name
+    return f"{name}(" + ", ".join(f"${{{i}:{q}}}" for i, q in enumerate(params, 1)) + ")"
+
+
+@server.feature(lsp.TEXT_DOCUMENT_CODE_ACTION,
+                lsp.CodeActionOptions(code_action_kinds=[lsp.CodeActionKind.QuickFix]))
+def code_actions(ls: HitabLanguageServer,
+                 params: lsp.CodeActionParams) -> list[lsp.CodeAction]:
+    uri = params.text_document.uri
+    entry = ls.current(uri)
+    out: list[lsp.CodeAction] = []
+    for diag in params.context.diagnostics:
+        if diag.source != "hitabc":
+            continue
+        m = _DID_YOU_MEAN.search(diag.message)
+        if m:
+            out.append(lsp.CodeAction(
+                title=f"Change to '{m.group(1)}'", kind=lsp.CodeActionKind.QuickFix,
+                diagnostics=[diag], is_preferred=True,
+                edit=lsp.WorkspaceEdit(changes={uri: [lsp.TextEdit(diag.range, m.group(1))]})))
+        m = _ADD_TO_AGENT.search(diag.message)
+        if m and entry is not None:
+            edit = _add_primitive(entry, m.group(1), m.group(2), m.group(3))
+            if edit is not None:
+                out.append(lsp.CodeAction(
+                    title=f"Add '{m.group(1)}' to agent {m.group(3)}",
+                    kind=lsp.CodeActionKind.QuickFix, diagnostics=[diag], edit=edit))
+    return out
+
+
+def _add_primitive(entry: Checked, name: str, kind: str, agent: str) -> lsp.WorkspaceEdit | None:
+    """Append a primitive to the last line of its kind in an agent type (or add the line)."""
+    decl = entry.result.program.agents.get(agent)
+    if decl is None:
+        return None
+    uri = from_fs_path(os.path.abspath(decl.span.file)) or decl.span.file
+    same = [q for q in decl.primitives if q.kind == kind]
+    if same:
+        end = same[-1].span
+        at = lsp.Position(end.end_line - 1, end.end_col - 1)
+        return lsp.WorkspaceEdit(changes={uri: [lsp.TextEdit(lsp.Range(at, at), f", {name}")]})
+    close = lsp.Position(decl.span.end_line - 1, decl.span.end_col - 2)
+    text = f"    {kind:<7} {name}\n"
+    at = lsp.Position(close.line, 0)
+    return lsp.WorkspaceEdit(changes={uri: [lsp.TextEdit(lsp.Range(at, at), text)]})
+
+
+def serve() -> None:
+    """Serve the protocol over stdin and stdout until the client says exit."""
+    server.start_io()

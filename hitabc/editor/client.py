@@ -16,11 +16,20 @@ from typing import Any
 class LspClient:
     """Start `python -m hitabc lsp`, send requests and notifications, collect what it sends."""
 
-    def __init__(self, cmd: list[str] | None = None, cwd: str | None = None,
-                 env: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        cmd: list[str] | None = None,
+        cwd: str | None = None,
+        env: dict[str, str] | None = None,
+    ) -> None:
         self.proc = subprocess.Popen(
-            cmd or [sys.executable, "-m", "hitabc", "lsp"], stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=cwd, env=env)
+            cmd or [sys.executable, "-m", "hitabc", "lsp"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            cwd=cwd,
+            env=env,
+        )
         self._next_id = 0
         self._responses: dict[int, Any] = {}
         self._notes: queue.Queue[dict[str, Any]] = queue.Queue()
@@ -82,9 +91,11 @@ class LspClient:
     def notify(self, method: str, params: Any) -> None:
         self._send({"method": method, "params": params})
 
-    def notification(self, method: str, timeout: float = 30,
-                     uri: str | None = None) -> dict[str, Any]:
-        """The next notification of this method (for this document, if given)."""
+    def notification(
+        self, method: str, timeout: float = 30, uri: str | None = None, version: int | None = None
+    ) -> dict[str, Any]:
+        """The next notification of this method (for this document and version, if given);
+        the ones before it are dropped."""
         deadline = time.monotonic() + timeout
         while True:
             left = deadline - time.monotonic()
@@ -94,36 +105,60 @@ class LspClient:
                 note = self._notes.get(timeout=left)
             except queue.Empty:
                 continue
-            if note.get("method") == method and (
-                    uri is None or note.get("params", {}).get("uri") == uri):
+            params = note.get("params") or {}
+            if (
+                note.get("method") == method
+                and (uri is None or params.get("uri") == uri)
+                and (version is None or params.get("version") == version)
+            ):
                 return note["params"]
 
     # -- editor actions -------------------------------------------------------------------
     def initialize(self, root: str, options: dict[str, Any] | None = None) -> Any:
-        result = self.request("initialize", {
-            "processId": None, "rootUri": Path(root).resolve().as_uri(),
-            "capabilities": {}, "initializationOptions": options or {},
-            "workspaceFolders": [{"uri": Path(root).resolve().as_uri(), "name": "root"}]})
+        result = self.request(
+            "initialize",
+            {
+                "processId": None,
+                "rootUri": Path(root).resolve().as_uri(),
+                "capabilities": {},
+                "initializationOptions": options or {},
+                "workspaceFolders": [{"uri": Path(root).resolve().as_uri(), "name": "root"}],
+            },
+        )
         self.notify("initialized", {})
         return result
 
-    def open(self, path: str | Path, text: str | None = None) -> str:
+    def open(self, path: str | Path, text: str | None = None, version: int = 1) -> str:
         p = Path(path).resolve()
         uri = p.as_uri()
-        self.notify("textDocument/didOpen", {"textDocument": {
-            "uri": uri, "languageId": "hitab", "version": 1,
-            "text": p.read_text("utf-8") if text is None else text}})
+        self.notify(
+            "textDocument/didOpen",
+            {
+                "textDocument": {
+                    "uri": uri,
+                    "languageId": "hitab",
+                    "version": version,
+                    "text": p.read_text("utf-8") if text is None else text,
+                }
+            },
+        )
         return uri
 
     def change(self, uri: str, version: int, text: str) -> None:
-        self.notify("textDocument/didChange", {
-            "textDocument": {"uri": uri, "version": version},
-            "contentChanges": [{"text": text}]})
+        self.notify(
+            "textDocument/didChange",
+            {"textDocument": {"uri": uri, "version": version}, "contentChanges": [{"text": text}]},
+        )
 
     def at(self, method: str, uri: str, line: int, character: int, **extra: Any) -> Any:
-        return self.request(method, {"textDocument": {"uri": uri},
-                                     "position": {"line": line, "character": character},
-                                     **extra})
+        return self.request(
+            method,
+            {
+                "textDocument": {"uri": uri},
+                "position": {"line": line, "character": character},
+                **extra,
+            },
+        )
 
     def close(self) -> None:
         try:

@@ -44,9 +44,12 @@ class SymbolIndex:
         best = None
         for occ in self.by_file.get(file, ()):
             s = occ.span
-            if s.line == line and s.col <= col <= s.end_col:
-                if best is None or (occ.is_def and not best.is_def) or s.col == col:
-                    best = occ
+            if (
+                s.line == line
+                and s.col <= col <= s.end_col
+                and (best is None or (occ.is_def and not best.is_def) or s.col == col)
+            ):
+                best = occ
         return best
 
     def definitions(self, key: Key) -> list[Occurrence]:
@@ -58,8 +61,15 @@ class SymbolIndex:
     def decl_of(self, key: Key) -> ast.Decl | ast.PrimDecl | None:
         p = self.program
         if key[0] == "global":
-            for table in (p.agents, p.targets, p.hfas, p.aliases, p.controllers, p.joints,
-                          p.group_features):
+            for table in (
+                p.agents,
+                p.targets,
+                p.hfas,
+                p.aliases,
+                p.controllers,
+                p.joints,
+                p.group_features,
+            ):
                 if key[1] in table:
                     return table[key[1]]  # type: ignore[return-value]
         if key[0] == "prim":
@@ -77,8 +87,9 @@ class _Builder:
         self.prims = {prim.name.text for a in program.agents.values() for prim in a.primitives}
         self.groups = {g.name.text for c in program.controllers.values() for g in c.groups}
 
-    def add(self, span: Span, key: Key, is_def: bool = False,
-            state_decl: Span | None = None) -> None:
+    def add(
+        self, span: Span, key: Key, is_def: bool = False, state_decl: Span | None = None
+    ) -> None:
         if span.line <= 0:
             return
         occ = Occurrence(span, key, is_def, state_decl)
@@ -92,8 +103,18 @@ class _Builder:
         if name == DONE:
             return ("builtin", DONE)
         p = self.p
-        if any(name in t for t in (p.hfas, p.aliases, p.joints, p.group_features, p.agents,
-                                   p.controllers, p.targets)):
+        if any(
+            name in t
+            for t in (
+                p.hfas,
+                p.aliases,
+                p.joints,
+                p.group_features,
+                p.agents,
+                p.controllers,
+                p.targets,
+            )
+        ):
             return ("global", name)
         if name in self.prims or p.catalog.get(name) is not None:
             return ("prim", name)
@@ -208,8 +229,9 @@ class _Builder:
         else:
             self.add(n.span, self.state_key(behavior, s), state_decl=s.label.span)
 
-    def rule(self, behavior: str, rule: ast.Rule, states: dict[str, ast.StateDecl],
-             scope: set[str]) -> None:
+    def rule(
+        self, behavior: str, rule: ast.Rule, states: dict[str, ast.StateDecl], scope: set[str]
+    ) -> None:
         self.state_ref(behavior, rule.source, states)
         self.state_ref(behavior, rule.target, states)
         if rule.condition is not None:
@@ -250,8 +272,10 @@ def signature(decl: object) -> str:
         members = ", ".join("_" if m.call is None else str(m.call) for m in decl.members)
         return f"joint {decl.name}{_params(decl.params)} on {decl.controller} = ({members})"
     if isinstance(decl, ast.GroupFeatureDecl):
-        return (f"group feature {decl.name}{_params(decl.params)} on {decl.controller} = "
-                f"({decl.scope}, {decl.aggregator}, {decl.feature})")
+        return (
+            f"group feature {decl.name}{_params(decl.params)} on {decl.controller} = "
+            f"({decl.scope}, {decl.aggregator}, {decl.feature})"
+        )
     if isinstance(decl, ast.TargetDecl):
         return f"target {decl.name} = {decl.expr}"
     if isinstance(decl, ast.AgentDecl):
@@ -274,8 +298,7 @@ def comment_above(text: str, line: int) -> str:
     return " ".join(reversed(out))
 
 
-def describe(index: SymbolIndex, key: Key, sources: dict[str, str],
-             catalog: Catalog) -> str:
+def describe(index: SymbolIndex, key: Key, sources: dict[str, str], catalog: Catalog) -> str:
     """Markdown for a hover: the declaration, what it holds, and the comment above it."""
     p = index.program
     kind, name = key[0], key[-1]
@@ -283,8 +306,10 @@ def describe(index: SymbolIndex, key: Key, sources: dict[str, str],
     notes: list[str] = []
     if kind == "builtin":
         if name == DONE:
-            return ("**Done**: built in. As a state, the behavior has finished; as a feature, "
-                    "1 when the current sub-behavior has reached its Done state, else 0.")
+            return (
+                "**Done**: built in. As a state, the behavior has finished; as a feature, "
+                "1 when the current sub-behavior has reached its Done state, else 0."
+            )
         if name == START:
             return "**Start**: the implicit initial state of every behavior."
         return f"**{name}**: aggregator of a group feature."
@@ -307,13 +332,20 @@ def describe(index: SymbolIndex, key: Key, sources: dict[str, str],
     if decl is not None:
         code.append(signature(decl))
         if isinstance(decl, ast.BehaviorDecl):
-            code.append("states   " + ", ".join(
-                str(s.call) if s.label.span == s.call.name.span else f"{s.label} = {s.call}"
-                for s in decl.states))
+            code.append(
+                "states   "
+                + ", ".join(
+                    str(s.call) if s.label.span == s.call.name.span else f"{s.label} = {s.call}"
+                    for s in decl.states
+                )
+            )
             if decl.features:
                 code.append("features " + ", ".join(str(f) for f in decl.features))
-            code += [f"reads    {', '.join(n.text for n in r.states)}: "
-                     f"{', '.join(str(f) for f in r.features)}" for r in decl.reads]
+            code += [
+                f"reads    {', '.join(n.text for n in r.states)}: "
+                f"{', '.join(str(f) for f in r.features)}"
+                for r in decl.reads
+            ]
         elif isinstance(decl, ast.ControllerDecl):
             code += [f"    group {g.index} {g.name}: {g.type}" for g in decl.groups]
         elif isinstance(decl, ast.AgentDecl):
@@ -333,8 +365,10 @@ def describe(index: SymbolIndex, key: Key, sources: dict[str, str],
         spec = catalog.get(name)
         if spec is not None:
             if decl is None:
-                code.append(f"{spec.kind.value} {name}"
-                            + (f"({', '.join(spec.params)})" if spec.params else ""))
+                code.append(
+                    f"{spec.kind.value} {name}"
+                    + (f"({', '.join(spec.params)})" if spec.params else "")
+                )
             notes.append(spec.doc)
             if spec.kind is PrimitiveKind.FEATURE and spec.units:
                 notes.append(f"units: {spec.units}")
@@ -344,12 +378,20 @@ def describe(index: SymbolIndex, key: Key, sources: dict[str, str],
     return "```hitab\n" + "\n".join(code) + "\n```\n\n" + "\n\n".join(notes)
 
 
-def document_symbols(src: ast.SourceFile) -> Iterator[tuple[str, str, Span, Span,
-                                                            list[tuple[str, Span]]]]:
+def document_symbols(
+    src: ast.SourceFile,
+) -> Iterator[tuple[str, str, Span, Span, list[tuple[str, Span]]]]:
     """(name, kind, whole span, name span, children (name, span)) of each declaration."""
-    kinds = {ast.AgentDecl: "agent", ast.TargetDecl: "target", ast.BehaviorDecl: "behavior",
-             ast.AliasDecl: "alias", ast.ControllerDecl: "controller", ast.JointDecl: "joint",
-             ast.GroupFeatureDecl: "group feature", ast.TransitionsFor: "transitions"}
+    kinds = {
+        ast.AgentDecl: "agent",
+        ast.TargetDecl: "target",
+        ast.BehaviorDecl: "behavior",
+        ast.AliasDecl: "alias",
+        ast.ControllerDecl: "controller",
+        ast.JointDecl: "joint",
+        ast.GroupFeatureDecl: "group feature",
+        ast.TransitionsFor: "transitions",
+    }
     for d in src.decls:
         children: list[tuple[str, Span]] = []
         if isinstance(d, ast.BehaviorDecl):

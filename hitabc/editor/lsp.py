@@ -19,27 +19,67 @@ from .. import __version__
 from ..catalog import Catalog, PrimitiveKind
 from ..check import CheckResult, check
 from ..errors import Diagnostic, Severity, Span
-from .index import Key, SymbolIndex, build_index, describe, document_symbols
+from .index import Key, SymbolIndex, build_index, describe, document_symbols, signature
 
 #: Seconds a change waits for the next before the buffer is checked again.
 DEFAULT_DEBOUNCE = 0.2
 #: Most .hitab files of the workspace read for find references and rename.
 MAX_WORKSPACE_FILES = 500
 
-KEYWORDS = ("hitab", "use", "agent", "atomic", "feature", "target", "marker", "self",
-            "associated", "closest", "second_closest", "group", "my", "parent", "behavior",
-            "for", "states", "features", "reads", "start", "transitions", "when", "controller",
-            "joint", "on", "requires", "all", "and", "or", "not", "true", "false")
+KEYWORDS = (
+    "hitab",
+    "use",
+    "agent",
+    "atomic",
+    "feature",
+    "target",
+    "marker",
+    "self",
+    "associated",
+    "closest",
+    "second_closest",
+    "group",
+    "my",
+    "parent",
+    "behavior",
+    "for",
+    "states",
+    "features",
+    "reads",
+    "start",
+    "transitions",
+    "when",
+    "controller",
+    "joint",
+    "on",
+    "requires",
+    "all",
+    "and",
+    "or",
+    "not",
+    "true",
+    "false",
+)
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 _DID_YOU_MEAN = re.compile(r"\(did you mean '([A-Za-z][A-Za-z0-9_]*)'\?\)")
-_ADD_TO_AGENT = re.compile(r"add '([A-Za-z][A-Za-z0-9_]*)' to the '(atomic|feature)' line of "
-                           r"agent ([A-Za-z][A-Za-z0-9_]*)")
-_KIND_OF_KEY = {"param": lsp.CompletionItemKind.Variable, "state": lsp.CompletionItemKind.EnumMember}
-_SYMBOL_KIND = {"agent": lsp.SymbolKind.Class, "controller": lsp.SymbolKind.Class,
-                "target": lsp.SymbolKind.Constant, "behavior": lsp.SymbolKind.Function,
-                "alias": lsp.SymbolKind.Function, "joint": lsp.SymbolKind.Function,
-                "group feature": lsp.SymbolKind.Property,
-                "transitions": lsp.SymbolKind.Event}
+_ADD_TO_AGENT = re.compile(
+    r"add '([A-Za-z][A-Za-z0-9_]*)' to the '(atomic|feature)' line of "
+    r"agent ([A-Za-z][A-Za-z0-9_]*)"
+)
+_KIND_OF_KEY = {
+    "param": lsp.CompletionItemKind.Variable,
+    "state": lsp.CompletionItemKind.EnumMember,
+}
+_SYMBOL_KIND = {
+    "agent": lsp.SymbolKind.Class,
+    "controller": lsp.SymbolKind.Class,
+    "target": lsp.SymbolKind.Constant,
+    "behavior": lsp.SymbolKind.Function,
+    "alias": lsp.SymbolKind.Function,
+    "joint": lsp.SymbolKind.Function,
+    "group feature": lsp.SymbolKind.Property,
+    "transitions": lsp.SymbolKind.Event,
+}
 
 
 @dataclass
@@ -57,26 +97,39 @@ def span_range(span: Span) -> lsp.Range:
     line, col = max(span.line - 1, 0), max(span.col - 1, 0)
     if span.end_line <= 0:
         return lsp.Range(lsp.Position(line, col), lsp.Position(line, col + 1))
-    return lsp.Range(lsp.Position(line, col),
-                     lsp.Position(span.end_line - 1, max(span.end_col - 1, 0)))
+    return lsp.Range(
+        lsp.Position(line, col), lsp.Position(span.end_line - 1, max(span.end_col - 1, 0))
+    )
 
 
 def to_lsp_diagnostic(d: Diagnostic) -> lsp.Diagnostic:
     message = d.message + (f"\nhint: {d.hint}" if d.hint else "")
-    related = [lsp.DiagnosticRelatedInformation(
-        lsp.Location(from_fs_path(os.path.abspath(s.file)) or s.file, span_range(s)), what)
-        for what, s in d.related if s.line > 0]
+    related = [
+        lsp.DiagnosticRelatedInformation(
+            lsp.Location(from_fs_path(os.path.abspath(s.file)) or s.file, span_range(s)), what
+        )
+        for what, s in d.related
+        if s.line > 0
+    ]
     return lsp.Diagnostic(
-        range=span_range(d.span), message=message, code=d.code, source="hitabc",
-        severity=(lsp.DiagnosticSeverity.Error if d.severity is Severity.ERROR
-                  else lsp.DiagnosticSeverity.Warning),
-        related_information=related or None)
+        range=span_range(d.span),
+        message=message,
+        code=d.code,
+        source="hitabc",
+        severity=(
+            lsp.DiagnosticSeverity.Error
+            if d.severity is Severity.ERROR
+            else lsp.DiagnosticSeverity.Warning
+        ),
+        related_information=related or None,
+    )
 
 
 class HitabLanguageServer(LanguageServer):
     def __init__(self) -> None:
-        super().__init__("hitabc", __version__,
-                         text_document_sync_kind=lsp.TextDocumentSyncKind.Incremental)
+        super().__init__(
+            "hitabc", __version__, text_document_sync_kind=lsp.TextDocumentSyncKind.Incremental
+        )
         self.catalog = Catalog.builtin()
         self.debounce = DEFAULT_DEBOUNCE
         self.checked: dict[str, Checked] = {}
@@ -98,8 +151,12 @@ class HitabLanguageServer(LanguageServer):
             return None
         doc = self.workspace.text_documents.get(uri)
         result = check([path], self.catalog, self.overlay())
-        entry = Checked(result, build_index(result.program), doc.version if doc else None,
-                        os.path.normpath(path))
+        entry = Checked(
+            result,
+            build_index(result.program),
+            doc.version if doc else None,
+            os.path.normpath(path),
+        )
         self.checked[uri] = entry
         return entry
 
@@ -117,10 +174,14 @@ class HitabLanguageServer(LanguageServer):
         return entry
 
     def publish(self, uri: str, entry: Checked) -> None:
-        mine = [to_lsp_diagnostic(d) for d in entry.result.diagnostics
-                if d.span.file == entry.path or d.span.line == 0 and d.span.file == "<none>"]
+        mine = [
+            to_lsp_diagnostic(d)
+            for d in entry.result.diagnostics
+            if d.span.file == entry.path or d.span.line == 0 and d.span.file == "<none>"
+        ]
         self.text_document_publish_diagnostics(
-            lsp.PublishDiagnosticsParams(uri=uri, diagnostics=mine, version=entry.version))
+            lsp.PublishDiagnosticsParams(uri=uri, diagnostics=mine, version=entry.version)
+        )
 
     def recheck(self, uri: str) -> None:
         """Check a buffer, then every other open buffer that reads its file."""
@@ -130,8 +191,11 @@ class HitabLanguageServer(LanguageServer):
         self.publish(uri, entry)
         changed = entry.path
         for other, e in list(self.checked.items()):
-            if other != uri and other in self.workspace.text_documents and (
-                    changed in {os.path.normpath(p) for p in e.result.sources}):
+            if (
+                other != uri
+                and other in self.workspace.text_documents
+                and (changed in {os.path.normpath(p) for p in e.result.sources})
+            ):
                 again = self.check_uri(other)
                 if again is not None:
                     self.publish(other, again)
@@ -279,16 +343,20 @@ def references(ls: HitabLanguageServer, params: lsp.ReferenceParams) -> list[lsp
     if occ is None or occ.key[0] == "builtin":
         return []
     with_decl = params.context.include_declaration
-    return [lsp.Location(u, span_range(s)) for u, s, is_def in ls.occurrences_everywhere(
-        occ.key, uri) if with_decl or not is_def]
+    return [
+        lsp.Location(u, span_range(s))
+        for u, s, is_def in ls.occurrences_everywhere(occ.key, uri)
+        if with_decl or not is_def
+    ]
 
 
 _RENAMABLE = {"global", "param", "state", "group"}
 
 
 @server.feature(lsp.TEXT_DOCUMENT_PREPARE_RENAME)
-def prepare_rename(ls: HitabLanguageServer,
-                   params: lsp.PrepareRenameParams) -> lsp.PrepareRenamePlaceholder | None:
+def prepare_rename(
+    ls: HitabLanguageServer, params: lsp.PrepareRenameParams
+) -> lsp.PrepareRenamePlaceholder | None:
     entry = ls.current(params.text_document.uri)
     occ = entry.index.at(*_position(entry, params.position)) if entry else None
     if occ is None or occ.key[0] not in _RENAMABLE:
@@ -305,8 +373,9 @@ def rename(ls: HitabLanguageServer, params: lsp.RenameParams) -> lsp.WorkspaceEd
         return None
     new = params.new_name
     if not NAME_RE.match(new) or new in KEYWORDS:
-        raise ValueError(f"'{new}' is not a name: a letter, then letters, digits or '_', "
-                         "and not a keyword")
+        raise ValueError(
+            f"'{new}' is not a name: a letter, then letters, digits or '_', and not a keyword"
+        )
     changes: dict[str, list[lsp.TextEdit]] = {}
     for u, span, _ in ls.occurrences_everywhere(occ.key, uri):
         changes.setdefault(u, []).append(lsp.TextEdit(span_range(span), new))
@@ -314,8 +383,7 @@ def rename(ls: HitabLanguageServer, params: lsp.RenameParams) -> lsp.WorkspaceEd
 
 
 @server.feature(lsp.TEXT_DOCUMENT_DOCUMENT_SYMBOL)
-def symbols(ls: HitabLanguageServer,
-            params: lsp.DocumentSymbolParams) -> list[lsp.DocumentSymbol]:
+def symbols(ls: HitabLanguageServer, params: lsp.DocumentSymbolParams) -> list[lsp.DocumentSymbol]:
     entry = ls.current(params.text_document.uri)
     if entry is None:
         return []
@@ -324,61 +392,106 @@ def symbols(ls: HitabLanguageServer,
         if src.path != entry.path:
             continue
         for name, kind, whole, name_span, children in document_symbols(src):
-            out.append(lsp.DocumentSymbol(
-                name=name, kind=_SYMBOL_KIND[kind], detail=kind, range=span_range(whole),
-                selection_range=span_range(name_span),
-                children=[lsp.DocumentSymbol(
-                    name=c, kind=lsp.SymbolKind.EnumMember, range=span_range(s),
-                    selection_range=span_range(s)) for c, s in children] or None))
+            out.append(
+                lsp.DocumentSymbol(
+                    name=name,
+                    kind=_SYMBOL_KIND[kind],
+                    detail=kind,
+                    range=span_range(whole),
+                    selection_range=span_range(name_span),
+                    children=[
+                        lsp.DocumentSymbol(
+                            name=c,
+                            kind=lsp.SymbolKind.EnumMember,
+                            range=span_range(s),
+                            selection_range=span_range(s),
+                        )
+                        for c, s in children
+                    ]
+                    or None,
+                )
+            )
     return out
 
 
-@server.feature(lsp.TEXT_DOCUMENT_COMPLETION,
-                lsp.CompletionOptions(trigger_characters=["(", ",", " "]))
+@server.feature(
+    lsp.TEXT_DOCUMENT_COMPLETION, lsp.CompletionOptions(trigger_characters=["(", ",", " "])
+)
 def completion(ls: HitabLanguageServer, params: lsp.CompletionParams) -> lsp.CompletionList:
     entry = ls.current(params.text_document.uri)
     items: list[lsp.CompletionItem] = [
-        lsp.CompletionItem(k, kind=lsp.CompletionItemKind.Keyword) for k in KEYWORDS]
+        lsp.CompletionItem(k, kind=lsp.CompletionItemKind.Keyword) for k in KEYWORDS
+    ]
     if entry is None:
         return lsp.CompletionList(is_incomplete=False, items=items)
     p = entry.result.program
     line = params.position.line + 1
-    for table, kind in ((p.hfas, lsp.CompletionItemKind.Function),
-                        (p.aliases, lsp.CompletionItemKind.Function),
-                        (p.joints, lsp.CompletionItemKind.Function),
-                        (p.group_features, lsp.CompletionItemKind.Property),
-                        (p.targets, lsp.CompletionItemKind.Constant),
-                        (p.agents, lsp.CompletionItemKind.Class),
-                        (p.controllers, lsp.CompletionItemKind.Class)):
+    for table, kind in (
+        (p.hfas, lsp.CompletionItemKind.Function),
+        (p.aliases, lsp.CompletionItemKind.Function),
+        (p.joints, lsp.CompletionItemKind.Function),
+        (p.group_features, lsp.CompletionItemKind.Property),
+        (p.targets, lsp.CompletionItemKind.Constant),
+        (p.agents, lsp.CompletionItemKind.Class),
+        (p.controllers, lsp.CompletionItemKind.Class),
+    ):
         for name, decl in table.items():
-            from .index import signature
-
             params_ = [q.text for q in getattr(decl, "params", ())]
-            items.append(lsp.CompletionItem(
-                name, kind=kind, detail=signature(decl),
-                insert_text=_snippet(name, params_), insert_text_format=(
-                    lsp.InsertTextFormat.Snippet if params_ else lsp.InsertTextFormat.PlainText)))
+            items.append(
+                lsp.CompletionItem(
+                    name,
+                    kind=kind,
+                    detail=signature(decl),
+                    insert_text=_snippet(name, params_),
+                    insert_text_format=(
+                        lsp.InsertTextFormat.Snippet if params_ else lsp.InsertTextFormat.PlainText
+                    ),
+                )
+            )
     for spec in ls.catalog.specs.values():
-        kind = (lsp.CompletionItemKind.Method if spec.kind is PrimitiveKind.ATOMIC
-                else lsp.CompletionItemKind.Field)
+        kind = (
+            lsp.CompletionItemKind.Method
+            if spec.kind is PrimitiveKind.ATOMIC
+            else lsp.CompletionItemKind.Field
+        )
         args = f"({', '.join(spec.params)})" if spec.params else ""
-        items.append(lsp.CompletionItem(
-            spec.name, kind=kind, detail=f"{spec.kind.value} {spec.name}{args}",
-            documentation=spec.doc, insert_text=_snippet(spec.name, list(spec.params)),
-            insert_text_format=(lsp.InsertTextFormat.Snippet if spec.params
-                                else lsp.InsertTextFormat.PlainText)))
-    items.append(lsp.CompletionItem("Done", kind=lsp.CompletionItemKind.Constant,
-                                    detail="built-in state and feature"))
-    for decl in (*p.hfas.values(), *p.aliases.values(), *p.joints.values(),
-                 *p.group_features.values()):
+        items.append(
+            lsp.CompletionItem(
+                spec.name,
+                kind=kind,
+                detail=f"{spec.kind.value} {spec.name}{args}",
+                documentation=spec.doc,
+                insert_text=_snippet(spec.name, list(spec.params)),
+                insert_text_format=(
+                    lsp.InsertTextFormat.Snippet if spec.params else lsp.InsertTextFormat.PlainText
+                ),
+            )
+        )
+    items.append(
+        lsp.CompletionItem(
+            "Done", kind=lsp.CompletionItemKind.Constant, detail="built-in state and feature"
+        )
+    )
+    for decl in (
+        *p.hfas.values(),
+        *p.aliases.values(),
+        *p.joints.values(),
+        *p.group_features.values(),
+    ):
         s = decl.span
         if s.file == entry.path and s.line <= line <= s.end_line:
             for q in decl.params:
-                items.append(lsp.CompletionItem(q.text, kind=_KIND_OF_KEY["param"],
-                                                detail=f"parameter of {decl.name}"))
+                items.append(
+                    lsp.CompletionItem(
+                        q.text, kind=_KIND_OF_KEY["param"], detail=f"parameter of {decl.name}"
+                    )
+                )
             for st in getattr(decl, "states", ()):
-                items.append(lsp.CompletionItem(st.label.text, kind=_KIND_OF_KEY["state"],
-                                                detail=f"state of {decl.name}"))
+                items.append(
+                    lsp.CompletionItem(
+                        st.label.text, kind=_KIND_OF_KEY["state"], detail=f"state of {decl.name}"
+                    )
+                )
     return lsp.CompletionList(is_incomplete=False, items=items)
 
 
@@ -388,10 +501,11 @@ def _snippet(name: str, params: list[str]) -> str:
     return f"{name}(" + ", ".join(f"${{{i}:{q}}}" for i, q in enumerate(params, 1)) + ")"
 
 
-@server.feature(lsp.TEXT_DOCUMENT_CODE_ACTION,
-                lsp.CodeActionOptions(code_action_kinds=[lsp.CodeActionKind.QuickFix]))
-def code_actions(ls: HitabLanguageServer,
-                 params: lsp.CodeActionParams) -> list[lsp.CodeAction]:
+@server.feature(
+    lsp.TEXT_DOCUMENT_CODE_ACTION,
+    lsp.CodeActionOptions(code_action_kinds=[lsp.CodeActionKind.QuickFix]),
+)
+def code_actions(ls: HitabLanguageServer, params: lsp.CodeActionParams) -> list[lsp.CodeAction]:
     uri = params.text_document.uri
     entry = ls.current(uri)
     out: list[lsp.CodeAction] = []
@@ -400,17 +514,29 @@ def code_actions(ls: HitabLanguageServer,
             continue
         m = _DID_YOU_MEAN.search(diag.message)
         if m:
-            out.append(lsp.CodeAction(
-                title=f"Change to '{m.group(1)}'", kind=lsp.CodeActionKind.QuickFix,
-                diagnostics=[diag], is_preferred=True,
-                edit=lsp.WorkspaceEdit(changes={uri: [lsp.TextEdit(diag.range, m.group(1))]})))
+            out.append(
+                lsp.CodeAction(
+                    title=f"Change to '{m.group(1)}'",
+                    kind=lsp.CodeActionKind.QuickFix,
+                    diagnostics=[diag],
+                    is_preferred=True,
+                    edit=lsp.WorkspaceEdit(changes={uri: [lsp.TextEdit(diag.range, m.group(1))]}),
+                )
+            )
         m = _ADD_TO_AGENT.search(diag.message)
         if m and entry is not None:
-            edit = _add_primitive(entry, m.group(1), m.group(2), m.group(3))
+            spec = ls.catalog.get(m.group(1))
+            text = m.group(1) + (f"({', '.join(spec.params)})" if spec and spec.params else "")
+            edit = _add_primitive(entry, text, m.group(2), m.group(3))
             if edit is not None:
-                out.append(lsp.CodeAction(
-                    title=f"Add '{m.group(1)}' to agent {m.group(3)}",
-                    kind=lsp.CodeActionKind.QuickFix, diagnostics=[diag], edit=edit))
+                out.append(
+                    lsp.CodeAction(
+                        title=f"Add '{m.group(1)}' to agent {m.group(3)}",
+                        kind=lsp.CodeActionKind.QuickFix,
+                        diagnostics=[diag],
+                        edit=edit,
+                    )
+                )
     return out
 
 
@@ -423,7 +549,11 @@ def _add_primitive(entry: Checked, name: str, kind: str, agent: str) -> lsp.Work
     same = [q for q in decl.primitives if q.kind == kind]
     if same:
         end = same[-1].span
-        at = lsp.Position(end.end_line - 1, end.end_col - 1)
+        line, col = end.end_line - 1, end.end_col - 1
+        if same[-1].params:  # the span ends at the last parameter: go past the ')'
+            row = entry.result.sources.get(end.file, "").split("\n")[line]
+            col = row.index(")", col) + 1
+        at = lsp.Position(line, col)
         return lsp.WorkspaceEdit(changes={uri: [lsp.TextEdit(lsp.Range(at, at), f", {name}")]})
     close = lsp.Position(decl.span.end_line - 1, decl.span.end_col - 2)
     text = f"    {kind:<7} {name}\n"

@@ -386,6 +386,22 @@ def lsp() -> None:
     serve()
 
 
+@cli.command("fmt")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=True))
+@click.option("--check", "check_only", is_flag=True,
+              help="Change nothing; list the files that would change and exit 1 if any.")
+@command
+def fmt_command(files: tuple[str, ...], check_only: bool) -> None:
+    """Lay out .hitab FILES (or folders of them; '-': stdin to stdout) canonically."""
+    from .editor.fmt import format_paths
+
+    changed, failed = format_paths(files, check_only, click.echo)
+    if failed:
+        click.get_current_context().exit(EXIT_ERRORS)
+    if check_only and changed:
+        click.get_current_context().exit(EXIT_ERRORS)
+
+
 def main() -> None:
     try:
         rv = cli.main(standalone_mode=False)

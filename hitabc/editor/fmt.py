@@ -108,9 +108,7 @@ def _join(toks: list[_Tok]) -> str:
     prev: _Tok | None = None
     unary = False
     for t in toks:
-        if prev is None:
-            space = False
-        elif t.text in (",", ")", ":", ".") or prev.text in ("(", ".") or unary:
+        if prev is None or t.text in (",", ")", ":", ".") or prev.text in ("(", ".") or unary:
             space = False
         elif t.text == "(":
             space = not (prev.kind == "name" and prev.text not in _EXPR_WORDS)

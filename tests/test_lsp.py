@@ -337,3 +337,14 @@ def test_quick_fix_adds_a_missing_primitive(client: LspClient, tmp_path: Path) -
     assert [a["title"] for a in actions] == ["Add 'DistanceTo' to agent Bot"]
     fixed = _apply({}, actions[0]["edit"]["changes"])[str(spec)]
     assert "    feature AngleTo(X), DistanceTo(X)\n" in fixed
+
+
+def test_formatting_gives_the_layout_of_fmt(client: LspClient) -> None:
+    messy = COLUMN.read_text().replace("states   InitHT(A)", "states InitHT( A )")
+    reopen(client, COLUMN, messy)
+    edits = client.request(
+        "textDocument/formatting",
+        {"textDocument": {"uri": uri_of(COLUMN)}, "options": {"tabSize": 4, "insertSpaces": True}},
+    )
+    assert [e["newText"] for e in edits] == [COLUMN.read_text()]
+    reopen(client, COLUMN)

@@ -561,6 +561,25 @@ def _add_primitive(entry: Checked, name: str, kind: str, agent: str) -> lsp.Work
     return lsp.WorkspaceEdit(changes={uri: [lsp.TextEdit(lsp.Range(at, at), text)]})
 
 
+@server.feature(lsp.TEXT_DOCUMENT_FORMATTING)
+def formatting(
+    ls: HitabLanguageServer, params: lsp.DocumentFormattingParams
+) -> list[lsp.TextEdit] | None:
+    """The whole buffer in the layout of `hitabc fmt`; nothing while it does not parse."""
+    from ..errors import SourceError
+    from .fmt import format_text
+
+    doc = ls.workspace.get_text_document(params.text_document.uri)
+    try:
+        new = format_text(doc.source, doc.path)
+    except SourceError:
+        return None
+    if new == doc.source:
+        return []
+    end = lsp.Position(len(doc.lines), 0)
+    return [lsp.TextEdit(lsp.Range(lsp.Position(0, 0), end), new)]
+
+
 def serve() -> None:
     """Serve the protocol over stdin and stdout until the client says exit."""
     server.start_io()

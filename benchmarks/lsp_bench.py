@@ -1,0 +1,103 @@
+"""How long the language server takes to check a spec again after an edit.
+
+The spec is the column formation in one file (the robot, the behaviors, the Line controller,
+the column and the trainer's rules: about 330 lines, no includes). Two measurements:
+
+* in process: hitabc.check on the edited buffer plus the symbol index, as the server does
+  on each change;
+* end to end: `python -m hitabc lsp` in a child process with no debounce; the time from
+  sending textDocument/didChange to receiving its textDocument/publishDiagnostics.
+
+Each edit alternates between a changed threshold (no diagnostics) and a misspelt state (two
+errors; three warnings of unused declarations either way), so every check has work to do. Prints medians and the slowest.
+
+    .venv/bin/python benchmarks/lsp_bench.py [--edits 40]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from hitabc.check import check  # noqa: E402
+from hitabc.editor.client import LspClient  # noqa: E402
+from hitabc.editor.index import build_index  # noqa: E402
+
+PARTS = ("robot.hitab", "behaviors.hitab", "line.hitab", "column.hitab", "trainer/behaviors.hitab")
+
+
+def one_file() -> str:
+    """The parts without their headers and includes, as one spec."""
+    body = ["hitab 1"]
+    for part in PARTS:
+        text = (ROOT / "specs" / "formations" / part).read_text()
+        body += [ln for ln in text.split("\n")[1:] if not ln.startswith("use ")]
+    return "\n".join(body)
+
+
+def edits(text: str, n: int) -> list[str]:
+    out = []
+    for i in range(n):
+        if i % 2:
+            out.append(
+                text.replace(
+                    "states   InitHT(A), AlignTailNeg(H), Done",
+                    "states   InitHT(A), AlignTailNge(H), Done",
+                )
+            )
+        else:
+            out.append(re.sub(r"DistanceTo\(X\) > 2\.0", f"DistanceTo(X) > 2.{i + 1}", text))
+    return out
+
+
+def ms(xs: list[float]) -> str:
+    return f"median {statistics.median(xs) * 1000:.1f} ms, slowest {max(xs) * 1000:.1f} ms"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--edits", type=int, default=40)
+    args = ap.parse_args()
+    text = one_file()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "column_all.hitab"
+        path.write_text(text)
+        key = str(path.resolve())
+        assert check([str(path)]).ok, "the benchmark spec must have no errors"
+        print(f"spec: {len(text.splitlines())} lines, {len(text)} characters")
+        inproc = []
+        for new in edits(text, args.edits):
+            t = time.perf_counter()
+            result = check([str(path)], overlay={key: new})
+            build_index(result.program)
+            inproc.append(time.perf_counter() - t)
+        print(f"in process (check + index): {ms(inproc)}")
+        env = dict(os.environ, PYTHONPATH=str(ROOT))
+        with LspClient(cwd=tmp, env=env) as client:
+            client.initialize(tmp, {"debounce": 0})
+            uri = client.open(path)
+            client.notification("textDocument/publishDiagnostics", uri=uri, version=1)
+            e2e = []
+            for version, new in enumerate(edits(text, args.edits), start=2):
+                t = time.perf_counter()
+                client.change(uri, version, new)
+                note = client.notification(
+                    "textDocument/publishDiagnostics", uri=uri, version=version
+                )
+                e2e.append(time.perf_counter() - t)
+                errors = [d for d in note["diagnostics"] if d["severity"] == 1]
+                assert len(errors) == (2 if version % 2 else 0), note
+        print(f"end to end (didChange -> publishDiagnostics): {ms(e2e)}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,14 +1,13 @@
 """The program model: every declaration of a spec and its includes in one namespace, with
-symbol tables by kind and a dependency graph (networkx)."""
+symbol tables by kind and a dependency graph."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import networkx as nx
-
 from ..catalog import DONE, Catalog, PrimitiveKind
 from ..syntax import ast
+from .graph import DiGraph
 
 AGGREGATORS = ("Max", "Min", "Average", "Range", "Sum", "Variation")
 
@@ -27,7 +26,7 @@ class Program:
     controllers: dict[str, ast.ControllerDecl] = field(default_factory=dict)
     joints: dict[str, ast.JointDecl] = field(default_factory=dict)
     group_features: dict[str, ast.GroupFeatureDecl] = field(default_factory=dict)
-    graph: nx.DiGraph = field(default_factory=nx.DiGraph)
+    graph: DiGraph = field(default_factory=DiGraph)
 
     # -- lookups ------------------------------------------------------------------------
     def owner_kind(self, name: str) -> str | None:

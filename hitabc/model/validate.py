@@ -6,11 +6,10 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable, Iterator
 
-import networkx as nx
-
 from ..catalog import DONE, PrimitiveKind
 from ..errors import Diagnostic, Severity, Span
 from ..syntax import ast
+from .graph import DiGraph, simple_cycles
 from .program import AGGREGATORS, Program
 
 START = "Start"
@@ -42,7 +41,7 @@ class Validator:
     def __init__(self, program: Program) -> None:
         self.p = program
         self.diags: list[Diagnostic] = []
-        self.graph: nx.DiGraph = program.graph
+        self.graph: DiGraph = program.graph
         self.target_groups: dict[str, int] = {}
 
     def run(self) -> list[Diagnostic]:
@@ -522,7 +521,7 @@ class Validator:
         return found[:1]
 
     # -- the hierarchy --------------------------------------------------------------------
-    def _edges_among(self, kinds: set[str]) -> nx.DiGraph:
+    def _edges_among(self, kinds: set[str]) -> DiGraph:
         nodes = [n for n, k in self.graph.nodes(data="kind") if k in kinds]
         return self.graph.subgraph(nodes)
 
@@ -535,7 +534,7 @@ class Validator:
              "a controller cannot be a group of itself, directly or through others"),
         ):
             sub = self._edges_among(kinds)
-            for cycle in nx.simple_cycles(sub):
+            for cycle in simple_cycles(sub):
                 first = min(cycle)  # report each cycle once, at its smallest name
                 i = cycle.index(first)
                 cycle = cycle[i:] + cycle[:i]

@@ -4,6 +4,7 @@ an editor sees the same program `hitabc validate` checks."""
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
@@ -298,8 +299,11 @@ def comment_above(text: str, line: int) -> str:
     return " ".join(reversed(out))
 
 
-def describe(index: SymbolIndex, key: Key, sources: dict[str, str], catalog: Catalog) -> str:
-    """Markdown for a hover: the declaration, what it holds, and the comment above it."""
+def describe(
+    index: SymbolIndex, key: Key, sources: dict[str, str], catalog: Catalog, here: str = ""
+) -> str:
+    """Markdown for a hover: the declaration, what it holds, and the comment above it.
+    Files are named relative to the folder of `here` (the file being edited)."""
     p = index.program
     kind, name = key[0], key[-1]
     code: list[str] = []
@@ -360,7 +364,8 @@ def describe(index: SymbolIndex, key: Key, sources: dict[str, str], catalog: Cat
         if above:
             notes.append(above)
         if not isinstance(decl, ast.PrimDecl):
-            notes.append(f"defined in `{span.file}` line {span.line}")
+            where = os.path.relpath(span.file, os.path.dirname(here)) if here else span.file
+            notes.append(f"defined in `{where}` line {span.line}")
     if kind == "prim":
         spec = catalog.get(name)
         if spec is not None:

@@ -316,7 +316,7 @@ def hover(ls: HitabLanguageServer, params: lsp.HoverParams) -> lsp.Hover | None:
     occ = entry.index.at(*_position(entry, params.position))
     if occ is None:
         return None
-    text = describe(entry.index, occ.key, entry.result.sources, ls.catalog)
+    text = describe(entry.index, occ.key, entry.result.sources, ls.catalog, entry.path)
     return lsp.Hover(lsp.MarkupContent(lsp.MarkupKind.Markdown, text), span_range(occ.span))
 
 

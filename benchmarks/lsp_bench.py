@@ -3,7 +3,7 @@
 The spec is the column formation in one file (the robot, the behaviors, the Line controller,
 the column and the trainer's rules: about 330 lines, no includes). Two measurements:
 
-* in process: hitabc.check on the edited buffer plus the symbol index, as the server does
+* in process: hitabc.model.check on the edited buffer plus the symbol index, as the server does
   on each change;
 * end to end: `python -m hitabc lsp` in a child process with no debounce; the time from
   sending textDocument/didChange to receiving its textDocument/publishDiagnostics.
@@ -28,9 +28,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from hitabc.check import check  # noqa: E402
 from hitabc.editor.client import LspClient  # noqa: E402
 from hitabc.editor.index import build_index  # noqa: E402
+from hitabc.model.check import check  # noqa: E402
 
 PARTS = ("robot.hitab", "behaviors.hitab", "line.hitab", "column.hitab", "trainer/behaviors.hitab")
 

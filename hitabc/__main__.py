@@ -1,5 +1,5 @@
 """`python -m hitabc`: the command line, as the `hitabc` script runs it."""
 
-from .cli import main
+from hitabc.cli import main
 
 main()

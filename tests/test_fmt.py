@@ -11,9 +11,9 @@ from typing import Any
 
 import pytest
 
+from hitabc.compiler.pipeline import compile_specs
+from hitabc.core.errors import SourceError
 from hitabc.editor.fmt import _tokens, format_text
-from hitabc.errors import SourceError
-from hitabc.pipeline import compile_specs
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = sorted((ROOT / "specs").rglob("*.hitab"))

@@ -13,7 +13,7 @@ import pytest
 from pygments.lexers import get_lexer_by_name, get_lexer_for_filename
 from pygments.token import Comment, Error, Keyword, Name, Number
 
-from hitabc.errors import SourceError
+from hitabc.core.errors import SourceError
 from hitabc.syntax import parse_source
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -12,8 +12,8 @@ from typing import Any
 
 import pytest
 
-from hitabc.check import check
 from hitabc.editor.client import LspClient
+from hitabc.model.check import check
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs" / "formations"

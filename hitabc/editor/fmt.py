@@ -16,10 +16,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..diagnostics import render_text
-from ..errors import Diagnostic, SourceError, Span
-from ..fileio import write_text
-from ..syntax import decode_source, parse_source
+from hitabc.core.diagnostics import render_text
+from hitabc.core.errors import Diagnostic, SourceError, Span
+from hitabc.core.fileio import write_text
+from hitabc.syntax import decode_source, parse_source
 
 INDENT = "    "
 #: Width the keyword column of an agent body (`atomic`, `feature`) and of a behavior body

@@ -8,11 +8,11 @@ import os
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
-from ..catalog import DONE, Catalog, PrimitiveKind
-from ..errors import Span
-from ..model import Program
-from ..model.validate import START
-from ..syntax import ast
+from hitabc.core.catalog import Catalog, PrimitiveKind
+from hitabc.core.errors import Span
+from hitabc.core.vocabulary import DONE, START
+from hitabc.model import Program
+from hitabc.syntax import ast
 
 #: What a name refers to: ("global", name) for the one namespace of agents, targets,
 #: behaviors, controllers, joints and group features; ("prim", name) for a primitive;
@@ -72,7 +72,7 @@ class SymbolIndex:
                 p.group_features,
             ):
                 if key[1] in table:
-                    return table[key[1]]  # type: ignore[return-value]
+                    return table[key[1]]
         if key[0] == "prim":
             for agent in p.agents.values():
                 for prim in agent.primitives:
@@ -164,9 +164,9 @@ class _Builder:
             scope = self.params(d.name.text, d.params)
             self.call(d.call, d.name.text, scope)
         elif isinstance(d, ast.ControllerDecl):
-            for g in d.groups:
-                self.add(g.name.span, ("group", g.name.text), is_def=True)
-                self.add(g.type.span, ("global", g.type.text))
+            for group in d.groups:
+                self.add(group.name.span, ("group", group.name.text), is_def=True)
+                self.add(group.type.span, ("global", group.type.text))
         elif isinstance(d, ast.JointDecl):
             name = d.name.text
             scope = self.params(name, d.params)

@@ -15,11 +15,12 @@ from lsprotocol import types as lsp
 from pygls.lsp.server import LanguageServer
 from pygls.uris import from_fs_path, to_fs_path
 
-from .. import __version__
-from ..catalog import Catalog, PrimitiveKind
-from ..check import CheckResult, check
-from ..errors import Diagnostic, Severity, Span
-from .index import Key, SymbolIndex, build_index, describe, document_symbols, signature
+from hitabc import __version__
+from hitabc.core.catalog import Catalog, PrimitiveKind
+from hitabc.core.errors import Diagnostic, Severity, Span
+from hitabc.editor.index import Key, SymbolIndex, build_index, describe, document_symbols, signature
+from hitabc.model.check import CheckResult, check
+from hitabc.syntax import ast
 
 #: Seconds a change waits for the next before the buffer is checked again.
 DEFAULT_DEBOUNCE = 0.2
@@ -472,24 +473,25 @@ def completion(ls: HitabLanguageServer, params: lsp.CompletionParams) -> lsp.Com
             "Done", kind=lsp.CompletionItemKind.Constant, detail="built-in state and feature"
         )
     )
-    for decl in (
+    holders: list[ast.BehaviorDecl | ast.AliasDecl | ast.JointDecl | ast.GroupFeatureDecl] = [
         *p.hfas.values(),
         *p.aliases.values(),
         *p.joints.values(),
         *p.group_features.values(),
-    ):
-        s = decl.span
+    ]
+    for holder in holders:
+        s = holder.span
         if s.file == entry.path and s.line <= line <= s.end_line:
-            for q in decl.params:
+            for q in holder.params:
                 items.append(
                     lsp.CompletionItem(
-                        q.text, kind=_KIND_OF_KEY["param"], detail=f"parameter of {decl.name}"
+                        q.text, kind=_KIND_OF_KEY["param"], detail=f"parameter of {holder.name}"
                     )
                 )
-            for st in getattr(decl, "states", ()):
+            for st in getattr(holder, "states", ()):
                 items.append(
                     lsp.CompletionItem(
-                        st.label.text, kind=_KIND_OF_KEY["state"], detail=f"state of {decl.name}"
+                        st.label.text, kind=_KIND_OF_KEY["state"], detail=f"state of {holder.name}"
                     )
                 )
     return lsp.CompletionList(is_incomplete=False, items=items)
@@ -566,8 +568,8 @@ def formatting(
     ls: HitabLanguageServer, params: lsp.DocumentFormattingParams
 ) -> list[lsp.TextEdit] | None:
     """The whole buffer in the layout of `hitabc fmt`; nothing while it does not parse."""
-    from ..errors import SourceError
-    from .fmt import format_text
+    from hitabc.core.errors import SourceError
+    from hitabc.editor.fmt import format_text
 
     doc = ls.workspace.get_text_document(params.text_document.uri)
     try:

@@ -31,7 +31,7 @@ class HitabLexer(RegexLexer):
     mimetypes: ClassVar[list[str]] = ["text/x-hitab"]
     url = "https://github.com/hitabc/hitabc"
 
-    tokens: ClassVar[dict[str, list]] = {  # type: ignore[misc]
+    tokens: ClassVar[dict[str, list]] = {
         "root": [
             (r"\s+", Whitespace),
             (r"#.*?$", Comment.Single),

@@ -5,11 +5,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..catalog import DONE, Catalog, PrimitiveKind
-from ..syntax import ast
-from .graph import DiGraph
-
-AGGREGATORS = ("Max", "Min", "Average", "Range", "Sum", "Variation")
+from hitabc.core.catalog import Catalog, PrimitiveKind
+from hitabc.core.vocabulary import DONE
+from hitabc.model.graph import DiGraph
+from hitabc.syntax import ast
 
 
 @dataclass

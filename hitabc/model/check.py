@@ -7,9 +7,11 @@ import gc
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 
-from .catalog import Catalog
-from .errors import Diagnostic, SpecError
-from .model import Program, load_program, validate
+from hitabc.core.catalog import Catalog
+from hitabc.core.errors import Diagnostic, SpecError
+from hitabc.model.loader import load_program
+from hitabc.model.program import Program
+from hitabc.model.validate import validate
 
 _UNREADABLE = frozenset({"E001", "E002", "E003", "E004", "E005", "E006", "E010", "E011", "E033"})
 
@@ -42,8 +44,9 @@ def _gc_paused() -> Iterator[None]:
             gc.enable()
 
 
-def check(paths: Iterable[str], catalog: Catalog | None = None,
-          overlay: Mapping[str, str] | None = None) -> CheckResult:
+def check(
+    paths: Iterable[str], catalog: Catalog | None = None, overlay: Mapping[str, str] | None = None
+) -> CheckResult:
     """Load and validate; every diagnostic of every phase, sorted by position. `overlay` maps
     resolved paths to texts that replace those files (an editor's unsaved buffers)."""
     with _gc_paused():

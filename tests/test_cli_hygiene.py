@@ -24,7 +24,6 @@ import pytest
 from conftest import ROOT, run_cli
 
 from hitabc.cli import app as cli_module
-from hitabc.cli import spec_commands
 
 HITABC = Path(sys.executable).parent / "hitabc"
 SPECS = ROOT / "specs" / "formations"
@@ -305,7 +304,7 @@ def test_an_internal_error_is_exit_3_without_a_traceback_unless_debug(
     def boom(*args: object, **kwargs: object) -> None:
         raise RuntimeError("a bug of ours")
 
-    monkeypatch.setattr(spec_commands, "check", boom)
+    monkeypatch.setattr("hitabc.model.check.check", boom)  # imported when validate runs
     code, output = hitabc("validate", str(COLUMN))
     assert code == INTERNAL and "internal error: RuntimeError: a bug of ours" in output
     assert "Traceback" not in output and "--debug" in output
@@ -319,7 +318,7 @@ def test_an_interrupt_inside_a_command_is_exit_130(
     def interrupted(*args: object, **kwargs: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(spec_commands, "check", interrupted)
+    monkeypatch.setattr("hitabc.model.check.check", interrupted)
     code, output = hitabc("validate", str(COLUMN))
     assert code == INTERRUPTED and "interrupted" in output and "Traceback" not in output
 

@@ -1,5 +1,6 @@
 """The commands that execute behaviors: `hitabc run` and `hitabc demonstrate`. They are the
-only part of hitabc that imports the runtime."""
+only part of hitabc that imports the runtime, and import it (and the compiler) when they run,
+not when the command line starts."""
 
 from __future__ import annotations
 
@@ -8,7 +9,6 @@ import math
 import click
 
 from hitabc.cli.app import FOLDER, INPUT, OUTPUT, cli, command, load_catalog, primitives_option
-from hitabc.compiler.pipeline import library_from
 from hitabc.core.errors import RunError, UsageError
 from hitabc.core.fileio import check_writable
 
@@ -112,6 +112,7 @@ def run(
     primitives: tuple[str, ...],
 ) -> None:
     """Run BEHAVIOR of LIBRARY (a compiled or trained .json, or a .hitab spec)."""
+    from hitabc.compiler.pipeline import library_from
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
 
@@ -330,6 +331,7 @@ def demonstrate(
             param_hint="'--training-episodes'",
         )
 
+    from hitabc.compiler.pipeline import library_from
     from hitabc.core.fileio import atomic_open
     from hitabc.learning.demonstrate import Demonstrator, DemoPlan
     from hitabc.runtime.program import RuntimeProgram
@@ -448,6 +450,7 @@ def evaluate(
     import json
     from pathlib import Path
 
+    from hitabc.compiler.pipeline import library_from
     from hitabc.core.fileio import write_text
     from hitabc.formations.evaluate import (
         RUN_COLUMNS,

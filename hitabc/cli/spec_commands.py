@@ -1,5 +1,6 @@
 """The commands over specs and libraries: validate, compile, render, tree, train, explain,
-score."""
+score. Each imports what it uses when it runs: `hitabc --help` and `hitabc validate` load
+neither the compiler nor the libraries of learning and drawing (benchmarks/startup.py)."""
 
 from __future__ import annotations
 
@@ -18,18 +19,7 @@ from hitabc.cli.app import (
     load_catalog,
     primitives_option,
 )
-from hitabc.compiler.pipeline import compile_specs, library_from
 from hitabc.core.diagnostics import render_json, render_text
-from hitabc.core.fileio import atomic_open
-from hitabc.library import load_library, save_library
-from hitabc.model.check import check
-from hitabc.render import (
-    GraphvizError,
-    render_behavior,
-    render_hierarchy,
-    render_tree,
-    to_image,
-)
 
 
 @cli.command()
@@ -46,6 +36,8 @@ from hitabc.render import (
 @command
 def validate(files: tuple[str, ...], fmt: str, werror: bool, primitives: tuple[str, ...]) -> None:
     """Check .hitab FILES and report every error and warning."""
+    from hitabc.model.check import check
+
     result = check(files, load_catalog(primitives))
     failed = bool(result.errors) or (werror and bool(result.diagnostics))
     if fmt == "json":
@@ -59,6 +51,8 @@ def validate(files: tuple[str, ...], fmt: str, werror: bool, primitives: tuple[s
 
 def _library_from(source: str, primitives: tuple[str, ...]) -> dict[str, Any]:
     """A .hitab spec compiled in memory, or a library file as loaded."""
+    from hitabc.compiler.pipeline import library_from
+
     return library_from(source, load_catalog(primitives))
 
 
@@ -85,6 +79,9 @@ def compile_command(
     files: tuple[str, ...], output: str, entries: tuple[str, ...], primitives: tuple[str, ...]
 ) -> None:
     """Check and compile .hitab FILES into a library for the trainer and the runtime."""
+    from hitabc.compiler.pipeline import compile_specs
+    from hitabc.library import save_library
+
     library, result = compile_specs(files, load_catalog(primitives), entries)
     save_library(library, output)
     warnings = len(result.diagnostics) - len(result.errors)
@@ -140,6 +137,9 @@ def render(
     fmt = out_format or (suffix if suffix in ("svg", "png") else "dot")
     if fmt == "png" and output is None:
         raise click.UsageError("png output needs -o FILE")
+    from hitabc.core.fileio import atomic_open
+    from hitabc.render import GraphvizError, render_behavior, render_hierarchy, to_image
+
     library = _library_from(source, primitives)
     text = (
         render_hierarchy(library, behavior) if whole else render_behavior(library, behavior or "")
@@ -167,6 +167,8 @@ def render(
 @command
 def tree(source: str, behavior: str | None, primitives: tuple[str, ...]) -> None:
     """Print the behavior hierarchy of SOURCE (a .hitab spec or a library .json) as a tree."""
+    from hitabc.render import render_tree
+
     click.echo(render_tree(_library_from(source, primitives), behavior), nl=False)
 
 
@@ -301,6 +303,7 @@ def train(
 
     Every problem of every CSV is reported, and nothing is written unless all are clean."""
     from hitabc.learning.train import train_library
+    from hitabc.library import save_library
 
     library = _library_from(source, primitives)
     progress = _TrainProgress()
@@ -335,6 +338,7 @@ def train(
 def explain(library_path: str, behaviors: tuple[str, ...]) -> None:
     """Print each state's transition of a (trained) LIBRARY as if/else rules."""
     from hitabc.learning.explain import explain as explain_behavior
+    from hitabc.library import load_library
 
     library = load_library(library_path)
     names = behaviors or tuple(sorted(library["behaviors"]))

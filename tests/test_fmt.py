@@ -10,10 +10,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hitabc.compiler.pipeline import compile_specs
 from hitabc.core.errors import SourceError
-from hitabc.editor.fmt import _tokens, format_text
+from hitabc.editor.fmt import _shape, _tokens, format_text
+from hitabc.syntax import parse_source
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = sorted((ROOT / "specs").rglob("*.hitab"))
@@ -169,3 +172,13 @@ def test_a_file_that_does_not_parse_is_left_alone(tmp_path: Path) -> None:
     assert bad.read_text() == "hitab 1\nagent X {\n    atomic Forward\n"
     with pytest.raises(SourceError):
         format_text(bad.read_text())
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_any_whitespace_between_the_tokens_formats_to_the_same_program(seed: int) -> None:
+    shipped = ROOT / "specs" / "formations" / "trainer" / "column.hitab"
+    text = messy(shipped.read_text(), random.Random(seed))
+    once = format_text(text)
+    assert format_text(once) == once
+    assert _shape(parse_source(once)) == _shape(parse_source(text))

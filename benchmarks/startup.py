@@ -1,0 +1,133 @@
+"""Start-up of the command line: wall time of `hitabc --help` and `hitabc validate` of the
+shipped formations, and what `python -X importtime` says they import.
+
+With --before DIR (a source tree of another hitabc, e.g. `git archive` of an older commit
+unpacked there; a link hitabc/grammars -> grammars is made in it), each command also runs from that tree, alternating with this one, so that
+both see the same machine; the table gives both and their ratio.
+
+    .venv/bin/python benchmarks/startup.py [--repeat 15] [--before /tmp/hitabc-before]
+
+Each run is `python -c "from hitabc.cli import main; main()" ARGS` with PYTHONPATH set to
+the tree, from this checkout (its specs). Times are medians over the repeats (and the
+fastest); the first run of each tree is a warm-up (it fills the parser cache and the OS file
+cache) and is not counted. The import total is the sum of every module's own time in one
+`-X importtime` run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+COMMANDS = {
+    "hitabc --help": ["--help"],
+    "hitabc validate formations.hitab": ["validate", "specs/formations/formations.hitab"],
+}
+HEAVY = (
+    "networkx",
+    "numpy",
+    "scipy",
+    "sklearn",
+    "matplotlib",
+    "pykdtree",
+    "joblib",
+    "hitabc.runtime",
+    "hitabc.compiler",
+    "hitabc.learning",
+    "hitabc.render",
+    "pygls",
+)
+PROGRAM = "import sys; from hitabc.cli import main; sys.argv[0] = 'hitabc'; main()"
+
+
+def run(tree: Path, args: list[str], importtime: bool = False) -> subprocess.CompletedProcess:
+    # -P: the current folder (this checkout) is not put before PYTHONPATH.
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    flags = ["-X", "importtime"] if importtime else []
+    return subprocess.run(
+        [sys.executable, "-P", *flags, "-c", PROGRAM, *args],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+
+
+def prepare(tree: Path) -> None:
+    """A source tree keeps the grammar at grammars/, installed as hitabc.grammars: link it."""
+    link = tree / "hitabc" / "grammars"
+    if not link.exists():
+        link.symlink_to(tree / "grammars", target_is_directory=True)
+
+
+def wall(tree: Path, args: list[str]) -> float:
+    t = time.perf_counter()
+    out = run(tree, args)
+    elapsed = time.perf_counter() - t
+    if out.returncode != 0:
+        raise SystemExit(f"{tree}: hitabc {' '.join(args)} failed:\n{out.stderr}")
+    return elapsed
+
+
+def imports(tree: Path, args: list[str]) -> tuple[float, list[str]]:
+    """(seconds of import in total, the heavy top-level packages imported)."""
+    err = run(tree, args, importtime=True).stderr
+    total = 0
+    names = []
+    for line in err.splitlines():
+        m = re.match(r"import time:\s+(\d+) \|\s+(\d+) \|( *)(\S+)", line)
+        if m:
+            total += int(m.group(1))
+            names.append(m.group(4))
+    heavy = sorted({h for h in HEAVY for n in names if n == h or n.startswith(h + ".")})
+    return total / 1e6, heavy
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--before", type=Path, help="source tree of the hitabc to compare with")
+    args = ap.parse_args()
+    trees = {"after": ROOT}
+    if args.before:
+        trees = {"before": args.before.resolve(), "after": ROOT}
+        prepare(trees["before"])
+    print(f"python {sys.version.split()[0]}, {args.repeat} runs each, medians (fastest)\n")
+    rows = []
+    for label, cmd in COMMANDS.items():
+        times: dict[str, list[float]] = {name: [] for name in trees}
+        for tree in trees.values():
+            wall(tree, cmd)  # warm-up
+        for _ in range(args.repeat):
+            for name, tree in trees.items():
+                times[name].append(wall(tree, cmd))
+        for name, tree in trees.items():
+            total, heavy = imports(tree, cmd)
+            med = statistics.median(times[name])
+            rows.append((label, name, med, min(times[name]), total, heavy))
+    print(
+        "| command | tree | wall, median (fastest) | imports (-X importtime) | heavy packages imported |"
+    )
+    print("|---|---|---|---|---|")
+    for label, name, med, fast, total, heavy in rows:
+        print(
+            f"| `{label}` | {name} | {med:.3f} s ({fast:.3f} s) | {total:.3f} s | "
+            f"{', '.join(heavy) or 'none'} |"
+        )
+    if args.before:
+        print()
+        for label in COMMANDS:
+            b = next(r for r in rows if r[0] == label and r[1] == "before")
+            a = next(r for r in rows if r[0] == label and r[1] == "after")
+            print(f"{label}: wall {b[2] / a[2]:.1f}x faster, imports {b[4] / a[4]:.1f}x less")
+
+
+if __name__ == "__main__":
+    main()

@@ -73,14 +73,18 @@ def main() -> None:
         path.write_text(text)
         key = str(path.resolve())
         assert check([str(path)]).ok, "the benchmark spec must have no errors"
-        print(f"spec: {len(text.splitlines())} lines, {len(text)} characters")
-        inproc = []
+        print(
+            f"spec: {len(text.splitlines())} lines, {len(text)} characters; load average "
+            f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"
+        )
+        inproc, cpu = [], []
         for new in edits(text, args.edits):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             result = check([str(path)], overlay={key: new})
             build_index(result.program)
             inproc.append(time.perf_counter() - t)
-        print(f"in process (check + index): {ms(inproc)}")
+            cpu.append(time.process_time() - c)
+        print(f"in process (check + index): {ms(inproc)}; CPU time {ms(cpu)}")
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         with LspClient(cwd=tmp, env=env) as client:
             client.initialize(tmp, {"debounce": 0})

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -67,13 +68,18 @@ def prepare(tree: Path) -> None:
         link.symlink_to(tree / "grammars", target_is_directory=True)
 
 
-def wall(tree: Path, args: list[str]) -> float:
+def wall(tree: Path, args: list[str]) -> tuple[float, float]:
+    """(wall seconds, CPU seconds of the child: user + system). On a busy machine the CPU
+    time is the steadier of the two."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     out = run(tree, args)
     elapsed = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if out.returncode != 0:
         raise SystemExit(f"{tree}: hitabc {' '.join(args)} failed:\n{out.stderr}")
-    return elapsed
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return elapsed, cpu
 
 
 def imports(tree: Path, args: list[str]) -> tuple[float, list[str]]:
@@ -99,34 +105,54 @@ def main() -> None:
     if args.before:
         trees = {"before": args.before.resolve(), "after": ROOT}
         prepare(trees["before"])
-    print(f"python {sys.version.split()[0]}, {args.repeat} runs each, medians (fastest)\n")
+    load = os.getloadavg()[0]
+    print(
+        f"python {sys.version.split()[0]}, {args.repeat} runs each, medians (fastest); "
+        f"load average {load:.1f} on {os.cpu_count()} CPUs\n"
+    )
     rows = []
     for label, cmd in COMMANDS.items():
-        times: dict[str, list[float]] = {name: [] for name in trees}
+        runs: dict[str, list[tuple[float, float]]] = {name: [] for name in trees}
         for tree in trees.values():
             wall(tree, cmd)  # warm-up
         for _ in range(args.repeat):
             for name, tree in trees.items():
-                times[name].append(wall(tree, cmd))
+                runs[name].append(wall(tree, cmd))
         for name, tree in trees.items():
             total, heavy = imports(tree, cmd)
-            med = statistics.median(times[name])
-            rows.append((label, name, med, min(times[name]), total, heavy))
+            walls = [w for w, _ in runs[name]]
+            cpus = [c for _, c in runs[name]]
+            rows.append(
+                (
+                    label,
+                    name,
+                    statistics.median(walls),
+                    min(walls),
+                    statistics.median(cpus),
+                    min(cpus),
+                    total,
+                    heavy,
+                )
+            )
     print(
-        "| command | tree | wall, median (fastest) | imports (-X importtime) | heavy packages imported |"
+        "| command | tree | wall, median (fastest) | CPU, median (least) "
+        "| imports (-X importtime) | heavy packages imported |"
     )
-    print("|---|---|---|---|---|")
-    for label, name, med, fast, total, heavy in rows:
+    print("|---|---|---|---|---|---|")
+    for label, name, wmed, wmin, cmed, cmin, total, heavy in rows:
         print(
-            f"| `{label}` | {name} | {med:.3f} s ({fast:.3f} s) | {total:.3f} s | "
-            f"{', '.join(heavy) or 'none'} |"
+            f"| `{label}` | {name} | {wmed:.3f} s ({wmin:.3f} s) | {cmed:.3f} s ({cmin:.3f} s) "
+            f"| {total:.3f} s | {', '.join(heavy) or 'none'} |"
         )
     if args.before:
         print()
         for label in COMMANDS:
             b = next(r for r in rows if r[0] == label and r[1] == "before")
             a = next(r for r in rows if r[0] == label and r[1] == "after")
-            print(f"{label}: wall {b[2] / a[2]:.1f}x faster, imports {b[4] / a[4]:.1f}x less")
+            print(
+                f"{label}: before/after wall {b[2] / a[2]:.1f}x, CPU {b[4] / a[4]:.1f}x, "
+                f"imports {b[6] / a[6]:.1f}x"
+            )
 
 
 if __name__ == "__main__":

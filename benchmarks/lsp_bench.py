@@ -8,7 +8,10 @@ the column and the trainer's rules: about 330 lines, no includes). Two measureme
 * end to end: `python -m hitabc lsp` in a child process with no debounce; the time from
   sending textDocument/didChange to receiving its textDocument/publishDiagnostics.
 
-Each edit alternates between a changed threshold (no diagnostics) and a misspelt state (two
+A third measurement opens the trainer's column script, which uses six other files, and edits
+it: the server parses the edited file again and reuses the others it parsed before.
+
+Each edit of the first two alternates between a changed threshold (no diagnostics) and a misspelt state (two
 errors; three warnings of unused declarations either way), so every check has work to do. Prints medians and the slowest.
 
     .venv/bin/python benchmarks/lsp_bench.py [--edits 40]
@@ -19,6 +22,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shutil
 import statistics
 import sys
 import tempfile
@@ -101,6 +105,32 @@ def main() -> None:
                 errors = [d for d in note["diagnostics"] if d["severity"] == 1]
                 assert len(errors) == (2 if version % 2 else 0), note
         print(f"end to end (didChange -> publishDiagnostics): {ms(e2e)}")
+        across_files(tmp, env, args.edits)
+
+
+def across_files(tmp: str, env: dict[str, str], n: int) -> None:
+    """The trainer's column script open, which uses six other files: after an edit to it the
+    server parses that file again and reuses the others."""
+    tree = Path(tmp) / "formations"
+    shutil.copytree(ROOT / "specs" / "formations", tree, ignore=shutil.ignore_patterns("*.csv"))
+    path = tree / "trainer" / "column.hitab"
+    text = path.read_text()
+    lines = sum(len(t.splitlines()) for t in check([str(path)]).sources.values())
+    with LspClient(cwd=tmp, env=env) as client:
+        client.initialize(tmp, {"debounce": 0})
+        uri = client.open(path)
+        client.notification("textDocument/publishDiagnostics", uri=uri, version=1)
+        times = []
+        for version in range(2, n + 2):
+            new = text.replace("TailProximal(H) < 2.5", f"TailProximal(H) < 2.{version % 10}")
+            t = time.perf_counter()
+            client.change(uri, version, new)
+            client.notification("textDocument/publishDiagnostics", uri=uri, version=version)
+            times.append(time.perf_counter() - t)
+    print(
+        f"across files (trainer/column.hitab and its includes, {lines} lines), end to end: "
+        f"{ms(times)}"
+    )
 
 
 if __name__ == "__main__":

@@ -24,6 +24,8 @@ from hitabc.syntax import ast
 
 #: Seconds a change waits for the next before the buffer is checked again.
 DEFAULT_DEBOUNCE = 0.2
+#: Parsed files kept between checks (an edited file leaves one per version behind).
+PARSE_CACHE_SIZE = 256
 #: Most .hitab files of the workspace read for find references and rename.
 MAX_WORKSPACE_FILES = 500
 
@@ -135,7 +137,7 @@ class HitabLanguageServer(LanguageServer):
         self.debounce = DEFAULT_DEBOUNCE
         self.checked: dict[str, Checked] = {}
         self.pending: dict[str, asyncio.Task[None]] = {}
-        self.published: dict[str, set[str]] = {}
+        self.parsed: dict[tuple[str, str], ast.SourceFile] = {}
 
     # -- checking -------------------------------------------------------------------------
     def overlay(self) -> dict[str, str]:
@@ -146,12 +148,19 @@ class HitabLanguageServer(LanguageServer):
                 out[str(Path(path).resolve())] = doc.source
         return out
 
+    def check_path(self, path: str, overlay: dict[str, str]) -> CheckResult:
+        """hitabc.model.check, parsing again only the files whose text changed."""
+        result = check([path], self.catalog, overlay, self.parsed)
+        while len(self.parsed) > PARSE_CACHE_SIZE:
+            del self.parsed[next(iter(self.parsed))]
+        return result
+
     def check_uri(self, uri: str) -> Checked | None:
         path = to_fs_path(uri)
         if path is None:
             return None
         doc = self.workspace.text_documents.get(uri)
-        result = check([path], self.catalog, self.overlay())
+        result = self.check_path(path, self.overlay())
         entry = Checked(
             result,
             build_index(result.program),
@@ -250,7 +259,7 @@ class HitabLanguageServer(LanguageServer):
                 path = to_fs_path(root)
                 if path is None:
                     continue
-                index = build_index(check([path], self.catalog, overlay).program)
+                index = build_index(self.check_path(path, overlay).program)
             if index is None:
                 continue
             for occ in index.references(key):

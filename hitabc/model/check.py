@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, MutableMapping
 from dataclasses import dataclass, field
 
 from hitabc.core.catalog import Catalog
@@ -12,6 +12,7 @@ from hitabc.core.errors import Diagnostic, SpecError
 from hitabc.model.loader import load_program
 from hitabc.model.program import Program
 from hitabc.model.validate import validate
+from hitabc.syntax import ast
 
 _UNREADABLE = frozenset({"E001", "E002", "E003", "E004", "E005", "E006", "E010", "E011", "E033"})
 
@@ -45,12 +46,16 @@ def _gc_paused() -> Iterator[None]:
 
 
 def check(
-    paths: Iterable[str], catalog: Catalog | None = None, overlay: Mapping[str, str] | None = None
+    paths: Iterable[str],
+    catalog: Catalog | None = None,
+    overlay: Mapping[str, str] | None = None,
+    parsed: MutableMapping[tuple[str, str], ast.SourceFile] | None = None,
 ) -> CheckResult:
     """Load and validate; every diagnostic of every phase, sorted by position. `overlay` maps
-    resolved paths to texts that replace those files (an editor's unsaved buffers)."""
+    resolved paths to texts that replace those files (an editor's unsaved buffers); `parsed`
+    keeps parsed files from one call to the next (the language server's)."""
     with _gc_paused():
-        program, diags, sources = load_program(paths, catalog, overlay)
+        program, diags, sources = load_program(paths, catalog, overlay, parsed)
         # A file that did not load leaves holes; validating the rest would mostly echo them.
         if not any(d.code in _UNREADABLE for d in diags):
             diags = diags + validate(program)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, MutableMapping
 from pathlib import Path
 
 from hitabc.core.catalog import Catalog
@@ -17,10 +17,18 @@ MAX_INCLUDE_DEPTH = 32
 
 
 class _Loader:
-    def __init__(self, catalog: Catalog, overlay: Mapping[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        catalog: Catalog,
+        overlay: Mapping[str, str] | None = None,
+        parsed: MutableMapping[tuple[str, str], ast.SourceFile] | None = None,
+    ) -> None:
         self.program = Program(catalog)
         #: Texts that stand in for files on disk, by resolved path (an editor's open buffers).
         self.overlay = overlay or {}
+        #: Files parsed before, by (display path, text): a server checking again after an
+        #: edit parses only the file that changed. The parsed files are never modified.
+        self.parsed = parsed
         self.diagnostics: list[Diagnostic] = []
         self.sources: dict[str, str] = {}
         self._loaded: set[Path] = set()
@@ -54,7 +62,11 @@ class _Loader:
         try:
             text = decode_source(data, display)
             self.sources[display] = text
-            src = parse_source(text, display)
+            src = self.parsed.get((display, text)) if self.parsed is not None else None
+            if src is None:
+                src = parse_source(text, display)
+                if self.parsed is not None:
+                    self.parsed[(display, text)] = src
         except SourceError as e:
             self.diagnostics.extend(e.diagnostics)
             return
@@ -169,11 +181,13 @@ def load_program(
     paths: Iterable[str],
     catalog: Catalog | None = None,
     overlay: Mapping[str, str] | None = None,
+    parsed: MutableMapping[tuple[str, str], ast.SourceFile] | None = None,
 ) -> tuple[Program, list[Diagnostic], dict[str, str]]:
     """Load the given root files and their includes. Returns the program, the diagnostics of
     reading, parsing and registration, and the source text of every file (for carets).
-    `overlay` maps resolved paths to texts read instead of those files (unsaved buffers)."""
-    loader = _Loader(catalog or Catalog.builtin(), overlay)
+    `overlay` maps resolved paths to texts read instead of those files (unsaved buffers);
+    `parsed`, if given, keeps the files parsed for the next call (see _Loader)."""
+    loader = _Loader(catalog or Catalog.builtin(), overlay, parsed)
     roots = list(paths)
     for path in roots:
         loader.load(os.path.normpath(path), None, 0)

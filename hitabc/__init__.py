@@ -1,5 +1,107 @@
-"""hitabc: a language and toolchain for HiTAB, hierarchical training of agent behaviors."""
+"""hitabc: a language and toolchain for HiTAB, hierarchical training of agent behaviors.
 
-__version__ = "0.1.0"
+The Python API (docs/api.md) is at the package root::
 
-__all__ = ["__version__"]
+    import hitabc
+    lib = hitabc.compile(["specs/formations/formations.hitab"])
+    trained = lib.train("specs/formations/demos")
+    run = trained.run("Column", agents={"Mid": 10}, seed=0, steps=3000)
+
+Names are imported when first used, so that `import hitabc` (and the command line) stays
+cheap."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from hitabc.core.version import __version__
+
+#: Public names, by the module that defines them.
+_API = {
+    "check",
+    "compile",
+    "load",
+    "read_demonstrations",
+    "primitive_catalog",
+    "Library",
+    "Run",
+    "DemonstrationFiles",
+}
+_ERRORS = {
+    "Diagnostic",
+    "Span",
+    "HitabError",
+    "SpecError",
+    "LibraryError",
+    "DemoError",
+    "RunError",
+    "UsageError",
+}
+
+__all__ = [
+    "CheckResult",
+    "DemoError",
+    "DemonstrationFiles",
+    "Diagnostic",
+    "HitabError",
+    "Library",
+    "LibraryError",
+    "Run",
+    "RunError",
+    "Score",
+    "Span",
+    "SpecError",
+    "UsageError",
+    "__version__",
+    "check",
+    "compile",
+    "load",
+    "primitive_catalog",
+    "read_demonstrations",
+]
+
+if TYPE_CHECKING:
+    from hitabc.api import (
+        DemonstrationFiles,
+        Library,
+        Run,
+        check,
+        compile,
+        load,
+        primitive_catalog,
+        read_demonstrations,
+    )
+    from hitabc.core.errors import (
+        DemoError,
+        Diagnostic,
+        HitabError,
+        LibraryError,
+        RunError,
+        Span,
+        SpecError,
+        UsageError,
+    )
+    from hitabc.learning.score import Score
+    from hitabc.model.check import CheckResult
+
+
+def __getattr__(name: str) -> Any:
+    # Each name is looked up in a fixed module, imported on first use (no name from outside
+    # chooses what is imported).
+    if name in _API:
+        from hitabc import api as module
+    elif name in _ERRORS:
+        from hitabc.core import errors as module
+    elif name == "CheckResult":
+        from hitabc.model import check as module
+    elif name == "Score":
+        from hitabc.learning import score as module
+    else:
+        raise AttributeError(f"module 'hitabc' has no attribute {name!r}")
+    value = getattr(module, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

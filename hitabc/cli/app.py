@@ -15,10 +15,10 @@ from typing import Any
 
 import click
 
-from hitabc import __version__
 from hitabc.core.catalog import Catalog
 from hitabc.core.diagnostics import render_json, render_text
 from hitabc.core.errors import HitabError
+from hitabc.core.version import __version__
 
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
 #: 128 + SIGPIPE, what a shell reports for a command whose reader went away.
@@ -77,14 +77,19 @@ def command(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def load_catalog(modules: tuple[str, ...]) -> Catalog:
-    catalog = Catalog.builtin()
-    if modules:
-        from hitabc.runtime.primitives import load_user_module  # only when the user names one
+    if not modules:  # the API (and with it the runtime) is imported only when a module is named
+        return Catalog.builtin()
+    from hitabc.api import primitive_catalog
 
-        for name in modules:
-            for spec in load_user_module(name):
-                catalog.add(spec)
-    return catalog
+    return primitive_catalog(modules)
+
+
+def library_from(path: str, modules: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The library a path names (a spec compiled, or a library file), with these primitive
+    modules; the compiler is imported by the commands that use it, when they run."""
+    from hitabc.compiler.pipeline import library_from as load
+
+    return load(path, load_catalog(modules))
 
 
 #: Files named on the command line are checked by hitabc, not by click, so that a missing file,

@@ -295,11 +295,11 @@ class _Formatter:
         self.pending = []
 
 
-def _render(lines: list[_Line]) -> str:
-    # Runs of lines of one alignment group at one indent, broken by blank lines and by code
-    # of another kind; comment lines inside a run are passed over.
+def _column_widths(lines: list[_Line]) -> dict[int, list[int]]:
+    """The cell widths of each aligned line: runs of lines of one alignment group at one
+    indent, broken by blank lines and by code of another kind (comment lines are passed
+    over)."""
     widths: dict[int, list[int]] = {}
-    comment_col: dict[int, int] = {}
     run: list[int] = []
 
     def close() -> None:
@@ -323,6 +323,34 @@ def _render(lines: list[_Line]) -> str:
                 close()
             run.append(i)
     close()
+    return widths
+
+
+def _comment_columns(lines: list[_Line], code: list[str]) -> dict[int, int]:
+    """Trailing comments of consecutive code lines line up, two spaces after the longest."""
+    columns: dict[int, int] = {}
+    group: list[int] = []
+
+    def close() -> None:
+        if group:
+            col = max(len(code[i]) for i in group) + 2
+            for i in group:
+                columns[i] = col
+            group.clear()
+
+    for i, ln in enumerate(lines):
+        if ln.cells and ln.comment:
+            group.append(i)
+        elif ln.cells and ln.kind and group and lines[group[0]].kind == ln.kind:
+            continue
+        else:
+            close()
+    close()
+    return columns
+
+
+def _render(lines: list[_Line]) -> str:
+    widths = _column_widths(lines)
     out_code: list[str] = []
     for i, ln in enumerate(lines):
         if not ln.cells:
@@ -339,24 +367,7 @@ def _render(lines: list[_Line]) -> str:
         else:
             code = " ".join(c for c in ln.cells if c)
         out_code.append(INDENT * ln.indent + code)
-    # Trailing comments of consecutive code lines line up, two spaces after the longest.
-    group: list[int] = []
-
-    def close_comments() -> None:
-        if group:
-            col = max(len(out_code[i]) for i in group) + 2
-            for i in group:
-                comment_col[i] = col
-            group.clear()
-
-    for i, ln in enumerate(lines):
-        if ln.cells and ln.comment:
-            group.append(i)
-        elif ln.cells and ln.kind and group and lines[group[0]].kind == ln.kind:
-            continue
-        else:
-            close_comments()
-    close_comments()
+    comment_col = _comment_columns(lines, out_code)
     text: list[str] = []
     for i, ln in enumerate(lines):
         if ln.blank:

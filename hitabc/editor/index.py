@@ -299,15 +299,38 @@ def comment_above(text: str, line: int) -> str:
     return " ".join(reversed(out))
 
 
-def describe(
-    index: SymbolIndex, key: Key, sources: dict[str, str], catalog: Catalog, here: str = ""
-) -> str:
-    """Markdown for a hover: the declaration, what it holds, and the comment above it.
-    Files are named relative to the folder of `here` (the file being edited)."""
+def _body(decl: object) -> list[str]:
+    """What a declaration holds, in the lines the formatter writes."""
+    code: list[str] = []
+    if isinstance(decl, ast.BehaviorDecl):
+        code.append(
+            "states   "
+            + ", ".join(
+                str(s.call) if s.label.span == s.call.name.span else f"{s.label} = {s.call}"
+                for s in decl.states
+            )
+        )
+        if decl.features:
+            code.append("features " + ", ".join(str(f) for f in decl.features))
+        code += [
+            f"reads    {', '.join(n.text for n in r.states)}: "
+            f"{', '.join(str(f) for f in r.features)}"
+            for r in decl.reads
+        ]
+    elif isinstance(decl, ast.ControllerDecl):
+        code += [f"    group {g.index} {g.name}: {g.type}" for g in decl.groups]
+    elif isinstance(decl, ast.AgentDecl):
+        for k in ("atomic", "feature"):
+            names = [f"{q.name}{_params(q.params)}" for q in decl.primitives if q.kind == k]
+            if names:
+                code.append(f"    {k} " + ", ".join(names))
+    return code
+
+
+def _local(index: SymbolIndex, key: Key) -> tuple[list[str], list[str]] | str:
+    """Code and notes of a builtin, parameter, group or state; a string when that is all."""
     p = index.program
     kind, name = key[0], key[-1]
-    code: list[str] = []
-    notes: list[str] = []
     if kind == "builtin":
         if name == DONE:
             return (
@@ -319,6 +342,8 @@ def describe(
         return f"**{name}**: aggregator of a group feature."
     if kind == "param":
         return f"parameter `{name}` of `{key[1]}`"
+    code: list[str] = []
+    notes: list[str] = []
     if kind == "group":
         for c in p.controllers.values():
             for g in c.groups:
@@ -332,52 +357,38 @@ def describe(
             return f"state `{name}` (not declared in `{key[1]}`)"
         code.append(f"{s.label} = {s.call}")
         notes.append(f"state of `{key[1]}`")
+    return code, notes
+
+
+def describe(
+    index: SymbolIndex, key: Key, sources: dict[str, str], catalog: Catalog, here: str = ""
+) -> str:
+    """Markdown for a hover: the declaration, what it holds, and the comment above it.
+    Files are named relative to the folder of `here` (the file being edited)."""
+    kind, name = key[0], key[-1]
+    local = _local(index, key)
+    if isinstance(local, str):
+        return local
+    code, notes = local
     decl = index.decl_of(key) if kind in ("global", "prim") else None
     if decl is not None:
-        code.append(signature(decl))
-        if isinstance(decl, ast.BehaviorDecl):
-            code.append(
-                "states   "
-                + ", ".join(
-                    str(s.call) if s.label.span == s.call.name.span else f"{s.label} = {s.call}"
-                    for s in decl.states
-                )
-            )
-            if decl.features:
-                code.append("features " + ", ".join(str(f) for f in decl.features))
-            code += [
-                f"reads    {', '.join(n.text for n in r.states)}: "
-                f"{', '.join(str(f) for f in r.features)}"
-                for r in decl.reads
-            ]
-        elif isinstance(decl, ast.ControllerDecl):
-            code += [f"    group {g.index} {g.name}: {g.type}" for g in decl.groups]
-        elif isinstance(decl, ast.AgentDecl):
-            for k in ("atomic", "feature"):
-                names = [f"{q.name}{_params(q.params)}" for q in decl.primitives if q.kind == k]
-                if names:
-                    code.append(f"    {k} " + ", ".join(names))
+        code += [signature(decl), *_body(decl)]
         span = decl.name.span
-        above = comment_above(sources.get(span.file, ""), span.line)
-        if isinstance(decl, ast.PrimDecl):
-            above = ""
-        if above:
-            notes.append(above)
         if not isinstance(decl, ast.PrimDecl):
+            above = comment_above(sources.get(span.file, ""), span.line)
+            notes += [above] if above else []
             where = os.path.relpath(span.file, os.path.dirname(here)) if here else span.file
             notes.append(f"defined in `{where}` line {span.line}")
-    if kind == "prim":
-        spec = catalog.get(name)
-        if spec is not None:
-            if decl is None:
-                code.append(
-                    f"{spec.kind.value} {name}"
-                    + (f"({', '.join(spec.params)})" if spec.params else "")
-                )
-            notes.append(spec.doc)
-            if spec.kind is PrimitiveKind.FEATURE and spec.units:
-                notes.append(f"units: {spec.units}")
-            notes.append(f"primitive {spec.kind.value} (docs/primitives.md)")
+    spec = catalog.get(name) if kind == "prim" else None
+    if spec is not None:
+        if decl is None:
+            code.append(
+                f"{spec.kind.value} {name}" + (f"({', '.join(spec.params)})" if spec.params else "")
+            )
+        notes.append(spec.doc)
+        if spec.kind is PrimitiveKind.FEATURE and spec.units:
+            notes.append(f"units: {spec.units}")
+        notes.append(f"primitive {spec.kind.value} (docs/primitives.md)")
     if not code and not notes:
         return f"`{name}`: not defined"
     return "```hitab\n" + "\n".join(code) + "\n```\n\n" + "\n\n".join(notes)

@@ -7,7 +7,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,9 +15,10 @@ from pygls.lsp.server import LanguageServer
 from pygls.uris import from_fs_path, to_fs_path
 
 from hitabc import __version__
-from hitabc.core.catalog import Catalog, PrimitiveKind
+from hitabc.core.catalog import Catalog
 from hitabc.core.errors import Diagnostic, Severity, Span
-from hitabc.editor.index import Key, SymbolIndex, build_index, describe, document_symbols, signature
+from hitabc.editor.assist import KEYWORDS, NAME_RE, completion_items, quick_fixes
+from hitabc.editor.index import Key, SymbolIndex, build_index, describe, document_symbols
 from hitabc.model.check import CheckResult, check
 from hitabc.syntax import ast
 
@@ -29,50 +29,6 @@ PARSE_CACHE_SIZE = 256
 #: Most .hitab files of the workspace read for find references and rename.
 MAX_WORKSPACE_FILES = 500
 
-KEYWORDS = (
-    "hitab",
-    "use",
-    "agent",
-    "atomic",
-    "feature",
-    "target",
-    "marker",
-    "self",
-    "associated",
-    "closest",
-    "second_closest",
-    "group",
-    "my",
-    "parent",
-    "behavior",
-    "for",
-    "states",
-    "features",
-    "reads",
-    "start",
-    "transitions",
-    "when",
-    "controller",
-    "joint",
-    "on",
-    "requires",
-    "all",
-    "and",
-    "or",
-    "not",
-    "true",
-    "false",
-)
-NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
-_DID_YOU_MEAN = re.compile(r"\(did you mean '([A-Za-z][A-Za-z0-9_]*)'\?\)")
-_ADD_TO_AGENT = re.compile(
-    r"add '([A-Za-z][A-Za-z0-9_]*)' to the '(atomic|feature)' line of "
-    r"agent ([A-Za-z][A-Za-z0-9_]*)"
-)
-_KIND_OF_KEY = {
-    "param": lsp.CompletionItemKind.Variable,
-    "state": lsp.CompletionItemKind.EnumMember,
-}
 _SYMBOL_KIND = {
     "agent": lsp.SymbolKind.Class,
     "controller": lsp.SymbolKind.Class,
@@ -429,87 +385,13 @@ def symbols(ls: HitabLanguageServer, params: lsp.DocumentSymbolParams) -> list[l
 )
 def completion(ls: HitabLanguageServer, params: lsp.CompletionParams) -> lsp.CompletionList:
     entry = ls.current(params.text_document.uri)
-    items: list[lsp.CompletionItem] = [
-        lsp.CompletionItem(k, kind=lsp.CompletionItemKind.Keyword) for k in KEYWORDS
-    ]
-    if entry is None:
-        return lsp.CompletionList(is_incomplete=False, items=items)
-    p = entry.result.program
-    line = params.position.line + 1
-    for table, kind in (
-        (p.hfas, lsp.CompletionItemKind.Function),
-        (p.aliases, lsp.CompletionItemKind.Function),
-        (p.joints, lsp.CompletionItemKind.Function),
-        (p.group_features, lsp.CompletionItemKind.Property),
-        (p.targets, lsp.CompletionItemKind.Constant),
-        (p.agents, lsp.CompletionItemKind.Class),
-        (p.controllers, lsp.CompletionItemKind.Class),
-    ):
-        for name, decl in table.items():
-            params_ = [q.text for q in getattr(decl, "params", ())]
-            items.append(
-                lsp.CompletionItem(
-                    name,
-                    kind=kind,
-                    detail=signature(decl),
-                    insert_text=_snippet(name, params_),
-                    insert_text_format=(
-                        lsp.InsertTextFormat.Snippet if params_ else lsp.InsertTextFormat.PlainText
-                    ),
-                )
-            )
-    for spec in ls.catalog.specs.values():
-        kind = (
-            lsp.CompletionItemKind.Method
-            if spec.kind is PrimitiveKind.ATOMIC
-            else lsp.CompletionItemKind.Field
-        )
-        args = f"({', '.join(spec.params)})" if spec.params else ""
-        items.append(
-            lsp.CompletionItem(
-                spec.name,
-                kind=kind,
-                detail=f"{spec.kind.value} {spec.name}{args}",
-                documentation=spec.doc,
-                insert_text=_snippet(spec.name, list(spec.params)),
-                insert_text_format=(
-                    lsp.InsertTextFormat.Snippet if spec.params else lsp.InsertTextFormat.PlainText
-                ),
-            )
-        )
-    items.append(
-        lsp.CompletionItem(
-            "Done", kind=lsp.CompletionItemKind.Constant, detail="built-in state and feature"
-        )
+    items = completion_items(
+        entry.result if entry else None,
+        entry.path if entry else "",
+        params.position.line + 1,
+        ls.catalog,
     )
-    holders: list[ast.BehaviorDecl | ast.AliasDecl | ast.JointDecl | ast.GroupFeatureDecl] = [
-        *p.hfas.values(),
-        *p.aliases.values(),
-        *p.joints.values(),
-        *p.group_features.values(),
-    ]
-    for holder in holders:
-        s = holder.span
-        if s.file == entry.path and s.line <= line <= s.end_line:
-            for q in holder.params:
-                items.append(
-                    lsp.CompletionItem(
-                        q.text, kind=_KIND_OF_KEY["param"], detail=f"parameter of {holder.name}"
-                    )
-                )
-            for st in getattr(holder, "states", ()):
-                items.append(
-                    lsp.CompletionItem(
-                        st.label.text, kind=_KIND_OF_KEY["state"], detail=f"state of {holder.name}"
-                    )
-                )
     return lsp.CompletionList(is_incomplete=False, items=items)
-
-
-def _snippet(name: str, params: list[str]) -> str:
-    if not params:
-        return name
-    return f"{name}(" + ", ".join(f"${{{i}:{q}}}" for i, q in enumerate(params, 1)) + ")"
 
 
 @server.feature(
@@ -519,57 +401,7 @@ def _snippet(name: str, params: list[str]) -> str:
 def code_actions(ls: HitabLanguageServer, params: lsp.CodeActionParams) -> list[lsp.CodeAction]:
     uri = params.text_document.uri
     entry = ls.current(uri)
-    out: list[lsp.CodeAction] = []
-    for diag in params.context.diagnostics:
-        if diag.source != "hitabc":
-            continue
-        m = _DID_YOU_MEAN.search(diag.message)
-        if m:
-            out.append(
-                lsp.CodeAction(
-                    title=f"Change to '{m.group(1)}'",
-                    kind=lsp.CodeActionKind.QuickFix,
-                    diagnostics=[diag],
-                    is_preferred=True,
-                    edit=lsp.WorkspaceEdit(changes={uri: [lsp.TextEdit(diag.range, m.group(1))]}),
-                )
-            )
-        m = _ADD_TO_AGENT.search(diag.message)
-        if m and entry is not None:
-            spec = ls.catalog.get(m.group(1))
-            text = m.group(1) + (f"({', '.join(spec.params)})" if spec and spec.params else "")
-            edit = _add_primitive(entry, text, m.group(2), m.group(3))
-            if edit is not None:
-                out.append(
-                    lsp.CodeAction(
-                        title=f"Add '{m.group(1)}' to agent {m.group(3)}",
-                        kind=lsp.CodeActionKind.QuickFix,
-                        diagnostics=[diag],
-                        edit=edit,
-                    )
-                )
-    return out
-
-
-def _add_primitive(entry: Checked, name: str, kind: str, agent: str) -> lsp.WorkspaceEdit | None:
-    """Append a primitive to the last line of its kind in an agent type (or add the line)."""
-    decl = entry.result.program.agents.get(agent)
-    if decl is None:
-        return None
-    uri = from_fs_path(os.path.abspath(decl.span.file)) or decl.span.file
-    same = [q for q in decl.primitives if q.kind == kind]
-    if same:
-        end = same[-1].span
-        line, col = end.end_line - 1, end.end_col - 1
-        if same[-1].params:  # the span ends at the last parameter: go past the ')'
-            row = entry.result.sources.get(end.file, "").split("\n")[line]
-            col = row.index(")", col) + 1
-        at = lsp.Position(line, col)
-        return lsp.WorkspaceEdit(changes={uri: [lsp.TextEdit(lsp.Range(at, at), f", {name}")]})
-    close = lsp.Position(decl.span.end_line - 1, decl.span.end_col - 2)
-    text = f"    {kind:<7} {name}\n"
-    at = lsp.Position(close.line, 0)
-    return lsp.WorkspaceEdit(changes={uri: [lsp.TextEdit(lsp.Range(at, at), text)]})
+    return quick_fixes(entry.result if entry else None, uri, params.context.diagnostics, ls.catalog)
 
 
 @server.feature(lsp.TEXT_DOCUMENT_FORMATTING)

@@ -20,6 +20,7 @@ PACKAGE = ROOT / "hitabc"
 #: The layers of .importlinter, top first: the graph ranks them the same way.
 LAYERS = (
     "cli",
+    "editor",
     "api",
     "formations",
     "render",

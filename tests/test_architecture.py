@@ -42,5 +42,8 @@ def test_the_layer_table_is_the_enforced_order() -> None:
 
 def test_every_subpackage_is_a_layer() -> None:
     found = {p.parent.name for p in (ROOT / "hitabc").glob("*/__init__.py")}
-    found |= {p.stem for p in (ROOT / "hitabc").glob("*.py") if p.stem != "__init__"}
+    # __main__ is `python -m hitabc`, the command line's entry point, not a phase.
+    found |= {
+        p.stem for p in (ROOT / "hitabc").glob("*.py") if p.stem not in ("__init__", "__main__")
+    }
     assert found - {"grammars"} == set(_contract_layers())

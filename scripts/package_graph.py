@@ -22,6 +22,7 @@ LAYERS = (
     "cli",
     "editor",
     "api",
+    "studio",
     "formations",
     "render",
     "learning",

@@ -1,7 +1,12 @@
 """The `hitabc` command line (docs/cli.md). The commands register themselves on the group in
 `app`; importing this package loads them all."""
 
-from hitabc.cli import editor_commands, run_commands, spec_commands  # noqa: F401 - register
+from hitabc.cli import (  # noqa: F401 - register the commands
+    editor_commands,
+    run_commands,
+    spec_commands,
+    studio_commands,
+)
 from hitabc.cli.app import cli, main
 
 __all__ = ["cli", "main"]

@@ -2,6 +2,7 @@
 `app`; importing this package loads them all."""
 
 from hitabc.cli import (  # noqa: F401 - register the commands
+    editor_commands,
     run_commands,
     spec_commands,
     studio_commands,

@@ -77,9 +77,19 @@ def command(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def load_catalog(modules: tuple[str, ...]) -> Catalog:
-    from hitabc.api import primitive_catalog  # the runtime is imported only when a module is named
+    if not modules:  # the API (and with it the runtime) is imported only when a module is named
+        return Catalog.builtin()
+    from hitabc.api import primitive_catalog
 
     return primitive_catalog(modules)
+
+
+def library_from(path: str, modules: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The library a path names (a spec compiled, or a library file), with these primitive
+    modules; the compiler is imported by the commands that use it, when they run."""
+    from hitabc.compiler.pipeline import library_from as load
+
+    return load(path, load_catalog(modules))
 
 
 #: Files named on the command line are checked by hitabc, not by click, so that a missing file,

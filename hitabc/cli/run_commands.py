@@ -1,5 +1,5 @@
 """The commands that execute behaviors: `hitabc run` and `hitabc demonstrate`. They are the
-only part of hitabc that imports the runtime."""
+only part of hitabc that imports the runtime (when they run, not when the CLI starts)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from hitabc.cli.app import FOLDER, INPUT, OUTPUT, cli, command, load_catalog, primitives_option
-from hitabc.compiler.pipeline import library_from
+from hitabc.cli.app import FOLDER, INPUT, OUTPUT, cli, command, library_from, primitives_option
 from hitabc.core.errors import RunError, UsageError
 from hitabc.core.fileio import check_writable
 
@@ -123,7 +122,7 @@ def run(
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
 
-    program = RuntimeProgram(library_from(library, load_catalog(primitives)))
+    program = RuntimeProgram(library_from(library, primitives))
     program.entry(behavior)  # an unknown entry is reported before any output is started
     for picture in (plot, gif):
         if picture:
@@ -327,7 +326,7 @@ def demonstrate(
     from hitabc.learning.demonstrate import Demonstrator, DemoPlan, write_samples
     from hitabc.runtime.program import RuntimeProgram
 
-    program = RuntimeProgram(library_from(trainer, load_catalog(primitives)))
+    program = RuntimeProgram(library_from(trainer, primitives))
     plan = DemoPlan(
         behavior,
         entry,
@@ -448,7 +447,7 @@ def evaluate(
     )
     from hitabc.formations.evaluate import evaluate as run_eval
 
-    lib = library_from(library, load_catalog(()))
+    lib = library_from(library)
     plan = EvalPlan(formations, mids, seeds, first_seed, steps, jobs, scheduler, area=area)
     total = len(plan.job_list())
     out = Path(output)

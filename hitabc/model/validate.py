@@ -5,12 +5,11 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-import networkx as nx
-
 from hitabc.core.catalog import PrimitiveKind
 from hitabc.core.errors import Diagnostic, Severity, Span
 from hitabc.core.names import did_you_mean
 from hitabc.core.vocabulary import AGGREGATORS, DONE, RESERVED_STATES, START
+from hitabc.model.graph import DiGraph, simple_cycles
 from hitabc.model.program import Program
 from hitabc.syntax import ast
 
@@ -37,7 +36,7 @@ class Validator:
     def __init__(self, program: Program) -> None:
         self.p = program
         self.diags: list[Diagnostic] = []
-        self.graph: nx.DiGraph = program.graph
+        self.graph: DiGraph = program.graph
         self.target_groups: dict[str, int] = {}
 
     def run(self) -> list[Diagnostic]:
@@ -710,7 +709,7 @@ class Validator:
         return found[:1]
 
     # -- the hierarchy --------------------------------------------------------------------
-    def _edges_among(self, kinds: set[str]) -> nx.DiGraph:
+    def _edges_among(self, kinds: set[str]) -> DiGraph:
         nodes = [n for n, k in self.graph.nodes(data="kind") if k in kinds]
         return self.graph.subgraph(nodes)
 
@@ -729,7 +728,7 @@ class Validator:
             ),
         ):
             sub = self._edges_among(kinds)
-            for cycle in nx.simple_cycles(sub):
+            for cycle in simple_cycles(sub):
                 first = min(cycle)  # report each cycle once, at its smallest name
                 i = cycle.index(first)
                 cycle = cycle[i:] + cycle[:i]

@@ -29,6 +29,8 @@ def transform_inputs(X: np.ndarray, inputs: Sequence[Mapping[str, Any]]) -> np.n
             column = np.cos(np.deg2rad(column))
         elif transform == "sin":
             column = np.sin(np.deg2rad(column))
+        elif transform == "turn":
+            column = np.mod(column, 360.0)
         elif transform != "identity":
             raise ValueError(f"unknown input transform {transform!r}")
         out[:, j] = column

@@ -15,7 +15,7 @@
 # good within GRACE ticks ("grace"; measured: on SpreadBetween it let the Mids of long lines
 # drift off). The other behaviors keep TRAINING_EPISODES training episodes.
 # Environment: EPISODES (5) a testing round, TRAINING_EPISODES (2; empty: as EPISODES),
-# FEW_TRAINING (0; empty: as EPISODES) for the "few", COVER (20), BEFORE (--before;
+# FEW_TRAINING (0; empty: as EPISODES) for the "few", COVER (20), STAY (60), BEFORE (--before;
 # --no-before), GRACE (2), LEAN (--skip-known; empty: record every sample), ROUNDS (8) at
 # most (LONG_ROUNDS, 16, for the Tail's alignment), SEED (0), JOBS (2) at once, DEMO_FLAGS
 # (more options, every session).
@@ -37,13 +37,13 @@ jobs+=("CircleAvoid LineDrill Mid=3 -" "CircleNegAvoid LineDrill Mid=3 -")
 jobs+=("SpreadBetween LineDrill Mid=3 few")
 # The Tail's alignment hinges on a narrow angle window read through two features: its
 # trainer keeps correcting for up to LONG_ROUNDS rounds (default twice ROUNDS).
-jobs+=("AlignTailCol Column Mid=3 long,few,lean,grace" "FormCol Column Mid=3 few,lean,grace"
+jobs+=("AlignTailCol Column Mid=3 long,few,lean,grace" "FormCol Column Mid=3 few,lean,grace,stay"
        "FormLine LineDrill Mid=3 few,lean,grace"
-       "AlignTailRow Row Mid=3 long,few,lean,grace" "FormRow Row Mid=3 few,lean,grace"
+       "AlignTailRow Row Mid=3 long,few,lean,grace" "FormRow Row Mid=3 few,lean,grace,stay"
        "AlignTailEchL EchelonLeft Mid=3 long,few,lean,grace"
-       "FormEchL EchelonLeft Mid=3 few,lean,grace"
+       "FormEchL EchelonLeft Mid=3 few,lean,grace,stay"
        "AlignTailEchR EchelonRight Mid=3 long,few,lean,grace"
-       "FormEchR EchelonRight Mid=3 few,lean,grace"
+       "FormEchR EchelonRight Mid=3 few,lean,grace,stay"
        "LineAssoc ColumnThenAssoc Mid=3 few" "FinishLine SpreadDrill Mid=3 few,lean,grace"
        "MoveBetweenAvoid LaneDrill Mid=3 -")
 ROUNDS=${ROUNDS:-8}
@@ -54,8 +54,12 @@ BEFORE=${BEFORE:---before}
 GRACE=${GRACE:-2}
 LEAN=${LEAN---skip-known}
 LONG_ROUNDS=${LONG_ROUNDS:-$((2 * ROUNDS))}
+STAY=${STAY:-60}
 # Each job: behavior, entry, the agents (Mid=3 under a controller, a count alone), and its
-# modes: "long" more rounds, "many" more episodes a round, "few", "lean" and "grace" (above).
+# modes: "long" more rounds, "many" more episodes a round, "few", "lean" and "grace" (above),
+# "stay": the episode goes on STAY ticks after the formation is done, so that the trainer
+# shows the controller's Done as a state to stay in (a restarted Form* whose line is formed
+# goes back to Done) and corrects a learner that starts forming again.
 printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -L 1 bash -c \
     'modes=",$4,"; rounds='"$ROUNDS"'; episodes='"${EPISODES:-5}"'; training='"$TRAINING"'
      flags=""
@@ -64,6 +68,7 @@ printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -L 1 bash -c \
      [[ $modes == *,few,* ]] && training='"$FEW_TRAINING"'
      [[ $modes == *,lean,* ]] && flags="'"$LEAN"'"
      [[ $modes == *,grace,* ]] && flags="$flags --grace '"$GRACE"'"
+     [[ $modes == *,stay,* ]] && flags="$flags --stay '"$STAY"'"
      "$0"/hitabc demonstrate '"$TRAINER"' -b "$1" -e "$2" --agents "$3" \
         --episodes "$episodes" --rounds "$rounds" --steps 1500 --seed '"${SEED:-0}"' \
         ${training:+--training-episodes $training} --cover '"$COVER"' '"$BEFORE"' $flags \

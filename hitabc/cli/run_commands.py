@@ -300,6 +300,15 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
     help="Training mode: record a sample only where the transitions learned from "
     "the samples so far would not already do the same.",
 )
+@click.option(
+    "--stay",
+    default=0,
+    show_default=True,
+    type=click.IntRange(min=0),
+    metavar="TICKS",
+    help="Go on TICKS ticks after the entry is done, so that the trainer shows Done as a "
+    "state to stay in.",
+)
 @click.option("-o", "--output", required=True, type=OUTPUT, help="The demonstration CSV to write.")
 @primitives_option
 @command
@@ -318,6 +327,7 @@ def demonstrate(
     cover: int,
     grace: int,
     skip_known: bool,
+    stay: int,
     output: str,
     primitives: tuple[str, ...],
 ) -> None:
@@ -349,7 +359,9 @@ def demonstrate(
         cover_episodes=cover,
         grace=grace,
         skip_known=skip_known,
+        stay=stay,
     )
+    _check_demonstration_seeds(plan.seed_span())
     demo = Demonstrator(program, plan)
 
     def progress(rnd: int, n: int) -> None:
@@ -367,6 +379,38 @@ def demonstrate(
         shown = ", ".join(f"{a} -> {b}" for a, b in missing)
         click.echo(
             f"note: {behavior}: rules never demonstrated in training mode: {shown}", err=True
+        )
+
+
+def _check_demonstration_seeds(span: range) -> None:
+    """The seed protocol (docs/results.md): demonstrations never use evaluation seeds."""
+    from hitabc.core import seeds
+
+    last = span[-1]
+    if seeds.seed_range(last) == "evaluation" or seeds.seed_range(span[0]) == "evaluation":
+        raise click.BadParameter(
+            f"this session would place episodes from seeds {span[0]}-{last}, which reach the "
+            f"evaluation seeds ({seeds.describe()}); pick a smaller --seed",
+            param_hint="'--seed'",
+        )
+    if seeds.seed_range(last) != "demonstration":
+        click.echo(
+            f"warning: this session places episodes from seeds {span[0]}-{last}, outside the "
+            f"demonstration seeds ({seeds.describe()})",
+            err=True,
+        )
+
+
+def _warn_building_seeds(first: int, count: int) -> None:
+    """The seed protocol (docs/results.md): results are reported on evaluation seeds."""
+    from hitabc.core import seeds
+
+    used = {seeds.seed_range(s) for s in range(first, first + count)}
+    if "demonstration" in used:
+        click.echo(
+            f"warning: seeds {first}-{first + count - 1} include demonstration seeds: runs "
+            f"placed like the demonstrations' episodes are no test ({seeds.describe()})",
+            err=True,
         )
 
 
@@ -460,6 +504,7 @@ def evaluate(
 
     lib = library_from(library, load_catalog(()))
     plan = EvalPlan(formations, mids, seeds, first_seed, steps, jobs, scheduler, area=area)
+    _warn_building_seeds(first_seed, seeds)
     total = len(plan.job_list())
     out = Path(output)
     try:

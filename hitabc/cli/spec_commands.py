@@ -278,6 +278,14 @@ def _train_report(library: dict[str, Any], output: str) -> None:
     help="knn: neighbours that vote.",
 )
 @click.option(
+    "--prune",
+    type=click.FloatRange(min=0.0, max=1.0, min_open=True, max_open=True),
+    default=None,
+    metavar="CF",
+    help="tree: prune as C4.5 does, at confidence factor CF (C4.5's default 0.25; smaller "
+    "prunes more). A behavior's own 'learner tree(prune: CF)' line wins.",
+)
+@click.option(
     "--seed",
     type=int,
     default=0,
@@ -294,6 +302,7 @@ def train(
     max_depth: int | None,
     min_samples_leaf: int,
     k: int,
+    prune: float | None,
     seed: int,
     primitives: tuple[str, ...],
 ) -> None:
@@ -312,6 +321,7 @@ def train(
             max_depth=max_depth,
             min_samples_leaf=min_samples_leaf,
             k=k,
+            prune=prune,
             seed=seed,
             progress=progress,
         )

@@ -450,6 +450,9 @@ class Compiler:
                 if b.reads
                 else {}
             ),
+            **(
+                {"learner": {"learner": "tree", "prune": b.learners[0].value}} if b.learners else {}
+            ),
         }
 
     def feature_type(self, call: ast.Call, owner: str) -> str:

@@ -39,6 +39,7 @@ CODES: dict[str, str] = {
     "E032": "reserved name",
     "E034": "expression nested too deeply",
     "E035": "a state reads a feature it may not",
+    "E036": "bad learner setting",
     # compile
     "E040": "parameter left unbound",
     "E041": "binding of the wrong kind",

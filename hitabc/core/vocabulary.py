@@ -26,8 +26,9 @@ TARGET_RANKS = (1, 2)
 #: Transition functions: learned by a tree or k-NN, or authored ("constant" holds no model).
 TRAINABLE_LEARNERS = ("tree", "knn")
 LEARNERS = ("constant", *TRAINABLE_LEARNERS)
-#: How a feature enters a learner: as it is, or an angle as its cosine or sine.
-TRANSFORMS = ("identity", "cos", "sin")
+#: How a feature enters a learner: as it is, an angle as its cosine or sine, or an angle
+#: as degrees in [0, 360) ("turn": the signed angle's cut moved from +-180 to 0).
+TRANSFORMS = ("identity", "cos", "sin", "turn")
 
 #: Operators of authored conditions.
 UNARY_OPS = ("not", "neg")

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from hitabc.core.errors import RunError
-from hitabc.learning.learners import LearnOptions, fit_slot, reads_of
+from hitabc.learning.learners import LearnOptions, fit_slot, options_for, reads_of
 from hitabc.runtime.engine import Engine, Stacks
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
@@ -75,8 +75,29 @@ class DemoPlan:
     #: learner what it already does); the switch is weighed first, then the tick before it,
     #: then the continuation
     skip_known: bool = False
+    #: ticks an episode goes on after the entry is done, so that the trainer shows Done as
+    #: a state to stay in (a restarted controller whose line is formed goes back to Done)
+    #: and corrects a learner that leaves it; 0: the episode ends when the entry is done
+    stay: int = 0
     learner: str = "tree"
     options: LearnOptions = field(default_factory=LearnOptions)
+
+    def round_width(self) -> int:
+        """The most episodes of one round (the first holds the coverage episodes too)."""
+        first = self.episodes if self.training_episodes is None else self.training_episodes
+        return max(first + self.cover_episodes, self.episodes)
+
+    def seed_stride(self) -> int:
+        """Round r's episodes are placed from seeds seed + r * stride + 0, 1, ...: the
+        round's width rounded up to a hundred, so the seeds stay in a short range."""
+        return -(-self.round_width() // 100) * 100
+
+    def seed_span(self) -> range:
+        """Every seed the session may place an episode from (docs/results.md, the seed
+        protocol: they must be demonstration seeds)."""
+        return range(
+            self.seed, self.seed + self.seed_stride() * (self.rounds - 1) + self.round_width()
+        )
 
 
 @dataclass
@@ -253,8 +274,13 @@ class _DemoEngine(Engine):
             ):
                 self._show(agent, X[row], inst, t, t, "continuation")
         if self.demo.plan.before_samples:
+            # The tick before is the trainer's last "not yet" only where its rules kept the
+            # state: an agent sitting in Done (Start -> Done each tick) said "done", not "stay".
             for row, agent in enumerate(idx.tolist()):
-                self.previous[(iid, s, agent)] = (self.tick, X[row].copy())
+                if trainer[row] == s:
+                    self.previous[(iid, s, agent)] = (self.tick, X[row].copy())
+                else:
+                    self.previous.pop((iid, s, agent), None)
 
     def _watch(
         self,
@@ -379,11 +405,12 @@ class Demonstrator:
         plan = self.plan
         first = plan.episodes if plan.training_episodes is None else plan.training_episodes
         # episode numbers never repeat across rounds
-        width = max(first + plan.cover_episodes, plan.episodes)
+        width = plan.round_width()
+        stride = plan.seed_stride()
         for rnd in range(plan.rounds):
             before = len(self.samples)
             for ep in range(first if rnd == 0 else plan.episodes):
-                self._episode(rnd * width + ep, plan.seed + 1000 * rnd + ep)
+                self._episode(rnd * width + ep, plan.seed + stride * rnd + ep)
             if rnd == 0:
                 self._cover(first)
             self.rounds_run = rnd + 1
@@ -411,9 +438,12 @@ class Demonstrator:
         rng = np.random.default_rng(seed)
         scenario = build_scenario(self.program, self.plan.entry, self.plan.counts, rng)
         engine = _DemoEngine(self.program, scenario, self, episode, only_new)
-        for _ in range(self.plan.steps):
+        done_at: int | None = None
+        for k in range(self.plan.steps):
             engine.step()
-            if engine.top_done():
+            if done_at is None and engine.top_done():
+                done_at = k
+            if done_at is not None and k - done_at >= self.plan.stay:
                 break
 
     @staticmethod
@@ -483,7 +513,7 @@ class Demonstrator:
             self.base["states"],
             self.base["feature_types"],
             self.plan.learner,
-            self.plan.options,
+            options_for(self.base, self.plan.learner, self.plan.options),
             self.plan.seed,
             reads_of(self.base, label),
         )

@@ -69,6 +69,20 @@ def _sin_text(name: str, lo: float | None, hi: float | None) -> str:
     return f"({name} > {_deg(a)} or {name} < {_deg(-180 - a)})"
 
 
+def _turn_text(name: str, lo: float | None, hi: float | None) -> str:
+    """lo < (angle mod 360) <= hi as an arc of signed angles: one interval on either side of
+    +-180, or two joined there when the arc crosses it."""
+    if hi is not None and hi <= 180.0:
+        left = f"{_deg(lo)} < {name}" if lo is not None else f"0 <= {name}"
+        return f"{left} <= {_deg(hi)}"
+    if lo is not None and lo >= 180.0:
+        right = f"{name} <= {_deg(hi - 360.0)}" if hi is not None else f"{name} < 0"
+        return f"{_deg(lo - 360.0)} < {right}"
+    first = f"{name} > {_deg(lo)}" if lo is not None else f"{name} >= 0"
+    second = f"{name} <= {_deg(hi - 360.0)}" if hi is not None else f"{name} < 0"
+    return f"({first} or {second})"
+
+
 def input_text(
     spec: Mapping[str, Any],
     features: Sequence[str],
@@ -85,6 +99,8 @@ def input_text(
         return _cos_text(name, lo, hi)
     if transform == "sin":
         return _sin_text(name, lo, hi)
+    if transform == "turn":
+        return _turn_text(name, lo, hi)
     return _identity_text(name, ftype, lo, hi)
 
 

@@ -5,7 +5,7 @@ hitabc.runtime.learned evaluates over every agent in a state at once (docs/learn
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -21,8 +21,15 @@ class LearnOptions:
     max_depth: int | None = None  # tree: deepest split (None: grow until pure)
     min_samples_leaf: int = 1  # tree: fewest samples in a leaf
     k: int = 1  # knn: neighbours that vote
+    #: tree: C4.5's error-based pruning at this confidence factor (0 < CF < 1, C4.5's default
+    #: 0.25; smaller prunes more); None: the tree is not pruned
+    prune: float | None = None
 
     def check(self) -> None:
+        if self.prune is not None and not 0.0 < self.prune < 1.0:
+            raise ValueError(
+                f"prune (a confidence factor) must be between 0 and 1, not {self.prune}"
+            )
         if self.max_depth is not None and self.max_depth < 1:
             raise ValueError(f"max_depth must be at least 1, not {self.max_depth}")
         if self.min_samples_leaf < 1:
@@ -32,14 +39,26 @@ class LearnOptions:
 
     def for_learner(self, learner: str) -> dict[str, Any]:
         if learner == "tree":
-            return {
+            out: dict[str, Any] = {
                 "criterion": "entropy",
                 "max_depth": self.max_depth,
                 "min_samples_leaf": self.min_samples_leaf,
             }
+            if self.prune is not None:
+                out["prune"] = self.prune
+            return out
         if learner == "knn":
             return {"k": self.k}
         return {}
+
+
+def options_for(behavior: Mapping[str, Any], learner: str, options: LearnOptions) -> LearnOptions:
+    """The options a behavior's transitions are learned with: its own `learner tree(prune:
+    CF)` line (the library's "learner") over the ones given for every behavior."""
+    own = behavior.get("learner")
+    if learner == "tree" and own is not None:
+        return replace(options, prune=float(own["prune"]))
+    return options
 
 
 # -- inputs: what the learner sees of the feature vector ------------------------------------
@@ -53,16 +72,25 @@ def reads_of(behavior: Mapping[str, Any], state: str) -> list[int] | None:
 
 
 def input_spec(
-    feature_types: Sequence[str], use: Sequence[int] | None = None
+    feature_types: Sequence[str], use: Sequence[int] | None = None, learner: str = "knn"
 ) -> list[dict[str, Any]]:
-    """Angles (degrees, wrapping at +-180) become (cos, sin) so that no split or distance
-    is fooled by the wrap; flags and numbers are read as they are. `use`: only the features
-    of these indices (a state's `reads`)."""
+    """How each feature enters the learner; flags and numbers are read as they are. An angle
+    (degrees, wrapping at +-180) enters k-NN as (cos, sin), so that no distance is fooled by
+    the wrap; it enters a tree as the signed angle and as the same angle in [0, 360) ("turn"),
+    so that every split is one arc of the circle, whichever side of it: a split on a cosine
+    alone cannot tell +a from -a (an echelon's +135 from the mirrored -135), one on a sine
+    alone a from 180 - a. An arc across +-180 is two splits on the turn, one across 0 two on
+    the signed angle. `use`: only the features of these indices (a state's `reads`)."""
     inputs: list[dict[str, Any]] = []
     for i, ftype in enumerate(feature_types):
         if use is not None and i not in use:
             continue
-        if ftype == "angle":
+        if ftype == "angle" and learner == "tree":
+            inputs += [
+                {"feature": i, "transform": "identity"},
+                {"feature": i, "transform": "turn"},
+            ]
+        elif ftype == "angle":
             inputs += [{"feature": i, "transform": "cos"}, {"feature": i, "transform": "sin"}]
         else:
             inputs.append({"feature": i, "transform": "identity"})
@@ -100,7 +128,7 @@ def fit_slot(
     if len(classes) != len(seen):
         raise ValueError(f"next states {sorted(seen - set(classes))} are not states")
     y = np.array([classes.index(s) for s in next_states], dtype=np.intp)
-    inputs = input_spec(feature_types, use)
+    inputs = input_spec(feature_types, use, learner)
     slot: dict[str, Any] = {
         "source": "trained",
         "classes": classes,
@@ -126,7 +154,73 @@ def _fit_tree(Z: np.ndarray, y: np.ndarray, options: LearnOptions, seed: int) ->
         min_samples_leaf=options.min_samples_leaf,
         random_state=seed,
     ).fit(Z, y)
-    return export_tree(model)
+    arrays = export_tree(model)
+    if options.prune is not None:
+        arrays = prune_tree(arrays, _node_counts(model), options.prune)
+    return arrays
+
+
+def _node_counts(model: Any) -> np.ndarray:
+    """(nodes, classes) sample counts per node (scikit-learn may store fractions)."""
+    t = model.tree_
+    value = t.value[:, 0, :]
+    totals = value.sum(axis=1, keepdims=True)
+    return np.rint(value / np.where(totals > 0, totals, 1.0) * t.n_node_samples[:, None])
+
+
+def c45_error(errors: float, n: float, cf: float) -> float:
+    """C4.5's pessimistic estimate of the errors among n samples of which `errors` are
+    misclassified: n times the upper limit of the binomial confidence interval at level cf."""
+    from scipy.stats import beta  # scikit-learn's own dependency
+
+    if n <= 0:
+        return 0.0
+    if errors >= n:
+        return float(n)
+    return float(n * beta.ppf(1.0 - cf, errors + 1, n - errors))
+
+
+def prune_tree(arrays: dict[str, Any], counts: np.ndarray, cf: float) -> dict[str, Any]:
+    """C4.5's error-based pruning (without subtree raising): bottom up, a subtree whose
+    estimated errors are no fewer than those of a leaf in its place becomes that leaf. The
+    arrays keep only the nodes still reachable, in the same order."""
+    left, right = list(arrays["children_left"]), list(arrays["children_right"])
+
+    def estimate(node: int) -> float:
+        leaf = c45_error(
+            float(counts[node].sum() - counts[node].max()), float(counts[node].sum()), cf
+        )
+        if left[node] < 0:
+            return leaf
+        subtree = estimate(left[node]) + estimate(right[node])
+        if leaf <= subtree + 1e-9:
+            left[node] = right[node] = -1
+            return leaf
+        return subtree
+
+    estimate(0)
+    keep: list[int] = []
+    stack = [0]
+    while stack:
+        node = stack.pop()
+        keep.append(node)
+        if left[node] >= 0:
+            stack += [right[node], left[node]]
+    keep.sort()
+    new = {old: i for i, old in enumerate(keep)}
+    out = {
+        key: [arrays[key][k] for k in keep]
+        for key in ("feature", "threshold", "node_class", "node_samples")
+    }
+    out["children_left"] = [new[left[k]] if left[k] >= 0 else -1 for k in keep]
+    out["children_right"] = [new[right[k]] if right[k] >= 0 else -1 for k in keep]
+    out["feature"] = [
+        f if out["children_left"][i] >= 0 else -1 for i, f in enumerate(out["feature"])
+    ]
+    out["threshold"] = [
+        t if out["children_left"][i] >= 0 else 0.0 for i, t in enumerate(out["threshold"])
+    ]
+    return out
 
 
 def export_tree(model: Any) -> dict[str, Any]:

@@ -17,7 +17,7 @@ import numpy as np
 
 from hitabc import __version__
 from hitabc.core.errors import DemoError, Diagnostic, Span, UsageError
-from hitabc.learning.learners import LEARNERS, LearnOptions, fit_slot, reads_of
+from hitabc.learning.learners import LEARNERS, LearnOptions, fit_slot, options_for, reads_of
 from hitabc.learning.samples import Demonstrations, load_demos
 
 #: progress(done, total, "Behavior.State") after each slot is fitted.
@@ -35,18 +35,20 @@ def train_library(
     max_depth: int | None = None,
     min_samples_leaf: int = 1,
     k: int = 1,
+    prune: float | None = None,
     seed: int = 0,
     progress: Progress | None = None,
 ) -> dict[str, Any]:
-    """The trained library: a copy of `library` whose slots with samples hold classifiers.
-    Raises DemoError listing every problem of every demonstration file."""
-    options = checked_options(learner, max_depth, min_samples_leaf, k)
+    """The trained library: a copy of `library` whose slots with samples hold classifiers
+    (a behavior's own `learner tree(prune: CF)` wins over `prune`). Raises DemoError listing
+    every problem of every demonstration file."""
+    options = checked_options(learner, max_depth, min_samples_leaf, k, prune)
     demos = load_demos(demo_paths, library)
     return train_from_demos(library, demos, learner, options, seed, progress)
 
 
 def checked_options(
-    learner: str, max_depth: int | None, min_samples_leaf: int, k: int
+    learner: str, max_depth: int | None, min_samples_leaf: int, k: int, prune: float | None = None
 ) -> LearnOptions:
     where = Span("<command line>", 0, 0)
     if learner not in LEARNERS:
@@ -55,7 +57,7 @@ def checked_options(
                 "E071", f"unknown learner '{learner}'; choose one of {', '.join(LEARNERS)}", where
             )
         )
-    options = LearnOptions(max_depth=max_depth, min_samples_leaf=min_samples_leaf, k=k)
+    options = LearnOptions(max_depth=max_depth, min_samples_leaf=min_samples_leaf, k=k, prune=prune)
     try:
         options.check()
     except ValueError as e:
@@ -128,8 +130,9 @@ def _train_slot(
     seed: int,
 ) -> None:
     X, next_states = demos.for_state(behavior, state)
+    own = options_for(b, learner, options)
     slot = fit_slot(
-        X, next_states, b["states"], b["feature_types"], learner, options, seed, reads_of(b, state)
+        X, next_states, b["states"], b["feature_types"], learner, own, seed, reads_of(b, state)
     )
     old = b["transitions"].get(state, {"source": "learn"})
     if old.get("source") == "authored":

@@ -502,8 +502,41 @@ class Validator:
                 b.start.span,
             )
         reads = self._validate_reads(b, labels, feature_texts)
+        self._validate_learners(b)
         for rule in b.rules:
             self._validate_rule(b, rule, labels, feature_texts, reads.get(rule.source.text))
+
+    def _validate_learners(self, b: ast.BehaviorDecl) -> None:
+        """`learner tree(prune: CF)`: the one learner setting a behavior may choose, once."""
+        for i, decl in enumerate(b.learners):
+            if i > 0:
+                self.error(
+                    "E036",
+                    f"'{b.name}' already has a 'learner' line",
+                    decl.span,
+                    hint=f"first at {b.learners[0].span}",
+                )
+            elif decl.learner.text != "tree":
+                self.error(
+                    "E036",
+                    f"'{decl.learner}' is not a learner with settings; write 'learner tree(...)'",
+                    decl.learner.span,
+                )
+            elif decl.option.text != "prune":
+                self.error(
+                    "E036",
+                    f"tree has no setting '{decl.option}'"
+                    + did_you_mean(decl.option.text, ["prune"]),
+                    decl.option.span,
+                    hint="'prune: CF' prunes the trees as C4.5 does, at confidence CF (0.25)",
+                )
+            elif not 0.0 < decl.value < 1.0:
+                self.error(
+                    "E036",
+                    f"prune is a confidence factor between 0 and 1 (C4.5's default 0.25), "
+                    f"not {decl.value:g}",
+                    decl.span,
+                )
 
     def _validate_reads(
         self, b: ast.BehaviorDecl, labels: dict[str, ast.StateDecl], features: set[str]

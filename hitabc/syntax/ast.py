@@ -155,6 +155,17 @@ class ReadsDecl:
 
 
 @dataclass(frozen=True)
+class LearnerDecl:
+    """`learner tree(prune: 0.25)`: how this behavior's transitions are learned (one option
+    of one learner)."""
+
+    learner: Name
+    option: Name
+    value: float
+    span: Span
+
+
+@dataclass(frozen=True)
 class BehaviorDecl:
     name: Name
     params: tuple[Name, ...]
@@ -166,6 +177,7 @@ class BehaviorDecl:
     span: Span
     has_transitions: bool = False
     reads: tuple[ReadsDecl, ...] = ()
+    learners: tuple[LearnerDecl, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -156,6 +156,7 @@ class _Builder(Transformer):
         starts: list[ast.Name] = []
         rules: list[ast.Rule] = []
         reads: list[ast.ReadsDecl] = []
+        learners: list[ast.LearnerDecl] = []
         has_transitions = False
         for kind, value in rest:
             if kind == "states":
@@ -166,6 +167,8 @@ class _Builder(Transformer):
                 reads.append(value)
             elif kind == "start":
                 starts.append(value)
+            elif kind == "learner":
+                learners.append(value)
             else:
                 has_transitions = True
                 rules.extend(value)
@@ -180,6 +183,7 @@ class _Builder(Transformer):
             self._cover(children),
             has_transitions,
             tuple(reads),
+            tuple(learners),
         )
 
     def states_line(self, children):
@@ -192,6 +196,13 @@ class _Builder(Transformer):
         names = tuple(self._name(c) for c in children if isinstance(c, Token))
         calls = tuple(c for c in children if isinstance(c, ast.Call))
         return "reads", ast.ReadsDecl(names, calls, self._cover(children))
+
+    def learner_line(self, children):
+        learner, option, value = children
+        decl = ast.LearnerDecl(
+            self._name(learner), self._name(option), float(value), self._cover(children)
+        )
+        return "learner", decl
 
     def start_line(self, children):
         return "start", self._name(children[0])

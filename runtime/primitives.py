@@ -218,6 +218,18 @@ def DirectionSimilarity(world: World, idx: np.ndarray, a: Resolved, b: Resolved)
 
 
 @_builtin_feature
+def DirectionAngle(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> np.ndarray:
+    """DirectionSimilarity's angle with its side: signed, from agent->A to agent->B."""
+    p = take_rows(world.pos, idx)
+    u, v = a.pos - p, b.pos - p
+    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    defined = _nonzero(u) & _nonzero(v)
+    angle = np.degrees(np.arctan2(cross, row_dot(u, v)))
+    angle = np.where(angle <= -180.0, 180.0, angle)  # the range is (-180, 180]
+    return np.where(_all_valid(a, b) & defined, angle, 0.0)
+
+
+@_builtin_feature
 def Between(world: World, idx: np.ndarray, a: Resolved, b: Resolved) -> np.ndarray:
     # The same agent or point gives da == db exactly, hence 0, without a special case.
     p = take_rows(world.pos, idx)

@@ -194,6 +194,13 @@ def feature_ref(name: str, world: World, i: int, *targets: RefTarget) -> float:
         ax, ay, bx, by = a.x - px, a.y - py, b.x - px, b.y - py
         scale = math.hypot(ax, ay) * math.hypot(bx, by)
         return 0.0 if scale == 0.0 else clip((ax * bx + ay * by) / scale, -1.0, 1.0)
+    if name == "DirectionAngle":
+        a, b = targets
+        ux, uy, vx, vy = a.x - px, a.y - py, b.x - px, b.y - py
+        if math.hypot(ux, uy) == 0.0 or math.hypot(vx, vy) == 0.0:
+            return 0.0
+        angle = math.degrees(math.atan2(ux * vy - uy * vx, ux * vx + uy * vy))
+        return 180.0 if angle <= -180.0 else angle
     if name == "Between":
         da = math.hypot(targets[0].x - px, targets[0].y - py)
         db = math.hypot(targets[1].x - px, targets[1].y - py)

@@ -457,3 +457,76 @@ def test_skip_known_learner_stays_in_a_state_it_has_no_samples_of(program: Runti
     demo.models.clear()  # what recording a sample does for its state
     t = [st.name for st in inst.states].index("AlignTailNeg")
     assert demo.predict(inst, s, np.array([9.0, 90.0])) == t  # one sample: it switches
+
+
+def test_the_tick_before_leaving_a_sat_in_done_is_the_trainers_done(
+    program: RuntimeProgram,
+) -> None:
+    """A restarted FormCol whose line is formed sits in Done (Start -> Done each tick); when
+    the line breaks it starts forming again. The tick before that switch is the trainer
+    saying "done", not "stay in Start": recorded as a continuation it would contradict the
+    trainer's own rule at the same features (and teach a tree a Start it never leaves)."""
+    from hitabc.runtime.scenario import build_scenario
+
+    demo = Demonstrator(program, DemoPlan("FormCol", "Column", {"Mid": 3}, before_samples=True))
+    scenario = build_scenario(program, "Column", {"Mid": 3}, np.random.default_rng(5000))
+    engine = _DemoEngine(program, scenario, demo, 0)
+    iid = next(i for i, inst in enumerate(program.instances) if inst.behavior == "FormCol")
+    inst = program.instances[iid]
+    start = [st.name for st in inst.states].index("Start")
+    # features: Done, HeadDone, MidsBetween(T, H); the controller is node 0
+    formed, broken = [0.0, 0.0, 0.3], [0.0, 0.0, 0.9]
+    for tick, x in enumerate([formed, formed, formed, broken, formed], start=1):
+        engine.tick = tick
+        X = np.asarray([x])
+        trainer = engine._choose(inst.transitions[start], inst.label_index[start], X, start)
+        engine._record_switches(np.array([0]), X, inst, start, trainer, iid)
+    got = [(s.state, s.next_state, s.kind, s.step) for s in demo.samples]
+    assert got[:2] == [("Start", "Done", "switch", 1), ("Start", "AlignTailCol", "switch", 4)]
+    for s in demo.samples:  # the trainer reproduces its own recording
+        assert trainer_choice(program, "FormCol", s.state, s.features) == s.next_state
+
+
+def test_stay_goes_on_after_the_entry_is_done(program: RuntimeProgram) -> None:
+    """--stay: the controller's Done is shown as a state to stay in (Start -> Done)."""
+    plain = demonstrate(program, "FormCol", episodes=1, rounds=1, steps=1500, seed=5000)
+    stay = demonstrate(program, "FormCol", episodes=1, rounds=1, steps=1500, seed=5000, stay=20)
+    pairs = {(s.state, s.next_state) for s in stay.samples}
+    assert ("Start", "Done") in pairs
+    assert ("Start", "Done") not in {(s.state, s.next_state) for s in plain.samples}
+    assert max(s.step for s in stay.samples) > max(s.step for s in plain.samples)
+
+
+def test_a_session_names_the_seeds_it_places_episodes_from() -> None:
+    plan = DemoPlan(
+        "FormCol",
+        "Column",
+        {"Mid": 3},
+        episodes=5,
+        training_episodes=0,
+        cover_episodes=20,
+        rounds=16,
+        seed=0,
+    )
+    assert plan.seed_stride() == 100
+    assert plan.seed_span() == range(0, 1520)
+
+
+def test_demonstrate_refuses_evaluation_seeds(tmp_path: Path) -> None:
+    result = run_cli(
+        "demonstrate",
+        str(TRAINER),
+        "-b",
+        "FormCol",
+        "-e",
+        "Column",
+        "--rounds",
+        "3",
+        "--seed",
+        "6950",
+        "-o",
+        str(tmp_path / "x.csv"),
+    )
+    assert result.exit_code == 2
+    assert "seeds 6950-7153, which reach the evaluation seeds" in result.stderr
+    assert not (tmp_path / "x.csv").exists()

@@ -341,6 +341,27 @@ def test_direction_similarity() -> None:
     assert ds((5, 5), (5, 9)) == 0.0
 
 
+def test_direction_angle_is_direction_similarity_with_its_side() -> None:
+    world = at([(5, 5)])
+    i = [0]
+
+    def da(a: tuple, b: tuple) -> float:
+        return feature("DirectionAngle", world, 0, point(world, i, *a), point(world, i, *b))
+
+    def ds(a: tuple, b: tuple) -> float:
+        return feature("DirectionSimilarity", world, 0, point(world, i, *a), point(world, i, *b))
+
+    assert da((7, 5), (5, 9)) == pytest.approx(90.0)  # counter-clockwise positive
+    assert da((7, 5), (5, 1)) == pytest.approx(-90.0)  # the mirror: its cosine is the same
+    assert ds((7, 5), (5, 9)) == pytest.approx(ds((7, 5), (5, 1)), abs=1e-12)
+    assert da((7, 5), (1, 5)) == pytest.approx(180.0)  # never -180
+    assert da((7, 5), (1, 5 - 1e-9)) == pytest.approx(-180.0, abs=1e-6)
+    assert da((7, 5), (12, 5)) == pytest.approx(0.0, abs=1e-12)
+    assert da((5, 5), (5, 9)) == 0.0  # no direction to the agent's own place
+    for a, b in [((7, 6), (3, 8)), ((1, 1), (9, 2)), ((6, 9), (2, 2))]:
+        assert math.cos(math.radians(da(a, b))) == pytest.approx(ds(a, b))
+
+
 def test_between() -> None:
     world = at([(5, 5), (5, 9)])
     i = [0]

@@ -94,6 +94,13 @@ BUILTIN_PRIMITIVES: tuple[PrimitiveSpec, ...] = (
         "unitless, [-1, 1]",
     ),
     _feature(
+        "DirectionAngle",
+        ("A", "B"),
+        "Signed angle from the vector agent->A to the vector agent->B; positive is "
+        "counter-clockwise (DirectionSimilarity is its cosine, blind to the side).",
+        "degrees, (-180, 180]",
+    ),
+    _feature(
         "Between",
         ("A", "B"),
         "(d(A) - d(B)) / (d(A) + d(B)): zero where the agent is equidistant from A and B.",

@@ -15,7 +15,8 @@
 # good within GRACE ticks ("grace"; measured: on SpreadBetween it let the Mids of long lines
 # drift off). The other behaviors keep TRAINING_EPISODES training episodes.
 # Environment: EPISODES (5) a testing round, TRAINING_EPISODES (2; empty: as EPISODES),
-# FEW_TRAINING (0; empty: as EPISODES) for the "few", COVER (20), STAY (60), BEFORE (--before;
+# FEW_TRAINING (0; empty: as EPISODES) for the "few", CIRCLE_TRAINING (10), COVER (20),
+# STAY (60), ONLY (a regular expression: only the behaviors it matches), BEFORE (--before;
 # --no-before), GRACE (2), LEAN (--skip-known; empty: record every sample), ROUNDS (8) at
 # most (LONG_ROUNDS, 16, for the Tail's alignment), SEED (0), JOBS (2) at once, DEMO_FLAGS
 # (more options, every session).
@@ -35,14 +36,17 @@ done
 # The Tail circles both ways only when it realigns, which LineDrill shows.
 jobs+=("CircleAvoid LineDrill Mid=3 -" "CircleNegAvoid LineDrill Mid=3 -")
 jobs+=("SpreadBetween LineDrill Mid=3 few")
-# The Tail's alignment hinges on a narrow angle window read through two features: its
-# trainer keeps correcting for up to LONG_ROUNDS rounds (default twice ROUNDS).
-jobs+=("AlignTailCol Column Mid=3 long,few,lean,grace" "FormCol Column Mid=3 few,lean,grace,stay"
+# The Tail's alignment hinges on a narrow angle window read through one angle: its trainer
+# keeps correcting for up to LONG_ROUNDS rounds (default twice ROUNDS), and shows the
+# circling from CIRCLE_TRAINING starts ("circle": the Tail comes to the Head from anywhere,
+# so the window gets samples on both sides; from one start a tree learns the window as
+# "from the threshold on", which stops a Tail that starts past it at once).
+jobs+=("AlignTailCol Column Mid=3 long,circle,lean,grace" "FormCol Column Mid=3 few,lean,grace,stay"
        "FormLine LineDrill Mid=3 few,lean,grace"
-       "AlignTailRow Row Mid=3 long,few,lean,grace" "FormRow Row Mid=3 few,lean,grace,stay"
-       "AlignTailEchL EchelonLeft Mid=3 long,few,lean,grace"
+       "AlignTailRow Row Mid=3 long,circle,lean,grace" "FormRow Row Mid=3 few,lean,grace,stay"
+       "AlignTailEchL EchelonLeft Mid=3 long,circle,lean,grace"
        "FormEchL EchelonLeft Mid=3 few,lean,grace,stay"
-       "AlignTailEchR EchelonRight Mid=3 long,few,lean,grace"
+       "AlignTailEchR EchelonRight Mid=3 long,circle,lean,grace"
        "FormEchR EchelonRight Mid=3 few,lean,grace,stay"
        "LineAssoc ColumnThenAssoc Mid=3 few" "FinishLine SpreadDrill Mid=3 few,lean,grace"
        "MoveBetweenAvoid LaneDrill Mid=3 -")
@@ -55,17 +59,19 @@ GRACE=${GRACE:-2}
 LEAN=${LEAN---skip-known}
 LONG_ROUNDS=${LONG_ROUNDS:-$((2 * ROUNDS))}
 STAY=${STAY:-60}
+CIRCLE_TRAINING=${CIRCLE_TRAINING:-10}
 # Each job: behavior, entry, the agents (Mid=3 under a controller, a count alone), and its
 # modes: "long" more rounds, "many" more episodes a round, "few", "lean" and "grace" (above),
 # "stay": the episode goes on STAY ticks after the formation is done, so that the trainer
 # shows the controller's Done as a state to stay in (a restarted Form* whose line is formed
 # goes back to Done) and corrects a learner that starts forming again.
-printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -L 1 bash -c \
+printf '%s\n' "${jobs[@]}" | grep -E "^(${ONLY:-.*}) " | xargs -P "${JOBS:-2}" -L 1 bash -c \
     'modes=",$4,"; rounds='"$ROUNDS"'; episodes='"${EPISODES:-5}"'; training='"$TRAINING"'
      flags=""
      [[ $modes == *,long,* ]] && rounds='"$LONG_ROUNDS"'
      [[ $modes == *,many,* ]] && episodes=$((4 * episodes))
      [[ $modes == *,few,* ]] && training='"$FEW_TRAINING"'
+     [[ $modes == *,circle,* ]] && training='"$CIRCLE_TRAINING"'
      [[ $modes == *,lean,* ]] && flags="'"$LEAN"'"
      [[ $modes == *,grace,* ]] && flags="$flags --grace '"$GRACE"'"
      [[ $modes == *,stay,* ]] && flags="$flags --stay '"$STAY"'"

@@ -276,9 +276,9 @@ class _DemoEngine(Engine):
         if self.demo.plan.before_samples:
             # The tick before is the trainer's last "not yet" only where its rules kept the
             # state: an agent sitting in Done (Start -> Done each tick) said "done", not "stay".
-            for row, agent in enumerate(idx.tolist()):
-                if trainer[row] == s:
-                    self.previous[(iid, s, agent)] = (self.tick, X[row].copy())
+            for i, agent in enumerate(idx.tolist()):
+                if trainer[i] == s:
+                    self.previous[(iid, s, agent)] = (self.tick, X[i].copy())
                 else:
                     self.previous.pop((iid, s, agent), None)
 

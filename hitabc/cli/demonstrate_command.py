@@ -1,0 +1,191 @@
+"""`hitabc demonstrate`: a scripted trainer's session recorded as a demonstration CSV
+(docs/demonstrations.md), its seeds checked against the seed protocol (docs/results.md)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import click
+
+from hitabc.cli.app import INPUT, OUTPUT, cli, command, load_catalog, primitives_option
+from hitabc.cli.run_commands import _counts, _positive
+from hitabc.compiler.pipeline import library_from
+
+
+@cli.command()
+@click.argument("trainer", type=INPUT)
+@click.option("--behavior", "-b", required=True, help="The behavior to demonstrate.")
+@click.option(
+    "--entry",
+    "-e",
+    required=True,
+    help="The entry behavior whose runs the demonstration watches (e.g. Column).",
+)
+@click.option(
+    "--agents", default="Mid=3", show_default=True, metavar="GROUP=N,...", callback=_counts
+)
+@click.option(
+    "--episodes", default=4, show_default=True, callback=_positive, help="Episodes per round."
+)
+@click.option(
+    "--rounds",
+    default=8,
+    show_default=True,
+    callback=_positive,
+    help="Most rounds of demonstrate-then-correct.",
+)
+@click.option(
+    "--training-episodes",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Episodes of the first round, training mode (default: --episodes; 0: "
+    "only the --cover episodes).",
+)
+@click.option(
+    "--steps", default=3000, show_default=True, callback=_positive, help="Most ticks per episode."
+)
+@click.option("--seed", default=0, show_default=True)
+@click.option(
+    "--corrections",
+    default=2,
+    show_default=True,
+    callback=_positive,
+    help="Most corrections per state in one episode of testing mode.",
+)
+@click.option(
+    "--before/--no-before",
+    "before",
+    default=False,
+    show_default=True,
+    help="With each switch of training mode, also record the tick before it as a "
+    "continuation sample.",
+)
+@click.option(
+    "--cover",
+    "cover",
+    default=0,
+    show_default=True,
+    type=click.IntRange(min=0),
+    metavar="N",
+    help="After the training episodes, up to N more in training mode "
+    "that record only switches of rules not shown yet.",
+)
+@click.option(
+    "--grace",
+    default=0,
+    show_default=True,
+    type=click.IntRange(min=0),
+    metavar="TICKS",
+    help="Testing mode: let pass a disagreement the learner makes good within TICKS ticks.",
+)
+@click.option(
+    "--skip-known",
+    is_flag=True,
+    help="Training mode: record a sample only where the transitions learned from "
+    "the samples so far would not already do the same.",
+)
+@click.option(
+    "--stay",
+    default=0,
+    show_default=True,
+    type=click.IntRange(min=0),
+    metavar="TICKS",
+    help="Go on TICKS ticks after the entry is done, so that the trainer shows Done as a "
+    "state to stay in.",
+)
+@click.option("-o", "--output", required=True, type=OUTPUT, help="The demonstration CSV to write.")
+@primitives_option
+@command
+def demonstrate(
+    trainer: str,
+    behavior: str,
+    entry: str,
+    agents: dict[str, int],
+    episodes: int,
+    training_episodes: int | None,
+    rounds: int,
+    steps: int,
+    seed: int,
+    corrections: int,
+    before: bool,
+    cover: int,
+    grace: int,
+    skip_known: bool,
+    stay: int,
+    output: str,
+    primitives: tuple[str, ...],
+) -> None:
+    """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
+    if training_episodes == 0 and cover == 0:
+        raise click.BadParameter(
+            "0 training episodes records nothing without --cover N",
+            param_hint="'--training-episodes'",
+        )
+
+    from hitabc.learning.demonstrate import Demonstrator, DemoPlan
+    from hitabc.runtime.program import RuntimeProgram
+
+    program = RuntimeProgram(library_from(trainer, load_catalog(primitives)))
+    plan = DemoPlan(
+        behavior,
+        entry,
+        agents,
+        episodes=episodes,
+        training_episodes=training_episodes,
+        rounds=rounds,
+        steps=steps,
+        seed=seed,
+        corrections_per_episode=corrections,
+        before_samples=before,
+        cover_episodes=cover,
+        grace=grace,
+        skip_known=skip_known,
+        stay=stay,
+    )
+    _check_demonstration_seeds(plan.seed_span())
+    demo = Demonstrator(program, plan)
+
+    def progress(rnd: int, n: int) -> None:
+        click.echo(f"  round {rnd}: {n} samples", err=True)
+
+    demo.run(progress)
+    n = _write_rows(output, *demo.csv_rows())
+    click.echo(f"{behavior}: {n} samples in {demo.rounds_run} round(s) -> {output}")
+    missing = demo.uncovered()
+    if missing:
+        shown = ", ".join(f"{a} -> {b}" for a, b in missing)
+        click.echo(
+            f"note: {behavior}: rules never demonstrated in training mode: {shown}", err=True
+        )
+
+
+def _check_demonstration_seeds(span: range) -> None:
+    """The seed protocol (docs/results.md): demonstrations never use evaluation seeds."""
+    from hitabc.core import seeds
+
+    last = span[-1]
+    if seeds.seed_range(last) == "evaluation" or seeds.seed_range(span[0]) == "evaluation":
+        raise click.BadParameter(
+            f"this session would place episodes from seeds {span[0]}-{last}, which reach the "
+            f"evaluation seeds ({seeds.describe()}); pick a smaller --seed",
+            param_hint="'--seed'",
+        )
+    if seeds.seed_range(last) != "demonstration":
+        click.echo(
+            f"warning: this session places episodes from seeds {span[0]}-{last}, outside the "
+            f"demonstration seeds ({seeds.describe()})",
+            err=True,
+        )
+
+
+def _write_rows(output: str, header: list[str], rows: list[list[Any]]) -> int:
+    """Write the demonstration CSV (replacing `output` only once it is whole); the row count."""
+    import csv
+
+    from hitabc.core.fileio import atomic_open
+
+    with atomic_open(output, "w") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header)
+        w.writerows(rows)
+    return len(rows)

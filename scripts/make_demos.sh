@@ -38,15 +38,16 @@ jobs+=("CircleAvoid LineDrill Mid=3 -" "CircleNegAvoid LineDrill Mid=3 -")
 jobs+=("SpreadBetween LineDrill Mid=3 few")
 # The Tail's alignment hinges on a narrow angle window read through one angle: its trainer
 # keeps correcting for up to LONG_ROUNDS rounds (default twice ROUNDS), and shows the
-# circling from CIRCLE_TRAINING starts ("circle": the Tail comes to the Head from anywhere,
-# so the window gets samples on both sides; from one start a tree learns the window as
-# "from the threshold on", which stops a Tail that starts past it at once).
-jobs+=("AlignTailCol Column Mid=3 long,circle,lean,grace" "FormCol Column Mid=3 few,lean,grace,stay"
+# circling from CIRCLE_TRAINING starts and testing rounds of four times EPISODES ("circle",
+# "many"), in the drills CircleDrill* (the alignment alone: short episodes). The Tail comes
+# to the Head from anywhere, so the window gets samples on both sides; from one start a tree
+# learns the window as "from the threshold on", which stops a Tail that starts past it.
+jobs+=("AlignTailCol CircleDrillCol Mid=3 long,circle,many,lean,grace" "FormCol Column Mid=3 few,lean,grace,stay"
        "FormLine LineDrill Mid=3 few,lean,grace"
-       "AlignTailRow Row Mid=3 long,circle,lean,grace" "FormRow Row Mid=3 few,lean,grace,stay"
-       "AlignTailEchL EchelonLeft Mid=3 long,circle,lean,grace"
+       "AlignTailRow CircleDrillRow Mid=3 long,circle,many,lean,grace" "FormRow Row Mid=3 few,lean,grace,stay"
+       "AlignTailEchL CircleDrillEchL Mid=3 long,circle,many,lean,grace"
        "FormEchL EchelonLeft Mid=3 few,lean,grace,stay"
-       "AlignTailEchR EchelonRight Mid=3 long,circle,lean,grace"
+       "AlignTailEchR CircleDrillEchR Mid=3 long,circle,many,lean,grace"
        "FormEchR EchelonRight Mid=3 few,lean,grace,stay"
        "LineAssoc ColumnThenAssoc Mid=3 few" "FinishLine SpreadDrill Mid=3 few,lean,grace"
        "MoveBetweenAvoid LaneDrill Mid=3 -")

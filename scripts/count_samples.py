@@ -32,13 +32,17 @@ CONTROLLERS = {
 }
 #: demonstrated but run by no formation (trainer-only entries)
 UNUSED = {"LineAssoc"}
-#: scripts/make_demos.sh: the first round's episodes: no training episode and 20 coverage
-#: episodes for the "few"; 2 training and 20 coverage episodes for the others
-FEW = {"SpreadBetween", "LineAssoc"} | {b for bs in CONTROLLERS.values() for b in bs}
+#: scripts/make_demos.sh: the first round's episodes: 10 training and 20 coverage episodes
+#: for the Tail's alignment ("circle"); none and 20 coverage episodes for the other "few"; 2
+#: training and 20 coverage episodes for the others
+CIRCLE = {bs[0] for bs in CONTROLLERS.values()}
+FEW = {"SpreadBetween", "LineAssoc"} | {b for bs in CONTROLLERS.values() for b in bs[1:]}
 KINDS = ("switch", "continuation", "tick before", "correction")
 
 
 def first_round(behavior: str) -> int:
+    if behavior in CIRCLE:
+        return 30
     return 20 if behavior in FEW else 22
 
 

@@ -217,7 +217,8 @@ def test_explain_reads_trees_constants_and_untrained_states(
     assert "    if DistanceTo(X) <= " in text and "    else:\n      -> MoveToward" in text
     assert "Done" not in text.split("state")[0]
     align = explain(trained, "AlignFront")
-    assert "|AngleTo(X)|" in align and "cos(" not in align
+    # a tree reads an angle signed and as a turn, printed as arcs of signed angles
+    assert "AngleTo(X) >= 0 or AngleTo(X) <= " in align and "cos(" not in align
     assert "state Orbit: not trained (no samples); stays in Orbit" in explain(
         trained, "CircleAvoid"
     )
@@ -310,6 +311,12 @@ def test_tree_paths_merge_bounds() -> None:
         ("sin", 0.5, None, "30 < A < 150"),
         ("sin", -0.5, None, "(A > -30 or A < -150)"),
         ("sin", -0.5, 0.5, "-0.5 < sin(A) <= 0.5"),
+        ("turn", None, 90.0, "0 <= A <= 90"),
+        ("turn", None, 200.0, "(A >= 0 or A <= -160)"),
+        ("turn", 100.0, None, "(A > 100 or A < 0)"),
+        ("turn", 200.0, None, "-160 < A < 0"),
+        ("turn", 100.0, 200.0, "(A > 100 or A <= -160)"),
+        ("turn", 200.0, 300.0, "-160 < A <= -60"),
     ],
 )
 def test_angle_splits_read_as_angles(
@@ -318,11 +325,18 @@ def test_angle_splits_read_as_angles(
     assert input_text({"feature": 0, "transform": transform}, ["A"], ["angle"], lo, hi) == text
 
 
-@pytest.mark.parametrize("transform,t", [("cos", 0.3), ("cos", -0.8), ("sin", 0.4), ("sin", -0.7)])
+@pytest.mark.parametrize(
+    "transform,t",
+    [("cos", 0.3), ("cos", -0.8), ("sin", 0.4), ("sin", -0.7), ("turn", 75.0), ("turn", 250.0)],
+)
 def test_angle_texts_are_exact(transform: str, t: float) -> None:
-    """The printed arc holds exactly the angles whose cos/sin is <= t (away from the edge)."""
+    """The printed arc holds exactly the angles whose cos/sin/turn is <= t (away from the
+    edge)."""
     a = np.linspace(-179.9, 180, 4000)
-    value = np.cos(np.radians(a)) if transform == "cos" else np.sin(np.radians(a))
+    if transform == "turn":
+        value = np.mod(a, 360.0)
+    else:
+        value = np.cos(np.radians(a)) if transform == "cos" else np.sin(np.radians(a))
     text = input_text({"feature": 0, "transform": transform}, ["a"], None, None, t)
     holds = _holds(text.replace("|a|", "abs(a)"), a)
     near_edge = np.abs(value - t) < 1e-3  # the printed degrees are rounded

@@ -143,7 +143,12 @@ def demonstrate(
         stay=stay,
     )
     _check_demonstration_seeds(plan.seed_span())
-    demo = Demonstrator(program, plan)
+    _record(Demonstrator(program, plan), output)
+
+
+def _record(demo: Any, output: str) -> None:
+    """Run the session, write its CSV and report it (with the rules never shown)."""
+    behavior = demo.plan.behavior
 
     def progress(rnd: int, n: int) -> None:
         click.echo(f"  round {rnd}: {n} samples", err=True)

@@ -194,13 +194,6 @@ def feature_ref(name: str, world: World, i: int, *targets: RefTarget) -> float:
         ax, ay, bx, by = a.x - px, a.y - py, b.x - px, b.y - py
         scale = math.hypot(ax, ay) * math.hypot(bx, by)
         return 0.0 if scale == 0.0 else clip((ax * bx + ay * by) / scale, -1.0, 1.0)
-    if name == "DirectionAngle":
-        a, b = targets
-        ux, uy, vx, vy = a.x - px, a.y - py, b.x - px, b.y - py
-        if math.hypot(ux, uy) == 0.0 or math.hypot(vx, vy) == 0.0:
-            return 0.0
-        angle = math.degrees(math.atan2(ux * vy - uy * vx, ux * vx + uy * vy))
-        return 180.0 if angle <= -180.0 else angle
     if name == "Between":
         da = math.hypot(targets[0].x - px, targets[0].y - py)
         db = math.hypot(targets[1].x - px, targets[1].y - py)
@@ -208,8 +201,8 @@ def feature_ref(name: str, world: World, i: int, *targets: RefTarget) -> float:
     if name == "DistanceBetween":
         qx, qy, _ = _segment_point(px, py, targets[0], targets[1])
         return math.hypot(px - qx, py - qy)
-    if name == "RelativeDirection":
-        a, b, c = targets
+    if name in ("RelativeDirection", "DirectionAngle"):  # DirectionAngle's A is the agent
+        a, b, c = targets if len(targets) == 3 else (RefTarget(px, py, h, True, i), *targets)
         ux, uy, vx, vy = b.x - a.x, b.y - a.y, c.x - a.x, c.y - a.y
         if math.hypot(ux, uy) == 0.0 or math.hypot(vx, vy) == 0.0:
             return 0.0

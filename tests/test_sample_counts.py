@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import importlib.util
 import re
-from pathlib import Path
 
 from conftest import ROOT
 
@@ -37,7 +36,7 @@ def test_the_table_counts_exactly_the_behaviors_the_formations_run() -> None:
     run = {i["behavior"] for i in library["instances"]}
     shipped = {p.stem for p in (ROOT / "specs" / "formations" / "demos").glob("*.csv")}
     assert set(counter.count()) == shipped & run
-    assert counter.UNUSED == shipped - run
+    assert shipped - run == counter.UNUSED
 
 
 def test_every_row_is_counted_once() -> None:

@@ -33,9 +33,9 @@ CONTROLLERS = {
 #: demonstrated but run by no formation (trainer-only entries)
 UNUSED = {"LineAssoc"}
 #: scripts/make_demos.sh: the first round's episodes: 10 training and 20 coverage episodes
-#: for the Tail's alignment ("circle"); none and 20 coverage episodes for the other "few"; 2
+#: for the Tail's alignment and AlignFront ("circle"); none and 20 coverage episodes for the other "few"; 2
 #: training and 20 coverage episodes for the others
-CIRCLE = {bs[0] for bs in CONTROLLERS.values()}
+CIRCLE = {bs[0] for bs in CONTROLLERS.values()} | {"AlignFront"}
 FEW = {"SpreadBetween", "LineAssoc"} | {b for bs in CONTROLLERS.values() for b in bs[1:]}
 KINDS = ("switch", "continuation", "tick before", "correction")
 

@@ -29,7 +29,9 @@ jobs=()
 # One agent going home: cheap episodes, four times as many a round, so that a round in which
 # the learner never errs (and the session stops) is not just luck (AlignFront's final turn
 # lands in its 4-7 degree gap in one episode in five).
-jobs+=("GotoAvoid GoHome 1 many" "AlignFront FaceHome 1 many" "FaceAwayFrom TurnFromHome 1 many")
+# AlignFront from CIRCLE_TRAINING starts too: its Start -> Done is a window round 0, and from
+# three starts a tree learned it as 0 <= AngleTo(X) <= 19.3 (done 19 degrees off).
+jobs+=("GotoAvoid GoHome 1 many" "AlignFront FaceHome 1 many,circle" "FaceAwayFrom TurnFromHome 1 many")
 for b in MoveAwaySome KeepDistance AlignLike; do
     jobs+=("$b Column Mid=3 -")
 done

@@ -87,17 +87,14 @@ def _rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
-#: Trainer rules no episode shows: a formation (or an agent) already done when it starts,
-#: and a Mid associating with a neighbour (a Mid on a straight line always has an endpoint
+#: Trainer rules no episode shows: an agent already done when it starts (a formation's
+#: controller is: its sessions go on after Done, --stay, and show it going back there), and
+#: a Mid associating with a neighbour (a Mid on a straight line always has an endpoint
 #: closer in direction, see docs/results.md). SpreadBetween's Centre -> Rejoin (a Mid pushed
 #: more than 1.2 off the line while it centres) is shown by no episode of its session and
 #: asked for by no correction: Centre's own target lies on the line, and from Open, where
 #: a Mid goes when both its nearest agents lie on one side, Rejoin is shown.
 NEVER_SHOWN = {
-    ("FormCol", "Start", "Done"),
-    ("FormRow", "Start", "Done"),
-    ("FormEchL", "Start", "Done"),
-    ("FormEchR", "Start", "Done"),
     ("GotoAvoid", "Start", "Done"),
     ("FaceAwayFrom", "Start", "Done"),
     ("SpreadBetween", "Centre", "Rejoin"),

@@ -41,11 +41,16 @@ def group_by(keys: np.ndarray, idx: np.ndarray) -> Iterator[tuple[int, np.ndarra
     """(key, the idx rows with that key) for each distinct key, keys ascending."""
     if len(idx) == 0:
         return
+    first = int(keys[0])
+    if len(keys) < 2 or not (keys != first).any():
+        yield first, idx  # one key (all agents in one state): nothing to sort
+        return
     order = np.argsort(keys, kind="stable")
     sk = keys[order]
-    cuts = np.flatnonzero(sk[1:] != sk[:-1]) + 1
-    for chunk in np.split(order, cuts):
-        yield int(keys[chunk[0]]), idx[chunk]
+    cuts = (np.flatnonzero(sk[1:] != sk[:-1]) + 1).tolist()
+    for lo, hi in zip([0, *cuts], [*cuts, len(order)], strict=True):
+        chunk = order[lo:hi]
+        yield int(sk[lo]), idx[chunk]
 
 
 def controller_levels(scenario: Scenario) -> np.ndarray:
@@ -62,7 +67,9 @@ def controller_levels(scenario: Scenario) -> np.ndarray:
 class Engine:
     """Runs a RuntimeProgram in a Scenario, one synchronous tick at a time."""
 
-    def __init__(self, program: RuntimeProgram, scenario: Scenario) -> None:
+    def __init__(self, program: RuntimeProgram, scenario: Scenario, start: bool = True) -> None:
+        """start=False leaves every stack empty, for a caller that fills them itself (a
+        batch dropping its finished episodes, runtime/batch.py)."""
         self.program = program
         self.scenario = scenario
         self.world: World = scenario.world
@@ -94,7 +101,8 @@ class Engine:
         self._ready: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._ready_for: tuple[Any, ...] | None = None
         self._state_stride = 1 + max((len(i.states) for i in program.instances), default=1)
-        self._start(scenario.entry)
+        if start:
+            self._start(scenario.entry)
 
     # -- set-up ---------------------------------------------------------------------------
     def _start(self, entry: Instance) -> None:

@@ -12,7 +12,8 @@ import numpy as np
 
 from hitabc.core.errors import LibraryError
 from hitabc.core.vocabulary import SCOPES
-from hitabc.runtime.world import PointIndex, World, nearest_by_index, take_rows, tie_key
+from hitabc.runtime.spatial import PointIndex, nearest_by_index, take_rows, tie_key
+from hitabc.runtime.world import World
 
 #: Smallest separation of hierarchy keys along the k-d tree's third axis.
 BIG_MIN = 1e6
@@ -389,6 +390,9 @@ class TargetResolver:
         world = self.world
         point = world.markers.get(name)
         none = np.full(len(idx), -1, dtype=np.int64)
+        if world.agent_markers is not None and name in world.agent_markers:
+            at = take_rows(world.agent_markers[name], idx)
+            return Resolved(at, np.zeros(len(idx)), np.ones(len(idx), bool), none)
         if point is None:
             return Resolved(world.pos[idx], world.heading[idx], np.zeros(len(idx), bool), none)
         # A marker has no orientation of its own; it reads as facing +x.

@@ -5,6 +5,7 @@ from hitabc.cli import (  # noqa: F401 - register the commands
     demonstrate_command,
     run_commands,
     spec_commands,
+    studio_commands,
 )
 from hitabc.cli.app import cli, main
 

@@ -148,13 +148,16 @@ def demonstrate(
 
 def _record(demo: Any, output: str) -> None:
     """Run the session, write its CSV and report it (with the rules never shown)."""
+    from hitabc.learning.demonstrate import write_samples
+
     behavior = demo.plan.behavior
 
     def progress(rnd: int, n: int) -> None:
         click.echo(f"  round {rnd}: {n} samples", err=True)
 
     demo.run(progress)
-    n = _write_rows(output, *demo.csv_rows())
+    write_samples(output, behavior, list(demo.base["features"]), demo.samples)
+    n = len(demo.samples)
     click.echo(f"{behavior}: {n} samples in {demo.rounds_run} round(s) -> {output}")
     missing = demo.uncovered()
     if missing:
@@ -181,16 +184,3 @@ def _check_demonstration_seeds(span: range) -> None:
             f"demonstration seeds ({seeds.describe()})",
             err=True,
         )
-
-
-def _write_rows(output: str, header: list[str], rows: list[list[Any]]) -> int:
-    """Write the demonstration CSV (replacing `output` only once it is whole); the row count."""
-    import csv
-
-    from hitabc.core.fileio import atomic_open
-
-    with atomic_open(output, "w") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(rows)
-    return len(rows)

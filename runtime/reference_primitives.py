@@ -201,8 +201,8 @@ def feature_ref(name: str, world: World, i: int, *targets: RefTarget) -> float:
     if name == "DistanceBetween":
         qx, qy, _ = _segment_point(px, py, targets[0], targets[1])
         return math.hypot(px - qx, py - qy)
-    if name == "RelativeDirection":
-        a, b, c = targets
+    if name in ("RelativeDirection", "DirectionAngle"):  # DirectionAngle's A is the agent
+        a, b, c = targets if len(targets) == 3 else (RefTarget(px, py, h, True, i), *targets)
         ux, uy, vx, vy = b.x - a.x, b.y - a.y, c.x - a.x, c.y - a.y
         if math.hypot(ux, uy) == 0.0 or math.hypot(vx, vy) == 0.0:
             return 0.0

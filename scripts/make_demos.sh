@@ -15,7 +15,8 @@
 # good within GRACE ticks ("grace"; measured: on SpreadBetween it let the Mids of long lines
 # drift off). The other behaviors keep TRAINING_EPISODES training episodes.
 # Environment: EPISODES (5) a testing round, TRAINING_EPISODES (2; empty: as EPISODES),
-# FEW_TRAINING (0; empty: as EPISODES) for the "few", COVER (20), BEFORE (--before;
+# FEW_TRAINING (0; empty: as EPISODES) for the "few", CIRCLE_TRAINING (10), COVER (20),
+# STAY (60), ONLY (a regular expression: only the behaviors it matches), BEFORE (--before;
 # --no-before), GRACE (2), LEAN (--skip-known; empty: record every sample), ROUNDS (8) at
 # most (LONG_ROUNDS, 16, for the Tail's alignment), SEED (0), JOBS (2) at once, DEMO_FLAGS
 # (more options, every session).
@@ -28,22 +29,28 @@ jobs=()
 # One agent going home: cheap episodes, four times as many a round, so that a round in which
 # the learner never errs (and the session stops) is not just luck (AlignFront's final turn
 # lands in its 4-7 degree gap in one episode in five).
-jobs+=("GotoAvoid GoHome 1 many" "AlignFront FaceHome 1 many" "FaceAwayFrom TurnFromHome 1 many")
+# AlignFront from CIRCLE_TRAINING starts too: its Start -> Done is a window round 0, and from
+# three starts a tree learned it as 0 <= AngleTo(X) <= 19.3 (done 19 degrees off).
+jobs+=("GotoAvoid GoHome 1 many" "AlignFront FaceHome 1 many,circle" "FaceAwayFrom TurnFromHome 1 many")
 for b in MoveAwaySome KeepDistance AlignLike; do
     jobs+=("$b Column Mid=3 -")
 done
 # The Tail circles both ways only when it realigns, which LineDrill shows.
 jobs+=("CircleAvoid LineDrill Mid=3 -" "CircleNegAvoid LineDrill Mid=3 -")
 jobs+=("SpreadBetween LineDrill Mid=3 few")
-# The Tail's alignment hinges on a narrow angle window read through two features: its
-# trainer keeps correcting for up to LONG_ROUNDS rounds (default twice ROUNDS).
-jobs+=("AlignTailCol Column Mid=3 long,few,lean,grace" "FormCol Column Mid=3 few,lean,grace"
+# The Tail's alignment hinges on a narrow angle window read through one angle: its trainer
+# keeps correcting for up to LONG_ROUNDS rounds (default twice ROUNDS), and shows the
+# circling from CIRCLE_TRAINING starts and testing rounds of four times EPISODES ("circle",
+# "many"), in the drills CircleDrill* (the alignment alone: short episodes). The Tail comes
+# to the Head from anywhere, so the window gets samples on both sides; from one start a tree
+# learns the window as "from the threshold on", which stops a Tail that starts past it.
+jobs+=("AlignTailCol CircleDrillCol Mid=3 long,circle,many,lean,grace" "FormCol Column Mid=3 few,lean,grace,stay"
        "FormLine LineDrill Mid=3 few,lean,grace"
-       "AlignTailRow Row Mid=3 long,few,lean,grace" "FormRow Row Mid=3 few,lean,grace"
-       "AlignTailEchL EchelonLeft Mid=3 long,few,lean,grace"
-       "FormEchL EchelonLeft Mid=3 few,lean,grace"
-       "AlignTailEchR EchelonRight Mid=3 long,few,lean,grace"
-       "FormEchR EchelonRight Mid=3 few,lean,grace"
+       "AlignTailRow CircleDrillRow Mid=3 long,circle,many,lean,grace" "FormRow Row Mid=3 few,lean,grace,stay"
+       "AlignTailEchL CircleDrillEchL Mid=3 long,circle,many,lean,grace"
+       "FormEchL EchelonLeft Mid=3 few,lean,grace,stay"
+       "AlignTailEchR CircleDrillEchR Mid=3 long,circle,many,lean,grace"
+       "FormEchR EchelonRight Mid=3 few,lean,grace,stay"
        "LineAssoc ColumnThenAssoc Mid=3 few" "FinishLine SpreadDrill Mid=3 few,lean,grace"
        "MoveBetweenAvoid LaneDrill Mid=3 -")
 ROUNDS=${ROUNDS:-8}
@@ -54,16 +61,23 @@ BEFORE=${BEFORE:---before}
 GRACE=${GRACE:-2}
 LEAN=${LEAN---skip-known}
 LONG_ROUNDS=${LONG_ROUNDS:-$((2 * ROUNDS))}
+STAY=${STAY:-60}
+CIRCLE_TRAINING=${CIRCLE_TRAINING:-10}
 # Each job: behavior, entry, the agents (Mid=3 under a controller, a count alone), and its
-# modes: "long" more rounds, "many" more episodes a round, "few", "lean" and "grace" (above).
-printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -L 1 bash -c \
+# modes: "long" more rounds, "many" more episodes a round, "few", "lean" and "grace" (above),
+# "stay": the episode goes on STAY ticks after the formation is done, so that the trainer
+# shows the controller's Done as a state to stay in (a restarted Form* whose line is formed
+# goes back to Done) and corrects a learner that starts forming again.
+printf '%s\n' "${jobs[@]}" | grep -E "^(${ONLY:-.*}) " | xargs -P "${JOBS:-2}" -L 1 bash -c \
     'modes=",$4,"; rounds='"$ROUNDS"'; episodes='"${EPISODES:-5}"'; training='"$TRAINING"'
      flags=""
      [[ $modes == *,long,* ]] && rounds='"$LONG_ROUNDS"'
      [[ $modes == *,many,* ]] && episodes=$((4 * episodes))
      [[ $modes == *,few,* ]] && training='"$FEW_TRAINING"'
+     [[ $modes == *,circle,* ]] && training='"$CIRCLE_TRAINING"'
      [[ $modes == *,lean,* ]] && flags="'"$LEAN"'"
      [[ $modes == *,grace,* ]] && flags="$flags --grace '"$GRACE"'"
+     [[ $modes == *,stay,* ]] && flags="$flags --stay '"$STAY"'"
      "$0"/hitabc demonstrate '"$TRAINER"' -b "$1" -e "$2" --agents "$3" \
         --episodes "$episodes" --rounds "$rounds" --steps 1500 --seed '"${SEED:-0}"' \
         ${training:+--training-episodes $training} --cover '"$COVER"' '"$BEFORE"' $flags \

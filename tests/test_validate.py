@@ -46,10 +46,13 @@ def test_a_file_just_under_the_limit_is_read(tmp_path: Path) -> None:
 
 @pytest.mark.skipif(not Path("/dev/zero").exists(), reason="needs /dev/zero")
 def test_an_endless_include_is_cut_at_the_limit(tmp_path: Path) -> None:
-    # Regression: the loader read the whole file before checking its size.
+    # Regression: the loader read the whole file before checking its size. Now a device is
+    # refused before a byte is read: only regular files are specs.
     path = tmp_path / "zero.hitab"
     path.write_text('hitab 1\nuse "/dev/zero"\n')
-    assert [d.code for d in check([str(path)]).diagnostics] == ["E004"]
+    (d,) = check([str(path)]).diagnostics
+    assert (d.code, d.span.line, d.span.col) == ("E010", 2, 5)
+    assert d.message == "'/dev/zero' is a character device, not a regular file"
 
 
 def test_e006_missing_root_file(tmp_path: Path) -> None:

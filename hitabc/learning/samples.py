@@ -8,6 +8,7 @@ import csv
 import enum
 import io
 import math
+import os
 import re
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -18,13 +19,16 @@ import numpy as np
 
 from hitabc.core.errors import DemoError, Diagnostic, Span
 from hitabc.core.fileio import atomic_open
+from hitabc.core.inputs import DEMONSTRATIONS as DEMO_CAP
+from hitabc.core.inputs import InputError, read_input
 from hitabc.core.names import did_you_mean
 from hitabc.core.vocabulary import DONE
 
 #: The columns every demonstration file has, in their conventional order; the behavior's
 #: features follow, headed as written in the spec.
 FIXED_COLUMNS = ("behavior", "episode", "step", "agent", "state", "next_state", "kind")
-MAX_DEMO_BYTES = 512 * 1024 * 1024
+#: The default cap (HITABC_MAX_DEMO_BYTES raises it: hitabc/core/inputs.py).
+MAX_DEMO_BYTES = DEMO_CAP.default
 
 _INTEGER = re.compile(r"[0-9]+")
 _DECIMAL = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
@@ -107,7 +111,7 @@ def _find_files(paths: Iterable[str | Path]) -> tuple[list[Path], list[Diagnosti
                     )
                 )
             found.extend(inside)
-        elif p.exists():
+        elif p.exists() or os.path.islink(p):  # a symlink loop is reported when read
             found.append(p)
         else:
             diags.append(Diagnostic("E006", "no such file or directory", Span(str(p), 0, 0)))
@@ -147,11 +151,9 @@ def read_demo_file(
 def _read_text(path: Path) -> tuple[str | None, list[Diagnostic]]:
     where = Span(str(path), 0, 0)
     try:
-        if path.stat().st_size > MAX_DEMO_BYTES:
-            return None, [Diagnostic("E004", f"file is larger than {MAX_DEMO_BYTES} bytes", where)]
-        data = path.read_bytes()
-    except OSError as e:
-        return None, [Diagnostic("E006", f"cannot read: {e.strerror}", where)]
+        data = read_input(str(path), DEMO_CAP, where)
+    except InputError as e:
+        return None, e.diagnostics
     try:
         return data.decode("utf-8-sig"), []
     except UnicodeDecodeError as e:

@@ -13,6 +13,8 @@ from typing import Any
 from hitabc.core.catalog import Catalog
 from hitabc.core.errors import Diagnostic, LibraryError, Span
 from hitabc.core.fileio import write_text
+from hitabc.core.inputs import LIBRARY as LIBRARY_CAP
+from hitabc.core.inputs import InputError, read_input
 from hitabc.core.vocabulary import (
     LIBRARY_FORMAT,
     LIBRARY_KINDS,
@@ -20,7 +22,8 @@ from hitabc.core.vocabulary import (
 )
 from hitabc.library.references import MAX_REPORTED, ReferenceCheck
 
-MAX_LIBRARY_BYTES = 256 * 1024 * 1024
+#: The default cap (HITABC_MAX_LIBRARY_BYTES raises it: hitabc/core/inputs.py).
+MAX_LIBRARY_BYTES = LIBRARY_CAP.default
 MAX_DEPTH = 200
 KINDS = LIBRARY_KINDS
 _REQUIRED = {
@@ -178,18 +181,9 @@ def _check_instances(doc: dict[str, Any], path: str) -> None:
 def load_library(path: str | Path, catalog: Catalog | None = None) -> dict[str, Any]:
     p = Path(path)
     try:
-        size = p.stat().st_size
-        if size > MAX_LIBRARY_BYTES:
-            raise _error(str(p), f"library is {size} bytes; the limit is {MAX_LIBRARY_BYTES}")
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise LibraryError(Diagnostic("E006", "no such file", Span(str(p), 0, 0))) from None
-    except IsADirectoryError:
-        raise LibraryError(Diagnostic("E006", "is a directory", Span(str(p), 0, 0))) from None
-    except OSError as e:
-        raise LibraryError(
-            Diagnostic("E006", f"cannot read: {e.strerror}", Span(str(p), 0, 0))
-        ) from None
+        data = read_input(str(p), LIBRARY_CAP, stdin=True)
+    except InputError as e:
+        raise LibraryError(e.diagnostics) from None
     try:
         text = data.decode("utf-8-sig")  # a byte-order mark, as some editors write, is dropped
     except UnicodeDecodeError as e:

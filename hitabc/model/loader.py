@@ -9,9 +9,10 @@ from pathlib import Path
 
 from hitabc.core.catalog import Catalog
 from hitabc.core.errors import Diagnostic, SourceError, Span
+from hitabc.core.inputs import SPEC as SPEC_CAP
+from hitabc.core.inputs import InputError, read_input
 from hitabc.model.program import Program
 from hitabc.syntax import ast, decode_source, parse_source
-from hitabc.syntax.parser import MAX_SOURCE_BYTES
 
 MAX_INCLUDE_DEPTH = 32
 
@@ -26,7 +27,9 @@ class _Loader:
 
     def load(self, display: str, use: ast.Use | None, depth: int) -> None:
         try:
-            real = Path(display).resolve()
+            # realpath, not Path.resolve: a symlink loop is then a file error when opened,
+            # not a RuntimeError here.
+            real = Path(os.path.realpath(display)) if display != "-" else Path("-")
         except (OSError, ValueError) as e:  # ValueError: a NUL character in the path
             self._error(
                 "E006" if use is None else "E010",
@@ -65,28 +68,19 @@ class _Loader:
         self.program.files.append(src)
 
     def _read(self, real: Path, display: str, use: ast.Use | None) -> bytes | None:
+        span = use.span if use else Span(display, 0, 0)
+        code = "E006" if use is None else "E010"
+        if use is not None and not os.path.lexists(display):
+            self._error(
+                "E010", f"included file '{use.path}' not found", span, hint=f"looked for {display}"
+            )
+            return None
         try:
-            with real.open("rb") as f:
-                # At most one byte over the limit: decode_source reports E004, and a device
-                # that never ends (/dev/zero) cannot exhaust memory.
-                return f.read(MAX_SOURCE_BYTES + 1)
-        except FileNotFoundError:
-            if use is None:
-                self._error("E006", "no such file", Span(display, 0, 0))
-            else:
-                self._error(
-                    "E010",
-                    f"included file '{use.path}' not found",
-                    use.span,
-                    hint=f"looked for {display}",
-                )
-        except IsADirectoryError:
-            span = use.span if use else Span(display, 0, 0)
-            self._error("E006" if use is None else "E010", f"'{display}' is a directory", span)
-        except (OSError, ValueError) as e:
-            span = use.span if use else Span(display, 0, 0)
-            reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
-            self._error("E006", f"cannot read '{display}': {reason}", span)
+            # At most one byte over the limit: decode_source reports E004, and a device
+            # that never ends (/dev/zero) cannot exhaust memory.
+            return read_input(display, SPEC_CAP, use.span if use else None, code, use is None)
+        except InputError as e:
+            self.diagnostics.extend(e.diagnostics)
         return None
 
     def _error(self, code: str, message: str, span: Span, hint: str = "") -> None:

@@ -563,8 +563,10 @@ class Validator:
         features: set[str],
         reads: set[str] | None = None,
     ) -> None:
-        for end, allowed in ((rule.source, [START, *labels]), (rule.target, list(labels))):
-            if end.text not in allowed:
+        # Membership in the dict, not a list built per rule: linear in the rules.
+        for end, start_ok in ((rule.source, True), (rule.target, False)):
+            if end.text not in labels and not (start_ok and end.text == START):
+                allowed = [START, *labels] if start_ok else list(labels)
                 self.error(
                     "E026",
                     f"'{end}' is not a state of '{b.name}'" + did_you_mean(end.text, allowed),

@@ -10,10 +10,12 @@ from lark import Lark, Token, Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from hitabc.core.errors import Diagnostic, SourceError, Span
+from hitabc.core.inputs import SPEC as SPEC_CAP
 from hitabc.syntax import ast
 
 SUPPORTED_VERSIONS = (1,)
-MAX_SOURCE_BYTES = 8 * 1024 * 1024
+#: The default cap on a spec (HITABC_MAX_SPEC_BYTES raises it: hitabc/core/inputs.py).
+MAX_SOURCE_BYTES = SPEC_CAP.default
 
 # Human names for terminals, used in "expected ..." lists.
 _TERMINAL_NAMES = {
@@ -375,11 +377,12 @@ def _parser() -> Lark:
 
 def decode_source(data: bytes, path: str) -> str:
     """Decode UTF-8 (an optional byte-order mark is dropped); report the first bad byte."""
-    if len(data) > MAX_SOURCE_BYTES:
+    limit = SPEC_CAP.limit()
+    if len(data) > limit:
         raise SourceError(
             Diagnostic(
                 "E004",
-                f"file is larger than the limit of {MAX_SOURCE_BYTES} bytes",
+                f"file is larger than the limit of {limit} bytes",
                 Span(path, 1, 1),
             )
         )

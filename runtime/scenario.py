@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hitabc.core.errors import RunError
+from hitabc.core.limits import whole_number
 from hitabc.runtime.program import Instance, RuntimeProgram
 from hitabc.runtime.world import World, WorldParams
 
@@ -59,11 +60,11 @@ def parse_counts(text: str) -> dict[str, int]:
         name, eq, value = part.partition("=")
         if not eq:
             name, value = "*", name
-        try:
-            count = int(value)
-        except ValueError:
-            raise RunError(f"agent count '{part}': '{value}' is not a whole number") from None
-        if count < 0:
+        # 1e25 too: a count refused by the maximum of agents, not as a typo.
+        count = whole_number(value.strip().removeprefix("-"))
+        if count is None:
+            raise RunError(f"agent count '{part}': '{value}' is not a whole number")
+        if value.strip().startswith("-") and count:
             raise RunError(f"agent count '{part}' is negative")
         out[name.strip()] = count
     return out

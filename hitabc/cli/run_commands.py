@@ -8,9 +8,11 @@ import math
 import click
 
 from hitabc.cli.app import FOLDER, INPUT, OUTPUT, cli, command, load_catalog, primitives_option
+from hitabc.cli.types import AREA, REPEATS, SEED, SOME_REPEATS, STEPS
 from hitabc.compiler.pipeline import library_from
 from hitabc.core.errors import RunError, UsageError
 from hitabc.core.fileio import check_writable
+from hitabc.core.limits import agents_problem, max_agents
 
 
 def _positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
@@ -23,9 +25,13 @@ def _counts(ctx: click.Context, param: click.Parameter, value: str) -> dict[str,
     from hitabc.runtime.scenario import parse_counts
 
     try:
-        return parse_counts(value)
+        counts = parse_counts(value)
     except RunError as e:
         raise click.BadParameter(e.diagnostics[0].message) from None
+    problem = agents_problem(f"--agents {value}", sum(counts.values()))
+    if problem:
+        raise click.BadParameter(problem)
+    return counts
 
 
 def _formations(ctx: click.Context, param: click.Parameter, value: str) -> list[str]:
@@ -67,13 +73,13 @@ def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime ty
     "--teams",
     default=1,
     show_default=True,
-    callback=_positive,
+    type=REPEATS,
     help="Independent copies of the controller hierarchy.",
 )
+@click.option("--steps", default=2000, show_default=True, type=STEPS, help="Most ticks to run.")
 @click.option(
-    "--steps", default=2000, show_default=True, callback=_positive, help="Most ticks to run."
+    "--seed", default=0, type=SEED, show_default=True, help="Random seed of the placement."
 )
-@click.option("--seed", default=0, show_default=True, help="Random seed of the placement.")
 @click.option(
     "--until-done/--no-until-done",
     default=True,
@@ -81,14 +87,14 @@ def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime ty
     help="Stop as soon as the top-level behavior is Done.",
 )
 @click.option("--trace", type=OUTPUT, help="Per-tick CSV (.jsonl: JSON).")
-@click.option("--trace-every", default=1, show_default=True, callback=_positive)
+@click.option("--trace-every", default=1, show_default=True, type=REPEATS)
 @click.option("--plot", type=OUTPUT, help="PNG of start and end.")
 @click.option("--gif", type=OUTPUT, help="Animated GIF of the run (up to 120 frames).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
 @click.option(
     "--area-per-agent",
     "area",
-    type=click.FloatRange(min=1.0, min_open=False),
+    type=AREA,
     default=None,
     help="Start area per agent in square world units (default 400: "
     "agents scattered about 20 apart; 16 is a dense start).",
@@ -115,6 +121,10 @@ def run(
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
 
+    n = sum(agents.values()) * teams
+    problem = agents_problem(f"--teams {teams}", n) if teams > 1 else None
+    if problem:
+        raise click.UsageError(problem)
     lib = library_from(library, load_catalog(primitives))
     program = RuntimeProgram(lib)
     program.entry(behavior)  # an unknown entry is reported before any output is started
@@ -240,32 +250,30 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
 @click.option(
     "--agents", default="Mid=3", show_default=True, metavar="GROUP=N,...", callback=_counts
 )
-@click.option(
-    "--episodes", default=4, show_default=True, callback=_positive, help="Episodes per round."
-)
+@click.option("--episodes", default=4, show_default=True, type=REPEATS, help="Episodes per round.")
 @click.option(
     "--rounds",
     default=8,
     show_default=True,
-    callback=_positive,
+    type=REPEATS,
     help="Most rounds of demonstrate-then-correct.",
 )
 @click.option(
     "--training-episodes",
-    type=click.IntRange(min=0),
+    type=SOME_REPEATS,
     default=None,
     help="Episodes of the first round, training mode (default: --episodes; 0: "
     "only the --cover episodes).",
 )
 @click.option(
-    "--steps", default=3000, show_default=True, callback=_positive, help="Most ticks per episode."
+    "--steps", default=3000, show_default=True, type=STEPS, help="Most ticks per episode."
 )
-@click.option("--seed", default=0, show_default=True)
+@click.option("--seed", default=0, type=SEED, show_default=True)
 @click.option(
     "--corrections",
     default=2,
     show_default=True,
-    callback=_positive,
+    type=REPEATS,
     help="Most corrections per state in one episode of testing mode.",
 )
 @click.option(
@@ -281,7 +289,7 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
     "cover",
     default=0,
     show_default=True,
-    type=click.IntRange(min=0),
+    type=SOME_REPEATS,
     metavar="N",
     help="After the training episodes, up to N more in training mode "
     "that record only switches of rules not shown yet.",
@@ -290,7 +298,7 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
     "--grace",
     default=0,
     show_default=True,
-    type=click.IntRange(min=0),
+    type=SOME_REPEATS,
     metavar="TICKS",
     help="Testing mode: let pass a disagreement the learner makes good within TICKS ticks.",
 )
@@ -377,6 +385,8 @@ def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[in
         raise click.BadParameter(f"'{value}' is not a comma-separated list of numbers") from None
     if not out or any(v < 0 for v in out):
         raise click.BadParameter("give one or more counts, none negative")
+    if max(out) > max_agents():
+        raise click.BadParameter(agents_problem(f"{param.opts[0]} {max(out)}", max(out)) or "")
     return out
 
 
@@ -397,12 +407,10 @@ def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[in
     callback=_int_list,
     help="Comma-separated Mid counts.",
 )
-@click.option("--seeds", default=20, show_default=True, callback=_positive)
-@click.option("--first-seed", default=0, show_default=True)
-@click.option(
-    "--steps", default=6000, show_default=True, callback=_positive, help="Step limit of one run."
-)
-@click.option("--jobs", "-j", default=1, show_default=True, callback=_positive)
+@click.option("--seeds", default=20, show_default=True, type=REPEATS)
+@click.option("--first-seed", default=0, show_default=True, type=SEED)
+@click.option("--steps", default=6000, show_default=True, type=STEPS, help="Step limit of one run.")
+@click.option("--jobs", "-j", default=1, show_default=True, type=click.IntRange(1, 1024))
 @click.option(
     "--scheduler",
     default=None,
@@ -422,7 +430,7 @@ def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[in
 @click.option(
     "--area-per-agent",
     "area",
-    type=click.FloatRange(min=1.0, min_open=False),
+    type=AREA,
     default=None,
     help="Start area per agent in square world units (default 400: "
     "agents scattered about 20 apart; 16 is a dense start).",

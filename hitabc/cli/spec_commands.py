@@ -18,6 +18,7 @@ from hitabc.cli.app import (
     load_catalog,
     primitives_option,
 )
+from hitabc.cli.types import LEAF_SAMPLES, NEIGHBOURS, SEED, SHARE, TREE_DEPTH
 from hitabc.compiler.pipeline import compile_specs, library_from
 from hitabc.core.diagnostics import render_json, render_text
 from hitabc.core.fileio import atomic_open
@@ -258,13 +259,13 @@ def _train_report(library: dict[str, Any], output: str) -> None:
 )
 @click.option(
     "--max-depth",
-    type=click.IntRange(min=1),
+    type=TREE_DEPTH,
     default=None,
     help="tree: deepest split (default: grow until every leaf is pure).",
 )
 @click.option(
     "--min-samples-leaf",
-    type=click.IntRange(min=1),
+    type=LEAF_SAMPLES,
     default=1,
     show_default=True,
     help="tree: fewest samples in a leaf.",
@@ -272,14 +273,14 @@ def _train_report(library: dict[str, Any], output: str) -> None:
 @click.option(
     "--k",
     "k",
-    type=click.IntRange(min=1),
+    type=NEIGHBOURS,
     default=1,
     show_default=True,
     help="knn: neighbours that vote.",
 )
 @click.option(
     "--seed",
-    type=int,
+    type=SEED,
     default=0,
     show_default=True,
     help="Seed of the learner's tie-breaking: the same seed, the same library.",
@@ -353,7 +354,7 @@ def explain(library_path: str, behaviors: tuple[str, ...]) -> None:
 )
 @click.option(
     "--min-accuracy",
-    type=click.FloatRange(0.0, 1.0),
+    type=SHARE,
     default=None,
     help="Exit 1 when the overall share of reproduced samples is below this.",
 )

@@ -174,5 +174,5 @@ def animate_run(
         return [artist for _, artist in dots.values()]
 
     anim = FuncAnimation(fig, draw, frames=len(shown), blit=True)
-    write_with(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps)))
+    write_with(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps)), ".gif")
     plt.close(fig)

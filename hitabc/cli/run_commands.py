@@ -11,7 +11,7 @@ from hitabc.cli.app import FOLDER, INPUT, OUTPUT, cli, command, load_catalog, pr
 from hitabc.cli.types import AREA, REPEATS, SEED, SOME_REPEATS, STEPS
 from hitabc.compiler.pipeline import library_from
 from hitabc.core.errors import RunError, UsageError
-from hitabc.core.fileio import check_writable
+from hitabc.core.fileio import check_writable, is_stdout
 from hitabc.core.limits import agents_problem, max_agents
 
 
@@ -195,16 +195,18 @@ def run(
         animate_run(gif, result.trajectory, world.group, names, world.markers, title=title)
     status = "done" if result.done else "not done"
     rate = result.agent_steps_per_s
+    to_err = any(is_stdout(out) for out in (trace, plot, gif))  # stdout holds an output
     click.echo(
         f"{behavior}: {status} after {result.steps} ticks; {world.n} agents; "
         f"{result.seconds:.2f} s ({rate:,.0f} agent-steps/s)"
         if math.isfinite(rate)
-        else f"{behavior}: {status} after {result.steps} ticks"
+        else f"{behavior}: {status} after {result.steps} ticks",
+        err=to_err,
     )
     for line in _summary_lines(engine):
-        click.echo(line)
+        click.echo(line, err=to_err)
     for line in _formation_lines(behavior, engine):
-        click.echo(line)
+        click.echo(line, err=to_err)
 
 
 def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
@@ -369,7 +371,10 @@ def demonstrate(
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(header)
         w.writerows(rows)
-    click.echo(f"{behavior}: {len(rows)} samples in {demo.rounds_run} round(s) -> {output}")
+    click.echo(
+        f"{behavior}: {len(rows)} samples in {demo.rounds_run} round(s) -> {output}",
+        err=is_stdout(output),
+    )
     missing = demo.uncovered()
     if missing:
         shown = ", ".join(f"{a} -> {b}" for a, b in missing)

@@ -21,7 +21,7 @@ from hitabc.cli.app import (
 from hitabc.cli.types import LEAF_SAMPLES, NEIGHBOURS, SEED, SHARE, TREE_DEPTH
 from hitabc.compiler.pipeline import compile_specs, library_from
 from hitabc.core.diagnostics import render_json, render_text
-from hitabc.core.fileio import atomic_open
+from hitabc.core.fileio import atomic_open, is_stdout
 from hitabc.library import load_library, save_library
 from hitabc.model.check import check
 from hitabc.render import (
@@ -70,7 +70,7 @@ def _library_from(source: str, primitives: tuple[str, ...]) -> dict[str, Any]:
     "--output",
     required=True,
     type=OUTPUT,
-    help="Library file to write (JSON; replaced atomically).",
+    help="Library file to write (JSON; replaced atomically; '-': stdout).",
 )
 @click.option(
     "--entry",
@@ -94,7 +94,8 @@ def compile_command(
     click.echo(
         f"{output}: {len(library['behaviors'])} behaviors, "
         f"{len(library['instances'])} instances; targets used: "
-        f"{', '.join(used) or 'none'}{note}"
+        f"{', '.join(used) or 'none'}{note}",
+        err=is_stdout(output),  # the library itself is on stdout
     )
 
 
@@ -201,9 +202,11 @@ class _TrainProgress:
 def _train_report(library: dict[str, Any], output: str) -> None:
     from hitabc.learning.train import replaced_authored, untrained_states
 
+    report_err = is_stdout(output)  # the library itself is on stdout
+
     for behavior, per_state in library["training"]["samples"].items():
         states = ", ".join(f"{s} {n}" for s, n in per_state.items())
-        click.echo(f"{behavior}: {sum(per_state.values())} samples ({states})")
+        click.echo(f"{behavior}: {sum(per_state.values())} samples ({states})", err=report_err)
     for behavior, states in replaced_authored(library).items():
         click.echo(
             f"note: {behavior}: trained transitions replace the authored ones of "
@@ -229,7 +232,8 @@ def _train_report(library: dict[str, Any], output: str) -> None:
     trained = sum(len(v) for v in library["training"]["samples"].values())
     click.echo(
         f"{output}: {trained} state(s) of {len(library['training']['samples'])} "
-        f"behavior(s) trained by {library['training']['learner']}"
+        f"behavior(s) trained by {library['training']['learner']}",
+        err=report_err,
     )
 
 
@@ -248,7 +252,7 @@ def _train_report(library: dict[str, Any], output: str) -> None:
     "--output",
     required=True,
     type=OUTPUT,
-    help="Trained library to write (JSON; replaced atomically).",
+    help="Trained library to write (JSON; replaced atomically; '-': stdout).",
 )
 @click.option(
     "--learner",

@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
+import stat
+import sys
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -29,14 +32,39 @@ def _temporary(target: Path, suffix: str) -> tuple[int, str]:
         raise OutputError(Diagnostic("E006", f"'{target}' is a directory", Span(str(target), 0, 0)))
     directory = target.parent if str(target.parent) else Path(".")
     try:
-        return tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=directory)
+        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=directory)
     except OSError as e:
         raise _cannot_write(target, e) from e
+    with contextlib.suppress(OSError):  # a file system without modes keeps its own
+        os.fchmod(fd, _mode_for(target))
+    return fd, name
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it where the system tells it."""
+    with contextlib.suppress(OSError, ValueError), open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _mode_for(target: Path) -> int:
+    """The mode a plain open() would leave: a replaced file keeps its mode, a new one gets
+    0666 less the umask (mkstemp's 0600 would hide outputs from the group and others)."""
+    try:
+        return stat.S_IMODE(target.stat().st_mode)
+    except OSError:
+        return 0o666 & ~_umask()
 
 
 def check_writable(path: str | os.PathLike[str]) -> None:
     """Raise OutputError now if `path` could not be written later (a directory, or a folder
     that does not exist or refuses us): a long run should not end in that discovery."""
+    if is_stdout(path):
+        return
     fd, tmp = _temporary(Path(path), ".tmp")
     os.close(fd)
     os.unlink(tmp)
@@ -57,9 +85,29 @@ def _replacing(target: Path, tmp: str) -> Iterator[None]:
         raise
 
 
+#: The name of standard output wherever an output is a single file (`-o -`).
+STDOUT = "-"
+
+
+def is_stdout(path: str | os.PathLike[str] | None) -> bool:
+    return path is not None and os.fspath(path) == STDOUT
+
+
+@contextlib.contextmanager
+def _stdout(mode: str) -> Iterator[IO]:
+    stream: IO = sys.stdout.buffer if "b" in mode else sys.stdout
+    yield stream
+    stream.flush()
+
+
 @contextlib.contextmanager
 def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
-    """Open a temporary file next to `path`; on success it replaces `path` atomically."""
+    """Open a temporary file next to `path`; on success it replaces `path` atomically.
+    '-' is standard output."""
+    if is_stdout(path):
+        with _stdout(mode) as fh:
+            yield fh
+        return
     target = Path(path)
     fd, tmp = _temporary(target, ".tmp")
     with (
@@ -76,11 +124,26 @@ def write_text(path: str | os.PathLike[str], text: str) -> None:
         fh.write(text)
 
 
-def write_with(path: str | os.PathLike[str], writer: Callable[[str], None]) -> None:
+def write_with(
+    path: str | os.PathLike[str], writer: Callable[[str], None], stdout_suffix: str = ".png"
+) -> None:
     """For libraries that write by file name (matplotlib): write to a temp name, rename.
-    The temporary name keeps the suffix, which such libraries read as the format."""
+    The temporary name keeps the suffix, which such libraries read as the format; for '-'
+    (standard output) the suffix is `stdout_suffix`."""
     target = Path(path)
+    if is_stdout(path):
+        _through_a_file(writer, stdout_suffix)
+        return
     fd, tmp = _temporary(target, target.suffix)
     os.close(fd)
     with _replacing(target, tmp):
         writer(tmp)
+
+
+def _through_a_file(writer: Callable[[str], None], suffix: str) -> None:
+    """Standard output for a writer that needs a file name: a private file, then its bytes."""
+    with tempfile.TemporaryDirectory() as folder:
+        tmp = os.path.join(folder, "output" + suffix)
+        writer(tmp)
+        with open(tmp, "rb") as fh, _stdout("wb") as out:
+            shutil.copyfileobj(fh, out)

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from hitabc.core.names import unknown_behavior
 from hitabc.core.errors import LibraryError, RunError
 from hitabc.runtime.transitions import TransitionFunction, transition_function
 
@@ -119,10 +120,7 @@ class RuntimeProgram:
     def entry(self, name: str) -> Instance:
         entries = self.library["entries"]
         if name not in entries:
-            close = sorted(entries)
-            raise RunError(
-                f"no entry behavior '{name}' in the library; entries are: " + ", ".join(close)
-            )
+            raise RunError(unknown_behavior(name, entries, "entry"))
         return self.instances[entries[name]]
 
 

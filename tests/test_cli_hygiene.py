@@ -161,7 +161,7 @@ CASES: dict[str, tuple[str, int, str]] = {
         ERRORS,
         "'Foo' is not a group",
     ),
-    "run-unknown-behavior": ("run LIB -b Nope --steps 5 -q", ERRORS, "no entry behavior"),
+    "run-unknown-behavior": ("run LIB -b Nope --steps 5 -q", ERRORS, "unknown entry 'Nope'"),
     "run-no-behavior": ("run LIB", USAGE, "Missing option"),
     "run-unknown-primitives": (
         "run LIB -b Column --primitives no_such_module_xyz",

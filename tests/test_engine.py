@@ -162,7 +162,7 @@ def test_nested_controllers_run_to_done(sem: RuntimeProgram) -> None:
 
 
 def test_unknown_entry_and_group_are_clear_errors(sem: RuntimeProgram) -> None:
-    with pytest.raises(RunError, match="no entry behavior 'Nope'"):
+    with pytest.raises(RunError, match="unknown entry 'Nope'"):
         engine(sem, "Nope", {})
     with pytest.raises(RunError, match="'Middle' is not a group"):
         engine(sem, "Lead2", {"Middle": 2})

@@ -376,7 +376,7 @@ def test_render_usage_errors(tmp_path: Path) -> None:
     result = run_cli("render", str(COLUMN), "--behavior", "Colum")
     assert result.exit_code == 1
     assert (
-        "error[E043]: no behavior 'Colum' in this library (did you mean 'Column'?)" in result.stderr
+        "error[E043]: unknown behavior 'Colum' (did you mean 'Column'?)" in result.stderr
     )
 
 

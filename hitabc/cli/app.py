@@ -16,6 +16,7 @@ from typing import Any
 import click
 
 from hitabc import __version__
+from hitabc.cli.terminal import COLOR_CHOICES, echo_diagnostics, survive_any_encoding
 from hitabc.core.catalog import Catalog
 from hitabc.core.diagnostics import render_json, render_text
 from hitabc.core.errors import HitabError
@@ -30,7 +31,7 @@ def _emit_error(err: HitabError, fmt: str = "text") -> None:
     if fmt == "json":
         click.echo(render_json(err.diagnostics))
     else:
-        click.echo(render_text(err.diagnostics, sources), err=True)
+        echo_diagnostics(render_text(err.diagnostics, sources))
 
 
 def command(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -46,7 +47,7 @@ def command(fn: Callable[..., Any]) -> Callable[..., Any]:
         except HitabError as e:
             if debug:
                 traceback.print_exc()
-            _emit_error(e, kwargs.get("fmt", "text"))
+            _emit_error(e, "json" if kwargs.get("as_json") else kwargs.get("fmt", "text"))
             ctx.exit(EXIT_ERRORS)
         except KeyboardInterrupt:
             click.echo("interrupted; no output was replaced", err=True)
@@ -100,6 +101,18 @@ class _Path(click.Path):
 
 INPUT, OUTPUT, FOLDER = _Path("file"), _Path("file"), _Path("directory")
 
+#: One flag for machine-readable output on every command that reports.
+json_option = click.option(
+    "--json", "as_json", is_flag=True, help="Print the report (or the errors) as JSON on stdout."
+)
+
+
+def echo_json(report: object) -> None:
+    import json
+
+    click.echo(json.dumps(report, indent=2, sort_keys=True))
+
+
 primitives_option = click.option(
     "--primitives",
     "primitives",
@@ -112,11 +125,20 @@ primitives_option = click.option(
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="hitabc")
 @click.option("--debug", is_flag=True, help="Show Python tracebacks for errors.")
-def cli(debug: bool) -> None:
+@click.option(
+    "--color",
+    "color",
+    type=click.Choice(COLOR_CHOICES),
+    default="auto",
+    show_default=True,
+    help="Colour diagnostics: on a terminal without NO_COLOR (auto), always or never.",
+)
+def cli(debug: bool, color: str) -> None:
     """hitabc: write, compile, train and run HiTAB behaviors."""
 
 
 def main() -> None:
+    survive_any_encoding(sys.stdout, sys.stderr)
     try:
         rv = cli.main(standalone_mode=False)
         sys.exit(rv if isinstance(rv, int) else EXIT_OK)

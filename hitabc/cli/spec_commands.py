@@ -15,9 +15,12 @@ from hitabc.cli.app import (
     OUTPUT,
     cli,
     command,
+    echo_json,
+    json_option,
     load_catalog,
     primitives_option,
 )
+from hitabc.cli.terminal import echo_diagnostics
 from hitabc.cli.types import LEAF_SAMPLES, NEIGHBOURS, SEED, SHARE, TREE_DEPTH
 from hitabc.compiler.pipeline import compile_specs, library_from
 from hitabc.core.diagnostics import render_json, render_text
@@ -35,24 +38,28 @@ from hitabc.render import (
 
 @cli.command()
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=True))
+@json_option
 @click.option(
     "--format",
     "fmt",
     type=click.Choice(["text", "json"]),
     default="text",
+    hidden=True,  # the older spelling of --json
     help="Diagnostics as text (default) or JSON on stdout.",
 )
 @click.option("--werror", is_flag=True, help="Treat warnings as errors.")
 @primitives_option
 @command
-def validate(files: tuple[str, ...], fmt: str, werror: bool, primitives: tuple[str, ...]) -> None:
+def validate(
+    files: tuple[str, ...], as_json: bool, fmt: str, werror: bool, primitives: tuple[str, ...]
+) -> None:
     """Check .hitab FILES and report every error and warning."""
     result = check(files, load_catalog(primitives))
     failed = bool(result.errors) or (werror and bool(result.diagnostics))
-    if fmt == "json":
+    if as_json or fmt == "json":
         click.echo(render_json(result.diagnostics))
     elif result.diagnostics:
-        click.echo(render_text(result.diagnostics, result.sources), err=True)
+        echo_diagnostics(render_text(result.diagnostics, result.sources))
     else:
         click.echo(f"{', '.join(files)}: ok")
     click.get_current_context().exit(EXIT_ERRORS if failed else EXIT_OK)
@@ -80,17 +87,35 @@ def _library_from(source: str, primitives: tuple[str, ...]) -> dict[str, Any]:
     help="Compile this behavior as an entry point (repeatable); default: every "
     "behavior that takes no arguments.",
 )
+@json_option
 @primitives_option
 @command
 def compile_command(
-    files: tuple[str, ...], output: str, entries: tuple[str, ...], primitives: tuple[str, ...]
+    files: tuple[str, ...],
+    output: str,
+    entries: tuple[str, ...],
+    as_json: bool,
+    primitives: tuple[str, ...],
 ) -> None:
     """Check and compile .hitab FILES into a library for the trainer and the runtime."""
+    if as_json and is_stdout(output):
+        raise click.UsageError("--json and -o - both write to stdout; choose one")
     library, result = compile_specs(files, load_catalog(primitives), entries)
     save_library(library, output)
     warnings = len(result.diagnostics) - len(result.errors)
     note = f"; {warnings} warning(s), see 'hitabc validate'" if warnings else ""
     used = library["targets_used"]
+    if as_json:
+        echo_json(
+            {
+                "output": output,
+                "behaviors": len(library["behaviors"]),
+                "instances": len(library["instances"]),
+                "targets_used": used,
+                "warnings": warnings,
+            }
+        )
+        return
     click.echo(
         f"{output}: {len(library['behaviors'])} behaviors, "
         f"{len(library['instances'])} instances; targets used: "
@@ -289,6 +314,13 @@ def _train_report(library: dict[str, Any], output: str) -> None:
     show_default=True,
     help="Seed of the learner's tie-breaking: the same seed, the same library.",
 )
+@click.option(
+    "--skip-unknown",
+    is_flag=True,
+    help="Leave out demonstrations of behaviors the spec lacks (each is named), and train "
+    "the rest.",
+)
+@json_option
 @primitives_option
 @command
 def train(
@@ -300,6 +332,8 @@ def train(
     min_samples_leaf: int,
     k: int,
     seed: int,
+    skip_unknown: bool,
+    as_json: bool,
     primitives: tuple[str, ...],
 ) -> None:
     """Learn the transitions of SOURCE (a .hitab spec or a library .json) from demonstrations.
@@ -368,7 +402,7 @@ def explain(library_path: str, behaviors: tuple[str, ...]) -> None:
     is_flag=True,
     help="List every sample whose next state was not reproduced.",
 )
-@click.option("--json", "as_json", is_flag=True, help="Print the score as JSON on stdout.")
+@json_option
 @primitives_option
 @command
 def score(
@@ -382,13 +416,11 @@ def score(
     """Replay held-out demonstrations through the transitions of SOURCE (a trained library,
     or any library or spec) and report the share of samples whose next state it reproduces,
     per behavior and state."""
-    import json
-
     from hitabc.learning.score import score_library
 
     result = score_library(_library_from(source, primitives), demos)
     if as_json:
-        click.echo(json.dumps(result.as_dict(), indent=2, sort_keys=True))
+        echo_json(result.as_dict())
     else:
         click.echo(f"{'behavior':24} {'state':16} {'source':8} {'samples':>7} {'reproduced':>10}")
         for s in result.states:

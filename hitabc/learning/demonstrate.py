@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from hitabc.core.errors import RunError
+from hitabc.core.names import unknown_behavior
 from hitabc.learning.learners import LearnOptions, fit_slot, reads_of
 from hitabc.runtime.engine import Engine, Stacks
 from hitabc.runtime.program import RuntimeProgram
@@ -345,7 +346,7 @@ class Demonstrator:
         self.plan = plan
         base = program.library["behaviors"].get(plan.behavior)
         if base is None:
-            raise RunError(f"'{plan.behavior}' is not a behavior of the trainer library")
+            raise RunError(unknown_behavior(plan.behavior, program.library["behaviors"]))
         if not any(s.get("source") == "authored" for s in base["transitions"].values()):
             raise RunError(
                 f"the trainer spec has no rules for '{plan.behavior}': write "

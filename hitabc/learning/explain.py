@@ -10,7 +10,7 @@ from typing import Any
 
 from hitabc.compiler.conditions import condition_text as spec_condition_text
 from hitabc.core.errors import Diagnostic, Span, UsageError
-from hitabc.core.names import did_you_mean
+from hitabc.core.names import unknown_behavior
 from hitabc.core.vocabulary import DONE
 
 #: (lower bound, upper bound) of a tree input along a path: the path holds lo < x <= hi.
@@ -237,7 +237,7 @@ def explain(library: Mapping[str, Any], behavior: str) -> str:
         raise UsageError(
             Diagnostic(
                 "E043",
-                f"unknown behavior '{behavior}'{did_you_mean(behavior, behaviors)}",
+                unknown_behavior(behavior, behaviors),
                 Span("<command line>", 0, 0),
             )
         )

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from hitabc.core.errors import Diagnostic, Span, UsageError
-from hitabc.core.names import did_you_mean
+from hitabc.core.names import unknown_behavior
 
 Library = dict[str, Any]
 
@@ -76,7 +76,7 @@ def unknown_name(library: Library, name: str, message: str = "") -> UsageError:
     return UsageError(
         Diagnostic(
             "E043",
-            message or f"no behavior '{name}' in this library" + did_you_mean(name, known),
+            message or unknown_behavior(name, known),
             Span("<command line>", 0, 0),
             hint="entries: " + ", ".join(sorted(library["entries"])) if library["entries"] else "",
         )

@@ -7,7 +7,18 @@ import math
 
 import click
 
-from hitabc.cli.app import FOLDER, INPUT, OUTPUT, cli, command, load_catalog, primitives_option
+from hitabc.cli.app import (
+    FOLDER,
+    INPUT,
+    OUTPUT,
+    cli,
+    command,
+    echo_json,
+    json_option,
+    load_catalog,
+    primitives_option,
+)
+from hitabc.cli.terminal import DemoProgress, on_terminal
 from hitabc.cli.types import AREA, REPEATS, SEED, SOME_REPEATS, STEPS
 from hitabc.compiler.pipeline import library_from
 from hitabc.core.errors import RunError, UsageError
@@ -99,6 +110,7 @@ def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime ty
     help="Start area per agent in square world units (default 400: "
     "agents scattered about 20 apart; 16 is a dense start).",
 )
+@json_option
 @primitives_option
 @command
 def run(
@@ -115,6 +127,7 @@ def run(
     gif: str | None,
     quiet: bool,
     area: float | None,
+    as_json: bool,
     primitives: tuple[str, ...],
 ) -> None:
     """Run BEHAVIOR of LIBRARY (a compiled or trained .json, or a .hitab spec)."""
@@ -138,7 +151,7 @@ def run(
 
         writer = TraceWriter(trace, trace_every)
     bar = None
-    if not quiet and steps >= 200:
+    if not quiet and steps >= 200 and on_terminal():
         bar = click.progressbar(length=steps, label="running", file=click.get_text_stream("stderr"))
         bar.__enter__()
 
@@ -193,6 +206,9 @@ def run(
         from hitabc.runtime.plot import animate_run
 
         animate_run(gif, result.trajectory, world.group, names, world.markers, title=title)
+    if as_json:
+        echo_json(_run_report(behavior, result, engine))
+        return
     status = "done" if result.done else "not done"
     rate = result.agent_steps_per_s
     to_err = any(is_stdout(out) for out in (trace, plot, gif))  # stdout holds an output
@@ -207,6 +223,22 @@ def run(
         click.echo(line, err=to_err)
     for line in _formation_lines(behavior, engine):
         click.echo(line, err=to_err)
+
+
+def _run_report(behavior: str, result, engine) -> dict[str, object]:  # noqa: ANN001
+    """`run --json`: what the text report says, as one object."""
+    behaviors, states = engine.leaf_names()
+    tally: dict[str, int] = {}
+    for b, s in zip(behaviors, states, strict=True):
+        tally[f"{b} / {s}"] = tally.get(f"{b} / {s}", 0) + 1
+    return {
+        "behavior": behavior,
+        "done": bool(result.done),
+        "steps": int(result.steps),
+        "agents": int(engine.world.n),
+        "seconds": round(float(result.seconds), 3),
+        "leaves": dict(sorted(tally.items())),
+    }
 
 
 def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
@@ -310,7 +342,14 @@ def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
     help="Training mode: record a sample only where the transitions learned from "
     "the samples so far would not already do the same.",
 )
-@click.option("-o", "--output", required=True, type=OUTPUT, help="The demonstration CSV to write.")
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    type=OUTPUT,
+    help="The demonstration CSV to write ('-': stdout).",
+)
+@json_option
 @primitives_option
 @command
 def demonstrate(
@@ -329,6 +368,7 @@ def demonstrate(
     grace: int,
     skip_known: bool,
     output: str,
+    as_json: bool,
     primitives: tuple[str, ...],
 ) -> None:
     """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
@@ -344,6 +384,7 @@ def demonstrate(
     from hitabc.learning.demonstrate import Demonstrator, DemoPlan
     from hitabc.runtime.program import RuntimeProgram
 
+    check_writable(output)  # before the recording, not after it
     program = RuntimeProgram(library_from(trainer, load_catalog(primitives)))
     plan = DemoPlan(
         behavior,
@@ -362,20 +403,35 @@ def demonstrate(
     )
     demo = Demonstrator(program, plan)
 
-    def progress(rnd: int, n: int) -> None:
-        click.echo(f"  round {rnd}: {n} samples", err=True)
-
-    demo.run(progress)
+    # A bar of rounds on a terminal; a log gets the summary only.
+    bar = DemoProgress(rounds) if on_terminal() else None
+    try:
+        demo.run(bar)
+    finally:
+        if bar is not None:
+            bar.close()
     header, rows = demo.csv_rows()
     with atomic_open(output, "w") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(header)
         w.writerows(rows)
-    click.echo(
-        f"{behavior}: {len(rows)} samples in {demo.rounds_run} round(s) -> {output}",
-        err=is_stdout(output),
-    )
+    if not as_json:
+        click.echo(
+            f"{behavior}: {len(rows)} samples in {demo.rounds_run} round(s) -> {output}",
+            err=is_stdout(output),
+        )
     missing = demo.uncovered()
+    if as_json and not is_stdout(output):
+        echo_json(
+            {
+                "behavior": behavior,
+                "samples": len(rows),
+                "rounds": demo.rounds_run,
+                "output": output,
+                "never_demonstrated": [[a, b] for a, b in missing],
+            }
+        )
+        return
     if missing:
         shown = ", ".join(f"{a} -> {b}" for a, b in missing)
         click.echo(

@@ -20,7 +20,7 @@ from hitabc.cli.app import (
     load_catalog,
     primitives_option,
 )
-from hitabc.cli.terminal import echo_diagnostics
+from hitabc.cli.terminal import echo_diagnostics, on_terminal
 from hitabc.cli.types import LEAF_SAMPLES, NEIGHBOURS, SEED, SHARE, TREE_DEPTH
 from hitabc.compiler.pipeline import compile_specs, library_from
 from hitabc.core.diagnostics import render_json, render_text
@@ -212,7 +212,7 @@ class _TrainProgress:
         self.bar: Any = None
 
     def __call__(self, done: int, total: int, label: str) -> None:
-        if total <= PROGRESS_MIN_SLOTS:
+        if total <= PROGRESS_MIN_SLOTS or not on_terminal():
             return
         if self.bar is None:
             self.bar = click.progressbar(length=total, label="training", file=sys.stderr)
@@ -341,8 +341,11 @@ def train(
     Every problem of every CSV is reported, and nothing is written unless all are clean."""
     from hitabc.learning.train import train_library
 
+    if as_json and is_stdout(output):
+        raise click.UsageError("--json and -o - both write to stdout; choose one")
     library = _library_from(source, primitives)
     progress = _TrainProgress()
+    skipped: list[tuple[str, str]] = []
     try:
         trained = train_library(
             library,
@@ -353,10 +356,31 @@ def train(
             k=k,
             seed=seed,
             progress=progress,
+            skip_unknown=skip_unknown,
+            skipped=skipped,
         )
     finally:
         progress.close()
     save_library(trained, output)
+    if skipped:
+        click.echo(
+            f"warning: left out {len(skipped)} file(s) of behaviors the spec lacks: "
+            + ", ".join(f"{b} ({f})" for f, b in skipped),
+            err=True,
+        )
+    if as_json:
+        from hitabc.learning.train import untrained_states
+
+        echo_json(
+            {
+                "output": output,
+                "learner": trained["training"]["learner"],
+                "samples": trained["training"]["samples"],
+                "untrained": untrained_states(trained),
+                "skipped": [{"file": f, "behavior": b} for f, b in skipped],
+            }
+        )
+        return
     _train_report(trained, output)
 
 

@@ -114,3 +114,24 @@ def on_terminal(stream: IO[str] | None = None) -> bool:
     s = stream or sys.stderr
     isatty = getattr(s, "isatty", None)
     return bool(isatty and isatty())
+
+
+class DemoProgress:
+    """A bar of demonstration rounds on stderr, with the samples recorded so far."""
+
+    def __init__(self, rounds: int) -> None:
+        self.samples = 0
+        self.bar = click.progressbar(
+            length=rounds,
+            label="demonstrating",
+            file=sys.stderr,
+            item_show_func=lambda _: f"{self.samples} samples",
+        )
+        self.bar.__enter__()
+
+    def __call__(self, rnd: int, samples: int) -> None:
+        self.samples = samples
+        self.bar.update(1)
+
+    def close(self) -> None:
+        self.bar.__exit__(None, None, None)

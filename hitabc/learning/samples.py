@@ -64,6 +64,9 @@ class Demonstrations:
     """Every sample of some demonstration files, grouped by behavior in file and row order."""
 
     files: list[str] = field(default_factory=list)
+    #: Files left out for a behavior the library lacks (load_demos(skip_unknown=True)):
+    #: (file, behavior).
+    skipped: list[tuple[str, str]] = field(default_factory=list)
     samples: dict[str, list[Sample]] = field(default_factory=dict)
 
     def states(self, behavior: str) -> list[str]:
@@ -122,12 +125,20 @@ def _find_files(paths: Iterable[str | Path]) -> tuple[list[Path], list[Diagnosti
     return found, diags
 
 
-def load_demos(paths: Iterable[str | Path], library: Mapping[str, Any]) -> Demonstrations:
-    """Read and check every demonstration file; raise DemoError listing every problem."""
+def load_demos(
+    paths: Iterable[str | Path], library: Mapping[str, Any], skip_unknown: bool = False
+) -> Demonstrations:
+    """Read and check every demonstration file; raise DemoError listing every problem.
+    With `skip_unknown`, a file whose only problem is a behavior the library lacks is left
+    out (and listed in `skipped`) instead."""
     files, diags = _find_files(paths)
     demos = Demonstrations()
     for path in files:
         samples, found = read_demo_file(path, library)
+        unknown = [d for d in found if d.code == "E062"]
+        if skip_unknown and unknown and all(d.code == "E062" for d in found if d.is_error):
+            demos.skipped.append((str(path), _unknown_name(path, unknown[0])))
+            continue
         diags.extend(found)
         demos.files.append(str(path))
         for s in samples:
@@ -135,6 +146,12 @@ def load_demos(paths: Iterable[str | Path], library: Mapping[str, Any]) -> Demon
     if any(d.is_error for d in diags):
         raise DemoError(diags)
     return demos
+
+
+def _unknown_name(path: str | Path, diag: Diagnostic) -> str:
+    """The behavior an E062 names, as the file's stem when the message does not quote it."""
+    match = re.search(r"'([^']*)'", diag.message)
+    return match.group(1) if match else Path(path).stem
 
 
 def read_demo_file(

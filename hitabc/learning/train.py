@@ -37,11 +37,17 @@ def train_library(
     k: int = 1,
     seed: int = 0,
     progress: Progress | None = None,
+    skip_unknown: bool = False,
+    skipped: list[tuple[str, str]] | None = None,
 ) -> dict[str, Any]:
     """The trained library: a copy of `library` whose slots with samples hold classifiers.
-    Raises DemoError listing every problem of every demonstration file."""
+    Raises DemoError listing every problem of every demonstration file. With `skip_unknown`
+    the files of behaviors the library lacks are left out, and (file, behavior) of each is
+    added to `skipped`."""
     options = checked_options(learner, max_depth, min_samples_leaf, k)
-    demos = load_demos(demo_paths, library)
+    demos = load_demos(demo_paths, library, skip_unknown)
+    if skipped is not None:
+        skipped.extend(demos.skipped)
     return train_from_demos(library, demos, learner, options, seed, progress)
 
 

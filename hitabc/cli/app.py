@@ -15,11 +15,11 @@ from typing import Any
 
 import click
 
-from hitabc import __version__
 from hitabc.cli.terminal import COLOR_CHOICES, echo_diagnostics, survive_any_encoding
 from hitabc.core.catalog import Catalog
 from hitabc.core.diagnostics import render_json, render_text
 from hitabc.core.errors import HitabError
+from hitabc.core.version import __version__
 
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
 #: 128 + SIGPIPE, what a shell reports for a command whose reader went away.
@@ -78,14 +78,9 @@ def command(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def load_catalog(modules: tuple[str, ...]) -> Catalog:
-    catalog = Catalog.builtin()
-    if modules:
-        from hitabc.runtime.primitives import load_user_module  # only when the user names one
+    from hitabc.api import primitive_catalog  # the runtime is imported only when a module is named
 
-        for name in modules:
-            for spec in load_user_module(name):
-                catalog.add(spec)
-    return catalog
+    return primitive_catalog(modules)
 
 
 #: Files named on the command line are checked by hitabc, not by click, so that a missing file,

@@ -3,7 +3,11 @@ only part of hitabc that imports the runtime."""
 
 from __future__ import annotations
 
+import contextlib
 import math
+import sys
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -24,6 +28,10 @@ from hitabc.compiler.pipeline import library_from
 from hitabc.core.errors import RunError, UsageError
 from hitabc.core.fileio import check_writable, is_stdout
 from hitabc.core.limits import agents_problem, max_agents
+
+if TYPE_CHECKING:
+    from hitabc.runtime.engine import Engine
+    from hitabc.runtime.program import Instance, RuntimeProgram
 
 
 def _positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
@@ -57,7 +65,7 @@ def _formations(ctx: click.Context, param: click.Parameter, value: str) -> list[
     return names
 
 
-def _group_names(program, entry) -> dict[int, str]:  # noqa: ANN001 - runtime types
+def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
     if entry.owner_kind == "agent":
         return {-1: entry.owner}
     names: dict[int, str] = {}
@@ -138,35 +146,16 @@ def run(
     problem = agents_problem(f"--teams {teams}", n) if teams > 1 else None
     if problem:
         raise click.UsageError(problem)
-    lib = library_from(library, load_catalog(primitives))
-    program = RuntimeProgram(lib)
+    program = RuntimeProgram(library_from(library, load_catalog(primitives)))
     program.entry(behavior)  # an unknown entry is reported before any output is started
-    counts = agents
     for picture in (plot, gif):
         if picture:
             check_writable(picture)  # before the run, not after it
-    writer = None
-    if trace:
-        from hitabc.runtime.trace import TraceWriter
-
-        writer = TraceWriter(trace, trace_every)
-    bar = None
-    if not quiet and steps >= 200 and on_terminal():
-        bar = click.progressbar(length=steps, label="running", file=click.get_text_stream("stderr"))
-        bar.__enter__()
-
-    def on_tick(engine) -> None:  # noqa: ANN001
-        if writer is not None:
-            writer.record(engine)
-        if bar is not None:
-            bar.update(1)
-
-    ok = False
-    try:
+    with _run_watchers(trace, trace_every, steps, quiet) as on_tick:
         result = simulate(
             program,
             behavior,
-            counts,
+            agents,
             steps,
             seed=seed,
             teams=teams,
@@ -176,16 +165,54 @@ def run(
             on_tick=on_tick,
             area=area,
         )
+    _draw_run(
+        program, result, f"{behavior}: {result.engine.world.n} agents, seed {seed}", plot, gif
+    )
+    if as_json:
+        echo_json(_run_json(behavior, result))
+        return
+    to_err = any(is_stdout(out) for out in (trace, plot, gif))  # stdout holds an output
+    for line in _run_report(behavior, result):
+        click.echo(line, err=to_err)
+
+
+@contextlib.contextmanager
+def _run_watchers(
+    trace: str | None, trace_every: int, steps: int, quiet: bool
+) -> Iterator[Callable[[Any], None]]:
+    """The per-tick callback of `run`: the trace writer and the progress bar, both closed when
+    the run ends (a trace is kept only when the run finished)."""
+    writer = None
+    if trace:
+        from hitabc.runtime.trace import TraceWriter
+
+        writer = TraceWriter(trace, trace_every)
+    bar = None
+    if not quiet and steps >= 200 and on_terminal():
+        bar = click.progressbar(length=steps, label="running", file=sys.stderr)
+        bar.__enter__()
+
+    def on_tick(engine: Any) -> None:
+        if writer is not None:
+            writer.record(engine)
+        if bar is not None:
+            bar.update(1)
+
+    ok = False
+    try:
+        yield on_tick
         ok = True
     finally:
         if bar is not None:
             bar.__exit__(None, None, None)
         if writer is not None:
             writer.close(ok)
-    engine = result.engine
-    world = engine.world
-    names = _group_names(program, engine.scenario.entry)
-    title = f"{behavior}: {world.n} agents, seed {seed}"
+
+
+def _draw_run(program: Any, result: Any, title: str, plot: str | None, gif: str | None) -> None:
+    """The PNG of start and end and the animated GIF of a run, when asked for."""
+    world = result.engine.world
+    names = _group_names(program, result.engine.scenario.entry)
     if plot:
         from hitabc.runtime.plot import plot_run
 
@@ -206,28 +233,11 @@ def run(
         from hitabc.runtime.plot import animate_run
 
         animate_run(gif, result.trajectory, world.group, names, world.markers, title=title)
-    if as_json:
-        echo_json(_run_report(behavior, result, engine))
-        return
-    status = "done" if result.done else "not done"
-    rate = result.agent_steps_per_s
-    to_err = any(is_stdout(out) for out in (trace, plot, gif))  # stdout holds an output
-    click.echo(
-        f"{behavior}: {status} after {result.steps} ticks; {world.n} agents; "
-        f"{result.seconds:.2f} s ({rate:,.0f} agent-steps/s)"
-        if math.isfinite(rate)
-        else f"{behavior}: {status} after {result.steps} ticks",
-        err=to_err,
-    )
-    for line in _summary_lines(engine):
-        click.echo(line, err=to_err)
-    for line in _formation_lines(behavior, engine):
-        click.echo(line, err=to_err)
 
 
-def _run_report(behavior: str, result, engine) -> dict[str, object]:  # noqa: ANN001
+def _run_json(behavior: str, result: Any) -> dict[str, object]:
     """`run --json`: what the text report says, as one object."""
-    behaviors, states = engine.leaf_names()
+    behaviors, states = result.engine.leaf_names()
     tally: dict[str, int] = {}
     for b, s in zip(behaviors, states, strict=True):
         tally[f"{b} / {s}"] = tally.get(f"{b} / {s}", 0) + 1
@@ -235,41 +245,26 @@ def _run_report(behavior: str, result, engine) -> dict[str, object]:  # noqa: AN
         "behavior": behavior,
         "done": bool(result.done),
         "steps": int(result.steps),
-        "agents": int(engine.world.n),
+        "agents": int(result.engine.world.n),
         "seconds": round(float(result.seconds), 3),
         "leaves": dict(sorted(tally.items())),
     }
 
 
-def _formation_lines(behavior: str, engine) -> list[str]:  # noqa: ANN001
-    """Formation metrics (docs/metrics.md) when the behavior is one of the line formations."""
-    import numpy as np
+def _run_report(behavior: str, result: Any) -> list[str]:
+    """What `run` prints: the status line, where the agents are, the formation metrics."""
+    from hitabc.formations.metrics import formation_report
 
-    from hitabc.formations.metrics import FORMATIONS, Thresholds, formation_metrics
-
-    angle = next((a for e, a in FORMATIONS.values() if e == behavior), None)
-    w = engine.world
-    if angle is None or len(engine.ctl_parent) != 1 or not w.markers:
-        return []
-    heads, tails = np.flatnonzero(w.group == 0), np.flatnonzero(w.group == 1)
-    if len(heads) != 1 or len(tails) != 1:
-        return []
-    m = formation_metrics(
-        w.pos, w.heading, int(heads[0]), int(tails[0]), next(iter(w.markers.values())), angle
+    engine = result.engine
+    status = "done" if result.done else "not done"
+    rate = result.agent_steps_per_s
+    head = (
+        f"{behavior}: {status} after {result.steps} ticks; {engine.world.n} agents; "
+        f"{result.seconds:.2f} s ({rate:,.0f} agent-steps/s)"
+        if math.isfinite(rate)
+        else f"{behavior}: {status} after {result.steps} ticks"
     )
-    t = Thresholds()
-    verdict = "formed" if m.ok(t) else "not formed"
-    return [
-        f"formation: {verdict}",
-        f"  head facing goal   {m.head_facing_deg:7.2f} deg  (<= {t.head_facing_deg})",
-        f"  line straightness  {m.line_deviation:7.2f}      (<= {t.line_deviation})",
-        f"  line angle error   {m.line_angle_deg:7.2f} deg  (<= {t.line_angle_deg})",
-        f"  spacing CV         {m.spacing_cv:7.2f}      (<= {t.spacing_cv})",
-        f"  smallest gap       {m.min_gap:7.2f}      (>= {t.min_gap})",
-        f"  orientation spread {m.orientation_deg:7.2f} deg  (<= {t.orientation_deg})",
-        f"  tail at the end    {'yes' if m.tail_at_end else 'no':>7}",
-        f"  off the ideal line {m.ideal_deviation:7.2f}      (reported, not a criterion)",
-    ]
+    return [head, *_summary_lines(engine), *formation_report(behavior, engine)]
 
 
 @cli.command()
@@ -372,15 +367,12 @@ def demonstrate(
     primitives: tuple[str, ...],
 ) -> None:
     """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
-    import csv
-
     if training_episodes == 0 and cover == 0:
         raise click.BadParameter(
             "0 training episodes records nothing without --cover N",
             param_hint="'--training-episodes'",
         )
 
-    from hitabc.core.fileio import atomic_open
     from hitabc.learning.demonstrate import Demonstrator, DemoPlan
     from hitabc.runtime.program import RuntimeProgram
 
@@ -410,33 +402,41 @@ def demonstrate(
     finally:
         if bar is not None:
             bar.close()
-    header, rows = demo.csv_rows()
-    with atomic_open(output, "w") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(rows)
-    if not as_json:
-        click.echo(
-            f"{behavior}: {len(rows)} samples in {demo.rounds_run} round(s) -> {output}",
-            err=is_stdout(output),
-        )
+    n = _write_rows(output, *demo.csv_rows())
     missing = demo.uncovered()
     if as_json and not is_stdout(output):
         echo_json(
             {
                 "behavior": behavior,
-                "samples": len(rows),
+                "samples": n,
                 "rounds": demo.rounds_run,
                 "output": output,
                 "never_demonstrated": [[a, b] for a, b in missing],
             }
         )
         return
+    click.echo(
+        f"{behavior}: {n} samples in {demo.rounds_run} round(s) -> {output}",
+        err=is_stdout(output),
+    )
     if missing:
         shown = ", ".join(f"{a} -> {b}" for a, b in missing)
         click.echo(
             f"note: {behavior}: rules never demonstrated in training mode: {shown}", err=True
         )
+
+
+def _write_rows(output: str, header: list[str], rows: list[list[Any]]) -> int:
+    """Write the demonstration CSV (replacing `output` only once it is whole); the row count."""
+    import csv
+
+    from hitabc.core.fileio import atomic_open
+
+    with atomic_open(output, "w") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header)
+        w.writerows(rows)
+    return len(rows)
 
 
 def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[int]:
@@ -538,9 +538,7 @@ def evaluate(
     if quiet or as_json or scheduler:
         rows = run_eval(lib, plan)
     else:
-        with click.progressbar(
-            length=total, label="evaluating", file=click.get_text_stream("stderr")
-        ) as bar:
+        with click.progressbar(length=total, label="evaluating", file=sys.stderr) as bar:
             rows = run_eval(lib, plan, bar.update)
     buf = io.StringIO()
     w = csv.DictWriter(buf, RUN_COLUMNS, extrasaction="ignore", lineterminator="\n")
@@ -558,7 +556,7 @@ def evaluate(
         click.echo(f"{len(rows)} runs; results in {out}/")
 
 
-def _summary_lines(engine) -> list[str]:  # noqa: ANN001
+def _summary_lines(engine: Engine) -> list[str]:
     behaviors, states = engine.leaf_names()
     tally: dict[tuple[str, str], int] = {}
     for b, s in zip(behaviors, states, strict=True):

@@ -230,8 +230,8 @@ def _train_report(library: dict[str, Any], output: str) -> None:
     report_err = is_stdout(output)  # the library itself is on stdout
 
     for behavior, per_state in library["training"]["samples"].items():
-        states = ", ".join(f"{s} {n}" for s, n in per_state.items())
-        click.echo(f"{behavior}: {sum(per_state.values())} samples ({states})", err=report_err)
+        counts = ", ".join(f"{s} {n}" for s, n in per_state.items())
+        click.echo(f"{behavior}: {sum(per_state.values())} samples ({counts})", err=report_err)
     for behavior, states in replaced_authored(library).items():
         click.echo(
             f"note: {behavior}: trained transitions replace the authored ones of "

@@ -1,5 +1,6 @@
-"""A built wheel works outside the repository: the grammar ships as package data, and the
-runtime is importable as hitabc.runtime."""
+"""A built wheel works outside the repository: the grammar and the examples ship as package
+data (`hitabc examples` copies the examples out), and the runtime is importable as
+hitabc.runtime."""
 
 from __future__ import annotations
 
@@ -36,6 +37,12 @@ def test_the_wheel_validates_a_shipped_spec_outside_the_repo(tmp_path: Path) -> 
     assert "hitabc/grammars/hitab.lark" in names
     assert "hitabc/runtime/engine.py" in names
     assert "hitabc/library/schemas/library.schema.json" in names
+    shipped = sorted(
+        p.relative_to(ROOT / "specs").as_posix()
+        for p in (ROOT / "specs").rglob("*")
+        if p.is_file() and p.suffix in (".hitab", ".csv")
+    )
+    assert shipped and all(f"hitabc/examples/{rel}" in names for rel in shipped)
     site = tmp_path / "site"
     zipfile.ZipFile(wheel).extractall(site)
     spec = tmp_path / "column"
@@ -59,3 +66,23 @@ def test_the_wheel_validates_a_shipped_spec_outside_the_repo(tmp_path: Path) -> 
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().endswith("column.hitab: ok")
+    # `hitabc examples` copies the shipped examples out of the installed package.
+    code = code.replace("'validate', sys.argv[2]", "'examples', sys.argv[2]")
+    copied = tmp_path / "copied"
+    out = subprocess.run(
+        [sys.executable, "-I", "-c", code, str(site), str(copied)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": ""},
+    )
+    assert out.returncode == 0, out.stderr
+    assert (
+        out.stdout
+        == f"{len(shipped)} example files in {copied}/ (start with {copied}/formations/column.hitab)\n"
+    )
+    assert (
+        sorted(p.relative_to(copied).as_posix() for p in copied.rglob("*") if p.is_file())
+        == shipped
+    )

@@ -1,7 +1,11 @@
 """The `hitabc` command line (docs/cli.md). The commands register themselves on the group in
 `app`; importing this package loads them all."""
 
-from hitabc.cli import run_commands, spec_commands  # noqa: F401 - register the commands
+from hitabc.cli import (  # noqa: F401 - register the commands
+    examples_command,
+    run_commands,
+    spec_commands,
+)
 from hitabc.cli.app import cli, main
 
 __all__ = ["cli", "main"]

@@ -375,9 +375,7 @@ def test_render_usage_errors(tmp_path: Path) -> None:
     assert run_cli("render", str(COLUMN), "--behavior", "FormCol", "--format", "gif").exit_code == 2
     result = run_cli("render", str(COLUMN), "--behavior", "Colum")
     assert result.exit_code == 1
-    assert (
-        "error[E043]: unknown behavior 'Colum' (did you mean 'Column'?)" in result.stderr
-    )
+    assert "error[E043]: unknown behavior 'Colum' (did you mean 'Column'?)" in result.stderr
 
 
 def test_render_of_a_bad_spec_or_a_bad_library_prints_diagnostics(tmp_path: Path) -> None:

@@ -10,6 +10,7 @@ import errno
 import os
 import stat
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from hitabc.core.errors import Diagnostic, HitabError, Span
@@ -97,7 +98,8 @@ def read_input(
     where = span or Span(path, 0, 0)
     limit = cap.limit()
     if stdin and path == "-":
-        return _read_capped(sys.stdin.buffer.fileno(), limit, cap, where, path)
+        stream = sys.stdin.buffer
+        return _read_capped(stream.read, limit, cap, span or Span("-", 1, 1), path)
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except (OSError, ValueError) as e:  # ValueError: a NUL character in the path
@@ -119,17 +121,22 @@ def read_input(
         if info.st_size > limit:
             raise _too_large(cap, limit, span or Span(path, 1, 1), info.st_size)
         os.set_blocking(fd, True)
-        return _read_capped(fd, limit, cap, span or Span(path, 1, 1), path)
+        return _read_capped(
+            lambda size: os.read(fd, size), limit, cap, span or Span(path, 1, 1), path
+        )
     finally:
         os.close(fd)
 
 
-def _read_capped(fd: int, limit: int, cap: Cap, where: Span, path: str) -> bytes:
+def _read_capped(
+    read: Callable[[int], bytes], limit: int, cap: Cap, where: Span, path: str
+) -> bytes:
+    """At most limit + 1 bytes, chunk by chunk: memory stays bounded whatever the source."""
     chunks: list[bytes] = []
     total = 0
     try:
         while total <= limit:
-            chunk = os.read(fd, min(_CHUNK, limit + 1 - total))
+            chunk = read(min(_CHUNK, limit + 1 - total))
             if not chunk:
                 break
             chunks.append(chunk)

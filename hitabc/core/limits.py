@@ -19,7 +19,7 @@ DEFAULT_MAX_STEPS = 10_000_000
 #: The seeds numpy and scikit-learn take: 0 to 2**32 - 1.
 MAX_SEED = 2**32 - 1
 #: Deepest split of a learned tree, most samples in a leaf, most neighbours of kNN.
-MAX_TREE_DEPTH = 10_000
+MAX_TREE_DEPTH = 1_000
 MAX_LEAF_SAMPLES = 1_000_000_000
 MAX_NEIGHBOURS = 1_000_000
 #: Most episodes, rounds, corrections or seeds of one command.

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from hitabc.core.limits import MAX_TREE_DEPTH
 from hitabc.core.vocabulary import TRAINABLE_LEARNERS as LEARNERS
 from hitabc.runtime.learned import transform_inputs
 
@@ -122,7 +123,7 @@ def _fit_tree(Z: np.ndarray, y: np.ndarray, options: LearnOptions, seed: int) ->
 
     model = DecisionTreeClassifier(
         criterion="entropy",
-        max_depth=options.max_depth,
+        max_depth=options.max_depth or MAX_TREE_DEPTH,  # no deeper than a library may hold
         min_samples_leaf=options.min_samples_leaf,
         random_state=seed,
     ).fit(Z, y)

@@ -21,6 +21,7 @@ from hitabc.core.vocabulary import (
     LIBRARY_VERSION,
 )
 from hitabc.library.references import MAX_REPORTED, ReferenceCheck
+from hitabc.library.shape import tree_shape_problems
 
 #: The default cap (HITABC_MAX_LIBRARY_BYTES raises it: hitabc/core/inputs.py).
 MAX_LIBRARY_BYTES = LIBRARY_CAP.default
@@ -134,7 +135,7 @@ def check_library(doc: Any, path: str = "<library>", catalog: Catalog | None = N
     if doc["kind"] not in KINDS:
         raise _error(path, f"unknown library kind {doc['kind']!r}")
     _check_instances(doc, path)
-    problems = ReferenceCheck(doc, catalog).run()
+    problems = ReferenceCheck(doc, catalog).run() or tree_shape_problems(doc)
     if problems:
         raise LibraryError(
             [Diagnostic("E050", p, Span(path, 1, 1)) for p in problems[:MAX_REPORTED]]

@@ -418,6 +418,9 @@ class Compiler:
         labels = [START] + [s.label.text for s in b.states]
         features = [str(f) for f in b.features]
         transitions: dict[str, Any] = {}
+        by_source: dict[str, list[ast.Rule]] = {}  # one pass over the rules, not one per state
+        for r in b.rules:
+            by_source.setdefault(r.source.text, []).append(r)
         for label in labels:
             if label == DONE:
                 continue  # Done returns to the start state at once; it has no transitions
@@ -429,8 +432,7 @@ class Compiler:
                         if r.condition is not None
                         else None,
                     }
-                    for r in b.rules
-                    if r.source.text == label
+                    for r in by_source.get(label, [])
                 ]
                 transitions[label] = {"source": "authored", "rules": rules}
             else:

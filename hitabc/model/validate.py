@@ -819,7 +819,7 @@ class Validator:
         for b in self.p.hfas.values():
             if not b.has_transitions or not self._in_root(b.span):
                 continue
-            labels = [s.label.text for s in b.states]
+            labels = {s.label.text for s in b.states}  # a set: asked once per state below
             if b.start is not None and b.start.text not in labels:
                 continue  # an unknown start state is an error (E026); reachability is moot
             start = b.start.text if b.start else START

@@ -385,11 +385,14 @@ def test_ctrl_c_during_a_run_is_exit_130_and_leaves_no_output(tmp_path: Path) ->
         text=True,
         cwd=tmp_path,
     )
-    assert proc.stderr is not None
     deadline = time.monotonic() + 60
     seen = ""
-    while "running" not in seen and time.monotonic() < deadline:  # the progress bar is up
-        seen += proc.stderr.read(1)
+    # The run is under way once its trace's temporary file has rows (no progress bar: stderr
+    # is not a terminal).
+    while time.monotonic() < deadline and not any(
+        p.name.startswith(".trace.csv.") and p.stat().st_size > 0 for p in tmp_path.iterdir()
+    ):
+        time.sleep(0.05)
     time.sleep(0.3)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)

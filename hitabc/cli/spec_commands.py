@@ -426,6 +426,19 @@ def explain(library_path: str, behaviors: tuple[str, ...]) -> None:
     is_flag=True,
     help="List every sample whose next state was not reproduced.",
 )
+@click.option(
+    "--plot",
+    type=OUTPUT,
+    help="Also write a learning curve (.png or .svg): the library retrained on growing "
+    "parts of its demonstrations, each scored on --demos.",
+)
+@click.option(
+    "--train-demos",
+    multiple=True,
+    type=click.Path(),
+    help="With --plot: the demonstrations to retrain on (default: the ones the library was "
+    "trained on, as its training record names them).",
+)
 @json_option
 @primitives_option
 @command
@@ -434,6 +447,8 @@ def score(
     demos: tuple[str, ...],
     min_accuracy: float | None,
     show_misses: bool,
+    plot: str | None,
+    train_demos: tuple[str, ...],
     as_json: bool,
     primitives: tuple[str, ...],
 ) -> None:
@@ -442,7 +457,10 @@ def score(
     per behavior and state."""
     from hitabc.learning.score import score_library
 
-    result = score_library(_library_from(source, primitives), demos)
+    library = _library_from(source, primitives)
+    result = score_library(library, demos)
+    if plot:
+        _learning_curve(library, train_demos, demos, plot)
     if as_json:
         echo_json(result.as_dict())
     else:
@@ -466,6 +484,23 @@ def score(
             err=True,
         )
         click.get_current_context().exit(EXIT_ERRORS)
+
+
+def _learning_curve(
+    library: dict[str, Any], train_demos: tuple[str, ...], demos: tuple[str, ...], plot: str
+) -> None:
+    from hitabc.core.fileio import check_writable
+    from hitabc.learning.curve import learning_curve, plot_curve, training_sources
+
+    check_writable(plot)
+    points = learning_curve(library, train_demos or training_sources(library), demos)
+    plot_curve(points, plot)
+    last = points[-1]
+    click.echo(
+        f"{plot}: learning curve of {len(points)} points, up to {last.samples} samples "
+        f"({last.accuracy:.1%})",
+        err=True,
+    )
 
 
 # ---- end of train, explain, score ---------------------------------------------------------------

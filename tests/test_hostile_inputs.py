@@ -8,6 +8,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import re
 import resource
 import subprocess
 import sys
@@ -463,3 +464,48 @@ def test_train_reports_every_unknown_behavior_and_skips_them_on_request(tmp_path
     assert result.exit_code == 0, result.stderr
     assert "warning: left out 6 file(s) of behaviors the spec lacks: " in result.stderr
     assert "FormRow (" in result.stderr and out.exists()
+
+
+# ---- bounded output, learning curves -----------------------------------------------------------
+def test_text_output_stops_after_a_hundred_diagnostics_with_a_count(tmp_path: Path) -> None:
+    rules = "\n".join(f"        Go -> Nowhere{i}" for i in range(250))
+    spec = tmp_path / "bad.hitab"
+    spec.write_text(
+        "hitab 1\nagent Robot {\n    atomic Forward\n}\nbehavior Bad for Robot {\n"
+        f"    states Go = Forward, Done\n    transitions {{\n        Start -> Go\n{rules}\n"
+        "    }\n}\n"
+    )
+    result = invoke("validate", str(spec))
+    headlines = [
+        line for line in result.output.splitlines() if re.search(r"(error|warning)\[", line)
+    ]
+    assert len(headlines) == 100  # 99 errors and the warning that Done is never reached
+    assert "... and 151 more (151 error(s), 0 warning(s)) not shown; set " in result.output
+    assert result.output.endswith("250 error(s), 1 warning(s)\n")
+    everything = invoke("validate", str(spec), env={"HITABC_MAX_DIAGNOSTICS": "0"})
+    assert everything.output.count("error[E026]") == 250
+    assert len(json.loads(invoke("validate", str(spec), "--json").stdout)["diagnostics"]) == 251
+
+
+@pytest.mark.parametrize("suffix", ["png", "svg"])
+def test_score_plots_a_learning_curve(suffix: str, tmp_path: Path) -> None:
+    lib = tmp_path / "trained.json"
+    assert run_cli("train", str(COLUMN), "--demos", str(ALIGN_FRONT), "-o", str(lib)).exit_code == 0
+    heldout = ROOT / "specs" / "formations" / "heldout" / "AlignFront.csv"
+    plot = tmp_path / f"curve.{suffix}"
+    result = run_cli("score", str(lib), "--demos", str(heldout), "--plot", str(plot))
+    assert result.exit_code == 0, result.output
+    assert f"{plot}: learning curve of 11 points, up to " in result.stderr
+    start = plot.read_bytes()[:200]
+    assert start.startswith(b"\x89PNG") if suffix == "png" else b"<svg" in start
+
+
+def test_a_learning_curve_needs_a_plot_format_and_demonstrations(tmp_path: Path) -> None:
+    heldout = ROOT / "specs" / "formations" / "heldout" / "AlignFront.csv"
+    result = run_cli("score", str(COLUMN), "--demos", str(heldout), "--plot", "c.svg")
+    assert result.exit_code == 1 and "names no demonstrations it was trained on" in result.stderr
+    result = run_cli(
+        *["score", str(COLUMN), "--demos", str(heldout), "--plot", str(tmp_path / "c.jpg")],
+        *["--train-demos", str(ALIGN_FRONT)],
+    )
+    assert result.exit_code == 1 and "is written as png or svg" in result.stderr

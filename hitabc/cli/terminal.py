@@ -9,7 +9,8 @@ import os
 import re
 import sys
 import unicodedata
-from typing import IO
+from collections.abc import Callable
+from typing import IO, Any
 
 import click
 
@@ -68,7 +69,7 @@ def survive_any_encoding(*streams: IO[str]) -> None:
 
 # ---- colour -----------------------------------------------------------------------------------
 COLOR_CHOICES = ("auto", "always", "never")
-_STYLES = (
+_STYLES: tuple[tuple[re.Pattern[str], dict[str, Any]], ...] = (
     (re.compile(r"\berror(\[E\d+\])?:"), {"fg": "red", "bold": True}),
     (re.compile(r"\bwarning(\[W\d+\])?:"), {"fg": "yellow", "bold": True}),
     (re.compile(r"\bnote:"), {"fg": "cyan"}),
@@ -87,10 +88,14 @@ def wants_color(choice: str, stream: IO[str]) -> bool:
     return bool(isatty and isatty())
 
 
+def _styler(style: dict[str, Any]) -> Callable[[re.Match[str]], str]:
+    return lambda m: click.style(m.group(0), **style)
+
+
 def paint(text: str) -> str:
     """Diagnostics coloured: error and warning headlines, hints, carets."""
     for pattern, style in _STYLES:
-        text = pattern.sub(lambda m, s=style: click.style(m.group(0), **s), text)  # type: ignore[misc]
+        text = pattern.sub(_styler(style), text)
     return text
 
 
@@ -121,7 +126,7 @@ class DemoProgress:
 
     def __init__(self, rounds: int) -> None:
         self.samples = 0
-        self.bar = click.progressbar(
+        self.bar: Any = click.progressbar(
             length=rounds,
             label="demonstrating",
             file=sys.stderr,

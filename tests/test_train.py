@@ -478,11 +478,16 @@ def test_train_command_shows_progress_for_many_slots(
     tmp_path: Path, demos: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setattr(cli_module, "PROGRESS_MIN_SLOTS", 2)
+    monkeypatch.setattr(cli_module, "on_terminal", lambda: True)  # bars only on a terminal
     result = run_cli("train", str(COLUMN), "--demos", str(demos), "-o", str(tmp_path / "t.json"))
     assert result.exit_code == 0 and "training" in result.stderr
     monkeypatch.setattr(cli_module, "PROGRESS_MIN_SLOTS", 20)
     quiet = run_cli("train", str(COLUMN), "--demos", str(demos), "-o", str(tmp_path / "t.json"))
     assert "training" not in quiet.stderr
+    monkeypatch.setattr(cli_module, "PROGRESS_MIN_SLOTS", 2)
+    monkeypatch.setattr(cli_module, "on_terminal", lambda: False)
+    logged = run_cli("train", str(COLUMN), "--demos", str(demos), "-o", str(tmp_path / "t.json"))
+    assert "training" not in logged.stderr  # no bar in a log
 
 
 def test_explain_command(tmp_path: Path, library: dict[str, Any]) -> None:

@@ -4,8 +4,8 @@ installed package, so that the tutorial works after `pip install hitabc`."""
 from __future__ import annotations
 
 from importlib import resources
-from importlib.resources.abc import Traversable
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -16,10 +16,10 @@ from hitabc.core.errors import Diagnostic, Span, UsageError
 _SKIPPED = {"__init__.py", "__pycache__"}
 
 
-def example_files() -> list[tuple[str, Traversable]]:
+def example_files() -> list[tuple[str, Any]]:
     """(relative path, file) of every shipped example, sorted by path."""
-    found: list[tuple[str, Traversable]] = []
-    stack: list[tuple[str, Traversable]] = [("", resources.files("hitabc.examples"))]
+    found: list[tuple[str, Any]] = []
+    stack: list[tuple[str, Any]] = [("", resources.files("hitabc.examples"))]
     while stack:
         prefix, folder = stack.pop()
         for item in folder.iterdir():

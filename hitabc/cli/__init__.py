@@ -4,6 +4,7 @@
 from hitabc.cli import (  # noqa: F401 - register the commands
     examples_command,
     run_commands,
+    score_command,
     spec_commands,
 )
 from hitabc.cli.app import cli, main

@@ -22,47 +22,19 @@ from hitabc.cli.app import (
     load_catalog,
     primitives_option,
 )
-from hitabc.cli.terminal import DemoProgress, on_terminal
-from hitabc.cli.types import AREA, REPEATS, SEED, SOME_REPEATS, STEPS
+from hitabc.cli.reports import demo_report, run_json
+from hitabc.cli.terminal import on_terminal, run_with_progress
+from hitabc.cli.types import AREA, REPEATS, SEED, SOME_REPEATS, STEPS, check_team_size
+from hitabc.cli.types import agent_counts as _counts
+from hitabc.cli.types import formation_names as _formations
+from hitabc.cli.types import int_list as _int_list
 from hitabc.compiler.pipeline import library_from
 from hitabc.core.errors import RunError, UsageError
 from hitabc.core.fileio import check_writable, is_stdout
-from hitabc.core.limits import agents_problem, max_agents
 
 if TYPE_CHECKING:
     from hitabc.runtime.engine import Engine
     from hitabc.runtime.program import Instance, RuntimeProgram
-
-
-def _positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
-    if value is not None and value < 1:
-        raise click.BadParameter("must be at least 1")
-    return value
-
-
-def _counts(ctx: click.Context, param: click.Parameter, value: str) -> dict[str, int]:
-    from hitabc.runtime.scenario import parse_counts
-
-    try:
-        counts = parse_counts(value)
-    except RunError as e:
-        raise click.BadParameter(e.diagnostics[0].message) from None
-    problem = agents_problem(f"--agents {value}", sum(counts.values()))
-    if problem:
-        raise click.BadParameter(problem)
-    return counts
-
-
-def _formations(ctx: click.Context, param: click.Parameter, value: str) -> list[str]:
-    from hitabc.formations.metrics import FORMATIONS
-
-    names = [f.strip() for f in value.split(",") if f.strip()]
-    unknown = [f for f in names if f not in FORMATIONS] or ([] if names else [value])
-    if unknown:
-        raise click.BadParameter(
-            f"unknown formation '{unknown[0]}'; formations are " + ", ".join(FORMATIONS)
-        )
-    return names
 
 
 def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
@@ -142,10 +114,7 @@ def run(
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
 
-    n = sum(agents.values()) * teams
-    problem = agents_problem(f"--teams {teams}", n) if teams > 1 else None
-    if problem:
-        raise click.UsageError(problem)
+    check_team_size(agents, teams)
     program = RuntimeProgram(library_from(library, load_catalog(primitives)))
     program.entry(behavior)  # an unknown entry is reported before any output is started
     for picture in (plot, gif):
@@ -169,7 +138,7 @@ def run(
         program, result, f"{behavior}: {result.engine.world.n} agents, seed {seed}", plot, gif
     )
     if as_json:
-        echo_json(_run_json(behavior, result))
+        echo_json(run_json(behavior, result))
         return
     to_err = any(is_stdout(out) for out in (trace, plot, gif))  # stdout holds an output
     for line in _run_report(behavior, result):
@@ -233,22 +202,6 @@ def _draw_run(program: Any, result: Any, title: str, plot: str | None, gif: str 
         from hitabc.runtime.plot import animate_run
 
         animate_run(gif, result.trajectory, world.group, names, world.markers, title=title)
-
-
-def _run_json(behavior: str, result: Any) -> dict[str, object]:
-    """`run --json`: what the text report says, as one object."""
-    behaviors, states = result.engine.leaf_names()
-    tally: dict[str, int] = {}
-    for b, s in zip(behaviors, states, strict=True):
-        tally[f"{b} / {s}"] = tally.get(f"{b} / {s}", 0) + 1
-    return {
-        "behavior": behavior,
-        "done": bool(result.done),
-        "steps": int(result.steps),
-        "agents": int(result.engine.world.n),
-        "seconds": round(float(result.seconds), 3),
-        "leaves": dict(sorted(tally.items())),
-    }
 
 
 def _run_report(behavior: str, result: Any) -> list[str]:
@@ -395,35 +348,9 @@ def demonstrate(
     )
     demo = Demonstrator(program, plan)
 
-    # A bar of rounds on a terminal; a log gets the summary only.
-    bar = DemoProgress(rounds) if on_terminal() else None
-    try:
-        demo.run(bar)
-    finally:
-        if bar is not None:
-            bar.close()
+    run_with_progress(demo, rounds)
     n = _write_rows(output, *demo.csv_rows())
-    missing = demo.uncovered()
-    if as_json and not is_stdout(output):
-        echo_json(
-            {
-                "behavior": behavior,
-                "samples": n,
-                "rounds": demo.rounds_run,
-                "output": output,
-                "never_demonstrated": [[a, b] for a, b in missing],
-            }
-        )
-        return
-    click.echo(
-        f"{behavior}: {n} samples in {demo.rounds_run} round(s) -> {output}",
-        err=is_stdout(output),
-    )
-    if missing:
-        shown = ", ".join(f"{a} -> {b}" for a, b in missing)
-        click.echo(
-            f"note: {behavior}: rules never demonstrated in training mode: {shown}", err=True
-        )
+    demo_report(behavior, n, demo.rounds_run, output, demo.uncovered(), as_json)
 
 
 def _write_rows(output: str, header: list[str], rows: list[list[Any]]) -> int:
@@ -437,18 +364,6 @@ def _write_rows(output: str, header: list[str], rows: list[list[Any]]) -> int:
         w.writerow(header)
         w.writerows(rows)
     return len(rows)
-
-
-def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[int]:
-    try:
-        out = [int(v) for v in value.split(",") if v.strip()]
-    except ValueError:
-        raise click.BadParameter(f"'{value}' is not a comma-separated list of numbers") from None
-    if not out or any(v < 0 for v in out):
-        raise click.BadParameter("give one or more counts, none negative")
-    if max(out) > max_agents():
-        raise click.BadParameter(agents_problem(f"{param.opts[0]} {max(out)}", max(out)) or "")
-    return out
 
 
 @cli.command(name="eval")

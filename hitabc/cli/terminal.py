@@ -140,3 +140,13 @@ class DemoProgress:
 
     def close(self) -> None:
         self.bar.__exit__(None, None, None)
+
+
+def run_with_progress(demo: Any, rounds: int) -> None:
+    """Record a demonstration (`demo.run`), with a bar of rounds on a terminal only."""
+    bar = DemoProgress(rounds) if on_terminal() else None
+    try:
+        demo.run(bar)
+    finally:
+        if bar is not None:
+            bar.close()

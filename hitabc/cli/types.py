@@ -8,12 +8,15 @@ from typing import Any
 
 import click
 
+from hitabc.core.errors import RunError
 from hitabc.core.limits import (
     MAX_LEAF_SAMPLES,
     MAX_NEIGHBOURS,
     MAX_REPEATS,
     MAX_SEED,
     MAX_TREE_DEPTH,
+    agents_problem,
+    max_agents,
     steps_problem,
 )
 
@@ -55,3 +58,55 @@ STEPS = Steps()
 SHARE = FiniteFloatRange(0.0, 1.0)
 #: Start area per agent, square world units.
 AREA = FiniteFloatRange(min=1.0, max=1e9)
+
+
+# ---- callbacks of options whose values are lists or counts -----------------------------------
+def positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
+    if value is not None and value < 1:
+        raise click.BadParameter("must be at least 1")
+    return value
+
+
+def agent_counts(ctx: click.Context, param: click.Parameter, value: str) -> dict[str, int]:
+    from hitabc.runtime.scenario import parse_counts
+
+    try:
+        counts = parse_counts(value)
+    except RunError as e:
+        raise click.BadParameter(e.diagnostics[0].message) from None
+    problem = agents_problem(f"--agents {value}", sum(counts.values()))
+    if problem:
+        raise click.BadParameter(problem)
+    return counts
+
+
+def formation_names(ctx: click.Context, param: click.Parameter, value: str) -> list[str]:
+    from hitabc.formations.metrics import FORMATIONS
+
+    names = [f.strip() for f in value.split(",") if f.strip()]
+    unknown = [f for f in names if f not in FORMATIONS] or ([] if names else [value])
+    if unknown:
+        raise click.BadParameter(
+            f"unknown formation '{unknown[0]}'; formations are " + ", ".join(FORMATIONS)
+        )
+    return names
+
+
+def int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[int]:
+    try:
+        out = [int(v) for v in value.split(",") if v.strip()]
+    except ValueError:
+        raise click.BadParameter(f"'{value}' is not a comma-separated list of numbers") from None
+    if not out or any(v < 0 for v in out):
+        raise click.BadParameter("give one or more counts, none negative")
+    if max(out) > max_agents():
+        raise click.BadParameter(agents_problem(f"{param.opts[0]} {max(out)}", max(out)) or "")
+    return out
+
+
+def check_team_size(agents: dict[str, int], teams: int) -> None:
+    """A usage error when --teams copies of the --agents are more than the maximum."""
+    n = sum(agents.values()) * teams
+    problem = agents_problem(f"--teams {teams}", n) if teams > 1 else None
+    if problem:
+        raise click.UsageError(problem)

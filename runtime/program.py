@@ -6,8 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from hitabc.core.names import unknown_behavior
 from hitabc.core.errors import LibraryError, RunError
+from hitabc.core.names import unknown_behavior
 from hitabc.runtime.transitions import TransitionFunction, transition_function
 
 IDLE, ATOMIC, BEHAVIOR, JOINT = "start", "atomic", "behavior", "joint"

@@ -6,6 +6,7 @@ from hitabc.cli import (  # noqa: F401 - register the commands
     run_commands,
     score_command,
     spec_commands,
+    studio_commands,
 )
 from hitabc.cli.app import cli, main
 

@@ -326,7 +326,7 @@ def demonstrate(
             param_hint="'--training-episodes'",
         )
 
-    from hitabc.learning.demonstrate import Demonstrator, DemoPlan
+    from hitabc.learning.demonstrate import Demonstrator, DemoPlan, write_samples
     from hitabc.runtime.program import RuntimeProgram
 
     check_writable(output)  # before the recording, not after it
@@ -349,21 +349,9 @@ def demonstrate(
     demo = Demonstrator(program, plan)
 
     run_with_progress(demo, rounds)
-    n = _write_rows(output, *demo.csv_rows())
+    write_samples(output, behavior, list(demo.base["features"]), demo.samples)
+    n = len(demo.samples)
     demo_report(behavior, n, demo.rounds_run, output, demo.uncovered(), as_json)
-
-
-def _write_rows(output: str, header: list[str], rows: list[list[Any]]) -> int:
-    """Write the demonstration CSV (replacing `output` only once it is whole); the row count."""
-    import csv
-
-    from hitabc.core.fileio import atomic_open
-
-    with atomic_open(output, "w") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(rows)
-    return len(rows)
 
 
 @cli.command(name="eval")

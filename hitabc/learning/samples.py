@@ -64,10 +64,10 @@ class Demonstrations:
     """Every sample of some demonstration files, grouped by behavior in file and row order."""
 
     files: list[str] = field(default_factory=list)
+    samples: dict[str, list[Sample]] = field(default_factory=dict)
     #: Files left out for a behavior the library lacks (load_demos(skip_unknown=True)):
     #: (file, behavior).
     skipped: list[tuple[str, str]] = field(default_factory=list)
-    samples: dict[str, list[Sample]] = field(default_factory=dict)
 
     def states(self, behavior: str) -> list[str]:
         """The current states that have samples, in order of first appearance."""

@@ -4,7 +4,9 @@
 from hitabc.cli import (  # noqa: F401 - register the commands
     demonstrate_command,
     editor_commands,
+    examples_command,
     run_commands,
+    score_command,
     spec_commands,
     studio_commands,
 )

@@ -7,8 +7,12 @@ from typing import Any
 
 import click
 
-from hitabc.cli.app import INPUT, OUTPUT, cli, command, library_from, primitives_option
-from hitabc.cli.run_commands import _counts, _positive
+from hitabc.cli.app import INPUT, OUTPUT, cli, command, json_option, library_from, primitives_option
+from hitabc.cli.reports import demo_report
+from hitabc.cli.terminal import run_with_progress
+from hitabc.cli.types import REPEATS, SEED, SOME_REPEATS, STEPS
+from hitabc.cli.types import agent_counts as _counts
+from hitabc.core.fileio import check_writable
 
 
 @cli.command()
@@ -23,32 +27,30 @@ from hitabc.cli.run_commands import _counts, _positive
 @click.option(
     "--agents", default="Mid=3", show_default=True, metavar="GROUP=N,...", callback=_counts
 )
-@click.option(
-    "--episodes", default=4, show_default=True, callback=_positive, help="Episodes per round."
-)
+@click.option("--episodes", default=4, show_default=True, type=REPEATS, help="Episodes per round.")
 @click.option(
     "--rounds",
     default=8,
     show_default=True,
-    callback=_positive,
+    type=REPEATS,
     help="Most rounds of demonstrate-then-correct.",
 )
 @click.option(
     "--training-episodes",
-    type=click.IntRange(min=0),
+    type=SOME_REPEATS,
     default=None,
     help="Episodes of the first round, training mode (default: --episodes; 0: "
     "only the --cover episodes).",
 )
 @click.option(
-    "--steps", default=3000, show_default=True, callback=_positive, help="Most ticks per episode."
+    "--steps", default=3000, show_default=True, type=STEPS, help="Most ticks per episode."
 )
-@click.option("--seed", default=0, show_default=True)
+@click.option("--seed", default=0, type=SEED, show_default=True)
 @click.option(
     "--corrections",
     default=2,
     show_default=True,
-    callback=_positive,
+    type=REPEATS,
     help="Most corrections per state in one episode of testing mode.",
 )
 @click.option(
@@ -64,7 +66,7 @@ from hitabc.cli.run_commands import _counts, _positive
     "cover",
     default=0,
     show_default=True,
-    type=click.IntRange(min=0),
+    type=SOME_REPEATS,
     metavar="N",
     help="After the training episodes, up to N more in training mode "
     "that record only switches of rules not shown yet.",
@@ -73,7 +75,7 @@ from hitabc.cli.run_commands import _counts, _positive
     "--grace",
     default=0,
     show_default=True,
-    type=click.IntRange(min=0),
+    type=SOME_REPEATS,
     metavar="TICKS",
     help="Testing mode: let pass a disagreement the learner makes good within TICKS ticks.",
 )
@@ -87,12 +89,19 @@ from hitabc.cli.run_commands import _counts, _positive
     "--stay",
     default=0,
     show_default=True,
-    type=click.IntRange(min=0),
+    type=SOME_REPEATS,
     metavar="TICKS",
     help="Go on TICKS ticks after the entry is done, so that the trainer shows Done as a "
     "state to stay in.",
 )
-@click.option("-o", "--output", required=True, type=OUTPUT, help="The demonstration CSV to write.")
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    type=OUTPUT,
+    help="The demonstration CSV to write ('-': stdout).",
+)
+@json_option
 @primitives_option
 @command
 def demonstrate(
@@ -112,6 +121,7 @@ def demonstrate(
     skip_known: bool,
     stay: int,
     output: str,
+    as_json: bool,
     primitives: tuple[str, ...],
 ) -> None:
     """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
@@ -124,6 +134,7 @@ def demonstrate(
     from hitabc.learning.demonstrate import Demonstrator, DemoPlan
     from hitabc.runtime.program import RuntimeProgram
 
+    check_writable(output)  # before the recording, not after it
     program = RuntimeProgram(library_from(trainer, primitives))
     plan = DemoPlan(
         behavior,
@@ -142,28 +153,18 @@ def demonstrate(
         stay=stay,
     )
     _check_demonstration_seeds(plan.seed_span())
-    _record(Demonstrator(program, plan), output)
+    _record(Demonstrator(program, plan), output, rounds, as_json)
 
 
-def _record(demo: Any, output: str) -> None:
-    """Run the session, write its CSV and report it (with the rules never shown)."""
+def _record(demo: Any, output: str, rounds: int, as_json: bool) -> None:
+    """Run the session (a bar of rounds on a terminal only), write its CSV and report it,
+    with the rules never shown."""
     from hitabc.learning.demonstrate import write_samples
 
     behavior = demo.plan.behavior
-
-    def progress(rnd: int, n: int) -> None:
-        click.echo(f"  round {rnd}: {n} samples", err=True)
-
-    demo.run(progress)
+    run_with_progress(demo, rounds)
     write_samples(output, behavior, list(demo.base["features"]), demo.samples)
-    n = len(demo.samples)
-    click.echo(f"{behavior}: {n} samples in {demo.rounds_run} round(s) -> {output}")
-    missing = demo.uncovered()
-    if missing:
-        shown = ", ".join(f"{a} -> {b}" for a, b in missing)
-        click.echo(
-            f"note: {behavior}: rules never demonstrated in training mode: {shown}", err=True
-        )
+    demo_report(behavior, len(demo.samples), demo.rounds_run, output, demo.uncovered(), as_json)
 
 
 def _check_demonstration_seeds(span: range) -> None:

@@ -12,40 +12,29 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from hitabc.cli.app import FOLDER, INPUT, OUTPUT, cli, command, library_from, primitives_option
+from hitabc.cli.app import (
+    FOLDER,
+    INPUT,
+    OUTPUT,
+    cli,
+    command,
+    echo_json,
+    json_option,
+    library_from,
+    primitives_option,
+)
+from hitabc.cli.reports import run_json
+from hitabc.cli.terminal import on_terminal
+from hitabc.cli.types import AREA, REPEATS, SEED, STEPS, check_team_size
+from hitabc.cli.types import agent_counts as _counts
+from hitabc.cli.types import formation_names as _formations
+from hitabc.cli.types import int_list as _int_list
 from hitabc.core.errors import RunError, UsageError
-from hitabc.core.fileio import check_writable
+from hitabc.core.fileio import check_writable, is_stdout
 
 if TYPE_CHECKING:
     from hitabc.runtime.engine import Engine
     from hitabc.runtime.program import Instance, RuntimeProgram
-
-
-def _positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
-    if value is not None and value < 1:
-        raise click.BadParameter("must be at least 1")
-    return value
-
-
-def _counts(ctx: click.Context, param: click.Parameter, value: str) -> dict[str, int]:
-    from hitabc.runtime.scenario import parse_counts
-
-    try:
-        return parse_counts(value)
-    except RunError as e:
-        raise click.BadParameter(e.diagnostics[0].message) from None
-
-
-def _formations(ctx: click.Context, param: click.Parameter, value: str) -> list[str]:
-    from hitabc.formations.metrics import FORMATIONS
-
-    names = [f.strip() for f in value.split(",") if f.strip()]
-    unknown = [f for f in names if f not in FORMATIONS] or ([] if names else [value])
-    if unknown:
-        raise click.BadParameter(
-            f"unknown formation '{unknown[0]}'; formations are " + ", ".join(FORMATIONS)
-        )
-    return names
 
 
 def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
@@ -75,13 +64,13 @@ def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
     "--teams",
     default=1,
     show_default=True,
-    callback=_positive,
+    type=REPEATS,
     help="Independent copies of the controller hierarchy.",
 )
+@click.option("--steps", default=2000, show_default=True, type=STEPS, help="Most ticks to run.")
 @click.option(
-    "--steps", default=2000, show_default=True, callback=_positive, help="Most ticks to run."
+    "--seed", default=0, type=SEED, show_default=True, help="Random seed of the placement."
 )
-@click.option("--seed", default=0, show_default=True, help="Random seed of the placement.")
 @click.option(
     "--until-done/--no-until-done",
     default=True,
@@ -89,18 +78,19 @@ def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
     help="Stop as soon as the top-level behavior is Done.",
 )
 @click.option("--trace", type=OUTPUT, help="Per-tick CSV (.jsonl: JSON).")
-@click.option("--trace-every", default=1, show_default=True, callback=_positive)
+@click.option("--trace-every", default=1, show_default=True, type=REPEATS)
 @click.option("--plot", type=OUTPUT, help="PNG of start and end.")
 @click.option("--gif", type=OUTPUT, help="Animated GIF of the run (up to 120 frames).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
 @click.option(
     "--area-per-agent",
     "area",
-    type=click.FloatRange(min=1.0, min_open=False),
+    type=AREA,
     default=None,
     help="Start area per agent in square world units (default 400: "
     "agents scattered about 20 apart; 16 is a dense start).",
 )
+@json_option
 @primitives_option
 @command
 def run(
@@ -117,12 +107,14 @@ def run(
     gif: str | None,
     quiet: bool,
     area: float | None,
+    as_json: bool,
     primitives: tuple[str, ...],
 ) -> None:
     """Run BEHAVIOR of LIBRARY (a compiled or trained .json, or a .hitab spec)."""
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
 
+    check_team_size(agents, teams)
     program = RuntimeProgram(library_from(library, primitives))
     program.entry(behavior)  # an unknown entry is reported before any output is started
     for picture in (plot, gif):
@@ -145,8 +137,12 @@ def run(
     _draw_run(
         program, result, f"{behavior}: {result.engine.world.n} agents, seed {seed}", plot, gif
     )
+    if as_json:
+        echo_json(run_json(behavior, result))
+        return
+    to_err = any(is_stdout(out) for out in (trace, plot, gif))  # stdout holds an output
     for line in _run_report(behavior, result):
-        click.echo(line)
+        click.echo(line, err=to_err)
 
 
 @contextlib.contextmanager
@@ -161,7 +157,7 @@ def _run_watchers(
 
         writer = TraceWriter(trace, trace_every)
     bar = None
-    if not quiet and steps >= 200:
+    if not quiet and steps >= 200 and on_terminal():
         bar = click.progressbar(length=steps, label="running", file=sys.stderr)
         bar.__enter__()
 
@@ -237,16 +233,6 @@ def _warn_building_seeds(first: int, count: int) -> None:
         )
 
 
-def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[int]:
-    try:
-        out = [int(v) for v in value.split(",") if v.strip()]
-    except ValueError:
-        raise click.BadParameter(f"'{value}' is not a comma-separated list of numbers") from None
-    if not out or any(v < 0 for v in out):
-        raise click.BadParameter("give one or more counts, none negative")
-    return out
-
-
 @cli.command(name="eval")
 @click.argument("library", type=INPUT)
 @click.option(
@@ -264,12 +250,10 @@ def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[in
     callback=_int_list,
     help="Comma-separated Mid counts.",
 )
-@click.option("--seeds", default=20, show_default=True, callback=_positive)
-@click.option("--first-seed", default=0, show_default=True)
-@click.option(
-    "--steps", default=6000, show_default=True, callback=_positive, help="Step limit of one run."
-)
-@click.option("--jobs", "-j", default=1, show_default=True, callback=_positive)
+@click.option("--seeds", default=20, show_default=True, type=REPEATS)
+@click.option("--first-seed", default=0, show_default=True, type=SEED)
+@click.option("--steps", default=6000, show_default=True, type=STEPS, help="Step limit of one run.")
+@click.option("--jobs", "-j", default=1, show_default=True, type=click.IntRange(1, 1024))
 @click.option(
     "--scheduler",
     default=None,
@@ -289,7 +273,7 @@ def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[in
 @click.option(
     "--area-per-agent",
     "area",
-    type=click.FloatRange(min=1.0, min_open=False),
+    type=AREA,
     default=None,
     help="Start area per agent in square world units (default 400: "
     "agents scattered about 20 apart; 16 is a dense start).",

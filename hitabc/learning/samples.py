@@ -8,6 +8,7 @@ import csv
 import enum
 import io
 import math
+import os
 import re
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -18,13 +19,16 @@ import numpy as np
 
 from hitabc.core.errors import DemoError, Diagnostic, Span
 from hitabc.core.fileio import atomic_open
+from hitabc.core.inputs import DEMONSTRATIONS as DEMO_CAP
+from hitabc.core.inputs import InputError, read_input
 from hitabc.core.names import did_you_mean
 from hitabc.core.vocabulary import DONE
 
 #: The columns every demonstration file has, in their conventional order; the behavior's
 #: features follow, headed as written in the spec.
 FIXED_COLUMNS = ("behavior", "episode", "step", "agent", "state", "next_state", "kind")
-MAX_DEMO_BYTES = 512 * 1024 * 1024
+#: The default cap (HITABC_MAX_DEMO_BYTES raises it: hitabc/core/inputs.py).
+MAX_DEMO_BYTES = DEMO_CAP.default
 
 _INTEGER = re.compile(r"[0-9]+")
 _DECIMAL = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
@@ -61,6 +65,9 @@ class Demonstrations:
 
     files: list[str] = field(default_factory=list)
     samples: dict[str, list[Sample]] = field(default_factory=dict)
+    #: Files left out for a behavior the library lacks (load_demos(skip_unknown=True)):
+    #: (file, behavior).
+    skipped: list[tuple[str, str]] = field(default_factory=list)
 
     def states(self, behavior: str) -> list[str]:
         """The current states that have samples, in order of first appearance."""
@@ -107,7 +114,7 @@ def _find_files(paths: Iterable[str | Path]) -> tuple[list[Path], list[Diagnosti
                     )
                 )
             found.extend(inside)
-        elif p.exists():
+        elif p.exists() or os.path.islink(p):  # a symlink loop is reported when read
             found.append(p)
         else:
             diags.append(Diagnostic("E006", "no such file or directory", Span(str(p), 0, 0)))
@@ -118,12 +125,20 @@ def _find_files(paths: Iterable[str | Path]) -> tuple[list[Path], list[Diagnosti
     return found, diags
 
 
-def load_demos(paths: Iterable[str | Path], library: Mapping[str, Any]) -> Demonstrations:
-    """Read and check every demonstration file; raise DemoError listing every problem."""
+def load_demos(
+    paths: Iterable[str | Path], library: Mapping[str, Any], skip_unknown: bool = False
+) -> Demonstrations:
+    """Read and check every demonstration file; raise DemoError listing every problem.
+    With `skip_unknown`, a file whose only problem is a behavior the library lacks is left
+    out (and listed in `skipped`) instead."""
     files, diags = _find_files(paths)
     demos = Demonstrations()
     for path in files:
         samples, found = read_demo_file(path, library)
+        unknown = [d for d in found if d.code == "E062"]
+        if skip_unknown and unknown and all(d.code == "E062" for d in found if d.is_error):
+            demos.skipped.append((str(path), _unknown_name(path, unknown[0])))
+            continue
         diags.extend(found)
         demos.files.append(str(path))
         for s in samples:
@@ -131,6 +146,12 @@ def load_demos(paths: Iterable[str | Path], library: Mapping[str, Any]) -> Demon
     if any(d.is_error for d in diags):
         raise DemoError(diags)
     return demos
+
+
+def _unknown_name(path: str | Path, diag: Diagnostic) -> str:
+    """The behavior an E062 names, as the file's stem when the message does not quote it."""
+    match = re.search(r"'([^']*)'", diag.message)
+    return match.group(1) if match else Path(path).stem
 
 
 def read_demo_file(
@@ -147,11 +168,9 @@ def read_demo_file(
 def _read_text(path: Path) -> tuple[str | None, list[Diagnostic]]:
     where = Span(str(path), 0, 0)
     try:
-        if path.stat().st_size > MAX_DEMO_BYTES:
-            return None, [Diagnostic("E004", f"file is larger than {MAX_DEMO_BYTES} bytes", where)]
-        data = path.read_bytes()
-    except OSError as e:
-        return None, [Diagnostic("E006", f"cannot read: {e.strerror}", where)]
+        data = read_input(str(path), DEMO_CAP, where)
+    except InputError as e:
+        return None, e.diagnostics
     try:
         return data.decode("utf-8-sig"), []
     except UnicodeDecodeError as e:

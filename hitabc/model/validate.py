@@ -595,8 +595,10 @@ class Validator:
         features: set[str],
         reads: set[str] | None = None,
     ) -> None:
-        for end, allowed in ((rule.source, [START, *labels]), (rule.target, list(labels))):
-            if end.text not in allowed:
+        # Membership in the dict, not a list built per rule: linear in the rules.
+        for end, start_ok in ((rule.source, True), (rule.target, False)):
+            if end.text not in labels and not (start_ok and end.text == START):
+                allowed = [START, *labels] if start_ok else list(labels)
                 self.error(
                     "E026",
                     f"'{end}' is not a state of '{b.name}'" + did_you_mean(end.text, allowed),
@@ -849,7 +851,7 @@ class Validator:
         for b in self.p.hfas.values():
             if not b.has_transitions or not self._in_root(b.span):
                 continue
-            labels = [s.label.text for s in b.states]
+            labels = {s.label.text for s in b.states}  # a set: asked once per state below
             if b.start is not None and b.start.text not in labels:
                 continue  # an unknown start state is an error (E026); reachability is moot
             start = b.start.text if b.start else START

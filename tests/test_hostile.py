@@ -199,9 +199,11 @@ def test_five_thousand_states_in_one_behavior(tmp_path: Path) -> None:
         f"    features DistanceTo(Goal)\n    transitions {{\n        Start -> S0\n"
         f"{rules}\n    }}\n}}\n"
     )
-    start = time.perf_counter()
+    # CPU time, not the wall clock: a guard against a quadratic path or a hang that holds on
+    # a loaded machine (the speeds themselves are measured in benchmarks/).
+    start = time.process_time()
     assert checked(path) == []
-    assert time.perf_counter() - start < 30
+    assert time.process_time() - start < 30
 
 
 # ---- limits of libraries ---------------------------------------------------------------------
@@ -253,10 +255,10 @@ def test_a_library_hierarchy_deeper_than_the_limit_is_refused(column: dict[str, 
 
 def test_a_library_hierarchy_with_too_many_paths_is_refused_at_once(column: dict[str, Any]) -> None:
     lib = _chain_library(column, 60, fan=2)  # 2**60 paths: a walk of it would never end
-    start = time.perf_counter()
+    start = time.process_time()
     with pytest.raises(LibraryError, match=f"more than {MAX_HIERARCHY_PATHS} paths"):
         check_library(lib)
-    assert time.perf_counter() - start < 5
+    assert time.process_time() - start < 5
 
 
 def test_a_library_controller_under_itself_is_refused(column: dict[str, Any]) -> None:
@@ -296,13 +298,13 @@ def test_a_hundred_thousand_demonstration_rows_load_and_train_in_seconds(
             f"{'Done' if d < 1.6 else 'MoveToward'},switch,{d}\n"
         )
     (tmp_path / "big.csv").write_text("".join(rows))
-    start = time.perf_counter()
+    start = time.process_time()
     demos = load_demos([tmp_path / "big.csv"], column)
     assert len(demos.samples["GotoAvoid"]) == 100_000
-    assert time.perf_counter() - start < 20
+    assert time.process_time() - start < 20
     trained = train_library(column, [tmp_path / "big.csv"])
     assert trained["training"]["samples"]["GotoAvoid"] == {"MoveToward": 100_000}
-    assert time.perf_counter() - start < 40
+    assert time.process_time() - start < 40
 
 
 def test_a_one_megabyte_cell_is_a_malformed_row(column: dict[str, Any], tmp_path: Path) -> None:

@@ -204,9 +204,9 @@ def test_predictor_is_vectorised() -> None:
     y = ["A" if a > 0 else ("B" if b > c else "C") for a, b, c in X]
     predict = predictor_from_slot(fit_slot(X, y, STATES, ["number", "angle", "number"]))
     many = rng.normal(size=(200_000, 3))
-    start = time.perf_counter()
+    start = time.process_time()
     predict(many)
-    assert time.perf_counter() - start < 2.0  # a per-row Python loop takes far longer
+    assert time.process_time() - start < 2.0  # a per-row Python loop takes far longer
 
 
 def good_tree() -> dict:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from hitabc.core.errors import LibraryError, RunError
+from hitabc.core.names import unknown_behavior
 from hitabc.library.model import Controller, LibraryData
 from hitabc.library.model import Instance as LibraryInstance
 from hitabc.runtime.transitions import TransitionFunction, transition_function
@@ -124,10 +125,7 @@ class RuntimeProgram:
     def entry(self, name: str) -> Instance:
         entries = self.library.entries
         if name not in entries:
-            close = sorted(entries)
-            raise RunError(
-                f"no entry behavior '{name}' in the library; entries are: " + ", ".join(close)
-            )
+            raise RunError(unknown_behavior(name, entries, "entry"))
         return self.instances[entries[name]]
 
 

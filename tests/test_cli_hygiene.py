@@ -24,7 +24,6 @@ import pytest
 from conftest import ROOT, run_cli
 
 from hitabc.cli import app as cli_module
-from hitabc.cli import spec_commands
 
 HITABC = Path(sys.executable).parent / "hitabc"
 SPECS = ROOT / "specs" / "formations"
@@ -161,7 +160,7 @@ CASES: dict[str, tuple[str, int, str]] = {
         ERRORS,
         "'Foo' is not a group",
     ),
-    "run-unknown-behavior": ("run LIB -b Nope --steps 5 -q", ERRORS, "no entry behavior"),
+    "run-unknown-behavior": ("run LIB -b Nope --steps 5 -q", ERRORS, "unknown entry 'Nope'"),
     "run-no-behavior": ("run LIB", USAGE, "Missing option"),
     "run-unknown-primitives": (
         "run LIB -b Column --primitives no_such_module_xyz",
@@ -305,7 +304,7 @@ def test_an_internal_error_is_exit_3_without_a_traceback_unless_debug(
     def boom(*args: object, **kwargs: object) -> None:
         raise RuntimeError("a bug of ours")
 
-    monkeypatch.setattr(spec_commands, "check", boom)
+    monkeypatch.setattr("hitabc.model.check.check", boom)  # imported when validate runs
     code, output = hitabc("validate", str(COLUMN))
     assert code == INTERNAL and "internal error: RuntimeError: a bug of ours" in output
     assert "Traceback" not in output and "--debug" in output
@@ -319,7 +318,7 @@ def test_an_interrupt_inside_a_command_is_exit_130(
     def interrupted(*args: object, **kwargs: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(spec_commands, "check", interrupted)
+    monkeypatch.setattr("hitabc.model.check.check", interrupted)
     code, output = hitabc("validate", str(COLUMN))
     assert code == INTERRUPTED and "interrupted" in output and "Traceback" not in output
 
@@ -385,11 +384,14 @@ def test_ctrl_c_during_a_run_is_exit_130_and_leaves_no_output(tmp_path: Path) ->
         text=True,
         cwd=tmp_path,
     )
-    assert proc.stderr is not None
     deadline = time.monotonic() + 60
     seen = ""
-    while "running" not in seen and time.monotonic() < deadline:  # the progress bar is up
-        seen += proc.stderr.read(1)
+    # The run is under way once its trace's temporary file has rows (no progress bar: stderr
+    # is not a terminal).
+    while time.monotonic() < deadline and not any(
+        p.name.startswith(".trace.csv.") and p.stat().st_size > 0 for p in tmp_path.iterdir()
+    ):
+        time.sleep(0.05)
     time.sleep(0.3)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)

@@ -2,7 +2,11 @@
 `app`; importing this package loads them all."""
 
 from hitabc.cli import (  # noqa: F401 - register the commands
+    demonstrate_command,
+    editor_commands,
+    examples_command,
     run_commands,
+    score_command,
     spec_commands,
     studio_commands,
 )

@@ -1,5 +1,6 @@
-"""The commands that execute behaviors: `hitabc run` and `hitabc demonstrate`. They are the
-only part of hitabc that imports the runtime."""
+"""The commands that execute behaviors: `hitabc run` and `hitabc eval` (`hitabc demonstrate`
+is in demonstrate_command). They and it are the only part of hitabc that imports the
+runtime."""
 
 from __future__ import annotations
 
@@ -11,41 +12,29 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from hitabc.cli.app import FOLDER, INPUT, OUTPUT, cli, command, load_catalog, primitives_option
-from hitabc.compiler.pipeline import library_from
+from hitabc.cli.app import (
+    FOLDER,
+    INPUT,
+    OUTPUT,
+    cli,
+    command,
+    echo_json,
+    json_option,
+    library_from,
+    primitives_option,
+)
+from hitabc.cli.reports import run_json
+from hitabc.cli.terminal import on_terminal
+from hitabc.cli.types import AREA, REPEATS, SEED, STEPS, check_team_size
+from hitabc.cli.types import agent_counts as _counts
+from hitabc.cli.types import formation_names as _formations
+from hitabc.cli.types import int_list as _int_list
 from hitabc.core.errors import RunError, UsageError
-from hitabc.core.fileio import check_writable
+from hitabc.core.fileio import check_writable, is_stdout
 
 if TYPE_CHECKING:
     from hitabc.runtime.engine import Engine
     from hitabc.runtime.program import Instance, RuntimeProgram
-
-
-def _positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
-    if value is not None and value < 1:
-        raise click.BadParameter("must be at least 1")
-    return value
-
-
-def _counts(ctx: click.Context, param: click.Parameter, value: str) -> dict[str, int]:
-    from hitabc.runtime.scenario import parse_counts
-
-    try:
-        return parse_counts(value)
-    except RunError as e:
-        raise click.BadParameter(e.diagnostics[0].message) from None
-
-
-def _formations(ctx: click.Context, param: click.Parameter, value: str) -> list[str]:
-    from hitabc.formations.metrics import FORMATIONS
-
-    names = [f.strip() for f in value.split(",") if f.strip()]
-    unknown = [f for f in names if f not in FORMATIONS] or ([] if names else [value])
-    if unknown:
-        raise click.BadParameter(
-            f"unknown formation '{unknown[0]}'; formations are " + ", ".join(FORMATIONS)
-        )
-    return names
 
 
 def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
@@ -75,13 +64,13 @@ def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
     "--teams",
     default=1,
     show_default=True,
-    callback=_positive,
+    type=REPEATS,
     help="Independent copies of the controller hierarchy.",
 )
+@click.option("--steps", default=2000, show_default=True, type=STEPS, help="Most ticks to run.")
 @click.option(
-    "--steps", default=2000, show_default=True, callback=_positive, help="Most ticks to run."
+    "--seed", default=0, type=SEED, show_default=True, help="Random seed of the placement."
 )
-@click.option("--seed", default=0, show_default=True, help="Random seed of the placement.")
 @click.option(
     "--until-done/--no-until-done",
     default=True,
@@ -89,18 +78,19 @@ def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
     help="Stop as soon as the top-level behavior is Done.",
 )
 @click.option("--trace", type=OUTPUT, help="Per-tick CSV (.jsonl: JSON).")
-@click.option("--trace-every", default=1, show_default=True, callback=_positive)
+@click.option("--trace-every", default=1, show_default=True, type=REPEATS)
 @click.option("--plot", type=OUTPUT, help="PNG of start and end.")
 @click.option("--gif", type=OUTPUT, help="Animated GIF of the run (up to 120 frames).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
 @click.option(
     "--area-per-agent",
     "area",
-    type=click.FloatRange(min=1.0, min_open=False),
+    type=AREA,
     default=None,
     help="Start area per agent in square world units (default 400: "
     "agents scattered about 20 apart; 16 is a dense start).",
 )
+@json_option
 @primitives_option
 @command
 def run(
@@ -117,13 +107,15 @@ def run(
     gif: str | None,
     quiet: bool,
     area: float | None,
+    as_json: bool,
     primitives: tuple[str, ...],
 ) -> None:
     """Run BEHAVIOR of LIBRARY (a compiled or trained .json, or a .hitab spec)."""
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import simulate
 
-    program = RuntimeProgram(library_from(library, load_catalog(primitives)))
+    check_team_size(agents, teams)
+    program = RuntimeProgram(library_from(library, primitives))
     program.entry(behavior)  # an unknown entry is reported before any output is started
     for picture in (plot, gif):
         if picture:
@@ -145,8 +137,12 @@ def run(
     _draw_run(
         program, result, f"{behavior}: {result.engine.world.n} agents, seed {seed}", plot, gif
     )
+    if as_json:
+        echo_json(run_json(behavior, result))
+        return
+    to_err = any(is_stdout(out) for out in (trace, plot, gif))  # stdout holds an output
     for line in _run_report(behavior, result):
-        click.echo(line)
+        click.echo(line, err=to_err)
 
 
 @contextlib.contextmanager
@@ -161,7 +157,7 @@ def _run_watchers(
 
         writer = TraceWriter(trace, trace_every)
     bar = None
-    if not quiet and steps >= 200:
+    if not quiet and steps >= 200 and on_terminal():
         bar = click.progressbar(length=steps, label="running", file=sys.stderr)
         bar.__enter__()
 
@@ -224,149 +220,17 @@ def _run_report(behavior: str, result: Any) -> list[str]:
     return [head, *_summary_lines(engine), *formation_report(behavior, engine)]
 
 
-@cli.command()
-@click.argument("trainer", type=INPUT)
-@click.option("--behavior", "-b", required=True, help="The behavior to demonstrate.")
-@click.option(
-    "--entry",
-    "-e",
-    required=True,
-    help="The entry behavior whose runs the demonstration watches (e.g. Column).",
-)
-@click.option(
-    "--agents", default="Mid=3", show_default=True, metavar="GROUP=N,...", callback=_counts
-)
-@click.option(
-    "--episodes", default=4, show_default=True, callback=_positive, help="Episodes per round."
-)
-@click.option(
-    "--rounds",
-    default=8,
-    show_default=True,
-    callback=_positive,
-    help="Most rounds of demonstrate-then-correct.",
-)
-@click.option(
-    "--training-episodes",
-    type=click.IntRange(min=0),
-    default=None,
-    help="Episodes of the first round, training mode (default: --episodes; 0: "
-    "only the --cover episodes).",
-)
-@click.option(
-    "--steps", default=3000, show_default=True, callback=_positive, help="Most ticks per episode."
-)
-@click.option("--seed", default=0, show_default=True)
-@click.option(
-    "--corrections",
-    default=2,
-    show_default=True,
-    callback=_positive,
-    help="Most corrections per state in one episode of testing mode.",
-)
-@click.option(
-    "--before/--no-before",
-    "before",
-    default=False,
-    show_default=True,
-    help="With each switch of training mode, also record the tick before it as a "
-    "continuation sample.",
-)
-@click.option(
-    "--cover",
-    "cover",
-    default=0,
-    show_default=True,
-    type=click.IntRange(min=0),
-    metavar="N",
-    help="After the training episodes, up to N more in training mode "
-    "that record only switches of rules not shown yet.",
-)
-@click.option(
-    "--grace",
-    default=0,
-    show_default=True,
-    type=click.IntRange(min=0),
-    metavar="TICKS",
-    help="Testing mode: let pass a disagreement the learner makes good within TICKS ticks.",
-)
-@click.option(
-    "--skip-known",
-    is_flag=True,
-    help="Training mode: record a sample only where the transitions learned from "
-    "the samples so far would not already do the same.",
-)
-@click.option("-o", "--output", required=True, type=OUTPUT, help="The demonstration CSV to write.")
-@primitives_option
-@command
-def demonstrate(
-    trainer: str,
-    behavior: str,
-    entry: str,
-    agents: dict[str, int],
-    episodes: int,
-    training_episodes: int | None,
-    rounds: int,
-    steps: int,
-    seed: int,
-    corrections: int,
-    before: bool,
-    cover: int,
-    grace: int,
-    skip_known: bool,
-    output: str,
-    primitives: tuple[str, ...],
-) -> None:
-    """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
-    if training_episodes == 0 and cover == 0:
-        raise click.BadParameter(
-            "0 training episodes records nothing without --cover N",
-            param_hint="'--training-episodes'",
-        )
+def _warn_building_seeds(first: int, count: int) -> None:
+    """The seed protocol (docs/results.md): results are reported on evaluation seeds."""
+    from hitabc.core import seeds
 
-    from hitabc.learning.demonstrate import Demonstrator, DemoPlan
-    from hitabc.runtime.program import RuntimeProgram
-
-    program = RuntimeProgram(library_from(trainer, load_catalog(primitives)))
-    plan = DemoPlan(
-        behavior,
-        entry,
-        agents,
-        episodes=episodes,
-        training_episodes=training_episodes,
-        rounds=rounds,
-        steps=steps,
-        seed=seed,
-        corrections_per_episode=corrections,
-        before_samples=before,
-        cover_episodes=cover,
-        grace=grace,
-        skip_known=skip_known,
-    )
-    demo = Demonstrator(program, plan)
-
-    def progress(rnd: int, n: int) -> None:
-        click.echo(f"  round {rnd}: {n} samples", err=True)
-
-    demo.run(progress)
-    n = demo.write_csv(output)
-    click.echo(f"{behavior}: {n} samples in {demo.rounds_run} round(s) -> {output}")
-    missing = demo.uncovered()
-    if missing:
-        shown = ", ".join(f"{a} -> {b}" for a, b in missing)
+    used = {seeds.seed_range(s) for s in range(first, first + count)}
+    if "demonstration" in used:
         click.echo(
-            f"note: {behavior}: rules never demonstrated in training mode: {shown}", err=True
+            f"warning: seeds {first}-{first + count - 1} include demonstration seeds: runs "
+            f"placed like the demonstrations' episodes are no test ({seeds.describe()})",
+            err=True,
         )
-
-
-def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[int]:
-    try:
-        out = [int(v) for v in value.split(",") if v.strip()]
-    except ValueError:
-        raise click.BadParameter(f"'{value}' is not a comma-separated list of numbers") from None
-    if not out or any(v < 0 for v in out):
-        raise click.BadParameter("give one or more counts, none negative")
-    return out
 
 
 @cli.command(name="eval")
@@ -386,12 +250,10 @@ def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[in
     callback=_int_list,
     help="Comma-separated Mid counts.",
 )
-@click.option("--seeds", default=20, show_default=True, callback=_positive)
-@click.option("--first-seed", default=0, show_default=True)
-@click.option(
-    "--steps", default=6000, show_default=True, callback=_positive, help="Step limit of one run."
-)
-@click.option("--jobs", "-j", default=1, show_default=True, callback=_positive)
+@click.option("--seeds", default=20, show_default=True, type=REPEATS)
+@click.option("--first-seed", default=0, show_default=True, type=SEED)
+@click.option("--steps", default=6000, show_default=True, type=STEPS, help="Step limit of one run.")
+@click.option("--jobs", "-j", default=1, show_default=True, type=click.IntRange(1, 1024))
 @click.option(
     "--scheduler",
     default=None,
@@ -411,7 +273,7 @@ def _int_list(ctx: click.Context, param: click.Parameter, value: str) -> list[in
 @click.option(
     "--area-per-agent",
     "area",
-    type=click.FloatRange(min=1.0, min_open=False),
+    type=AREA,
     default=None,
     help="Start area per agent in square world units (default 400: "
     "agents scattered about 20 apart; 16 is a dense start).",
@@ -447,8 +309,9 @@ def evaluate(
     )
     from hitabc.formations.evaluate import evaluate as run_eval
 
-    lib = library_from(library, load_catalog(()))
+    lib = library_from(library)
     plan = EvalPlan(formations, mids, seeds, first_seed, steps, jobs, scheduler, area=area)
+    _warn_building_seeds(first_seed, seeds)
     total = len(plan.job_list())
     out = Path(output)
     try:

@@ -1,10 +1,11 @@
 """The commands over specs and libraries: validate, compile, render, tree, train, explain,
-score."""
+score. Each imports what it uses when it runs: `hitabc --help` and `hitabc validate` load
+neither the compiler nor the libraries of learning and drawing (benchmarks/startup.py)."""
 
 from __future__ import annotations
 
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -15,43 +16,46 @@ from hitabc.cli.app import (
     OUTPUT,
     cli,
     command,
+    echo_json,
+    json_option,
     load_catalog,
     primitives_option,
 )
-from hitabc.compiler.pipeline import compile_specs, library_from
+from hitabc.cli.terminal import echo_diagnostics, on_terminal
+from hitabc.cli.types import LEAF_SAMPLES, NEIGHBOURS, SEED, TREE_DEPTH
 from hitabc.core.diagnostics import render_json, render_text
-from hitabc.core.fileio import atomic_open
-from hitabc.library import LibraryData, read_library, save_library
-from hitabc.model.check import check
-from hitabc.render import (
-    GraphvizError,
-    render_behavior,
-    render_hierarchy,
-    render_tree,
-    to_image,
-)
+from hitabc.core.fileio import is_stdout
+
+if TYPE_CHECKING:
+    from hitabc.library import LibraryData
 
 
 @cli.command()
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=True))
+@json_option
 @click.option(
     "--format",
     "fmt",
     type=click.Choice(["text", "json"]),
     default="text",
+    hidden=True,  # the older spelling of --json
     help="Diagnostics as text (default) or JSON on stdout.",
 )
 @click.option("--werror", is_flag=True, help="Treat warnings as errors.")
 @primitives_option
 @command
-def validate(files: tuple[str, ...], fmt: str, werror: bool, primitives: tuple[str, ...]) -> None:
+def validate(
+    files: tuple[str, ...], as_json: bool, fmt: str, werror: bool, primitives: tuple[str, ...]
+) -> None:
     """Check .hitab FILES and report every error and warning."""
+    from hitabc.model.check import check
+
     result = check(files, load_catalog(primitives))
     failed = bool(result.errors) or (werror and bool(result.diagnostics))
-    if fmt == "json":
+    if as_json or fmt == "json":
         click.echo(render_json(result.diagnostics))
     elif result.diagnostics:
-        click.echo(render_text(result.diagnostics, result.sources), err=True)
+        echo_diagnostics(render_text(result.diagnostics, result.sources))
     else:
         click.echo(f"{', '.join(files)}: ok")
     click.get_current_context().exit(EXIT_ERRORS if failed else EXIT_OK)
@@ -59,6 +63,8 @@ def validate(files: tuple[str, ...], fmt: str, werror: bool, primitives: tuple[s
 
 def _library_from(source: str, primitives: tuple[str, ...]) -> LibraryData:
     """A .hitab spec compiled in memory, or a library file as loaded."""
+    from hitabc.compiler.pipeline import library_from
+
     return library_from(source, load_catalog(primitives))
 
 
@@ -69,7 +75,7 @@ def _library_from(source: str, primitives: tuple[str, ...]) -> LibraryData:
     "--output",
     required=True,
     type=OUTPUT,
-    help="Library file to write (JSON; replaced atomically).",
+    help="Library file to write (JSON; replaced atomically; '-': stdout).",
 )
 @click.option(
     "--entry",
@@ -79,21 +85,43 @@ def _library_from(source: str, primitives: tuple[str, ...]) -> LibraryData:
     help="Compile this behavior as an entry point (repeatable); default: every "
     "behavior that takes no arguments.",
 )
+@json_option
 @primitives_option
 @command
 def compile_command(
-    files: tuple[str, ...], output: str, entries: tuple[str, ...], primitives: tuple[str, ...]
+    files: tuple[str, ...],
+    output: str,
+    entries: tuple[str, ...],
+    as_json: bool,
+    primitives: tuple[str, ...],
 ) -> None:
     """Check and compile .hitab FILES into a library for the trainer and the runtime."""
+    from hitabc.compiler.pipeline import compile_specs
+    from hitabc.library import save_library
+
+    if as_json and is_stdout(output):
+        raise click.UsageError("--json and -o - both write to stdout; choose one")
     library, result = compile_specs(files, load_catalog(primitives), entries)
     save_library(library, output)
     warnings = len(result.diagnostics) - len(result.errors)
     note = f"; {warnings} warning(s), see 'hitabc validate'" if warnings else ""
     used = library.targets_used
+    if as_json:
+        echo_json(
+            {
+                "output": output,
+                "behaviors": len(library.behaviors),
+                "instances": len(library.instances),
+                "targets_used": list(used),
+                "warnings": warnings,
+            }
+        )
+        return
     click.echo(
         f"{output}: {len(library.behaviors)} behaviors, "
         f"{len(library.instances)} instances; targets used: "
-        f"{', '.join(used) or 'none'}{note}"
+        f"{', '.join(used) or 'none'}{note}",
+        err=is_stdout(output),  # the library itself is on stdout
     )
 
 
@@ -140,6 +168,9 @@ def render(
     fmt = out_format or (suffix if suffix in ("svg", "png") else "dot")
     if fmt == "png" and output is None:
         raise click.UsageError("png output needs -o FILE")
+    from hitabc.core.fileio import atomic_open
+    from hitabc.render import GraphvizError, render_behavior, render_hierarchy, to_image
+
     library = _library_from(source, primitives)
     text = (
         render_hierarchy(library, behavior) if whole else render_behavior(library, behavior or "")
@@ -167,6 +198,8 @@ def render(
 @command
 def tree(source: str, behavior: str | None, primitives: tuple[str, ...]) -> None:
     """Print the behavior hierarchy of SOURCE (a .hitab spec or a library .json) as a tree."""
+    from hitabc.render import render_tree
+
     click.echo(render_tree(_library_from(source, primitives), behavior), nl=False)
 
 
@@ -185,7 +218,7 @@ class _TrainProgress:
         self.bar: Any = None
 
     def __call__(self, done: int, total: int, label: str) -> None:
-        if total <= PROGRESS_MIN_SLOTS:
+        if total <= PROGRESS_MIN_SLOTS or not on_terminal():
             return
         if self.bar is None:
             self.bar = click.progressbar(length=total, label="training", file=sys.stderr)
@@ -200,11 +233,12 @@ class _TrainProgress:
 def _train_report(library: LibraryData, output: str) -> None:
     from hitabc.learning.train import replaced_authored, untrained_states
 
+    report_err = is_stdout(output)  # the library itself is on stdout
     assert library.training is not None  # a trained library
     samples, learner = library.training.samples, library.training.learner
     for behavior, per_state in samples.items():
         counts = ", ".join(f"{s} {n}" for s, n in per_state.items())
-        click.echo(f"{behavior}: {sum(per_state.values())} samples ({counts})")
+        click.echo(f"{behavior}: {sum(per_state.values())} samples ({counts})", err=report_err)
     for behavior, states in replaced_authored(library).items():
         click.echo(
             f"note: {behavior}: trained transitions replace the authored ones of "
@@ -227,7 +261,10 @@ def _train_report(library: LibraryData, output: str) -> None:
             err=True,
         )
     trained = sum(len(v) for v in samples.values())
-    click.echo(f"{output}: {trained} state(s) of {len(samples)} behavior(s) trained by {learner}")
+    click.echo(
+        f"{output}: {trained} state(s) of {len(samples)} behavior(s) trained by {learner}",
+        err=report_err,
+    )
 
 
 @cli.command()
@@ -245,7 +282,7 @@ def _train_report(library: LibraryData, output: str) -> None:
     "--output",
     required=True,
     type=OUTPUT,
-    help="Trained library to write (JSON; replaced atomically).",
+    help="Trained library to write (JSON; replaced atomically; '-': stdout).",
 )
 @click.option(
     "--learner",
@@ -256,13 +293,13 @@ def _train_report(library: LibraryData, output: str) -> None:
 )
 @click.option(
     "--max-depth",
-    type=click.IntRange(min=1),
+    type=TREE_DEPTH,
     default=None,
     help="tree: deepest split (default: grow until every leaf is pure).",
 )
 @click.option(
     "--min-samples-leaf",
-    type=click.IntRange(min=1),
+    type=LEAF_SAMPLES,
     default=1,
     show_default=True,
     help="tree: fewest samples in a leaf.",
@@ -270,18 +307,33 @@ def _train_report(library: LibraryData, output: str) -> None:
 @click.option(
     "--k",
     "k",
-    type=click.IntRange(min=1),
+    type=NEIGHBOURS,
     default=1,
     show_default=True,
     help="knn: neighbours that vote.",
 )
 @click.option(
+    "--prune",
+    type=click.FloatRange(min=0.0, max=1.0, min_open=True, max_open=True),
+    default=None,
+    metavar="CF",
+    help="tree: prune as C4.5 does, at confidence factor CF (C4.5's default 0.25; smaller "
+    "prunes more). A behavior's own 'learner tree(prune: CF)' line wins.",
+)
+@click.option(
     "--seed",
-    type=int,
+    type=SEED,
     default=0,
     show_default=True,
     help="Seed of the learner's tie-breaking: the same seed, the same library.",
 )
+@click.option(
+    "--skip-unknown",
+    is_flag=True,
+    help="Leave out demonstrations of behaviors the spec lacks (each is named), and train "
+    "the rest.",
+)
+@json_option
 @primitives_option
 @command
 def train(
@@ -292,16 +344,23 @@ def train(
     max_depth: int | None,
     min_samples_leaf: int,
     k: int,
+    prune: float | None,
     seed: int,
+    skip_unknown: bool,
+    as_json: bool,
     primitives: tuple[str, ...],
 ) -> None:
     """Learn the transitions of SOURCE (a .hitab spec or a library .json) from demonstrations.
 
     Every problem of every CSV is reported, and nothing is written unless all are clean."""
     from hitabc.learning.train import train_library
+    from hitabc.library import save_library
 
+    if as_json and is_stdout(output):
+        raise click.UsageError("--json and -o - both write to stdout; choose one")
     library = _library_from(source, primitives)
     progress = _TrainProgress()
+    skipped: list[tuple[str, str]] = []
     try:
         trained = train_library(
             library,
@@ -310,13 +369,41 @@ def train(
             max_depth=max_depth,
             min_samples_leaf=min_samples_leaf,
             k=k,
+            prune=prune,
             seed=seed,
             progress=progress,
+            skip_unknown=skip_unknown,
+            skipped=skipped,
         )
     finally:
         progress.close()
     save_library(trained, output)
+    if skipped:
+        click.echo(
+            f"warning: left out {len(skipped)} file(s) of behaviors the spec lacks: "
+            + ", ".join(f"{b} ({f})" for f, b in skipped),
+            err=True,
+        )
+    if as_json:
+        _train_json(trained, output, skipped)
+        return
     _train_report(trained, output)
+
+
+def _train_json(trained: LibraryData, output: str, skipped: list[tuple[str, str]]) -> None:
+    from hitabc.learning.train import untrained_states
+
+    assert trained.training is not None  # a trained library
+    record = trained.training.to_json()
+    echo_json(
+        {
+            "output": output,
+            "learner": record["learner"],
+            "samples": record["samples"],
+            "untrained": untrained_states(trained),
+            "skipped": [{"file": f, "behavior": b} for f, b in skipped],
+        }
+    )
 
 
 @cli.command()
@@ -333,76 +420,11 @@ def train(
 def explain(library_path: str, behaviors: tuple[str, ...]) -> None:
     """Print each state's transition of a (trained) LIBRARY as if/else rules."""
     from hitabc.learning.explain import explain as explain_behavior
+    from hitabc.library import read_library
 
     library = read_library(library_path)
     names = behaviors or tuple(sorted(library.behaviors))
     click.echo("\n".join(explain_behavior(library, name) for name in names), nl=False)
-
-
-@cli.command()
-@click.argument("source", type=INPUT)
-@click.option(
-    "--demos",
-    "demos",
-    required=True,
-    multiple=True,
-    type=click.Path(),
-    help="Held-out demonstration CSVs: a directory of them or one file; repeatable.",
-)
-@click.option(
-    "--min-accuracy",
-    type=click.FloatRange(0.0, 1.0),
-    default=None,
-    help="Exit 1 when the overall share of reproduced samples is below this.",
-)
-@click.option(
-    "--misses",
-    "show_misses",
-    is_flag=True,
-    help="List every sample whose next state was not reproduced.",
-)
-@click.option("--json", "as_json", is_flag=True, help="Print the score as JSON on stdout.")
-@primitives_option
-@command
-def score(
-    source: str,
-    demos: tuple[str, ...],
-    min_accuracy: float | None,
-    show_misses: bool,
-    as_json: bool,
-    primitives: tuple[str, ...],
-) -> None:
-    """Replay held-out demonstrations through the transitions of SOURCE (a trained library,
-    or any library or spec) and report the share of samples whose next state it reproduces,
-    per behavior and state."""
-    import json
-
-    from hitabc.learning.score import score_library
-
-    result = score_library(_library_from(source, primitives), demos)
-    if as_json:
-        click.echo(json.dumps(result.as_dict(), indent=2, sort_keys=True))
-    else:
-        click.echo(f"{'behavior':24} {'state':16} {'source':8} {'samples':>7} {'reproduced':>10}")
-        for s in result.states:
-            click.echo(f"{s.behavior:24} {s.state:16} {s.source:8} {s.total:>7} {s.accuracy:>9.0%}")
-            if show_misses:
-                for m, got in s.misses:
-                    click.echo(
-                        f"    {m.file}:{m.line}: {m.state} -> {m.next_state} "
-                        f"({m.kind.value}), predicted {got}"
-                    )
-        click.echo(
-            f"overall: {result.right} of {result.total} samples reproduced "
-            f"({result.accuracy:.1%}); switches to another state: "
-            f"{result.switches_right} of {result.switches}"
-        )
-    if min_accuracy is not None and result.accuracy < min_accuracy:
-        click.echo(
-            f"error: accuracy {result.accuracy:.1%} is below --min-accuracy {min_accuracy:.1%}",
-            err=True,
-        )
-        click.get_current_context().exit(EXIT_ERRORS)
 
 
 # ---- end of train, explain, score ---------------------------------------------------------------

@@ -376,6 +376,9 @@ class Compiler:
         labels = [START] + [s.label.text for s in b.states]
         features = [str(f) for f in b.features]
         transitions: dict[str, Any] = {}
+        by_source: dict[str, list[ast.Rule]] = {}  # one pass over the rules, not one per state
+        for r in b.rules:
+            by_source.setdefault(r.source.text, []).append(r)
         for label in labels:
             if label == DONE:
                 continue  # Done returns to the start state at once; it has no transitions
@@ -387,8 +390,7 @@ class Compiler:
                         if r.condition is not None
                         else None,
                     }
-                    for r in b.rules
-                    if r.source.text == label
+                    for r in by_source.get(label, [])
                 ]
                 transitions[label] = {"source": "authored", "rules": rules}
             else:
@@ -407,6 +409,9 @@ class Compiler:
                 {"reads": {s.text: [str(f) for f in r.features] for r in b.reads for s in r.states}}
                 if b.reads
                 else {}
+            ),
+            **(
+                {"learner": {"learner": "tree", "prune": b.learners[0].value}} if b.learners else {}
             ),
         }
 

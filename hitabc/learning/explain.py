@@ -10,7 +10,7 @@ from typing import Any
 
 from hitabc.compiler.conditions import condition_text as spec_condition_text
 from hitabc.core.errors import Diagnostic, Span, UsageError
-from hitabc.core.names import did_you_mean
+from hitabc.core.names import unknown_behavior
 from hitabc.core.vocabulary import DONE
 from hitabc.library.model import LibraryData, Slot
 
@@ -76,6 +76,20 @@ def _sin_text(name: str, lo: float | None, hi: float | None) -> str:
     return f"({name} > {_deg(a)} or {name} < {_deg(-180 - a)})"
 
 
+def _turn_text(name: str, lo: float | None, hi: float | None) -> str:
+    """lo < (angle mod 360) <= hi as an arc of signed angles: one interval on either side of
+    +-180, or two joined there when the arc crosses it."""
+    if hi is not None and hi <= 180.0:
+        left = f"{_deg(lo)} < {name}" if lo is not None else f"0 <= {name}"
+        return f"{left} <= {_deg(hi)}"
+    if lo is not None and lo >= 180.0:
+        right = f"{name} <= {_deg(hi - 360.0)}" if hi is not None else f"{name} < 0"
+        return f"{_deg(lo - 360.0)} < {right}"
+    first = f"{name} > {_deg(lo)}" if lo is not None else f"{name} >= 0"
+    second = f"{name} <= {_deg(hi - 360.0)}" if hi is not None else f"{name} < 0"
+    return f"({first} or {second})"
+
+
 def input_text(
     spec: Mapping[str, Any],
     features: Sequence[str],
@@ -92,6 +106,8 @@ def input_text(
         return _cos_text(name, lo, hi)
     if transform == "sin":
         return _sin_text(name, lo, hi)
+    if transform == "turn":
+        return _turn_text(name, lo, hi)
     return _identity_text(name, ftype, lo, hi)
 
 
@@ -244,7 +260,7 @@ def explain(library: LibraryData, behavior: str) -> str:
         raise UsageError(
             Diagnostic(
                 "E043",
-                f"unknown behavior '{behavior}'{did_you_mean(behavior, behaviors)}",
+                unknown_behavior(behavior, behaviors),
                 Span("<command line>", 0, 0),
             )
         )

@@ -175,10 +175,24 @@ class PressRecorder:
         if self.continues(inst, t, x):
             self.show(tick, agent, x, inst, t, t, "continuation")
 
-    def observe(self, tick: int, idx: np.ndarray, X: np.ndarray, inst: Any, s: int) -> None:
+    def observe(
+        self,
+        tick: int,
+        idx: np.ndarray,
+        X: np.ndarray,
+        inst: Any,
+        s: int,
+        kept: np.ndarray | None = None,
+    ) -> None:
         """The agents idx spent this tick in state s at features X (rows of idx); kept
-        with `before` for the sample of the tick before a switch."""
+        with `before` for the sample of the tick before a switch. `kept`: per row, whether
+        the trainer kept the state this tick (None: every row). The tick before is the
+        trainer's last "not yet" only there: an agent sitting in Done (Start -> Done each
+        tick) said "done", not "stay", and leaving it later has no tick before to pair."""
         if not self.before:
             return
         for row, agent in enumerate(idx.tolist()):
-            self.previous[(inst.id, s, agent)] = (tick, X[row].copy())
+            if kept is None or kept[row]:
+                self.previous[(inst.id, s, agent)] = (tick, X[row].copy())
+            else:
+                self.previous.pop((inst.id, s, agent), None)

@@ -17,7 +17,7 @@ import numpy as np
 
 from hitabc.core.errors import DemoError, Diagnostic, Span, UsageError
 from hitabc.core.version import __version__
-from hitabc.learning.learners import LEARNERS, LearnOptions, fit_slot, reads_of
+from hitabc.learning.learners import LEARNERS, LearnOptions, fit_slot, options_for, reads_of
 from hitabc.learning.samples import Demonstrations, load_demos
 from hitabc.library.model import Behavior, LibraryData, Slot, Training, freeze, thaw
 
@@ -36,18 +36,25 @@ def train_library(
     max_depth: int | None = None,
     min_samples_leaf: int = 1,
     k: int = 1,
+    prune: float | None = None,
     seed: int = 0,
     progress: Progress | None = None,
+    skip_unknown: bool = False,
+    skipped: list[tuple[str, str]] | None = None,
 ) -> LibraryData:
-    """The trained library: a copy of `library` whose slots with samples hold classifiers.
-    Raises DemoError listing every problem of every demonstration file."""
-    options = checked_options(learner, max_depth, min_samples_leaf, k)
-    demos = load_demos(demo_paths, library)
+    """The trained library: a copy of `library` whose slots with samples hold classifiers
+    (a behavior's own `learner tree(prune: CF)` wins over `prune`). Raises DemoError listing
+    every problem of every demonstration file. With `skip_unknown` the files of behaviors the
+    library lacks are left out, and (file, behavior) of each is added to `skipped`."""
+    options = checked_options(learner, max_depth, min_samples_leaf, k, prune)
+    demos = load_demos(demo_paths, library, skip_unknown)
+    if skipped is not None:
+        skipped.extend(demos.skipped)
     return train_from_demos(library, demos, learner, options, seed, progress)
 
 
 def checked_options(
-    learner: str, max_depth: int | None, min_samples_leaf: int, k: int
+    learner: str, max_depth: int | None, min_samples_leaf: int, k: int, prune: float | None = None
 ) -> LearnOptions:
     where = Span("<command line>", 0, 0)
     if learner not in LEARNERS:
@@ -56,7 +63,7 @@ def checked_options(
                 "E071", f"unknown learner '{learner}'; choose one of {', '.join(LEARNERS)}", where
             )
         )
-    options = LearnOptions(max_depth=max_depth, min_samples_leaf=min_samples_leaf, k=k)
+    options = LearnOptions(max_depth=max_depth, min_samples_leaf=min_samples_leaf, k=k, prune=prune)
     try:
         options.check()
     except ValueError as e:
@@ -162,8 +169,9 @@ def _trained_slot(
     seed: int,
 ) -> Slot:
     X, next_states = demos.for_state(behavior, state)
+    own = options_for(b, learner, options)
     fitted = fit_slot(
-        X, next_states, b.states, b.feature_types, learner, options, seed, reads_of(b, state)
+        X, next_states, b.states, b.feature_types, learner, own, seed, reads_of(b, state)
     )
     slot = Slot.from_json(fitted)
     old = b.transitions.get(state, Slot("learn"))

@@ -213,6 +213,18 @@ class Slot:
 
 
 @dataclass(frozen=True, slots=True)
+class BehaviorLearner(_Json):
+    """A behavior's own learner setting: its trees pruned as C4.5 does, at confidence `prune`."""
+
+    learner: str  # tree
+    prune: float
+
+    @classmethod
+    def from_json(cls, doc: Mapping[str, Any]) -> BehaviorLearner:
+        return cls(doc["learner"], doc["prune"])
+
+
+@dataclass(frozen=True, slots=True)
 class Behavior(_Json):
     """A behavior (an HFA) of the spec: its states, features and one slot per state."""
 
@@ -227,10 +239,13 @@ class Behavior(_Json):
     transitions: Mapping[str, Slot]
     #: state -> the features its transition reads (a `reads` line); absent: all of them
     reads: Mapping[str, tuple[str, ...]] | None = field(default=None, metadata=OPTIONAL)
+    #: the behavior's own learner setting (a `learner tree(prune: CF)` line); absent: none
+    learner: BehaviorLearner | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> Behavior:
         reads = doc.get("reads")
+        learner = doc.get("learner")
         return cls(
             owner=doc["owner"],
             owner_kind=doc["owner_kind"],
@@ -242,6 +257,7 @@ class Behavior(_Json):
             feature_types=_names(doc["feature_types"]),
             transitions=_map(doc["transitions"], Slot.from_json),
             reads=None if reads is None else _map(reads, _names),
+            learner=None if learner is None else BehaviorLearner.from_json(learner),
         )
 
     def reads_of(self, state: str) -> tuple[str, ...] | None:

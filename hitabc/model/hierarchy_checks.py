@@ -7,10 +7,9 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-import networkx as nx
-
 from hitabc.core.errors import Diagnostic, Severity, Span
 from hitabc.core.vocabulary import DONE, START
+from hitabc.model.graph import DiGraph, simple_cycles
 from hitabc.model.program import Program
 from hitabc.syntax import ast
 
@@ -33,7 +32,7 @@ class HierarchyChecks:
 
     p: Program
     diags: list[Diagnostic]
-    graph: nx.DiGraph
+    graph: DiGraph
     _values: set[str]
     target_groups: dict[str, int]
 
@@ -48,7 +47,7 @@ class HierarchyChecks:
         self.graph.add_edge(src, dst, span=span, kind=kind)
 
     # -- the hierarchy --------------------------------------------------------------------
-    def _edges_among(self, kinds: set[str]) -> nx.DiGraph:
+    def _edges_among(self, kinds: set[str]) -> DiGraph:
         nodes = [n for n, k in self.graph.nodes(data="kind") if k in kinds]
         return self.graph.subgraph(nodes)
 
@@ -67,7 +66,7 @@ class HierarchyChecks:
             ),
         ):
             sub = self._edges_among(kinds)
-            for cycle in nx.simple_cycles(sub):
+            for cycle in simple_cycles(sub):
                 first = min(cycle)  # report each cycle once, at its smallest name
                 i = cycle.index(first)
                 cycle = cycle[i:] + cycle[:i]
@@ -155,7 +154,7 @@ class HierarchyChecks:
         for b in self.p.hfas.values():
             if not b.has_transitions or not self._in_root(b.span):
                 continue
-            labels = [s.label.text for s in b.states]
+            labels = {s.label.text for s in b.states}  # a set: asked once per state below
             if b.start is not None and b.start.text not in labels:
                 continue  # an unknown start state is an error (E026); reachability is moot
             start = b.start.text if b.start else START

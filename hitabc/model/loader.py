@@ -4,22 +4,33 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping, MutableMapping
 from pathlib import Path
 from typing import Any
 
 from hitabc.core.catalog import Catalog
 from hitabc.core.errors import Diagnostic, SourceError, Span
+from hitabc.core.inputs import SPEC as SPEC_CAP
+from hitabc.core.inputs import InputError, read_input
 from hitabc.model.program import Program
 from hitabc.syntax import ast, decode_source, parse_source
-from hitabc.syntax.parser import MAX_SOURCE_BYTES
 
 MAX_INCLUDE_DEPTH = 32
 
 
 class _Loader:
-    def __init__(self, catalog: Catalog) -> None:
+    def __init__(
+        self,
+        catalog: Catalog,
+        overlay: Mapping[str, str] | None = None,
+        parsed: MutableMapping[tuple[str, str], ast.SourceFile] | None = None,
+    ) -> None:
         self.program = Program(catalog)
+        #: Texts that stand in for files on disk, by resolved path (an editor's open buffers).
+        self.overlay = overlay or {}
+        #: Files parsed before, by (display path, text): a server checking again after an
+        #: edit parses only the file that changed. The parsed files are never modified.
+        self.parsed = parsed
         self.diagnostics: list[Diagnostic] = []
         self.sources: dict[str, str] = {}
         self._loaded: set[Path] = set()
@@ -27,7 +38,9 @@ class _Loader:
 
     def load(self, display: str, use: ast.Use | None, depth: int) -> None:
         try:
-            real = Path(display).resolve()
+            # realpath, not Path.resolve: a symlink loop is then a file error when opened,
+            # not a RuntimeError here.
+            real = Path(os.path.realpath(display)) if display != "-" else Path("-")
         except (OSError, ValueError) as e:  # ValueError: a NUL character in the path
             self._error(
                 "E006" if use is None else "E010",
@@ -53,7 +66,11 @@ class _Loader:
         try:
             text = decode_source(data, display)
             self.sources[display] = text
-            src = parse_source(text, display)
+            src = self.parsed.get((display, text)) if self.parsed is not None else None
+            if src is None:
+                src = parse_source(text, display)
+                if self.parsed is not None:
+                    self.parsed[(display, text)] = src
         except SourceError as e:
             self.diagnostics.extend(e.diagnostics)
             return
@@ -66,28 +83,22 @@ class _Loader:
         self.program.files.append(src)
 
     def _read(self, real: Path, display: str, use: ast.Use | None) -> bytes | None:
+        buffer = self.overlay.get(str(real))
+        if buffer is not None:
+            return buffer.encode("utf-8")
+        span = use.span if use else Span(display, 0, 0)
+        code = "E006" if use is None else "E010"
+        if use is not None and not os.path.lexists(display):
+            self._error(
+                "E010", f"included file '{use.path}' not found", span, hint=f"looked for {display}"
+            )
+            return None
         try:
-            with real.open("rb") as f:
-                # At most one byte over the limit: decode_source reports E004, and a device
-                # that never ends (/dev/zero) cannot exhaust memory.
-                return f.read(MAX_SOURCE_BYTES + 1)
-        except FileNotFoundError:
-            if use is None:
-                self._error("E006", "no such file", Span(display, 0, 0))
-            else:
-                self._error(
-                    "E010",
-                    f"included file '{use.path}' not found",
-                    use.span,
-                    hint=f"looked for {display}",
-                )
-        except IsADirectoryError:
-            span = use.span if use else Span(display, 0, 0)
-            self._error("E006" if use is None else "E010", f"'{display}' is a directory", span)
-        except (OSError, ValueError) as e:
-            span = use.span if use else Span(display, 0, 0)
-            reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
-            self._error("E006", f"cannot read '{display}': {reason}", span)
+            # At most one byte over the limit: decode_source reports E004, and a device
+            # that never ends (/dev/zero) cannot exhaust memory.
+            return read_input(display, SPEC_CAP, use.span if use else None, code, use is None)
+        except InputError as e:
+            self.diagnostics.extend(e.diagnostics)
         return None
 
     def _error(self, code: str, message: str, span: Span, hint: str = "") -> None:
@@ -164,10 +175,14 @@ def attach_transitions(program: Program, overlays: list[ast.TransitionsFor]) -> 
 def load_program(
     paths: Iterable[str],
     catalog: Catalog | None = None,
+    overlay: Mapping[str, str] | None = None,
+    parsed: MutableMapping[tuple[str, str], ast.SourceFile] | None = None,
 ) -> tuple[Program, list[Diagnostic], dict[str, str]]:
     """Load the given root files and their includes. Returns the program, the diagnostics of
-    reading, parsing and registration, and the source text of every file (for carets)."""
-    loader = _Loader(catalog or Catalog.builtin())
+    reading, parsing and registration, and the source text of every file (for carets).
+    `overlay` maps resolved paths to texts read instead of those files (unsaved buffers);
+    `parsed`, if given, keeps the files parsed for the next call (see _Loader)."""
+    loader = _Loader(catalog or Catalog.builtin(), overlay, parsed)
     roots = list(paths)
     for path in roots:
         loader.load(os.path.normpath(path), None, 0)

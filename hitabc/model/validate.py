@@ -3,12 +3,11 @@ every error and lint with its source span, and the dependency graph they share."
 
 from __future__ import annotations
 
-import networkx as nx
-
 from hitabc.core.errors import Diagnostic
 from hitabc.core.names import did_you_mean
 from hitabc.core.vocabulary import AGGREGATORS, DONE, START
 from hitabc.model.declaration_checks import DeclarationChecks
+from hitabc.model.graph import DiGraph
 from hitabc.model.hierarchy_checks import walk_expr
 from hitabc.model.program import Program
 from hitabc.syntax import ast
@@ -22,7 +21,7 @@ class Validator(DeclarationChecks):
     def __init__(self, program: Program) -> None:
         self.p = program
         self.diags: list[Diagnostic] = []
-        self.graph: nx.DiGraph = program.graph
+        self.graph: DiGraph = program.graph
         self.target_groups: dict[str, int] = {}
 
     def run(self) -> list[Diagnostic]:
@@ -128,8 +127,41 @@ class Validator(DeclarationChecks):
                 b.start.span,
             )
         reads = self._validate_reads(b, labels, feature_texts)
+        self._validate_learners(b)
         for rule in b.rules:
             self._validate_rule(b, rule, labels, feature_texts, reads.get(rule.source.text))
+
+    def _validate_learners(self, b: ast.BehaviorDecl) -> None:
+        """`learner tree(prune: CF)`: the one learner setting a behavior may choose, once."""
+        for i, decl in enumerate(b.learners):
+            if i > 0:
+                self.error(
+                    "E036",
+                    f"'{b.name}' already has a 'learner' line",
+                    decl.span,
+                    hint=f"first at {b.learners[0].span}",
+                )
+            elif decl.learner.text != "tree":
+                self.error(
+                    "E036",
+                    f"'{decl.learner}' is not a learner with settings; write 'learner tree(...)'",
+                    decl.learner.span,
+                )
+            elif decl.option.text != "prune":
+                self.error(
+                    "E036",
+                    f"tree has no setting '{decl.option}'"
+                    + did_you_mean(decl.option.text, ["prune"]),
+                    decl.option.span,
+                    hint="'prune: CF' prunes the trees as C4.5 does, at confidence CF (0.25)",
+                )
+            elif not 0.0 < decl.value < 1.0:
+                self.error(
+                    "E036",
+                    f"prune is a confidence factor between 0 and 1 (C4.5's default 0.25), "
+                    f"not {decl.value:g}",
+                    decl.span,
+                )
 
     def _validate_reads(
         self, b: ast.BehaviorDecl, labels: dict[str, ast.StateDecl], features: set[str]
@@ -189,8 +221,10 @@ class Validator(DeclarationChecks):
         features: set[str],
         reads: set[str] | None = None,
     ) -> None:
-        for end, allowed in ((rule.source, [START, *labels]), (rule.target, list(labels))):
-            if end.text not in allowed:
+        # Membership in the dict, not a list built per rule: linear in the rules.
+        for end, start_ok in ((rule.source, True), (rule.target, False)):
+            if end.text not in labels and not (start_ok and end.text == START):
+                allowed = [START, *labels] if start_ok else list(labels)
                 self.error(
                     "E026",
                     f"'{end}' is not a state of '{b.name}'" + did_you_mean(end.text, allowed),

@@ -9,7 +9,7 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 from hitabc.core.errors import Diagnostic, Span, UsageError
-from hitabc.core.names import did_you_mean
+from hitabc.core.names import unknown_behavior
 from hitabc.library.model import Instance, InstanceState, LibraryData
 
 _CALL = re.compile(r"^\s*([A-Za-z][A-Za-z0-9_]*)\s*(?:\((.*)\))?\s*$")
@@ -75,7 +75,7 @@ def unknown_name(library: LibraryData, name: str, message: str = "") -> UsageErr
     return UsageError(
         Diagnostic(
             "E043",
-            message or f"no behavior '{name}' in this library" + did_you_mean(name, known),
+            message or unknown_behavior(name, known),
             Span("<command line>", 0, 0),
             hint="entries: " + ", ".join(sorted(library.entries)) if library.entries else "",
         )

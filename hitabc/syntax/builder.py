@@ -148,6 +148,7 @@ class _Builder(Transformer[Token, Any]):
         starts: list[ast.Name] = []
         rules: list[ast.Rule] = []
         reads: list[ast.ReadsDecl] = []
+        learners: list[ast.LearnerDecl] = []
         has_transitions = False
         for kind, value in rest:
             if kind == "states":
@@ -158,6 +159,8 @@ class _Builder(Transformer[Token, Any]):
                 reads.append(value)
             elif kind == "start":
                 starts.append(value)
+            elif kind == "learner":
+                learners.append(value)
             else:
                 has_transitions = True
                 rules.extend(value)
@@ -172,6 +175,7 @@ class _Builder(Transformer[Token, Any]):
             self._cover(children),
             has_transitions,
             tuple(reads),
+            tuple(learners),
         )
 
     def states_line(self, children: list[Any]) -> tuple[str, list[ast.StateDecl]]:
@@ -184,6 +188,13 @@ class _Builder(Transformer[Token, Any]):
         names = tuple(self._name(c) for c in children if isinstance(c, Token))
         calls = tuple(c for c in children if isinstance(c, ast.Call))
         return "reads", ast.ReadsDecl(names, calls, self._cover(children))
+
+    def learner_line(self, children: list[Any]) -> tuple[str, ast.LearnerDecl]:
+        learner, option, value = children
+        decl = ast.LearnerDecl(
+            self._name(learner), self._name(option), float(value), self._cover(children)
+        )
+        return "learner", decl
 
     def start_line(self, children: list[Any]) -> tuple[str, ast.Name]:
         return "start", self._name(children[0])

@@ -4,17 +4,22 @@ their source spans, and syntax errors rendered as diagnostics."""
 from __future__ import annotations
 
 import functools
+import hashlib
+import os
 from importlib import resources
+from pathlib import Path
 
 from lark import Lark, Token
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from hitabc.core.errors import Diagnostic, SourceError, Span
+from hitabc.core.inputs import SPEC as SPEC_CAP
 from hitabc.syntax import ast
 from hitabc.syntax.builder import _Builder, _tok_span
 
 SUPPORTED_VERSIONS = (1,)
-MAX_SOURCE_BYTES = 8 * 1024 * 1024
+#: The default cap on a spec (HITABC_MAX_SPEC_BYTES raises it: hitabc/core/inputs.py).
+MAX_SOURCE_BYTES = SPEC_CAP.default
 
 # Human names for terminals, used in "expected ..." lists.
 _TERMINAL_NAMES = {
@@ -43,6 +48,25 @@ def grammar_text() -> str:
 _BUILDER = _Builder("<string>")
 
 
+def _cache_file() -> str | bool:
+    """Where Lark keeps the analysed grammar between runs: the user's cache folder (building
+    the LALR tables takes 0.17 s, loading them 0.01 s). The file is named by the grammar's
+    digest; Lark rebuilds it when Lark or Python changes. False (no cache) when the folder
+    cannot be made or HITABC_NO_CACHE is set."""
+    if os.environ.get("HITABC_NO_CACHE"):
+        return False
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    folder = Path(base) / "hitabc"
+    try:
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+    except OSError:
+        return False
+    if not os.access(folder, os.W_OK):
+        return False
+    digest = hashlib.sha256(grammar_text().encode("utf-8")).hexdigest()[:16]
+    return str(folder / f"grammar-{digest}.lark-cache")
+
+
 @functools.cache
 def _parser() -> Lark:
     # One parser per process with the AST builder inlined into the LALR reductions (faster
@@ -53,16 +77,18 @@ def _parser() -> Lark:
         propagate_positions=True,
         maybe_placeholders=True,
         transformer=_BUILDER,
+        cache=_cache_file(),
     )
 
 
 def decode_source(data: bytes, path: str) -> str:
     """Decode UTF-8 (an optional byte-order mark is dropped); report the first bad byte."""
-    if len(data) > MAX_SOURCE_BYTES:
+    limit = SPEC_CAP.limit()
+    if len(data) > limit:
         raise SourceError(
             Diagnostic(
                 "E004",
-                f"file is larger than the limit of {MAX_SOURCE_BYTES} bytes",
+                f"file is larger than the limit of {limit} bytes",
                 Span(path, 1, 1),
             )
         )

@@ -46,8 +46,13 @@ class Compiler:
         return sorted(names)
 
     def compile(self, entries: Iterable[str] | None = None) -> dict[str, Any]:
+        from hitabc.compiler.scenarios import scenario_entries
+
         entry_ids: dict[str, int] = {}
-        for name in entries if entries is not None else self.default_entries():
+        wanted = list(entries) if entries is not None else self.default_entries()
+        # A scenario's entry is compiled whatever entries are asked for: it has to run.
+        wanted += [e for e in scenario_entries(self) if e not in wanted]
+        for name in wanted:
             iid = self.instantiate_entry(name)
             if iid is not None:
                 entry_ids[name] = iid
@@ -328,8 +333,16 @@ class Compiler:
     # -- emit -----------------------------------------------------------------------------
     def emit(self, entry_ids: dict[str, int]) -> dict[str, Any]:
         p = self.program
+        from hitabc.compiler.scenarios import compile_scenarios, test_targets
+
         instances = [i.data for i in self.instances]
-        used_targets = sorted({t for i in instances for t in _targets_of(i)})
+        scenarios = compile_scenarios(self)
+        used = {t for i in instances for t in _targets_of(i)}
+        for sc in scenarios.values():
+            for key in ("success", "failure"):
+                if sc[key] is not None:
+                    used |= test_targets(sc[key]["test"])
+        used_targets = sorted(used)
         # A behavior instantiated exactly once may also be run by its own name.
         counts: dict[str, list[int]] = {}
         for i in instances:
@@ -398,6 +411,7 @@ class Compiler:
             },
             "entries": dict(sorted(entries.items())),
             "instances": instances,
+            **({"scenarios": scenarios} if scenarios else {}),
         }
 
     def target_json(self, expr: ast.TargetExpr) -> dict[str, Any]:

@@ -39,6 +39,11 @@ CODES: dict[str, str] = {
     "E032": "reserved name",
     "E034": "expression nested too deeply",
     "E035": "a state reads a feature it may not",
+    # scenarios
+    "E036": "bad scenario line",
+    "E037": "position, size or count out of range",
+    "E038": "unknown marker",
+    "E039": "group the scenario's entry does not run",
     # compile
     "E040": "parameter left unbound",
     "E041": "binding of the wrong kind",

@@ -132,6 +132,10 @@ def check_library(doc: Any, path: str = "<library>", catalog: Catalog | None = N
         raise _error(path, f"unknown library kind {doc['kind']!r}")
     _check_instances(doc, path)
     problems = ReferenceCheck(doc, catalog).run()
+    if not problems:
+        from hitabc.library.scenarios import check_scenarios
+
+        problems = check_scenarios(doc, catalog)
     if problems:
         raise LibraryError(
             [Diagnostic("E050", p, Span(path, 1, 1)) for p in problems[:MAX_REPORTED]]

@@ -107,23 +107,29 @@ def register_declarations(program: Program) -> list[Diagnostic]:
         ast.GroupFeatureDecl: program.group_features,
     }
     overlays: list[ast.TransitionsFor] = []
+    scenarios: dict[str, ast.Name] = {}
     for src in program.files:
         for decl in src.decls:
             if isinstance(decl, ast.TransitionsFor):
                 overlays.append(decl)
                 continue
             name = decl.name
-            first = seen.get(name.text)
+            is_scenario = isinstance(decl, ast.ScenarioDecl)
+            first = (scenarios if is_scenario else seen).get(name.text)
             if first is not None:
                 diags.append(
                     Diagnostic(
                         "E016",
-                        f"'{name.text}' is already defined",
+                        f"{'scenario ' if is_scenario else ''}'{name.text}' is already defined",
                         name.span,
                         hint=f"first defined at {first.span}",
                         related=(("first", first.span),),
                     )
                 )
+                continue
+            if isinstance(decl, ast.ScenarioDecl):
+                scenarios[name.text] = name
+                program.scenarios[name.text] = decl
                 continue
             seen[name.text] = name
             tables[type(decl)][name.text] = decl

@@ -26,6 +26,8 @@ class Program:
     controllers: dict[str, ast.ControllerDecl] = field(default_factory=dict)
     joints: dict[str, ast.JointDecl] = field(default_factory=dict)
     group_features: dict[str, ast.GroupFeatureDecl] = field(default_factory=dict)
+    #: scenarios have a namespace of their own: a scenario may share its entry's name
+    scenarios: dict[str, ast.ScenarioDecl] = field(default_factory=dict)
     graph: nx.DiGraph = field(default_factory=nx.DiGraph)
 
     # -- lookups ------------------------------------------------------------------------

@@ -52,12 +52,18 @@ class Validator:
             self._validate_group_features,
             self._validate_cycles,
             self._validate_primitive_needs,
+            self._validate_scenarios,
             self._lint_states,
             self._lint_unused,
             self._lint_done_reachable,
         ):
             check()
         return sorted(set(self.diags), key=Diagnostic.sort_key)
+
+    def _validate_scenarios(self) -> None:
+        from hitabc.model.scenarios import validate_scenarios
+
+        validate_scenarios(self)
 
     # -- reporting ------------------------------------------------------------------------
     def error(self, code: str, message: str, span: Span, hint: str = "") -> None:
@@ -893,6 +899,10 @@ class Validator:
             calls += [m.call for m in j.members if m.call]
             vals |= {r.target.text for r in j.requires}
         calls += [g.feature for g in self.p.group_features.values()]
+        from hitabc.model.scenarios import scenario_calls
+
+        for sc in self.p.scenarios.values():
+            calls += scenario_calls(sc)
         for c in calls:
             # A name referenced where it does not fit was reported as an error; not unused.
             vals |= {c.name.text, *(a.value.text for a in c.args)}

@@ -73,7 +73,65 @@ class Binary:
     span: Span
 
 
-Expr = Number | FeatureRef | Unary | Binary
+@dataclass(frozen=True)
+class InState:
+    """`all G in state S`, `any G in state S`, `count G in state S` (scenario tests)."""
+
+    quantifier: str  # all | any | count
+    group: Name
+    state: Name
+    span: Span
+
+
+@dataclass(frozen=True)
+class OverGroup:
+    """`Max(DistanceTo(Goal) over Scout)`: an agent feature aggregated over a group."""
+
+    aggregator: Name
+    feature: Call
+    group: Name
+    span: Span
+
+
+@dataclass(frozen=True)
+class DistanceTest:
+    """`distance(Scout, Outpost)`: the largest distance from an agent of a group to a marker."""
+
+    group: Name
+    marker: Name
+    span: Span
+
+
+@dataclass(frozen=True)
+class FormationTest:
+    """`formation(Head, Tail, Goal, 180)`: 1 when the line Head..Tail is formed toward Goal
+    at that angle (docs/metrics.md), else 0."""
+
+    head: Name
+    tail: Name
+    goal: Name
+    angle: float
+    span: Span
+
+
+Expr = Number | FeatureRef | Unary | Binary | InState | OverGroup | DistanceTest | FormationTest
+
+
+def lead_word(expr: Expr) -> str:
+    """The first word of an expression as written (operators' keywords aside)."""
+    while isinstance(expr, (Binary, Unary)):
+        expr = expr.left if isinstance(expr, Binary) else expr.operand
+    if isinstance(expr, Number):
+        return f"{expr.value:g}"
+    if isinstance(expr, FeatureRef):
+        return expr.call.name.text
+    if isinstance(expr, InState):
+        return expr.quantifier
+    if isinstance(expr, OverGroup):
+        return expr.aggregator.text
+    if isinstance(expr, DistanceTest):
+        return expr.group.text
+    return expr.head.text
 
 
 # ---- declarations -------------------------------------------------------------------------
@@ -247,8 +305,100 @@ class GroupFeatureDecl:
     span: Span
 
 
+# ---- scenarios ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Point:
+    x: float
+    y: float
+    span: Span
+
+
+@dataclass(frozen=True)
+class Region:
+    """`(x0, y0) to (x1, y1)`: an axis-aligned rectangle, corners in either order."""
+
+    a: Point
+    b: Point
+    span: Span
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        return (
+            min(self.a.x, self.b.x),
+            min(self.a.y, self.b.y),
+            max(self.a.x, self.b.x),
+            max(self.a.y, self.b.y),
+        )
+
+
+@dataclass(frozen=True)
+class FieldDecl:
+    width: float
+    height: float
+    edges: str  # walled | toroidal
+    span: Span
+
+
+@dataclass(frozen=True)
+class MarkerDecl:
+    """`marker Goal at (x, y)`, or `marker Goal in (x0, y0) to (x1, y1)` (random per seed)."""
+
+    name: Name
+    at: Point | None
+    region: Region | None
+    span: Span
+
+
+@dataclass(frozen=True)
+class ObstacleDecl:
+    kind: str  # circle | box
+    span: Span
+    center: Point | None = None
+    radius: float = 0.0
+    region: Region | None = None
+
+
+@dataclass(frozen=True)
+class PlaceDecl:
+    """`place Mid 5 in (x0, y0) to (x1, y1) grid heading 90`."""
+
+    group: Name
+    count: int | None
+    region: Region | None
+    arrange: str  # random | grid | line
+    heading: float | None  # degrees; None: random
+    span: Span
+
+
+@dataclass(frozen=True)
+class TestDecl:
+    expr: Expr
+    hold: int | None
+    span: Span
+
+
+@dataclass(frozen=True)
+class ScenarioDecl:
+    name: Name
+    entry: Name | None
+    field: FieldDecl | None
+    markers: tuple[MarkerDecl, ...]
+    obstacles: tuple[ObstacleDecl, ...]
+    places: tuple[PlaceDecl, ...]
+    success: TestDecl | None
+    failure: TestDecl | None
+    steps: int | None
+    span: Span
+    #: every line as (keyword, span, its first word), in order, for duplicates of the
+    #: one-off lines
+    lines: tuple[tuple[str, Span, str], ...] = ()
+
+
 Decl = (
-    AgentDecl
+    ScenarioDecl
+    | AgentDecl
     | TargetDecl
     | BehaviorDecl
     | AliasDecl

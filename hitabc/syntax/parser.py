@@ -38,7 +38,7 @@ def _extent(node: object) -> tuple[int, int, int, int] | None:
     """(line, col, end_line, end_col) of a token, an AST node, or a sequence of them."""
     if isinstance(node, Token):
         return node.line or 0, node.column or 0, node.end_line or 0, node.end_column or 0
-    span = getattr(node, "span", None)
+    span = node if isinstance(node, Span) else getattr(node, "span", None)
     if isinstance(span, Span):
         return span.line, span.col, span.end_line, span.end_col
     if isinstance(node, (list, tuple)):
@@ -304,6 +304,139 @@ class _Builder(Transformer):
     def gf_all(self, children):
         return ast.GroupScope("all", self._cover(children))
 
+    # -- scenarios ------------------------------------------------------------------
+    def scenario(self, children):
+        name, *lines = children
+        one: dict[str, object] = {}
+        many: dict[str, list[object]] = {"marker": [], "obstacle": [], "place": []}
+        for kind, value, _span in lines:
+            if kind in many:
+                many[kind].append(value)
+            else:
+                one.setdefault(kind, value)
+        return ast.ScenarioDecl(
+            self._name(name),
+            one.get("entry"),  # type: ignore[arg-type]
+            one.get("field"),  # type: ignore[arg-type]
+            tuple(many["marker"]),  # type: ignore[arg-type]
+            tuple(many["obstacle"]),  # type: ignore[arg-type]
+            tuple(many["place"]),  # type: ignore[arg-type]
+            one.get("success"),  # type: ignore[arg-type]
+            one.get("failure"),  # type: ignore[arg-type]
+            one.get("steps"),  # type: ignore[arg-type]
+            self._cover(children),
+            tuple((kind, span, _lead(kind, value)) for kind, value, span in lines),
+        )
+
+    def sc_entry(self, children):
+        name = self._name(children[0])
+        return "entry", name, name.span
+
+    def sc_field(self, children):
+        w, h, edges = children
+        span = self._cover([c for c in children if c is not None])
+        edge = str(edges) if edges is not None else "walled"
+        return "field", ast.FieldDecl(float(w), float(h), edge, span), span
+
+    def sc_marker_at(self, children):
+        name, point = children
+        span = self._cover(children)
+        return "marker", ast.MarkerDecl(self._name(name), point, None, span), span
+
+    def sc_marker_in(self, children):
+        name, region = children
+        span = self._cover(children)
+        return "marker", ast.MarkerDecl(self._name(name), None, region, span), span
+
+    def sc_circle(self, children):
+        center, radius = children
+        span = self._cover(children)
+        return "obstacle", ast.ObstacleDecl("circle", span, center, float(radius)), span
+
+    def sc_box(self, children):
+        (region,) = children
+        return "obstacle", ast.ObstacleDecl("box", region.span, region=region), region.span
+
+    def sc_place(self, children):
+        name, count, *options = children
+        region, arrange, heading = None, "random", None
+        for kind, value in options:
+            if kind == "region":
+                region = value
+            elif kind == "arrange":
+                arrange = value
+            else:
+                heading = value
+        span = self._cover([c for c in children if c is not None])
+        decl = ast.PlaceDecl(
+            self._name(name),
+            int(count) if count is not None else None,
+            region,
+            arrange,
+            heading,
+            span,
+        )
+        return "place", decl, span
+
+    def place_region(self, children):
+        return "region", children[0]
+
+    def place_arrange(self, children):
+        return "arrange", str(children[0])
+
+    def place_heading(self, children):
+        return "heading", children[0][0]
+
+    def place_heading_random(self, children):
+        return "heading", None
+
+    def sc_success(self, children):
+        expr, hold = children
+        span = self._cover([c for c in children if c is not None])
+        test = ast.TestDecl(expr, int(hold) if hold is not None else None, span)
+        return "success", test, span
+
+    def sc_failure(self, children):
+        (expr,) = children
+        span = self._cover(children)
+        return "failure", ast.TestDecl(expr, None, span), span
+
+    def sc_steps(self, children):
+        (tok,) = children
+        return "steps", int(tok), _tok_span(self.path, tok)
+
+    def point(self, children):
+        (x, _), (y, _) = children
+        return ast.Point(x, y, self._cover(children))
+
+    def region(self, children):
+        a, b = children
+        return ast.Region(a, b, self._cover(children))
+
+    def signed(self, children):
+        value = float(children[-1])
+        return (-value if len(children) == 2 else value), self._cover(children)
+
+    def in_state(self, children):
+        quant, group, state = children
+        return ast.InState(
+            str(quant), self._name(group), self._name(state), self._cover(children)
+        )
+
+    def over_group(self, children):
+        agg, feature, group = children
+        return ast.OverGroup(self._name(agg), feature, self._name(group), self._cover(children))
+
+    def distance_test(self, children):
+        group, marker = children
+        return ast.DistanceTest(self._name(group), self._name(marker), self._cover(children))
+
+    def formation_test(self, children):
+        head, tail, goal, (angle, _) = children
+        return ast.FormationTest(
+            self._name(head), self._name(tail), self._name(goal), angle, self._cover(children)
+        )
+
     # -- conditions -----------------------------------------------------------------
     def _fold(self, op: str, children):
         expr = children[0]
@@ -350,6 +483,16 @@ class _Builder(Transformer):
 
     def feature_ref(self, children):
         return ast.FeatureRef(children[0], self._cover(children))
+
+
+def _lead(kind: str, value: object) -> str:
+    if isinstance(value, ast.TestDecl):
+        return ast.lead_word(value.expr)
+    if isinstance(value, ast.FieldDecl):
+        return f"{value.width:g} x {value.height:g}"
+    if isinstance(value, ast.Name):
+        return value.text
+    return str(value) if isinstance(value, int) else kind
 
 
 @functools.cache

@@ -11,7 +11,7 @@ import numpy as np
 from hitabc.core.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind, PrimitiveSpec
 from hitabc.core.errors import HitabError, RunError
 from hitabc.runtime.targets import Resolved
-from hitabc.runtime.world import CONTACT, World, row_dot, take_rows, wrap_angle
+from hitabc.runtime.world import CONTACT, World, box_distance, row_dot, take_rows, wrap_angle
 
 #: f(world, idx, *targets) -> (k,) float64
 Feature = Callable[..., np.ndarray]
@@ -156,7 +156,34 @@ def sense_ahead(
     who = np.where(seen, j, -1)
     if len(world.obstacles):
         dist, bearing, who = _sense_obstacles(world, p, h, dist, bearing, who)
+    if len(world.boxes):
+        dist, bearing, who = _sense_boxes(world, p, h, dist, bearing, who)
     return dist, bearing, who
+
+
+def _sense_boxes(
+    world: World,
+    p: np.ndarray,
+    h: np.ndarray,
+    dist: np.ndarray,
+    bearing: np.ndarray,
+    who: np.ndarray,
+) -> tuple[np.ndarray, ...]:
+    """Boxes at surface distance, when the nearest point of the box is in the cone."""
+    reach, cone = world.params.sense_range, world.params.sense_cone
+    surface, near = box_distance(p, world.boxes)
+    v = near - p[:, None, :]
+    b = wrap_angle(np.arctan2(v[..., 1], v[..., 0]) - h[:, None])
+    seen = (surface <= reach) & ((np.abs(b) <= cone) | (surface == 0.0))
+    surface = np.where(seen, surface, np.inf)
+    m = np.argmin(surface, axis=1)
+    rows = np.arange(len(p))
+    nearer = surface[rows, m] < dist
+    return (
+        np.where(nearer, surface[rows, m], dist),
+        np.where(nearer, b[rows, m], bearing),
+        np.where(nearer, -1, who),
+    )
 
 
 def _sense_obstacles(

@@ -98,6 +98,9 @@ class WorldParams:
     #: speed within 0.5 / orbit_step of it), so that a window of a few degrees in which a
     #: controller stops the circling is never stepped over.
     orbit_step: float = math.radians(2.0)
+    #: The field's edges wrap round (a scenario's `field W x H toroidal`): an agent leaving
+    #: one edge comes back at the opposite one. Sensing and distances do not wrap.
+    toroidal: bool = False
 
 
 def push_share(moving_i: np.ndarray, moving_j: np.ndarray) -> np.ndarray:
@@ -396,6 +399,10 @@ def _empty_obstacles() -> np.ndarray:
     return np.zeros((0, 3))
 
 
+def _empty_boxes() -> np.ndarray:
+    return np.zeros((0, 4))
+
+
 @dataclass(eq=False)
 class World:
     """Struct-of-arrays state of N agents; every per-agent array has length N."""
@@ -412,6 +419,8 @@ class World:
     params: WorldParams = field(default_factory=WorldParams)
     markers: dict[str, tuple[float, float]] = field(default_factory=dict)
     obstacles: np.ndarray = field(default_factory=_empty_obstacles)
+    #: Axis-aligned boxes agents cannot enter, one row (x0, y0, x1, y1) each.
+    boxes: np.ndarray = field(default_factory=_empty_boxes)
     #: Incremented by every motion step; caches (here and in resolvers) key on it.
     tick: int = 0
     _tree: PointIndex | None = field(default=None, init=False, repr=False)
@@ -513,6 +522,8 @@ class World:
         if len(self.obstacles):
             d = np.hypot(*(self.pos[:, None, :] - self.obstacles[None, :, :2]).transpose(2, 0, 1))
             bad |= np.any(d <= self.obstacles[None, :, 2] + r, axis=1)
+        if len(self.boxes):
+            bad |= np.any(box_distance(self.pos, self.boxes)[0] <= r, axis=1)
         return np.flatnonzero(bad)
 
     @property
@@ -651,6 +662,10 @@ class World:
         self._clamp_to_field(pos)
 
     def _clamp_to_field(self, pos: np.ndarray) -> None:
+        if self.params.toroidal:
+            np.mod(pos[:, 0], self.params.width, out=pos[:, 0])
+            np.mod(pos[:, 1], self.params.height, out=pos[:, 1])
+            return
         r = self.params.radius
         np.clip(pos[:, 0], r, self.params.width - r, out=pos[:, 0])
         np.clip(pos[:, 1], r, self.params.height - r, out=pos[:, 1])
@@ -730,7 +745,10 @@ class World:
             ) - np.bincount(i, push[:, axis] * share_i, minlength=n)
 
     def _push_out_of_obstacles(self, pos: np.ndarray) -> None:
-        """Agents inside an obstacle circle move radially onto its rim (O(N * M))."""
+        """Agents inside an obstacle circle move radially onto its rim (O(N * M)); agents
+        in a box, out by its nearest side."""
+        if len(self.boxes):
+            self._push_out_of_boxes(pos)
         if len(self.obstacles) == 0:
             return
         r = self.params.radius
@@ -746,6 +764,46 @@ class World:
             di[zero] = np.column_stack((np.cos(a), np.sin(a)))
             ri[zero] = 1.0
             pos[inside] = (cx, cy) + di * ((cr + (1.0 + PUSH_MARGIN) * r) / ri)[:, None]
+
+
+    def _push_out_of_boxes(self, pos: np.ndarray) -> None:
+        r = (1.0 + PUSH_MARGIN) * self.params.radius
+        for x0, y0, x1, y1 in self.boxes:
+            inside = np.flatnonzero(
+                (pos[:, 0] > x0 - r) & (pos[:, 0] < x1 + r) & (pos[:, 1] > y0 - r) & (pos[:, 1] < y1 + r)
+            )
+            if len(inside) == 0:
+                continue
+            p = pos[inside]
+            near = np.column_stack((np.clip(p[:, 0], x0, x1), np.clip(p[:, 1], y0, y1)))
+            d = p - near
+            dist = np.hypot(d[:, 0], d[:, 1])
+            # Outside the box but within a radius of it: out along the line to its nearest
+            # point; centre inside the box: out through the nearest side.
+            out = (dist > 0.0) & (dist < self.params.radius)
+            if np.any(out):
+                k = inside[out]
+                pos[k] = near[out] + d[out] * (r / dist[out])[:, None]
+            deep = dist == 0.0
+            if np.any(deep):
+                k = inside[deep]
+                q = pos[k]
+                gaps = np.column_stack((q[:, 0] - x0, x1 - q[:, 0], q[:, 1] - y0, y1 - q[:, 1]))
+                side = np.argmin(gaps, axis=1)
+                q[side == 0, 0] = x0 - r
+                q[side == 1, 0] = x1 + r
+                q[side == 2, 1] = y0 - r
+                q[side == 3, 1] = y1 + r
+                pos[k] = q
+
+
+def box_distance(p: np.ndarray, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distance (N, M) from each point to each box's surface, 0 inside; the nearest
+    points (N, M, 2))."""
+    lo, hi = boxes[None, :, :2], boxes[None, :, 2:]
+    near = np.clip(p[:, None, :], lo, hi)
+    d = p[:, None, :] - near
+    return np.hypot(d[..., 0], d[..., 1]), near
 
 
 def _contact_search(pos: np.ndarray, reach: float) -> np.ndarray:

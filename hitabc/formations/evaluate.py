@@ -1,28 +1,23 @@
-"""Evaluation of formations across Mid counts and seeds: independent runs fanned out with
-joblib, or to a dask.distributed cluster, summarised as a table and plots."""
+"""Evaluation of scenarios across agent counts and seeds: independent episodes, run through
+`simulate_many` in batches fanned out with joblib or to a dask.distributed cluster, judged
+by each scenario's success test with its hold, summarised as a table, JSON and plots."""
 
 from __future__ import annotations
 
+import math
 import statistics
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from hitabc.core.errors import RunError
-from hitabc.formations.metrics import FORMATIONS, Thresholds, formation_metrics
-from hitabc.runtime.engine import Engine
+from hitabc.formations.metrics import FORMATIONS
 from hitabc.runtime.program import RuntimeProgram
-from hitabc.runtime.scenario import build_scenario
+from hitabc.runtime.simulate import DEFAULT_STEPS, EpisodeSpec, Outcome, simulate_many
+from hitabc.runtime.success import DEFAULT_HOLD
 
-RUN_COLUMNS = [
-    "formation",
-    "mids",
-    "seed",
-    "success",
-    "steps",
-    "done",
+#: Formation metrics at the end of a run whose success test reads a formation.
+METRIC_COLUMNS = [
     "head_facing_deg",
     "line_deviation",
     "line_angle_deg",
@@ -32,105 +27,191 @@ RUN_COLUMNS = [
     "orientation_deg",
     "tail_at_end",
     "ideal_deviation",
+]
+RUN_COLUMNS = [
+    "scenario",
+    "agents",
+    "mids",
+    "seed",
+    "limit",
+    "hold",
+    "success",
+    "steps",
+    "first_met",
+    "success_tick",
+    "reason",
+    "done",
+    *METRIC_COLUMNS,
     "seconds",
 ]
+
+Counts = dict[str, int]
+
+
+def counts_label(counts: Counts) -> str:
+    """{'Mid': 5} -> 'Mid=5'; {} -> 'default'."""
+    return ",".join(f"{k}={v}" for k, v in sorted(counts.items())) or "default"
+
+
+def scenario_name(library: dict[str, Any], name: str) -> str:
+    """A scenario of the library by name; a formation's old name (column, echelon_left)
+    names its scenario."""
+    table = library.get("scenarios", {})
+    if name in table:
+        return name
+    if name in FORMATIONS and FORMATIONS[name][0] in table:
+        return FORMATIONS[name][0]
+    from hitabc.core.names import did_you_mean
+
+    known = ", ".join(sorted(table)) or "none (recompile the spec with this hitabc)"
+    raise RunError(
+        f"the library has no scenario '{name}'" + did_you_mean(name, table)
+        + f"; its scenarios: {known}"
+    )
 
 
 @dataclass(frozen=True)
 class EvalJob:
-    formation: str
-    mids: int
+    scenario: str
+    entry: str
+    counts: Counts
     seed: int
-    steps: int
-    check_every: int = 10
+    steps: int | None = None
+    hold: int | None = None
     #: start area per agent (None: the scenario's default)
     area: float | None = None
 
-
-DEFAULT_THRESHOLDS = Thresholds()
-
-
-def run_job(
-    library: dict[str, Any], job: EvalJob, thresholds: Thresholds = DEFAULT_THRESHOLDS
-) -> dict[str, Any]:
-    """One run from a random placement; success as soon as every metric is within its
-    threshold (checked every `check_every` ticks and when the formation reports Done)."""
-    import time
-
-    entry, angle = FORMATIONS[job.formation]
-    program = RuntimeProgram(library)
-    rng = np.random.default_rng(job.seed)
-    scenario = build_scenario(program, entry, {"Mid": job.mids}, rng, spacing=job.area)
-    engine = Engine(program, scenario)
-    world = scenario.world
-    head = int(np.flatnonzero(world.group == 0)[0])
-    tail = int(np.flatnonzero(world.group == 1)[0])
-    goal = next(iter(world.markers.values()))
-    t0 = time.perf_counter()
-    metrics = formation_metrics(world.pos, world.heading, head, tail, goal, angle)
-    success, steps = False, job.steps
-    for k in range(1, job.steps + 1):
-        engine.step()
-        done = engine.top_done()
-        if k % job.check_every == 0 or done:
-            metrics = formation_metrics(world.pos, world.heading, head, tail, goal, angle)
-            if metrics.ok(thresholds):
-                success, steps = True, k
-                break
-            if done:
-                steps = k
-                break
-    return {
-        "formation": job.formation,
-        "mids": job.mids,
-        "seed": job.seed,
-        "success": success,
-        "steps": steps,
-        "done": engine.top_done(),
-        **metrics.as_dict(),
-        "seconds": round(time.perf_counter() - t0, 3),
-    }
+    def episode(self) -> EpisodeSpec:
+        return EpisodeSpec(
+            self.entry,
+            dict(self.counts),
+            seed=self.seed,
+            steps=self.steps,
+            scenario=self.scenario,
+            hold=self.hold,
+            area=self.area,
+        )
 
 
 @dataclass
 class EvalPlan:
-    formations: list[str]
-    mids: list[int]
+    """Scenarios x agent-count cells x seeds. A cell of bare ints is a Mid count."""
+
+    scenarios: list[str]
+    cells: Sequence[Counts | int] = field(default_factory=lambda: [{}])
     seeds: int = 20
     first_seed: int = 0
-    steps: int = 6000
+    #: step limit of a run; None: each scenario's own (else 6000)
+    steps: int | None = None
     jobs: int = 1
     scheduler: str | None = None
-    thresholds: Thresholds = field(default_factory=Thresholds)
+    #: the hold of the success tests; None: each scenario's own (else 300)
+    hold: int | None = None
     area: float | None = None
 
-    def job_list(self) -> list[EvalJob]:
-        unknown = [f for f in self.formations if f not in FORMATIONS]
-        if unknown:
-            raise RunError(
-                f"unknown formation '{unknown[0]}'; formations are " + ", ".join(FORMATIONS)
-            )
-        return [
-            EvalJob(f, m, s, self.steps, area=self.area)
-            for f in self.formations
-            for m in self.mids
-            for s in range(self.first_seed, self.first_seed + self.seeds)
-        ]
+    def cell_counts(self) -> list[Counts]:
+        return [{"Mid": c} if isinstance(c, int) else dict(c) for c in self.cells]
+
+    def job_list(self, library: dict[str, Any]) -> list[EvalJob]:
+        out = []
+        for name in self.scenarios:
+            sc = scenario_name(library, name)
+            decl = library["scenarios"][sc]
+            # The limit and the hold as they apply, so that runs.csv says what each run had.
+            steps = self.steps or decl.get("steps") or DEFAULT_STEPS
+            hold = self.hold
+            if hold is None:
+                hold = (decl.get("success") or {}).get("hold")
+            if hold is None:
+                hold = DEFAULT_HOLD
+            for counts in self.cell_counts():
+                for s in range(self.first_seed, self.first_seed + self.seeds):
+                    out.append(EvalJob(sc, decl["entry"], counts, s, steps, hold, self.area))
+        return out
+
+
+def row_of(job: EvalJob, o: Outcome) -> dict[str, Any]:
+    return {
+        "scenario": job.scenario,
+        "agents": counts_label(job.counts),
+        "mids": job.counts.get("Mid", ""),
+        "seed": job.seed,
+        "limit": job.steps,
+        "hold": o.hold,
+        "success": o.success,
+        "steps": o.steps,
+        "first_met": o.first_met if o.first_met is not None else "",
+        "success_tick": o.success_tick if o.success_tick is not None else "",
+        "reason": o.reason,
+        "done": o.done,
+        **o.metrics,
+        "seconds": o.seconds,
+    }
+
+
+RunKey = tuple[str, str, int, str, str]
+
+
+def job_key(job: EvalJob) -> RunKey:
+    """What identifies a run in runs.csv (for --resume): scenario, agents, seed, limit, hold."""
+    return (job.scenario, counts_label(job.counts), job.seed, str(job.steps), str(job.hold))
+
+
+def row_key(row: dict[str, Any]) -> RunKey:
+    return (
+        str(row["scenario"]),
+        str(row["agents"]),
+        int(row["seed"]),
+        str(row["limit"]),
+        str(row["hold"]),
+    )
+
+
+def run_batch(library: dict[str, Any], jobs: list[EvalJob]) -> list[dict[str, Any]]:
+    """One worker's share: its episodes through simulate_many, as rows."""
+    program = RuntimeProgram(library)
+    outcomes = simulate_many(program, [j.episode() for j in jobs])
+    return [row_of(j, o) for j, o in zip(jobs, outcomes, strict=True)]
 
 
 def evaluate(
-    library: dict[str, Any], plan: EvalPlan, progress: Callable[[int], None] | None = None
+    library: dict[str, Any],
+    plan: EvalPlan,
+    progress: Callable[[int], None] | None = None,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+    skip: Iterable[RunKey] = (),
 ) -> list[dict[str, Any]]:
-    jobs = plan.job_list()
-    for f in plan.formations:
-        entry = FORMATIONS[f][0]
-        if entry not in library["entries"]:
-            raise RunError(f"the library has no entry '{entry}' for formation {f}")
+    """The rows of every run of the plan, but those whose key is in `skip` (finished
+    before); `on_row` sees each row as its run ends."""
+    done = set(skip)
+    jobs = [j for j in plan.job_list(library) if job_key(j) not in done]
     if plan.scheduler:
         rows = _on_dask(library, jobs, plan)
+        for r in rows:
+            if on_row:
+                on_row(r)
     else:
-        rows = _on_joblib(library, jobs, plan, progress)
-    return sorted(rows, key=lambda r: (plan.formations.index(r["formation"]), r["mids"], r["seed"]))
+        rows = _on_joblib(library, jobs, plan, progress, on_row)
+    return sort_rows(rows, plan, library)
+
+
+def sort_rows(
+    rows: list[dict[str, Any]], plan: EvalPlan, library: dict[str, Any]
+) -> list[dict[str, Any]]:
+    order = [scenario_name(library, s) for s in plan.scenarios]
+    cells = [counts_label(c) for c in plan.cell_counts()]
+
+    def key(r: dict[str, Any]) -> tuple[int, int, int]:
+        s = order.index(r["scenario"]) if r["scenario"] in order else len(order)
+        c = cells.index(r["agents"]) if r["agents"] in cells else len(cells)
+        return s, c, int(r["seed"])
+
+    return sorted(rows, key=key)
+
+
+def _batches(jobs: list[EvalJob], n: int) -> list[list[EvalJob]]:
+    size = max(1, math.ceil(len(jobs) / max(1, n)))
+    return [jobs[i : i + size] for i in range(0, len(jobs), size)]
 
 
 def _on_joblib(
@@ -138,21 +219,25 @@ def _on_joblib(
     jobs: list[EvalJob],
     plan: EvalPlan,
     progress: Callable[[int], None] | None,
+    on_row: Callable[[dict[str, Any]], None] | None,
 ) -> list[dict[str, Any]]:
     from joblib import Parallel, delayed
 
     rows: list[dict[str, Any]] = []
     if plan.jobs == 1:
-        for job in jobs:
-            rows.append(run_job(library, job, plan.thresholds))
-            if progress:
-                progress(1)
-        return rows
-    parallel = Parallel(n_jobs=plan.jobs, return_as="generator_unordered")
-    for row in parallel(delayed(run_job)(library, j, plan.thresholds) for j in jobs):
-        rows.append(row)
+        batches = [[j] for j in jobs]  # one at a time: progress and runs.csv follow each run
+        results: Iterable[list[dict[str, Any]]] = (run_batch(library, b) for b in batches)
+    else:
+        batches = _batches(jobs, plan.jobs * 4)
+        parallel = Parallel(n_jobs=plan.jobs, return_as="generator_unordered")
+        results = parallel(delayed(run_batch)(library, b) for b in batches)
+    for batch_rows in results:
+        for r in batch_rows:
+            rows.append(r)
+            if on_row:
+                on_row(r)
         if progress:
-            progress(1)
+            progress(len(batch_rows))
     return rows
 
 
@@ -167,31 +252,62 @@ def _on_dask(library: dict[str, Any], jobs: list[EvalJob], plan: EvalPlan) -> li
         raise RunError(f"cannot reach the dask scheduler at {plan.scheduler}: {e}") from e
     try:
         lib = client.scatter(library, broadcast=True)
-        futures = client.map(
-            run_job, [lib] * len(jobs), jobs, [plan.thresholds] * len(jobs), pure=False
-        )
-        return list(client.gather(futures))
+        batches = _batches(jobs, max(1, len(jobs)))
+        futures = client.map(run_batch, [lib] * len(batches), batches, pure=False)
+        return [r for rows in client.gather(futures) for r in rows]
     finally:
         client.close()
 
 
+def failure_kind(reason: str) -> str:
+    if reason == "held":
+        return ""
+    for word, kind in (
+        ("broke", "broke"),
+        ("step limit", "held too short"),
+        ("never met", "never met"),
+        ("failure test", "failure test"),
+        ("done at", "done, not met"),
+    ):
+        if word in reason:
+            return kind
+    return reason
+
+
+def _truthy(v: Any) -> bool:
+    return v is True or str(v).lower() == "true"
+
+
 def summarise(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (formation, mids): runs, success rate, median steps of successes, worst
-    deviation from the line at the end."""
-    cells: dict[tuple[str, int], list[dict[str, Any]]] = {}
+    """Per (scenario, agents): runs, the success rate (with the hold), median ticks to the
+    start of the held streak, the failures by kind, the worst line deviation (formations)."""
+    cells: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in rows:
-        cells.setdefault((r["formation"], r["mids"]), []).append(r)
+        cells.setdefault((str(r["scenario"]), str(r["agents"])), []).append(r)
     out = []
-    for (f, m), rs in cells.items():
-        wins = [r for r in rs if r["success"]]
+    for (sc, agents), rs in cells.items():
+        wins = [r for r in rs if _truthy(r["success"])]
+        failures: dict[str, int] = {}
+        for r in rs:
+            kind = failure_kind(str(r["reason"]))
+            if kind:
+                failures[kind] = failures.get(kind, 0) + 1
+        deviations = [float(r["line_deviation"]) for r in rs if r.get("line_deviation") not in (None, "")]
+        rate = len(wins) / len(rs)
         out.append(
             {
-                "formation": f,
-                "mids": m,
+                "scenario": sc,
+                "agents": agents,
+                "mids": rs[0].get("mids", ""),
                 "runs": len(rs),
-                "success_rate": len(wins) / len(rs),
-                "median_steps": statistics.median(r["steps"] for r in wins) if wins else None,
-                "worst_deviation": max(r["line_deviation"] for r in rs),
+                "success": rate,
+                "success_rate": rate,
+                "hold": rs[0].get("hold"),
+                "median_steps": statistics.median(int(r["success_tick"]) for r in wins)
+                if wins
+                else None,
+                "failures": failures,
+                "worst_deviation": max(deviations) if deviations else None,
             }
         )
     return out
@@ -199,20 +315,22 @@ def summarise(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def markdown_table(summary: list[dict[str, Any]]) -> str:
     lines = [
-        "| formation | Mids | runs | success | median steps | worst deviation |",
-        "|---|---:|---:|---:|---:|---:|",
+        "| scenario | agents | runs | success | median steps | failures | worst deviation |",
+        "|---|---|---:|---:|---:|---|---:|",
     ]
     for s in summary:
         steps = "-" if s["median_steps"] is None else f"{s['median_steps']:.0f}"
+        dev = "-" if s["worst_deviation"] is None else f"{s['worst_deviation']:.2f}"
+        fails = ", ".join(f"{n} {k}" for k, n in sorted(s["failures"].items())) or "-"
         lines.append(
-            f"| {s['formation']} | {s['mids']} | {s['runs']} | "
-            f"{100 * s['success_rate']:.0f}% | {steps} | "
-            f"{s['worst_deviation']:.2f} |"
+            f"| {s['scenario']} | {s['agents']} | {s['runs']} | "
+            f"{100 * s['success']:.0f}% | {steps} | {fails} | {dev} |"
         )
     return "\n".join(lines) + "\n"
 
 
-def plot_summary(summary: list[dict[str, Any]], path_success: str, path_steps: str) -> None:
+def plot_summary(summary: list[dict[str, Any]], folder: str) -> list[str]:
+    """One PNG per scenario: success rate and median ticks to success per cell."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -220,26 +338,25 @@ def plot_summary(summary: list[dict[str, Any]], path_success: str, path_steps: s
 
     from hitabc.core.fileio import write_with
 
-    formations = sorted({s["formation"] for s in summary})
-    for key, path, label in (
-        ("success_rate", path_success, "success rate"),
-        ("median_steps", path_steps, "median ticks to form"),
-    ):
-        fig, ax = plt.subplots(figsize=(6.4, 4.2))
-        for f in formations:
-            pts = sorted(
-                (s["mids"], s[key]) for s in summary if s["formation"] == f and s[key] is not None
-            )
-            if pts:
-                ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=f)
-        ax.set_xscale("log")
-        ax.set_xlabel("Mid agents")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-        if ax.lines:
-            ax.legend()
-        else:  # e.g. steps to form when no run formed
-            ax.text(0.5, 0.5, "no run formed", ha="center", va="center", transform=ax.transAxes)
+    paths = []
+    for sc in dict.fromkeys(s["scenario"] for s in summary):
+        cells = [s for s in summary if s["scenario"] == sc]
+        labels = [s["agents"] for s in cells]
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.6, 4.0))
+        ax1.bar(labels, [100 * s["success"] for s in cells], color="tab:green")
+        ax1.set_ylim(0, 100)
+        ax1.set_ylabel(f"success, % (hold {cells[0].get('hold')})")
+        steps = [s["median_steps"] if s["median_steps"] is not None else 0 for s in cells]
+        ax2.bar(labels, steps, color="tab:blue")
+        ax2.set_ylabel("median ticks to success")
+        for ax in (ax1, ax2):
+            ax.set_xlabel("agents")
+            ax.tick_params(axis="x", labelrotation=30)
+            ax.grid(alpha=0.3, axis="y")
+        fig.suptitle(sc)
         fig.tight_layout()
+        path = f"{folder}/{sc}.png"
         write_with(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=110, format="png"))
         plt.close(fig)
+        paths.append(path)
+    return paths

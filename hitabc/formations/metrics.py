@@ -1,107 +1,14 @@
-"""Formation quality relative to the goal (docs/metrics.md): the Head faces the goal, every
-other agent lies on the formation's line through the Head, evenly spaced, oriented like the
-Head, with the Tail at the far end."""
+"""Formation quality relative to the goal (docs/metrics.md). The metrics live in the runtime
+(hitabc.runtime.formation), where the `formation(...)` test of a scenario reads them; they are
+re-exported here for the formations' evaluation and reports."""
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass
+from hitabc.runtime.formation import (
+    FORMATIONS,
+    FormationMetrics,
+    Thresholds,
+    formation_metrics,
+)
 
-import numpy as np
-
-#: formation -> (entry behavior of the shipped specs, angle goal-Head-line in degrees, ccw)
-FORMATIONS: dict[str, tuple[str, float]] = {
-    "column": ("Column", 180.0),
-    "row": ("Row", 90.0),
-    "echelon_left": ("EchelonLeft", 135.0),
-    "echelon_right": ("EchelonRight", -135.0),
-}
-
-
-@dataclass(frozen=True)
-class Thresholds:
-    head_facing_deg: float = 10.0
-    line_deviation: float = 1.0  # world units, largest distance from the Head-Tail line
-    line_angle_deg: float = 5.0  # direction Head->Tail against the formation's angle
-    spacing_cv: float = 0.35  # std / mean of neighbour gaps along the line
-    min_gap: float = 0.9  # no two consecutive agents closer than this
-    orientation_deg: float = 12.0  # every agent's heading against the Head's
-
-
-@dataclass(frozen=True)
-class FormationMetrics:
-    head_facing_deg: float
-    line_deviation: float
-    line_angle_deg: float
-    spacing_cv: float
-    min_gap: float
-    max_gap: float
-    orientation_deg: float
-    tail_at_end: bool
-    #: largest distance from the ideal line (through the Head at the formation's angle):
-    #: reported, not a criterion (line_deviation and line_angle_deg together bound it)
-    ideal_deviation: float = 0.0
-
-    def ok(self, t: Thresholds) -> bool:
-        return (
-            self.head_facing_deg <= t.head_facing_deg
-            and self.line_deviation <= t.line_deviation
-            and self.line_angle_deg <= t.line_angle_deg
-            and self.spacing_cv <= t.spacing_cv
-            and self.min_gap >= t.min_gap
-            and self.orientation_deg <= t.orientation_deg
-            and self.tail_at_end
-        )
-
-    def as_dict(self) -> dict[str, float | bool]:
-        return asdict(self)
-
-
-def _angle_deg(a: float) -> float:
-    """|a| wrapped into [0, 180] degrees, for a in radians."""
-    return abs(math.degrees(math.remainder(a, 2 * math.pi)))
-
-
-def formation_metrics(
-    pos: np.ndarray,
-    heading: np.ndarray,
-    head: int,
-    tail: int,
-    goal: tuple[float, float],
-    angle_deg: float,
-) -> FormationMetrics:
-    """Metrics of one formation: agent `head` and `tail` by index; all rows of pos belong
-    to it."""
-    hp = pos[head]
-    to_goal = np.asarray(goal, dtype=np.float64) - hp
-    g = math.atan2(to_goal[1], to_goal[0])
-    facing = _angle_deg(float(heading[head]) - g)
-    line = g + math.radians(angle_deg)
-    u = np.array([math.cos(line), math.sin(line)])
-    rel = pos - hp
-    along = rel @ u
-    others = np.arange(len(pos)) != head
-    ideal = float(np.abs(rel @ np.array([-u[1], u[0]]))[others].max(initial=0.0))
-    tv = pos[tail] - hp
-    line_angle = _angle_deg(math.atan2(tv[1], tv[0]) - line) if np.any(tv) else 180.0
-    # Straightness: distance from the line the formation actually draws, Head to Tail.
-    length = math.hypot(tv[0], tv[1])
-    w = tv / length if length > 0 else u
-    deviation = float(np.abs(rel @ np.array([-w[1], w[0]]))[others].max(initial=0.0))
-    order = np.sort(along)
-    gaps = np.diff(order)
-    mean = float(gaps.mean()) if len(gaps) else 0.0
-    cv = float(gaps.std() / mean) if len(gaps) > 1 and mean > 0 else (0.0 if len(gaps) else 1.0)
-    orient = max((_angle_deg(float(h) - float(heading[head])) for h in heading), default=0.0)
-    return FormationMetrics(
-        head_facing_deg=facing,
-        line_deviation=deviation,
-        line_angle_deg=line_angle,
-        spacing_cv=cv,
-        min_gap=float(gaps.min(initial=math.inf)) if len(gaps) else 0.0,
-        max_gap=float(gaps.max(initial=0.0)),
-        orientation_deg=orient,
-        tail_at_end=bool(along[tail] >= along[others].max(initial=-math.inf) - 1e-9)
-        and bool(np.all(along[others] > 0.0)),
-        ideal_deviation=ideal,
-    )
+__all__ = ["FORMATIONS", "FormationMetrics", "Thresholds", "formation_metrics"]

@@ -77,6 +77,9 @@ class DemoPlan:
     skip_known: bool = False
     learner: str = "tree"
     options: LearnOptions = field(default_factory=LearnOptions)
+    #: the library's scenario the episodes run in (its world and placement); None: the
+    #: paper's world
+    scenario: dict[str, Any] | None = None
 
 
 @dataclass
@@ -409,7 +412,9 @@ class Demonstrator:
 
     def _episode(self, episode: int, seed: int, only_new: bool = False) -> None:
         rng = np.random.default_rng(seed)
-        scenario = build_scenario(self.program, self.plan.entry, self.plan.counts, rng)
+        scenario = build_scenario(
+            self.program, self.plan.entry, self.plan.counts, rng, scenario=self.plan.scenario
+        )
         engine = _DemoEngine(self.program, scenario, self, episode, only_new)
         for _ in range(self.plan.steps):
             engine.step()

@@ -1,0 +1,234 @@
+"""Judging a run by a scenario's tests (docs/language.md, Scenarios): a compiled test tree
+evaluated on the engine's state after a tick, and the hold that turns "met" into "success"."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hitabc.core.errors import RunError
+from hitabc.runtime.engine import Engine, aggregate
+from hitabc.runtime.formation import FormationMetrics, Thresholds, formation_metrics
+from hitabc.runtime.transitions import evaluate_condition
+
+#: The hold of a success test that names none (docs/language.md).
+DEFAULT_HOLD = 300
+
+
+class Judge:
+    """Evaluates a scenario's compiled tests against one engine."""
+
+    def __init__(self, engine: Engine, scenario: dict[str, Any] | None) -> None:
+        self.engine = engine
+        self.scenario = scenario or {}
+        self.success = (self.scenario.get("success") or {}).get("test")
+        self.failure = (self.scenario.get("failure") or {}).get("test")
+        self._agents, self._ctls = self._group_members()
+        self._names = [
+            [s.name for s in inst.states] for inst in engine.program.instances
+        ]
+        self.last_formation: FormationMetrics | None = None
+        self.thresholds = Thresholds()
+        self._top = np.flatnonzero(engine.ctl_parent < 0)
+        for tree in (self.success, self.failure):
+            if tree is not None:
+                self._check_markers(tree)
+
+    # -- the groups a test names -----------------------------------------------------------
+    def _group_members(self) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        e = self.engine
+        h = e.scenario.hierarchy
+        program = e.program
+        agent_names: dict[str, list[int]] = {}
+        ctl_names: dict[str, list[int]] = {}
+
+        def group_name(ctl: int, index: int) -> str:
+            groups = program.controllers[h.ctl_type[ctl]]["groups"]
+            return str(groups[index]["name"]) if 0 <= index < len(groups) else ""
+
+        w = e.world
+        for i in range(w.n):
+            c = int(w.controller[i])
+            name = e.scenario.type_names[i] if c < 0 else group_name(c, int(w.group[i]))
+            agent_names.setdefault(name, []).append(i)
+        for c in range(h.n):
+            p = h.ctl_parent[c]
+            if p >= 0:
+                ctl_names.setdefault(group_name(p, h.ctl_group[c]), []).append(c)
+        return (
+            {k: np.asarray(v, dtype=np.int64) for k, v in agent_names.items()},
+            {k: np.asarray(v, dtype=np.int64) for k, v in ctl_names.items()},
+        )
+
+    def _members(self, group: str) -> tuple[np.ndarray, np.ndarray]:
+        empty = np.zeros(0, dtype=np.int64)
+        return self._agents.get(group, empty), self._ctls.get(group, empty)
+
+    def _check_markers(self, tree: dict[str, Any]) -> None:
+        stack = [tree]
+        while stack:
+            node = stack.pop()
+            stack.extend(node.get("args", ()))
+            marker = (node.get("distance") or {}).get("marker") or (
+                node.get("formation") or {}
+            ).get("goal")
+            if marker is not None and marker not in self.engine.world.markers:
+                raise RunError(
+                    f"the scenario's test names the marker '{marker}', which this run does "
+                    "not place"
+                )
+
+    # -- evaluation ------------------------------------------------------------------------
+    def met(self) -> bool:
+        """Whether the success test holds now (without one: the entry behavior is Done)."""
+        if self.success is None:
+            return self.engine.top_done()
+        return self.value(self.success) != 0.0
+
+    def failed(self) -> bool:
+        return self.failure is not None and self.value(self.failure) != 0.0
+
+    def value(self, node: dict[str, Any]) -> float:
+        if "const" in node:
+            return float(node["const"])
+        if "op" in node:
+            args = [np.array([self.value(a)]) for a in node["args"]]
+            expr = {"op": node["op"], "args": [{"feature": i} for i in range(len(args))]}
+            return float(evaluate_condition(expr, np.column_stack(args))[0])
+        if "feature" in node:
+            if len(self._top) == 0:
+                return 0.0
+            return float(self.engine.controller_feature(node["feature"], self._top[:1])[0])
+        if "in_state" in node:
+            return self._in_state(node["in_state"])
+        if "over" in node:
+            return self._over(node["over"])
+        if "distance" in node:
+            d = node["distance"]
+            agents, _ = self._members(d["group"])
+            if len(agents) == 0:
+                return 0.0
+            goal = np.asarray(self.engine.world.markers[d["marker"]])
+            return float(np.hypot(*(self.engine.world.pos[agents] - goal).T).max())
+        if "formation" in node:
+            return self._formation(node["formation"])
+        raise RunError(f"unknown test node {sorted(node)}")
+
+    def _in_state(self, q: dict[str, Any]) -> float:
+        agents, ctls = self._members(q["group"])
+        hits = np.concatenate(
+            [self._nodes_in(self.engine.agents, agents, q["state"]),
+             self._nodes_in(self.engine.ctls, ctls, q["state"])]
+        )
+        if q["quantifier"] == "count":
+            return float(hits.sum())
+        if q["quantifier"] == "any":
+            return float(hits.any())
+        return float(len(hits) > 0 and hits.all())
+
+    def _nodes_in(self, stacks: Any, nodes: np.ndarray, state: str) -> np.ndarray:
+        """Per node: whether `state` is its current state at some level of its stack (for
+        Done: whether its top level's Done flag is set)."""
+        if state == "Done":
+            return stacks.done[nodes, 0].astype(bool)
+        out = np.zeros(len(nodes), dtype=bool)
+        for k, i in enumerate(nodes):
+            for level in range(int(stacks.depth[i])):
+                inst = int(stacks.inst[i, level])
+                if inst >= 0 and self._names[inst][int(stacks.state[i, level])] == state:
+                    out[k] = True
+                    break
+        return out
+
+    def _over(self, o: dict[str, Any]) -> float:
+        agents, ctls = self._members(o["group"])
+        e = self.engine
+        values = []
+        if len(agents):
+            values.append(e.agent_feature(o["feature"], agents))
+        if len(ctls):
+            values.append(e.controller_feature(o["feature"], ctls))
+        if not values:
+            return 0.0
+        v = np.concatenate(values)
+        return float(aggregate(o["aggregator"], v, np.zeros(len(v), dtype=np.int64), 1)[0])
+
+    def _formation(self, f: dict[str, Any]) -> float:
+        heads, _ = self._members(f["head"])
+        tails, _ = self._members(f["tail"])
+        if len(heads) != 1 or len(tails) != 1:
+            return 0.0
+        w = self.engine.world
+        m = formation_metrics(
+            w.pos, w.heading, int(heads[0]), int(tails[0]), w.markers[f["goal"]], f["angle"]
+        )
+        self.last_formation = m
+        return float(m.ok(self.thresholds))
+
+    def formation_now(self) -> FormationMetrics | None:
+        """The formation metrics of the success test's first formation(...), now."""
+        node = _first(self.success, "formation") if self.success is not None else None
+        if node is None:
+            return None
+        self._formation(node)
+        return self.last_formation
+
+
+def _first(tree: dict[str, Any], key: str) -> dict[str, Any] | None:
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        if key in node:
+            return dict(node[key])
+        stack.extend(reversed(node.get("args", ())))
+    return None
+
+
+@dataclass
+class HoldTracker:
+    """Counts consecutive ticks a test is met: success once it has been met for `hold`
+    ticks running (a hold of 0 or 1: the first tick it is met)."""
+
+    hold: int
+    first_met: int | None = None
+    streak_start: int | None = None
+    streak: int = 0
+    longest: int = 0
+    breaks: int = 0
+    last_break: int | None = None
+    history: list[tuple[int, int]] = field(default_factory=list)
+
+    def update(self, tick: int, met: bool) -> bool:
+        if met:
+            if self.streak == 0:
+                self.streak_start = tick
+                if self.first_met is None:
+                    self.first_met = tick
+            self.streak += 1
+            self.longest = max(self.longest, self.streak)
+        elif self.streak:
+            self.breaks += 1
+            self.last_break = tick
+            self.streak = 0
+        return self.streak >= max(1, self.hold)
+
+    def reason(self, limit: int) -> str:
+        """Why a run without success failed (its step limit reached)."""
+        if self.first_met is None:
+            return f"never met in {limit} ticks"
+        if self.streak:
+            return (
+                f"met at tick {self.first_met}; held {self.streak} of {self.hold} ticks "
+                "when the step limit came"
+            )
+        return (
+            f"met at tick {self.first_met} but broke at tick {self.last_break} "
+            f"(held at most {self.longest} of {self.hold} ticks)"
+        )
+
+
+def finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None

@@ -235,9 +235,15 @@ CASES: dict[str, tuple[str, int, str]] = {
     ),
     "eval-unknown-formation": (
         "eval LIB --formation nope -o ev",
-        USAGE,
-        "unknown formation 'nope'",
+        ERRORS,
+        "no scenario 'nope'",
     ),
+    "eval-unknown-scenario": (
+        "eval LIB --scenario Colum -o ev",
+        ERRORS,
+        "did you mean 'Column'",
+    ),
+    "eval-negative-hold": ("eval LIB --hold -1 -o ev", USAGE, "--hold"),
     "eval-bad-mids": ("eval LIB --mids x -o ev", USAGE, "--mids"),
     "eval-negative-mids": ("eval LIB --mids -1 -o ev", USAGE, "--mids"),
     "eval-zero-seeds": ("eval LIB --seeds 0 -o ev", USAGE, "--seeds"),

@@ -74,7 +74,11 @@ def scenario_counts(scenario: dict[str, Any] | None) -> dict[str, int]:
     """The agent counts a scenario's placement names (groups without a count get 1)."""
     if not scenario:
         return {}
-    return {g: int(p["count"]) for g, p in scenario.get("place", {}).items() if p.get("count") is not None}
+    return {
+        g: int(p["count"])
+        for g, p in scenario.get("place", {}).items()
+        if p.get("count") is not None
+    }
 
 
 def build_scenario(
@@ -226,7 +230,9 @@ def _laid_out(
         }
     )
     markers = {
-        t["name"]: (width / 2, height / 2) for t in program.targets.values() if t["kind"] == "marker"
+        t["name"]: (width / 2, height / 2)
+        for t in program.targets.values()
+        if t["kind"] == "marker"
     }
     for name, m in scenario.get("markers", {}).items():
         if "at" in m:

@@ -146,7 +146,8 @@ def scenario_of(program: RuntimeProgram, name: str | None) -> dict[str, Any] | N
 
         known = ", ".join(sorted(table)) or "none"
         raise RunError(
-            f"the library has no scenario '{name}'" + did_you_mean(name, table)
+            f"the library has no scenario '{name}'"
+            + did_you_mean(name, table)
             + f"; its scenarios: {known}"
         )
     return dict(table[name])
@@ -162,7 +163,12 @@ def run_episode(
     scenario = scenario_of(program, spec.scenario)
     rng = np.random.default_rng(spec.seed)
     built = build_scenario(
-        program, spec.entry, spec.counts, rng, teams=spec.teams, spacing=spec.area,
+        program,
+        spec.entry,
+        spec.counts,
+        rng,
+        teams=spec.teams,
+        spacing=spec.area,
         scenario=scenario,
     )
     engine = Engine(program, built)

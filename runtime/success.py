@@ -27,9 +27,7 @@ class Judge:
         self.success = (self.scenario.get("success") or {}).get("test")
         self.failure = (self.scenario.get("failure") or {}).get("test")
         self._agents, self._ctls = self._group_members()
-        self._names = [
-            [s.name for s in inst.states] for inst in engine.program.instances
-        ]
+        self._names = [[s.name for s in inst.states] for inst in engine.program.instances]
         self.last_formation: FormationMetrics | None = None
         self.thresholds = Thresholds()
         self._top = np.flatnonzero(engine.ctl_parent < 0)
@@ -120,8 +118,10 @@ class Judge:
     def _in_state(self, q: dict[str, Any]) -> float:
         agents, ctls = self._members(q["group"])
         hits = np.concatenate(
-            [self._nodes_in(self.engine.agents, agents, q["state"]),
-             self._nodes_in(self.engine.ctls, ctls, q["state"])]
+            [
+                self._nodes_in(self.engine.agents, agents, q["state"]),
+                self._nodes_in(self.engine.ctls, ctls, q["state"]),
+            ]
         )
         if q["quantifier"] == "count":
             return float(hits.sum())

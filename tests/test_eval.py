@@ -85,8 +85,18 @@ def _eval(args: list[str]) -> dict:
 def test_eval_cli_writes_runs_summary_and_plots(tmp_path: Path) -> None:
     out = tmp_path / "eval"
     summary = _eval(
-        ["--scenario", "Column", "--agents", "Mid=3", "--seeds", "1", "--steps", "1500",
-         "-o", str(out)]
+        [
+            "--scenario",
+            "Column",
+            "--agents",
+            "Mid=3",
+            "--seeds",
+            "1",
+            "--steps",
+            "1500",
+            "-o",
+            str(out),
+        ]
     )
     assert summary["runs"] == 1 and summary["summary"][0]["success"] == 1.0
     for name in ("runs.csv", "summary.md", "Column.png"):

@@ -50,9 +50,7 @@ def compile_scenario(compiler: Compiler, sc: ast.ScenarioDecl) -> dict[str, Any]
     return {
         "entry": sc.entry.text,
         "source": str(sc.name.span),
-        "field": None
-        if f is None
-        else {"width": f.width, "height": f.height, "edges": f.edges},
+        "field": None if f is None else {"width": f.width, "height": f.height, "edges": f.edges},
         "markers": markers,
         "obstacles": obstacles,
         "place": {

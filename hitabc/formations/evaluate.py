@@ -4,6 +4,7 @@ by each scenario's success test with its hold, summarised as a table, JSON and p
 
 from __future__ import annotations
 
+import functools
 import math
 import statistics
 from collections.abc import Callable, Iterable, Sequence
@@ -65,7 +66,8 @@ def scenario_name(library: dict[str, Any], name: str) -> str:
 
     known = ", ".join(sorted(table)) or "none (recompile the spec with this hitabc)"
     raise RunError(
-        f"the library has no scenario '{name}'" + did_you_mean(name, table)
+        f"the library has no scenario '{name}'"
+        + did_you_mean(name, table)
         + f"; its scenarios: {known}"
     )
 
@@ -292,7 +294,9 @@ def summarise(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
             kind = failure_kind(str(r["reason"]))
             if kind:
                 failures[kind] = failures.get(kind, 0) + 1
-        deviations = [float(r["line_deviation"]) for r in rs if r.get("line_deviation") not in (None, "")]
+        deviations = [
+            float(r["line_deviation"]) for r in rs if r.get("line_deviation") not in (None, "")
+        ]
         rate = len(wins) / len(rs)
         out.append(
             {
@@ -356,7 +360,7 @@ def plot_summary(summary: list[dict[str, Any]], folder: str) -> list[str]:
         fig.suptitle(sc)
         fig.tight_layout()
         path = f"{folder}/{sc}.png"
-        write_with(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=110, format="png"))
+        write_with(path, functools.partial(fig.savefig, dpi=110, format="png"))
         plt.close(fig)
         paths.append(path)
     return paths

@@ -47,7 +47,9 @@ def check_scenarios(doc: dict[str, Any], catalog: Catalog | None = None) -> list
     return problems + refs.problems
 
 
-def _check_one(doc: dict[str, Any], refs: ReferenceCheck, where: str, sc: dict[str, Any]) -> list[str]:
+def _check_one(
+    doc: dict[str, Any], refs: ReferenceCheck, where: str, sc: dict[str, Any]
+) -> list[str]:
     out: list[str] = []
     entry = sc.get("entry")
     if not isinstance(entry, str) or entry not in doc["entries"]:

@@ -249,13 +249,13 @@ class _Scenario:
                 )
             if p.region is not None:
                 self._region(p.region, f"the region of '{name}'")
-        if self.sc.places and all(p.count == 0 for p in self.sc.places):
-            if len(self.sc.places) == len(self.groups):
-                self.v.error(
-                    "E039",
-                    f"{self.what} places no agent: every count is 0",
-                    self.sc.places[0].span,
-                )
+        every = self.sc.places and len(self.sc.places) == len(self.groups)
+        if every and all(p.count == 0 for p in self.sc.places):
+            self.v.error(
+                "E039",
+                f"{self.what} places no agent: every count is 0",
+                self.sc.places[0].span,
+            )
 
     # -- tests ------------------------------------------------------------------------------
     def _test(self, test: ast.TestDecl) -> None:

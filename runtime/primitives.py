@@ -174,7 +174,7 @@ def _sense_boxes(
     surface, near = box_distance(p, world.boxes)
     v = near - p[:, None, :]
     b = wrap_angle(np.arctan2(v[..., 1], v[..., 0]) - h[:, None])
-    seen = (surface <= reach) & ((np.abs(b) <= cone) | (surface == 0.0))
+    seen = (surface <= reach) & (np.abs(b) <= cone)
     surface = np.where(seen, surface, np.inf)
     m = np.argmin(surface, axis=1)
     rows = np.arange(len(p))

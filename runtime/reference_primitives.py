@@ -134,12 +134,10 @@ def sense_ahead_ref(world: World, i: int, toward: float | None = None) -> tuple[
         b = wrap(math.atan2(vy, vx) - h)
         if surface <= reach and abs(b) <= cone + half and surface < best[0]:
             best = (surface, b, -1)
-    for x0, y0, x1, y1 in world.boxes:
-        nx, ny = clip(px, float(x0), float(x1)), clip(py, float(y0), float(y1))
-        surface = math.hypot(px - nx, py - ny)
-        b = wrap(math.atan2(ny - py, nx - px) - h)
-        if surface <= reach and (abs(b) <= cone or surface == 0.0) and surface < best[0]:
-            best = (surface, b, -1)
+    for x0, y0, x1, y1 in world.boxes:  # boxes: from their nearest point
+        b = wrap(math.atan2((ny := clip(py, y0, y1)) - py, (nx := clip(px, x0, x1)) - px) - h)
+        if (s := math.dist((px, py), (nx, ny))) <= reach and abs(b) <= cone and s < best[0]:
+            best = (s, b, -1)
     return best
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from hitabc.core.errors import RunError
 from hitabc.runtime.program import Instance, RuntimeProgram
-from hitabc.runtime.world import World, WorldParams, wrap_angle
+from hitabc.runtime.world import World, WorldParams
 
 #: Start area per agent at default density (world units squared): agents start scattered
 #: over the environment, about 20 units apart, as in the paper's Figure 4. (Decision: a dense
@@ -99,6 +99,25 @@ def build_scenario(
         counts = {**scenario_counts(scenario), **counts}
     entry = program.entry(entry_name)
     hierarchy = Hierarchy()
+    agents = _agent_rows(program, entry, counts, teams, hierarchy)
+    if scenario:
+        from hitabc.runtime.layout import laid_out, lays_out
+
+        if lays_out(scenario):
+            return laid_out(
+                program, entry, hierarchy, agents, rng, teams, params, spacing, scenario
+            )
+    return _paper_world(program, entry, hierarchy, agents, rng, teams, params, spacing)
+
+
+def _agent_rows(
+    program: RuntimeProgram,
+    entry: Instance,
+    counts: dict[str, int],
+    teams: int,
+    hierarchy: Hierarchy,
+) -> list[tuple[str, int, int]]:
+    """Every agent of the run as (type, controller, group), the controllers made on the way."""
     agents: list[tuple[str, int, int]] = []  # (type, controller, group)
     if entry.owner_kind == "agent":
         n = counts.get("*", counts.get(entry.owner, 1))
@@ -115,8 +134,20 @@ def build_scenario(
             _add_controller(program, entry.owner, -1, -1, counts, hierarchy, agents)
     if not agents:
         raise RunError("the run has no agents")
-    if scenario and _lays_out(scenario):
-        return _laid_out(program, entry, hierarchy, agents, rng, teams, params, spacing, scenario)
+    return agents
+
+
+def _paper_world(
+    program: RuntimeProgram,
+    entry: Instance,
+    hierarchy: Hierarchy,
+    agents: list[tuple[str, int, int]],
+    rng: np.random.Generator,
+    teams: int,
+    params: WorldParams | None,
+    spacing: float | None,
+) -> Scenario:
+    """The paper's world: agents scattered at random in the middle of the field."""
     type_names = [a[0] for a in agents]
     n = len(agents)
     # Agents start at the default density in the middle third of the field, the goal at its
@@ -172,144 +203,3 @@ def _add_controller(
                 agents.append((g["type"], cid, g["index"]))
             else:
                 _add_controller(program, g["type"], cid, g["index"], counts, hierarchy, agents)
-
-
-def _lays_out(scenario: dict[str, Any]) -> bool:
-    """Whether a scenario places anything itself (else the paper's world is built)."""
-    return bool(
-        scenario.get("field")
-        or scenario.get("markers")
-        or scenario.get("obstacles")
-        or any(
-            p.get("region") is not None
-            or p.get("arrange", "random") != "random"
-            or p.get("heading") is not None
-            for p in scenario.get("place", {}).values()
-        )
-    )
-
-
-def _group_name(program: RuntimeProgram, hierarchy: Hierarchy, agent: tuple[str, int, int]) -> str:
-    type_, ctl, group = agent
-    if ctl < 0:
-        return type_
-    return str(program.controllers[hierarchy.ctl_type[ctl]]["groups"][group]["name"])
-
-
-def _laid_out(
-    program: RuntimeProgram,
-    entry: Instance,
-    hierarchy: Hierarchy,
-    agents: list[tuple[str, int, int]],
-    rng: np.random.Generator,
-    teams: int,
-    params: WorldParams | None,
-    spacing: float | None,
-    scenario: dict[str, Any],
-) -> Scenario:
-    """A world laid out by a scenario: its field (or one sized as the paper's), its markers
-    (drawn first, in order, when random), obstacles, then each group's agents."""
-    n = len(agents)
-    base = params or WorldParams()
-    f = scenario.get("field")
-    inner = math.sqrt(n * (spacing or AREA_PER_AGENT))
-    if f:
-        width, height = float(f["width"]), float(f["height"])
-        default = (1.0, 1.0, width - 1.0, height - 1.0)
-    else:
-        width = height = max(MIN_SIDE, 3.0 * inner, LINE_ROOM * (n // max(teams, 1)))
-        start = max(MIN_START, inner)
-        lo = (width - start) / 2.0
-        default = (lo, lo, lo + start, lo + start)
-    world_params = WorldParams(
-        **{
-            **base.__dict__,
-            "width": width,
-            "height": height,
-            "toroidal": bool(f and f.get("edges") == "toroidal"),
-        }
-    )
-    markers = {
-        t["name"]: (width / 2, height / 2)
-        for t in program.targets.values()
-        if t["kind"] == "marker"
-    }
-    for name, m in scenario.get("markers", {}).items():
-        if "at" in m:
-            markers[name] = (float(m["at"][0]), float(m["at"][1]))
-        else:
-            x0, y0, x1, y1 = m["region"]
-            markers[name] = (float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1)))
-    circles = [
-        (o["center"][0], o["center"][1], o["radius"])
-        for o in scenario.get("obstacles", [])
-        if o["kind"] == "circle"
-    ]
-    boxes = [o["region"] for o in scenario.get("obstacles", []) if o["kind"] == "box"]
-    # Agents in the order the paper's world has them: by type, then as the hierarchy made them.
-    type_names = [a[0] for a in agents]
-    types = sorted(set(type_names))
-    order = sorted(range(n), key=lambda i: (types.index(type_names[i]), i))
-    rows = [agents[i] for i in order]
-    world = World.from_arrays(
-        np.zeros((n, 2)),
-        agent_type=np.array([types.index(r[0]) for r in rows]),
-        controller=np.array([r[1] for r in rows]),
-        group=np.array([r[2] for r in rows]),
-        params=world_params,
-        markers=markers,
-        obstacles=np.array(circles, dtype=np.float64).reshape(-1, 3),
-    )
-    world.boxes = np.array(boxes, dtype=np.float64).reshape(-1, 4)
-    names = [_group_name(program, hierarchy, r) for r in rows]
-    place = scenario.get("place", {})
-    lo = np.zeros((n, 2))
-    hi = np.zeros((n, 2))
-    randomly = np.ones(n, dtype=bool)
-    for name in dict.fromkeys(names):
-        idx = np.array([i for i, g in enumerate(names) if g == name])
-        p = place.get(name, {})
-        x0, y0, x1, y1 = p.get("region") or default
-        lo[idx], hi[idx] = (x0, y0), (x1, y1)
-        arrange = p.get("arrange", "random")
-        if arrange != "random":
-            world.pos[idx] = _arranged(arrange, len(idx), (x0, y0, x1, y1))
-            randomly[idx] = False
-        heading = p.get("heading")
-        world.heading[idx] = (
-            math.radians(float(heading))
-            if heading is not None
-            else wrap_angle(rng.uniform(-np.pi, np.pi, size=len(idx)))
-        )
-    redo = np.flatnonzero(randomly)
-    for _ in range(200):
-        if len(redo) == 0:
-            break
-        world.pos[redo] = rng.uniform(lo[redo], hi[redo])
-        bad = world._overlapping_bodies()
-        redo = bad[randomly[bad]]
-        if len(bad) and len(redo) == 0:
-            raise RunError(
-                "the scenario's grid or line placement puts agents on top of each other "
-                "or in an obstacle: give it a larger region"
-            )
-    else:
-        raise RunError(f"cannot place {n} agents without overlap: the regions are too crowded")
-    world.invalidate()
-    return Scenario(world, hierarchy, entry, [r[0] for r in rows])
-
-
-def _arranged(arrange: str, k: int, region: tuple[float, float, float, float]) -> np.ndarray:
-    """k positions in a region: a grid of cell centres, or evenly along its longer middle."""
-    x0, y0, x1, y1 = region
-    if arrange == "line":
-        t = (np.arange(k) + 0.5) / k
-        if x1 - x0 >= y1 - y0:
-            return np.column_stack((x0 + t * (x1 - x0), np.full(k, (y0 + y1) / 2)))
-        return np.column_stack((np.full(k, (x0 + x1) / 2), y0 + t * (y1 - y0)))
-    cols = max(1, math.ceil(math.sqrt(k * (x1 - x0) / max(y1 - y0, 1e-9))))
-    rows = math.ceil(k / cols)
-    i = np.arange(k)
-    return np.column_stack(
-        (x0 + (i % cols + 0.5) * (x1 - x0) / cols, y0 + (i // cols + 0.5) * (y1 - y0) / rows)
-    )

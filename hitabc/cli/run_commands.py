@@ -427,7 +427,10 @@ def demonstrate(
     demo.run(progress)
     n = _write_rows(output, *demo.csv_rows())
     click.echo(f"{behavior}: {n} samples in {demo.rounds_run} round(s) -> {output}")
-    missing = demo.uncovered()
+    _note_uncovered(behavior, demo.uncovered())
+
+
+def _note_uncovered(behavior: str, missing: list[tuple[str, str]]) -> None:
     if missing:
         shown = ", ".join(f"{a} -> {b}" for a, b in missing)
         click.echo(

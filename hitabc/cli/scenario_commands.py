@@ -4,6 +4,7 @@ each scenario's success test with its hold) and the scenario run of `hitabc run 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Any
 
 import click
@@ -213,8 +214,6 @@ def evaluate(
 ) -> None:
     """Run scenarios x agent counts x seeds; report the success rate (with the hold), the
     ticks to success and why runs failed."""
-    from pathlib import Path
-
     from hitabc.formations.evaluate import EvalPlan
 
     lib = library_from(library, load_catalog(primitives))
@@ -287,7 +286,7 @@ class _RunsFile:
     """runs.csv, written row by row as runs finish (so that --resume can continue an
     interrupted sweep), and rewritten in order at the end."""
 
-    def __init__(self, path, resume: bool) -> None:  # noqa: ANN001 - a Path
+    def __init__(self, path: Path, resume: bool) -> None:
         import csv
 
         from hitabc.formations.evaluate import RUN_COLUMNS, row_key
@@ -324,14 +323,14 @@ class _RunsFile:
         self._w.writerows(self.kept)
         self._fh.flush()
 
-    def add(self, row: dict) -> None:  # type: ignore[type-arg]
+    def add(self, row: dict[str, Any]) -> None:
         self._w.writerow(row)
         self._fh.flush()
 
     def close(self) -> None:
         self._fh.close()
 
-    def rewrite(self, rows: list) -> None:  # type: ignore[type-arg]
+    def rewrite(self, rows: list[dict[str, Any]]) -> None:
         import csv
         import io
 

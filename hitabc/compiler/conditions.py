@@ -20,6 +20,7 @@ def condition_to_json(expr: ast.Expr, features: list[str]) -> dict[str, Any]:
             "op": "not" if expr.op == "not" else "neg",
             "args": [condition_to_json(expr.operand, features)],
         }
+    assert isinstance(expr, ast.Binary), "scenario tests are compiled by compiler.scenarios"
     return {
         "op": expr.op,
         "args": [condition_to_json(expr.left, features), condition_to_json(expr.right, features)],

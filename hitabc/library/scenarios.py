@@ -135,10 +135,6 @@ def _tree(
             return [f"{where}: more than {MAX_TEST_NODES} nodes"]
         if not isinstance(node, dict):
             out.append(f"{where}: a test node must be an object")
-            continue
-        if "const" in node:
-            if not _num(node["const"]):
-                out.append(f"{where}: a constant must be a finite number")
         elif "op" in node:
             args = node.get("args")
             arity = 1 if node["op"] in UNARY_OPS else 2 if node["op"] in BINARY_OPS else -1
@@ -151,36 +147,35 @@ def _tree(
                 out.append(f"{where}: a bare feature needs an entry of a controller")
             else:
                 refs.feature(where, node["feature"], owner, "controller")
-        elif "in_state" in node:
-            q = node["in_state"]
-            if not (
-                isinstance(q, dict)
-                and q.get("quantifier") in QUANTIFIERS
-                and isinstance(q.get("group"), str)
-                and isinstance(q.get("state"), str)
-            ):
-                out.append(f"{where}: in_state needs a quantifier, a group and a state")
-        elif "over" in node:
-            o = node["over"]
-            if not (
-                isinstance(o, dict)
-                and o.get("aggregator") in AGGREGATORS
-                and isinstance(o.get("group"), str)
-                and isinstance(o.get("feature"), dict)
-            ):
-                out.append(f"{where}: over needs an aggregator, a group and a feature")
-        elif "distance" in node:
-            d = node["distance"]
-            if not (isinstance(d, dict) and isinstance(d.get("group"), str)):
-                out.append(f"{where}: distance needs a group and a marker")
-        elif "formation" in node:
-            f = node["formation"]
-            if not (
-                isinstance(f, dict)
-                and all(isinstance(f.get(k), str) for k in ("head", "tail", "goal"))
-                and _num(f.get("angle"))
-            ):
-                out.append(f"{where}: formation needs head, tail, goal and an angle")
         else:
-            out.append(f"{where}: unknown test node {sorted(node)[:3]}")
+            problem = _leaf(node)
+            if problem:
+                out.append(f"{where}: {problem}")
     return out
+
+
+def _is_obj(v: Any, *strings: str) -> bool:
+    return isinstance(v, dict) and all(isinstance(v.get(k), str) for k in strings)
+
+
+def _leaf(node: dict[str, Any]) -> str:
+    """What is wrong with a leaf of a test tree ('' when nothing)."""
+    if "const" in node:
+        return "" if _num(node["const"]) else "a constant must be a finite number"
+    if "in_state" in node:
+        q = node["in_state"]
+        ok = _is_obj(q, "group", "state") and q.get("quantifier") in QUANTIFIERS
+        return "" if ok else "in_state needs a quantifier, a group and a state"
+    if "over" in node:
+        o = node["over"]
+        ok = _is_obj(o, "group") and o.get("aggregator") in AGGREGATORS
+        ok = ok and isinstance(o.get("feature"), dict)
+        return "" if ok else "over needs an aggregator, a group and a feature"
+    if "distance" in node:
+        ok = _is_obj(node["distance"], "group", "marker")
+        return "" if ok else "distance needs a group and a marker"
+    if "formation" in node:
+        f = node["formation"]
+        ok = _is_obj(f, "head", "tail", "goal") and _num(f.get("angle"))
+        return "" if ok else "formation needs head, tail, goal and an angle"
+    return f"unknown test node {sorted(node)[:3]}"

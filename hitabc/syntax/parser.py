@@ -13,6 +13,7 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
 from hitabc.core.errors import Diagnostic, SourceError, Span
 from hitabc.syntax import ast
+from hitabc.syntax.scenario_builder import ScenarioBuilder
 
 SUPPORTED_VERSIONS = (1,)
 MAX_SOURCE_BYTES = 8 * 1024 * 1024
@@ -70,7 +71,7 @@ def _binary_rule(op: str) -> Callable[[_Builder, list[Any]], ast.Binary]:
 _Scope = tuple[str, int | ast.Name | None, Span | None]
 
 
-class _Builder(Transformer[Token, Any]):
+class _Builder(Transformer[Token, Any], ScenarioBuilder):
     """Turns parse-tree nodes into AST dataclasses as the LALR parser reduces them."""
 
     def __init__(self, path: str) -> None:
@@ -320,137 +321,6 @@ class _Builder(Transformer[Token, Any]):
     def gf_all(self, children: list[Any]) -> ast.GroupScope:
         return ast.GroupScope("all", self._cover(children))
 
-    # -- scenarios ------------------------------------------------------------------
-    def scenario(self, children):
-        name, *lines = children
-        one: dict[str, object] = {}
-        many: dict[str, list[object]] = {"marker": [], "obstacle": [], "place": []}
-        for kind, value, _span in lines:
-            if kind in many:
-                many[kind].append(value)
-            else:
-                one.setdefault(kind, value)
-        return ast.ScenarioDecl(
-            self._name(name),
-            one.get("entry"),  # type: ignore[arg-type]
-            one.get("field"),  # type: ignore[arg-type]
-            tuple(many["marker"]),  # type: ignore[arg-type]
-            tuple(many["obstacle"]),  # type: ignore[arg-type]
-            tuple(many["place"]),  # type: ignore[arg-type]
-            one.get("success"),  # type: ignore[arg-type]
-            one.get("failure"),  # type: ignore[arg-type]
-            one.get("steps"),  # type: ignore[arg-type]
-            self._cover(children),
-            tuple((kind, span, _lead(kind, value)) for kind, value, span in lines),
-        )
-
-    def sc_entry(self, children):
-        name = self._name(children[0])
-        return "entry", name, name.span
-
-    def sc_field(self, children):
-        w, h, edges = children
-        span = self._cover([c for c in children if c is not None])
-        edge = str(edges) if edges is not None else "walled"
-        return "field", ast.FieldDecl(float(w), float(h), edge, span), span
-
-    def sc_marker_at(self, children):
-        name, point = children
-        span = self._cover(children)
-        return "marker", ast.MarkerDecl(self._name(name), point, None, span), span
-
-    def sc_marker_in(self, children):
-        name, region = children
-        span = self._cover(children)
-        return "marker", ast.MarkerDecl(self._name(name), None, region, span), span
-
-    def sc_circle(self, children):
-        center, radius = children
-        span = self._cover(children)
-        return "obstacle", ast.ObstacleDecl("circle", span, center, float(radius)), span
-
-    def sc_box(self, children):
-        (region,) = children
-        return "obstacle", ast.ObstacleDecl("box", region.span, region=region), region.span
-
-    def sc_place(self, children):
-        name, count, *options = children
-        region, arrange, heading = None, "random", None
-        for kind, value in options:
-            if kind == "region":
-                region = value
-            elif kind == "arrange":
-                arrange = value
-            else:
-                heading = value
-        span = self._cover([c for c in children if c is not None])
-        decl = ast.PlaceDecl(
-            self._name(name),
-            int(count) if count is not None else None,
-            region,
-            arrange,
-            heading,
-            span,
-        )
-        return "place", decl, span
-
-    def place_region(self, children):
-        return "region", children[0]
-
-    def place_arrange(self, children):
-        return "arrange", str(children[0])
-
-    def place_heading(self, children):
-        return "heading", children[0][0]
-
-    def place_heading_random(self, children):
-        return "heading", None
-
-    def sc_success(self, children):
-        expr, hold = children
-        span = self._cover([c for c in children if c is not None])
-        test = ast.TestDecl(expr, int(hold) if hold is not None else None, span)
-        return "success", test, span
-
-    def sc_failure(self, children):
-        (expr,) = children
-        span = self._cover(children)
-        return "failure", ast.TestDecl(expr, None, span), span
-
-    def sc_steps(self, children):
-        (tok,) = children
-        return "steps", int(tok), _tok_span(self.path, tok)
-
-    def point(self, children):
-        (x, _), (y, _) = children
-        return ast.Point(x, y, self._cover(children))
-
-    def region(self, children):
-        a, b = children
-        return ast.Region(a, b, self._cover(children))
-
-    def signed(self, children):
-        value = float(children[-1])
-        return (-value if len(children) == 2 else value), self._cover(children)
-
-    def in_state(self, children):
-        quant, group, state = children
-        return ast.InState(str(quant), self._name(group), self._name(state), self._cover(children))
-
-    def over_group(self, children):
-        agg, feature, group = children
-        return ast.OverGroup(self._name(agg), feature, self._name(group), self._cover(children))
-
-    def distance_test(self, children):
-        group, marker = children
-        return ast.DistanceTest(self._name(group), self._name(marker), self._cover(children))
-
-    def formation_test(self, children):
-        head, tail, goal, (angle, _) = children
-        return ast.FormationTest(
-            self._name(head), self._name(tail), self._name(goal), angle, self._cover(children)
-        )
-
     # -- conditions -----------------------------------------------------------------
     def _fold(self, op: str, children: list[Any]) -> ast.Expr:
         expr = children[0]
@@ -490,16 +360,6 @@ class _Builder(Transformer[Token, Any]):
 
     def feature_ref(self, children: list[Any]) -> ast.FeatureRef:
         return ast.FeatureRef(children[0], self._cover(children))
-
-
-def _lead(kind: str, value: object) -> str:
-    if isinstance(value, ast.TestDecl):
-        return ast.lead_word(value.expr)
-    if isinstance(value, ast.FieldDecl):
-        return f"{value.width:g} x {value.height:g}"
-    if isinstance(value, ast.Name):
-        return value.text
-    return str(value) if isinstance(value, int) else kind
 
 
 @functools.cache

@@ -346,7 +346,7 @@ def _installed(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
         (["run", str(COLUMN), "-b", "Column", "--steps", "0"], USAGE),
         (["run", str(COLUMN), "-b", "Column", "--agents", "Mid=abc"], USAGE),
         (["train", str(COLUMN), "--demos", ".", "-o", "x.json", "--learner", "foo"], USAGE),
-        (["eval", str(COLUMN), "--formation", "nope"], USAGE),
+        (["eval", str(COLUMN), "--formation", "nope"], ERRORS),
         (["nosuchcommand"], USAGE),
     ],
     ids=[

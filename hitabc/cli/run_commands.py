@@ -65,7 +65,7 @@ def _scenario_entry(
             )
         return str(decl["entry"])
     if behavior is None:
-        raise UsageError(f"give the behavior to run with {what}, or a --scenario")
+        raise click.UsageError(f"Missing option '{what}': give the behavior, or a --scenario")
     return behavior
 
 

@@ -50,8 +50,8 @@ class Compiler:
 
         entry_ids: dict[str, int] = {}
         wanted = list(entries) if entries is not None else self.default_entries()
-        # A scenario's entry is compiled whatever entries are asked for: it has to run.
-        wanted += [e for e in scenario_entries(self) if e not in wanted]
+        if entries is None:  # every scenario's entry (an alias with parameters bound, say)
+            wanted += [e for e in scenario_entries(self) if e not in wanted]
         for name in wanted:
             iid = self.instantiate_entry(name)
             if iid is not None:
@@ -336,13 +336,6 @@ class Compiler:
         from hitabc.compiler.scenarios import compile_scenarios, test_targets
 
         instances = [i.data for i in self.instances]
-        scenarios = compile_scenarios(self)
-        used = {t for i in instances for t in _targets_of(i)}
-        for sc in scenarios.values():
-            for key in ("success", "failure"):
-                if sc[key] is not None:
-                    used |= test_targets(sc[key]["test"])
-        used_targets = sorted(used)
         # A behavior instantiated exactly once may also be run by its own name.
         counts: dict[str, list[int]] = {}
         for i in instances:
@@ -352,6 +345,14 @@ class Compiler:
         for name, ids in counts.items():
             if len(ids) == 1:
                 entries.setdefault(name, ids[0])
+        # The scenarios whose entries were compiled (all of them, unless entries were chosen).
+        scenarios = compile_scenarios(self, set(entries))
+        used = {t for i in instances for t in _targets_of(i)}
+        for sc in scenarios.values():
+            for key in ("success", "failure"):
+                if sc[key] is not None:
+                    used |= test_targets(sc[key]["test"])
+        used_targets = sorted(used)
         return {
             "format": LIBRARY_FORMAT,
             "version": LIBRARY_VERSION,

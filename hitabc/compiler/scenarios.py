@@ -19,10 +19,11 @@ def scenario_entries(compiler: Compiler) -> list[str]:
     return sorted({sc.entry.text for sc in compiler.program.scenarios.values() if sc.entry})
 
 
-def compile_scenarios(compiler: Compiler) -> dict[str, Any]:
+def compile_scenarios(compiler: Compiler, entries: set[str]) -> dict[str, Any]:
     return {
         name: compile_scenario(compiler, sc)
         for name, sc in sorted(compiler.program.scenarios.items())
+        if sc.entry is not None and sc.entry.text in entries
     }
 
 

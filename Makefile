@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 OUT     := out
 
-.PHONY: demo test test-slow lint fuzz bench architecture clean
+.PHONY: demo examples test test-slow lint fuzz bench architecture clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -18,6 +18,9 @@ $(STAMP): pyproject.toml | $(BIN)/python
 
 demo: $(STAMP)
 	bash scripts/demo.sh $(BIN) $(OUT)
+
+examples: $(STAMP)
+	bash scripts/examples.sh $(BIN) $(OUT)
 
 test: lint
 	$(BIN)/python -m pytest -q

@@ -4,6 +4,8 @@ catalogue, and the registry through which a user module adds its own primitives.
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import sys
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -661,13 +663,25 @@ def load_user_module(module_name: str) -> list[PrimitiveSpec]:
     """Import the module the user named (the only dynamic import in hitabc) and return the
     specs it registers, to extend a validator Catalog with `Catalog.add`."""
     before = set(USER_SPECS)
+    # A path to a .py file is loaded as the module hitabc_primitives_<its stem>.
+    is_file = module_name.endswith(".py")
+    name = "hitabc_primitives_" + module_name.replace("\\", "/").rsplit("/", 1)[-1][:-3]
+    name = name if is_file else module_name
     try:
-        importlib.import_module(module_name)
+        if is_file:
+            spec = importlib.util.spec_from_file_location(name, module_name)
+            if spec is None or spec.loader is None:
+                raise OSError("not a Python file")
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module
+            spec.loader.exec_module(module)
+        else:
+            importlib.import_module(module_name)
     except HitabError:
         raise
     except Exception as e:
         raise RunError(f"cannot load primitives module {module_name!r}: {e}") from e
-    mine = {s.name for s in _SPECS_BY_MODULE.get(module_name, [])}
+    mine = {s.name for s in _SPECS_BY_MODULE.get(name, [])}
     return [s for n, s in USER_SPECS.items() if n not in before or n in mine]
 
 

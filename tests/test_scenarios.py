@@ -162,3 +162,25 @@ def test_an_unknown_scenario_is_reported_with_a_suggestion() -> None:
     result = CliRunner().invoke(cli, ["run", str(FORAGE), "--scenario", "Forag", "-q"])
     assert result.exit_code == 1
     assert "no scenario 'Forag' (did you mean 'Forage'?)" in result.output
+
+
+def test_primitives_load_from_a_file_path(tmp_path: Path) -> None:
+    from hitabc.runtime.primitives import FEATURES, load_user_module, unregister
+
+    path = tmp_path / "wall_primitives.py"
+    path.write_text(
+        "import numpy as np\n"
+        "from hitabc.runtime.primitives import register_feature\n"
+        "def wall(world, idx):\n"
+        "    x = world.pos[idx, 0]\n"
+        "    return np.minimum(x, world.params.width - x)\n"
+        "register_feature('WallGap', (), wall, 'Gap to a side wall.', 'world units, >= 0')\n",
+        "utf-8",
+    )
+    try:
+        (spec,) = load_user_module(str(path))
+        assert spec.name == "WallGap"
+        w = World.from_arrays([[10.0, 50.0], [70.0, 50.0]])
+        assert FEATURES["WallGap"](w, np.arange(2)).tolist() == [10.0, 30.0]
+    finally:
+        unregister("WallGap")

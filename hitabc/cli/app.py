@@ -99,8 +99,9 @@ primitives_option = click.option(
     "--primitives",
     "primitives",
     multiple=True,
-    metavar="MODULE",
-    help="Import this Python module to register extra primitives (runs its code).",
+    metavar="MODULE|FILE.py",
+    help="Import this Python module, or load this .py file, to register extra primitives "
+    "(runs its code).",
 )
 
 

@@ -162,7 +162,7 @@ CASES: dict[str, tuple[str, int, str]] = {
         "'Foo' is not a group",
     ),
     "run-unknown-behavior": ("run LIB -b Nope --steps 5 -q", ERRORS, "no entry behavior"),
-    "run-no-behavior": ("run LIB", USAGE, "give the behavior to run with --behavior"),
+    "run-no-behavior": ("run LIB", USAGE, "Missing option '--behavior'"),
     "run-unknown-primitives": (
         "run LIB -b Column --primitives no_such_module_xyz",
         ERRORS,

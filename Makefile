@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 OUT     := out
 
-.PHONY: demo examples test test-slow lint fuzz bench architecture clean
+.PHONY: demo examples test test-slow test-browser chromium lint fuzz bench architecture clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -22,8 +22,17 @@ demo: $(STAMP)
 examples: $(STAMP)
 	bash scripts/examples.sh $(BIN) $(OUT)
 
-test: lint
+test: lint chromium
 	$(BIN)/python -m pytest -q
+
+# The studio's tests in a real browser (docs/studio.md): headless Chromium, about two minutes.
+test-browser: $(STAMP) chromium
+	$(BIN)/python -m pytest -q -m browser tests/test_studio_browser.py
+
+# Debian's Chromium for the browser tests; nothing to do when it is installed.
+chromium:
+	@test -x /usr/bin/chromium || (apt-get update && DEBIAN_FRONTEND=noninteractive \
+		apt-get install -y chromium)
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
@@ -33,6 +42,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 	$(BIN)/lint-imports
 	$(BIN)/mypy
+	$(BIN)/hitabc fmt --check specs
 
 fuzz: $(STAMP)
 	HITABC_FUZZ_EXAMPLES=10000 $(BIN)/python -m pytest -q -m slow tests/test_fuzz.py

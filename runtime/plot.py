@@ -134,45 +134,90 @@ def animate_run(
     fps: int = 15,
 ) -> None:
     """An animated GIF of the recorded positions (at most `frames` of them, evenly spaced,
-    the last always included), written atomically."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    the last always included), written atomically. Matplotlib draws the still parts once
+    (axes, markers, legend); every frame is that picture with the agents drawn on it as
+    dots by Pillow, in a palette fixed up front, so a frame costs a copy and a few hundred
+    ellipses instead of a figure render and a quantisation."""
+    from PIL import ImageDraw
 
     picks = np.unique(
         np.linspace(0, len(trajectory) - 1, min(frames, len(trajectory))).round().astype(int)
     )
     shown = trajectory[picks]
+    present = sorted(set(groups.tolist()))
+    base, ink, pixels, radius = _still_picture(shown, present, group_names, markers, title)
+    colour_of = {g: ink[k] for k, g in enumerate(present)}
+    order = [(colour_of[int(g)], i) for i, g in enumerate(groups.tolist())]
+    images = []
+    for k in range(len(shown)):
+        img = base.copy()
+        draw = ImageDraw.Draw(img)
+        for colour, i in order:
+            x, y = pixels[k, i]
+            box = (x - radius, y - radius, x + radius, y + radius)
+            draw.ellipse(box, fill=colour, outline=ink[-1])
+        images.append(img)
+    duration = int(round(1000 / fps))
+
+    def save(tmp: str) -> None:
+        images[0].save(
+            tmp, format="GIF", save_all=True, append_images=images[1:], duration=duration, loop=0
+        )
+
+    write_with(path, save)
+
+
+def _still_picture(
+    shown: np.ndarray,
+    present: list[int],
+    group_names: dict[int, str],
+    markers: dict[str, tuple[float, float]],
+    title: str,
+) -> tuple[Any, list[int], np.ndarray, float]:
+    """(the still parts of every frame as a palette image, the palette indices of the
+    groups' colours and of black, the agents' pixel positions per frame, a dot's radius)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
     lo, hi = _padded_bounds(
         np.concatenate([shown.reshape(-1, 2), np.array(list(markers.values()) or [(0.0, 0.0)])])
     )
-    fig, ax = plt.subplots(figsize=(6, 6))
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=100)
     _frame(ax, markers, lo, hi, title)
-    dots = {}
-    for g in sorted(set(groups.tolist())):
-        m = groups == g
-        dots[g] = (
-            m,
-            ax.scatter(
-                shown[0, m, 0],
-                shown[0, m, 1],
-                s=22,
-                c=_colour(g),
-                label=group_names.get(g, f"group {g}"),
-                zorder=3,
-                edgecolors="black",
-                linewidths=0.3,
-            ),
-        )
+    for g in present:
+        label = group_names.get(g, f"group {g}")
+        ax.scatter([], [], s=22, c=_colour(g), label=label, edgecolors="black", linewidths=0.3)
     ax.legend(loc="upper right", fontsize=8)
-
-    def draw(k: int) -> list[Any]:
-        for m, artist in dots.values():
-            artist.set_offsets(shown[k][m])
-        return [artist for _, artist in dots.values()]
-
-    anim = FuncAnimation(fig, draw, frames=len(shown), blit=True)
-    write_with(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps)))
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())  # type: ignore[attr-defined]
+    still = Image.fromarray(rgba[:, :, :3].copy())
+    pixels = ax.transData.transform(shown.reshape(-1, 2)).reshape(shown.shape)
+    radius = max(2.0, float(np.sqrt(22.0) / 2.0 * fig.dpi / 72.0))
     plt.close(fig)
+    base, ink = _palette_image(still, [_colour(g) for g in present])
+    pixels[..., 1] = base.height - pixels[..., 1]
+    return base, ink, pixels, radius
+
+
+def _palette_image(still: Any, colours: list[str]) -> tuple[Any, list[int]]:
+    """The still picture in a palette of its own colours plus the groups' and black, and
+    the palette indices of the groups' colours (then black's, last)."""
+    from PIL import Image, ImageColor
+
+    wanted = [ImageColor.getrgb(c)[:3] for c in colours] + [(0, 0, 0)]
+    # A strip of the wanted colours, so the adaptive palette keeps each of them exactly.
+    strip = Image.new("RGB", (still.width, 8 * len(wanted)))
+    for k, rgb in enumerate(wanted):
+        strip.paste(rgb, (0, 8 * k, still.width, 8 * k + 8))
+    both = Image.new("RGB", (still.width, still.height + strip.height))
+    both.paste(still, (0, 0))
+    both.paste(strip, (0, still.height))
+    pal = both.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    ink: list[int] = []
+    for k in range(len(wanted)):
+        value = pal.getpixel((0, still.height + 8 * k + 4))
+        ink.append(int(value) if isinstance(value, int | float) else 0)
+    return pal.crop((0, 0, still.width, still.height)), ink

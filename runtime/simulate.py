@@ -1,11 +1,10 @@
-"""Runs from start to finish: set up the world, tick the engine, judge it, record what was
-asked for. The CLI, the demonstrators and the evaluator all run through here; evaluation
-runs its episodes through `simulate_many`, the one place that may batch them."""
+"""One run from start to finish: set up the scenario, tick the engine, record what was asked
+for. The CLI, the demonstrators and the evaluator all run through here."""
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -50,26 +49,10 @@ def simulate(
     on_tick: Callable[[Engine], None] | None = None,
     params: WorldParams | None = None,
     area: float | None = None,
-    scenario: dict[str, Any] | None = None,
 ) -> RunResult:
-    """Run `entry` for at most `steps` ticks (fewer when it finishes and until_done), in
-    the world `scenario` lays out (None: the paper's)."""
+    """Run `entry` for at most `steps` ticks (fewer when it finishes and until_done)."""
     rng = np.random.default_rng(seed)
-    scenario_ = build_scenario(
-        program, entry, counts, rng, teams=teams, params=params, spacing=area, scenario=scenario
-    )
-    return _tick(program, scenario_, steps, until_done, keep_trajectory, every, on_tick)
-
-
-def _tick(
-    program: RuntimeProgram,
-    scenario: Any,
-    steps: int,
-    until_done: bool,
-    keep_trajectory: bool,
-    every: int,
-    on_tick: Callable[[Engine], None] | None,
-) -> RunResult:
+    scenario = build_scenario(program, entry, counts, rng, teams=teams, params=params, spacing=area)
     engine = Engine(program, scenario)
     world = scenario.world
     start_pos, start_heading = world.pos.copy(), world.heading.copy()
@@ -91,6 +74,225 @@ def _tick(
     done = done or engine.top_done()
     trajectory = np.stack(frames) if frames else None
     return RunResult(ran, done, seconds, world.n, start_pos, start_heading, engine, trajectory)
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One independent run of simulate_many: its entry behavior, agents per group, seed of
+    the placement and most ticks (fewer when it finishes first)."""
+
+    entry: str
+    counts: Mapping[str, int]
+    seed: int = 0
+    steps: int = 2000
+    teams: int = 1
+    #: start area per agent (None: the scenario's default)
+    area: float | None = None
+
+
+@dataclass
+class EpisodeView:
+    """An episode as a stop check sees it: its tick, Done flag and world rows (views into
+    the batch's arrays: copy what you keep), and a dict kept into its result."""
+
+    index: int
+    tick: int
+    done: bool
+    pos: np.ndarray
+    heading: np.ndarray
+    group: np.ndarray
+    markers: dict[str, tuple[float, float]]
+    extra: dict[str, Any]
+
+
+@dataclass
+class EpisodeResult:
+    episode: Episode
+    #: ticks run: the tick it finished (Done with until_done, or stopped), else its steps
+    steps: int
+    #: whether the top-level behavior had finished when the episode ended
+    done: bool
+    #: whether the stop check ended it
+    stopped: bool
+    start_pos: np.ndarray
+    start_heading: np.ndarray
+    pos: np.ndarray
+    heading: np.ndarray
+    group: np.ndarray
+    markers: dict[str, tuple[float, float]]
+    #: wall time of its batch from the first tick until this episode ended
+    seconds: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+#: A batch holds episodes up to about this many agents in all: beyond it the fixed cost of
+#: a tick is already small against the work, and episodes that finish early would idle
+#: longer in a larger batch (speed only).
+BATCH_AGENTS = 2000
+
+StopCheck = Callable[[EpisodeView], bool]
+
+
+def simulate_many(
+    program: RuntimeProgram,
+    episodes: Sequence[Episode],
+    until_done: bool = True,
+    check_every: int = 1,
+    stop: StopCheck | None = None,
+    params: WorldParams | None = None,
+    batch_agents: int = BATCH_AGENTS,
+) -> list[EpisodeResult]:
+    """Run every episode, in batches stepped by one engine (runtime/batch.py), each exactly
+    as simulate() would run it alone. `stop` is asked every `check_every` ticks and at the
+    tick an episode reports Done; True ends the episode there. Results in episode order."""
+    results: list[EpisodeResult | None] = [None] * len(episodes)
+    for batch in plan_batches(program, episodes, batch_agents):
+        scenarios = [_scenario(program, episodes[i], params) for i in batch]
+        done = _run_batch(
+            program, scenarios, [episodes[i] for i in batch], batch, until_done, check_every, stop
+        )
+        for i, r in zip(batch, done, strict=True):
+            results[i] = r
+    return [r for r in results if r is not None]
+
+
+def plan_batches(
+    program: RuntimeProgram, episodes: Sequence[Episode], batch_agents: int = BATCH_AGENTS
+) -> list[list[int]]:
+    """Episode indices in batches: episodes of one entry and team count, in their order,
+    up to about batch_agents agents a batch (an episode larger than that runs alone)."""
+    by_kind: dict[tuple[str, int], list[int]] = {}
+    for i, ep in enumerate(episodes):
+        by_kind.setdefault((ep.entry, ep.teams), []).append(i)
+    batches: list[list[int]] = []
+    for members in by_kind.values():
+        current: list[int] = []
+        agents = 0
+        for i in members:
+            size = _agents_of(episodes[i])
+            if current and agents + size > batch_agents:
+                batches.append(current)
+                current, agents = [], 0
+            current.append(i)
+            agents += size
+        if current:
+            batches.append(current)
+    return batches
+
+
+def _agents_of(ep: Episode) -> int:
+    """A rough count of an episode's agents, for sizing batches only."""
+    return ep.teams * (sum(ep.counts.values()) + 2)
+
+
+def _scenario(program: RuntimeProgram, ep: Episode, params: WorldParams | None) -> Any:
+    rng = np.random.default_rng(ep.seed)
+    return build_scenario(
+        program, ep.entry, dict(ep.counts), rng, teams=ep.teams, params=params, spacing=ep.area
+    )
+
+
+#: A batch drops its finished episodes once they hold at least this share of its agents.
+COMPACT_SHARE = 0.5
+
+
+def _run_batch(
+    program: RuntimeProgram,
+    scenarios: list[Any],
+    episodes: list[Episode],
+    numbers: list[int],
+    until_done: bool,
+    check_every: int,
+    stop: StopCheck | None,
+) -> list[EpisodeResult]:
+    """Run one batch; numbers are its episodes' places in simulate_many's list."""
+    from hitabc.runtime.batch import BatchEngine
+
+    batch = BatchEngine.build(program, scenarios)
+    runs = [_EpisodeRun(ep, sc, k) for ep, sc, k in zip(episodes, scenarios, numbers, strict=True)]
+    ids = np.arange(len(runs))  # the episode of each of the batch's current episodes
+    t0 = time.perf_counter()
+    for e in np.flatnonzero([ep.steps <= 0 for ep in episodes]):
+        runs[e].finish(batch, int(e), 0, bool(batch.done()[e]), False, t0)
+    tick = 0
+    while True:
+        live = np.array([runs[i].result is None for i in ids])
+        if not live.any():
+            break
+        sizes = np.diff(batch.starts)
+        if len(ids) > 1 and sizes[~live].sum() >= COMPACT_SHARE * sizes.sum():
+            batch, ids = batch.compact(live), ids[live]
+        batch.step()
+        tick += 1
+        _after_tick(batch, runs, ids, tick, until_done, check_every, stop, t0)
+    return [r.result for r in runs if r.result is not None]
+
+
+def _after_tick(
+    batch: Any,
+    runs: list[_EpisodeRun],
+    ids: np.ndarray,
+    tick: int,
+    until_done: bool,
+    check_every: int,
+    stop: StopCheck | None,
+    t0: float,
+) -> None:
+    """Ask the stop check of every live episode that is due, and end the finished ones."""
+    done = batch.done()
+    world = batch.world
+    for e, i in enumerate(ids.tolist()):
+        run = runs[i]
+        if run.result is not None:
+            continue
+        d = bool(done[e])
+        if stop is not None and (d or tick % check_every == 0):
+            rows = batch.rows(e)
+            view = EpisodeView(
+                run.number,
+                tick,
+                d,
+                world.pos[rows],
+                world.heading[rows],
+                world.group[rows],
+                run.markers,
+                run.extra,
+            )
+            if stop(view):
+                run.finish(batch, e, tick, d, True, t0)
+                continue
+        if (d and until_done) or tick >= run.episode.steps:
+            run.finish(batch, e, tick, d, False, t0)
+
+
+class _EpisodeRun:
+    """One episode's start, markers, extra dict and (once it ended) result."""
+
+    def __init__(self, episode: Episode, scenario: Any, number: int) -> None:
+        self.episode = episode
+        self.number = number
+        self.start_pos = scenario.world.pos.copy()
+        self.start_heading = scenario.world.heading.copy()
+        self.markers = dict(scenario.world.markers)
+        self.extra: dict[str, Any] = {}
+        self.result: EpisodeResult | None = None
+
+    def finish(self, batch: Any, e: int, tick: int, done: bool, stopped: bool, t0: float) -> None:
+        rows, world = batch.rows(e), batch.world
+        self.result = EpisodeResult(
+            self.episode,
+            tick,
+            done,
+            stopped,
+            self.start_pos,
+            self.start_heading,
+            world.pos[rows].copy(),
+            world.heading[rows].copy(),
+            world.group[rows].copy(),
+            self.markers,
+            time.perf_counter() - t0,
+            self.extra,
+        )
 
 
 @dataclass(frozen=True)
@@ -214,14 +416,15 @@ def run_episode(
     return outcome, engine
 
 
-def simulate_many(
+def judge_many(
     program: RuntimeProgram,
     episodes: Sequence[EpisodeSpec],
     on_done: Callable[[Outcome], None] | None = None,
 ) -> list[Outcome]:
-    """Run every episode and judge it; outcomes in the order of `episodes`. Evaluation runs
-    all its episodes through here (a batch per worker), so that stepping many episodes at
-    once needs no change above this function. `on_done` sees each outcome as it comes."""
+    """Run every episode and judge it by its scenario's tests with the hold; outcomes in the
+    order of `episodes`. `hitabc eval` runs all its episodes through here (a batch per
+    worker); the batched stepping of simulate_many does not judge scenarios yet, so this is
+    a loop over run_episode. `on_done` sees each outcome as it comes."""
     out: list[Outcome] = []
     for spec in episodes:
         outcome, _ = run_episode(program, spec)

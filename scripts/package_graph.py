@@ -20,7 +20,9 @@ PACKAGE = ROOT / "hitabc"
 #: The layers of .importlinter, top first: the graph ranks them the same way.
 LAYERS = (
     "cli",
+    "editor",
     "api",
+    "studio",
     "formations",
     "render",
     "learning",

@@ -16,7 +16,7 @@ from hitabc.runtime.primitives import sense_ahead
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.reference_primitives import sense_ahead_ref
 from hitabc.runtime.scenario import build_scenario
-from hitabc.runtime.simulate import EpisodeSpec, run_episode, scenario_of, simulate_many
+from hitabc.runtime.simulate import EpisodeSpec, judge_many, run_episode, scenario_of
 from hitabc.runtime.success import HoldTracker
 from hitabc.runtime.world import World
 
@@ -96,7 +96,7 @@ def test_agents_cannot_enter_a_box_and_both_implementations_see_it() -> None:
 
 
 def test_the_run_succeeds_once_its_test_has_held(program: RuntimeProgram) -> None:
-    (o,) = simulate_many(program, [EpisodeSpec("GoHome", seed=2, scenario="Walk")])
+    (o,) = judge_many(program, [EpisodeSpec("GoHome", seed=2, scenario="Walk")])
     assert o.success and o.reason == "held" and o.hold == 20
     assert o.first_met is not None and o.steps == o.success_tick + 19
 

@@ -1,6 +1,6 @@
-"""The commands that execute behaviors: `hitabc run` and `hitabc demonstrate` (`eval` and the
-scenario runs are in scenario_commands). They and it are the only part of hitabc that imports
-the runtime."""
+"""The commands that execute behaviors: `hitabc run` (`hitabc demonstrate` is in
+demonstrate_command, `hitabc eval` in scenario_commands). They and it are the only part of hitabc that imports the
+runtime."""
 
 from __future__ import annotations
 
@@ -12,8 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from hitabc.cli.app import INPUT, OUTPUT, cli, command, load_catalog, primitives_option
-from hitabc.compiler.pipeline import library_from
+from hitabc.cli.app import INPUT, OUTPUT, cli, command, library_from, primitives_option
 from hitabc.core.errors import RunError, UsageError
 from hitabc.core.fileio import check_writable
 
@@ -166,7 +165,7 @@ def run(
     from hitabc.runtime.program import RuntimeProgram
     from hitabc.runtime.simulate import EpisodeSpec, simulate
 
-    lib = library_from(library, load_catalog(primitives))
+    lib = library_from(library, primitives)
     behavior = _scenario_entry(lib, scenario, behavior, "--behavior")
     program = RuntimeProgram(lib)
     program.entry(behavior)  # an unknown entry is reported before any output is started
@@ -283,172 +282,17 @@ def _run_report(behavior: str, result: Any) -> list[str]:
     return [head, *_summary_lines(engine), *formation_report(behavior, engine)]
 
 
-@cli.command()
-@click.argument("trainer", type=INPUT)
-@click.option("--behavior", "-b", required=True, help="The behavior to demonstrate.")
-@click.option(
-    "--entry",
-    "-e",
-    default=None,
-    help="The entry behavior whose runs the demonstration watches (e.g. Column); or --scenario.",
-)
-@click.option(
-    "--scenario",
-    "scenario",
-    default=None,
-    metavar="NAME",
-    help="Demonstrate in a scenario of the trainer: its entry, world and placement "
-    "(--agents overrides its counts).",
-)
-@click.option(
-    "--agents",
-    default=None,
-    metavar="GROUP=N,...",
-    callback=lambda c, p, v: None if v is None else _counts(c, p, v),
-    help="Agents per group (default Mid=3; with --scenario: its counts).",
-)
-@click.option(
-    "--episodes", default=4, show_default=True, callback=_positive, help="Episodes per round."
-)
-@click.option(
-    "--rounds",
-    default=8,
-    show_default=True,
-    callback=_positive,
-    help="Most rounds of demonstrate-then-correct.",
-)
-@click.option(
-    "--training-episodes",
-    type=click.IntRange(min=0),
-    default=None,
-    help="Episodes of the first round, training mode (default: --episodes; 0: "
-    "only the --cover episodes).",
-)
-@click.option(
-    "--steps", default=3000, show_default=True, callback=_positive, help="Most ticks per episode."
-)
-@click.option("--seed", default=0, show_default=True)
-@click.option(
-    "--corrections",
-    default=2,
-    show_default=True,
-    callback=_positive,
-    help="Most corrections per state in one episode of testing mode.",
-)
-@click.option(
-    "--before/--no-before",
-    "before",
-    default=False,
-    show_default=True,
-    help="With each switch of training mode, also record the tick before it as a "
-    "continuation sample.",
-)
-@click.option(
-    "--cover",
-    "cover",
-    default=0,
-    show_default=True,
-    type=click.IntRange(min=0),
-    metavar="N",
-    help="After the training episodes, up to N more in training mode "
-    "that record only switches of rules not shown yet.",
-)
-@click.option(
-    "--grace",
-    default=0,
-    show_default=True,
-    type=click.IntRange(min=0),
-    metavar="TICKS",
-    help="Testing mode: let pass a disagreement the learner makes good within TICKS ticks.",
-)
-@click.option(
-    "--skip-known",
-    is_flag=True,
-    help="Training mode: record a sample only where the transitions learned from "
-    "the samples so far would not already do the same.",
-)
-@click.option("-o", "--output", required=True, type=OUTPUT, help="The demonstration CSV to write.")
-@primitives_option
-@command
-def demonstrate(
-    trainer: str,
-    behavior: str,
-    entry: str | None,
-    scenario: str | None,
-    agents: dict[str, int] | None,
-    episodes: int,
-    training_episodes: int | None,
-    rounds: int,
-    steps: int,
-    seed: int,
-    corrections: int,
-    before: bool,
-    cover: int,
-    grace: int,
-    skip_known: bool,
-    output: str,
-    primitives: tuple[str, ...],
-) -> None:
-    """Record demonstrations of BEHAVIOR by the scripted TRAINER spec (its rules)."""
-    if training_episodes == 0 and cover == 0:
-        raise click.BadParameter(
-            "0 training episodes records nothing without --cover N",
-            param_hint="'--training-episodes'",
-        )
+def _warn_building_seeds(first: int, count: int) -> None:
+    """The seed protocol (docs/results.md): results are reported on evaluation seeds."""
+    from hitabc.core import seeds
 
-    from hitabc.learning.demonstrate import Demonstrator, DemoPlan
-    from hitabc.runtime.program import RuntimeProgram
-    from hitabc.runtime.simulate import scenario_of
-
-    lib = library_from(trainer, load_catalog(primitives))
-    entry = _scenario_entry(lib, scenario, entry, "--entry")
-    program = RuntimeProgram(lib)
-    plan = DemoPlan(
-        behavior,
-        entry,
-        agents if agents is not None else ({} if scenario else {"Mid": 3}),
-        scenario=scenario_of(program, scenario),
-        episodes=episodes,
-        training_episodes=training_episodes,
-        rounds=rounds,
-        steps=steps,
-        seed=seed,
-        corrections_per_episode=corrections,
-        before_samples=before,
-        cover_episodes=cover,
-        grace=grace,
-        skip_known=skip_known,
-    )
-    demo = Demonstrator(program, plan)
-
-    def progress(rnd: int, n: int) -> None:
-        click.echo(f"  round {rnd}: {n} samples", err=True)
-
-    demo.run(progress)
-    n = _write_rows(output, *demo.csv_rows())
-    click.echo(f"{behavior}: {n} samples in {demo.rounds_run} round(s) -> {output}")
-    _note_uncovered(behavior, demo.uncovered())
-
-
-def _note_uncovered(behavior: str, missing: list[tuple[str, str]]) -> None:
-    if missing:
-        shown = ", ".join(f"{a} -> {b}" for a, b in missing)
+    used = {seeds.seed_range(s) for s in range(first, first + count)}
+    if "demonstration" in used:
         click.echo(
-            f"note: {behavior}: rules never demonstrated in training mode: {shown}", err=True
+            f"warning: seeds {first}-{first + count - 1} include demonstration seeds: runs "
+            f"placed like the demonstrations' episodes are no test ({seeds.describe()})",
+            err=True,
         )
-
-
-def _write_rows(output: str, header: list[str], rows: list[list[Any]]) -> int:
-    """Write the demonstration CSV (replacing `output` only once it is whole); the row count."""
-    import csv
-
-    from hitabc.core.fileio import atomic_open
-
-    with atomic_open(output, "w") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(rows)
-    return len(rows)
 
 
 def _summary_lines(engine: Engine) -> list[str]:

@@ -9,9 +9,8 @@ from typing import Any
 
 import click
 
-from hitabc.cli.app import FOLDER, INPUT, cli, command, load_catalog, primitives_option
+from hitabc.cli.app import FOLDER, INPUT, cli, command, library_from, primitives_option
 from hitabc.cli.run_commands import _counts, _group_names, _positive, _summary_lines
-from hitabc.compiler.pipeline import library_from
 from hitabc.core.errors import UsageError
 
 
@@ -216,13 +215,16 @@ def evaluate(
     ticks to success and why runs failed."""
     from hitabc.formations.evaluate import EvalPlan
 
-    lib = library_from(library, load_catalog(primitives))
+    lib = library_from(library, primitives)
     names = scenarios + formations or sorted(lib.get("scenarios", {}))
     if not names:
         raise UsageError(
             f"'{library}' has no scenario to evaluate: declare one in the spec "
             "(docs/language.md, Scenarios)"
         )
+    from hitabc.cli.run_commands import _warn_building_seeds
+
+    _warn_building_seeds(first_seed, seeds)
     grid: list[dict[str, int]] = list(cells) + [{"Mid": m} for m in (mids or [])]
     plan = EvalPlan(
         names, grid or [{}], seeds, first_seed, steps, jobs, scheduler, hold=hold, area=area

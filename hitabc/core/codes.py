@@ -39,8 +39,8 @@ CODES: dict[str, str] = {
     "E032": "reserved name",
     "E034": "expression nested too deeply",
     "E035": "a state reads a feature it may not",
-    # scenarios
-    "E036": "bad scenario line",
+    "E036": "bad learner setting",
+    # scenarios (and E044 below)
     "E037": "position, size or count out of range",
     "E038": "unknown marker",
     "E039": "group the scenario's entry does not run",
@@ -49,6 +49,7 @@ CODES: dict[str, str] = {
     "E041": "binding of the wrong kind",
     "E042": "parameter conflict in a joint behavior",
     "E043": "unknown behavior to compile or run",
+    "E044": "bad scenario line",
     # library files
     "E050": "malformed or unsupported library file",
     # demonstrations

@@ -1,5 +1,5 @@
 """Evaluation of scenarios across agent counts and seeds: independent episodes, run through
-`simulate_many` in batches fanned out with joblib or to a dask.distributed cluster, judged
+`judge_many` in batches fanned out with joblib or to a dask.distributed cluster, judged
 by each scenario's success test with its hold, summarised as a table, JSON and plots."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any
 from hitabc.core.errors import RunError
 from hitabc.formations.metrics import FORMATIONS
 from hitabc.runtime.program import RuntimeProgram
-from hitabc.runtime.simulate import DEFAULT_STEPS, EpisodeSpec, Outcome, simulate_many
+from hitabc.runtime.simulate import DEFAULT_STEPS, EpisodeSpec, Outcome, judge_many
 from hitabc.runtime.success import DEFAULT_HOLD
 
 #: Formation metrics at the end of a run whose success test reads a formation.
@@ -170,9 +170,9 @@ def row_key(row: dict[str, Any]) -> RunKey:
 
 
 def run_batch(library: dict[str, Any], jobs: list[EvalJob]) -> list[dict[str, Any]]:
-    """One worker's share: its episodes through simulate_many, as rows."""
+    """One worker's share: its episodes through judge_many, as rows."""
     program = RuntimeProgram(library)
-    outcomes = simulate_many(program, [j.episode() for j in jobs])
+    outcomes = judge_many(program, [j.episode() for j in jobs])
     return [row_of(j, o) for j, o in zip(jobs, outcomes, strict=True)]
 
 

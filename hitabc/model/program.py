@@ -1,14 +1,13 @@
 """The program model: every declaration of a spec and its includes in one namespace, with
-symbol tables by kind and a dependency graph (networkx)."""
+symbol tables by kind and a dependency graph."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import networkx as nx
-
 from hitabc.core.catalog import Catalog, PrimitiveKind
 from hitabc.core.vocabulary import DONE
+from hitabc.model.graph import DiGraph
 from hitabc.syntax import ast
 
 
@@ -28,7 +27,7 @@ class Program:
     group_features: dict[str, ast.GroupFeatureDecl] = field(default_factory=dict)
     #: scenarios have a namespace of their own: a scenario may share its entry's name
     scenarios: dict[str, ast.ScenarioDecl] = field(default_factory=dict)
-    graph: nx.DiGraph = field(default_factory=nx.DiGraph)
+    graph: DiGraph = field(default_factory=DiGraph)
 
     # -- lookups ------------------------------------------------------------------------
     def owner_kind(self, name: str) -> str | None:

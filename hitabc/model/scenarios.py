@@ -90,7 +90,7 @@ class _Scenario:
         for kind, span, lead in self.sc.lines:
             if kind in ONE_OFF_LINES and kind in seen:
                 self.v.error(
-                    "E036",
+                    "E044",
                     f"{self.what} has a second '{kind}' line ('{kind} {lead} ...')",
                     span,
                     hint=f"the first is at {seen[kind]}",
@@ -98,13 +98,13 @@ class _Scenario:
             seen.setdefault(kind, span)
         if self.sc.steps is not None and self.sc.steps < 1:
             span = next(s for k, s, _ in self.sc.lines if k == "steps")
-            self.v.error("E036", f"{self.what}: 'steps {self.sc.steps}' runs nothing", span)
+            self.v.error("E044", f"{self.what}: 'steps {self.sc.steps}' runs nothing", span)
 
     def _entry(self) -> bool:
         sc, v = self.sc, self.v
         if sc.entry is None:
             v.error(
-                "E036",
+                "E044",
                 f"{self.what} names no entry behavior",
                 sc.name.span,
                 hint="add a line 'entry Behavior'",

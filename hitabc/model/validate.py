@@ -5,12 +5,11 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-import networkx as nx
-
 from hitabc.core.catalog import PrimitiveKind
 from hitabc.core.errors import Diagnostic, Severity, Span
 from hitabc.core.names import did_you_mean
 from hitabc.core.vocabulary import AGGREGATORS, DONE, RESERVED_STATES, START
+from hitabc.model.graph import DiGraph, simple_cycles
 from hitabc.model.program import Program
 from hitabc.syntax import ast
 
@@ -37,7 +36,7 @@ class Validator:
     def __init__(self, program: Program) -> None:
         self.p = program
         self.diags: list[Diagnostic] = []
-        self.graph: nx.DiGraph = program.graph
+        self.graph: DiGraph = program.graph
         self.target_groups: dict[str, int] = {}
 
     def run(self) -> list[Diagnostic]:
@@ -508,8 +507,41 @@ class Validator:
                 b.start.span,
             )
         reads = self._validate_reads(b, labels, feature_texts)
+        self._validate_learners(b)
         for rule in b.rules:
             self._validate_rule(b, rule, labels, feature_texts, reads.get(rule.source.text))
+
+    def _validate_learners(self, b: ast.BehaviorDecl) -> None:
+        """`learner tree(prune: CF)`: the one learner setting a behavior may choose, once."""
+        for i, decl in enumerate(b.learners):
+            if i > 0:
+                self.error(
+                    "E036",
+                    f"'{b.name}' already has a 'learner' line",
+                    decl.span,
+                    hint=f"first at {b.learners[0].span}",
+                )
+            elif decl.learner.text != "tree":
+                self.error(
+                    "E036",
+                    f"'{decl.learner}' is not a learner with settings; write 'learner tree(...)'",
+                    decl.learner.span,
+                )
+            elif decl.option.text != "prune":
+                self.error(
+                    "E036",
+                    f"tree has no setting '{decl.option}'"
+                    + did_you_mean(decl.option.text, ["prune"]),
+                    decl.option.span,
+                    hint="'prune: CF' prunes the trees as C4.5 does, at confidence CF (0.25)",
+                )
+            elif not 0.0 < decl.value < 1.0:
+                self.error(
+                    "E036",
+                    f"prune is a confidence factor between 0 and 1 (C4.5's default 0.25), "
+                    f"not {decl.value:g}",
+                    decl.span,
+                )
 
     def _validate_reads(
         self, b: ast.BehaviorDecl, labels: dict[str, ast.StateDecl], features: set[str]
@@ -716,7 +748,7 @@ class Validator:
         return found[:1]
 
     # -- the hierarchy --------------------------------------------------------------------
-    def _edges_among(self, kinds: set[str]) -> nx.DiGraph:
+    def _edges_among(self, kinds: set[str]) -> DiGraph:
         nodes = [n for n, k in self.graph.nodes(data="kind") if k in kinds]
         return self.graph.subgraph(nodes)
 
@@ -735,7 +767,7 @@ class Validator:
             ),
         ):
             sub = self._edges_among(kinds)
-            for cycle in nx.simple_cycles(sub):
+            for cycle in simple_cycles(sub):
                 first = min(cycle)  # report each cycle once, at its smallest name
                 i = cycle.index(first)
                 cycle = cycle[i:] + cycle[:i]

@@ -4,8 +4,11 @@ their source spans, and syntax errors rendered as diagnostics."""
 from __future__ import annotations
 
 import functools
+import hashlib
+import os
 from collections.abc import Callable
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 from lark import Lark, Token, Transformer
@@ -173,6 +176,7 @@ class _Builder(Transformer[Token, Any], ScenarioBuilder):
         starts: list[ast.Name] = []
         rules: list[ast.Rule] = []
         reads: list[ast.ReadsDecl] = []
+        learners: list[ast.LearnerDecl] = []
         has_transitions = False
         for kind, value in rest:
             if kind == "states":
@@ -183,6 +187,8 @@ class _Builder(Transformer[Token, Any], ScenarioBuilder):
                 reads.append(value)
             elif kind == "start":
                 starts.append(value)
+            elif kind == "learner":
+                learners.append(value)
             else:
                 has_transitions = True
                 rules.extend(value)
@@ -197,6 +203,7 @@ class _Builder(Transformer[Token, Any], ScenarioBuilder):
             self._cover(children),
             has_transitions,
             tuple(reads),
+            tuple(learners),
         )
 
     def states_line(self, children: list[Any]) -> tuple[str, list[ast.StateDecl]]:
@@ -209,6 +216,13 @@ class _Builder(Transformer[Token, Any], ScenarioBuilder):
         names = tuple(self._name(c) for c in children if isinstance(c, Token))
         calls = tuple(c for c in children if isinstance(c, ast.Call))
         return "reads", ast.ReadsDecl(names, calls, self._cover(children))
+
+    def learner_line(self, children: list[Any]) -> tuple[str, ast.LearnerDecl]:
+        learner, option, value = children
+        decl = ast.LearnerDecl(
+            self._name(learner), self._name(option), float(value), self._cover(children)
+        )
+        return "learner", decl
 
     def start_line(self, children: list[Any]) -> tuple[str, ast.Name]:
         return "start", self._name(children[0])
@@ -370,6 +384,25 @@ def grammar_text() -> str:
 _BUILDER = _Builder("<string>")
 
 
+def _cache_file() -> str | bool:
+    """Where Lark keeps the analysed grammar between runs: the user's cache folder (building
+    the LALR tables takes 0.17 s, loading them 0.01 s). The file is named by the grammar's
+    digest; Lark rebuilds it when Lark or Python changes. False (no cache) when the folder
+    cannot be made or HITABC_NO_CACHE is set."""
+    if os.environ.get("HITABC_NO_CACHE"):
+        return False
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    folder = Path(base) / "hitabc"
+    try:
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+    except OSError:
+        return False
+    if not os.access(folder, os.W_OK):
+        return False
+    digest = hashlib.sha256(grammar_text().encode("utf-8")).hexdigest()[:16]
+    return str(folder / f"grammar-{digest}.lark-cache")
+
+
 @functools.cache
 def _parser() -> Lark:
     # One parser per process with the AST builder inlined into the LALR reductions (faster
@@ -380,6 +413,7 @@ def _parser() -> Lark:
         propagate_positions=True,
         maybe_placeholders=True,
         transformer=_BUILDER,
+        cache=_cache_file(),
     )
 
 

@@ -52,14 +52,18 @@ _TOP = {
     "joint",
     "group",
     "transitions",
+    "scenario",
 }
 _STARTS = {
     "top": _TOP,
     "agent": {"atomic", "feature"},
     "controller": {"group"},
     "behavior": {"states", "features", "reads", "start", "transitions"},
+    "scenario": {"entry", "field", "marker", "obstacle", "place", "success", "failure", "steps"},
 }
 _EXPR_WORDS = {"when", "and", "or", "not"}
+#: Words of a scenario line followed by a point `(x, y)`, not a call's arguments.
+_POINT_WORDS = {"at", "in", "to", "box"}
 _OPERATORS = {"+", "-", "*", "/", "(", ",", "=", ":", "->"}
 
 
@@ -111,7 +115,7 @@ def _join(toks: list[_Tok]) -> str:
         if prev is None or t.text in (",", ")", ":", ".") or prev.text in ("(", ".") or unary:
             space = False
         elif t.text == "(":
-            space = not (prev.kind == "name" and prev.text not in _EXPR_WORDS)
+            space = not (prev.kind == "name" and prev.text not in _EXPR_WORDS | _POINT_WORDS)
         else:
             space = True
         # A minus after an operator, a comparison or a keyword of conditions is a sign.
@@ -142,7 +146,7 @@ def _cells(ctx: str, toks: list[_Tok]) -> tuple[str, list[str]]:
     first = toks[0].text
     if ctx == "agent":
         return "", [first.ljust(AGENT_KW) + " " + _join(toks[1:])]
-    if ctx == "behavior":
+    if ctx in ("behavior", "scenario"):
         return "", [first.ljust(BEHAVIOR_KW) + " " + _join(toks[1:])]
     if ctx == "controller":
         head, rest = _split(toks, ":")
@@ -244,9 +248,12 @@ class _Formatter:
                 self._attach_trailing()
                 word = head[0].text
                 self.ctx.append(
-                    {"agent": "agent", "controller": "controller", "behavior": "behavior"}.get(
-                        word, "rules"
-                    )
+                    {
+                        "agent": "agent",
+                        "controller": "controller",
+                        "behavior": "behavior",
+                        "scenario": "scenario",
+                    }.get(word, "rules")
                 )
                 self._flush_pending()
                 continue

@@ -79,7 +79,7 @@ def _eval(args: list[str]) -> dict:
 
     result = CliRunner().invoke(cli, ["eval", str(TRAINER), *args, "--json"])
     assert result.exit_code == 0, result.output
-    return json.loads(result.output)
+    return json.loads(result.stdout)  # stderr: the seed protocol's warning
 
 
 def test_eval_cli_writes_runs_summary_and_plots(tmp_path: Path) -> None:

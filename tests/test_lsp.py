@@ -282,6 +282,7 @@ def test_document_symbols(client: LspClient) -> None:
         ("AlignTailCol", "behavior"),
         ("FormCol", "behavior"),
         ("Column", "alias"),
+        ("Column", "scenario"),
     ]
     assert [c["name"] for c in syms[0]["children"]] == ["InitHT", "AlignTailNeg", "Done"]
 

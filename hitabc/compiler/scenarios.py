@@ -50,7 +50,6 @@ def compile_scenario(compiler: Compiler, sc: ast.ScenarioDecl) -> dict[str, Any]
     tests = _Tests(compiler, owner, groups, sc)
     return {
         "entry": sc.entry.text,
-        "source": str(sc.name.span),
         "field": None if f is None else {"width": f.width, "height": f.height, "edges": f.edges},
         "markers": markers,
         "obstacles": obstacles,

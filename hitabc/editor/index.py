@@ -407,6 +407,7 @@ def document_symbols(
         ast.JointDecl: "joint",
         ast.GroupFeatureDecl: "group feature",
         ast.TransitionsFor: "transitions",
+        ast.ScenarioDecl: "scenario",
     }
     for d in src.decls:
         children: list[tuple[str, Span]] = []

@@ -38,6 +38,7 @@ _SYMBOL_KIND = {
     "joint": lsp.SymbolKind.Function,
     "group feature": lsp.SymbolKind.Property,
     "transitions": lsp.SymbolKind.Event,
+    "scenario": lsp.SymbolKind.Module,
 }
 
 

@@ -24,10 +24,13 @@ class Replay:
             raise UsageError(f"cannot read the trace '{path}': {e}") from e
         rows: list[dict[str, Any]] = []
         try:
+            # Trace format 2 (docs/traces.md): a header line first; agents' rows only.
             if path.endswith((".jsonl", ".ndjson")):
                 rows = [json.loads(line) for line in text.splitlines() if line.strip()]
+                rows = [r for r in rows if "tick" in r]
             else:
-                rows = list(csv.DictReader(text.splitlines()))
+                rows = list(csv.DictReader(x for x in text.splitlines() if not x.startswith("#")))
+            rows = [r for r in rows if r.get("kind", "agent") == "agent"]
             self._build(rows)
         except (KeyError, ValueError, TypeError) as e:
             raise UsageError(f"{path}: not a trace of 'hitabc run --trace' ({e})") from e

@@ -4,6 +4,8 @@ catalogue, and the registry through which a user module adds its own primitives.
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import sys
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -11,7 +13,7 @@ import numpy as np
 from hitabc.core.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind, PrimitiveSpec
 from hitabc.core.errors import HitabError, RunError
 from hitabc.runtime.targets import Resolved
-from hitabc.runtime.world import CONTACT, World, row_dot, take_rows, wrap_angle
+from hitabc.runtime.world import CONTACT, World, box_distance, row_dot, take_rows, wrap_angle
 
 #: f(world, idx, *targets) -> (k,) float64
 Feature = Callable[..., np.ndarray]
@@ -156,7 +158,34 @@ def sense_ahead(
     who = np.where(seen, j, -1)
     if len(world.obstacles):
         dist, bearing, who = _sense_obstacles(world, p, h, dist, bearing, who)
+    if len(world.boxes):
+        dist, bearing, who = _sense_boxes(world, p, h, dist, bearing, who)
     return dist, bearing, who
+
+
+def _sense_boxes(
+    world: World,
+    p: np.ndarray,
+    h: np.ndarray,
+    dist: np.ndarray,
+    bearing: np.ndarray,
+    who: np.ndarray,
+) -> tuple[np.ndarray, ...]:
+    """Boxes at surface distance, when the nearest point of the box is in the cone."""
+    reach, cone = world.params.sense_range, world.params.sense_cone
+    surface, near = box_distance(p, world.boxes)
+    v = near - p[:, None, :]
+    b = wrap_angle(np.arctan2(v[..., 1], v[..., 0]) - h[:, None])
+    seen = (surface <= reach) & (np.abs(b) <= cone)
+    surface = np.where(seen, surface, np.inf)
+    m = np.argmin(surface, axis=1)
+    rows = np.arange(len(p))
+    nearer = surface[rows, m] < dist
+    return (
+        np.where(nearer, surface[rows, m], dist),
+        np.where(nearer, b[rows, m], bearing),
+        np.where(nearer, -1, who),
+    )
 
 
 def _sense_obstacles(
@@ -646,13 +675,25 @@ def load_user_module(module_name: str) -> list[PrimitiveSpec]:
     """Import the module the user named (the only dynamic import in hitabc) and return the
     specs it registers, to extend a validator Catalog with `Catalog.add`."""
     before = set(USER_SPECS)
+    # A path to a .py file is loaded as the module hitabc_primitives_<its stem>.
+    is_file = module_name.endswith(".py")
+    name = "hitabc_primitives_" + module_name.replace("\\", "/").rsplit("/", 1)[-1][:-3]
+    name = name if is_file else module_name
     try:
-        importlib.import_module(module_name)
+        if is_file:
+            spec = importlib.util.spec_from_file_location(name, module_name)
+            if spec is None or spec.loader is None:
+                raise OSError("not a Python file")
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module
+            spec.loader.exec_module(module)
+        else:
+            importlib.import_module(module_name)
     except HitabError:
         raise
     except Exception as e:
         raise RunError(f"cannot load primitives module {module_name!r}: {e}") from e
-    mine = {s.name for s in _SPECS_BY_MODULE.get(module_name, [])}
+    mine = {s.name for s in _SPECS_BY_MODULE.get(name, [])}
     return [s for n, s in USER_SPECS.items() if n not in before or n in mine]
 
 

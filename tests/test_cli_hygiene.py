@@ -161,7 +161,7 @@ CASES: dict[str, tuple[str, int, str]] = {
         "'Foo' is not a group",
     ),
     "run-unknown-behavior": ("run LIB -b Nope --steps 5 -q", ERRORS, "unknown entry 'Nope'"),
-    "run-no-behavior": ("run LIB", USAGE, "Missing option"),
+    "run-no-behavior": ("run LIB", USAGE, "Missing option '--behavior'"),
     "run-unknown-primitives": (
         "run LIB -b Column --primitives no_such_module_xyz",
         ERRORS,
@@ -234,9 +234,15 @@ CASES: dict[str, tuple[str, int, str]] = {
     ),
     "eval-unknown-formation": (
         "eval LIB --formation nope -o ev",
-        USAGE,
-        "unknown formation 'nope'",
+        ERRORS,
+        "no scenario 'nope'",
     ),
+    "eval-unknown-scenario": (
+        "eval LIB --scenario Colum -o ev",
+        ERRORS,
+        "did you mean 'Column'",
+    ),
+    "eval-negative-hold": ("eval LIB --hold -1 -o ev", USAGE, "--hold"),
     "eval-bad-mids": ("eval LIB --mids x -o ev", USAGE, "--mids"),
     "eval-negative-mids": ("eval LIB --mids -1 -o ev", USAGE, "--mids"),
     "eval-zero-seeds": ("eval LIB --seeds 0 -o ev", USAGE, "--seeds"),
@@ -339,7 +345,7 @@ def _installed(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
         (["run", str(COLUMN), "-b", "Column", "--steps", "0"], USAGE),
         (["run", str(COLUMN), "-b", "Column", "--agents", "Mid=abc"], USAGE),
         (["train", str(COLUMN), "--demos", ".", "-o", "x.json", "--learner", "foo"], USAGE),
-        (["eval", str(COLUMN), "--formation", "nope"], USAGE),
+        (["eval", str(COLUMN), "--formation", "nope"], ERRORS),
         (["nosuchcommand"], USAGE),
     ],
     ids=[

@@ -1,5 +1,5 @@
-"""The commands that execute behaviors: `hitabc run` and `hitabc eval` (`hitabc demonstrate`
-is in demonstrate_command). They and it are the only part of hitabc that imports the
+"""The commands that execute behaviors: `hitabc run` (`hitabc demonstrate` is in
+demonstrate_command, `hitabc eval` in scenario_commands). They and it are the only part of hitabc that imports the
 runtime."""
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from hitabc.cli.app import (
-    FOLDER,
     INPUT,
     OUTPUT,
     cli,
@@ -27,8 +26,6 @@ from hitabc.cli.reports import run_json
 from hitabc.cli.terminal import on_terminal
 from hitabc.cli.types import AREA, REPEATS, SEED, STEPS, check_team_size
 from hitabc.cli.types import agent_counts as _counts
-from hitabc.cli.types import formation_names as _formations
-from hitabc.cli.types import int_list as _int_list
 from hitabc.core.errors import RunError, UsageError
 from hitabc.core.fileio import check_writable, is_stdout
 
@@ -48,9 +45,47 @@ def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
     return names
 
 
+def _scenario_entry(
+    lib: dict[str, Any], scenario: str | None, behavior: str | None, what: str
+) -> str:
+    """The entry behavior a command runs: `what` (--behavior, --entry), or the --scenario's."""
+    if scenario is not None:
+        from hitabc.runtime.program import RuntimeProgram
+        from hitabc.runtime.simulate import scenario_of
+
+        decl = scenario_of(RuntimeProgram(lib), scenario)
+        assert decl is not None
+        if behavior is not None and behavior != decl["entry"]:
+            raise UsageError(
+                f"scenario '{scenario}' runs '{decl['entry']}', not '{behavior}': "
+                f"drop {what} or name that behavior"
+            )
+        return str(decl["entry"])
+    if behavior is None:
+        raise click.UsageError(f"Missing option '{what}': give the behavior, or a --scenario")
+    return behavior
+
+
 @cli.command()
 @click.argument("library", type=INPUT)
-@click.option("--behavior", "-b", required=True, help="Entry behavior to run (see 'tree').")
+@click.option(
+    "--behavior", "-b", default=None, help="Entry behavior to run (see 'tree'); or --scenario."
+)
+@click.option(
+    "--scenario",
+    "scenario",
+    default=None,
+    metavar="NAME",
+    help="Run in a scenario of the library: its world, placement, step limit, and success "
+    "test with its hold (the run stops when the test has held, or its failure test is met).",
+)
+@click.option(
+    "--hold",
+    type=click.IntRange(min=0),
+    default=None,
+    help="With --scenario: ticks its success test must hold (default: the scenario's, "
+    "300 when it names none).",
+)
 @click.option(
     "--agents",
     "agents",
@@ -67,7 +102,12 @@ def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
     type=REPEATS,
     help="Independent copies of the controller hierarchy.",
 )
-@click.option("--steps", default=2000, show_default=True, type=STEPS, help="Most ticks to run.")
+@click.option(
+    "--steps",
+    default=None,
+    type=STEPS,
+    help="Most ticks to run (default 2000; with --scenario: its step limit).",
+)
 @click.option(
     "--seed", default=0, type=SEED, show_default=True, help="Random seed of the placement."
 )
@@ -77,8 +117,18 @@ def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
     show_default=True,
     help="Stop as soon as the top-level behavior is Done.",
 )
-@click.option("--trace", type=OUTPUT, help="Per-tick CSV (.jsonl: JSON).")
-@click.option("--trace-every", default=1, show_default=True, type=REPEATS)
+@click.option(
+    "--trace",
+    type=OUTPUT,
+    help="Per-tick trace, CSV (.jsonl: JSON Lines); the format is in docs/traces.md.",
+)
+@click.option(
+    "--trace-every",
+    default=1,
+    show_default=True,
+    type=REPEATS,
+    help="Record every Nth tick; the last tick is always recorded.",
+)
 @click.option("--plot", type=OUTPUT, help="PNG of start and end.")
 @click.option("--gif", type=OUTPUT, help="Animated GIF of the run (up to 120 frames).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
@@ -95,10 +145,12 @@ def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
 @command
 def run(
     library: str,
-    behavior: str,
+    behavior: str | None,
+    scenario: str | None,
+    hold: int | None,
     agents: dict[str, int],
     teams: int,
-    steps: int,
+    steps: int | None,
     seed: int,
     until_done: bool,
     trace: str | None,
@@ -110,16 +162,29 @@ def run(
     as_json: bool,
     primitives: tuple[str, ...],
 ) -> None:
-    """Run BEHAVIOR of LIBRARY (a compiled or trained .json, or a .hitab spec)."""
+    """Run BEHAVIOR of LIBRARY (a compiled or trained .json, or a .hitab spec), or the entry
+    of one of its scenarios (--scenario)."""
     from hitabc.runtime.program import RuntimeProgram
-    from hitabc.runtime.simulate import simulate
+    from hitabc.runtime.simulate import EpisodeSpec, simulate
 
     check_team_size(agents, teams)
-    program = RuntimeProgram(library_from(library, primitives))
+    lib = library_from(library, primitives)
+    behavior = _scenario_entry(lib, scenario, behavior, "--behavior")
+    program = RuntimeProgram(lib)
     program.entry(behavior)  # an unknown entry is reported before any output is started
     for picture in (plot, gif):
         if picture:
             check_writable(picture)  # before the run, not after it
+    if scenario is not None:
+        from hitabc.cli.scenario_commands import run_scenario
+
+        spec = EpisodeSpec(behavior, agents, seed, steps, scenario, hold, area, teams)
+        with _run_watchers(trace, trace_every, steps or 2000, quiet) as on_tick:
+            ok = run_scenario(program, spec, on_tick, plot, gif)
+        if not ok:
+            raise SystemExit(1)
+        return
+    steps = steps or 2000
     with _run_watchers(trace, trace_every, steps, quiet) as on_tick:
         result = simulate(
             program,
@@ -161,7 +226,11 @@ def _run_watchers(
         bar = click.progressbar(length=steps, label="running", file=sys.stderr)
         bar.__enter__()
 
+    last: list[Any] = []
+
     def on_tick(engine: Any) -> None:
+        if not last:
+            last.append(engine)
         if writer is not None:
             writer.record(engine)
         if bar is not None:
@@ -175,7 +244,7 @@ def _run_watchers(
         if bar is not None:
             bar.__exit__(None, None, None)
         if writer is not None:
-            writer.close(ok)
+            writer.close(ok, last[0] if last else None)  # the final tick is always kept
 
 
 def _draw_run(program: Any, result: Any, title: str, plot: str | None, gif: str | None) -> None:
@@ -231,112 +300,6 @@ def _warn_building_seeds(first: int, count: int) -> None:
             f"placed like the demonstrations' episodes are no test ({seeds.describe()})",
             err=True,
         )
-
-
-@cli.command(name="eval")
-@click.argument("library", type=INPUT)
-@click.option(
-    "--formation",
-    "formations",
-    default="column,row,echelon_left,echelon_right",
-    show_default=True,
-    callback=_formations,
-    help="Comma-separated formations.",
-)
-@click.option(
-    "--mids",
-    default="1,3,10",
-    show_default=True,
-    callback=_int_list,
-    help="Comma-separated Mid counts.",
-)
-@click.option("--seeds", default=20, show_default=True, type=REPEATS)
-@click.option("--first-seed", default=0, show_default=True, type=SEED)
-@click.option("--steps", default=6000, show_default=True, type=STEPS, help="Step limit of one run.")
-@click.option("--jobs", "-j", default=1, show_default=True, type=click.IntRange(1, 1024))
-@click.option(
-    "--scheduler",
-    default=None,
-    metavar="ADDRESS",
-    help="Send the runs to this dask.distributed scheduler instead of joblib.",
-)
-@click.option(
-    "-o",
-    "--output",
-    default="out/eval",
-    show_default=True,
-    type=FOLDER,
-    help="Folder for runs.csv, summary.md, plots.",
-)
-@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
-@click.option("--quiet", "-q", is_flag=True)
-@click.option(
-    "--area-per-agent",
-    "area",
-    type=AREA,
-    default=None,
-    help="Start area per agent in square world units (default 400: "
-    "agents scattered about 20 apart; 16 is a dense start).",
-)
-@command
-def evaluate(
-    library: str,
-    formations: list[str],
-    mids: list[int],
-    seeds: int,
-    first_seed: int,
-    steps: int,
-    jobs: int,
-    scheduler: str | None,
-    output: str,
-    as_json: bool,
-    quiet: bool,
-    area: float | None,
-) -> None:
-    """Run formations x Mid counts x seeds and report success, steps and deviation."""
-    import csv
-    import io
-    import json
-    from pathlib import Path
-
-    from hitabc.core.fileio import write_text
-    from hitabc.formations.evaluate import (
-        RUN_COLUMNS,
-        EvalPlan,
-        markdown_table,
-        plot_summary,
-        summarise,
-    )
-    from hitabc.formations.evaluate import evaluate as run_eval
-
-    lib = library_from(library)
-    plan = EvalPlan(formations, mids, seeds, first_seed, steps, jobs, scheduler, area=area)
-    _warn_building_seeds(first_seed, seeds)
-    total = len(plan.job_list())
-    out = Path(output)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise UsageError(f"cannot create the output folder '{out}': {e.strerror}") from e
-    if quiet or as_json or scheduler:
-        rows = run_eval(lib, plan)
-    else:
-        with click.progressbar(length=total, label="evaluating", file=sys.stderr) as bar:
-            rows = run_eval(lib, plan, bar.update)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, RUN_COLUMNS, extrasaction="ignore", lineterminator="\n")
-    w.writeheader()
-    w.writerows(rows)
-    write_text(out / "runs.csv", buf.getvalue())
-    summary = summarise(rows)
-    table = markdown_table(summary)
-    write_text(out / "summary.md", table)
-    plot_summary(summary, str(out / "success.png"), str(out / "steps.png"))
-    if as_json:
-        click.echo(json.dumps({"runs": len(rows), "summary": summary}, indent=1))
-    else:
-        click.echo(table, nl=False)
-        click.echo(f"{len(rows)} runs; results in {out}/")
 
 
 def _summary_lines(engine: Engine) -> list[str]:

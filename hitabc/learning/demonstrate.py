@@ -77,6 +77,9 @@ class DemoPlan:
     stay: int = 0
     learner: str = "tree"
     options: LearnOptions = field(default_factory=LearnOptions)
+    #: the library's scenario the episodes run in (its world and placement); None: the
+    #: paper's world
+    scenario: dict[str, Any] | None = None
 
     def round_width(self) -> int:
         """The most episodes of one round (the first holds the coverage episodes too)."""
@@ -363,7 +366,9 @@ class Demonstrator(SampleStore):
 
     def _episode(self, episode: int, seed: int, only_new: bool = False) -> None:
         rng = np.random.default_rng(seed)
-        scenario = build_scenario(self.program, self.plan.entry, self.plan.counts, rng)
+        scenario = build_scenario(
+            self.program, self.plan.entry, self.plan.counts, rng, scenario=self.plan.scenario
+        )
         engine = _DemoEngine(self.program, scenario, self, episode, only_new)
         done_at: int | None = None
         for k in range(self.plan.steps):

@@ -17,6 +17,7 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 from hitabc.core.errors import Diagnostic, SourceError, Span
 from hitabc.core.inputs import SPEC as SPEC_CAP
 from hitabc.syntax import ast
+from hitabc.syntax.scenario_builder import ScenarioBuilder
 
 SUPPORTED_VERSIONS = (1,)
 #: The default cap on a spec (HITABC_MAX_SPEC_BYTES raises it: hitabc/core/inputs.py).
@@ -45,7 +46,7 @@ def _extent(node: object) -> tuple[int, int, int, int] | None:
     """(line, col, end_line, end_col) of a token, an AST node, or a sequence of them."""
     if isinstance(node, Token):
         return node.line or 0, node.column or 0, node.end_line or 0, node.end_column or 0
-    span = getattr(node, "span", None)
+    span = node if isinstance(node, Span) else getattr(node, "span", None)
     if isinstance(span, Span):
         return span.line, span.col, span.end_line, span.end_col
     if isinstance(node, (list, tuple)):
@@ -75,7 +76,7 @@ def _binary_rule(op: str) -> Callable[[_Builder, list[Any]], ast.Binary]:
 _Scope = tuple[str, int | ast.Name | None, Span | None]
 
 
-class _Builder(Transformer[Token, Any]):
+class _Builder(Transformer[Token, Any], ScenarioBuilder):
     """Turns parse-tree nodes into AST dataclasses as the LALR parser reduces them."""
 
     def __init__(self, path: str) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -70,6 +71,17 @@ def parse_counts(text: str) -> dict[str, int]:
     return out
 
 
+def scenario_counts(scenario: dict[str, Any] | None) -> dict[str, int]:
+    """The agent counts a scenario's placement names (groups without a count get 1)."""
+    if not scenario:
+        return {}
+    return {
+        g: int(p["count"])
+        for g, p in scenario.get("place", {}).items()
+        if p.get("count") is not None
+    }
+
+
 def build_scenario(
     program: RuntimeProgram,
     entry_name: str,
@@ -78,9 +90,35 @@ def build_scenario(
     teams: int = 1,
     params: WorldParams | None = None,
     spacing: float | None = None,
+    scenario: dict[str, Any] | None = None,
 ) -> Scenario:
+    """The world of one run. Without a scenario (or with one that lays nothing out), the
+    paper's: agents scattered at random in the middle of a field sized for them, every
+    marker at its centre. A scenario's field, markers, obstacles and placement replace
+    those parts; `counts` (from --agents) override its counts."""
+    if scenario:
+        counts = {**scenario_counts(scenario), **counts}
     entry = program.entry(entry_name)
     hierarchy = Hierarchy()
+    agents = _agent_rows(program, entry, counts, teams, hierarchy)
+    if scenario:
+        from hitabc.runtime.layout import laid_out, lays_out
+
+        if lays_out(scenario):
+            return laid_out(
+                program, entry, hierarchy, agents, rng, teams, params, spacing, scenario
+            )
+    return _paper_world(program, entry, hierarchy, agents, rng, teams, params, spacing)
+
+
+def _agent_rows(
+    program: RuntimeProgram,
+    entry: Instance,
+    counts: dict[str, int],
+    teams: int,
+    hierarchy: Hierarchy,
+) -> list[tuple[str, int, int]]:
+    """Every agent of the run as (type, controller, group), the controllers made on the way."""
     agents: list[tuple[str, int, int]] = []  # (type, controller, group)
     if entry.owner_kind == "agent":
         n = counts.get("*", counts.get(entry.owner, 1))
@@ -97,6 +135,20 @@ def build_scenario(
             _add_controller(program, entry.owner, -1, -1, counts, hierarchy, agents)
     if not agents:
         raise RunError("the run has no agents")
+    return agents
+
+
+def _paper_world(
+    program: RuntimeProgram,
+    entry: Instance,
+    hierarchy: Hierarchy,
+    agents: list[tuple[str, int, int]],
+    rng: np.random.Generator,
+    teams: int,
+    params: WorldParams | None,
+    spacing: float | None,
+) -> Scenario:
+    """The paper's world: agents scattered at random in the middle of the field."""
     type_names = [a[0] for a in agents]
     n = len(agents)
     # Agents start at the default density in the middle third of the field, the goal at its

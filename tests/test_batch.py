@@ -10,7 +10,7 @@ import pytest
 
 from hitabc.compiler.pipeline import library_from
 from hitabc.core.errors import RunError
-from hitabc.formations.evaluate import EvalJob, run_job, run_jobs
+from hitabc.formations.formation_eval import EvalJob, run_job, run_jobs
 from hitabc.runtime.batch import BatchEngine, merge_scenarios
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario

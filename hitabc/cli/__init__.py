@@ -6,6 +6,7 @@ from hitabc.cli import (  # noqa: F401 - register the commands
     editor_commands,
     examples_command,
     run_commands,
+    scenario_commands,
     score_command,
     spec_commands,
     studio_commands,

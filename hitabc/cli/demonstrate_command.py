@@ -21,11 +21,23 @@ from hitabc.core.fileio import check_writable
 @click.option(
     "--entry",
     "-e",
-    required=True,
-    help="The entry behavior whose runs the demonstration watches (e.g. Column).",
+    default=None,
+    help="The entry behavior whose runs the demonstration watches (e.g. Column); or --scenario.",
 )
 @click.option(
-    "--agents", default="Mid=3", show_default=True, metavar="GROUP=N,...", callback=_counts
+    "--scenario",
+    "scenario",
+    default=None,
+    metavar="NAME",
+    help="Demonstrate in a scenario of the trainer: its entry, world and placement "
+    "(--agents overrides its counts).",
+)
+@click.option(
+    "--agents",
+    default=None,
+    metavar="GROUP=N,...",
+    callback=lambda c, p, v: None if v is None else _counts(c, p, v),
+    help="Agents per group (default Mid=3; with --scenario: its counts).",
 )
 @click.option("--episodes", default=4, show_default=True, type=REPEATS, help="Episodes per round.")
 @click.option(
@@ -107,8 +119,9 @@ from hitabc.core.fileio import check_writable
 def demonstrate(
     trainer: str,
     behavior: str,
-    entry: str,
-    agents: dict[str, int],
+    entry: str | None,
+    scenario: str | None,
+    agents: dict[str, int] | None,
     episodes: int,
     training_episodes: int | None,
     rounds: int,
@@ -131,15 +144,20 @@ def demonstrate(
             param_hint="'--training-episodes'",
         )
 
+    from hitabc.cli.run_commands import _scenario_entry
     from hitabc.learning.demonstrate import Demonstrator, DemoPlan
     from hitabc.runtime.program import RuntimeProgram
+    from hitabc.runtime.simulate import scenario_of
 
     check_writable(output)  # before the recording, not after it
-    program = RuntimeProgram(library_from(trainer, primitives))
+    lib = library_from(trainer, primitives)
+    entry = _scenario_entry(lib, scenario, entry, "--entry")
+    program = RuntimeProgram(lib)
     plan = DemoPlan(
         behavior,
         entry,
-        agents,
+        agents if agents is not None else ({} if scenario else {"Mid": 3}),
+        scenario=scenario_of(program, scenario),
         episodes=episodes,
         training_episodes=training_episodes,
         rounds=rounds,

@@ -47,8 +47,13 @@ class Compiler:
         return sorted(names)
 
     def compile(self, entries: Iterable[str] | None = None) -> dict[str, Any]:
+        from hitabc.compiler.scenarios import scenario_entries
+
         entry_ids: dict[str, int] = {}
-        for name in entries if entries is not None else self.default_entries():
+        wanted = list(entries) if entries is not None else self.default_entries()
+        if entries is None:  # every scenario's entry (an alias with parameters bound, say)
+            wanted += [e for e in scenario_entries(self) if e not in wanted]
+        for name in wanted:
             iid = self.instantiate_entry(name)
             if iid is not None:
                 entry_ids[name] = iid
@@ -329,8 +334,9 @@ class Compiler:
     # -- emit -----------------------------------------------------------------------------
     def emit(self, entry_ids: dict[str, int]) -> dict[str, Any]:
         p = self.program
+        from hitabc.compiler.scenarios import compile_scenarios, test_targets
+
         instances = [i.data for i in self.instances]
-        used_targets = sorted({t for i in instances for t in _targets_of(i)})
         # A behavior instantiated exactly once may also be run by its own name.
         counts: dict[str, list[int]] = {}
         for i in instances:
@@ -340,6 +346,14 @@ class Compiler:
         for name, ids in counts.items():
             if len(ids) == 1:
                 entries.setdefault(name, ids[0])
+        # The scenarios whose entries were compiled (all of them, unless entries were chosen).
+        scenarios = compile_scenarios(self, set(entries))
+        used = {t for i in instances for t in _targets_of(i)}
+        for sc in scenarios.values():
+            for key in ("success", "failure"):
+                if sc[key] is not None:
+                    used |= test_targets(sc[key]["test"])
+        used_targets = sorted(used)
         return {
             "format": LIBRARY_FORMAT,
             "schema_version": LIBRARY_SCHEMA_VERSION,
@@ -356,6 +370,7 @@ class Compiler:
             "joints": {n: self.joint_json(j) for n, j in sorted(p.joints.items())},
             "entries": dict(sorted(entries.items())),
             "instances": instances,
+            **({"scenarios": scenarios} if scenarios else {}),
         }
 
     def target_json(self, expr: ast.TargetExpr) -> dict[str, Any]:

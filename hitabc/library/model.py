@@ -13,7 +13,10 @@ import enum
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, TypeVar, cast
+from typing import TYPE_CHECKING, Any, TypeVar, cast
+
+if TYPE_CHECKING:
+    from hitabc.library.scenario_data import Scenario
 
 #: JSON as read-only values: tuples for arrays, read-only mappings for objects.
 Frozen = Any
@@ -439,11 +442,16 @@ class LibraryData:
     entries: Mapping[str, int]
     instances: tuple[Instance, ...]
     training: Training | None = field(default=None, metadata=OPTIONAL)
+    #: scenario name -> scenario (None: the library has no `scenarios` section)
+    scenarios: Mapping[str, Scenario] | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> LibraryData:
         """Build from a document that loading has checked (hitabc.library.files)."""
+        from hitabc.library.scenario_data import Scenario  # its module imports this one
+
         training = doc.get("training")
+        scenarios = doc.get("scenarios")
         return cls(
             format=doc["format"],
             schema_version=doc["schema_version"],
@@ -462,6 +470,7 @@ class LibraryData:
             entries=MappingProxyType(dict(doc["entries"])),
             instances=tuple(Instance.from_json(i) for i in doc["instances"]),
             training=None if training is None else Training(freeze(training)),
+            scenarios=None if scenarios is None else _map(scenarios, Scenario.from_json),
         )
 
     def to_json(self) -> dict[str, Any]:
@@ -471,6 +480,10 @@ class LibraryData:
     def __reduce__(self) -> tuple[Any, ...]:
         # Read-only mappings do not pickle: a library travels to worker processes as its JSON.
         return (LibraryData.from_json, (self.to_json(),))
+
+    def scenario_table(self) -> Mapping[str, Scenario]:
+        """Every scenario by name (none when the library has no `scenarios` section)."""
+        return self.scenarios if self.scenarios is not None else MappingProxyType({})
 
     def instance_of(self, entry: str) -> Instance | None:
         """The instance an entry behavior runs, or None for a name that is no entry."""

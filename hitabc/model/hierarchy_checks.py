@@ -230,6 +230,10 @@ class HierarchyChecks:
             calls += [m.call for m in j.members if m.call]
             vals |= {r.target.text for r in j.requires}
         calls += [g.feature for g in self.p.group_features.values()]
+        from hitabc.model.scenarios import scenario_calls
+
+        for sc in self.p.scenarios.values():
+            calls += scenario_calls(sc)
         for c in calls:
             # A name referenced where it does not fit was reported as an error; not unused.
             vals |= {c.name.text, *(a.value.text for a in c.args)}

@@ -36,12 +36,18 @@ class Validator(DeclarationChecks):
             self._validate_group_features,
             self._validate_cycles,
             self._validate_primitive_needs,
+            self._validate_scenarios,
             self._lint_states,
             self._lint_unused,
             self._lint_done_reachable,
         ):
             check()
         return sorted(set(self.diags), key=Diagnostic.sort_key)
+
+    def _validate_scenarios(self) -> None:
+        from hitabc.model.scenarios import validate_scenarios
+
+        validate_scenarios(self)
 
     # -- behaviors ------------------------------------------------------------------------
     def _validate_aliases(self) -> None:

@@ -434,7 +434,7 @@ def test_examples_are_copied_out(tmp_path: Path) -> None:
     shipped = sorted(
         p.relative_to(ROOT / "specs").as_posix()
         for p in (ROOT / "specs").rglob("*")
-        if p.suffix in (".hitab", ".csv")
+        if p.suffix in (".hitab", ".csv", ".json")
     )
     assert result.stdout.startswith(f"{len(shipped)} example files in {target}/")
     assert sorted(p.relative_to(target).as_posix() for p in target.rglob("*") if p.is_file()) == (

@@ -40,7 +40,7 @@ def test_the_wheel_validates_a_shipped_spec_outside_the_repo(tmp_path: Path) -> 
     shipped = sorted(
         p.relative_to(ROOT / "specs").as_posix()
         for p in (ROOT / "specs").rglob("*")
-        if p.is_file() and p.suffix in (".hitab", ".csv")
+        if p.is_file() and p.suffix in (".hitab", ".csv", ".json")
     )
     assert shipped and all(f"hitabc/examples/{rel}" in names for rel in shipped)
     site = tmp_path / "site"

@@ -323,7 +323,7 @@ def test_a_busy_port_is_an_error() -> None:
 def test_an_unknown_scenario_is_an_error() -> None:
     result = run_cli("studio", str(GOHOME), "--scenario", "Nowhere", "--no-browser")
     assert result.exit_code == 1
-    assert "no entry behavior 'Nowhere'" in result.stderr
+    assert "unknown entry 'Nowhere'" in result.stderr
 
 
 def test_a_flag_raised_inside_a_tick_is_pressed_on_the_next_and_learned() -> None:

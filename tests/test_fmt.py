@@ -103,7 +103,7 @@ def messy(text: str, rng: random.Random) -> str:
 def _library(root: Path) -> dict[str, Any]:
     libraries = {}
     for spec in ROOTS:
-        library, _ = compile_specs([str(root / spec)])
+        library = compile_specs([str(root / spec)])[0].to_json()
         library.pop("sources")
         libraries[spec] = library
     return libraries

@@ -5,7 +5,6 @@ colour, any output encoding, the shipped examples, `train --skip-unknown`)."""
 
 from __future__ import annotations
 
-import copy
 import json
 import os
 import re
@@ -185,7 +184,7 @@ def test_a_cap_that_is_no_size_is_a_usage_error() -> None:
 
 # ---- learned trees: shape before use -----------------------------------------------------------
 def _with_tree(trained: dict[str, Any], left: list[int], right: list[int]) -> dict[str, Any]:
-    lib = copy.deepcopy(trained)
+    lib = trained.to_json()
     slot = next(
         s
         for s in lib["behaviors"]["AlignFront"]["transitions"].values()

@@ -270,7 +270,7 @@ def explain(library: LibraryData, behavior: str) -> str:
     lines = [f"behavior {behavior}", f"  features: {declared or 'none'}"]
     training = library.training
     counts = training.samples.get(behavior) if training is not None else None
-    if training is not None and counts:
+    if training is not None and isinstance(counts, Mapping) and counts:
         lines.append(
             f"  trained by {training.learner} (seed {training.record.get('seed')}) "
             f"from {sum(counts.values())} samples"

@@ -33,6 +33,12 @@ DEMOS = ROOT / "specs" / "formations" / "demos"
 ALIGN_FRONT = DEMOS / "AlignFront.csv"
 
 
+@pytest.fixture(autouse=True)
+def _cwd_restored(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Tests here work in a scratch folder (os.chdir); the next test starts where this began."""
+    monkeypatch.chdir(os.getcwd())
+
+
 def invoke(*args: str, env: dict[str, str] | None = None) -> Any:
     """`hitabc ARGS` in-process, as `main` would exit (usage errors: 2)."""
     return CliRunner().invoke(cli, list(args), env=env)

@@ -335,8 +335,9 @@ def test_view_replays_a_trace_with_a_scrubber(page: Any, tmp_path: Path) -> None
         page.goto(server.url)
         wait_for(lambda: canvas_is_drawn(page), what="a drawn canvas")
         scrub = page.locator("#scrubber")
+        # The canvas can be drawn before the replay's frames arrive and size the scrubber.
+        wait_for(lambda: int(scrub.get_attribute("max") or 0) > 10, what="a sized scrubber")
         last = int(scrub.get_attribute("max"))
-        assert last > 10
         scrub.fill(str(last * 2 // 3))
         page.wait_for_timeout(300)
         ticks = page.locator("#scrub-tick").inner_text()

@@ -36,7 +36,7 @@ class Compiler:
     _reported: set[tuple[str, ...]] = field(default_factory=set)
     # Instances numbered but not built yet: building them from a worklist rather than by
     # recursion lets a hierarchy be deeper than Python's stack.
-    _pending: deque[tuple[_Instance, ast.BehaviorDecl, Env]] = field(default_factory=deque)
+    _pending: deque[tuple[_Instance, ast.BehaviorDecl, Env, str]] = field(default_factory=deque)
 
     # -- entry points ----------------------------------------------------------------------
     def default_entries(self) -> list[str]:
@@ -44,7 +44,9 @@ class Compiler:
         p = self.program
         names = [n for n, b in p.hfas.items() if not b.params]
         names += [n for n, a in p.aliases.items() if not a.params]
-        return sorted(names)
+        # A behavior several controllers share is an entry on each of them, as `B@C`.
+        names += [p.entry_key(n, o) for n in list(names) for o in p.behavior_owners(n)]
+        return sorted(set(names))
 
     def compile(self, entries: Iterable[str] | None = None) -> dict[str, Any]:
         from hitabc.compiler.scenarios import scenario_entries
@@ -62,10 +64,19 @@ class Compiler:
             raise CompileError(self.diags)
         return self.emit(entry_ids)
 
-    def instantiate_entry(self, name: str, env: Env | None = None) -> int | None:
+    def instantiate_entry(
+        self, name: str, env: Env | None = None, owner: str | None = None
+    ) -> int | None:
         p = self.program
+        if "@" in name and owner is None:  # `B@C`: B run on controller C
+            name, _, owner = name.partition("@")
         params = p.behavior_params(name)
-        if params is None or name in p.joints or name == DONE:
+        if (
+            params is None
+            or name in p.joints
+            or name == DONE
+            or (owner is not None and owner not in p.behavior_owners(name))
+        ):
             self.error(
                 "E043",
                 f"'{name}' is not a behavior that can be compiled as an entry",
@@ -86,7 +97,7 @@ class Compiler:
                 + ")'",
             )
             return None
-        return self.instantiate(name, env)
+        return self.instantiate(name, env, owner)
 
     # -- binding --------------------------------------------------------------------------
     def error(self, code: str, message: str, span: Span, hint: str = "") -> None:
@@ -128,37 +139,43 @@ class Compiler:
             name, env = base, bound
         return name, env
 
-    def instantiate(self, name: str, env: Env) -> int | None:
+    def instantiate(self, name: str, env: Env, owner: str | None = None) -> int | None:
+        """The instance of a behavior with these bindings. A behavior several controllers
+        share has one instance per owner (`owner`, its first when not given): the joint
+        members and group features it reaches are that controller's groups."""
         resolved = self.resolve_alias(name, env)
         if resolved is None:
             return None
         name, env = resolved
         b = self.program.hfas[name]
-        key = (name, tuple((q.text, env[q.text]) for q in b.params))
+        owners = [o.text for o in b.all_owners()]
+        owner = owner if owner in owners else owners[0]
+        bindings = tuple((q.text, env[q.text]) for q in b.params)
+        key = (name, bindings + ((("@", owner),) if len(owners) > 1 else ()))
         if key in self._ids:
             return self._ids[key]
         iid = len(self.instances)
         self._ids[key] = iid
         inst = _Instance(key, {})
         self.instances.append(inst)
-        self._pending.append((inst, b, env))
+        self._pending.append((inst, b, env, owner))
         return iid
 
     def build_pending(self) -> None:
         while self._pending:
-            inst, b, env = self._pending.popleft()
-            inst.data = self.build_instance(b, env, self._ids[inst.key])
+            inst, b, env, owner = self._pending.popleft()
+            inst.data = self.build_instance(b, env, self._ids[inst.key], owner)
 
-    def build_instance(self, b: ast.BehaviorDecl, env: Env, iid: int) -> dict[str, Any]:
-        owner = b.owner.text
+    def build_instance(self, b: ast.BehaviorDecl, env: Env, iid: int, owner: str) -> dict[str, Any]:
         states = [{"name": START, "kind": "start"}]
         for s in b.states:
             states.append({"name": s.label.text, **self.state_action(s.call, owner, env)})
         features = [{"label": str(f), **self.feature_spec(f, owner, env)} for f in b.features]
         args = ", ".join(f"{q}={v}" for q, v in env.items())
+        name = f"{b.name}({args})" if args else b.name.text
         return {
             "id": iid,
-            "name": f"{b.name}({args})" if args else b.name.text,
+            "name": f"{name}@{owner}" if len(b.all_owners()) > 1 else name,
             "behavior": b.name.text,
             "owner": owner,
             "owner_kind": self.program.owner_kind(owner),
@@ -181,27 +198,25 @@ class Compiler:
                 "targets": [bound.get(q.text, "") for q in atomics[name].params],
             }
         if name in p.joints:
-            return self.joint_action(call, env)
+            return self.joint_action(call, env, owner)
         params = p.behavior_params(name) or ()
         callee_env = self.bind(call, params, env)
-        iid = self.instantiate(name, callee_env) if callee_env is not None else None
+        iid = self.instantiate(name, callee_env, owner) if callee_env is not None else None
         return {"kind": "behavior", "instance": iid if iid is not None else -1}
 
-    def joint_action(self, call: ast.Call, env: Env) -> dict[str, Any]:
+    def joint_action(self, call: ast.Call, env: Env, owner: str) -> dict[str, Any]:
+        """A joint state of controller `owner`: one member per group of that controller, in
+        group order (None: the group continues)."""
         p = self.program
         j = p.joints[call.name.text]
         jenv = self.bind(call, tuple(q.text for q in j.params), env) or {}
-        self.check_requirements(j, jenv, call)
-        ctl = p.controllers[j.controller.text]
-        groups = sorted(ctl.groups, key=lambda g: g.index)
-        members: list[int | str | None] = []
-        for g, m in zip(groups, j.members, strict=True):
-            if m.call is None:
-                members.append(None)
-            elif m.call.name.text == DONE:
-                members.append("done")
-            else:
-                members.append(self.member_instance(m.call, g.type.text, jenv))
+        self.check_requirements(j, jenv, call, owner)
+        members: list[int | str | None] = [None] * len(p.controllers[owner].groups)
+        for g, m in p.joint_members(j, owner):
+            if m.call is not None and m.call.name.text == DONE:
+                members[g.index] = "done"
+            elif m.call is not None:
+                members[g.index] = self.member_instance(m.call, g.type.text, jenv)
         return {"kind": "joint", "joint": j.name.text, "bindings": dict(jenv), "members": members}
 
     def member_instance(self, call: ast.Call, group_type: str, jenv: Env) -> int | str | None:
@@ -215,7 +230,7 @@ class Compiler:
                 name, group_type, [bound.get(q.text, "") for q in atomics[name].params]
             )
         callee_env = self.bind(call, self.program.behavior_params(name) or (), jenv)
-        return self.instantiate(name, callee_env) if callee_env is not None else None
+        return self.instantiate(name, callee_env, group_type) if callee_env is not None else None
 
     def atomic_instance(self, prim: str, owner: str, targets: list[str]) -> int:
         key = (f"atomic:{prim}", tuple((str(i), t) for i, t in enumerate(targets)))
@@ -260,7 +275,7 @@ class Compiler:
             }
         gf = p.group_features[name]
         bound = self.bind(call, tuple(q.text for q in gf.params), env) or {}
-        ctl = p.controllers[gf.controller.text]
+        ctl = p.controllers[owner]  # a group feature shared by several: this owner's groups
         groups = [
             g
             for g in sorted(ctl.groups, key=lambda g: g.index)
@@ -277,21 +292,19 @@ class Compiler:
         }
 
     # -- parameter conflicts ---------------------------------------------------------------
-    def check_requirements(self, j: ast.JointDecl, jenv: Env, use: ast.Call) -> None:
-        p = self.program
-        ctl = p.controllers[j.controller.text]
-        by_name = {g.name.text: g for g in ctl.groups}
-        groups = sorted(ctl.groups, key=lambda g: g.index)
+    def check_requirements(self, j: ast.JointDecl, jenv: Env, use: ast.Call, owner: str) -> None:
+        pairs = self.program.joint_members(j, owner)
+        by_name = {g.name.text: (g, m) for g, m in pairs}
         for r in j.requires:
             bound = jenv.get(r.param.text)
-            if bound is None or bound == r.target.text:
+            if bound is None or bound == r.target.text or r.group.text not in by_name:
                 continue
-            g = by_name[r.group.text]
-            member = j.members[groups.index(g)].call
+            g, m0 = by_name[r.group.text]
+            member = m0.call
             assert member is not None
             sharing = [
                 f"{og.name} ({m.call.name})"
-                for og, m in zip(groups, j.members, strict=True)
+                for og, m in pairs
                 if m.call is not None
                 and og is not g
                 and any(a.value.text == r.param.text for a in m.call.args)
@@ -410,8 +423,10 @@ class Compiler:
                 transitions[label] = {"source": "authored", "rules": rules}
             else:
                 transitions[label] = {"source": "learn"}
+        owners = [o.text for o in b.all_owners()]
         return {
             "owner": b.owner.text,
+            **({"owners": owners} if len(owners) > 1 else {}),
             "owner_kind": self.program.owner_kind(b.owner.text),
             "params": [q.text for q in b.params],
             "start": b.start.text if b.start else START,
@@ -439,7 +454,7 @@ class Compiler:
             return "flag"
         gf = p.group_features.get(name)
         if gf is not None and p.owner_kind(owner) == "controller":
-            ctl = p.controllers[gf.controller.text]
+            ctl = p.controllers[owner]
             inner = {
                 self.feature_type(gf.feature, g.type.text)
                 for g in ctl.groups
@@ -459,8 +474,15 @@ class Compiler:
         return "flag" if spec.units.startswith("0 or 1") else "number"
 
     def joint_json(self, j: ast.JointDecl) -> dict[str, Any]:
+        controllers = [c.text for c in j.all_controllers()]
         return {
             "controller": j.controller.text,
+            **({"controllers": controllers} if len(controllers) > 1 else {}),
+            **(
+                {"member_groups": [m.group.text if m.group else "" for m in j.members]}
+                if j.named
+                else {}
+            ),
             "params": [q.text for q in j.params],
             "members": [str(m.call) if m.call else None for m in j.members],
             "requires": [

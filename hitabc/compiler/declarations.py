@@ -14,8 +14,8 @@ def declaration_tables(p: Program) -> dict[str, Any]:
     return {
         "agent_types": {
             n: {
-                "atomic": [x.name.text for x in a.primitives if x.kind == "atomic"],
-                "features": [x.name.text for x in a.primitives if x.kind == "feature"],
+                "atomic": [x.name.text for x in p.all_primitives(n) if x.kind == "atomic"],
+                "features": [x.name.text for x in p.all_primitives(n) if x.kind == "feature"],
             }
             for n, a in sorted(p.agents.items())
         },
@@ -49,6 +49,11 @@ def declaration_tables(p: Program) -> dict[str, Any]:
         "group_features": {
             n: {
                 "controller": g.controller.text,
+                **(
+                    {"controllers": [c.text for c in g.all_controllers()]}
+                    if len(g.all_controllers()) > 1
+                    else {}
+                ),
                 "params": [q.text for q in g.params],
                 "scope": str(g.scope),
                 "aggregator": g.aggregator.text,

@@ -16,21 +16,30 @@ def _region(r: ast.Region) -> list[float]:
 
 
 def scenario_entries(compiler: Compiler) -> list[str]:
-    return sorted({sc.entry.text for sc in compiler.program.scenarios.values() if sc.entry})
+    p = compiler.program
+    return sorted(
+        {
+            p.entry_key(sc.entry.text, p.scenario_owner(sc))
+            for sc in p.scenarios.values()
+            if sc.entry
+        }
+    )
 
 
 def compile_scenarios(compiler: Compiler, entries: set[str]) -> dict[str, Any]:
     return {
         name: compile_scenario(compiler, sc)
         for name, sc in sorted(compiler.program.scenarios.items())
-        if sc.entry is not None and sc.entry.text in entries
+        if sc.entry is not None
+        and compiler.program.entry_key(sc.entry.text, compiler.program.scenario_owner(sc))
+        in entries
     }
 
 
 def compile_scenario(compiler: Compiler, sc: ast.ScenarioDecl) -> dict[str, Any]:
     assert sc.entry is not None
     p = compiler.program
-    owner = p.behavior_owner(sc.entry.text) or ""
+    owner = p.scenario_owner(sc) or ""
     groups = _groups(compiler, owner)
     f = sc.field
     markers: dict[str, Any] = {}
@@ -49,7 +58,7 @@ def compile_scenario(compiler: Compiler, sc: ast.ScenarioDecl) -> dict[str, Any]
             obstacles.append({"kind": "box", "region": _region(o.region)})
     tests = _Tests(compiler, owner, groups, sc)
     return {
-        "entry": sc.entry.text,
+        "entry": p.entry_key(sc.entry.text, owner),
         "field": None if f is None else {"width": f.width, "height": f.height, "edges": f.edges},
         "markers": markers,
         "obstacles": obstacles,

@@ -23,7 +23,7 @@ OWNER_KINDS = ("agent", "controller")
 STATE_KINDS = ("start", "done", "atomic", "behavior", "joint")
 FEATURE_TYPES = ("angle", "flag", "number")
 #: Where a closest-agent target looks: my group, my own group's members, my parent's groups.
-SCOPES = ("group", "mine", "parent")
+SCOPES = ("group", "mine", "parent", "grandparent")
 TARGET_RANKS = (1, 2)
 
 #: Transition functions: learned by a tree or k-NN, or authored ("constant" holds no model).

@@ -244,11 +244,14 @@ class Behavior(_Json):
     reads: Mapping[str, tuple[str, ...]] | None = field(default=None, metadata=OPTIONAL)
     #: the behavior's own learner setting (a `learner tree(prune: CF)` line); absent: none
     learner: BehaviorLearner | None = field(default=None, metadata=OPTIONAL)
+    #: every controller sharing the behavior (`for A, B`), `owner` first; absent: owner only
+    owners: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> Behavior:
         reads = doc.get("reads")
         learner = doc.get("learner")
+        owners = doc.get("owners")
         return cls(
             owner=doc["owner"],
             owner_kind=doc["owner_kind"],
@@ -261,7 +264,11 @@ class Behavior(_Json):
             transitions=_map(doc["transitions"], Slot.from_json),
             reads=None if reads is None else _map(reads, _names),
             learner=None if learner is None else BehaviorLearner.from_json(learner),
+            owners=None if owners is None else _names(owners),
         )
+
+    def all_owners(self) -> tuple[str, ...]:
+        return self.owners or (self.owner,)
 
     def reads_of(self, state: str) -> tuple[str, ...] | None:
         """The features the transition of `state` reads, when a `reads` line names them."""
@@ -287,11 +294,21 @@ class Joint(_Json):
     params: tuple[str, ...]
     members: tuple[str | None, ...]
     requires: tuple[Frozen, ...]
+    #: every controller sharing the joint (`on A, B`), `controller` first; absent: one
+    controllers: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
+    #: the group each member is for (`Group: Behavior`); absent: members by position
+    member_groups: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> Joint:
+        controllers, groups = doc.get("controllers"), doc.get("member_groups")
         return cls(
-            doc["controller"], _names(doc["params"]), tuple(doc["members"]), freeze(doc["requires"])
+            doc["controller"],
+            _names(doc["params"]),
+            tuple(doc["members"]),
+            freeze(doc["requires"]),
+            None if controllers is None else _names(controllers),
+            None if groups is None else _names(groups),
         )
 
 
@@ -302,15 +319,19 @@ class GroupFeature(_Json):
     scope: str
     aggregator: str
     feature: str
+    #: every controller sharing the group feature (`on A, B`), `controller` first
+    controllers: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> GroupFeature:
+        controllers = doc.get("controllers")
         return cls(
             doc["controller"],
             _names(doc["params"]),
             doc["scope"],
             doc["aggregator"],
             doc["feature"],
+            None if controllers is None else _names(controllers),
         )
 
 

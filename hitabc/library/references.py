@@ -150,6 +150,11 @@ class ReferenceCheck(SlotChecks):
         kind = b.get("owner_kind")
         if kind not in OWNER_KINDS or not _names_one_of(b.get("owner"), self.owner_table(kind)):
             self.fail(where, f"unknown owner {_r(b.get('owner'))} ({_r(kind)})")
+        owners = b.get("owners", [b.get("owner")])
+        if not _is_str_list(owners) or not all(
+            _names_one_of(o, self.owner_table(kind)) for o in owners
+        ):
+            self.fail(where, f"unknown owners {_r(owners)}")
         if not _is_str_list(states) or not states or len(set(states)) != len(states):
             self.fail(where, "states must be a list of distinct names")
             return
@@ -265,9 +270,11 @@ class ReferenceCheck(SlotChecks):
                 "state and one atomic state of a basic agent, without features",
             )
         if base is not None:
-            if (base["owner"], base["owner_kind"]) != (owner, kind):
+            owners = base.get("owners") or [base["owner"]]
+            if owner not in owners or base["owner_kind"] != kind:
                 self.fail(
-                    where, f"belongs to {owner}, but behavior '{behavior}' to {base['owner']}"
+                    where,
+                    f"belongs to {owner}, but behavior '{behavior}' to {', '.join(owners)}",
                 )
             if names != base["states"]:
                 self.fail(where, f"states {names} are not those of '{behavior}'")

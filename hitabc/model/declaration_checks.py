@@ -33,6 +33,51 @@ class DeclarationChecks(HierarchyChecks):
             seen: set[str] = set()
             for prim in agent.primitives:
                 self._validate_primitive_decl(agent, prim, seen)
+            if agent.parent is not None:
+                self._validate_extends(agent, agent.parent)
+
+    def _validate_extends(self, agent: ast.AgentDecl, parent: ast.Name) -> None:
+        """`agent X extends Y`: Y a known agent type, no cycle, and what X declares again
+        the same kind of primitive with the same parameter count as Y's."""
+        name = parent.text
+        if name not in self.p.agents:
+            if name in self.p.controllers:
+                self.error(
+                    "E045",
+                    f"'{name}' is a controller; agent type '{agent.name}' can only "
+                    "extend an agent type",
+                    parent.span,
+                )
+                return
+            self.error(
+                "E015",
+                f"unknown agent type '{name}'" + did_you_mean(name, self.p.agents),
+                parent.span,
+            )
+            return
+        lineage = self.p.agent_lineage(name)
+        if agent in lineage:
+            chain = " -> ".join([agent.name.text, *(d.name.text for d in lineage)])
+            self.error(
+                "E045",
+                f"agent type '{agent.name}' extends itself: {chain}",
+                parent.span,
+                hint="an agent type cannot inherit from itself, directly or through others",
+            )
+            return
+        inherited = {p.name.text: p for p in self.p.all_primitives(name)}
+        for prim in agent.primitives:
+            base = inherited.get(prim.name.text)
+            if base is None or (base.kind, len(base.params)) == (prim.kind, len(prim.params)):
+                continue
+            self.error(
+                "E045",
+                f"'{agent.name}' declares {prim.kind} '{prim.name}' with "
+                f"{len(prim.params)} parameter(s), but inherits it from '{name}' as "
+                f"{base.kind} with {len(base.params)}",
+                prim.span,
+                hint=f"inherited from {base.span}; drop it here or declare it alike",
+            )
 
     def _validate_primitive_decl(
         self, agent: ast.AgentDecl, prim: ast.PrimDecl, seen: set[str]
@@ -300,17 +345,20 @@ class DeclarationChecks(HierarchyChecks):
         """For a call run by a controller: as _agent_candidates."""
         name = call.name.text
         if params is not None:
-            sub_owner = self.p.behavior_owner(name)
+            owners = self.p.behavior_owners(name)
             # An unknown owner was reported where it was declared (E015).
-            if (
-                sub_owner is not None
-                and sub_owner != owner
-                and self.p.owner_kind(sub_owner) is not None
-            ):
+            known = [o for o in owners if self.p.owner_kind(o) is not None]
+            if owners and owner not in owners and known:
+                shared = name in self.p.joints or self.p.owner_kind(known[0]) == "controller"
                 self.error(
                     "E029",
-                    f"'{name}' runs on '{sub_owner}', not on controller '{owner}'",
+                    f"'{name}' runs on {', '.join(repr(o) for o in owners)}, "
+                    f"not on controller '{owner}'",
                     call.name.span,
+                    hint=f"share it: list '{owner}' after "
+                    f"'{'on' if name in self.p.joints else 'for'}' in '{name}'"
+                    if shared
+                    else "",
                 )
                 return None
         elif self._is_any_atomic(name):
@@ -359,11 +407,14 @@ class DeclarationChecks(HierarchyChecks):
         else:
             gf = self.p.group_features.get(name)
             if gf is not None:
-                if gf.controller.text != owner:
+                ons = [c.text for c in gf.all_controllers()]
+                if owner not in ons:
                     self.error(
                         "E022",
-                        f"group feature '{name}' is defined on '{gf.controller}', not on '{owner}'",
+                        f"group feature '{name}' is defined on "
+                        f"{', '.join(repr(c) for c in ons)}, not on '{owner}'",
                         call.name.span,
+                        hint=f"share it: list '{owner}' after 'on' in '{name}'",
                     )
                     return
                 self.edge(user, name, call.name.span, "feature")
@@ -377,7 +428,11 @@ class DeclarationChecks(HierarchyChecks):
                     hint="define a group feature that aggregates it",
                 )
                 return
-            candidates = [n for n, g in self.p.group_features.items() if g.controller.text == owner]
+            candidates = [
+                n
+                for n, g in self.p.group_features.items()
+                if owner in {c.text for c in g.all_controllers()}
+            ]
         self.error(
             "E013", f"unknown feature '{name}'" + did_you_mean(name, candidates), call.name.span
         )

@@ -112,7 +112,7 @@ class HierarchyChecks:
         return []
 
     def _missing_for(self, behavior: str, agent: str) -> list[tuple[str, str]]:
-        have = {p.name.text for p in self.p.agents[agent].primitives}
+        have = {p.name.text for p in self.p.all_primitives(agent)}
         return [(k, kind) for k, (kind, _) in self.needs(behavior).items() if k not in have]
 
     def _validate_primitive_needs(self) -> None:
@@ -123,14 +123,15 @@ class HierarchyChecks:
             for s in b.states:
                 self._check_needs(s.call, b.owner.text, f"agent type '{b.owner}'")
         for j in self.p.joints.values():
-            ctl = self.p.controllers.get(j.controller.text)
-            if ctl is None:
-                continue
-            for g, m in zip(sorted(ctl.groups, key=lambda g: g.index), j.members, strict=False):
-                if m.call is not None and g.type.text in self.p.agents:
-                    self._check_needs(
-                        m.call, g.type.text, f"group {g.index} '{g.name}' (agent type '{g.type}')"
-                    )
+            for ctl in dict.fromkeys(c.text for c in j.all_controllers()):
+                self._check_member_needs(j, ctl)
+
+    def _check_member_needs(self, j: ast.JointDecl, controller: str) -> None:
+        for g, m in self.p.joint_members(j, controller):
+            if m.call is not None and g.type.text in self.p.agents:
+                self._check_needs(
+                    m.call, g.type.text, f"group {g.index} '{g.name}' (agent type '{g.type}')"
+                )
 
     def _check_needs(self, call: ast.Call, agent: str, who: str) -> None:
         name = call.name.text

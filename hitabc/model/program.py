@@ -39,11 +39,27 @@ class Program:
         return None
 
     def agent_primitives(self, agent: str, kind: PrimitiveKind) -> dict[str, ast.PrimDecl]:
-        decl = self.agents.get(agent)
-        if decl is None:
-            return {}
         wanted = kind.value  # read once: an enum member's .value is slow in a hot loop
-        return {p.name.text: p for p in decl.primitives if p.kind == wanted}
+        return {p.name.text: p for p in self.all_primitives(agent) if p.kind == wanted}
+
+    def agent_lineage(self, agent: str) -> list[ast.AgentDecl]:
+        """The agent type and the types it extends, itself first; a cycle or an unknown
+        parent ends the chain (both are reported as E045 and E015)."""
+        out: list[ast.AgentDecl] = []
+        decl = self.agents.get(agent)
+        while decl is not None and decl not in out:
+            out.append(decl)
+            decl = self.agents.get(decl.parent.text) if decl.parent is not None else None
+        return out
+
+    def all_primitives(self, agent: str) -> list[ast.PrimDecl]:
+        """The primitives of an agent type, its own and those it inherits (`extends`): an
+        inherited primitive first, then the type's own; one declared again keeps its place."""
+        out: dict[str, ast.PrimDecl] = {}
+        for decl in reversed(self.agent_lineage(agent)):
+            for prim in decl.primitives:
+                out.setdefault(prim.name.text, prim)
+        return list(out.values())
 
     def behavior_params(self, name: str) -> tuple[str, ...] | None:
         """Parameter names of a behavior-like name (HFA, alias, joint), or None."""
@@ -66,6 +82,50 @@ class Program:
         if name in self.joints:
             return self.joints[name].controller.text
         return None
+
+    def behavior_owners(self, name: str) -> tuple[str, ...]:
+        """Every owner a behavior (an alias: its base) runs on: several controllers may
+        share a controller behavior or a joint behavior (docs/language.md, Reuse)."""
+        seen: set[str] = set()
+        while name in self.aliases and name not in seen:
+            seen.add(name)
+            name = self.aliases[name].call.name.text
+        if name in self.hfas:
+            return tuple(n.text for n in self.hfas[name].all_owners())
+        if name in self.joints:
+            return tuple(n.text for n in self.joints[name].all_controllers())
+        return ()
+
+    def joint_members(
+        self, joint: ast.JointDecl, controller: str
+    ) -> list[tuple[ast.GroupDecl, ast.Member]]:
+        """The member of a joint behavior for each group of `controller` it directs, in
+        group order: by position, or by group name for named members (a group a named
+        joint does not name continues). Groups or members without a partner are left out."""
+        ctl = self.controllers.get(controller)
+        if ctl is None:
+            return []
+        groups = sorted(ctl.groups, key=lambda g: g.index)
+        if not joint.named:
+            return list(zip(groups, joint.members, strict=False))
+        by_name = {m.group.text: m for m in joint.members if m.group is not None}
+        return [(g, by_name[g.name.text]) for g in groups if g.name.text in by_name]
+
+    def entry_key(self, name: str, owner: str | None = None) -> str:
+        """The library's entry name of a behavior run on `owner`: `B@C` for a behavior
+        several controllers share, else its name."""
+        owners = self.behavior_owners(name)
+        if len(owners) < 2:
+            return name
+        return f"{name}@{owner if owner in owners else owners[0]}"
+
+    def scenario_owner(self, sc: ast.ScenarioDecl) -> str | None:
+        """The owner a scenario's entry runs on: `entry B on C`, else B's (first) owner."""
+        if sc.entry is None:
+            return None
+        if sc.entry_owner is not None:
+            return sc.entry_owner.text
+        return self.behavior_owner(sc.entry.text)
 
     def group_index(self, controller: str, ref: str) -> int | None:
         decl = self.controllers.get(controller)

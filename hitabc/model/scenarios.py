@@ -20,10 +20,11 @@ MAX_PLACE = 1_000_000
 ONE_OFF_LINES = ("entry", "field", "success", "failure", "steps")
 
 
-def scenario_groups(v: Validator, entry: str) -> dict[str, str]:
-    """Group name -> its type (agent type or controller), over the entry's controller and
-    every sub-controller below it; for a behavior of basic agents, its type -> itself."""
-    owner = v.p.behavior_owner(entry)
+def scenario_groups(v: Validator, entry: str, owner: str | None = None) -> dict[str, str]:
+    """Group name -> its type (agent type or controller), over the entry's controller (the
+    entry's first owner unless given) and every sub-controller below it; for a behavior of
+    basic agents, its type -> itself."""
+    owner = owner or v.p.behavior_owner(entry)
     if owner is None:
         return {}
     if v.p.owner_kind(owner) == "agent":
@@ -138,9 +139,26 @@ class _Scenario:
                 + ")'",
             )
             return False
-        self.groups = scenario_groups(v, name)
+        if not self._entry_owner(name):
+            return False
+        self.groups = scenario_groups(v, name, v.p.scenario_owner(sc))
         v.edge(self.user, name, sc.entry.span)
         return bool(self.groups)
+
+    def _entry_owner(self, name: str) -> bool:
+        """`entry B on C`: C must be one of the owners B runs on."""
+        on = self.sc.entry_owner
+        owners = self.v.p.behavior_owners(name)
+        if on is None or on.text in owners:
+            return True
+        self.v.error(
+            "E029",
+            f"the entry '{name}' of {self.what} runs on {', '.join(owners)}, not on "
+            f"'{on}'" + did_you_mean(on.text, owners),
+            on.span,
+            hint=f"list '{on}' after 'for' in '{name}' to share it",
+        )
+        return False
 
     def _field(self) -> None:
         f = self.sc.field
@@ -282,7 +300,7 @@ class _Scenario:
 
     def _bare_feature(self, call: ast.Call) -> None:
         assert self.sc.entry is not None
-        owner = self.v.p.behavior_owner(self.sc.entry.text)
+        owner = self.v.p.scenario_owner(self.sc)
         assert owner is not None
         if self.v.p.owner_kind(owner) == "agent":
             self.v.error(

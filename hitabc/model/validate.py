@@ -84,14 +84,8 @@ class Validator(DeclarationChecks):
         name = b.name.text
         self.graph.add_node(name, kind="behavior")
         scope = self.params_of(b.params, f"'{name}'")
-        owner = b.owner.text
-        if self.p.owner_kind(owner) is None:
-            self.error(
-                "E015",
-                f"unknown agent type or controller '{owner}'"
-                + did_you_mean(owner, [*self.p.agents, *self.p.controllers]),
-                b.owner.span,
-            )
+        owners = self._owner_list(b.all_owners(), f"'{name}'", agents_ok=len(b.all_owners()) == 1)
+        if not owners:
             return
         if not b.states:
             self.error(
@@ -117,14 +111,16 @@ class Validator(DeclarationChecks):
             elif label == DONE and s.call.name.text != DONE:
                 self.error("E032", "the label 'Done' is reserved for the Done state", s.label.span)
             labels[label] = s
-            self.resolve_behavior(s.call, owner, scope, name)
+            for owner in owners:
+                self.resolve_behavior(s.call, owner, scope, name)
         feature_texts: set[str] = set()
         for f in b.features:
             text = str(f)
             if text in feature_texts:
                 self.error("E016", f"feature '{text}' is listed twice in '{name}'", f.span)
             feature_texts.add(text)
-            self.resolve_feature(f, owner, scope, name)
+            for owner in owners:
+                self.resolve_feature(f, owner, scope, name)
         if b.start is not None and b.start.text not in labels:
             self.error(
                 "E026",
@@ -271,54 +267,105 @@ class Validator(DeclarationChecks):
                     hint=f"add it to the 'reads' line of '{rule.source}'",
                 )
 
-    def controller_of(self, name: ast.Name) -> ast.ControllerDecl | None:
-        """The controller a joint or group feature is `on`, or None after reporting E015."""
-        ctl = self.p.controllers.get(name.text)
-        if ctl is None:
-            self.error(
-                "E015",
-                f"unknown controller '{name}'" + did_you_mean(name.text, self.p.controllers),
-                name.span,
-            )
-        return ctl
+    def _owner_list(self, names: tuple[ast.Name, ...], what: str, agents_ok: bool) -> list[str]:
+        """The known owners after `for` or `on`, each once. Several owners must all be
+        controllers (E046): a behavior of agents is shared by the primitives it needs."""
+        out: list[str] = []
+        for n in names:
+            kind = self.p.owner_kind(n.text)
+            if n.text in out:
+                self.error("E046", f"'{n}' is listed twice as an owner of {what}", n.span)
+            elif kind is None:
+                known = [*self.p.agents, *self.p.controllers] if agents_ok else self.p.controllers
+                self.error(
+                    "E015",
+                    ("unknown agent type or controller" if agents_ok else "unknown controller")
+                    + f" '{n}'"
+                    + did_you_mean(n.text, known),
+                    n.span,
+                )
+            elif kind == "agent" and not agents_ok:
+                self.error(
+                    "E046",
+                    f"'{n}' is an agent type; only controllers share {what} by listing",
+                    n.span,
+                    hint="an agent behavior runs on every agent type that has the "
+                    "primitives it needs: declare it for one",
+                )
+            else:
+                out.append(n.text)
+        return out
 
     def _validate_joints(self) -> None:
         for j in self.p.joints.values():
             name = j.name.text
             self.graph.add_node(name, kind="joint")
             scope = self.params_of(j.params, f"'{name}'")
-            ctl = self.controller_of(j.controller)
-            if ctl is None:
-                continue
-            if len(j.members) != len(ctl.groups):
+            named = self._named_members(j)
+            for owner in self._owner_list(j.all_controllers(), f"'{name}'", agents_ok=False):
+                ctl = self.p.controllers[owner]
+                if named:
+                    self._check_member_names(j, ctl)
+                elif len(j.members) != len(ctl.groups):
+                    self.error(
+                        "E020",
+                        f"joint behavior '{name}' has {len(j.members)} member(s) "
+                        f"but controller '{ctl.name}' has {len(ctl.groups)} group(s)",
+                        j.name.span,
+                        hint="give one member per group, '_' to continue",
+                    )
+                for g, m in self.p.joint_members(j, owner):
+                    if m.call is not None and self.p.owner_kind(g.type.text) is not None:
+                        self.resolve_behavior(m.call, g.type.text, scope, name)
+                self._validate_requirements(j, ctl, scope)
+
+    def _named_members(self, j: ast.JointDecl) -> bool:
+        """Members are all positional or all named (`Group: Behavior`), each group once."""
+        if not j.named:
+            return False
+        seen: set[str] = set()
+        for m in j.members:
+            if m.group is None:
                 self.error(
-                    "E020",
-                    f"joint behavior '{name}' has {len(j.members)} member(s) "
-                    f"but controller '{ctl.name}' has {len(ctl.groups)} group(s)",
-                    j.name.span,
-                    hint="give one member per group, '_' to continue",
+                    "E046",
+                    f"joint behavior '{j.name}' names its other members' groups; name this "
+                    "one's too",
+                    m.span,
+                    hint="write 'Group: Behavior' for each group it directs; leave out the "
+                    "groups that continue",
                 )
-            groups = sorted(ctl.groups, key=lambda g: g.index)
-            for g, m in zip(groups, j.members, strict=False):
-                if m.call is not None and self.p.owner_kind(g.type.text) is not None:
-                    self.resolve_behavior(m.call, g.type.text, scope, name)
-            self._validate_requirements(j, groups, scope)
+            elif m.group.text in seen:
+                self.error("E016", f"group '{m.group}' has two members in '{j.name}'", m.group.span)
+            else:
+                seen.add(m.group.text)
+        return True
+
+    def _check_member_names(self, j: ast.JointDecl, ctl: ast.ControllerDecl) -> None:
+        names = [g.name.text for g in ctl.groups]
+        for m in j.members:
+            if m.group is not None and m.group.text not in names:
+                self.error(
+                    "E019",
+                    f"'{m.group}' is not a group of controller '{ctl.name}', which has "
+                    f"{', '.join(names)}" + did_you_mean(m.group.text, names),
+                    m.group.span,
+                )
 
     def _validate_requirements(
-        self, j: ast.JointDecl, groups: list[ast.GroupDecl], scope: set[str]
+        self, j: ast.JointDecl, ctl: ast.ControllerDecl, scope: set[str]
     ) -> None:
-        by_name = {g.name.text: i for i, g in enumerate(groups)}
+        members = {g.name.text: m for g, m in self.p.joint_members(j, ctl.name.text)}
+        names = [g.name.text for g in ctl.groups]
         for r in j.requires:
-            if r.group.text not in by_name:
+            if r.group.text not in names:
                 self.error(
                     "E031",
-                    f"'{r.group}' is not a group of '{j.controller}'"
-                    + did_you_mean(r.group.text, by_name),
+                    f"'{r.group}' is not a group of '{ctl.name}'"
+                    + did_you_mean(r.group.text, names),
                     r.group.span,
                 )
                 continue
-            index = by_name[r.group.text]
-            member = j.members[index] if index < len(j.members) else None
+            member = members.get(r.group.text)
             uses = {a.value.text for a in member.call.args} if member and member.call else set()
             if r.param.text not in scope:
                 self.error(
@@ -340,8 +387,8 @@ class Validator(DeclarationChecks):
             name = gf.name.text
             self.graph.add_node(name, kind="group feature")
             scope = self.params_of(gf.params, f"'{name}'")
-            ctl = self.controller_of(gf.controller)
-            if ctl is None:
+            owners = self._owner_list(gf.all_controllers(), f"'{name}'", agents_ok=False)
+            if not owners:
                 continue
             if gf.aggregator.text not in AGGREGATORS:
                 self.error(
@@ -351,9 +398,10 @@ class Validator(DeclarationChecks):
                     gf.aggregator.span,
                     hint=f"aggregators are {', '.join(AGGREGATORS)}",
                 )
-            for g in self._scope_groups(gf, ctl):
-                if self.p.owner_kind(g.type.text) is not None:
-                    self.resolve_feature(gf.feature, g.type.text, scope, name)
+            for owner in owners:
+                for g in self._scope_groups(gf, self.p.controllers[owner]):
+                    if self.p.owner_kind(g.type.text) is not None:
+                        self.resolve_feature(gf.feature, g.type.text, scope, name)
 
     def _scope_groups(
         self, gf: ast.GroupFeatureDecl, ctl: ast.ControllerDecl

@@ -156,6 +156,8 @@ class AgentDecl:
     name: Name
     primitives: tuple[PrimDecl, ...]
     span: Span
+    #: `agent X extends Y`: the agent type whose primitives X inherits
+    parent: Name | None = None
 
 
 @dataclass(frozen=True)
@@ -166,7 +168,7 @@ class TargetExpr:
     span: Span
     marker: str = ""
     rank: int = 1
-    scope: str = ""  # group | mine | parent
+    scope: str = ""  # group | mine | parent | grandparent
     group: Name | int | None = None
     group_span: Span | None = None
 
@@ -176,7 +178,9 @@ class TargetExpr:
         if self.kind in ("self", "associated"):
             return self.kind
         word = "closest" if self.rank == 1 else "second_closest"
-        inner = {"mine": "my group", "parent": "parent"}.get(self.scope, f"group {self.group}")
+        inner = {"mine": "my group", "parent": "parent", "grandparent": "grandparent"}.get(
+            self.scope, f"group {self.group}"
+        )
         return f"{word}({inner})"
 
 
@@ -236,6 +240,11 @@ class BehaviorDecl:
     has_transitions: bool = False
     reads: tuple[ReadsDecl, ...] = ()
     learners: tuple[LearnerDecl, ...] = ()
+    #: every owner after `for`, `owner` first: several controllers may share a behavior
+    owners: tuple[Name, ...] = ()
+
+    def all_owners(self) -> tuple[Name, ...]:
+        return self.owners or (self.owner,)
 
 
 @dataclass(frozen=True)
@@ -275,6 +284,8 @@ class ControllerDecl:
 class Member:
     call: Call | None  # None: continuation `_`
     span: Span
+    #: `Group: Behavior`: the member of the group of that name in each controller
+    group: Name | None = None
 
 
 @dataclass(frozen=True)
@@ -293,6 +304,16 @@ class JointDecl:
     members: tuple[Member, ...]
     requires: tuple[Requirement, ...]
     span: Span
+    #: every controller after `on`, `controller` first
+    controllers: tuple[Name, ...] = ()
+
+    def all_controllers(self) -> tuple[Name, ...]:
+        return self.controllers or (self.controller,)
+
+    @property
+    def named(self) -> bool:
+        """Members given by group name (`Guards: Orbit(Camp)`) rather than by position."""
+        return any(m.group is not None for m in self.members)
 
 
 @dataclass(frozen=True)
@@ -315,6 +336,11 @@ class GroupFeatureDecl:
     aggregator: Name
     feature: Call
     span: Span
+    #: every controller after `on`, `controller` first
+    controllers: tuple[Name, ...] = ()
+
+    def all_controllers(self) -> tuple[Name, ...]:
+        return self.controllers or (self.controller,)
 
 
 # ---- scenarios ----------------------------------------------------------------------------
@@ -406,6 +432,8 @@ class ScenarioDecl:
     #: every line as (keyword, span, its first word), in order, for duplicates of the
     #: one-off lines
     lines: tuple[tuple[str, Span, str], ...] = ()
+    #: `entry B on C`: the controller a behavior shared by several runs on
+    entry_owner: Name | None = None
 
 
 Decl = (

@@ -47,6 +47,10 @@ def _binary_rule(op: str) -> Callable[[_Builder, list[Any]], ast.Binary]:
 _Scope = tuple[str, int | ast.Name | None, Span | None]
 
 
+class _Owners(list[ast.Name]):
+    """The names after `for` or `on`: a list, so it is never taken for a parameter tuple."""
+
+
 class _Builder(Transformer[Token, Any], ScenarioBuilder):
     """Turns parse-tree nodes into AST dataclasses as the LALR parser reduces them."""
 
@@ -80,8 +84,15 @@ class _Builder(Transformer[Token, Any], ScenarioBuilder):
     # -- agents ---------------------------------------------------------------------
     def agent(self, children: list[Any]) -> ast.AgentDecl:
         name, *lines = children
+        parent = lines.pop(0) if lines and isinstance(lines[0], ast.Name) else None
         prims = tuple(p for line in lines for p in line)
-        return ast.AgentDecl(self._name(name), prims, self._cover(children))
+        return ast.AgentDecl(self._name(name), prims, self._cover(children), parent)
+
+    def extends(self, children: list[Any]) -> ast.Name:
+        return self._name(children[0])
+
+    def owners(self, children: list[Any]) -> _Owners:
+        return _Owners(self._name(t) for t in children)
 
     def agent_line(self, children: list[Any]) -> list[ast.PrimDecl]:
         kind, *decls = children
@@ -131,6 +142,9 @@ class _Builder(Transformer[Token, Any], ScenarioBuilder):
     def parent_scope(self, children: list[Any]) -> _Scope:
         return "parent", None, None
 
+    def grandparent_scope(self, children: list[Any]) -> _Scope:
+        return "grandparent", None, None
+
     def group_ref(self, children: list[Any]) -> tuple[int | ast.Name, Span]:
         (tok,) = children
         span = _tok_span(self.path, tok)
@@ -143,7 +157,7 @@ class _Builder(Transformer[Token, Any], ScenarioBuilder):
         params: tuple[ast.Name, ...] = ()
         if rest and isinstance(rest[0], tuple):
             params = rest.pop(0)
-        owner = self._name(rest.pop(0))
+        owners = tuple(rest.pop(0))
         states: list[ast.StateDecl] = []
         features: list[ast.Call] = []
         starts: list[ast.Name] = []
@@ -168,7 +182,7 @@ class _Builder(Transformer[Token, Any], ScenarioBuilder):
         return ast.BehaviorDecl(
             name,
             params,
-            owner,
+            owners[0],
             tuple(states),
             tuple(features),
             starts[0] if starts else None,
@@ -177,6 +191,7 @@ class _Builder(Transformer[Token, Any], ScenarioBuilder):
             has_transitions,
             tuple(reads),
             tuple(learners),
+            owners,
         )
 
     def states_line(self, children: list[Any]) -> tuple[str, list[ast.StateDecl]]:
@@ -261,17 +276,23 @@ class _Builder(Transformer[Token, Any], ScenarioBuilder):
         params: tuple[ast.Name, ...] = ()
         if rest and isinstance(rest[0], tuple):
             params = rest.pop(0)
-        controller = self._name(rest.pop(0))
+        controllers = tuple(rest.pop(0))
         requires: tuple[ast.Requirement, ...] = ()
         if rest and isinstance(rest[-1], list):
             requires = tuple(rest.pop())
-        return ast.JointDecl(name, params, controller, tuple(rest), requires, self._cover(children))
+        return ast.JointDecl(
+            name, params, controllers[0], tuple(rest), requires, self._cover(children), controllers
+        )
 
     def member_call(self, children: list[Any]) -> ast.Member:
         return ast.Member(children[0], self._cover(children))
 
     def member_continue(self, children: list[Any]) -> ast.Member:
         return ast.Member(None, self._cover(children))
+
+    def member_named(self, children: list[Any]) -> ast.Member:
+        group, call = children
+        return ast.Member(call, self._cover(children), self._name(group))
 
     def requires(self, children: list[Any]) -> list[ast.Requirement]:
         return list(children)
@@ -286,15 +307,16 @@ class _Builder(Transformer[Token, Any], ScenarioBuilder):
         params: tuple[ast.Name, ...] = ()
         if rest and isinstance(rest[0], tuple):
             params = rest.pop(0)
-        controller, scope, aggregator, feature = rest
+        controllers, scope, aggregator, feature = rest
         return ast.GroupFeatureDecl(
             name,
             params,
-            self._name(controller),
+            controllers[0],
             scope,
             self._name(aggregator),
             feature,
             self._cover(children),
+            tuple(controllers),
         )
 
     def gf_group_index(self, children: list[Any]) -> ast.GroupScope:

@@ -20,6 +20,8 @@ def lead(kind: str, value: object) -> str:
         return ast.lead_word(value.expr)
     if isinstance(value, ast.FieldDecl):
         return f"{value.width:g} x {value.height:g}"
+    if isinstance(value, tuple):  # an entry and the controller it runs on
+        value = value[0]
     if isinstance(value, ast.Name):
         return value.text
     return str(value) if isinstance(value, int) else kind
@@ -41,7 +43,11 @@ class ScenarioBuilder:
         name, *lines = children
         one: dict[str, object] = {}
         many: dict[str, list[object]] = {"marker": [], "obstacle": [], "place": []}
+        entry_owner = None
         for kind, value, _span in lines:
+            if kind == "entry":
+                value, owner = value
+                entry_owner = entry_owner if "entry" in one else owner
             if kind in many:
                 many[kind].append(value)
             else:
@@ -58,11 +64,13 @@ class ScenarioBuilder:
             one.get("steps"),  # type: ignore[arg-type]
             self._cover(children),
             tuple((kind, span, lead(kind, value)) for kind, value, span in lines),
+            entry_owner,
         )
 
     def sc_entry(self, children: list[Any]) -> Any:
         name = self._name(children[0])
-        return "entry", name, name.span
+        owner = self._name(children[1]) if children[1] is not None else None
+        return "entry", (name, owner), name.span
 
     def sc_field(self, children: list[Any]) -> Any:
         w, h, edges = children

@@ -65,9 +65,17 @@ def closest_ref(world: World, i: int, scope: str, group: int, rank: int) -> int:
     ctrl = int(world.controller[i])
     if ctrl < 0 or (scope == "mine" and int(world.group[i]) < 0):
         return -1
+    up = world.ctl_parent
+    above = int(up[ctrl]) if up is not None and ctrl < len(up) else -1
+    if scope == "grandparent" and above < 0:
+        return -1
     candidates = []
     for j in range(world.n):
-        if j == i or int(world.controller[j]) != ctrl:
+        other = int(world.controller[j])
+        if scope == "grandparent":
+            if j == i or other < 0 or up is None or int(up[other]) != above:
+                continue
+        elif j == i or other != ctrl:
             continue
         if scope == "mine" and int(world.group[j]) != int(world.group[i]):
             continue

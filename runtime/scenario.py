@@ -53,6 +53,10 @@ class Scenario:
     #: per agent: index into program.agent_types
     type_names: list[str]
 
+    def __post_init__(self) -> None:
+        # The world's agents find the agents of their controller's siblings through it.
+        self.world.ctl_parent = np.asarray(self.hierarchy.ctl_parent, dtype=np.int64)
+
 
 def parse_counts(text: str) -> dict[str, int]:
     """'Head=1,Tail=1,Mid=10' -> {'Head': 1, 'Tail': 1, 'Mid': 10}; a bare '12' -> {'*': 12}."""

@@ -109,6 +109,14 @@ def _count_per_row(mask: np.ndarray) -> np.ndarray:
     return out
 
 
+def grandparent_keys(world: World) -> np.ndarray:
+    """Per agent, the parent of its controller (-1: none, or no hierarchy known)."""
+    ctrl, up = world.controller, world.ctl_parent
+    if up is None or len(up) == 0:
+        return np.full(world.n, -1, dtype=np.int64)
+    return np.where(ctrl >= 0, up[np.clip(ctrl, 0, len(up) - 1)], -1)
+
+
 class _Scope:
     """Who may be found in one scope this tick. Every agent has a hierarchy key (-1 =
     outside); a candidate is found only by queriers with the same key: the controller for
@@ -117,7 +125,12 @@ class _Scope:
     def __init__(self, world: World, scope: str, group: int) -> None:
         ctrl, grp = world.controller, world.group
         member = (ctrl >= 0) & (grp >= 0)
-        if scope == "mine":
+        if scope == "grandparent":
+            # Keyed by the controller above each agent's controller: the agents of every
+            # sub-controller of one parent find each other.
+            self.key = grandparent_keys(world)
+            self.is_cand = self.key >= 0
+        elif scope == "mine":
             n_groups = int(grp.max()) + 1 if len(grp) else 1
             self.key = np.where(member, ctrl * n_groups + grp, -1)
             self.is_cand = member
@@ -364,6 +377,8 @@ class TargetResolver:
         """The parent rows, when worth using for scope skey: always for the parent scope
         itself; for a dense enough derived scope, when the parent target is in use anyway
         or its rows come free from the world's shared neighbour query."""
+        if skey[0] == "grandparent":  # its candidates lie outside the querier's controller
+            return None
         parent_scope = self.scope(PARENT)
         if skey != PARENT:
             share = len(self.scope(skey).cand) / max(len(parent_scope.cand), 1)

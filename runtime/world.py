@@ -161,6 +161,9 @@ class World:
     field_hi: np.ndarray | None = field(default=None, repr=False)
     #: Per agent, where each marker of its episode is ((N, 2) per name); None: `markers`.
     agent_markers: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    #: Per virtual controller, its parent controller (-1: a top one); None: no hierarchy
+    #: known. The `grandparent` target scope reads it (set with the run's hierarchy).
+    ctl_parent: np.ndarray | None = field(default=None, repr=False)
 
     # -- construction -------------------------------------------------------------------
 

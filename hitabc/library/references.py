@@ -300,7 +300,7 @@ class ReferenceCheck(SlotChecks):
             self.primitive(where, s.get("primitive"), s.get("targets"), owner, "atomic")
         elif sk == "behavior":
             child = self.doc["instances"][s["instance"]]
-            if (child.get("owner"), child.get("owner_kind")) != (owner, kind):
+            if not self.can_run(child, owner, kind):
                 self.fail(
                     where,
                     f"runs instance {s['instance']} of another owner ({_r(child.get('owner'))})",
@@ -325,12 +325,28 @@ class ReferenceCheck(SlotChecks):
             if m is None or m == "done":
                 continue
             member = self.doc["instances"][m]
-            if (member.get("owner"), member.get("owner_kind")) != (g["type"], g["type_kind"]):
+            if not self.can_run(member, g["type"], g["type_kind"]):
                 self.fail(
                     where,
                     f"directs group {g['index']} ({g['type']}) to instance {m} "
                     f"of {_r(member.get('owner'))}",
                 )
+
+    def can_run(self, child: dict[str, Any], owner: str, kind: str) -> bool:
+        """Whether `owner` may run instance `child`: its own, or, for basic agents, one of an
+        agent type whose primitives it all has (one it extends, say)."""
+        other, other_kind = child.get("owner"), child.get("owner_kind")
+        if (other, other_kind) == (owner, kind):
+            return True
+        if kind != "agent" or other_kind != "agent":
+            return False
+        types = self.doc["agent_types"]
+        if not isinstance(other, str) or other not in types:
+            return False
+        mine, theirs = types[owner], types[other]
+        return set(theirs["atomic"]) <= set(mine["atomic"]) and set(theirs["features"]) <= set(
+            mine["features"]
+        )
 
     def primitive(self, where: str, name: Any, targets: Any, owner: str, kind: str) -> None:
         """An atomic behavior or feature primitive of agent type `owner` on its targets."""

@@ -173,6 +173,12 @@ def test_good_corpus_uses_every_construct() -> None:
         "Face = ",
         "transitions for ",
         "group 0 Front: Pair",
+        "extends ",
+        "closest(grandparent)",
+        "for Watch, Picket",
+        "on Watch, Picket",
+        "(Guards: ",
+        " on Picket",
     ]
     missing = [c for c in constructs if c not in text]
     assert not missing

@@ -40,6 +40,9 @@ CODES: dict[str, str] = {
     "E034": "expression nested too deeply",
     "E035": "a state reads a feature it may not",
     "E036": "bad learner setting",
+    # reuse (docs/language.md, Reuse)
+    "E045": "bad agent type extension",
+    "E046": "bad shared owner list or named member",
     # scenarios (and E044 below)
     "E037": "position, size or count out of range",
     "E038": "unknown marker",

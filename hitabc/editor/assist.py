@@ -31,6 +31,8 @@ KEYWORDS = (
     "group",
     "my",
     "parent",
+    "grandparent",
+    "extends",
     "behavior",
     "for",
     "states",

@@ -87,6 +87,8 @@ class HitabLexer(RegexLexer):
                         "second_closest",
                         "my",
                         "parent",
+                        "grandparent",
+                        "extends",
                         "all",
                     ),
                     suffix=r"\b",

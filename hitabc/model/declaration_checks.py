@@ -37,8 +37,8 @@ class DeclarationChecks(HierarchyChecks):
                 self._validate_extends(agent, agent.parent)
 
     def _validate_extends(self, agent: ast.AgentDecl, parent: ast.Name) -> None:
-        """`agent X extends Y`: Y a known agent type, no cycle, and what X declares again
-        the same kind of primitive with the same parameter count as Y's."""
+        """`agent X extends Y`: Y a known agent type, no cycle, and nothing X declares that
+        it inherits already."""
         name = parent.text
         if name not in self.p.agents:
             if name in self.p.controllers:
@@ -68,16 +68,14 @@ class DeclarationChecks(HierarchyChecks):
         inherited = {p.name.text: p for p in self.p.all_primitives(name)}
         for prim in agent.primitives:
             base = inherited.get(prim.name.text)
-            if base is None or (base.kind, len(base.params)) == (prim.kind, len(prim.params)):
-                continue
-            self.error(
-                "E045",
-                f"'{agent.name}' declares {prim.kind} '{prim.name}' with "
-                f"{len(prim.params)} parameter(s), but inherits it from '{name}' as "
-                f"{base.kind} with {len(base.params)}",
-                prim.span,
-                hint=f"inherited from {base.span}; drop it here or declare it alike",
-            )
+            if base is not None:
+                self.error(
+                    "E016",
+                    f"'{agent.name}' inherits '{prim.name}' from '{name}'; it is declared "
+                    "again here",
+                    prim.name.span,
+                    hint=f"inherited from {base.span}; drop it here",
+                )
 
     def _validate_primitive_decl(
         self, agent: ast.AgentDecl, prim: ast.PrimDecl, seen: set[str]

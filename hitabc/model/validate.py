@@ -294,7 +294,8 @@ class Validator(DeclarationChecks):
                 )
             else:
                 out.append(n.text)
-        return out
+        # With an agent type among several owners, what the behavior may run is unclear.
+        return out if all(self.p.owner_kind(n.text) != "agent" for n in names) or agents_ok else []
 
     def _validate_joints(self) -> None:
         for j in self.p.joints.values():
@@ -328,8 +329,8 @@ class Validator(DeclarationChecks):
             if m.group is None:
                 self.error(
                     "E046",
-                    f"joint behavior '{j.name}' names its other members' groups; name this "
-                    "one's too",
+                    f"joint behavior '{j.name}' names its members' groups, but not that of "
+                    f"'{m.call if m.call is not None else '_'}'",
                     m.span,
                     hint="write 'Group: Behavior' for each group it directs; leave out the "
                     "groups that continue",

@@ -16,3 +16,5 @@ set -x
     -o "$OUT/eval-forage"
 "$BIN/hitabc" eval "$OUT/guard.json" --scenario Guard --seeds "$SEEDS" --first-seed 7000 -q \
     -o "$OUT/eval-guard"
+"$BIN/hitabc" eval "$OUT/guard.json" --scenario Picket --seeds "$SEEDS" --first-seed 7000 -q \
+    -o "$OUT/eval-picket"

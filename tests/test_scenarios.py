@@ -147,7 +147,7 @@ def test_run_scenario_traces_the_final_tick_and_the_controllers(tmp_path: Path) 
     kinds = [r["kind"] for r in rows]
     assert kinds.count("agent") == 5 and kinds.count("controller") == 1
     ctl = rows[-1]
-    assert ctl["type"] == "Watch" and ctl["state"] == "Halt" and ctl["path"] == "Guard/Halt"
+    assert ctl["type"] == "Watch" and ctl["state"] == "Halt" and ctl["path"] == "Guard@Watch/Halt"
 
 
 def test_run_scenario_that_fails_exits_1() -> None:

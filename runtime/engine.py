@@ -327,6 +327,8 @@ class Engine:
         for j, f in enumerate(inst.features):
             if f["kind"] == "done":
                 X[:, j] = stacks.done[idx, level + 1]
+            elif f["kind"] == "finished":
+                X[:, j] = stacks.done[idx, level]
             elif is_agent:
                 X[:, j] = self.agent_feature(f, idx, shared)
             else:
@@ -339,7 +341,7 @@ class Engine:
         """Feature f of the agents idx. `shared` holds targets already resolved for the
         same agents; it is used and filled only for the built-in features, which read
         their targets and never write them (a user's feature gets targets of its own)."""
-        if f["kind"] == "done":
+        if f["kind"] in ("done", "finished"):  # a member's: its top level's flag
             return self.agents.done[idx, 0].astype(np.float64)
         if shared is None or f["primitive"] not in BUILTIN_NAMES:
             targets = [self.resolve(t, idx) for t in f["targets"]]
@@ -352,7 +354,7 @@ class Engine:
         return FEATURES[f["primitive"]](self.world, idx, *targets)
 
     def controller_feature(self, f: dict[str, Any], idx: np.ndarray) -> np.ndarray:
-        if f["kind"] == "done":
+        if f["kind"] in ("done", "finished"):
             return self.ctls.done[idx, 0].astype(np.float64)
         return self.group_feature(f, idx)
 

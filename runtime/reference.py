@@ -150,12 +150,14 @@ class ReferenceEngine:
     def feature(self, f: dict[str, Any], node: Node, level: int, who: tuple[str, int]) -> float:
         if f["kind"] == "done":
             return float(node.flag(level + 1))
+        if f["kind"] == "finished":
+            return float(node.flag(level))
         if who[0] == "agent":
             return self.agent_feature(f, who[1])
         return self.group_feature(f, who[1])
 
     def agent_feature(self, f: dict[str, Any], i: int) -> float:
-        if f["kind"] == "done":
+        if f["kind"] in ("done", "finished"):
             return float(self.agents[i].flag(0))
         targets = [resolve_ref(self.world, self.program.targets[t], i) for t in f["targets"]]
         return feature_ref(f["primitive"], self.world, i, *targets)
@@ -171,7 +173,7 @@ class ReferenceEngine:
                 if self.parent[k] == c and self.ctl_group[k] == g:
                     values.append(
                         float(self.ctls[k].flag(0))
-                        if spec["kind"] == "done"
+                        if spec["kind"] in ("done", "finished")
                         else self.group_feature(spec, k)
                     )
         if not values:

@@ -160,7 +160,7 @@ def test_one_instance_per_binding_shared_wherever_it_is_used(lib: dict[str, Any]
 
 def test_group_features_carry_the_inner_feature_of_each_group(lib: dict[str, Any]) -> None:
     top = by_name(lib, "FormCol(A=Goal)")
-    mids_between = feature(top, "MidsBetween(T, H)")
+    mids_between = feature(by_name(lib, "FormLine(A=Goal)"), "MidsBetween(T, H)")
     assert mids_between == {
         "label": "MidsBetween(T, H)",
         "kind": "group",
@@ -172,6 +172,7 @@ def test_group_features_carry_the_inner_feature_of_each_group(lib: dict[str, Any
         },
     }
     assert feature(top, "Done") == {"label": "Done", "kind": "done"}
+    assert feature(top, "Finished") == {"label": "Finished", "kind": "finished"}
     aligned = feature(by_name(lib, "AlignTailCol(A=Goal)"), "TailAligned(Me, A, T)")
     assert (aligned["aggregator"], aligned["groups"]) == ("Average", [0])
     assert aligned["per_group"]["0"]["targets"] == ["Me", "Goal", "T"]  # A bound to Goal
@@ -210,10 +211,10 @@ def test_declarations_the_runtime_and_trainer_read_are_all_there(lib: dict[str, 
     }
     assert lib["joints"]["MoveMids"]["members"] == ["Done", "CreateSpace", "MoveBetweenAvoid(X, Y)"]
     form = lib["behaviors"]["FormCol"]
-    assert form["feature_types"] == ["flag", "flag", "number"]
+    assert form["feature_types"] == ["flag", "flag", "flag"]
     # The reads lines of column.hitab, state by state.
     assert form["reads"] == {
-        "Start": ["MidsBetween(T, H)"],
+        "Start": ["Finished"],
         "AlignTailCol": ["Done"],
         "FormLine": ["Done"],
         "FaceAway": ["HeadDone"],

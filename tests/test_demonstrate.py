@@ -468,10 +468,12 @@ def test_skip_known_learner_stays_in_a_state_it_has_no_samples_of(program: Runti
 def test_the_tick_before_leaving_a_sat_in_done_is_the_trainers_done(
     program: RuntimeProgram,
 ) -> None:
-    """A restarted FormCol whose line is formed sits in Done (Start -> Done each tick); when
-    the line breaks it starts forming again. The tick before that switch is the trainer
-    saying "done", not "stay in Start": recorded as a continuation it would contradict the
-    trainer's own rule at the same features (and teach a tree a Start it never leaves)."""
+    """A restarted FormCol sits in Done (Start -> Done each tick, while its own flag
+    `Finished` is set); when its features say otherwise (here the flag read as 0) it starts
+    forming again. The tick before that switch is the trainer saying "done", not "stay in
+    Start": recorded as a continuation it would contradict the trainer's own rule at the
+    same features (and teach a tree a Start it never leaves). The recording rule is driven
+    directly with the features of each tick."""
     from hitabc.runtime.scenario import build_scenario
 
     demo = Demonstrator(program, DemoPlan("FormCol", "Column", {"Mid": 3}, before_samples=True))
@@ -480,8 +482,8 @@ def test_the_tick_before_leaving_a_sat_in_done_is_the_trainers_done(
     iid = next(i for i, inst in enumerate(program.instances) if inst.behavior == "FormCol")
     inst = program.instances[iid]
     start = [st.name for st in inst.states].index("Start")
-    # features: Done, HeadDone, MidsBetween(T, H); the controller is node 0
-    formed, broken = [0.0, 0.0, 0.3], [0.0, 0.0, 0.9]
+    # features: Done, HeadDone, Finished; the controller is node 0
+    formed, broken = [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]
     for tick, x in enumerate([formed, formed, formed, broken, formed], start=1):
         engine.tick = tick
         X = np.asarray([x])

@@ -14,7 +14,13 @@ from hitabc.compiler.declarations import declaration_tables
 from hitabc.core.catalog import PrimitiveKind
 from hitabc.core.errors import CompileError, Diagnostic, Span
 from hitabc.core.version import __version__
-from hitabc.core.vocabulary import DONE, LIBRARY_FORMAT, LIBRARY_SCHEMA_VERSION, START
+from hitabc.core.vocabulary import (
+    BUILTIN_FEATURES,
+    DONE,
+    LIBRARY_FORMAT,
+    LIBRARY_SCHEMA_VERSION,
+    START,
+)
 from hitabc.model.program import Program
 from hitabc.syntax import ast
 
@@ -247,8 +253,8 @@ class Compiler:
     def feature_spec(self, call: ast.Call, owner: str, env: Env) -> dict[str, Any]:
         p = self.program
         name = call.name.text
-        if name == DONE:
-            return {"kind": "done"}
+        if name in BUILTIN_FEATURES:
+            return {"kind": BUILTIN_FEATURES[name]}
         if p.owner_kind(owner) == "agent":
             feats = p.agent_primitives(owner, PrimitiveKind.FEATURE)
             params = tuple(q.text for q in feats[name].params)
@@ -435,7 +441,7 @@ class Compiler:
         angles so that a split is not fooled by the wrap."""
         name = call.name.text
         p = self.program
-        if name == DONE:
+        if name in BUILTIN_FEATURES:
             return "flag"
         gf = p.group_features.get(name)
         if gf is not None and p.owner_kind(owner) == "controller":

@@ -8,6 +8,11 @@ from __future__ import annotations
 #: Reserved states of every HFA.
 START, DONE = "Start", "Done"
 RESERVED_STATES = (START, DONE)
+#: Built-in features: `Done`, the flag of the level below (its sub-behavior finished), and
+#: `Finished`, the flag of the reading HFA's own level (it has reached Done since it was
+#: entered: a restart after finishing, not a first start). Each maps to its library kind.
+FINISHED = "Finished"
+BUILTIN_FEATURES = {DONE: "done", FINISHED: "finished"}
 
 #: Group-feature aggregators (docs/language.md).
 AGGREGATORS = ("Max", "Min", "Average", "Range", "Sum", "Variation")

@@ -95,7 +95,7 @@ class HitabLexer(RegexLexer):
             ),
             (words(("and", "or", "not"), suffix=r"\b"), Operator.Word),
             (words(("true", "false"), suffix=r"\b"), Keyword.Constant),
-            (words(("Done", "Start"), suffix=r"\b"), Name.Builtin),
+            (words(("Done", "Finished", "Start"), suffix=r"\b"), Name.Builtin),
             (
                 words(("Max", "Min", "Average", "Range", "Sum", "Variation"), suffix=r"\b"),
                 Name.Builtin,

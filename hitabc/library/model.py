@@ -349,7 +349,7 @@ class Feature(_Json):
     """A feature of an instance, bound: done, a primitive on targets, or a group feature
     (an aggregator over one bound feature per group)."""
 
-    kind: str  # done | primitive | group
+    kind: str  # done | finished | primitive | group
     label: str | None = field(default=None, metadata=OPTIONAL)
     primitive: str | None = field(default=None, metadata=OPTIONAL)
     targets: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)

@@ -354,7 +354,7 @@ class ReferenceCheck(SlotChecks):
 
     def feature(self, where: str, f: Any, owner: str, kind: str) -> None:
         fk = f.get("kind") if isinstance(f, dict) else None
-        if fk == "done":
+        if fk in ("done", "finished"):
             return
         if fk == "primitive" and kind == "agent":
             self.primitive(where, f.get("primitive"), f.get("targets"), owner, "feature")

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from hitabc.core.catalog import PrimitiveKind
 from hitabc.core.names import did_you_mean
-from hitabc.core.vocabulary import DONE, RESERVED_STATES
+from hitabc.core.vocabulary import BUILTIN_FEATURES, DONE, RESERVED_STATES
 from hitabc.model.hierarchy_checks import HierarchyChecks
 from hitabc.syntax import ast
 
@@ -43,8 +43,8 @@ class DeclarationChecks(HierarchyChecks):
                 "E016", f"'{name}' is declared twice for agent type '{agent.name}'", prim.name.span
             )
         seen.add(name)
-        if name == DONE:
-            self.error("E032", "'Done' is built in; do not declare it", prim.name.span)
+        if name in BUILTIN_FEATURES:
+            self.error("E032", f"'{name}' is built in; do not declare it", prim.name.span)
             return
         spec = self.p.catalog.get(name)
         kind = PrimitiveKind(prim.kind)
@@ -331,8 +331,8 @@ class DeclarationChecks(HierarchyChecks):
     def resolve_feature(self, call: ast.Call, owner: str, scope: set[str], user: str) -> None:
         """A feature read by a behavior or a group feature on `owner`."""
         name = call.name.text
-        if name == DONE:
-            self.check_args(call, (), scope, "'Done'")
+        if name in BUILTIN_FEATURES:
+            self.check_args(call, (), scope, f"'{name}'")
             return
         if self.p.owner_kind(owner) == "agent":
             feats = self.p.agent_primitives(owner, PrimitiveKind.FEATURE)

@@ -8,7 +8,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from hitabc.core.errors import Diagnostic, Severity, Span
-from hitabc.core.vocabulary import DONE, START
+from hitabc.core.vocabulary import BUILTIN_FEATURES, DONE, START
 from hitabc.model.graph import DiGraph, simple_cycles
 from hitabc.model.program import Program
 from hitabc.syntax import ast
@@ -104,7 +104,9 @@ class HierarchyChecks:
                 elif n != DONE:
                     items.append(("atomic", n, s.call.name.span))
             return items + [
-                ("feature", f.name.text, f.name.span) for f in b.features if f.name.text != DONE
+                ("feature", f.name.text, f.name.span)
+                for f in b.features
+                if f.name.text not in BUILTIN_FEATURES
             ]
         alias = self.p.aliases.get(name)
         if alias is not None:

@@ -12,6 +12,13 @@ from hitabc.core.fileio import write_with
 GROUP_COLOURS = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
 
 
+#: A world's obstacles as (discs (x, y, r) per row, boxes (x0, y0, x1, y1) per row), or None.
+Obstacles = tuple[np.ndarray, np.ndarray] | None
+_NONE3, _NONE4 = np.zeros((0, 3)), np.zeros((0, 4))
+#: The fill of obstacles: a warm grey that nothing else in a picture uses.
+OBSTACLE_FILL = "#a89f91"
+
+
 def _colour(group: int) -> str:
     return "#555555" if group < 0 else GROUP_COLOURS[group % len(GROUP_COLOURS)]
 
@@ -51,8 +58,23 @@ def _agents(
 
 
 def _frame(
-    ax: Any, markers: dict[str, tuple[float, float]], lo: np.ndarray, hi: np.ndarray, title: str
+    ax: Any,
+    markers: dict[str, tuple[float, float]],
+    lo: np.ndarray,
+    hi: np.ndarray,
+    title: str,
+    obstacles: Obstacles = None,
 ) -> None:
+    """The still parts of a panel: obstacles (grey discs and boxes), markers, axes."""
+    from matplotlib.patches import Circle, Rectangle
+
+    circles, boxes = obstacles or (_NONE3, _NONE4)
+    for x, y, r in np.asarray(circles, dtype=np.float64).reshape(-1, 3):
+        ax.add_patch(Circle((x, y), r, fc=OBSTACLE_FILL, ec="0.35", lw=0.8, zorder=1))
+    for x0, y0, x1, y1 in np.asarray(boxes, dtype=np.float64).reshape(-1, 4):
+        ax.add_patch(
+            Rectangle((x0, y0), x1 - x0, y1 - y0, fc=OBSTACLE_FILL, ec="0.35", lw=0.8, zorder=1)
+        )
     for name, (x, y) in markers.items():
         ax.scatter([x], [y], marker="*", s=220, c="gold", edgecolors="black", zorder=5)
         ax.annotate(name, (x, y), textcoords="offset points", xytext=(6, 6), fontsize=8)
@@ -61,6 +83,17 @@ def _frame(
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.25)
+
+
+def _obstacle_corners(obstacles: Obstacles) -> np.ndarray:
+    """Corners of the boxes around every obstacle, so that the bounds show them whole."""
+    if obstacles is None:
+        return np.zeros((0, 2))
+    c = np.asarray(obstacles[0], dtype=np.float64).reshape(-1, 3)
+    b = np.asarray(obstacles[1], dtype=np.float64).reshape(-1, 4)
+    return np.concatenate([c[:, :2] - c[:, 2:], c[:, :2] + c[:, 2:], b[:, :2], b[:, 2:]]).reshape(
+        -1, 2
+    )
 
 
 def _padded_bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -82,21 +115,30 @@ def plot_run(
     trajectory: np.ndarray | None = None,
     title: str = "",
     subtitle: str = "",
+    obstacles: Obstacles = None,
 ) -> None:
-    """Two panels, start and end, written atomically as PNG (or any matplotlib format)."""
+    """Two panels, start and end, written atomically as PNG (or any matplotlib format);
+    `obstacles` is (the world's discs (x, y, r), its boxes (x0, y0, x1, y1))."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     lo, hi = _padded_bounds(
-        np.concatenate([start_pos, end_pos, np.array(list(markers.values()) or [(0.0, 0.0)])])
+        np.concatenate(
+            [
+                start_pos,
+                end_pos,
+                np.array(list(markers.values()) or [(0.0, 0.0)]),
+                _obstacle_corners(obstacles),
+            ]
+        )
     )
     arrow = 0.04 * float(np.max(hi - lo))
     fig, axes = plt.subplots(1, 2, figsize=(11, 5.4))
-    _frame(axes[0], markers, lo, hi, "start")
+    _frame(axes[0], markers, lo, hi, "start", obstacles)
     _agents(axes[0], start_pos, start_heading, groups, group_names, arrow)
-    _frame(axes[1], markers, lo, hi, subtitle or "end")
+    _frame(axes[1], markers, lo, hi, subtitle or "end", obstacles)
     if trajectory is not None and len(trajectory) > 1:
         for i in range(trajectory.shape[1]):
             axes[1].plot(
@@ -132,6 +174,7 @@ def animate_run(
     title: str = "",
     frames: int = 120,
     fps: int = 15,
+    obstacles: Obstacles = None,
 ) -> None:
     """An animated GIF of the recorded positions (at most `frames` of them, evenly spaced,
     the last always included), written atomically. Matplotlib draws the still parts once
@@ -145,7 +188,9 @@ def animate_run(
     )
     shown = trajectory[picks]
     present = sorted(set(groups.tolist()))
-    base, ink, pixels, radius = _still_picture(shown, present, group_names, markers, title)
+    base, ink, pixels, radius = _still_picture(
+        shown, present, group_names, markers, title, obstacles
+    )
     colour_of = {g: ink[k] for k, g in enumerate(present)}
     order = [(colour_of[int(g)], i) for i, g in enumerate(groups.tolist())]
     images = []
@@ -173,6 +218,7 @@ def _still_picture(
     group_names: dict[int, str],
     markers: dict[str, tuple[float, float]],
     title: str,
+    obstacles: Obstacles = None,
 ) -> tuple[Any, list[int], np.ndarray, float]:
     """(the still parts of every frame as a palette image, the palette indices of the
     groups' colours and of black, the agents' pixel positions per frame, a dot's radius)."""
@@ -183,10 +229,16 @@ def _still_picture(
     from PIL import Image
 
     lo, hi = _padded_bounds(
-        np.concatenate([shown.reshape(-1, 2), np.array(list(markers.values()) or [(0.0, 0.0)])])
+        np.concatenate(
+            [
+                shown.reshape(-1, 2),
+                np.array(list(markers.values()) or [(0.0, 0.0)]),
+                _obstacle_corners(obstacles),
+            ]
+        )
     )
     fig, ax = plt.subplots(figsize=(6, 6), dpi=100)
-    _frame(ax, markers, lo, hi, title)
+    _frame(ax, markers, lo, hi, title, obstacles)
     for g in present:
         label = group_names.get(g, f"group {g}")
         ax.scatter([], [], s=22, c=_colour(g), label=label, edgecolors="black", linewidths=0.3)

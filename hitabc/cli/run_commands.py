@@ -278,11 +278,20 @@ def _draw_run(program: Any, result: Any, title: str, plot: str | None, gif: str 
             result.trajectory,
             title=title,
             subtitle=f"after {result.steps} ticks" + (" (done)" if result.done else ""),
+            obstacles=(world.obstacles, world.boxes),
         )
     if gif and result.trajectory is not None:
         from hitabc.runtime.plot import animate_run
 
-        animate_run(gif, result.trajectory, world.group, names, world.markers, title=title)
+        animate_run(
+            gif,
+            result.trajectory,
+            world.group,
+            names,
+            world.markers,
+            title=title,
+            obstacles=(world.obstacles, world.boxes),
+        )
 
 
 def _run_report(behavior: str, result: Any) -> list[str]:

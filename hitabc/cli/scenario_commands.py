@@ -84,11 +84,20 @@ def _draw(
             trajectory,
             title=title,
             subtitle=subtitle,
+            obstacles=(world.obstacles, world.boxes),
         )
     if gif and trajectory is not None:
         from hitabc.runtime.plot import animate_run
 
-        animate_run(gif, trajectory, world.group, names, world.markers, title=title)
+        animate_run(
+            gif,
+            trajectory,
+            world.group,
+            names,
+            world.markers,
+            title=title,
+            obstacles=(world.obstacles, world.boxes),
+        )
 
 
 def _cells(

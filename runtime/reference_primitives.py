@@ -48,7 +48,25 @@ def xy(world: World, i: int) -> tuple[float, float]:
 def _squared_distance(world: World, i: int, j: int) -> float:
     dx = float(world.pos[j, 0]) - float(world.pos[i, 0])
     dy = float(world.pos[j, 1]) - float(world.pos[i, 1])
+    dx, dy = _short_way(world, dx, dy)
     return dx * dx + dy * dy
+
+
+def _short_way(world: World, dx: float, dy: float) -> tuple[float, float]:
+    """A displacement on a toroidal field the short way round (the minimum image)."""
+    if not world.params.toroidal:
+        return dx, dy
+    w, h = float(world.params.width), float(world.params.height)
+    return dx - w * float(np.round(dx / w)), dy - h * float(np.round(dy / h))
+
+
+def _image_for(world: World, i: int, t: RefTarget) -> RefTarget:
+    """Target t as agent i sees it: on a toroidal field, its image nearest i."""
+    if not world.params.toroidal:
+        return t
+    px, py = float(world.pos[i, 0]), float(world.pos[i, 1])
+    dx, dy = _short_way(world, t.x - px, t.y - py)
+    return RefTarget(px + dx, py + dy, t.heading, t.valid, t.index)
 
 
 def _agent_target(world: World, i: int, j: int) -> RefTarget:
@@ -87,6 +105,10 @@ def closest_ref(world: World, i: int, scope: str, group: int, rank: int) -> int:
 
 
 def resolve_ref(world: World, expr: Mapping[str, Any], i: int) -> RefTarget:
+    return _image_for(world, i, _resolve_ref(world, expr, i))
+
+
+def _resolve_ref(world: World, expr: Mapping[str, Any], i: int) -> RefTarget:
     key = target_key(expr)
     if key[0] == "self":
         return _agent_target(world, i, i)

@@ -12,6 +12,7 @@ import numpy as np
 from hitabc.core.errors import RunError
 from hitabc.runtime.engine import Engine, aggregate
 from hitabc.runtime.formation import FormationMetrics, Thresholds, formation_metrics
+from hitabc.runtime.targets import shortest_displacement
 from hitabc.runtime.transitions import evaluate_condition
 
 #: The hold of a success test that names none (docs/language.md).
@@ -109,8 +110,11 @@ class Judge:
             agents, _ = self._members(d["group"])
             if len(agents) == 0:
                 return 0.0
-            goal = np.asarray(self.engine.world.markers[d["marker"]])
-            return float(np.hypot(*(self.engine.world.pos[agents] - goal).T).max())
+            world = self.engine.world
+            away = world.pos[agents] - np.asarray(world.markers[d["marker"]])
+            if world.params.toroidal:  # the short way round, as the agents sense it
+                away = shortest_displacement(world, away)
+            return float(np.hypot(*away.T).max())
         if "formation" in node:
             return self._formation(node["formation"])
         raise RunError(f"unknown test node {sorted(node)}")

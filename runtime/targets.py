@@ -28,6 +28,9 @@ BRUTE_FORCE_MAX = 20_000
 
 PARENT = ("parent", -1)
 
+#: On a toroidal field, closest agents are ranked by brute force, this many queriers a time.
+TOROIDAL_CHUNK = 256
+
 TargetKey = tuple[Any, ...]
 ScopeKey = tuple[str, int]
 
@@ -107,6 +110,18 @@ def _count_per_row(mask: np.ndarray) -> np.ndarray:
     for c in range(1, mask.shape[1]):
         out += mask[:, c]
     return out
+
+
+def shortest_displacement(world: World, d: np.ndarray) -> np.ndarray:
+    """Displacements (rows of dx, dy) on a toroidal field the short way round: each
+    component brought into [-side / 2, side / 2] (the minimum image)."""
+    size = np.array([world.params.width, world.params.height], dtype=np.float64)
+    return d - size * np.round(d / size)
+
+
+def nearest_image(world: World, at: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """The image of each position nearest the matching row of `at`, on a toroidal field."""
+    return at + shortest_displacement(world, pos - at)
 
 
 def grandparent_keys(world: World) -> np.ndarray:
@@ -251,6 +266,13 @@ class _ScopeAnswer:
         if self.scope.max_per_key <= 1:
             self.chosen[0][q] = self.scope.lookup(q)
             return
+        if self.world.params.toroidal:
+            # The trees measure straight across the field; on a torus every querier's
+            # candidates are ranked by their shortest distances round it.
+            for lo in range(0, len(q), TOROIDAL_CHUNK):
+                part = q[lo : lo + TOROIDAL_CHUNK]
+                self._choose(part, self._by_brute_force(part))
+            return
         parent = self.resolver.parent_rows(self.skey, self.ranks)
         if parent is not None:
             q = self._from_parent(q, parent)
@@ -303,6 +325,8 @@ class _ScopeAnswer:
         keep = cand != q[row]
         row, cand = row[keep], cand[keep]
         d = pos[cand] - pos[q[row]]
+        if self.world.params.toroidal:
+            d = shortest_displacement(self.world, d)
         order = np.lexsort((cand, tie_key(np.hypot(d[:, 0], d[:, 1])), row))
         row, cand = row[order], cand[order]
         counts = np.bincount(row, minlength=len(q))
@@ -355,6 +379,15 @@ class TargetResolver:
         return self.resolve_key(target_key(expr), np.asarray(idx, dtype=np.int64))
 
     def resolve_key(self, key: TargetKey, idx: np.ndarray) -> Resolved:
+        found = self._resolve_key(key, idx)
+        if not self.world.params.toroidal:
+            return found
+        # On a toroidal field each target is the image nearest the agent that asks, so that
+        # every feature and steering primitive reads the shortest way round.
+        pos = nearest_image(self.world, take_rows(self.world.pos, idx), found.pos)
+        return Resolved(pos, found.heading, found.valid, found.index)
+
+    def _resolve_key(self, key: TargetKey, idx: np.ndarray) -> Resolved:
         if self._tick != self.world.tick:
             self.new_tick()
         kind = key[0]

@@ -76,7 +76,9 @@ class WorldParams:
     #: controller stops the circling is never stepped over.
     orbit_step: float = math.radians(2.0)
     #: The field's edges wrap round (a scenario's `field W x H toroidal`): an agent leaving
-    #: one edge comes back at the opposite one. Sensing and distances do not wrap.
+    #: one edge comes back at the opposite one. Targets are sensed the short way round (the
+    #: resolver gives each the image nearest the agent, runtime/targets.py); collisions and
+    #: the obstacle sensing of steering do not wrap.
     toroidal: bool = False
 
 

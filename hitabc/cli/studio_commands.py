@@ -64,7 +64,8 @@ def _serve(studio: Studio, port: int, no_browser: bool, what: str) -> None:
     "entry",
     default=None,
     metavar="NAME",
-    help="The entry behavior whose runs the studio shows (e.g. Column, GoHome).",
+    help="A scenario of the spec, laid out in its world (e.g. Forage), or an entry "
+    "behavior, in the paper's world (e.g. GoHome).",
 )
 @click.option(
     "--agents",
@@ -137,6 +138,10 @@ def studio(
         library = library_from(library_path, catalog)
     else:
         library = compile_specs(list(specs), catalog)[0]
+    scenario = None
+    if entry is not None and entry in library.scenario_table():
+        # A scenario declaration: its entry, laid out in its world.
+        scenario, entry = entry, library.scenario_table()[entry].entry
     if entry is None:
         if behavior is not None and behavior in library.entries:
             entry = behavior
@@ -160,6 +165,7 @@ def studio(
         seed=seed,
         before=before,
         watch=watch,
+        scenario=scenario,
     )
     if not watch and loaded is not None and loaded.samples:
         click.echo(

@@ -35,6 +35,7 @@ from hitabc.library.model import LibraryData
 from hitabc.render.dot import GraphvizError, dot_available, render_behavior, to_image
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
+from hitabc.runtime.simulate import scenario_of
 from hitabc.studio import view
 from hitabc.studio.engine import AGENT, CONTROLLER, TESTING, TRAINING, WATCH, StudioEngine
 from hitabc.studio.replay import Replay
@@ -81,9 +82,15 @@ class StudioSession:
         learner: str = "tree",
         options: LearnOptions | None = None,
         watch: bool = False,
+        scenario: str | None = None,
     ) -> None:
         self.spec = library
         self.entry = entry
+        #: the scenario declaration whose world every episode is laid out in (its field,
+        #: markers, obstacles and placement, its counts under `counts`); None: the paper's
+        #: world for the entry
+        self.scenario_name = scenario
+        self.scenario = scenario_of(RuntimeProgram(library), scenario)
         self.counts = dict(counts)
         self.learner = learner
         self.options = options or LearnOptions()
@@ -168,7 +175,11 @@ class StudioSession:
             self.episode += 1
         self.seed = seed
         scenario = build_scenario(
-            self.program, self.entry, self.counts, np.random.default_rng(seed)
+            self.program,
+            self.entry,
+            self.counts,
+            np.random.default_rng(seed),
+            scenario=self.scenario,
         )
         self.engine = StudioEngine(self.program, scenario, self)
         self.recorder = PressRecorder(

@@ -55,6 +55,8 @@ def scene(self: StudioSession) -> dict[str, Any]:
         "ctl_type": list(self.engine.scenario.hierarchy.ctl_type),
         "markers": {k: [_num(x), _num(y)] for k, (x, y) in w.markers.items()},
         "obstacles": [[_num(v) for v in o] for o in w.obstacles.tolist()],
+        "boxes": [[_num(v) for v in b] for b in w.boxes.tolist()],
+        "scenario": self.scenario_name,
         "behavior": self.behavior,
         "mode": self.mode,
         "buttons": self.states(),

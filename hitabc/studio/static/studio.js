@@ -123,6 +123,7 @@ function worldBox(frame) {
   for (let i = 0; i < frame.x.length; i++) add(frame.x[i], frame.y[i]);
   for (const [, p] of Object.entries(ui.scene.markers || {})) add(p[0], p[1]);
   for (const o of ui.scene.obstacles || []) { add(o[0] - o[2], o[1] - o[2]); add(o[0] + o[2], o[1] + o[2]); }
+  for (const b of ui.scene.boxes || []) { add(b[0], b[1]); add(b[2], b[3]); }
   if (!isFinite(x0)) { x0 = 0; y0 = 0; x1 = ui.scene.width || 100; y1 = ui.scene.height || 100; }
   const side = Math.max(30, x1 - x0, y1 - y0) * 1.25;
   return { cx: (x0 + x1) / 2, cy: (y0 + y1) / 2, side };
@@ -178,6 +179,12 @@ function drawFrame(f) {
     const [ox, oy] = toCanvas(o[0], o[1]);
     ctx.fillStyle = "#999";
     ctx.beginPath(); ctx.arc(ox, oy, o[2] * s, 0, 2 * Math.PI); ctx.fill();
+  }
+  for (const b of scene.boxes || []) {
+    // an axis-aligned box (x0, y0, x1, y1): its top-left corner on the canvas is (x0, y1)
+    const [bx, by] = toCanvas(b[0], b[3]);
+    ctx.fillStyle = "#999";
+    ctx.fillRect(bx, by, (b[2] - b[0]) * s, (b[3] - b[1]) * s);
   }
   for (const [name, p] of Object.entries(scene.markers || {})) {
     const [mx, my] = toCanvas(p[0], p[1]);

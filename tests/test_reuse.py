@@ -170,3 +170,16 @@ def test_grandparent_without_a_hierarchy_finds_no_one() -> None:
     got = TargetResolver(w).resolve({"kind": "closest", "scope": "grandparent"}, np.arange(2))
     assert got.index.tolist() == [-1, -1]
     assert not got.valid.any()
+
+
+def test_the_tree_names_each_controllers_own_groups() -> None:
+    guard = Path(__file__).resolve().parent.parent / "specs" / "guard" / "trained.json"
+    watch = run_cli("tree", str(guard), "-b", "Guard@Watch").output.splitlines()
+    picket = run_cli("tree", str(guard), "-b", "Guard@Picket").output.splitlines()
+    assert watch[1:4] == [
+        "├── joint Patrol",
+        "│   ├── Guards: Orbit(Camp)",
+        "│   └── Scouts: Fetch(X=Post)",
+    ]
+    assert picket[1:3] == ["├── joint Patrol", "│   ├── Scouts: Fetch(X=Post)"]
+    assert "│   └── Guards: Orbit(Camp)" in picket

@@ -152,6 +152,8 @@ class _Builder:
             return
         self.add(d.name.span, ("global", d.name.text), is_def=True)
         if isinstance(d, ast.AgentDecl):
+            if d.parent is not None:
+                self.add(d.parent.span, ("global", d.parent.text))
             for prim in d.primitives:
                 self.add(prim.name.span, ("prim", prim.name.text), is_def=True)
         elif isinstance(d, ast.TargetDecl):
@@ -170,8 +172,11 @@ class _Builder:
         elif isinstance(d, ast.JointDecl):
             name = d.name.text
             scope = self.params(name, d.params)
-            self.add(d.controller.span, ("global", d.controller.text))
+            for c in d.all_controllers():
+                self.add(c.span, ("global", c.text))
             for m in d.members:
+                if m.group is not None:
+                    self.add(m.group.span, ("group", m.group.text))
                 if m.call is not None:
                     self.call(m.call, name, scope)
             for r in d.requires:
@@ -181,7 +186,8 @@ class _Builder:
         elif isinstance(d, ast.GroupFeatureDecl):
             name = d.name.text
             scope = self.params(name, d.params)
-            self.add(d.controller.span, ("global", d.controller.text))
+            for c in d.all_controllers():
+                self.add(c.span, ("global", c.text))
             if d.scope.kind == "name":
                 s = d.scope.span
                 self.add(s, ("group", d.scope.name))
@@ -202,7 +208,8 @@ class _Builder:
     def behavior(self, b: ast.BehaviorDecl) -> None:
         name = b.name.text
         scope = self.params(name, b.params)
-        self.add(b.owner.span, ("global", b.owner.text))
+        for o in b.all_owners():
+            self.add(o.span, ("global", o.text))
         states = self.states_of(b)
         for s in b.states:
             if s.label.span != s.call.name.span:
@@ -266,21 +273,27 @@ def _params(params: tuple[ast.Name, ...]) -> str:
 def signature(decl: object) -> str:
     """The declaring line of a declaration, as the formatter writes it."""
     if isinstance(decl, ast.BehaviorDecl):
-        return f"behavior {decl.name}{_params(decl.params)} for {decl.owner}"
+        owners = ", ".join(o.text for o in decl.all_owners())
+        return f"behavior {decl.name}{_params(decl.params)} for {owners}"
     if isinstance(decl, ast.AliasDecl):
         return f"behavior {decl.name}{_params(decl.params)} = {decl.call}"
     if isinstance(decl, ast.JointDecl):
-        members = ", ".join("_" if m.call is None else str(m.call) for m in decl.members)
-        return f"joint {decl.name}{_params(decl.params)} on {decl.controller} = ({members})"
+        members = ", ".join(
+            ("_" if m.call is None else str(m.call)) if m.group is None else f"{m.group}: {m.call}"
+            for m in decl.members
+        )
+        ons = ", ".join(c.text for c in decl.all_controllers())
+        return f"joint {decl.name}{_params(decl.params)} on {ons} = ({members})"
     if isinstance(decl, ast.GroupFeatureDecl):
         return (
-            f"group feature {decl.name}{_params(decl.params)} on {decl.controller} = "
+            f"group feature {decl.name}{_params(decl.params)} "
+            f"on {', '.join(c.text for c in decl.all_controllers())} = "
             f"({decl.scope}, {decl.aggregator}, {decl.feature})"
         )
     if isinstance(decl, ast.TargetDecl):
         return f"target {decl.name} = {decl.expr}"
     if isinstance(decl, ast.AgentDecl):
-        return f"agent {decl.name}"
+        return f"agent {decl.name}" + (f" extends {decl.parent}" if decl.parent else "")
     if isinstance(decl, ast.ControllerDecl):
         return f"controller {decl.name}"
     if isinstance(decl, ast.PrimDecl):

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, TypeVar, cast
@@ -310,6 +310,14 @@ class Joint(_Json):
             None if controllers is None else _names(controllers),
             None if groups is None else _names(groups),
         )
+
+    def written_for(self, groups: Sequence[Group]) -> list[str | None]:
+        """The member as written for each of these groups (a controller's, in index order):
+        by position, or by group name for named members (None: the group continues)."""
+        if self.member_groups is None:
+            return list(self.members) + [None] * (len(groups) - len(self.members))
+        by_group = dict(zip(self.member_groups, self.members, strict=False))
+        return [by_group.get(g.name) for g in groups]
 
 
 @dataclass(frozen=True, slots=True)

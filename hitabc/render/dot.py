@@ -292,19 +292,26 @@ class _HierarchyBuilder:
                 self.edge(key, self.instance_key(s.instance), **role)
                 below.append(s.instance)
             elif s.kind == "joint":
-                self.edge(key, f"j:{joint_label(s, self.lib)}", **role)
-                below.extend(self.joint(s))
+                self.edge(key, self.joint_key(s, inst.owner), **role)
+                below.extend(self.joint(s, inst.owner))
         return below
 
-    def joint(self, state: InstanceState) -> list[int]:
-        key = f"j:{joint_label(state, self.lib)}"
+    def joint_key(self, state: InstanceState, owner: str) -> str:
+        """A joint's node: one per binding, and per controller for a joint several share."""
+        joint = self.lib.joints[state.joint or ""]
+        shared = joint.controllers is not None
+        return f"j:{joint_label(state, self.lib)}" + (f"@{owner}" if shared else "")
+
+    def joint(self, state: InstanceState, owner: str) -> list[int]:
+        key = self.joint_key(state, owner)
         if key in self.nodes:
             return []
         self.node(key, shape="hexagon", label=joint_label(state, self.lib, sep=" "))
         joint = self.lib.joints[state.joint or ""]
-        groups = self.lib.controllers[joint.controller].groups
+        groups = self.lib.controllers[owner].groups  # the running controller's own
         below: list[int] = []
-        for g, m, written in zip(groups, state.members or (), joint.members, strict=False):
+        written_as = joint.written_for(groups)
+        for g, m, written in zip(groups, state.members or (), written_as, strict=False):
             if m is None:
                 continue
             name = call_name(written or "")

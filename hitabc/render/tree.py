@@ -206,13 +206,14 @@ class _TreeBuilder:
             elif s.kind == "behavior" and s.instance is not None:
                 yield self.instance(s.instance, role, written)
             elif s.kind == "joint":
-                yield self.joint(s, role)
+                yield self.joint(s, role, inst.owner)
 
-    def joint(self, state: InstanceState, role: str) -> Node:
+    def joint(self, state: InstanceState, role: str, owner: str) -> Node:
         joint = self.lib.joints[state.joint or ""]
-        groups = self.lib.controllers[joint.controller].groups
+        groups = self.lib.controllers[owner].groups  # the running controller's own
         members = []
-        for g, m, written in zip(groups, state.members or (), joint.members, strict=False):
+        written_as = joint.written_for(groups)
+        for g, m, written in zip(groups, state.members or (), written_as, strict=False):
             if m is None:
                 members.append(Node("_", g.name))
             elif m == "done":

@@ -183,3 +183,15 @@ def test_the_tree_names_each_controllers_own_groups() -> None:
     ]
     assert picket[1:3] == ["├── joint Patrol", "│   ├── Scouts: Fetch(X=Post)"]
     assert "│   └── Guards: Orbit(Camp)" in picket
+
+
+def test_an_entry_on_a_controller_the_behavior_does_not_run_on_is_e043(tmp_path: Path) -> None:
+    guard = Path(__file__).resolve().parent.parent / "specs" / "guard" / "guard.hitab"
+    out = run_cli("compile", str(guard), "--entry", "Guard@Nowhere", "-o", str(tmp_path / "x"))
+    assert out.exit_code == 1
+    assert (
+        "error[E043]: 'Guard@Nowhere' is not a behavior that can be compiled as an entry "
+        "(it runs on Watch, Picket)" in out.output + out.stderr
+    )
+    ok = run_cli("compile", str(guard), "--entry", "Guard@Picket", "-o", str(tmp_path / "y"))
+    assert ok.exit_code == 0, ok.output

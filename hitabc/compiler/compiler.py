@@ -74,6 +74,7 @@ class Compiler:
         self, name: str, env: Env | None = None, owner: str | None = None
     ) -> int | None:
         p = self.program
+        asked = name
         if "@" in name and owner is None:  # `B@C`: B run on controller C
             name, _, owner = name.partition("@")
         params = p.behavior_params(name)
@@ -85,7 +86,8 @@ class Compiler:
         ):
             self.error(
                 "E043",
-                f"'{name}' is not a behavior that can be compiled as an entry",
+                f"'{asked}' is not a behavior that can be compiled as an entry"
+                + (f" (it runs on {', '.join(p.behavior_owners(name))})" if owner else ""),
                 Span("<command line>", 0, 0),
             )
             return None

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import click
 
 if TYPE_CHECKING:
+    from hitabc.library.model import LibraryData
     from hitabc.studio.server import Studio
 
 from hitabc.cli.app import INPUT, cli, command, load_catalog, primitives_option
@@ -46,6 +47,23 @@ def _serve(studio: Studio, port: int, no_browser: bool, what: str) -> None:
     finally:
         sock.close()
     click.echo("studio stopped", err=True)
+
+
+def _scenario_and_entry(
+    library: LibraryData, name: str | None, behavior: str | None
+) -> tuple[str | None, str]:
+    """(the scenario declaration --scenario names, or None; the entry behavior to run): a
+    scenario's entry, the entry behavior named, or the behavior trained when it is one."""
+    if name is not None and name in library.scenario_table():
+        return name, library.scenario_table()[name].entry
+    if name is not None:
+        return None, name
+    if behavior is not None and behavior in library.entries:
+        return None, behavior
+    raise UsageError(
+        "name the entry behavior to run with --scenario NAME; entries "
+        "are: " + ", ".join(sorted(library.entries))
+    )
 
 
 @cli.command()
@@ -138,18 +156,7 @@ def studio(
         library = library_from(library_path, catalog)
     else:
         library = compile_specs(list(specs), catalog)[0]
-    scenario = None
-    if entry is not None and entry in library.scenario_table():
-        # A scenario declaration: its entry, laid out in its world.
-        scenario, entry = entry, library.scenario_table()[entry].entry
-    if entry is None:
-        if behavior is not None and behavior in library.entries:
-            entry = behavior
-        else:
-            raise UsageError(
-                "name the entry behavior to run with --scenario NAME; entries "
-                "are: " + ", ".join(sorted(library.entries))
-            )
+    scenario, entry = _scenario_and_entry(library, entry, behavior)
     loaded = None
     folder = None
     if not watch:

@@ -9,8 +9,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from hitabc.compiler.conditions import condition_to_json
-from hitabc.compiler.declarations import declaration_tables
+from hitabc.compiler.declarations import behavior_json, declaration_tables, joint_json
 from hitabc.core.catalog import PrimitiveKind
 from hitabc.core.errors import CompileError, Diagnostic, Span
 from hitabc.core.version import __version__
@@ -387,8 +386,8 @@ class Compiler:
             "target_kinds": sorted(
                 {_kind_of(self.target_json(p.targets[t].expr)) for t in used_targets}
             ),
-            "behaviors": {n: self.behavior_json(b) for n, b in sorted(p.hfas.items())},
-            "joints": {n: self.joint_json(j) for n, j in sorted(p.joints.items())},
+            "behaviors": {n: behavior_json(p, b) for n, b in sorted(p.hfas.items())},
+            "joints": {n: joint_json(j) for n, j in sorted(p.joints.items())},
             "entries": dict(sorted(entries.items())),
             "instances": instances,
             **({"scenarios": scenarios} if scenarios else {}),
@@ -407,97 +406,6 @@ class Compiler:
                 group = next(g for g in found if g is not None)
             out["group"] = group
         return out
-
-    def behavior_json(self, b: ast.BehaviorDecl) -> dict[str, Any]:
-        labels = [START] + [s.label.text for s in b.states]
-        features = [str(f) for f in b.features]
-        transitions: dict[str, Any] = {}
-        by_source: dict[str, list[ast.Rule]] = {}  # one pass over the rules, not one per state
-        for r in b.rules:
-            by_source.setdefault(r.source.text, []).append(r)
-        for label in labels:
-            if label == DONE:
-                continue  # Done returns to the start state at once; it has no transitions
-            if b.has_transitions:
-                rules = [
-                    {
-                        "to": r.target.text,
-                        "when": condition_to_json(r.condition, features)
-                        if r.condition is not None
-                        else None,
-                    }
-                    for r in by_source.get(label, [])
-                ]
-                transitions[label] = {"source": "authored", "rules": rules}
-            else:
-                transitions[label] = {"source": "learn"}
-        owners = [o.text for o in b.all_owners()]
-        return {
-            "owner": b.owner.text,
-            **({"owners": owners} if len(owners) > 1 else {}),
-            "owner_kind": self.program.owner_kind(b.owner.text),
-            "params": [q.text for q in b.params],
-            "start": b.start.text if b.start else START,
-            "states": labels,
-            "state_calls": {s.label.text: str(s.call) for s in b.states},
-            "features": features,
-            "feature_types": [self.feature_type(f, b.owner.text) for f in b.features],
-            "transitions": transitions,
-            **(
-                {"reads": {s.text: [str(f) for f in r.features] for r in b.reads for s in r.states}}
-                if b.reads
-                else {}
-            ),
-            **(
-                {"learner": {"learner": "tree", "prune": b.learners[0].value}} if b.learners else {}
-            ),
-        }
-
-    def feature_type(self, call: ast.Call, owner: str) -> str:
-        """'angle' (degrees that wrap at +-180), 'flag' (0 or 1) or 'number': learners treat
-        angles so that a split is not fooled by the wrap."""
-        name = call.name.text
-        p = self.program
-        if name in BUILTIN_FEATURES:
-            return "flag"
-        gf = p.group_features.get(name)
-        if gf is not None and p.owner_kind(owner) == "controller":
-            ctl = p.controllers[owner]
-            inner = {
-                self.feature_type(gf.feature, g.type.text)
-                for g in ctl.groups
-                if gf.scope.kind == "all"
-                or g.index == gf.scope.index
-                or g.name.text == gf.scope.name
-            }
-            kind = inner.pop() if len(inner) == 1 else "number"
-            if gf.aggregator.text in ("Range", "Sum", "Variation") and kind != "number":
-                return "number"
-            return kind
-        spec = p.catalog.get(name)
-        if spec is None:
-            return "number"
-        if spec.units.startswith("degrees") and "-180" in spec.units:
-            return "angle"
-        return "flag" if spec.units.startswith("0 or 1") else "number"
-
-    def joint_json(self, j: ast.JointDecl) -> dict[str, Any]:
-        controllers = [c.text for c in j.all_controllers()]
-        return {
-            "controller": j.controller.text,
-            **({"controllers": controllers} if len(controllers) > 1 else {}),
-            **(
-                {"member_groups": [m.group.text if m.group else "" for m in j.members]}
-                if j.named
-                else {}
-            ),
-            "params": [q.text for q in j.params],
-            "members": [str(m.call) if m.call else None for m in j.members],
-            "requires": [
-                {"group": r.group.text, "param": r.param.text, "target": r.target.text}
-                for r in j.requires
-            ],
-        }
 
 
 def _targets_of(inst: dict[str, Any]) -> set[str]:

@@ -8,72 +8,24 @@ one (`dataclasses.replace`). The field names are those of docs/library-format.md
 
 from __future__ import annotations
 
-import dataclasses
-import enum
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, TypeVar, cast
+from typing import TYPE_CHECKING, Any, cast
+
+from hitabc.library.base import (
+    OPTIONAL,
+    Frozen,
+    _dataclass_json,
+    _Json,
+    _map,
+    _names,
+    freeze,
+    thaw,
+)
 
 if TYPE_CHECKING:
     from hitabc.library.scenario_data import Scenario
-
-#: JSON as read-only values: tuples for arrays, read-only mappings for objects.
-Frozen = Any
-
-T = TypeVar("T")
-
-#: A field left out of the JSON when it holds None (a key some objects have and others not).
-OPTIONAL: Mapping[str, Any] = MappingProxyType({"omit_none": True})
-
-
-def freeze(value: Any) -> Frozen:
-    """JSON (dicts, lists, scalars) as read-only values."""
-    if isinstance(value, dict):
-        return MappingProxyType({k: freeze(v) for k, v in value.items()})
-    if isinstance(value, list):
-        return tuple(freeze(v) for v in value)
-    return value
-
-
-def thaw(value: Any) -> Any:
-    """The JSON of a value: dataclasses, tuples and read-only mappings back to plain data."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return value.to_json()  # type: ignore[attr-defined]  # every library class has one
-    if isinstance(value, enum.Enum):
-        return value.value
-    if isinstance(value, Mapping):
-        return {k: thaw(v) for k, v in value.items()}
-    if isinstance(value, tuple | list):
-        return [thaw(v) for v in value]
-    return value
-
-
-def _dataclass_json(obj: Any) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        if value is None and f.metadata.get("omit_none"):
-            continue
-        out[f.metadata.get("key", f.name)] = thaw(value)
-    return out
-
-
-def _map(doc: Mapping[str, Any], build: Callable[[Any], T]) -> Mapping[str, T]:
-    return MappingProxyType({k: build(v) for k, v in doc.items()})
-
-
-def _names(values: Any) -> tuple[str, ...]:
-    return tuple(str(v) for v in values)
-
-
-class _Json:
-    """What every library object shares: its JSON form."""
-
-    __slots__ = ()
-
-    def to_json(self) -> dict[str, Any]:
-        return _dataclass_json(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -244,7 +196,7 @@ class Behavior(_Json):
     reads: Mapping[str, tuple[str, ...]] | None = field(default=None, metadata=OPTIONAL)
     #: the behavior's own learner setting (a `learner tree(prune: CF)` line); absent: none
     learner: BehaviorLearner | None = field(default=None, metadata=OPTIONAL)
-    #: every controller sharing the behavior (`for A, B`), `owner` first; absent: owner only
+    #: every controller sharing it (`for A, B`), `owner` first
     owners: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod
@@ -266,9 +218,6 @@ class Behavior(_Json):
             learner=None if learner is None else BehaviorLearner.from_json(learner),
             owners=None if owners is None else _names(owners),
         )
-
-    def all_owners(self) -> tuple[str, ...]:
-        return self.owners or (self.owner,)
 
     def reads_of(self, state: str) -> tuple[str, ...] | None:
         """The features the transition of `state` reads, when a `reads` line names them."""
@@ -294,9 +243,9 @@ class Joint(_Json):
     params: tuple[str, ...]
     members: tuple[str | None, ...]
     requires: tuple[Frozen, ...]
-    #: every controller sharing the joint (`on A, B`), `controller` first; absent: one
+    #: every controller sharing it (`on A, B`), `controller` first
     controllers: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
-    #: the group each member is for (`Group: Behavior`); absent: members by position
+    #: the group of each member when they are named (`Group: Behavior`)
     member_groups: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod
@@ -311,14 +260,6 @@ class Joint(_Json):
             None if groups is None else _names(groups),
         )
 
-    def written_for(self, groups: Sequence[Group]) -> list[str | None]:
-        """The member as written for each of these groups (a controller's, in index order):
-        by position, or by group name for named members (None: the group continues)."""
-        if self.member_groups is None:
-            return list(self.members) + [None] * (len(groups) - len(self.members))
-        by_group = dict(zip(self.member_groups, self.members, strict=False))
-        return [by_group.get(g.name) for g in groups]
-
 
 @dataclass(frozen=True, slots=True)
 class GroupFeature(_Json):
@@ -327,7 +268,7 @@ class GroupFeature(_Json):
     scope: str
     aggregator: str
     feature: str
-    #: every controller sharing the group feature (`on A, B`), `controller` first
+    #: every controller sharing it (`on A, B`), `controller` first
     controllers: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod

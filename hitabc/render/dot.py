@@ -24,6 +24,7 @@ from hitabc.render.tree import (
     joint_label,
     root_instances,
     unknown_name,
+    written_for,
 )
 
 _GRAPH = (
@@ -310,7 +311,7 @@ class _HierarchyBuilder:
         joint = self.lib.joints[state.joint or ""]
         groups = self.lib.controllers[owner].groups  # the running controller's own
         below: list[int] = []
-        written_as = joint.written_for(groups)
+        written_as = written_for(joint, groups)
         for g, m, written in zip(groups, state.members or (), written_as, strict=False):
             if m is None:
                 continue

@@ -5,12 +5,12 @@ its rendering as indented text (`hitabc tree`)."""
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from hitabc.core.errors import Diagnostic, Span, UsageError
 from hitabc.core.names import unknown_behavior
-from hitabc.library.model import Instance, InstanceState, LibraryData
+from hitabc.library.model import Group, Instance, InstanceState, Joint, LibraryData
 
 _CALL = re.compile(r"^\s*([A-Za-z][A-Za-z0-9_]*)\s*(?:\((.*)\))?\s*$")
 
@@ -212,7 +212,7 @@ class _TreeBuilder:
         joint = self.lib.joints[state.joint or ""]
         groups = self.lib.controllers[owner].groups  # the running controller's own
         members = []
-        written_as = joint.written_for(groups)
+        written_as = written_for(joint, groups)
         for g, m, written in zip(groups, state.members or (), written_as, strict=False):
             if m is None:
                 members.append(Node("_", g.name))
@@ -262,3 +262,12 @@ def render_tree(library: LibraryData, root: str | None = None) -> str:
     """`hitabc tree`: the hierarchy as an indented text tree with box-drawing characters."""
     blocks = ["\n".join(_lines(node)) for node in hierarchy(library, root)]
     return "\n\n".join(blocks) + "\n"
+
+
+def written_for(joint: Joint, groups: Sequence[Group]) -> list[str | None]:
+    """The member of a joint as written for each of these groups (a controller's, in index
+    order): by position, or by group name for named members (None: the group continues)."""
+    if joint.member_groups is None:
+        return list(joint.members) + [None] * (len(groups) - len(joint.members))
+    by_group = dict(zip(joint.member_groups, joint.members, strict=False))
+    return [by_group.get(g.name) for g in groups]

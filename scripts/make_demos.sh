@@ -41,15 +41,18 @@ jobs+=("SpreadBetween LineDrill Mid=3 few")
 # The Tail's alignment hinges on a narrow angle window read through one angle: its trainer
 # keeps correcting for up to LONG_ROUNDS rounds (default twice ROUNDS), and shows the
 # circling from CIRCLE_TRAINING starts and testing rounds of four times EPISODES ("circle",
-# "many"), in the drills CircleDrill* (the alignment alone: short episodes). The Tail comes
-# to the Head from anywhere, so the window gets samples on both sides; from one start a tree
-# learns the window as "from the threshold on", which stops a Tail that starts past it.
-jobs+=("AlignTailCol CircleDrillCol Mid=3 long,circle,many,lean,grace" "FormCol Column Mid=3 few,lean,grace,stay"
+# "many"), in the drills CircleDrill* (the alignment alone: short episodes), each run in the
+# trainer's scenario of the same name ("scenario": the Tail placed all round the Head), so
+# that the Tail comes to the Head from every side and the window gets samples on both sides;
+# from starts on one side a tree learns the window as "from the threshold on", which stops a
+# Tail that reaches the Head past it (the paper's scattered start brought the Tail from one
+# side only: evaluation seeds 11003 and 11018 stopped 6-20 degrees off).
+jobs+=("AlignTailCol CircleDrillCol Mid=3 long,circle,many,lean,grace,scenario" "FormCol Column Mid=3 few,lean,grace,stay"
        "FormLine LineDrill Mid=3 few,lean,grace"
-       "AlignTailRow CircleDrillRow Mid=3 long,circle,many,lean,grace" "FormRow Row Mid=3 few,lean,grace,stay"
-       "AlignTailEchL CircleDrillEchL Mid=3 long,circle,many,lean,grace"
+       "AlignTailRow CircleDrillRow Mid=3 long,circle,many,lean,grace,scenario" "FormRow Row Mid=3 few,lean,grace,stay"
+       "AlignTailEchL CircleDrillEchL Mid=3 long,circle,many,lean,grace,scenario"
        "FormEchL EchelonLeft Mid=3 few,lean,grace,stay"
-       "AlignTailEchR CircleDrillEchR Mid=3 long,circle,many,lean,grace"
+       "AlignTailEchR CircleDrillEchR Mid=3 long,circle,many,lean,grace,scenario"
        "FormEchR EchelonRight Mid=3 few,lean,grace,stay"
        "LineAssoc ColumnThenAssoc Mid=3 few" "FinishLine SpreadDrill Mid=3 few,lean,grace"
        "MoveBetweenAvoid LaneDrill Mid=3 -")
@@ -65,7 +68,8 @@ STAY=${STAY:-60}
 CIRCLE_TRAINING=${CIRCLE_TRAINING:-10}
 # Each job: behavior, entry, the agents (Mid=3 under a controller, a count alone), and its
 # modes: "long" more rounds, "many" more episodes a round, "few", "lean" and "grace" (above),
-# "stay": the episode goes on STAY ticks after the formation is done, so that the trainer
+# "scenario": the entry is a scenario of the trainer (its world and placement), "stay": the
+# episode goes on STAY ticks after the formation is done, so that the trainer
 # shows the controller's Done as a state to stay in (a restarted Form* whose line is formed
 # goes back to Done) and corrects a learner that starts forming again.
 printf '%s\n' "${jobs[@]}" | grep -E "^(${ONLY:-.*}) " | xargs -P "${JOBS:-2}" -L 1 bash -c \
@@ -78,7 +82,9 @@ printf '%s\n' "${jobs[@]}" | grep -E "^(${ONLY:-.*}) " | xargs -P "${JOBS:-2}" -
      [[ $modes == *,lean,* ]] && flags="'"$LEAN"'"
      [[ $modes == *,grace,* ]] && flags="$flags --grace '"$GRACE"'"
      [[ $modes == *,stay,* ]] && flags="$flags --stay '"$STAY"'"
-     "$0"/hitabc demonstrate '"$TRAINER"' -b "$1" -e "$2" --agents "$3" \
+     where="-e $2"
+     [[ $modes == *,scenario,* ]] && where="--scenario $2"
+     "$0"/hitabc demonstrate '"$TRAINER"' -b "$1" $where --agents "$3" \
         --episodes "$episodes" --rounds "$rounds" --steps 1500 --seed '"${SEED:-0}"' \
         ${training:+--training-episodes $training} --cover '"$COVER"' '"$BEFORE"' $flags \
         '"${DEMO_FLAGS:-}"' \

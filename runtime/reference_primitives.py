@@ -153,7 +153,7 @@ def _bearing(vx: float, vy: float, heading: float) -> float:
 def _segment_point(
     px: float, py: float, a: RefTarget, b: RefTarget, clearance: float = 0.0
 ) -> tuple[float, ...]:
-    """primitives._on_segment for one point."""
+    """geometry.on_segment for one point."""
     abx, aby = b.x - a.x, b.y - a.y
     length2 = abx * abx + aby * aby
     if length2 == 0.0:
@@ -164,14 +164,14 @@ def _segment_point(
 
 
 def _line_reach_ref(px: float, py: float, a: RefTarget, b: RefTarget) -> float:
-    """primitives._line_reach for one agent."""
+    """geometry.line_reach for one agent."""
     bax, bay = a.x - b.x, a.y - b.y
     length = math.hypot(bax, bay)
     return abs(((px - b.x) * bax + (py - b.y) * bay) / length) if length > 0.0 else 0.0
 
 
 def _line_goal_ref(reach: float, a: RefTarget, b: RefTarget, clearance: float) -> tuple[float, ...]:
-    """primitives._line_goal for one agent."""
+    """geometry.line_goal for one agent."""
     abx, aby = b.x - a.x, b.y - a.y
     length = math.hypot(abx, aby)
     if length == 0.0:
@@ -234,7 +234,7 @@ def _steer(world: World, i: int, desired: float, speed: float) -> tuple[float, f
 
 
 def _straight(world: World, i: int, desired: float, speed: float) -> tuple[float, float]:
-    """primitives._straight for one agent."""
+    """steering.straight for one agent."""
     tr = world.params.turn_rate
     error = wrap(desired - float(world.heading[i]))
     back = abs(error) > math.pi / 2
@@ -299,7 +299,7 @@ def _go_to(
 def _settle(
     world: World, i: int, gx: float, gy: float, body: int, ignore: tuple[int, ...]
 ) -> tuple[float, float]:
-    """primitives._settle for one agent (its targets are valid)."""
+    """steering.settle for one agent (its targets are valid)."""
     p = world.params
     px, py = xy(world, i)
     h = float(world.heading[i])

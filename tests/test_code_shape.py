@@ -12,8 +12,6 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "hitabc"
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 60
-#: Modules still to split (the runtime's primitives); measured again once that lands.
-PENDING = {"runtime/primitives.py"}
 
 
 def _modules() -> list[tuple[str, Path]]:
@@ -45,8 +43,6 @@ def _long_functions(tree: ast.AST) -> list[str]:
 
 @pytest.mark.parametrize(("rel", "path"), MODULES, ids=[rel for rel, _ in MODULES])
 def test_module_and_function_size(rel: str, path: Path) -> None:
-    if rel in PENDING:
-        pytest.skip("split on its own branch")
     text = path.read_text(encoding="utf-8")
     lines = len(text.splitlines())
     assert lines <= MAX_MODULE_LINES, f"{rel}: {lines} lines (most {MAX_MODULE_LINES})"

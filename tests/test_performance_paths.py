@@ -16,7 +16,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from hitabc.runtime import contacts as contacts_module
-from hitabc.runtime import primitives
+from hitabc.runtime import geometry
 from hitabc.runtime import spatial as spatial_module
 from hitabc.runtime import world as world_module
 from hitabc.runtime.world import PointIndex, World, nearest_by_index, take_rows, wrap_angle
@@ -62,7 +62,7 @@ def test_nonzero_is_norm_greater_than_zero() -> None:
     v = np.column_stack((x.ravel(), y.ravel()))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        assert np.array_equal(primitives._nonzero(v), np.hypot(v[:, 0], v[:, 1]) > 0.0)
+        assert np.array_equal(geometry.nonzero(v), np.hypot(v[:, 0], v[:, 1]) > 0.0)
 
 
 def test_remembered_norms_are_the_norms_of_their_input() -> None:
@@ -71,7 +71,7 @@ def test_remembered_norms_are_the_norms_of_their_input() -> None:
     b = a.copy()
     b[2500, 1] += 1.0  # same ends, one row different: must not be taken for a
     for v in (a, b, a.copy(), b, a[::-1].copy(), a):
-        got = primitives._norm(v)
+        got = geometry.norm(v)
         assert same_bits(got, np.hypot(v[:, 0], v[:, 1]))
         assert not got.flags.writeable
 

@@ -16,8 +16,8 @@ import pytest
 
 from hitabc.core.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind
 from hitabc.core.errors import LibraryError, RunError
+from hitabc.runtime import geometry, targets
 from hitabc.runtime import primitives as prim
-from hitabc.runtime import targets
 from hitabc.runtime.primitives import ACTIONS, FEATURES
 from hitabc.runtime.reference_primitives import (
     RefTarget,
@@ -667,14 +667,14 @@ def test_move_to_line_keeps_the_place_it_chose_on_entry() -> None:
     ACTIONS["MoveToLine"](world, np.array([0, 3]), np.array([True, True]), x, y)
     # agent 0 projects 2 beyond Y (x = 12): mirrored, 2 from Y; agent 3 projects 4 from Y.
     assert world.memory[[0, 3]] == pytest.approx([2.0, 4.0])
-    goal, _ = prim._line_goal(world.memory[[0, 3]], x.pos, y.pos, SMALL.line_clearance)
+    goal, _ = geometry.line_goal(world.memory[[0, 3]], x.pos, y.pos, SMALL.line_clearance)
     np.testing.assert_allclose(goal, [[8.0, 4.0], [6.0, 4.0]])
     # X moving away does not move the place: it is a distance from Y.
     far = Resolved(np.tile([1.0, 4.0], (2, 1)), np.zeros(2), np.ones(2, bool), np.full(2, 1))
-    goal, _ = prim._line_goal(world.memory[[0, 3]], far.pos, y.pos, SMALL.line_clearance)
+    goal, _ = geometry.line_goal(world.memory[[0, 3]], far.pos, y.pos, SMALL.line_clearance)
     np.testing.assert_allclose(goal, [[8.0, 4.0], [6.0, 4.0]])
     # Farther than the segment is long, the place is clamped clear of X.
-    goal, _ = prim._line_goal(np.array([30.0]), x.pos[:1], y.pos[:1], SMALL.line_clearance)
+    goal, _ = geometry.line_goal(np.array([30.0]), x.pos[:1], y.pos[:1], SMALL.line_clearance)
     np.testing.assert_allclose(goal, [[5.0, 4.0]])
 
 

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from hitabc.core.errors import LibraryError
+from hitabc.library.model import Feature
 from hitabc.runtime.primitives import ACTIONS, BUILTIN_NAMES, FEATURES
 from hitabc.runtime.program import ATOMIC, BEHAVIOR, JOINT, Instance, RuntimeProgram
 from hitabc.runtime.scenario import Scenario
@@ -325,7 +326,7 @@ class Engine:
         # changes the world while features are read.
         shared: dict[str, Resolved] = {}
         for j, f in enumerate(inst.features):
-            if f["kind"] == "done":
+            if f.kind == "done":
                 X[:, j] = stacks.done[idx, level + 1]
             elif is_agent:
                 X[:, j] = self.agent_feature(f, idx, shared)
@@ -334,39 +335,41 @@ class Engine:
         return X
 
     def agent_feature(
-        self, f: dict[str, Any], idx: np.ndarray, shared: dict[str, Resolved] | None = None
+        self, f: Feature, idx: np.ndarray, shared: dict[str, Resolved] | None = None
     ) -> np.ndarray:
         """Feature f of the agents idx. `shared` holds targets already resolved for the
         same agents; it is used and filled only for the built-in features, which read
         their targets and never write them (a user's feature gets targets of its own)."""
-        if f["kind"] == "done":
+        if f.kind == "done":
             return self.agents.done[idx, 0].astype(np.float64)
-        if shared is None or f["primitive"] not in BUILTIN_NAMES:
-            targets = [self.resolve(t, idx) for t in f["targets"]]
+        primitive, names = f.primitive or "", f.targets or ()
+        if shared is None or primitive not in BUILTIN_NAMES:
+            targets = [self.resolve(t, idx) for t in names]
         else:
             targets = []
-            for t in f["targets"]:
+            for t in names:
                 if t not in shared:
                     shared[t] = self.resolve(t, idx)
                 targets.append(shared[t])
-        return FEATURES[f["primitive"]](self.world, idx, *targets)
+        return FEATURES[primitive](self.world, idx, *targets)
 
-    def controller_feature(self, f: dict[str, Any], idx: np.ndarray) -> np.ndarray:
-        if f["kind"] == "done":
+    def controller_feature(self, f: Feature, idx: np.ndarray) -> np.ndarray:
+        if f.kind == "done":
             return self.ctls.done[idx, 0].astype(np.float64)
         return self.group_feature(f, idx)
 
-    def group_feature(self, f: dict[str, Any], ctl_idx: np.ndarray) -> np.ndarray:
+    def group_feature(self, f: Feature, ctl_idx: np.ndarray) -> np.ndarray:
         """Aggregate a feature over each controller's members of the feature's groups; an
         empty group aggregates to 0."""
-        agg = f["aggregator"]
+        agg = f.aggregator or ""
         n = len(self.ctl_parent)
         wanted = np.zeros(n, dtype=bool)
         wanted[ctl_idx] = True
         values: list[np.ndarray] = []
         owners: list[np.ndarray] = []
-        for g in f["groups"]:
-            spec = f["per_group"][str(g)]
+        per_group = f.per_group or {}
+        for g in f.groups or ():
+            spec = per_group[str(g)]
             if g < len(self.agent_members):
                 ag = self.agent_members[g]
                 ag = ag[wanted[self.world.controller[ag]]]

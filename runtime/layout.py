@@ -4,11 +4,13 @@ positions or at random in a region, circle and box obstacles, and each group's p
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Mapping
 
 import numpy as np
 
 from hitabc.core.errors import RunError
+from hitabc.library.scenario_data import Placement
+from hitabc.library.scenario_data import Scenario as ScenarioDecl
 from hitabc.runtime.program import Instance, RuntimeProgram
 from hitabc.runtime.scenario import (
     AREA_PER_AGENT,
@@ -20,20 +22,8 @@ from hitabc.runtime.scenario import (
 )
 from hitabc.runtime.world import World, WorldParams, wrap_angle
 
-
-def lays_out(scenario: dict[str, Any]) -> bool:
-    """Whether a scenario places anything itself (else the paper's world is built)."""
-    return bool(
-        scenario.get("field")
-        or scenario.get("markers")
-        or scenario.get("obstacles")
-        or any(
-            p.get("region") is not None
-            or p.get("arrange", "random") != "random"
-            or p.get("heading") is not None
-            for p in scenario.get("place", {}).values()
-        )
-    )
+#: The placement of a group the scenario does not place: at random in the default region.
+_ANYWHERE = Placement(None, None, "random", None)
 
 
 def _group_name(program: RuntimeProgram, hierarchy: Hierarchy, agent: tuple[str, int, int]) -> str:
@@ -52,7 +42,7 @@ def laid_out(
     teams: int,
     params: WorldParams | None,
     spacing: float | None,
-    scenario: dict[str, Any],
+    scenario: ScenarioDecl,
 ) -> Scenario:
     """A world laid out by a scenario: its field (or one sized as the paper's), its markers
     (drawn first, in order, when random), obstacles, then each group's agents."""
@@ -74,23 +64,23 @@ def laid_out(
         markers=markers,
         obstacles=np.array(
             [
-                (o["center"][0], o["center"][1], o["radius"])
-                for o in scenario.get("obstacles", [])
-                if o["kind"] == "circle"
+                (o.center[0], o.center[1], o.radius)
+                for o in scenario.obstacles
+                if o.kind == "circle" and o.center is not None
             ],
             dtype=np.float64,
         ).reshape(-1, 3),
     )
-    boxes = [o["region"] for o in scenario.get("obstacles", []) if o["kind"] == "box"]
+    boxes = [o.region for o in scenario.obstacles if o.kind == "box"]
     world.boxes = np.array(boxes, dtype=np.float64).reshape(-1, 4)
     names = [_group_name(program, hierarchy, r) for r in rows]
-    _place(world, names, scenario.get("place", {}), default, rng)
+    _place(world, names, scenario.place, default, rng)
     world.invalidate()
     return Scenario(world, hierarchy, entry, [r[0] for r in rows])
 
 
 def _field(
-    scenario: dict[str, Any],
+    scenario: ScenarioDecl,
     n: int,
     teams: int,
     params: WorldParams | None,
@@ -99,11 +89,11 @@ def _field(
     """The world's parameters with the scenario's field (or the paper's, sized for n agents),
     and the region agents start in when their placement names none."""
     base = params or WorldParams()
-    f = scenario.get("field")
+    f = scenario.field
     inner = math.sqrt(n * (spacing or AREA_PER_AGENT))
     default: tuple[float, float, float, float]
-    if f:
-        width, height = float(f["width"]), float(f["height"])
+    if f is not None:
+        width, height = float(f.width), float(f.height)
         default = (1.0, 1.0, width - 1.0, height - 1.0)
     else:
         width = height = max(MIN_SIDE, 3.0 * inner, LINE_ROOM * (n // max(teams, 1)))
@@ -115,7 +105,7 @@ def _field(
             **base.__dict__,
             "width": width,
             "height": height,
-            "toroidal": bool(f and f.get("edges") == "toroidal"),
+            "toroidal": f is not None and f.edges == "toroidal",
         }
     )
     return world_params, default
@@ -123,7 +113,7 @@ def _field(
 
 def _markers(
     program: RuntimeProgram,
-    scenario: dict[str, Any],
+    scenario: ScenarioDecl,
     width: float,
     height: float,
     rng: np.random.Generator,
@@ -131,15 +121,13 @@ def _markers(
     """Every marker a target names at the field's centre, but those the scenario places
     (drawn from the seed, in order, when random in a region)."""
     markers = {
-        t["name"]: (width / 2, height / 2)
-        for t in program.targets.values()
-        if t["kind"] == "marker"
+        str(t.name): (width / 2, height / 2) for t in program.targets.values() if t.kind == "marker"
     }
-    for name, m in scenario.get("markers", {}).items():
-        if "at" in m:
-            markers[name] = (float(m["at"][0]), float(m["at"][1]))
-        else:
-            x0, y0, x1, y1 = m["region"]
+    for name, m in scenario.markers.items():
+        if m.at is not None:
+            markers[name] = (float(m.at[0]), float(m.at[1]))
+        elif m.region is not None:
+            x0, y0, x1, y1 = m.region
             markers[name] = (float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1)))
     return markers
 
@@ -147,7 +135,7 @@ def _markers(
 def _place(
     world: World,
     names: list[str],
-    place: dict[str, Any],
+    place: Mapping[str, Placement],
     default: tuple[float, float, float, float],
     rng: np.random.Generator,
 ) -> None:
@@ -158,14 +146,14 @@ def _place(
     randomly = np.ones(n, dtype=bool)
     for name in dict.fromkeys(names):
         idx = np.array([i for i, g in enumerate(names) if g == name])
-        p = place.get(name, {})
-        x0, y0, x1, y1 = p.get("region") or default
+        p = place.get(name, _ANYWHERE)
+        x0, y0, x1, y1 = p.region or default
         lo[idx], hi[idx] = (x0, y0), (x1, y1)
-        arrange = p.get("arrange", "random")
+        arrange = p.arrange
         if arrange != "random":
             world.pos[idx] = _arranged(arrange, len(idx), (x0, y0, x1, y1))
             randomly[idx] = False
-        heading = p.get("heading")
+        heading = p.heading
         world.heading[idx] = (
             math.radians(float(heading))
             if heading is not None

@@ -4,12 +4,14 @@ The learners that write these arrays live in hitabc.learning.learners."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
 from hitabc.core.vocabulary import TRANSFORMS
+from hitabc.library.model import Input, Slot
+from hitabc.library.nodes import KnnArrays, TreeArrays
 
 #: f(X (k, features) float64) -> (k,) indices into the slot's "classes".
 Predictor = Callable[[np.ndarray], np.ndarray]
@@ -18,13 +20,13 @@ Predictor = Callable[[np.ndarray], np.ndarray]
 KNN_CHUNK_CELLS = 1 << 22
 
 
-def transform_inputs(X: np.ndarray, inputs: Sequence[Mapping[str, Any]]) -> np.ndarray:
+def transform_inputs(X: np.ndarray, inputs: Sequence[Input]) -> np.ndarray:
     """The (k, inputs) matrix a classifier reads, from the (k, features) feature matrix."""
     X = np.asarray(X, dtype=np.float64)
     out = np.empty((X.shape[0], len(inputs)), dtype=np.float64)
     for j, spec in enumerate(inputs):
-        column = X[:, spec["feature"]]
-        transform = spec["transform"]
+        column = X[:, spec.feature]
+        transform = spec.transform
         if transform == "cos":
             column = np.cos(np.deg2rad(column))
         elif transform == "sin":
@@ -38,35 +40,41 @@ def transform_inputs(X: np.ndarray, inputs: Sequence[Mapping[str, Any]]) -> np.n
 
 
 # -- predicting -----------------------------------------------------------------------------
-def predictor_from_slot(slot: Mapping[str, Any]) -> Predictor:
+def predictor_from_slot(slot: Slot) -> Predictor:
     """The vectorised predictor of a trained slot; raises ValueError when the slot's arrays
-    are inconsistent, so a corrupt library cannot index out of range or loop."""
-    if slot.get("source") != "trained":
-        raise ValueError(f"not a trained slot (source {slot.get('source')!r})")
-    classes = slot["classes"]
-    if not isinstance(classes, list) or not classes:
+    are inconsistent, so a corrupt library cannot index out of range or loop. (A learner's
+    JSON output is a slot too: `Slot.from_json`.)"""
+    if slot.source != "trained":
+        raise ValueError(f"not a trained slot (source {slot.source!r})")
+    if not slot.classes:
         raise ValueError("a trained slot needs a non-empty list of classes")
-    inputs = _checked_inputs(slot["inputs"])
-    learner = slot["learner"]
+    inputs = _checked_inputs(slot.inputs)
+    learner = slot.learner
     if learner == "constant":
         return _constant_predictor()
     if learner == "tree":
-        return _tree_predictor(slot, inputs, len(classes))
+        if slot.tree is None:
+            raise ValueError("a tree slot needs its node arrays")
+        return _tree_predictor(slot.tree, inputs, len(slot.classes))
     if learner == "knn":
-        return _knn_predictor(slot, inputs, len(classes))
+        if slot.knn is None:
+            raise ValueError("a kNN slot needs its points, labels, mean, scale and k")
+        return _knn_predictor(slot.knn, inputs, len(slot.classes))
     raise ValueError(f"unknown learner {learner!r}")
 
 
-def _checked_inputs(inputs: Any) -> list[dict[str, Any]]:
-    if not isinstance(inputs, list):
-        raise ValueError("inputs must be a list")
-    out = []
+def _checked_inputs(inputs: Sequence[Input] | None) -> list[Input]:
+    if inputs is None:
+        raise ValueError("a trained slot needs its inputs")
     for spec in inputs:
-        feature, transform = spec["feature"], spec["transform"]
-        if not isinstance(feature, int) or feature < 0 or transform not in TRANSFORMS:
+        feature = spec.feature
+        if not _is_int(feature) or feature < 0 or spec.transform not in TRANSFORMS:
             raise ValueError(f"bad input {spec!r}")
-        out.append({"feature": feature, "transform": transform})
-    return out
+    return list(inputs)
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
 
 
 def _constant_predictor() -> Predictor:
@@ -76,19 +84,19 @@ def _constant_predictor() -> Predictor:
     return predict
 
 
-def _int_array(slot: Mapping[str, Any], key: str, n: int | None = None) -> np.ndarray:
-    values = slot[key]
-    if not isinstance(values, list) or any(
-        isinstance(v, bool) or not isinstance(v, int) for v in values
-    ):
+def _int_array(values: Sequence[int], key: str, n: int | None = None) -> np.ndarray:
+    if not all(map(_is_int, values)):
         raise ValueError(f"'{key}' must be a list of integers")
     if n is not None and len(values) != n:
         raise ValueError(f"'{key}' has {len(values)} entries, expected {n}")
     return np.array(values, dtype=np.intp).reshape(len(values))
 
 
-def _float_array(slot: Mapping[str, Any], key: str, shape: tuple[int, ...]) -> np.ndarray:
-    a = np.array(slot[key], dtype=np.float64)
+def _float_array(values: Sequence[Any], key: str, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        a = np.array(values, dtype=np.float64)
+    except (TypeError, ValueError) as e:  # ragged rows, or not numbers
+        raise ValueError(f"'{key}' must be finite numbers of shape {shape}") from e
     if a.shape != shape or not np.all(np.isfinite(a)):
         raise ValueError(f"'{key}' must be finite numbers of shape {shape}")
     return a
@@ -124,15 +132,13 @@ def _tree_depth(
     return int(depth.max())
 
 
-def _tree_predictor(
-    slot: Mapping[str, Any], inputs: list[dict[str, Any]], n_classes: int
-) -> Predictor:
-    left = _int_array(slot, "children_left")
+def _tree_predictor(tree: TreeArrays, inputs: list[Input], n_classes: int) -> Predictor:
+    left = _int_array(tree.children_left, "children_left")
     n = len(left)
-    right = _int_array(slot, "children_right", n)
-    feature = _int_array(slot, "feature", n)
-    node_class = _int_array(slot, "node_class", n)
-    threshold = _float_array(slot, "threshold", (n,))
+    right = _int_array(tree.children_right, "children_right", n)
+    feature = _int_array(tree.feature, "feature", n)
+    node_class = _int_array(tree.node_class, "node_class", n)
+    threshold = _float_array(tree.threshold, "threshold", (n,))
     depth = _tree_depth(left, right, feature, node_class, len(inputs), n_classes)
     split_on = np.maximum(feature, 0)  # leaves read input 0 and ignore it
     walk = _row_walker(left, right, split_on, threshold, node_class)
@@ -182,17 +188,15 @@ def _row_walker(
     return walk
 
 
-def _knn_predictor(
-    slot: Mapping[str, Any], inputs: list[dict[str, Any]], n_classes: int
-) -> Predictor:
-    labels = _int_array(slot, "labels")
+def _knn_predictor(knn: KnnArrays, inputs: list[Input], n_classes: int) -> Predictor:
+    labels = _int_array(knn.labels, "labels")
     n, m = len(labels), len(inputs)
     if n == 0 or np.any((labels < 0) | (labels >= n_classes)):
         raise ValueError("kNN labels must be class indices, at least one")
-    points = _float_array(slot, "points", (n, m))
-    mean = _float_array(slot, "mean", (m,))
-    scale = _float_array(slot, "scale", (m,))
-    k = slot["k"]
+    points = _float_array(knn.points, "points", (n, m))
+    mean = _float_array(knn.mean, "mean", (m,))
+    scale = _float_array(knn.scale, "scale", (m,))
+    k = knn.k
     if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= n:
         raise ValueError(f"k must be an integer from 1 to {n}")
     if np.any(scale <= 0):

@@ -9,7 +9,7 @@ from typing import Any
 
 from hitabc.core.errors import LibraryError, RunError
 from hitabc.core.names import unknown_behavior
-from hitabc.library.model import Controller, LibraryData
+from hitabc.library.model import Controller, Feature, LibraryData, Target
 from hitabc.library.model import Instance as LibraryInstance
 from hitabc.runtime.transitions import TransitionFunction, transition_function
 
@@ -36,7 +36,7 @@ class Instance:
     owner: str
     owner_kind: str
     states: list[State]
-    features: list[dict[str, Any]]
+    features: tuple[Feature, ...]
     start: int
     done_index: int
     transitions: list[TransitionFunction | None] = field(default_factory=list)
@@ -72,10 +72,8 @@ class RuntimeProgram:
 
     def __init__(self, library: LibraryData) -> None:
         self.library = library
-        #: Declared targets in the form the target resolver reads (docs/library-format.md).
-        self.targets: dict[str, dict[str, Any]] = {
-            n: t.to_json() for n, t in library.targets.items()
-        }
+        #: Declared targets by name (the target resolver reads them).
+        self.targets: Mapping[str, Target] = library.targets
         self.controllers: Mapping[str, Controller] = library.controllers
         self.agent_types: list[str] = sorted(library.agent_types)
         self.instances = [self._instance(d) for d in library.instances]
@@ -104,7 +102,7 @@ class RuntimeProgram:
             d.owner,
             d.owner_kind,
             states,
-            [f.to_json() for f in d.features],  # the form the engine's feature readers take
+            d.features,
             names.index(start_label) if start_label in names else 0,
             names.index("Done") if "Done" in names else -1,
         )

@@ -5,10 +5,10 @@ on small worlds both must agree step for step."""
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
+from hitabc.library.model import Feature
 from hitabc.runtime.engine import controller_levels
 from hitabc.runtime.program import ATOMIC, BEHAVIOR, JOINT, RuntimeProgram
 from hitabc.runtime.reference_primitives import (
@@ -147,23 +147,24 @@ class ReferenceEngine:
             self.enter(node, level, t, who)
 
     # -- features -------------------------------------------------------------------------
-    def feature(self, f: dict[str, Any], node: Node, level: int, who: tuple[str, int]) -> float:
-        if f["kind"] == "done":
+    def feature(self, f: Feature, node: Node, level: int, who: tuple[str, int]) -> float:
+        if f.kind == "done":
             return float(node.flag(level + 1))
         if who[0] == "agent":
             return self.agent_feature(f, who[1])
         return self.group_feature(f, who[1])
 
-    def agent_feature(self, f: dict[str, Any], i: int) -> float:
-        if f["kind"] == "done":
+    def agent_feature(self, f: Feature, i: int) -> float:
+        if f.kind == "done":
             return float(self.agents[i].flag(0))
-        targets = [resolve_ref(self.world, self.program.targets[t], i) for t in f["targets"]]
-        return feature_ref(f["primitive"], self.world, i, *targets)
+        targets = [resolve_ref(self.world, self.program.targets[t], i) for t in f.targets or ()]
+        return feature_ref(f.primitive or "", self.world, i, *targets)
 
-    def group_feature(self, f: dict[str, Any], c: int) -> float:
+    def group_feature(self, f: Feature, c: int) -> float:
         values: list[float] = []
-        for g in f["groups"]:
-            spec = f["per_group"][str(g)]
+        per_group = f.per_group or {}
+        for g in f.groups or ():
+            spec = per_group[str(g)]
             for i in range(self.world.n):
                 if self.world.controller[i] == c and self.world.group[i] == g:
                     values.append(self.agent_feature(spec, i))
@@ -171,12 +172,12 @@ class ReferenceEngine:
                 if self.parent[k] == c and self.ctl_group[k] == g:
                     values.append(
                         float(self.ctls[k].flag(0))
-                        if spec["kind"] == "done"
+                        if spec.kind == "done"
                         else self.group_feature(spec, k)
                     )
         if not values:
             return 0.0
-        agg = f["aggregator"]
+        agg = f.aggregator
         if agg == "Max":
             return max(values)
         if agg == "Min":

@@ -4,12 +4,11 @@ agent with brute-force loops and the math module, for obviousness rather than sp
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
+from hitabc.library.model import Target
 from hitabc.runtime.targets import target_key
 from hitabc.runtime.world import (
     CONTACT,
@@ -78,7 +77,7 @@ def closest_ref(world: World, i: int, scope: str, group: int, rank: int) -> int:
     return candidates[rank - 1][1] if len(candidates) >= rank else -1
 
 
-def resolve_ref(world: World, expr: Mapping[str, Any], i: int) -> RefTarget:
+def resolve_ref(world: World, expr: Target, i: int) -> RefTarget:
     key = target_key(expr)
     if key[0] == "self":
         return _agent_target(world, i, i)

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from hitabc.core.errors import RunError
 from hitabc.core.limits import whole_number
+from hitabc.library.scenario_data import Scenario as ScenarioDecl
 from hitabc.runtime.program import Instance, RuntimeProgram
 from hitabc.runtime.world import World, WorldParams
 
@@ -71,17 +71,6 @@ def parse_counts(text: str) -> dict[str, int]:
     return out
 
 
-def scenario_counts(scenario: dict[str, Any] | None) -> dict[str, int]:
-    """The agent counts a scenario's placement names (groups without a count get 1)."""
-    if not scenario:
-        return {}
-    return {
-        g: int(p["count"])
-        for g, p in scenario.get("place", {}).items()
-        if p.get("count") is not None
-    }
-
-
 def build_scenario(
     program: RuntimeProgram,
     entry_name: str,
@@ -90,24 +79,21 @@ def build_scenario(
     teams: int = 1,
     params: WorldParams | None = None,
     spacing: float | None = None,
-    scenario: dict[str, Any] | None = None,
+    scenario: ScenarioDecl | None = None,
 ) -> Scenario:
     """The world of one run. Without a scenario (or with one that lays nothing out), the
     paper's: agents scattered at random in the middle of a field sized for them, every
     marker at its centre. A scenario's field, markers, obstacles and placement replace
     those parts; `counts` (from --agents) override its counts."""
-    if scenario:
-        counts = {**scenario_counts(scenario), **counts}
+    if scenario is not None:
+        counts = {**scenario.counts(), **counts}
     entry = program.entry(entry_name)
     hierarchy = Hierarchy()
     agents = _agent_rows(program, entry, counts, teams, hierarchy)
-    if scenario:
-        from hitabc.runtime.layout import laid_out, lays_out
+    if scenario is not None and scenario.lays_out():
+        from hitabc.runtime.layout import laid_out
 
-        if lays_out(scenario):
-            return laid_out(
-                program, entry, hierarchy, agents, rng, teams, params, spacing, scenario
-            )
+        return laid_out(program, entry, hierarchy, agents, rng, teams, params, spacing, scenario)
     return _paper_world(program, entry, hierarchy, agents, rng, teams, params, spacing)
 
 

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from hitabc.core.errors import RunError
+from hitabc.library.scenario_data import Scenario
 from hitabc.runtime.engine import Engine
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
@@ -339,10 +340,9 @@ class Outcome:
 DEFAULT_STEPS = 6000
 
 
-def scenario_of(program: RuntimeProgram, name: str | None) -> dict[str, Any] | None:
-    """The scenario `name` of the program's library as JSON (None for no name): the world
-    builder (runtime.layout) and the judge (runtime.success) read its layout and test trees
-    as plain data, the view `Scenario.to_json` gives."""
+def scenario_of(program: RuntimeProgram, name: str | None) -> Scenario | None:
+    """The scenario `name` of the program's library (None for no name); RunError naming
+    the library's scenarios when it has no such one."""
     if name is None:
         return None
     table = program.library.scenario_table()
@@ -355,7 +355,7 @@ def scenario_of(program: RuntimeProgram, name: str | None) -> dict[str, Any] | N
             + did_you_mean(name, table)
             + f"; its scenarios: {known}"
         )
-    return table[name].to_json()
+    return table[name]
 
 
 def run_episode(
@@ -378,10 +378,10 @@ def run_episode(
     )
     engine = Engine(program, built)
     judge = Judge(engine, scenario)
-    limit = spec.steps or (scenario or {}).get("steps") or DEFAULT_STEPS
+    limit = spec.steps or (scenario.steps if scenario is not None else None) or DEFAULT_STEPS
     hold = spec.hold
-    if hold is None:
-        hold = ((scenario or {}).get("success") or {}).get("hold")
+    if hold is None and scenario is not None:
+        hold = scenario.hold
     if hold is None:
         hold = DEFAULT_HOLD
     tracker = HoldTracker(hold)

@@ -10,6 +10,17 @@ from typing import Any
 import numpy as np
 
 from hitabc.core.errors import RunError
+from hitabc.library.nodes import Const, FeatureAt, Op
+from hitabc.library.scenario_data import (
+    ControllerFeature,
+    Criterion,
+    CriterionOp,
+    Distance,
+    FormationCriterion,
+    InState,
+    Over,
+    Scenario,
+)
 from hitabc.runtime.engine import Engine, aggregate
 from hitabc.runtime.formation import FormationMetrics, Thresholds, formation_metrics
 from hitabc.runtime.transitions import evaluate_condition
@@ -21,19 +32,22 @@ DEFAULT_HOLD = 300
 class Judge:
     """Evaluates a scenario's compiled tests against one engine."""
 
-    def __init__(self, engine: Engine, scenario: dict[str, Any] | None) -> None:
+    def __init__(self, engine: Engine, scenario: Scenario | None) -> None:
         self.engine = engine
-        self.scenario = scenario or {}
-        self.success = (self.scenario.get("success") or {}).get("test")
-        self.failure = (self.scenario.get("failure") or {}).get("test")
+        self.scenario = scenario
+        self.success = scenario.success if scenario is not None else None
+        self.failure = scenario.failure if scenario is not None else None
         self._agents, self._ctls = self._group_members()
         self._names = [[s.name for s in inst.states] for inst in engine.program.instances]
         self.last_formation: FormationMetrics | None = None
         self.thresholds = Thresholds()
         self._top = np.flatnonzero(engine.ctl_parent < 0)
-        for tree in (self.success, self.failure):
-            if tree is not None:
-                self._check_markers(tree)
+        for marker in scenario.test_markers() if scenario is not None else ():
+            if marker not in engine.world.markers:
+                raise RunError(
+                    f"the scenario's test names the marker '{marker}', which this run does "
+                    "not place"
+                )
 
     # -- the groups a test names -----------------------------------------------------------
     def _group_members(self) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
@@ -65,20 +79,6 @@ class Judge:
         empty = np.zeros(0, dtype=np.int64)
         return self._agents.get(group, empty), self._ctls.get(group, empty)
 
-    def _check_markers(self, tree: dict[str, Any]) -> None:
-        stack = [tree]
-        while stack:
-            node = stack.pop()
-            stack.extend(node.get("args", ()))
-            marker = (node.get("distance") or {}).get("marker") or (
-                node.get("formation") or {}
-            ).get("goal")
-            if marker is not None and marker not in self.engine.world.markers:
-                raise RunError(
-                    f"the scenario's test names the marker '{marker}', which this run does "
-                    "not place"
-                )
-
     # -- evaluation ------------------------------------------------------------------------
     def met(self) -> bool:
         """Whether the success test holds now (without one: the entry behavior is Done)."""
@@ -89,43 +89,40 @@ class Judge:
     def failed(self) -> bool:
         return self.failure is not None and self.value(self.failure) != 0.0
 
-    def value(self, node: dict[str, Any]) -> float:
-        if "const" in node:
-            return float(node["const"])
-        if "op" in node:
-            args = [np.array([self.value(a)]) for a in node["args"]]
-            expr = {"op": node["op"], "args": [{"feature": i} for i in range(len(args))]}
+    def value(self, node: Criterion) -> float:
+        if isinstance(node, Const):
+            return float(node.value)
+        if isinstance(node, CriterionOp):
+            args = [np.array([self.value(a)]) for a in node.args]
+            expr = Op(node.op, tuple(FeatureAt(i) for i in range(len(args))))
             return float(evaluate_condition(expr, np.column_stack(args))[0])
-        if "feature" in node:
+        if isinstance(node, ControllerFeature):
             if len(self._top) == 0:
                 return 0.0
-            return float(self.engine.controller_feature(node["feature"], self._top[:1])[0])
-        if "in_state" in node:
-            return self._in_state(node["in_state"])
-        if "over" in node:
-            return self._over(node["over"])
-        if "distance" in node:
-            d = node["distance"]
-            agents, _ = self._members(d["group"])
+            return float(self.engine.controller_feature(node.feature, self._top[:1])[0])
+        if isinstance(node, InState):
+            return self._in_state(node)
+        if isinstance(node, Over):
+            return self._over(node)
+        if isinstance(node, Distance):
+            agents, _ = self._members(node.group)
             if len(agents) == 0:
                 return 0.0
-            goal = np.asarray(self.engine.world.markers[d["marker"]])
+            goal = np.asarray(self.engine.world.markers[node.marker])
             return float(np.hypot(*(self.engine.world.pos[agents] - goal).T).max())
-        if "formation" in node:
-            return self._formation(node["formation"])
-        raise RunError(f"unknown test node {sorted(node)}")
+        return self._formation(node)
 
-    def _in_state(self, q: dict[str, Any]) -> float:
-        agents, ctls = self._members(q["group"])
+    def _in_state(self, q: InState) -> float:
+        agents, ctls = self._members(q.group)
         hits = np.concatenate(
             [
-                self._nodes_in(self.engine.agents, agents, q["state"]),
-                self._nodes_in(self.engine.ctls, ctls, q["state"]),
+                self._nodes_in(self.engine.agents, agents, q.state),
+                self._nodes_in(self.engine.ctls, ctls, q.state),
             ]
         )
-        if q["quantifier"] == "count":
+        if q.quantifier == "count":
             return float(hits.sum())
-        if q["quantifier"] == "any":
+        if q.quantifier == "any":
             return float(hits.any())
         return float(len(hits) > 0 and hits.all())
 
@@ -143,48 +140,38 @@ class Judge:
                     break
         return out
 
-    def _over(self, o: dict[str, Any]) -> float:
-        agents, ctls = self._members(o["group"])
+    def _over(self, o: Over) -> float:
+        agents, ctls = self._members(o.group)
         e = self.engine
         values = []
         if len(agents):
-            values.append(e.agent_feature(o["feature"], agents))
+            values.append(e.agent_feature(o.feature, agents))
         if len(ctls):
-            values.append(e.controller_feature(o["feature"], ctls))
+            values.append(e.controller_feature(o.feature, ctls))
         if not values:
             return 0.0
         v = np.concatenate(values)
-        return float(aggregate(o["aggregator"], v, np.zeros(len(v), dtype=np.int64), 1)[0])
+        return float(aggregate(o.aggregator, v, np.zeros(len(v), dtype=np.int64), 1)[0])
 
-    def _formation(self, f: dict[str, Any]) -> float:
-        heads, _ = self._members(f["head"])
-        tails, _ = self._members(f["tail"])
+    def _formation(self, f: FormationCriterion) -> float:
+        heads, _ = self._members(f.head)
+        tails, _ = self._members(f.tail)
         if len(heads) != 1 or len(tails) != 1:
             return 0.0
         w = self.engine.world
         m = formation_metrics(
-            w.pos, w.heading, int(heads[0]), int(tails[0]), w.markers[f["goal"]], f["angle"]
+            w.pos, w.heading, int(heads[0]), int(tails[0]), w.markers[f.goal], f.angle
         )
         self.last_formation = m
         return float(m.ok(self.thresholds))
 
     def formation_now(self) -> FormationMetrics | None:
         """The formation metrics of the success test's first formation(...), now."""
-        node = _first(self.success, "formation") if self.success is not None else None
+        node = self.scenario.first_formation() if self.scenario is not None else None
         if node is None:
             return None
         self._formation(node)
         return self.last_formation
-
-
-def _first(tree: dict[str, Any], key: str) -> dict[str, Any] | None:
-    stack = [tree]
-    while stack:
-        node = stack.pop()
-        if key in node:
-            return dict(node[key])
-        stack.extend(reversed(node.get("args", ())))
-    return None
 
 
 @dataclass

@@ -3,7 +3,7 @@ hierarchy) resolved for many querying agents at once, with k-d trees shared per 
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -12,6 +12,7 @@ import numpy as np
 
 from hitabc.core.errors import LibraryError
 from hitabc.core.vocabulary import SCOPES
+from hitabc.library.model import Target
 from hitabc.runtime.spatial import PointIndex, nearest_by_index, take_rows, tie_key
 from hitabc.runtime.world import World
 
@@ -47,25 +48,23 @@ class Resolved:
         return len(self.valid)
 
 
-def target_key(expr: Mapping[str, Any]) -> TargetKey:
+def target_key(expr: Target) -> TargetKey:
     """The hashable normal form of a target expression; LibraryError if it is malformed."""
-    try:
-        kind = expr["kind"]
-        if kind == "marker":
-            return ("marker", str(expr["name"]))
-        if kind in ("self", "associated"):
-            return (kind,)
-        if kind == "closest":
-            scope, rank = expr["scope"], int(expr.get("rank", 1))
-            if scope not in SCOPES or rank < 1:
-                raise ValueError(f"bad scope {scope!r} or rank {rank}")
-            group = int(expr["group"]) if scope == "group" else -1
-            if scope == "group" and group < 0:
-                raise ValueError(f"bad group {group}")
-            return ("closest", scope, group, rank)
-    except (KeyError, TypeError, ValueError) as e:
-        raise LibraryError(f"malformed target expression {dict(expr)!r}: {e}") from e
-    raise LibraryError(f"unknown target kind {kind!r} in {dict(expr)!r}")
+    kind = expr.kind
+    if kind == "marker":
+        return ("marker", str(expr.name))
+    if kind in ("self", "associated"):
+        return (kind,)
+    if kind == "closest":
+        scope, rank = expr.scope, 1 if expr.rank is None else expr.rank
+        group = (-1 if expr.group is None else expr.group) if scope == "group" else -1
+        if scope not in SCOPES or rank < 1 or (scope == "group" and group < 0):
+            raise LibraryError(
+                f"malformed target expression {expr!r}: bad scope {scope!r}, rank {rank} "
+                f"or group {group}"
+            )
+        return ("closest", scope, group, rank)
+    raise LibraryError(f"unknown target kind {kind!r} in {expr!r}")
 
 
 def _gather(world: World, idx: np.ndarray, index: np.ndarray) -> Resolved:
@@ -304,7 +303,7 @@ class TargetResolver:
     """Resolves target expressions for any subset of agents; per-tick caches follow
     `world.tick`, and each scope's search is built once and shared by all its ranks."""
 
-    def __init__(self, world: World, exprs: Iterable[Mapping[str, Any]] = ()) -> None:
+    def __init__(self, world: World, exprs: Iterable[Target] = ()) -> None:
         self.world = world
         self._ranks: dict[ScopeKey, int] = {}
         self._tick = world.tick
@@ -315,7 +314,7 @@ class TargetResolver:
         for expr in exprs:
             self.declare(expr)
 
-    def declare(self, expr: Mapping[str, Any]) -> TargetKey:
+    def declare(self, expr: Target) -> TargetKey:
         """Announce a target that will be resolved, so one query fetches all its ranks."""
         key = target_key(expr)
         if key[0] == "closest":
@@ -337,7 +336,7 @@ class TargetResolver:
             self._scopes.clear()
             self._hierarchy = (self.world.controller.copy(), self.world.group.copy())
 
-    def resolve(self, expr: Mapping[str, Any], idx: np.ndarray) -> Resolved:
+    def resolve(self, expr: Target, idx: np.ndarray) -> Resolved:
         """The target `expr` as seen by each agent of `idx` (unique agent indices)."""
         return self.resolve_key(target_key(expr), np.asarray(idx, dtype=np.int64))
 

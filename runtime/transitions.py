@@ -3,13 +3,13 @@ classifiers from a trained library both map a (k, F) feature matrix to next-stat
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from hitabc.core.errors import LibraryError
 from hitabc.library.model import Rule, Slot
+from hitabc.library.nodes import Condition, Const, FeatureAt
 
 #: f(X (k, F) float64) -> (k,) int: indices into the function's `labels`, or -1 for "stay".
 Predict = Callable[[np.ndarray], np.ndarray]
@@ -36,13 +36,13 @@ def _divide(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def evaluate_condition(expr: Mapping[str, Any], X: np.ndarray) -> np.ndarray:
+def evaluate_condition(expr: Condition, X: np.ndarray) -> np.ndarray:
     """Evaluate an authored condition tree over every row of X (float64, 1.0 = true)."""
-    if "const" in expr:
-        return np.full(len(X), float(expr["const"]))
-    if "feature" in expr:
-        return X[:, int(expr["feature"])].astype(np.float64)
-    op, args = expr["op"], [evaluate_condition(a, X) for a in expr["args"]]
+    if isinstance(expr, Const):
+        return np.full(len(X), float(expr.value))
+    if isinstance(expr, FeatureAt):
+        return X[:, expr.index].astype(np.float64)
+    op, args = expr.op, [evaluate_condition(a, X) for a in expr.args]
     if op == "not":
         return (args[0] == 0).astype(np.float64)
     if op == "neg":
@@ -90,7 +90,7 @@ def transition_function(slot: Slot, where: str) -> TransitionFunction | None:
         from hitabc.runtime.learned import predictor_from_slot
 
         try:
-            predict = predictor_from_slot(slot.to_json())
+            predict = predictor_from_slot(slot)
         except (KeyError, TypeError, ValueError, IndexError) as e:
             raise LibraryError(f"{where}: malformed trained transition: {e}") from e
         return TransitionFunction(slot.classes, predict, "trained")

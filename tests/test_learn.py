@@ -20,6 +20,7 @@ from hitabc.learning.learners import (
     fit_slot,
     input_spec,
 )
+from hitabc.library.model import Input, Slot
 from hitabc.runtime.learned import predictor_from_slot, transform_inputs
 
 STATES = ["Start", "A", "B", "C", "Done"]
@@ -43,7 +44,7 @@ def test_exported_tree_predicts_as_sklearn(seed: int) -> None:
     X = rng.normal(size=(300, 4)) * [1.0, 10.0, 0.01, 1000.0]
     y = (X[:, 0] > 0).astype(int) + (X[:, 1] * X[:, 2] > 0) + (X[:, 3] > 500)
     model = DecisionTreeClassifier(criterion="entropy", random_state=seed).fit(X, y)
-    predict = predictor_from_slot(json.loads(json.dumps(tree_slot(model, 4, 4))))
+    predict = predictor_from_slot(Slot.from_json(json.loads(json.dumps(tree_slot(model, 4, 4)))))
     # Fresh points, the training points, and points exactly on every threshold.
     test = np.vstack([rng.normal(size=(5000, 4)) * [1.0, 10.0, 0.01, 1000.0], X])
     on_split = np.repeat(test[:1], model.tree_.node_count, axis=0)
@@ -63,7 +64,7 @@ def test_knn_predicts_as_sklearn(k: int) -> None:
     labels = np.array([slot["classes"].index(s) for s in y])
     ref = KNeighborsClassifier(n_neighbors=k, algorithm="brute").fit(Z, labels)
     test = rng.normal(size=(3000, 3)) * [1.0, 50.0, 0.1] + [0.0, 10.0, 0.0]
-    got = predictor_from_slot(json.loads(json.dumps(slot)))(test)
+    got = predictor_from_slot(Slot.from_json(json.loads(json.dumps(slot))))(test)
     np.testing.assert_array_equal(got, ref.predict((test - X.mean(axis=0)) / X.std(axis=0)))
 
 
@@ -73,14 +74,16 @@ def test_fit_slot_orders_classes_by_state_and_predicts_its_samples() -> None:
     slot = fit_slot(X, y, STATES, ["number"])
     assert slot["classes"] == ["A", "Done"] and slot["learner"] == "tree"
     assert slot["samples"] == 5 and slot["inputs"] == [{"feature": 0, "transform": "identity"}]
-    got = predictor_from_slot(slot)(X)
+    got = predictor_from_slot(Slot.from_json(slot))(X)
     assert [slot["classes"][i] for i in got] == y
 
 
 def test_one_next_state_is_a_constant() -> None:
     slot = fit_slot(np.ones((4, 2)), ["B"] * 4, STATES, ["number", "flag"])
     assert slot["learner"] == "constant" and slot["classes"] == ["B"] and slot["options"] == {}
-    np.testing.assert_array_equal(predictor_from_slot(slot)(np.zeros((3, 2))), [0, 0, 0])
+    np.testing.assert_array_equal(
+        predictor_from_slot(Slot.from_json(slot))(np.zeros((3, 2))), [0, 0, 0]
+    )
 
 
 def test_no_features_learns_the_most_frequent_next_state() -> None:
@@ -95,7 +98,8 @@ def test_angle_features_enter_knn_as_cos_and_sin() -> None:
         {"feature": 1, "transform": "sin"},
         {"feature": 2, "transform": "identity"},
     ]
-    Z = transform_inputs(np.array([[2.0, 90.0, 1.0]]), input_spec(["number", "angle", "flag"]))
+    inputs = [Input.from_json(i) for i in input_spec(["number", "angle", "flag"])]
+    Z = transform_inputs(np.array([[2.0, 90.0, 1.0]]), inputs)
     np.testing.assert_allclose(Z, [[2.0, 0.0, 1.0, 1.0]], atol=1e-12)
 
 
@@ -105,7 +109,7 @@ def test_angle_features_enter_a_tree_as_signed_degrees_and_a_turn() -> None:
         {"feature": 0, "transform": "identity"},
         {"feature": 0, "transform": "turn"},
     ]
-    Z = transform_inputs(np.array([[-90.0], [180.0], [45.0]]), spec)
+    Z = transform_inputs(np.array([[-90.0], [180.0], [45.0]]), [Input.from_json(i) for i in spec])
     np.testing.assert_allclose(Z, [[-90.0, 270.0], [180.0, 180.0], [45.0, 45.0]])
 
 
@@ -125,7 +129,7 @@ def test_angle_wrap_is_learned_where_a_raw_angle_tree_fails() -> None:
     slot = fit_slot(
         train, behind(train[:, 0]), STATES, ["angle"], options=LearnOptions(max_depth=2)
     )
-    ours = [slot["classes"][i] for i in predictor_from_slot(slot)(test[:, None])]
+    ours = [slot["classes"][i] for i in predictor_from_slot(Slot.from_json(slot))(test[:, None])]
     raw = DecisionTreeClassifier(criterion="entropy", max_depth=1, random_state=0)
     raw.fit(train, behind(train[:, 0]))
     raw_pred = raw.predict(test[:, None])
@@ -145,7 +149,12 @@ def test_a_tree_sees_the_side_of_an_angle() -> None:
     nxt = ["A", "A", "A", "A", "A", "B", "B"]
     slot = fit_slot(train, nxt, STATES, ["angle"])
     test = np.array([[135.0], [-135.0], [-134.0], [90.0]])
-    assert [slot["classes"][i] for i in predictor_from_slot(slot)(test)] == ["B", "A", "A", "A"]
+    assert [slot["classes"][i] for i in predictor_from_slot(Slot.from_json(slot))(test)] == [
+        "B",
+        "A",
+        "A",
+        "A",
+    ]
     rad = np.radians(train[:, 0])
     trig = DecisionTreeClassifier(criterion="entropy", random_state=0)
     trig.fit(np.column_stack([np.cos(rad), np.sin(rad)]), nxt)
@@ -166,7 +175,12 @@ def test_pruning_as_c45_removes_splits_that_do_not_pay() -> None:
     assert len(pruned["children_left"]) < len(full["children_left"]) // 2
     assert pruned["options"]["prune"] == 0.25
     test = np.array([[1.0], [4.0], [6.0], [9.0]])
-    assert [pruned["classes"][i] for i in predictor_from_slot(pruned)(test)] == ["A", "A", "B", "B"]
+    assert [pruned["classes"][i] for i in predictor_from_slot(Slot.from_json(pruned))(test)] == [
+        "A",
+        "A",
+        "B",
+        "B",
+    ]
     # every node of the pruned arrays is reachable from the root, leaves marked as leaves
     left, right = pruned["children_left"], pruned["children_right"]
     reached = {0}
@@ -195,14 +209,16 @@ def test_training_is_deterministic() -> None:
 
 def test_predictor_handles_no_rows() -> None:
     slot = fit_slot(np.array([[0.0], [1.0]]), ["A", "B"], STATES, ["number"])
-    assert predictor_from_slot(slot)(np.zeros((0, 1))).shape == (0,)
+    assert predictor_from_slot(Slot.from_json(slot))(np.zeros((0, 1))).shape == (0,)
 
 
 def test_predictor_is_vectorised() -> None:
     rng = np.random.default_rng(1)
     X = rng.normal(size=(400, 3))
     y = ["A" if a > 0 else ("B" if b > c else "C") for a, b, c in X]
-    predict = predictor_from_slot(fit_slot(X, y, STATES, ["number", "angle", "number"]))
+    predict = predictor_from_slot(
+        Slot.from_json(fit_slot(X, y, STATES, ["number", "angle", "number"]))
+    )
     many = rng.normal(size=(200_000, 3))
     start = time.process_time()
     predict(many)
@@ -233,7 +249,7 @@ def test_corrupt_tree_slots_are_refused(corrupt) -> None:  # noqa: ANN001
     slot = copy.deepcopy(good_tree())
     corrupt(slot)
     with pytest.raises(ValueError):
-        predictor_from_slot(slot)
+        predictor_from_slot(Slot.from_json(slot))
 
 
 def test_corrupt_knn_slots_are_refused() -> None:
@@ -254,7 +270,7 @@ def test_corrupt_knn_slots_are_refused() -> None:
     ]:
         bad = {**slot, key: value}
         with pytest.raises(ValueError):
-            predictor_from_slot(bad)
+            predictor_from_slot(Slot.from_json(bad))
 
 
 def test_bad_options_are_refused() -> None:
@@ -274,5 +290,5 @@ def test_the_documented_slot_is_valid() -> None:
     block = re.search(r"```json\n(\{\n  \"source\": \"trained\".*?)```", text, re.S)
     assert block is not None
     slot = json.loads(block.group(1))
-    got = predictor_from_slot(slot)(np.array([[8.52], [0.97], [2.98], [2.99]]))
+    got = predictor_from_slot(Slot.from_json(slot))(np.array([[8.52], [0.97], [2.98], [2.99]]))
     assert [slot["classes"][i] for i in got] == ["MoveToward", "Done", "Done", "MoveToward"]

@@ -22,6 +22,7 @@ from hitabc.learning.explain import explain, input_text, transition_edges
 from hitabc.learning.samples import Sample, SampleKind, write_demo_csv
 from hitabc.learning.train import train_library, untrained_states
 from hitabc.library import dumps, load_library, parse_library, save_library
+from hitabc.library.model import Input, Slot
 from hitabc.runtime.learned import predictor_from_slot
 
 COLUMN = ROOT / "specs" / "formations" / "column.hitab"
@@ -100,7 +101,7 @@ def accuracy(trained: dict[str, Any], held_out: list[Sample]) -> float:
     for state in {s.state for s in held_out}:
         rows = [s for s in held_out if s.state == state]
         slot = b["transitions"][state]
-        got = predictor_from_slot(slot)(np.array([s.values for s in rows]))
+        got = predictor_from_slot(Slot.from_json(slot))(np.array([s.values for s in rows]))
         hits += sum(slot["classes"][g] == s.next_state for g, s in zip(got, rows, strict=True))
     return hits / len(held_out)
 
@@ -260,16 +261,15 @@ def test_explain_constants_knn_and_authored(tmp_path: Path) -> None:
 
 
 def test_transition_edges(library: dict[str, Any], demos: Path) -> None:
-    trained = train_library(typed(library), [demos]).to_json()
-    b = trained["behaviors"]["GotoAvoid"]
-    edges = transition_edges(b["transitions"]["MoveToward"], b["features"], b["feature_types"])
+    b = train_library(typed(library), [demos]).behaviors["GotoAvoid"]
+    edges = transition_edges(b.transitions["MoveToward"], b.features, b.feature_types)
     assert [t for t, _ in edges] == ["MoveToward", "Done"]
     assert edges[0][1].startswith("DistanceTo(X) > ") and edges[1][1].startswith(
         "DistanceTo(X) <= "
     )
-    assert transition_edges(b["transitions"]["Start"], b["features"])[0][1] != ""
-    assert transition_edges({"source": "learn"}, b["features"]) == []
-    leaving = transition_edges(b["transitions"]["MoveToward"], b["features"], state="MoveToward")
+    assert transition_edges(b.transitions["Start"], b.features)[0][1] != ""
+    assert transition_edges(Slot("learn"), b.features) == []
+    leaving = transition_edges(b.transitions["MoveToward"], b.features, state="MoveToward")
     assert leaving == edges[1:]
     slot = {
         "source": "authored",
@@ -286,7 +286,7 @@ def test_transition_edges(library: dict[str, Any], demos: Path) -> None:
             }
         ],
     }
-    assert transition_edges(slot, ["D", "F"]) == [("Done", "D < 1 and not F")]
+    assert transition_edges(Slot.from_json(slot), ["D", "F"]) == [("Done", "D < 1 and not F")]
 
 
 def test_tree_paths_merge_bounds() -> None:
@@ -303,7 +303,10 @@ def test_tree_paths_merge_bounds() -> None:
         "node_class": [0, 0, 0, 1, 0],
         "node_samples": [3, 2, 1, 1, 1],
     }
-    assert transition_edges(slot, ["D"]) == [("A", "(2 < D <= 5) or (D > 5)"), ("B", "D <= 2")]
+    assert transition_edges(Slot.from_json(slot), ["D"]) == [
+        ("A", "(2 < D <= 5) or (D > 5)"),
+        ("B", "D <= 2"),
+    ]
 
 
 @pytest.mark.parametrize(
@@ -328,7 +331,7 @@ def test_tree_paths_merge_bounds() -> None:
 def test_angle_splits_read_as_angles(
     transform: str, lo: float | None, hi: float | None, text: str
 ) -> None:
-    assert input_text({"feature": 0, "transform": transform}, ["A"], ["angle"], lo, hi) == text
+    assert input_text(Input(0, transform), ["A"], ["angle"], lo, hi) == text
 
 
 @pytest.mark.parametrize(
@@ -343,7 +346,7 @@ def test_angle_texts_are_exact(transform: str, t: float) -> None:
         value = np.mod(a, 360.0)
     else:
         value = np.cos(np.radians(a)) if transform == "cos" else np.sin(np.radians(a))
-    text = input_text({"feature": 0, "transform": transform}, ["a"], None, None, t)
+    text = input_text(Input(0, transform), ["a"], None, None, t)
     holds = _holds(text.replace("|a|", "abs(a)"), a)
     near_edge = np.abs(value - t) < 1e-3  # the printed degrees are rounded
     np.testing.assert_array_equal(holds[~near_edge], (value <= t)[~near_edge])
@@ -368,7 +371,7 @@ def _holds(expr: str, a: np.ndarray) -> np.ndarray:
 
 
 def test_flags_read_as_flags() -> None:
-    spec = {"feature": 0, "transform": "identity"}
+    spec = Input(0, "identity")
     assert input_text(spec, ["Done"], ["flag"], None, 0.5) == "not Done"
     assert input_text(spec, ["Done"], ["flag"], 0.5, None) == "Done"
     assert input_text(spec, ["N"], ["number"], 0.5, None) == "N > 0.5"
@@ -550,7 +553,7 @@ def test_a_state_with_reads_learns_from_those_features_only(
             "FormLine"
         ]["transitions"]["MoveMids"]
         assert slot["inputs"] == [{"feature": 3, "transform": "identity"}]
-        predict = predictor_from_slot(slot)
+        predict = predictor_from_slot(Slot.from_json(slot))
         got = predict(np.array([[0.0, 1.0, 0.0, 2.0, 170.0], [1.0, 0.0, 1.0, 5.0, 179.0]]))
         assert [slot["classes"][g] for g in got] == ["SpreadMids", "MoveMids"]
     # A state without a reads line still reads every feature.

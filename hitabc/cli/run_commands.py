@@ -54,12 +54,12 @@ def _scenario_entry(lib: LibraryData, scenario: str | None, behavior: str | None
 
         decl = scenario_of(RuntimeProgram(lib), scenario)
         assert decl is not None
-        if behavior is not None and behavior != decl["entry"]:
+        if behavior is not None and behavior != decl.entry:
             raise UsageError(
-                f"scenario '{scenario}' runs '{decl['entry']}', not '{behavior}': "
+                f"scenario '{scenario}' runs '{decl.entry}', not '{behavior}': "
                 f"drop {what} or name that behavior"
             )
-        return str(decl["entry"])
+        return decl.entry
     if behavior is None:
         raise click.UsageError(f"Missing option '{what}': give the behavior, or a --scenario")
     return behavior

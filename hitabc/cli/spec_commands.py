@@ -394,12 +394,12 @@ def _train_json(trained: LibraryData, output: str, skipped: list[tuple[str, str]
     from hitabc.learning.train import untrained_states
 
     assert trained.training is not None  # a trained library
-    record = trained.training.to_json()
+    training = trained.training
     echo_json(
         {
             "output": output,
-            "learner": record["learner"],
-            "samples": record["samples"],
+            "learner": training.learner,
+            "samples": {b: dict(counts) for b, counts in training.samples.items()},
             "untrained": untrained_states(trained),
             "skipped": [{"file": f, "behavior": b} for f, b in skipped],
         }

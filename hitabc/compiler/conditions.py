@@ -6,6 +6,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from hitabc.library.nodes import condition_from_json
+from hitabc.library.nodes import condition_text as typed_condition_text
 from hitabc.syntax import ast
 
 
@@ -28,48 +30,7 @@ def condition_to_json(expr: ast.Expr, features: list[str]) -> dict[str, Any]:
 
 
 # -- and back to text ------------------------------------------------------------------
-_PRECEDENCE = {
-    "or": 1,
-    "and": 2,
-    "not": 3,
-    "<": 4,
-    "<=": 4,
-    ">": 4,
-    ">=": 4,
-    "==": 4,
-    "!=": 4,
-    "+": 5,
-    "-": 5,
-    "*": 6,
-    "/": 6,
-    "neg": 7,
-}
-
-
-def _number(value: Any) -> str:
-    f = float(value)
-    return str(int(f)) if f.is_integer() and abs(f) < 1e15 else repr(f)
-
-
 def condition_text(expr: Mapping[str, Any], features: Sequence[str]) -> str:
     """An authored condition tree (docs/library-format.md) back as spec text, with only the
-    parentheses the precedence needs."""
-    if "const" in expr:
-        return _number(expr["const"])
-    if "feature" in expr:
-        return features[expr["feature"]]
-    op, args = expr["op"], expr["args"]
-    prec = _PRECEDENCE[op]
-    if op in ("not", "neg"):
-        inner = _operand(args[0], features, prec, tight=False)
-        return f"not {inner}" if op == "not" else f"-{inner}"
-    # Chains are left-nested as the parser builds them; comparisons do not chain at all.
-    left = _operand(args[0], features, prec, tight=prec == 4)
-    right = _operand(args[1], features, prec, tight=True)
-    return f"{left} {op} {right}"
-
-
-def _operand(expr: Mapping[str, Any], features: Sequence[str], parent: int, tight: bool) -> str:
-    text = condition_text(expr, features)
-    prec = _PRECEDENCE.get(expr.get("op", ""), 8)
-    return f"({text})" if prec < parent or (tight and prec == parent) else text
+    parentheses the precedence needs (hitabc.library.nodes.condition_text, on its JSON)."""
+    return typed_condition_text(condition_from_json(expr), features)

@@ -29,7 +29,7 @@ class CurvePoint:
 
 def training_sources(library: LibraryData) -> list[str]:
     """The demonstrations a trained library was trained on, as its training record says."""
-    sources = library.training.record.get("sources") if library.training else None
+    sources = library.training.sources if library.training else ()
     if not sources:
         raise UsageError(
             Diagnostic(
@@ -59,13 +59,12 @@ def learning_curve(
 ) -> list[CurvePoint]:
     """Retrain `library` (its learner, options and seed) on growing parts of the training
     demonstrations and score each against the held-out ones."""
-    record = library.training.to_json() if library.training else {}
-    learner = str(record.get("learner", "tree"))
+    training = library.training
+    learner = (training.learner if training else "") or "tree"
     fields = LearnOptions.__dataclass_fields__
-    options = LearnOptions(
-        **{k: v for k, v in (record.get("options") or {}).items() if k in fields}
-    )
-    seed = int(record.get("seed", 0))
+    recorded = training.options if training else {}
+    options = LearnOptions(**{k: v for k, v in recorded.items() if k in fields})
+    seed = (training.seed if training else None) or 0
     base = forget_training(library)
     demos = load_demos(train_paths, base)
     heldout = load_demos(heldout_paths, base)

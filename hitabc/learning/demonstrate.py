@@ -19,6 +19,7 @@ from hitabc.learning.learners import LearnOptions, fit_slot, options_for, reads_
 from hitabc.learning.presses import PressRecorder, SampleStore, choose
 from hitabc.learning.samples import CSV_DIGITS, Sample, write_demo_csv
 from hitabc.library.model import Behavior, Slot
+from hitabc.library.scenario_data import Scenario
 from hitabc.runtime.engine import Engine, Stacks
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
@@ -72,7 +73,7 @@ class DemoPlan:
     options: LearnOptions = field(default_factory=LearnOptions)
     #: the library's scenario the episodes run in (its world and placement); None: the
     #: paper's world
-    scenario: dict[str, Any] | None = None
+    scenario: Scenario | None = None
 
     def round_width(self) -> int:
         """The most episodes of one round (the first holds the coverage episodes too)."""

@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
 
-from hitabc.compiler.conditions import condition_text as spec_condition_text
 from hitabc.core.errors import Diagnostic, Span, UsageError
 from hitabc.core.names import unknown_behavior
 from hitabc.core.vocabulary import DONE
-from hitabc.library.model import LibraryData, Slot
+from hitabc.library.model import Input, LibraryData, Slot
+from hitabc.library.nodes import Condition, TreeArrays
+from hitabc.library.nodes import condition_text as spec_condition_text
 
 #: (lower bound, upper bound) of a tree input along a path: the path holds lo < x <= hi.
 Bounds = dict[int, tuple[float | None, float | None]]
@@ -91,17 +91,17 @@ def _turn_text(name: str, lo: float | None, hi: float | None) -> str:
 
 
 def input_text(
-    spec: Mapping[str, Any],
+    spec: Input,
     features: Sequence[str],
     feature_types: Sequence[str] | None,
     lo: float | None,
     hi: float | None,
 ) -> str:
     """The condition lo < input <= hi in the trainer's terms: angle inputs read as angles."""
-    i = spec["feature"]
+    i = spec.feature
     name = features[i] if 0 <= i < len(features) else f"feature[{i}]"
     ftype = feature_types[i] if feature_types and 0 <= i < len(feature_types) else "number"
-    transform = spec["transform"]
+    transform = spec.transform
     if transform == "cos":
         return _cos_text(name, lo, hi)
     if transform == "sin":
@@ -112,9 +112,9 @@ def input_text(
 
 
 # -- decision trees ---------------------------------------------------------------------------
-def _leaf_paths(slot: Mapping[str, Any]) -> list[tuple[int, Bounds]]:
+def _leaf_paths(tree: TreeArrays) -> list[tuple[int, Bounds]]:
     """Every leaf with the bounds its path puts on each input, in left-to-right order."""
-    left, right = slot["children_left"], slot["children_right"]
+    left, right = tree.children_left, tree.children_right
     out: list[tuple[int, Bounds]] = []
     stack: list[tuple[int, Bounds]] = [(0, {})]
     while stack:
@@ -122,7 +122,7 @@ def _leaf_paths(slot: Mapping[str, Any]) -> list[tuple[int, Bounds]]:
         if left[node] < 0:
             out.append((node, bounds))
             continue
-        j, t = slot["feature"][node], slot["threshold"][node]
+        j, t = tree.feature[node], tree.threshold[node]
         lo, hi = bounds.get(j, (None, None))
         stack.append((right[node], {**bounds, j: (t if lo is None else max(lo, t), hi)}))
         stack.append((left[node], {**bounds, j: (lo, t if hi is None else min(hi, t))}))
@@ -131,24 +131,26 @@ def _leaf_paths(slot: Mapping[str, Any]) -> list[tuple[int, Bounds]]:
 
 def _path_text(
     bounds: Bounds,
-    slot: Mapping[str, Any],
+    inputs: Sequence[Input],
     features: Sequence[str],
     feature_types: Sequence[str] | None,
 ) -> str:
     parts = [
-        input_text(slot["inputs"][j], features, feature_types, lo, hi)
+        input_text(inputs[j], features, feature_types, lo, hi)
         for j, (lo, hi) in sorted(bounds.items())
     ]
     return " and ".join(parts) if parts else "always"
 
 
 def _tree_lines(
-    slot: Mapping[str, Any],
+    slot: Slot,
+    tree: TreeArrays,
     features: Sequence[str],
     feature_types: Sequence[str] | None,
     indent: int,
 ) -> list[str]:
-    left, right = slot["children_left"], slot["children_right"]
+    left, right = tree.children_left, tree.children_right
+    inputs = slot.inputs or ()
     lines: list[str] = []
     stack: list[tuple[int, int] | str] = [(0, indent)]
     while stack:
@@ -159,25 +161,25 @@ def _tree_lines(
         node, depth = item
         pad = "  " * depth
         if left[node] < 0:
-            n = slot.get("node_samples", [None] * len(left))[node]
+            n = tree.node_samples[node] if tree.node_samples is not None else None
             count = f"  ({n} sample{'s' if n != 1 else ''})" if n is not None else ""
-            lines.append(f"{pad}-> {slot['classes'][slot['node_class'][node]]}{count}")
+            lines.append(f"{pad}-> {slot.classes[tree.node_class[node]]}{count}")
             continue
-        spec, t = slot["inputs"][slot["feature"][node]], slot["threshold"][node]
+        spec, t = inputs[tree.feature[node]], tree.threshold[node]
         lines.append(f"{pad}if {input_text(spec, features, feature_types, None, t)}:")
         stack += [(right[node], depth + 1), f"{pad}else:", (left[node], depth + 1)]
     return lines
 
 
 # -- authored rules -------------------------------------------------------------------------
-def condition_text(expr: Mapping[str, Any] | None, features: Sequence[str]) -> str:
+def condition_text(expr: Condition | None, features: Sequence[str]) -> str:
     """An authored condition as spec text; no condition reads "always"."""
-    return "always" if expr is None else spec_condition_text(dict(expr), features)
+    return "always" if expr is None else spec_condition_text(expr, features)
 
 
 # -- the two views ------------------------------------------------------------------------------
 def transition_edges(
-    slot: Mapping[str, Any],
+    slot: Slot,
     features: Sequence[str],
     feature_types: Sequence[str] | None = None,
     state: str | None = None,
@@ -190,27 +192,28 @@ def transition_edges(
 
 
 def _edges(
-    slot: Mapping[str, Any], features: Sequence[str], feature_types: Sequence[str] | None
+    slot: Slot, features: Sequence[str], feature_types: Sequence[str] | None
 ) -> list[tuple[str, str]]:
-    source = slot.get("source")
+    source = slot.source
     if source == "authored":
-        return [(r["to"], condition_text(r.get("when"), features)) for r in slot["rules"]]
+        return [(r.to, condition_text(r.when, features)) for r in slot.rules]
     if source != "trained":
         return []
-    classes, learner = slot["classes"], slot["learner"]
+    classes, learner = slot.classes, slot.learner
     if learner == "constant":
         return [(classes[0], "always")]
-    if learner == "knn":
-        labels = slot["labels"]
+    if slot.knn is not None:
+        knn = slot.knn
         return [
-            (c, f"most of the {slot['k']} nearest of {slot['samples']} samples")
+            (c, f"most of the {knn.k} nearest of {slot.samples} samples")
             for i, c in enumerate(classes)
-            if i in labels
+            if i in knn.labels
         ]
+    tree = _tree_of(slot)
     by_class: dict[int, list[str]] = {}
-    for leaf, bounds in _leaf_paths(slot):
-        by_class.setdefault(slot["node_class"][leaf], []).append(
-            _path_text(bounds, slot, features, feature_types)
+    for leaf, bounds in _leaf_paths(tree):
+        by_class.setdefault(tree.node_class[leaf], []).append(
+            _path_text(bounds, slot.inputs or (), features, feature_types)
         )
     edges = []
     for c in sorted(by_class):
@@ -220,36 +223,41 @@ def _edges(
     return edges
 
 
+def _tree_of(slot: Slot) -> TreeArrays:
+    if slot.tree is None:
+        raise ValueError(f"a {slot.learner} slot has no arrays this can read")
+    return slot.tree
+
+
 def slot_lines(
     state: str,
-    slot: Mapping[str, Any],
+    slot: Slot,
     features: Sequence[str],
     feature_types: Sequence[str] | None = None,
 ) -> list[str]:
     """One state's transition as indented if/else lines."""
-    source = slot.get("source")
+    source = slot.source
     if source == "learn":
         return [f"state {state}: not trained (no samples); stays in {state}"]
     if source == "authored":
         lines = [f"state {state}: authored rules, the first that holds wins"]
-        lines += [
-            f"  if {condition_text(r.get('when'), features)} -> {r['to']}" for r in slot["rules"]
-        ]
+        lines += [f"  if {condition_text(r.when, features)} -> {r.to}" for r in slot.rules]
         return lines + [f"  otherwise stay in {state}"]
-    learner, n = slot["learner"], slot["samples"]
+    learner, n = slot.learner, slot.samples
     samples = f"{n} sample{'s' if n != 1 else ''}"
     if learner == "constant":
-        return [f"state {state}: always -> {slot['classes'][0]}  (constant, {samples})"]
-    if learner == "knn":
-        counts = ", ".join(f"{c} {slot['labels'].count(i)}" for i, c in enumerate(slot["classes"]))
+        return [f"state {state}: always -> {slot.classes[0]}  (constant, {samples})"]
+    if slot.knn is not None:
+        labels = slot.knn.labels
+        counts = ", ".join(f"{c} {labels.count(i)}" for i, c in enumerate(slot.classes))
         return [
             f"state {state}: k-nearest neighbours: goes to the next state most of the "
-            f"{slot['k']} demonstrated samples nearest to the current features went to "
+            f"{slot.knn.k} demonstrated samples nearest to the current features went to "
             f"(features standardised; {samples}: {counts})"
         ]
     return [
         f"state {state}: decision tree from {samples}",
-        *_tree_lines(slot, features, feature_types, 1),
+        *_tree_lines(slot, _tree_of(slot), features, feature_types, 1),
     ]
 
 
@@ -272,14 +280,14 @@ def explain(library: LibraryData, behavior: str) -> str:
     counts = training.samples.get(behavior) if training is not None else None
     if training is not None and isinstance(counts, Mapping) and counts:
         lines.append(
-            f"  trained by {training.learner} (seed {training.record.get('seed')}) "
+            f"  trained by {training.learner} (seed {training.seed}) "
             f"from {sum(counts.values())} samples"
         )
     for state in b.states:
         if state == DONE:
             continue  # Done returns to Start at once; it has no transition of its own
         slot = b.transitions.get(state, Slot("learn"))
-        out = slot_lines(state, slot.to_json(), features, types)
+        out = slot_lines(state, slot, features, types)
         reads = b.reads_of(state)
         if reads:  # the features the state's `reads` line allows
             out[0] += f"  [reads {', '.join(reads)}]"

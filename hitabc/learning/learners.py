@@ -12,7 +12,7 @@ import numpy as np
 
 from hitabc.core.limits import MAX_TREE_DEPTH
 from hitabc.core.vocabulary import TRAINABLE_LEARNERS as LEARNERS
-from hitabc.library.model import Behavior
+from hitabc.library.model import Behavior, Input
 from hitabc.runtime.learned import transform_inputs
 
 
@@ -142,7 +142,7 @@ def fit_slot(
         slot.update(classes=[classes[int(np.argmax(counts))]])
     if len(slot["classes"]) == 1:
         return {**slot, "learner": "constant", "options": {}}
-    Z = transform_inputs(X, inputs)
+    Z = transform_inputs(X, [Input.from_json(i) for i in inputs])
     arrays = _fit_tree(Z, y, options, seed) if learner == "tree" else _fit_knn(Z, y, options)
     return {**slot, "learner": learner, "options": options.for_learner(learner), **arrays}
 

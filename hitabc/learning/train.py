@@ -19,7 +19,7 @@ from hitabc.core.errors import DemoError, Diagnostic, Span, UsageError
 from hitabc.core.version import __version__
 from hitabc.learning.learners import LEARNERS, LearnOptions, fit_slot, options_for, reads_of
 from hitabc.learning.samples import Demonstrations, load_demos
-from hitabc.library.model import Behavior, LibraryData, Slot, Training, freeze, thaw
+from hitabc.library.model import Behavior, LibraryData, Slot, Training, freeze
 
 #: progress(done, total, "Behavior.State") after each slot is fitted.
 Progress = Callable[[int, int, str], None]
@@ -126,11 +126,11 @@ def with_behavior(library: LibraryData, source: LibraryData, behavior: str) -> L
     out = dataclasses.replace(library, behaviors=behaviors)
     if source.training is None:
         return out
-    record = (library.training or source.training).to_json()
+    training = library.training or source.training
     samples = source.training.samples.get(behavior)
     if samples is not None:
-        record.setdefault("samples", {})[behavior] = thaw(samples)
-    return dataclasses.replace(out, kind="trained", training=Training(freeze(record)))
+        training = training.with_samples(behavior, samples)
+    return dataclasses.replace(out, kind="trained", training=training)
 
 
 def check_learnable(library: LibraryData, demos: Demonstrations) -> None:

@@ -8,72 +8,50 @@ one (`dataclasses.replace`). The field names are those of docs/library-format.md
 
 from __future__ import annotations
 
-import dataclasses
-import enum
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, TypeVar, cast
+from typing import TYPE_CHECKING, Any, cast
+
+from hitabc.library.base import (
+    OPTIONAL,
+    Frozen,
+    _dataclass_json,
+    _Json,
+    _map,
+    _names,
+    freeze,
+    thaw,
+)
+from hitabc.library.slots import Input, Rule, Slot
 
 if TYPE_CHECKING:
     from hitabc.library.scenario_data import Scenario
 
-#: JSON as read-only values: tuples for arrays, read-only mappings for objects.
-Frozen = Any
-
-T = TypeVar("T")
-
-#: A field left out of the JSON when it holds None (a key some objects have and others not).
-OPTIONAL: Mapping[str, Any] = MappingProxyType({"omit_none": True})
-
-
-def freeze(value: Any) -> Frozen:
-    """JSON (dicts, lists, scalars) as read-only values."""
-    if isinstance(value, dict):
-        return MappingProxyType({k: freeze(v) for k, v in value.items()})
-    if isinstance(value, list):
-        return tuple(freeze(v) for v in value)
-    return value
-
-
-def thaw(value: Any) -> Any:
-    """The JSON of a value: dataclasses, tuples and read-only mappings back to plain data."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return value.to_json()  # type: ignore[attr-defined]  # every library class has one
-    if isinstance(value, enum.Enum):
-        return value.value
-    if isinstance(value, Mapping):
-        return {k: thaw(v) for k, v in value.items()}
-    if isinstance(value, tuple | list):
-        return [thaw(v) for v in value]
-    return value
-
-
-def _dataclass_json(obj: Any) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        if value is None and f.metadata.get("omit_none"):
-            continue
-        out[f.metadata.get("key", f.name)] = thaw(value)
-    return out
-
-
-def _map(doc: Mapping[str, Any], build: Callable[[Any], T]) -> Mapping[str, T]:
-    return MappingProxyType({k: build(v) for k, v in doc.items()})
-
-
-def _names(values: Any) -> tuple[str, ...]:
-    return tuple(str(v) for v in values)
-
-
-class _Json:
-    """What every library object shares: its JSON form."""
-
-    __slots__ = ()
-
-    def to_json(self) -> dict[str, Any]:
-        return _dataclass_json(self)
+__all__ = [
+    "OPTIONAL",
+    "AgentType",
+    "Alias",
+    "Behavior",
+    "BehaviorLearner",
+    "Controller",
+    "Feature",
+    "Frozen",
+    "Group",
+    "GroupFeature",
+    "Input",
+    "Instance",
+    "InstanceState",
+    "Joint",
+    "Requirement",
+    "LibraryData",
+    "Rule",
+    "Slot",
+    "Target",
+    "Training",
+    "freeze",
+    "thaw",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,94 +103,6 @@ class Target(_Json):
         return cls(
             doc["kind"], doc.get("name"), doc.get("scope"), doc.get("rank"), doc.get("group")
         )
-
-
-@dataclass(frozen=True, slots=True)
-class Rule(_Json):
-    """An authored rule: go `to` a state when the condition holds (None: always)."""
-
-    to: str
-    when: Frozen  # the condition tree of docs/library-format.md, read-only
-
-    @classmethod
-    def from_json(cls, doc: Mapping[str, Any]) -> Rule:
-        return cls(doc["to"], freeze(doc.get("when")))
-
-
-#: The fields every trained slot has; the rest are the learner's arrays (`Slot.model`).
-_TRAINED_FIELDS = ("source", "classes", "inputs", "samples", "learner", "options", "replaces")
-
-
-@dataclass(frozen=True, slots=True)
-class Input(_Json):
-    """One input of a learner: a feature (by index) as it is, or an angle's cos or sin."""
-
-    feature: int
-    transform: str  # identity | cos | sin
-
-    @classmethod
-    def from_json(cls, doc: Mapping[str, Any]) -> Input:
-        return cls(doc["feature"], doc["transform"])
-
-
-@dataclass(frozen=True, slots=True)
-class Slot:
-    """The transition function of one state of a behavior: to be learned (`learn`), written
-    in the spec (`authored`, with rules) or learned (`trained`, with a learner's model).
-    The schema requires of a trained slot only its learner and classes; what else it holds
-    is the learner's (the fields below are those hitabc's learners write)."""
-
-    source: str  # learn | authored | trained
-    rules: tuple[Rule, ...] = ()
-    learner: str = ""  # constant | tree | knn | a learner of a plug-in
-    classes: tuple[str, ...] = ()
-    inputs: tuple[Input, ...] | None = None
-    samples: int | None = None
-    options: Mapping[str, Frozen] | None = None
-    #: The learner's arrays (a tree's nodes, a kNN's points), read-only.
-    model: Mapping[str, Frozen] = field(default_factory=lambda: MappingProxyType({}))
-    #: The authored slot a trained one replaced (kept so retraining starts from the spec).
-    replaces: Slot | None = None
-
-    @property
-    def trained(self) -> bool:
-        return self.source == "trained"
-
-    @classmethod
-    def from_json(cls, doc: Mapping[str, Any]) -> Slot:
-        source = doc["source"]
-        if source == "learn":
-            return cls(source)
-        if source == "authored":
-            return cls(source, rules=tuple(Rule.from_json(r) for r in doc["rules"]))
-        inputs, options, replaces = doc.get("inputs"), doc.get("options"), doc.get("replaces")
-        return cls(
-            source,
-            learner=doc["learner"],
-            classes=_names(doc["classes"]),
-            inputs=None if inputs is None else tuple(Input.from_json(i) for i in inputs),
-            samples=doc.get("samples"),
-            options=None if options is None else freeze(options),
-            model=freeze({k: v for k, v in doc.items() if k not in _TRAINED_FIELDS}),
-            replaces=None if replaces is None else cls.from_json(replaces),
-        )
-
-    def to_json(self) -> dict[str, Any]:
-        if self.source == "learn":
-            return {"source": "learn"}
-        if self.source == "authored":
-            return {"source": "authored", "rules": [r.to_json() for r in self.rules]}
-        out: dict[str, Any] = {
-            "source": self.source,
-            "learner": self.learner,
-            "classes": list(self.classes),
-            **thaw(self.model),
-        }
-        for key in ("inputs", "samples", "options", "replaces"):
-            value = getattr(self, key)
-            if value is not None:
-                out[key] = thaw(value)
-        return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -280,18 +170,30 @@ class Alias(_Json):
 
 
 @dataclass(frozen=True, slots=True)
+class Requirement(_Json):
+    """A `requires Group.P = Target` clause of a joint behavior."""
+
+    group: str
+    param: str
+    target: str
+
+
+@dataclass(frozen=True, slots=True)
 class Joint(_Json):
     """A joint behavior: what each group of the controller does (None: it continues)."""
 
     controller: str
     params: tuple[str, ...]
     members: tuple[str | None, ...]
-    requires: tuple[Frozen, ...]
+    requires: tuple[Requirement, ...]
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> Joint:
         return cls(
-            doc["controller"], _names(doc["params"]), tuple(doc["members"]), freeze(doc["requires"])
+            doc["controller"],
+            _names(doc["params"]),
+            tuple(doc["members"]),
+            tuple(Requirement(r["group"], r["param"], r["target"]) for r in doc["requires"]),
         )
 
 
@@ -415,6 +317,27 @@ class Training:
     @property
     def learner(self) -> str:
         return str(self.record.get("learner", ""))
+
+    @property
+    def options(self) -> Mapping[str, Frozen]:
+        """The learner's options as recorded (none: an empty mapping)."""
+        return cast(Mapping[str, Frozen], self.record.get("options") or {})
+
+    @property
+    def seed(self) -> int | None:
+        seed = self.record.get("seed")
+        return None if seed is None else int(seed)
+
+    @property
+    def sources(self) -> tuple[str, ...]:
+        """The demonstration files or folders it was trained on (none recorded: empty)."""
+        return tuple(str(s) for s in self.record.get("sources") or ())
+
+    def with_samples(self, behavior: str, samples: Mapping[str, int]) -> Training:
+        """The record with `behavior`'s sample counts replaced."""
+        record = cast(dict[str, Any], thaw(self.record))
+        record.setdefault("samples", {})[behavior] = thaw(samples)
+        return Training(freeze(record))
 
     def to_json(self) -> dict[str, Any]:
         return cast(dict[str, Any], thaw(self.record))

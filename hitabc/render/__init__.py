@@ -1,10 +1,10 @@
 """Render phase: a compiled or trained library as Graphviz DOT (one HFA, or the hierarchy)
 and as an indented text tree."""
 
+from hitabc.compiler.conditions import condition_text
 from hitabc.render.dot import (
     LEARNER_EDGES,
     GraphvizError,
-    condition_text,
     dot_available,
     register_learner_edges,
     render_behavior,

@@ -9,11 +9,10 @@ import re
 import shutil
 import subprocess
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from typing import Any
 
-from hitabc.compiler.conditions import condition_text
 from hitabc.core.vocabulary import DONE, START
 from hitabc.library.model import Behavior, InstanceState, LibraryData, Slot
+from hitabc.library.nodes import condition_text as typed_condition_text
 from hitabc.render.tree import (
     aliases_to,
     bound_call,
@@ -61,7 +60,7 @@ def wrap_condition(text: str, width: int = 32) -> str:
 
 # ---- the ways out of a state --------------------------------------------------------------
 #: f(slot, bound feature labels, feature types, state) -> [(target state, condition text)]
-EdgeRenderer = Callable[[dict[str, Any], Sequence[str], Sequence[str], str], list[tuple[str, str]]]
+EdgeRenderer = Callable[[Slot, Sequence[str], Sequence[str], str], list[tuple[str, str]]]
 
 
 def _authored_edges(slot: Slot, features: Sequence[str]) -> list[tuple[str, str]]:
@@ -69,19 +68,19 @@ def _authored_edges(slot: Slot, features: Sequence[str]) -> list[tuple[str, str]
     rules = slot.rules
     out = []
     for i, r in enumerate(rules, 1):
-        cond = condition_text(r.when, features) if r.when else "always"
+        cond = typed_condition_text(r.when, features) if r.when else "always"
         out.append((r.to, f"{i}. {cond}" if len(rules) > 1 else cond))
     return out
 
 
 def _constant_edges(
-    slot: dict[str, Any], features: Sequence[str], feature_types: Sequence[str], state: str
+    slot: Slot, features: Sequence[str], feature_types: Sequence[str], state: str
 ) -> list[tuple[str, str]]:
-    return [(str(c), "always") for c in slot.get("classes", [])[:1]]
+    return [(str(c), "always") for c in slot.classes[:1]]
 
 
 def _explained_edges(
-    slot: dict[str, Any], features: Sequence[str], feature_types: Sequence[str], state: str
+    slot: Slot, features: Sequence[str], feature_types: Sequence[str], state: str
 ) -> list[tuple[str, str]]:
     """Trees and k-NN read as `hitabc explain` reads them (one edge per next state)."""
     from hitabc.learning.explain import transition_edges
@@ -120,8 +119,8 @@ def slot_edges(
     renderer = LEARNER_EDGES.get(learner)
     edges = None
     if renderer is not None:
-        try:  # a renderer reads the slot's JSON form (docs/library-format.md)
-            edges = renderer(slot.to_json(), features, feature_types, state)
+        try:
+            edges = renderer(slot, features, feature_types, state)
         except (ImportError, KeyError, IndexError, TypeError, ValueError):
             edges = None  # a slot this renderer cannot read: draw what it can choose
     if edges is None:

@@ -107,7 +107,7 @@ def panel(self: StudioSession) -> dict[str, Any] | None:
         labels = self.spec.behaviors[inst.behavior].features if inst.behavior else ()
         features = [
             {
-                "name": str(labels[j]) if j < len(labels) else f["kind"],
+                "name": str(labels[j]) if j < len(labels) else f.kind,
                 "value": round(float(v), CSV_DIGITS),
             }
             for j, (f, v) in enumerate(zip(inst.features, X, strict=True))
@@ -146,7 +146,7 @@ def targets(self: StudioSession, agent: int) -> list[dict[str, Any]]:
     for level in range(int(a.depth[agent])):
         inst = self.program.instances[int(a.inst[agent, level])]
         st = inst.states[int(a.state[agent, level])]
-        for t in (*st.targets, *(t for f in inst.features for t in f.get("targets", ()))):
+        for t in (*st.targets, *(t for f in inst.features for t in f.targets or ())):
             if t not in names and t in self.program.targets:
                 names.append(t)
     out = []

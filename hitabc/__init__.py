@@ -22,7 +22,9 @@ _API = {
     "check",
     "compile",
     "load",
+    "load_file",
     "read_demonstrations",
+    "validate",
     "primitive_catalog",
     "Library",
     "Run",
@@ -57,8 +59,10 @@ __all__ = [
     "check",
     "compile",
     "load",
+    "load_file",
     "primitive_catalog",
     "read_demonstrations",
+    "validate",
 ]
 
 if TYPE_CHECKING:
@@ -69,8 +73,10 @@ if TYPE_CHECKING:
         check,
         compile,
         load,
+        load_file,
         primitive_catalog,
         read_demonstrations,
+        validate,
     )
     from hitabc.core.errors import (
         DemoError,

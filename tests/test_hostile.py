@@ -826,7 +826,7 @@ def test_the_one_dynamic_import_is_load_user_module_called_for_primitives_only()
         for p in _sources()
         if "load_user_module(" in p.read_text(encoding="utf-8") and p.name != "primitives.py"
     ]
-    assert callers == ["hitabc/api.py"]
+    assert callers == ["hitabc/api/library.py"]
 
 
 def test_the_source_checker_sees_what_it_looks_for() -> None:

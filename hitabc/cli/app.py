@@ -1,6 +1,6 @@
 """The `hitabc` command group and what every command shares: error handling, exit codes,
-file options, the primitive catalogue. Each command parses its arguments, calls the library
-and prints. Exit codes (docs/cli.md): 0 success, 1 errors in the input, 2 usage, 3 internal
+file options, the primitive catalogue. Each command parses its arguments, calls the Python
+API (hitabc.api) and prints. Exit codes (docs/cli.md): 0 success, 1 errors in the input, 2 usage, 3 internal
 error, 130 interrupted."""
 
 from __future__ import annotations
@@ -16,13 +16,12 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from hitabc.cli.terminal import COLOR_CHOICES, echo_diagnostics, survive_any_encoding
-from hitabc.core.catalog import Catalog
 from hitabc.core.diagnostics import render_json, render_text
 from hitabc.core.errors import HitabError
 from hitabc.core.version import __version__
 
 if TYPE_CHECKING:
-    from hitabc.library.model import LibraryData
+    from hitabc.api import Library
 
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
 #: 128 + SIGPIPE, what a shell reports for a command whose reader went away.
@@ -80,20 +79,12 @@ def command(fn: Callable[..., Any]) -> Callable[..., Any]:
     return wrapper
 
 
-def load_catalog(modules: tuple[str, ...]) -> Catalog:
-    if not modules:  # the API (and with it the runtime) is imported only when a module is named
-        return Catalog.builtin()
-    from hitabc.api import primitive_catalog
-
-    return primitive_catalog(modules)
-
-
-def library_from(path: str, modules: tuple[str, ...] = ()) -> LibraryData:
+def library_from(path: str, modules: tuple[str, ...] = ()) -> Library:
     """The library a path names (a spec compiled, or a library file), with these primitive
     modules; the compiler is imported by the commands that use it, when they run."""
-    from hitabc.compiler.pipeline import library_from as load
+    from hitabc.api import load
 
-    return load(path, load_catalog(modules))
+    return load(path, primitives=modules)
 
 
 #: Files named on the command line are checked by hitabc, not by click, so that a missing file,

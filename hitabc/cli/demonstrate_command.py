@@ -144,20 +144,18 @@ def demonstrate(
             param_hint="'--training-episodes'",
         )
 
+    from hitabc.api.demonstrating import demo_setup
     from hitabc.cli.run_commands import _scenario_entry
-    from hitabc.learning.demonstrate import Demonstrator, DemoPlan
-    from hitabc.runtime.program import RuntimeProgram
-    from hitabc.runtime.simulate import scenario_of
 
     check_writable(output)  # before the recording, not after it
     lib = library_from(trainer, primitives)
     entry = _scenario_entry(lib, scenario, entry, "--entry")
-    program = RuntimeProgram(lib)
-    plan = DemoPlan(
+    setup = demo_setup(
+        lib,
         behavior,
         entry,
         agents if agents is not None else ({} if scenario else {"Mid": 3}),
-        scenario=scenario_of(program, scenario),
+        scenario,
         episodes=episodes,
         training_episodes=training_episodes,
         rounds=rounds,
@@ -170,8 +168,8 @@ def demonstrate(
         skip_known=skip_known,
         stay=stay,
     )
-    _check_demonstration_seeds(plan.seed_span())
-    _record(Demonstrator(program, plan), output, rounds, as_json)
+    _check_demonstration_seeds(setup.plan.seed_span())
+    _record(setup.demonstrator(), output, rounds, as_json)
 
 
 def _record(demo: Any, output: str, rounds: int, as_json: bool) -> None:

@@ -1,30 +1,12 @@
-"""The JSON reports of the commands that run behaviors (`--json`): what the text reports
-say, as one object each."""
+"""What `demonstrate` prints when its CSV is written: the text report, or (`--json`) the same
+as one object."""
 
 from __future__ import annotations
-
-from typing import Any
 
 import click
 
 from hitabc.cli.app import echo_json
 from hitabc.core.fileio import is_stdout
-
-
-def run_json(behavior: str, result: Any) -> dict[str, object]:
-    """`run --json`: what the text report says, as one object."""
-    behaviors, states = result.engine.leaf_names()
-    tally: dict[str, int] = {}
-    for b, s in zip(behaviors, states, strict=True):
-        tally[f"{b} / {s}"] = tally.get(f"{b} / {s}", 0) + 1
-    return {
-        "behavior": behavior,
-        "done": bool(result.done),
-        "steps": int(result.steps),
-        "agents": int(result.engine.world.n),
-        "seconds": round(float(result.seconds), 3),
-        "leaves": dict(sorted(tally.items())),
-    }
 
 
 def demo_report(

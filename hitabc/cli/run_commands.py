@@ -1,11 +1,10 @@
 """The commands that execute behaviors: `hitabc run` (`hitabc demonstrate` is in
-demonstrate_command, `hitabc eval` in scenario_commands). They and it are the only part of hitabc that imports the
-runtime."""
+demonstrate_command, `hitabc eval` in scenario_commands). What they run and report comes
+from the API (hitabc.api.running); here are their options, progress bars and output."""
 
 from __future__ import annotations
 
 import contextlib
-import math
 import sys
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
@@ -22,7 +21,6 @@ from hitabc.cli.app import (
     library_from,
     primitives_option,
 )
-from hitabc.cli.reports import run_json
 from hitabc.cli.terminal import on_terminal
 from hitabc.cli.types import AREA, REPEATS, SEED, STEPS, check_team_size
 from hitabc.cli.types import agent_counts as _counts
@@ -30,36 +28,15 @@ from hitabc.core.errors import RunError, UsageError
 from hitabc.core.fileio import check_writable, is_stdout
 
 if TYPE_CHECKING:
-    from hitabc.library.model import LibraryData
-    from hitabc.runtime.engine import Engine
-    from hitabc.runtime.program import Instance, RuntimeProgram
+    from hitabc.api import Library
 
 
-def _group_names(program: RuntimeProgram, entry: Instance) -> dict[int, str]:
-    if entry.owner_kind == "agent":
-        return {-1: entry.owner}
-    names: dict[int, str] = {}
-    for ctl in program.controllers.values():
-        for g in ctl.groups:
-            if g.type_kind == "agent":
-                names.setdefault(g.index, g.name)
-    return names
-
-
-def _scenario_entry(lib: LibraryData, scenario: str | None, behavior: str | None, what: str) -> str:
+def _scenario_entry(lib: Library, scenario: str | None, behavior: str | None, what: str) -> str:
     """The entry behavior a command runs: `what` (--behavior, --entry), or the --scenario's."""
     if scenario is not None:
-        from hitabc.runtime.program import RuntimeProgram
-        from hitabc.runtime.simulate import scenario_of
+        from hitabc.api.running import scenario_entry
 
-        decl = scenario_of(RuntimeProgram(lib), scenario)
-        assert decl is not None
-        if behavior is not None and behavior != decl.entry:
-            raise UsageError(
-                f"scenario '{scenario}' runs '{decl.entry}', not '{behavior}': "
-                f"drop {what} or name that behavior"
-            )
-        return decl.entry
+        return scenario_entry(lib, scenario, behavior, what)
     if behavior is None:
         raise click.UsageError(f"Missing option '{what}': give the behavior, or a --scenario")
     return behavior
@@ -163,28 +140,27 @@ def run(
 ) -> None:
     """Run BEHAVIOR of LIBRARY (a compiled or trained .json, or a .hitab spec), or the entry
     of one of its scenarios (--scenario)."""
-    from hitabc.runtime.program import RuntimeProgram
-    from hitabc.runtime.simulate import EpisodeSpec, simulate
+    from hitabc.api import running
 
     check_team_size(agents, teams)
     lib = library_from(library, primitives)
     behavior = _scenario_entry(lib, scenario, behavior, "--behavior")
-    program = RuntimeProgram(lib)
-    program.entry(behavior)  # an unknown entry is reported before any output is started
+    # An unknown entry is reported before any output is started.
+    program = running.runtime_program(lib, behavior)
     for picture in (plot, gif):
         if picture:
             check_writable(picture)  # before the run, not after it
     if scenario is not None:
-        spec = EpisodeSpec(behavior, agents, seed, steps, scenario, hold, area, teams)
+        spec = running.episode(behavior, agents, seed, steps, scenario, hold, area, teams)
         _run_scenario(program, spec, (trace, trace_every, quiet), plot, gif)
         return
     steps = steps or 2000
     with _run_watchers(trace, trace_every, steps, quiet) as on_tick:
-        result = simulate(
+        result = running.simulate(
             program,
             behavior,
-            agents,
-            steps,
+            agents=agents,
+            steps=steps,
             seed=seed,
             teams=teams,
             until_done=until_done,
@@ -193,19 +169,18 @@ def run(
             on_tick=on_tick,
             area=area,
         )
-    _draw_run(
-        program, result, f"{behavior}: {result.engine.world.n} agents, seed {seed}", plot, gif
-    )
+    title = f"{behavior}: {result.engine.world.n} agents, seed {seed}"
+    running.draw_run(program, result, title, plot, gif)
     if as_json:
-        echo_json(run_json(behavior, result))
+        echo_json(running.run_summary(behavior, result))
         return
     to_err = any(is_stdout(out) for out in (trace, plot, gif))  # stdout holds an output
-    for line in _run_report(behavior, result):
+    for line in running.run_report(behavior, result):
         click.echo(line, err=to_err)
 
 
 def _run_scenario(
-    program: RuntimeProgram,
+    program: Any,
     spec: Any,
     watch: tuple[str | None, int, bool],
     plot: str | None,
@@ -213,12 +188,14 @@ def _run_scenario(
 ) -> None:
     """One episode of `run --scenario` (watch: the trace, its interval, quiet); exit 1 when
     the scenario's tests judge it a failure."""
-    from hitabc.cli.scenario_commands import run_scenario
+    from hitabc.api.running import run_scenario
 
     trace, trace_every, quiet = watch
     with _run_watchers(trace, trace_every, spec.steps or 2000, quiet) as on_tick:
-        ok = run_scenario(program, spec, on_tick, plot, gif)
-    if not ok:
+        judged = run_scenario(program, spec, on_tick, plot, gif)
+    for line in judged.lines:
+        click.echo(line)
+    if not judged.success:
         raise SystemExit(1)
 
 
@@ -228,77 +205,24 @@ def _run_watchers(
 ) -> Iterator[Callable[[Any], None]]:
     """The per-tick callback of `run`: the trace writer and the progress bar, both closed when
     the run ends (a trace is kept only when the run finished)."""
-    writer = None
-    if trace:
-        from hitabc.runtime.trace import TraceWriter
+    from hitabc.api.running import recording
 
-        writer = TraceWriter(trace, trace_every)
-    bar = None
-    if not quiet and steps >= 200 and on_terminal():
-        bar = click.progressbar(length=steps, label="running", file=sys.stderr)
-        bar.__enter__()
+    with recording(trace, trace_every) as record:
+        bar = None
+        if not quiet and steps >= 200 and on_terminal():
+            bar = click.progressbar(length=steps, label="running", file=sys.stderr)
+            bar.__enter__()
 
-    last: list[Any] = []
+        def on_tick(engine: Any) -> None:
+            record(engine)
+            if bar is not None:
+                bar.update(1)
 
-    def on_tick(engine: Any) -> None:
-        if not last:
-            last.append(engine)
-        if writer is not None:
-            writer.record(engine)
-        if bar is not None:
-            bar.update(1)
-
-    ok = False
-    try:
-        yield on_tick
-        ok = True
-    finally:
-        if bar is not None:
-            bar.__exit__(None, None, None)
-        if writer is not None:
-            writer.close(ok, last[0] if last else None)  # the final tick is always kept
-
-
-def _draw_run(program: Any, result: Any, title: str, plot: str | None, gif: str | None) -> None:
-    """The PNG of start and end and the animated GIF of a run, when asked for."""
-    world = result.engine.world
-    names = _group_names(program, result.engine.scenario.entry)
-    if plot:
-        from hitabc.runtime.plot import plot_run
-
-        plot_run(
-            plot,
-            result.start_pos,
-            result.start_heading,
-            world.pos,
-            world.heading,
-            world.group,
-            names,
-            world.markers,
-            result.trajectory,
-            title=title,
-            subtitle=f"after {result.steps} ticks" + (" (done)" if result.done else ""),
-        )
-    if gif and result.trajectory is not None:
-        from hitabc.runtime.plot import animate_run
-
-        animate_run(gif, result.trajectory, world.group, names, world.markers, title=title)
-
-
-def _run_report(behavior: str, result: Any) -> list[str]:
-    """What `run` prints: the status line, where the agents are, the formation metrics."""
-    from hitabc.formations.metrics import formation_report
-
-    engine = result.engine
-    status = "done" if result.done else "not done"
-    rate = result.agent_steps_per_s
-    head = (
-        f"{behavior}: {status} after {result.steps} ticks; {engine.world.n} agents; "
-        f"{result.seconds:.2f} s ({rate:,.0f} agent-steps/s)"
-        if math.isfinite(rate)
-        else f"{behavior}: {status} after {result.steps} ticks"
-    )
-    return [head, *_summary_lines(engine), *formation_report(behavior, engine)]
+        try:
+            yield on_tick
+        finally:
+            if bar is not None:
+                bar.__exit__(None, None, None)
 
 
 def _warn_building_seeds(first: int, count: int) -> None:
@@ -312,14 +236,6 @@ def _warn_building_seeds(first: int, count: int) -> None:
             f"placed like the demonstrations' episodes are no test ({seeds.describe()})",
             err=True,
         )
-
-
-def _summary_lines(engine: Engine) -> list[str]:
-    behaviors, states = engine.leaf_names()
-    tally: dict[tuple[str, str], int] = {}
-    for b, s in zip(behaviors, states, strict=True):
-        tally[(b, s)] = tally.get((b, s), 0) + 1
-    return [f"  {n:>6} agents in {b} / {s}" for (b, s), n in sorted(tally.items())]
 
 
 __all__ = ["run", "RunError", "UsageError"]

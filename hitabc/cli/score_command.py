@@ -15,13 +15,13 @@ from hitabc.cli.app import (
     command,
     echo_json,
     json_option,
+    library_from,
     primitives_option,
 )
-from hitabc.cli.spec_commands import _library_from
 from hitabc.cli.types import SHARE
 
 if TYPE_CHECKING:
-    from hitabc.library.model import LibraryData
+    from hitabc.api import Library
 
 
 @cli.command()
@@ -75,10 +75,8 @@ def score(
     """Replay held-out demonstrations through the transitions of SOURCE (a trained library,
     or any library or spec) and report the share of samples whose next state it reproduces,
     per behavior and state."""
-    from hitabc.learning.score import score_library
-
-    library = _library_from(source, primitives)
-    result = score_library(library, demos)
+    library = library_from(source, primitives)
+    result = library.score(demos)
     if plot:
         _learning_curve(library, train_demos, demos, plot)
     if as_json:
@@ -107,14 +105,11 @@ def score(
 
 
 def _learning_curve(
-    library: LibraryData, train_demos: tuple[str, ...], demos: tuple[str, ...], plot: str
+    library: Library, train_demos: tuple[str, ...], demos: tuple[str, ...], plot: str
 ) -> None:
-    from hitabc.core.fileio import check_writable
-    from hitabc.learning.curve import learning_curve, plot_curve, training_sources
+    from hitabc.api.training import learning_curve
 
-    check_writable(plot)
-    points = learning_curve(library, train_demos or training_sources(library), demos)
-    plot_curve(points, plot)
+    points = learning_curve(library, train_demos, demos, plot)
     last = points[-1]
     click.echo(
         f"{plot}: learning curve of {len(points)} points, up to {last.samples} samples "

@@ -18,7 +18,7 @@ from hitabc.cli.app import (
     command,
     echo_json,
     json_option,
-    load_catalog,
+    library_from,
     primitives_option,
 )
 from hitabc.cli.terminal import echo_diagnostics, on_terminal
@@ -27,7 +27,7 @@ from hitabc.core.diagnostics import render_json, render_text
 from hitabc.core.fileio import is_stdout
 
 if TYPE_CHECKING:
-    from hitabc.library import LibraryData
+    from hitabc.api import Library
 
 
 @cli.command()
@@ -48,9 +48,9 @@ def validate(
     files: tuple[str, ...], as_json: bool, fmt: str, werror: bool, primitives: tuple[str, ...]
 ) -> None:
     """Check .hitab FILES and report every error and warning."""
-    from hitabc.model.check import check
+    from hitabc.api import validate as check
 
-    result = check(files, load_catalog(primitives))
+    result = check(files, primitives=primitives)
     failed = bool(result.errors) or (werror and bool(result.diagnostics))
     if as_json or fmt == "json":
         click.echo(render_json(result.diagnostics))
@@ -59,13 +59,6 @@ def validate(
     else:
         click.echo(f"{', '.join(files)}: ok")
     click.get_current_context().exit(EXIT_ERRORS if failed else EXIT_OK)
-
-
-def _library_from(source: str, primitives: tuple[str, ...]) -> LibraryData:
-    """A .hitab spec compiled in memory, or a library file as loaded."""
-    from hitabc.compiler.pipeline import library_from
-
-    return library_from(source, load_catalog(primitives))
 
 
 @cli.command("compile")
@@ -96,14 +89,14 @@ def compile_command(
     primitives: tuple[str, ...],
 ) -> None:
     """Check and compile .hitab FILES into a library for the trainer and the runtime."""
-    from hitabc.compiler.pipeline import compile_specs
-    from hitabc.library import save_library
+    from hitabc.api import compile as compile_specs
 
     if as_json and is_stdout(output):
         raise click.UsageError("--json and -o - both write to stdout; choose one")
-    library, result = compile_specs(files, load_catalog(primitives), entries)
-    save_library(library, output)
-    warnings = len(result.diagnostics) - len(result.errors)
+    compiled = compile_specs(files, entries=entries or None, primitives=primitives)
+    compiled.save(output)
+    library = compiled.data
+    warnings = len(compiled.warnings)
     note = f"; {warnings} warning(s), see 'hitabc validate'" if warnings else ""
     used = library.targets_used
     if as_json:
@@ -168,15 +161,13 @@ def render(
     fmt = out_format or (suffix if suffix in ("svg", "png") else "dot")
     if fmt == "png" and output is None:
         raise click.UsageError("png output needs -o FILE")
+    from hitabc.api import GraphvizError, image
     from hitabc.core.fileio import atomic_open
-    from hitabc.render import GraphvizError, render_behavior, render_hierarchy, to_image
 
-    library = _library_from(source, primitives)
-    text = (
-        render_hierarchy(library, behavior) if whole else render_behavior(library, behavior or "")
-    )
+    library = library_from(source, primitives)
+    text = library.render(behavior, hierarchy=True) if whole else library.render(behavior or "")
     try:
-        data = text.encode("utf-8") if fmt == "dot" else to_image(text, fmt)
+        data = text.encode("utf-8") if fmt == "dot" else image(text, fmt)
     except GraphvizError as e:
         raise click.ClickException(str(e)) from None
     if output is None:
@@ -198,9 +189,7 @@ def render(
 @command
 def tree(source: str, behavior: str | None, primitives: tuple[str, ...]) -> None:
     """Print the behavior hierarchy of SOURCE (a .hitab spec or a library .json) as a tree."""
-    from hitabc.render import render_tree
-
-    click.echo(render_tree(_library_from(source, primitives), behavior), nl=False)
+    click.echo(library_from(source, primitives).tree(behavior), nl=False)
 
 
 # ---- end of compile, render, tree ----------------------------------------------------------
@@ -230,39 +219,38 @@ class _TrainProgress:
             self.bar.__exit__(None, None, None)
 
 
-def _train_report(library: LibraryData, output: str) -> None:
-    from hitabc.learning.train import replaced_authored, untrained_states
+def _train_report(library: Library, output: str) -> None:
+    from hitabc.api.training import training_report
 
     report_err = is_stdout(output)  # the library itself is on stdout
-    assert library.training is not None  # a trained library
-    samples, learner = library.training.samples, library.training.learner
+    report = training_report(library)
+    samples, learner = report.samples, report.learner
     for behavior, per_state in samples.items():
         counts = ", ".join(f"{s} {n}" for s, n in per_state.items())
         click.echo(f"{behavior}: {sum(per_state.values())} samples ({counts})", err=report_err)
-    for behavior, states in replaced_authored(library).items():
+    for behavior, states in report.replaced.items():
         click.echo(
             f"note: {behavior}: trained transitions replace the authored ones of "
             f"{', '.join(states)}",
             err=True,
         )
-    waiting = untrained_states(library)
-    for behavior, states in waiting.items():
+    for behavior, states in report.untrained.items():
         if behavior in samples:
             click.echo(
                 f"warning: {behavior}: no samples for {', '.join(states)}; "
                 "they stay put at run time",
                 err=True,
             )
-    idle = [b for b in waiting if b not in samples]
+    idle = report.idle
     if idle:
         click.echo(
             f"warning: no samples for {len(idle)} behavior(s), whose states stay put at "
             f"run time: {', '.join(idle)}",
             err=True,
         )
-    trained = sum(len(v) for v in samples.values())
     click.echo(
-        f"{output}: {trained} state(s) of {len(samples)} behavior(s) trained by {learner}",
+        f"{output}: {report.trained_states} state(s) of {len(samples)} behavior(s) trained "
+        f"by {learner}",
         err=report_err,
     )
 
@@ -353,19 +341,14 @@ def train(
     """Learn the transitions of SOURCE (a .hitab spec or a library .json) from demonstrations.
 
     Every problem of every CSV is reported, and nothing is written unless all are clean."""
-    from hitabc.learning.train import train_library
-    from hitabc.library import save_library
-
     if as_json and is_stdout(output):
         raise click.UsageError("--json and -o - both write to stdout; choose one")
-    library = _library_from(source, primitives)
+    library = library_from(source, primitives)
     progress = _TrainProgress()
-    skipped: list[tuple[str, str]] = []
     try:
-        trained = train_library(
-            library,
+        trained = library.train(
             demos,
-            learner,
+            learner=learner,
             max_depth=max_depth,
             min_samples_leaf=min_samples_leaf,
             k=k,
@@ -373,11 +356,11 @@ def train(
             seed=seed,
             progress=progress,
             skip_unknown=skip_unknown,
-            skipped=skipped,
         )
     finally:
         progress.close()
-    save_library(trained, output)
+    trained.save(output)
+    skipped = trained.skipped
     if skipped:
         click.echo(
             f"warning: left out {len(skipped)} file(s) of behaviors the spec lacks: "
@@ -390,17 +373,16 @@ def train(
     _train_report(trained, output)
 
 
-def _train_json(trained: LibraryData, output: str, skipped: list[tuple[str, str]]) -> None:
-    from hitabc.learning.train import untrained_states
+def _train_json(trained: Library, output: str, skipped: tuple[tuple[str, str], ...]) -> None:
+    from hitabc.api.training import training_report
 
-    assert trained.training is not None  # a trained library
-    training = trained.training
+    report = training_report(trained)
     echo_json(
         {
             "output": output,
-            "learner": training.learner,
-            "samples": {b: dict(counts) for b, counts in training.samples.items()},
-            "untrained": untrained_states(trained),
+            "learner": report.learner,
+            "samples": report.samples,
+            "untrained": report.untrained,
             "skipped": [{"file": f, "behavior": b} for f, b in skipped],
         }
     )
@@ -419,12 +401,9 @@ def _train_json(trained: LibraryData, output: str, skipped: list[tuple[str, str]
 @command
 def explain(library_path: str, behaviors: tuple[str, ...]) -> None:
     """Print each state's transition of a (trained) LIBRARY as if/else rules."""
-    from hitabc.learning.explain import explain as explain_behavior
-    from hitabc.library import read_library
+    from hitabc.api import load_file
 
-    library = read_library(library_path)
-    names = behaviors or tuple(sorted(library.behaviors))
-    click.echo("\n".join(explain_behavior(library, name) for name in names), nl=False)
+    click.echo(load_file(library_path).explain(behaviors or None), nl=False)
 
 
 # ---- end of train, explain, score ---------------------------------------------------------------

@@ -12,8 +12,8 @@ import click
 if TYPE_CHECKING:
     from hitabc.studio.server import Studio
 
-from hitabc.cli.app import INPUT, cli, command, load_catalog, primitives_option
-from hitabc.cli.run_commands import _counts
+from hitabc.cli.app import INPUT, cli, command, library_from, primitives_option
+from hitabc.cli.types import agent_counts as _counts
 from hitabc.core.errors import UsageError
 
 
@@ -123,20 +123,19 @@ def studio(
     """Demonstrate, train, test and correct a behavior of SPEC in the browser.
 
     The studio serves a page on 127.0.0.1 only, behind a token printed in its URL."""
-    from hitabc.compiler.pipeline import compile_specs, library_from
+    from hitabc.api import compile as compile_specs
     from hitabc.studio.server import Studio
     from hitabc.studio.session import StudioSession, load_session_demos
 
-    catalog = load_catalog(primitives)
     if not specs and not library_path:
         raise UsageError("give a SPEC to train, or --library LIB to watch")
     if specs and library_path:
         raise UsageError("give either SPECs to train or --library LIB to watch, not both")
     watch = library_path is not None
     if library_path is not None:
-        library = library_from(library_path, catalog)
+        library = library_from(library_path, primitives).data
     else:
-        library = compile_specs(list(specs), catalog)[0]
+        library = compile_specs(list(specs), primitives=primitives).data
     if entry is None:
         if behavior is not None and behavior in library.entries:
             entry = behavior

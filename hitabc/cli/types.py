@@ -68,7 +68,7 @@ def positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
 
 
 def agent_counts(ctx: click.Context, param: click.Parameter, value: str) -> dict[str, int]:
-    from hitabc.runtime.scenario import parse_counts
+    from hitabc.api.running import parse_counts
 
     try:
         counts = parse_counts(value)
@@ -81,8 +81,9 @@ def agent_counts(ctx: click.Context, param: click.Parameter, value: str) -> dict
 
 
 def formation_names(ctx: click.Context, param: click.Parameter, value: str) -> list[str]:
-    from hitabc.formations.metrics import FORMATIONS
+    from hitabc.api.running import formation_names
 
+    FORMATIONS = formation_names()
     names = [f.strip() for f in value.split(",") if f.strip()]
     unknown = [f for f in names if f not in FORMATIONS] or ([] if names else [value])
     if unknown:

@@ -22,7 +22,7 @@ from hitabc.cli.app import (
     primitives_option,
 )
 from hitabc.cli.terminal import on_terminal
-from hitabc.cli.types import AREA, REPEATS, SEED, STEPS, check_team_size
+from hitabc.cli.types import REPEATS, SEED, STEPS, area_option, check_team_size
 from hitabc.cli.types import agent_counts as _counts
 from hitabc.core.errors import RunError, UsageError
 from hitabc.core.fileio import check_writable, is_stdout
@@ -108,14 +108,7 @@ def _scenario_entry(lib: Library, scenario: str | None, behavior: str | None, wh
 @click.option("--plot", type=OUTPUT, help="PNG of start and end.")
 @click.option("--gif", type=OUTPUT, help="Animated GIF of the run (up to 120 frames).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
-@click.option(
-    "--area-per-agent",
-    "area",
-    type=AREA,
-    default=None,
-    help="Start area per agent in square world units (default 400: "
-    "agents scattered about 20 apart; 16 is a dense start).",
-)
+@area_option
 @json_option
 @primitives_option
 @command

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from hitabc.cli.app import FOLDER, INPUT, cli, command, library_from, primitives_option
-from hitabc.cli.types import AREA, REPEATS, SEED, SOME_REPEATS, STEPS
+from hitabc.cli.types import REPEATS, SEED, SOME_REPEATS, STEPS, area_option
 from hitabc.cli.types import agent_counts as _counts
 from hitabc.cli.types import int_list as _int_list
 
@@ -107,14 +107,7 @@ def _names(ctx: click.Context, param: click.Parameter, value: str | None) -> lis
 )
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
 @click.option("--quiet", "-q", is_flag=True)
-@click.option(
-    "--area-per-agent",
-    "area",
-    type=AREA,
-    default=None,
-    help="Start area per agent in square world units (default 400: "
-    "agents scattered about 20 apart; 16 is a dense start).",
-)
+@area_option
 @primitives_option
 @command
 def evaluate(

@@ -18,7 +18,7 @@ from hitabc.cli.app import (
     library_from,
     primitives_option,
 )
-from hitabc.cli.types import SHARE
+from hitabc.cli.types import SHARE, demos_option
 
 if TYPE_CHECKING:
     from hitabc.api import Library
@@ -26,14 +26,7 @@ if TYPE_CHECKING:
 
 @cli.command()
 @click.argument("source", type=INPUT)
-@click.option(
-    "--demos",
-    "demos",
-    required=True,
-    multiple=True,
-    type=click.Path(),
-    help="Held-out demonstration CSVs: a directory of them or one file; repeatable.",
-)
+@demos_option("Held-out demonstration CSVs: a directory of them or one file; repeatable.")
 @click.option(
     "--min-accuracy",
     type=SHARE,

@@ -22,7 +22,7 @@ from hitabc.cli.app import (
     primitives_option,
 )
 from hitabc.cli.terminal import echo_diagnostics, on_terminal
-from hitabc.cli.types import LEAF_SAMPLES, NEIGHBOURS, SEED, TREE_DEPTH
+from hitabc.cli.types import LEAF_SAMPLES, NEIGHBOURS, SEED, TREE_DEPTH, demos_option
 from hitabc.core.diagnostics import render_json, render_text
 from hitabc.core.fileio import is_stdout
 
@@ -257,14 +257,7 @@ def _train_report(library: Library, output: str) -> None:
 
 @cli.command()
 @click.argument("source", type=INPUT)
-@click.option(
-    "--demos",
-    "demos",
-    required=True,
-    multiple=True,
-    type=click.Path(),
-    help="Directory of demonstration CSVs (*.csv), or one CSV file; repeatable.",
-)
+@demos_option("Directory of demonstration CSVs (*.csv), or one CSV file; repeatable.")
 @click.option(
     "-o",
     "--output",

@@ -59,6 +59,24 @@ SHARE = FiniteFloatRange(0.0, 1.0)
 #: Start area per agent, square world units.
 AREA = FiniteFloatRange(min=1.0, max=1e9)
 
+# ---- options several commands share -----------------------------------------------------------
+#: `run` and `eval`: the start area per agent.
+area_option = click.option(
+    "--area-per-agent",
+    "area",
+    type=AREA,
+    default=None,
+    help="Start area per agent in square world units (default 400: "
+    "agents scattered about 20 apart; 16 is a dense start).",
+)
+
+
+def demos_option(help: str) -> Any:  # noqa: A002 - click's own name for it
+    """`train` and `score`: the demonstration CSVs (required, repeatable)."""
+    return click.option(
+        "--demos", "demos", required=True, multiple=True, type=click.Path(), help=help
+    )
+
 
 # ---- callbacks of options whose values are lists or counts -----------------------------------
 def positive(ctx: click.Context, param: click.Parameter, value: int) -> int:

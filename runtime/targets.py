@@ -52,7 +52,9 @@ def target_key(expr: Target) -> TargetKey:
     """The hashable normal form of a target expression; LibraryError if it is malformed."""
     kind = expr.kind
     if kind == "marker":
-        return ("marker", str(expr.name))
+        if expr.name is None:
+            raise LibraryError(f"malformed target expression {expr!r}: a marker needs its name")
+        return ("marker", expr.name)
     if kind in ("self", "associated"):
         return (kind,)
     if kind == "closest":

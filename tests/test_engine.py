@@ -114,7 +114,7 @@ def test_group_features_aggregate_and_empty_groups_read_zero(sem: RuntimeProgram
     e = engine(sem, "Lead2", {"Front": 1, "Back": 0})
     inst = e.program.instances[int(e.ctls.inst[0, 0])]
     X = e.features(e.ctls, inst, 0, np.array([0]), is_agent=False)
-    names = [f["label"] for f in inst.features]
+    names = [f.label for f in inst.features]
     values = dict(zip(names, X[0], strict=True))
     assert values["BackNear"] == 0.0  # the Back group is empty
     goal = np.array(e.world.markers["HomeBase"])
@@ -132,7 +132,7 @@ def test_group_features_agree_with_the_reference(sem: RuntimeProgram) -> None:
     X = fast.features(fast.ctls, inst, 0, np.array([0]), is_agent=False)[0]
     expected = [ref.group_feature(f, 0) for f in inst.features]
     assert X.tolist() == pytest.approx(expected, rel=1e-12)
-    labels = [f["label"] for f in inst.features]
+    labels = [f.label for f in inst.features]
     assert X[labels.index("AllSpread")] > 0.0  # five agents at different distances
 
 

@@ -16,6 +16,7 @@ import pytest
 
 from hitabc.core.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind
 from hitabc.core.errors import LibraryError, RunError
+from hitabc.library.model import Target
 from hitabc.runtime import geometry, targets
 from hitabc.runtime import primitives as prim
 from hitabc.runtime.primitives import ACTIONS, FEATURES
@@ -32,18 +33,18 @@ SMALL = WorldParams(width=20.0, height=20.0)
 MARKERS = {"HomeBase": (4.0, 16.0), "Goal": (15.0, 5.0)}
 
 TARGETS = [
-    {"kind": "marker", "name": "HomeBase"},
-    {"kind": "marker", "name": "Goal"},
-    {"kind": "marker", "name": "Nowhere"},
-    {"kind": "self"},
-    {"kind": "associated"},
+    Target.from_json({"kind": "marker", "name": "HomeBase"}),
+    Target.from_json({"kind": "marker", "name": "Goal"}),
+    Target.from_json({"kind": "marker", "name": "Nowhere"}),
+    Target.from_json({"kind": "self"}),
+    Target.from_json({"kind": "associated"}),
     *(
-        {"kind": "closest", "scope": "group", "group": g, "rank": r}
+        Target.from_json({"kind": "closest", "scope": "group", "group": g, "rank": r})
         for g in range(3)
         for r in (1, 2)
     ),
-    *({"kind": "closest", "scope": "mine", "rank": r} for r in (1, 2, 3)),
-    *({"kind": "closest", "scope": "parent", "rank": r} for r in (1, 2)),
+    *(Target.from_json({"kind": "closest", "scope": "mine", "rank": r}) for r in (1, 2, 3)),
+    *(Target.from_json({"kind": "closest", "scope": "parent", "rank": r}) for r in (1, 2)),
 ]
 
 # Controllers as lists of group sizes: empty groups, groups of one, several.
@@ -210,9 +211,13 @@ def test_ranks_asked_in_rising_order_are_still_right() -> None:
     resolver = TargetResolver(world)
     idx = np.arange(world.n)
     for rank in (1, 2, 3):
-        got = resolver.resolve({"kind": "closest", "scope": "mine", "rank": rank}, idx)
+        got = resolver.resolve(
+            Target.from_json({"kind": "closest", "scope": "mine", "rank": rank}), idx
+        )
         want = [
-            resolve_ref(world, {"kind": "closest", "scope": "mine", "rank": rank}, i).index
+            resolve_ref(
+                world, Target.from_json({"kind": "closest", "scope": "mine", "rank": rank}), i
+            ).index
             for i in idx
         ]
         assert list(got.index) == want
@@ -221,9 +226,9 @@ def test_ranks_asked_in_rising_order_are_still_right() -> None:
 def test_resolver_follows_the_world_tick_and_regrouping() -> None:
     world = hierarchy_world(LAYOUTS["one-controller"], 4, free=0)
     exprs = [
-        {"kind": "closest", "scope": "parent", "rank": 1},
-        {"kind": "closest", "scope": "group", "group": 1, "rank": 1},
-        {"kind": "closest", "scope": "mine", "rank": 2},
+        Target.from_json({"kind": "closest", "scope": "parent", "rank": 1}),
+        Target.from_json({"kind": "closest", "scope": "group", "group": 1, "rank": 1}),
+        Target.from_json({"kind": "closest", "scope": "mine", "rank": 2}),
     ]
     resolver = TargetResolver(world, exprs)
     idx = np.arange(world.n)
@@ -241,10 +246,10 @@ def test_malformed_target_expressions_are_library_errors() -> None:
     world = hierarchy_world(LAYOUTS["mixed"], 0)
     resolver = TargetResolver(world)
     for bad in (
-        {"kind": "closest", "scope": "cousins"},
-        {"kind": "teleport"},
-        {"kind": "closest", "scope": "group"},
-        {"name": "HomeBase"},
+        Target.from_json({"kind": "closest", "scope": "cousins"}),
+        Target.from_json({"kind": "teleport"}),
+        Target.from_json({"kind": "closest", "scope": "group"}),
+        Target("marker"),  # a marker without its name
     ):
         with pytest.raises(LibraryError):
             resolver.resolve(bad, np.arange(2))
@@ -266,9 +271,25 @@ def test_closest_targets_follow_the_hierarchy() -> None:
     def idx_of(expr: dict) -> list[int]:
         return list(r.resolve(expr, everyone).index)
 
-    assert idx_of({"kind": "closest", "scope": "group", "group": 0}) == [-1, 0, 0, 0, 0, -1]
-    assert idx_of({"kind": "closest", "scope": "group", "group": 2}) == [2, 4, 3, 2, 3, -1]
-    assert idx_of({"kind": "closest", "scope": "group", "group": 2, "rank": 2}) == [
+    assert idx_of(Target.from_json({"kind": "closest", "scope": "group", "group": 0})) == [
+        -1,
+        0,
+        0,
+        0,
+        0,
+        -1,
+    ]
+    assert idx_of(Target.from_json({"kind": "closest", "scope": "group", "group": 2})) == [
+        2,
+        4,
+        3,
+        2,
+        3,
+        -1,
+    ]
+    assert idx_of(
+        Target.from_json({"kind": "closest", "scope": "group", "group": 2, "rank": 2})
+    ) == [
         3,
         3,
         4,
@@ -276,10 +297,17 @@ def test_closest_targets_follow_the_hierarchy() -> None:
         2,
         -1,
     ]
-    assert idx_of({"kind": "closest", "scope": "mine"}) == [-1, -1, 3, 2, 3, -1]
+    assert idx_of(Target.from_json({"kind": "closest", "scope": "mine"})) == [-1, -1, 3, 2, 3, -1]
     # Ties in distance go to the lower agent index.
-    assert idx_of({"kind": "closest", "scope": "parent"}) == [2, 4, 0, 2, 1, -1]
-    assert idx_of({"kind": "closest", "scope": "parent", "rank": 2}) == [3, 3, 3, 4, 3, -1]
+    assert idx_of(Target.from_json({"kind": "closest", "scope": "parent"})) == [2, 4, 0, 2, 1, -1]
+    assert idx_of(Target.from_json({"kind": "closest", "scope": "parent", "rank": 2})) == [
+        3,
+        3,
+        3,
+        4,
+        3,
+        -1,
+    ]
 
 
 def test_missing_targets_read_the_querying_agent_itself() -> None:
@@ -287,10 +315,10 @@ def test_missing_targets_read_the_querying_agent_itself() -> None:
     r = TargetResolver(world)
     idx = np.arange(2)
     for expr in (
-        {"kind": "marker", "name": "Nowhere"},
-        {"kind": "associated"},
-        {"kind": "closest", "scope": "mine"},
-        {"kind": "closest", "scope": "group", "group": 1},
+        Target.from_json({"kind": "marker", "name": "Nowhere"}),
+        Target.from_json({"kind": "associated"}),
+        Target.from_json({"kind": "closest", "scope": "mine"}),
+        Target.from_json({"kind": "closest", "scope": "group", "group": 1}),
     ):
         got = r.resolve(expr, idx)
         assert not got.valid.any()
@@ -300,7 +328,9 @@ def test_missing_targets_read_the_querying_agent_itself() -> None:
 
 def test_marker_targets_face_plus_x() -> None:
     world = at([(2, 3)], [1.0])
-    got = TargetResolver(world).resolve({"kind": "marker", "name": "Goal"}, np.array([0]))
+    got = TargetResolver(world).resolve(
+        Target.from_json({"kind": "marker", "name": "Goal"}), np.array([0])
+    )
     assert got.valid[0] and got.index[0] == -1 and got.heading[0] == 0.0
     np.testing.assert_array_equal(got.pos[0], MARKERS["Goal"])
 
@@ -480,16 +510,16 @@ def test_move_toward_reaches_a_marker_and_stays() -> None:
         world = at([tuple(start)], [rng.uniform(-math.pi, math.pi)])
         goal = np.array(MARKERS["Goal"])
         bound = int(np.linalg.norm(goal - start) / SMALL.speed) + 15
-        run(world, "MoveToward", [{"kind": "marker", "name": "Goal"}], bound)
+        run(world, "MoveToward", [Target.from_json({"kind": "marker", "name": "Goal"})], bound)
         assert np.linalg.norm(world.pos[0] - goal) <= SMALL.radius
         parked = world.pos.copy()
-        run(world, "MoveToward", [{"kind": "marker", "name": "Goal"}], 10)
+        run(world, "MoveToward", [Target.from_json({"kind": "marker", "name": "Goal"})], 10)
         np.testing.assert_array_equal(world.pos, parked)
 
 
 def test_move_toward_an_agent_stops_beside_it() -> None:
     world = at([(2, 2), (12, 9)], [0.0, 0.0])
-    expr = {"kind": "closest", "scope": "parent"}
+    expr = Target.from_json({"kind": "closest", "scope": "parent"})
     world.controller[:] = 0
     world.group[:] = [0, 1]
     gaps = []
@@ -514,18 +544,18 @@ def test_move_toward_goes_around_an_agent_in_the_way() -> None:
         w.invalidate()
         passed.append(w.pos[0].copy())
 
-    run(world, "MoveToward", [{"kind": "marker", "name": "Far"}], 60, record)
+    run(world, "MoveToward", [Target.from_json({"kind": "marker", "name": "Far"})], 60, record)
     assert math.dist(world.pos[0], (14, 10)) <= SMALL.radius
     assert max(abs(p[1] - 10) for p in passed) > 0.3  # it swerved
 
 
 def test_turn_toward_ends_facing_and_turn_away_ends_facing_away() -> None:
     world = at([(5, 5)], [2.5])
-    run(world, "TurnToward", [{"kind": "marker", "name": "Goal"}], 20)
+    run(world, "TurnToward", [Target.from_json({"kind": "marker", "name": "Goal"})], 20)
     angle = feature("AngleTo", world, 0, point(world, [0], *MARKERS["Goal"]))
     assert angle == pytest.approx(0.0, abs=1e-9)
     np.testing.assert_array_equal(world.pos[0], (5, 5))
-    run(world, "TurnAway", [{"kind": "marker", "name": "Goal"}], 20)
+    run(world, "TurnAway", [Target.from_json({"kind": "marker", "name": "Goal"})], 20)
     angle = feature("AngleTo", world, 0, point(world, [0], *MARKERS["Goal"]))
     assert abs(angle) == pytest.approx(180.0, abs=1e-9)
 
@@ -536,7 +566,7 @@ def test_align_with_takes_the_target_heading() -> None:
     world.group[:] = 0
     resolver = TargetResolver(world)
     for _ in range(20):
-        x = resolver.resolve({"kind": "closest", "scope": "mine"}, np.array([0]))
+        x = resolver.resolve(Target.from_json({"kind": "closest", "scope": "mine"}), np.array([0]))
         speed, turn = ACTIONS["AlignWith"](world, np.array([0]), np.array([False]), x)
         world.step_motion(np.append(speed, 0), np.append(turn, 0))
     assert world.heading[0] == pytest.approx(1.2)
@@ -564,7 +594,7 @@ def test_orbit_holds_its_radius_for_a_full_circle(name: str, sense: float) -> No
         steps.append(abs(swept[0] - before))
 
     # At radius 5 the orbit_step (2 degrees a tick) is slower than full speed (5.7 degrees).
-    run(world, name, [{"kind": "marker", "name": "C"}], 190, track_steps)
+    run(world, name, [Target.from_json({"kind": "marker", "name": "C"})], 190, track_steps)
     assert world.memory[0] == pytest.approx(5.0)
     assert sense * swept[0] > 2 * math.pi
     assert max(abs(r - 5.0) for r in radii) < 0.02
@@ -581,7 +611,7 @@ def test_orbit_goes_at_full_speed_far_from_its_centre() -> None:
     def track(w: World) -> None:
         moved.append(w.pos[0].copy())
 
-    run(world, "OrbitNeg", [{"kind": "marker", "name": "C"}], 20, track)
+    run(world, "OrbitNeg", [Target.from_json({"kind": "marker", "name": "C"})], 20, track)
     assert world.memory[0] == pytest.approx(20.0)
     step = [float(np.linalg.norm(b - a)) for a, b in zip(moved, moved[1:], strict=False)]
     assert min(step[2:]) == pytest.approx(world.params.speed, abs=1e-6)
@@ -593,7 +623,7 @@ def test_orbit_entered_facing_the_wrong_way_settles_onto_its_radius() -> None:
     run(
         world,
         "Orbit",
-        [{"kind": "marker", "name": "C"}],
+        [Target.from_json({"kind": "marker", "name": "C"})],
         60,
         lambda w: radii.append(math.dist(w.pos[0], (10, 10))),
     )
@@ -605,7 +635,7 @@ def test_associate_remembers_agents_by_index_and_points_by_position() -> None:
     world = at([(2, 2), (6, 2), (2, 9)], controller=[0, 0, 0], group=[0, 1, 1])
     resolver = TargetResolver(world)
     idx = np.array([0, 2])
-    x = resolver.resolve({"kind": "closest", "scope": "group", "group": 1}, idx)
+    x = resolver.resolve(Target.from_json({"kind": "closest", "scope": "group", "group": 1}), idx)
     assert list(x.index) == [1, 1]
     speed, turn = ACTIONS["Associate"](world, idx, np.ones(2, bool), x)
     assert not speed.any() and not turn.any()
@@ -614,18 +644,18 @@ def test_associate_remembers_agents_by_index_and_points_by_position() -> None:
         world,
         np.array([1]),
         np.ones(1, bool),
-        resolver.resolve({"kind": "marker", "name": "Goal"}, np.array([1])),
+        resolver.resolve(Target.from_json({"kind": "marker", "name": "Goal"}), np.array([1])),
     )
     world.pos[1] = (7, 3)  # the associated agent moves; the association follows it
     world.invalidate()
-    got = resolver.resolve({"kind": "associated"}, np.arange(3))
+    got = resolver.resolve(Target.from_json({"kind": "associated"}), np.arange(3))
     np.testing.assert_array_equal(got.pos, [(7, 3), MARKERS["Goal"], (7, 3)])
     assert list(got.index) == [1, -1, 1]
     ACTIONS["Associate"](
         world,
         np.array([0]),
         np.ones(1, bool),
-        resolver.resolve({"kind": "marker", "name": "Nowhere"}, np.array([0])),
+        resolver.resolve(Target.from_json({"kind": "marker", "name": "Nowhere"}), np.array([0])),
     )
     assert not world.assoc_valid[0]
 
@@ -640,7 +670,10 @@ def test_actions_with_a_missing_target_stop() -> None:
 
 
 def test_move_to_line_and_midpoint_arrive() -> None:
-    line = [{"kind": "marker", "name": "HomeBase"}, {"kind": "marker", "name": "Goal"}]
+    line = [
+        Target.from_json({"kind": "marker", "name": "HomeBase"}),
+        Target.from_json({"kind": "marker", "name": "Goal"}),
+    ]
     world = at([(16, 16)], [0.0])
     run(world, "MoveToLine", line, 60)
     assert (
@@ -727,7 +760,7 @@ def test_a_midpoint_abeam_is_turned_to_not_backed_toward(offset: tuple[float, fl
 def test_straight_motions_back_up_rather_than_turn_round(name: str) -> None:
     """Approach and Retreat move along the line to X with whichever end faces it: an agent
     facing the wrong way backs up, and no tick moves it off the line."""
-    target = {"kind": "marker", "name": "HomeBase"}  # (4, 16)
+    target = Target.from_json({"kind": "marker", "name": "HomeBase"})  # (4, 16)
     for heading in (0.0, 1.0, 2.0, 3.0, -2.5):
         world = at([(10.0, 10.0)], [heading])
         on_line: list[float] = []

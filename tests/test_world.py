@@ -11,6 +11,7 @@ import pytest
 from scipy.spatial.distance import pdist
 
 from hitabc.core.errors import RunError
+from hitabc.library.model import Target
 from hitabc.runtime import contacts as contacts_module
 from hitabc.runtime.primitives import FEATURES
 from hitabc.runtime.reference_primitives import nearest_neighbour_ref, step_motion_ref
@@ -178,7 +179,9 @@ def test_tiny_worlds_step_and_sense(n: int) -> None:
     assert list(nn) == ([1, 0] if n == 2 else [-1] * n)
     idx = np.arange(n)
     for scope in ("mine", "parent"):
-        got = TargetResolver(w).resolve({"kind": "closest", "scope": scope, "rank": 2}, idx)
+        got = TargetResolver(w).resolve(
+            Target.from_json({"kind": "closest", "scope": scope, "rank": 2}), idx
+        )
         assert not got.valid.any()
     assert FEATURES["Obstacle"](w, idx).shape == (n,)
 

@@ -218,17 +218,4 @@ def _run_watchers(
                 bar.__exit__(None, None, None)
 
 
-def _warn_building_seeds(first: int, count: int) -> None:
-    """The seed protocol (docs/results.md): results are reported on evaluation seeds."""
-    from hitabc.core import seeds
-
-    used = {seeds.seed_range(s) for s in range(first, first + count)}
-    if "demonstration" in used:
-        click.echo(
-            f"warning: seeds {first}-{first + count - 1} include demonstration seeds: runs "
-            f"placed like the demonstrations' episodes are no test ({seeds.describe()})",
-            err=True,
-        )
-
-
 __all__ = ["run", "RunError", "UsageError"]

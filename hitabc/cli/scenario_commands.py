@@ -135,8 +135,6 @@ def evaluate(
 
     lib = library_from(library, primitives)
     names = evaluation.scenario_names(lib, scenarios + formations, library)
-    from hitabc.cli.run_commands import _warn_building_seeds
-
     _warn_building_seeds(first_seed, seeds)
     grid: list[dict[str, int]] = list(cells) + [{"Mid": m} for m in (mids or [])]
     plan = evaluation.eval_plan(names, grid, seeds, first_seed, steps, jobs, scheduler, hold, area)
@@ -168,3 +166,16 @@ def _report(rows: list[dict[str, Any]], kept: int, out: Path, as_json: bool, res
         click.echo(table, nl=False)
         note = f" ({kept} kept from runs.csv)" if resume else ""
         click.echo(f"{len(rows)} runs{note}; results in {out}/")
+
+
+def _warn_building_seeds(first: int, count: int) -> None:
+    """The seed protocol (docs/results.md): results are reported on evaluation seeds."""
+    from hitabc.core import seeds
+
+    used = {seeds.seed_range(s) for s in range(first, first + count)}
+    if "demonstration" in used:
+        click.echo(
+            f"warning: seeds {first}-{first + count - 1} include demonstration seeds: runs "
+            f"placed like the demonstrations' episodes are no test ({seeds.describe()})",
+            err=True,
+        )

@@ -11,16 +11,11 @@ from typing import Any
 
 from hitabc.compiler.conditions import condition_to_json
 from hitabc.compiler.declarations import declaration_tables
+from hitabc.core import vocabulary
 from hitabc.core.catalog import PrimitiveKind
 from hitabc.core.errors import CompileError, Diagnostic, Span
 from hitabc.core.version import __version__
-from hitabc.core.vocabulary import (
-    BUILTIN_FEATURES,
-    DONE,
-    LIBRARY_FORMAT,
-    LIBRARY_SCHEMA_VERSION,
-    START,
-)
+from hitabc.core.vocabulary import BUILTIN_FEATURES, DONE, START
 from hitabc.model.program import Program
 from hitabc.syntax import ast
 
@@ -361,8 +356,8 @@ class Compiler:
                     used |= test_targets(sc[key]["test"])
         used_targets = sorted(used)
         return {
-            "format": LIBRARY_FORMAT,
-            "schema_version": LIBRARY_SCHEMA_VERSION,
+            "format": vocabulary.LIBRARY_FORMAT,
+            "schema_version": vocabulary.LIBRARY_SCHEMA_VERSION,
             "kind": "compiled",
             "hitabc_version": __version__,
             "sources": [f.path for f in p.files],

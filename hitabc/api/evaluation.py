@@ -88,7 +88,7 @@ class Sweep:
 
         lib, plan, sink = self.library.data, self.plan, self.sink
         if sink is None:
-            raise ValueError("open the sweep's runs.csv first")
+            raise UsageError("open the sweep's runs.csv first (Sweep.open)")
         try:
             if progress is None:
                 new = evaluate(lib, plan, on_row=sink.add, skip=sink.keys)

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from hitabc.api.library import Library, Paths, _paths
+from hitabc.core.errors import UsageError
 
 if TYPE_CHECKING:
     from hitabc.learning.curve import CurvePoint
@@ -38,12 +39,12 @@ class TrainingReport:
 
 
 def training_report(library: Library) -> TrainingReport:
-    """The report of a trained library (ValueError for an untrained one)."""
+    """The report of a trained library (UsageError for an untrained one)."""
     from hitabc.learning.train import replaced_authored, untrained_states
 
     training = library.data.training
     if training is None:
-        raise ValueError("the library is not trained")
+        raise UsageError("the library is not trained: it has no training to report")
     return TrainingReport(
         training.learner,
         {b: dict(counts) for b, counts in training.samples.items()},

@@ -111,3 +111,30 @@ def test_the_fields_kept_as_written_exist() -> None:
     for name, field in KEPT_AS_WRITTEN:
         assert field in {f.name for f in dataclasses.fields(classes[name])}
         assert field in RAW_ATTRIBUTES or (name, field) == ("Slot", "options")
+
+
+def test_a_shipped_library_is_typed_through_and_writes_back_what_it_read() -> None:
+    from hitabc.compiler.pipeline import compile_specs
+    from hitabc.library.model import LibraryData
+    from hitabc.library.nodes import Const, FeatureAt, Op
+    from hitabc.library.scenario_data import Criterion, CriterionOp, Field, Placement
+
+    data, _ = compile_specs([str(ROOT / "specs" / "formations" / "formations.hitab")])
+    trainer, _ = compile_specs(
+        [str(ROOT / "specs" / "formations" / "trainer" / "formations.hitab")]
+    )
+    for lib in (data, trainer):
+        doc = lib.to_json()
+        assert LibraryData.from_json(doc).to_json() == doc
+    conditions = [
+        r.when for _, _, slot in trainer.iter_slots() for r in slot.rules if r.when is not None
+    ]
+    assert conditions and all(isinstance(c, Const | FeatureAt | Op) for c in conditions)
+    scenarios = data.scenario_table()
+    assert scenarios
+    for sc in scenarios.values():
+        assert sc.field is None or isinstance(sc.field, Field)
+        assert all(isinstance(p, Placement) for p in sc.place.values())
+        assert sc.success is not None and isinstance(sc.success, Criterion.__args__)
+        if isinstance(sc.success, CriterionOp):
+            assert all(isinstance(a, Criterion.__args__) for a in sc.success.args)

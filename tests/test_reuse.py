@@ -12,6 +12,7 @@ import pytest
 from conftest import run_cli
 
 from hitabc.compiler.pipeline import library_from
+from hitabc.library.model import Target
 from hitabc.model.check import check
 from hitabc.runtime.reference_primitives import closest_ref
 from hitabc.runtime.targets import TargetResolver
@@ -156,18 +157,18 @@ def test_grandparent_finds_the_agents_of_the_sibling_sub_controllers() -> None:
     w = _two_squads()
     idx = np.arange(w.n)
     for rank, want in ((1, [2, 2, 0, 1, -1]), (2, [1, 0, 1, 2, -1])):
-        expr = {"kind": "closest", "scope": "grandparent", "rank": rank}
+        expr = Target("closest", scope="grandparent", rank=rank)
         got = TargetResolver(w).resolve(expr, idx)
         assert got.index.tolist() == want
         assert [closest_ref(w, i, "grandparent", -1, rank) for i in idx] == want
     # `parent` stays within the agent's own squad.
-    parent = TargetResolver(w).resolve({"kind": "closest", "scope": "parent", "rank": 1}, idx)
+    parent = TargetResolver(w).resolve(Target("closest", scope="parent", rank=1), idx)
     assert parent.index.tolist() == [1, 0, 3, 2, -1]
 
 
 def test_grandparent_without_a_hierarchy_finds_no_one() -> None:
     w = World.from_arrays([(0, 0), (1, 0)], controller=[0, 0], group=[0, 0])
-    got = TargetResolver(w).resolve({"kind": "closest", "scope": "grandparent"}, np.arange(2))
+    got = TargetResolver(w).resolve(Target("closest", scope="grandparent"), np.arange(2))
     assert got.index.tolist() == [-1, -1]
     assert not got.valid.any()
 

@@ -8,14 +8,15 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
+from hitabc.library.model import Target
 from hitabc.runtime.primitives import FEATURES
 from hitabc.runtime.reference_primitives import closest_ref, resolve_ref
 from hitabc.runtime.targets import TargetResolver
 from hitabc.runtime.world import World, WorldParams
 
-CLOSEST = {"kind": "closest", "scope": "parent", "rank": 1}
-SECOND = {"kind": "closest", "scope": "parent", "rank": 2}
-HOME = {"kind": "marker", "name": "Home"}
+CLOSEST = Target("closest", scope="parent", rank=1)
+SECOND = Target("closest", scope="parent", rank=2)
+HOME = Target("marker", name="Home")
 
 
 def _world(toroidal: bool) -> World:

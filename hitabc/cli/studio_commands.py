@@ -10,11 +10,10 @@ from typing import TYPE_CHECKING
 import click
 
 if TYPE_CHECKING:
-    from hitabc.library.model import LibraryData
     from hitabc.studio.server import Studio
 
-from hitabc.cli.app import INPUT, cli, command, load_catalog, primitives_option
-from hitabc.cli.run_commands import _counts
+from hitabc.cli.app import INPUT, cli, command, library_from, primitives_option
+from hitabc.cli.types import agent_counts as _counts
 from hitabc.core.errors import UsageError
 
 
@@ -47,23 +46,6 @@ def _serve(studio: Studio, port: int, no_browser: bool, what: str) -> None:
     finally:
         sock.close()
     click.echo("studio stopped", err=True)
-
-
-def _scenario_and_entry(
-    library: LibraryData, name: str | None, behavior: str | None
-) -> tuple[str | None, str]:
-    """(the scenario declaration --scenario names, or None; the entry behavior to run): a
-    scenario's entry, the entry behavior named, or the behavior trained when it is one."""
-    if name is not None and name in library.scenario_table():
-        return name, library.scenario_table()[name].entry
-    if name is not None:
-        return None, name
-    if behavior is not None and behavior in library.entries:
-        return None, behavior
-    raise UsageError(
-        "name the entry behavior to run with --scenario NAME; entries "
-        "are: " + ", ".join(sorted(library.entries))
-    )
 
 
 @cli.command()
@@ -142,21 +124,20 @@ def studio(
     """Demonstrate, train, test and correct a behavior of SPEC in the browser.
 
     The studio serves a page on 127.0.0.1 only, behind a token printed in its URL."""
-    from hitabc.compiler.pipeline import compile_specs, library_from
+    from hitabc.api import compile as compile_specs
     from hitabc.studio.server import Studio
-    from hitabc.studio.session import StudioSession, load_session_demos
+    from hitabc.studio.session import StudioSession, load_session_demos, scenario_and_entry
 
-    catalog = load_catalog(primitives)
     if not specs and not library_path:
         raise UsageError("give a SPEC to train, or --library LIB to watch")
     if specs and library_path:
         raise UsageError("give either SPECs to train or --library LIB to watch, not both")
     watch = library_path is not None
     if library_path is not None:
-        library = library_from(library_path, catalog)
+        library = library_from(library_path, primitives).data
     else:
-        library = compile_specs(list(specs), catalog)[0]
-    scenario, entry = _scenario_and_entry(library, entry, behavior)
+        library = compile_specs(list(specs), primitives=primitives).data
+    scenario, entry = scenario_and_entry(library, entry, behavior)
     loaded = None
     folder = None
     if not watch:

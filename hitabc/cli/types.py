@@ -59,6 +59,24 @@ SHARE = FiniteFloatRange(0.0, 1.0)
 #: Start area per agent, square world units.
 AREA = FiniteFloatRange(min=1.0, max=1e9)
 
+# ---- options several commands share -----------------------------------------------------------
+#: `run` and `eval`: the start area per agent.
+area_option = click.option(
+    "--area-per-agent",
+    "area",
+    type=AREA,
+    default=None,
+    help="Start area per agent in square world units (default 400: "
+    "agents scattered about 20 apart; 16 is a dense start).",
+)
+
+
+def demos_option(help: str) -> Any:  # noqa: A002 - click's own name for it
+    """`train` and `score`: the demonstration CSVs (required, repeatable)."""
+    return click.option(
+        "--demos", "demos", required=True, multiple=True, type=click.Path(), help=help
+    )
+
 
 # ---- callbacks of options whose values are lists or counts -----------------------------------
 def positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
@@ -68,7 +86,7 @@ def positive(ctx: click.Context, param: click.Parameter, value: int) -> int:
 
 
 def agent_counts(ctx: click.Context, param: click.Parameter, value: str) -> dict[str, int]:
-    from hitabc.runtime.scenario import parse_counts
+    from hitabc.api.running import parse_counts
 
     try:
         counts = parse_counts(value)
@@ -81,8 +99,9 @@ def agent_counts(ctx: click.Context, param: click.Parameter, value: str) -> dict
 
 
 def formation_names(ctx: click.Context, param: click.Parameter, value: str) -> list[str]:
-    from hitabc.formations.metrics import FORMATIONS
+    from hitabc.api.running import formation_names
 
+    FORMATIONS = formation_names()
     names = [f.strip() for f in value.split(",") if f.strip()]
     unknown = [f for f in names if f not in FORMATIONS] or ([] if names else [value])
     if unknown:

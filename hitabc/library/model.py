@@ -23,9 +23,39 @@ from hitabc.library.base import (
     freeze,
     thaw,
 )
+from hitabc.library.slots import Input, Rule, Slot
 
 if TYPE_CHECKING:
     from hitabc.library.scenario_data import Scenario
+
+__all__ = [
+    "OPTIONAL",
+    "AgentType",
+    "Alias",
+    "Behavior",
+    "BehaviorLearner",
+    "Controller",
+    "Feature",
+    "Frozen",
+    "Group",
+    "GroupFeature",
+    "Input",
+    "Instance",
+    "InstanceState",
+    "Joint",
+    "Requirement",
+    "LibraryData",
+    "Rule",
+    "Slot",
+    "Target",
+    "Training",
+    "freeze",
+    "thaw",
+]
+
+
+def _optional_names(values: Any) -> tuple[str, ...] | None:
+    return None if values is None else _names(values)
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,94 +110,6 @@ class Target(_Json):
 
 
 @dataclass(frozen=True, slots=True)
-class Rule(_Json):
-    """An authored rule: go `to` a state when the condition holds (None: always)."""
-
-    to: str
-    when: Frozen  # the condition tree of docs/library-format.md, read-only
-
-    @classmethod
-    def from_json(cls, doc: Mapping[str, Any]) -> Rule:
-        return cls(doc["to"], freeze(doc.get("when")))
-
-
-#: The fields every trained slot has; the rest are the learner's arrays (`Slot.model`).
-_TRAINED_FIELDS = ("source", "classes", "inputs", "samples", "learner", "options", "replaces")
-
-
-@dataclass(frozen=True, slots=True)
-class Input(_Json):
-    """One input of a learner: a feature (by index) as it is, or an angle's cos or sin."""
-
-    feature: int
-    transform: str  # identity | cos | sin
-
-    @classmethod
-    def from_json(cls, doc: Mapping[str, Any]) -> Input:
-        return cls(doc["feature"], doc["transform"])
-
-
-@dataclass(frozen=True, slots=True)
-class Slot:
-    """The transition function of one state of a behavior: to be learned (`learn`), written
-    in the spec (`authored`, with rules) or learned (`trained`, with a learner's model).
-    The schema requires of a trained slot only its learner and classes; what else it holds
-    is the learner's (the fields below are those hitabc's learners write)."""
-
-    source: str  # learn | authored | trained
-    rules: tuple[Rule, ...] = ()
-    learner: str = ""  # constant | tree | knn | a learner of a plug-in
-    classes: tuple[str, ...] = ()
-    inputs: tuple[Input, ...] | None = None
-    samples: int | None = None
-    options: Mapping[str, Frozen] | None = None
-    #: The learner's arrays (a tree's nodes, a kNN's points), read-only.
-    model: Mapping[str, Frozen] = field(default_factory=lambda: MappingProxyType({}))
-    #: The authored slot a trained one replaced (kept so retraining starts from the spec).
-    replaces: Slot | None = None
-
-    @property
-    def trained(self) -> bool:
-        return self.source == "trained"
-
-    @classmethod
-    def from_json(cls, doc: Mapping[str, Any]) -> Slot:
-        source = doc["source"]
-        if source == "learn":
-            return cls(source)
-        if source == "authored":
-            return cls(source, rules=tuple(Rule.from_json(r) for r in doc["rules"]))
-        inputs, options, replaces = doc.get("inputs"), doc.get("options"), doc.get("replaces")
-        return cls(
-            source,
-            learner=doc["learner"],
-            classes=_names(doc["classes"]),
-            inputs=None if inputs is None else tuple(Input.from_json(i) for i in inputs),
-            samples=doc.get("samples"),
-            options=None if options is None else freeze(options),
-            model=freeze({k: v for k, v in doc.items() if k not in _TRAINED_FIELDS}),
-            replaces=None if replaces is None else cls.from_json(replaces),
-        )
-
-    def to_json(self) -> dict[str, Any]:
-        if self.source == "learn":
-            return {"source": "learn"}
-        if self.source == "authored":
-            return {"source": "authored", "rules": [r.to_json() for r in self.rules]}
-        out: dict[str, Any] = {
-            "source": self.source,
-            "learner": self.learner,
-            "classes": list(self.classes),
-            **thaw(self.model),
-        }
-        for key in ("inputs", "samples", "options", "replaces"):
-            value = getattr(self, key)
-            if value is not None:
-                out[key] = thaw(value)
-        return out
-
-
-@dataclass(frozen=True, slots=True)
 class BehaviorLearner(_Json):
     """A behavior's own learner setting: its trees pruned as C4.5 does, at confidence `prune`."""
 
@@ -203,7 +145,6 @@ class Behavior(_Json):
     def from_json(cls, doc: Mapping[str, Any]) -> Behavior:
         reads = doc.get("reads")
         learner = doc.get("learner")
-        owners = doc.get("owners")
         return cls(
             owner=doc["owner"],
             owner_kind=doc["owner_kind"],
@@ -216,7 +157,7 @@ class Behavior(_Json):
             transitions=_map(doc["transitions"], Slot.from_json),
             reads=None if reads is None else _map(reads, _names),
             learner=None if learner is None else BehaviorLearner.from_json(learner),
-            owners=None if owners is None else _names(owners),
+            owners=_optional_names(doc.get("owners")),
         )
 
     def reads_of(self, state: str) -> tuple[str, ...] | None:
@@ -236,13 +177,22 @@ class Alias(_Json):
 
 
 @dataclass(frozen=True, slots=True)
+class Requirement(_Json):
+    """A `requires Group.P = Target` clause of a joint behavior."""
+
+    group: str
+    param: str
+    target: str
+
+
+@dataclass(frozen=True, slots=True)
 class Joint(_Json):
     """A joint behavior: what each group of the controller does (None: it continues)."""
 
     controller: str
     params: tuple[str, ...]
     members: tuple[str | None, ...]
-    requires: tuple[Frozen, ...]
+    requires: tuple[Requirement, ...]
     #: every controller sharing it (`on A, B`), `controller` first
     controllers: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
     #: the group of each member when they are named (`Group: Behavior`)
@@ -250,14 +200,13 @@ class Joint(_Json):
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> Joint:
-        controllers, groups = doc.get("controllers"), doc.get("member_groups")
         return cls(
             doc["controller"],
             _names(doc["params"]),
             tuple(doc["members"]),
-            freeze(doc["requires"]),
-            None if controllers is None else _names(controllers),
-            None if groups is None else _names(groups),
+            tuple(Requirement(r["group"], r["param"], r["target"]) for r in doc["requires"]),
+            _optional_names(doc.get("controllers")),
+            _optional_names(doc.get("member_groups")),
         )
 
 
@@ -273,14 +222,13 @@ class GroupFeature(_Json):
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> GroupFeature:
-        controllers = doc.get("controllers")
         return cls(
             doc["controller"],
             _names(doc["params"]),
             doc["scope"],
             doc["aggregator"],
             doc["feature"],
-            None if controllers is None else _names(controllers),
+            _optional_names(doc.get("controllers")),
         )
 
 
@@ -385,6 +333,27 @@ class Training:
     @property
     def learner(self) -> str:
         return str(self.record.get("learner", ""))
+
+    @property
+    def options(self) -> Mapping[str, Frozen]:
+        """The learner's options as recorded (none: an empty mapping)."""
+        return cast(Mapping[str, Frozen], self.record.get("options") or {})
+
+    @property
+    def seed(self) -> int | None:
+        seed = self.record.get("seed")
+        return None if seed is None else int(seed)
+
+    @property
+    def sources(self) -> tuple[str, ...]:
+        """The demonstration files or folders it was trained on (none recorded: empty)."""
+        return tuple(str(s) for s in self.record.get("sources") or ())
+
+    def with_samples(self, behavior: str, samples: Mapping[str, int]) -> Training:
+        """The record with `behavior`'s sample counts replaced."""
+        record = cast(dict[str, Any], thaw(self.record))
+        record.setdefault("samples", {})[behavior] = thaw(samples)
+        return Training(freeze(record))
 
     def to_json(self) -> dict[str, Any]:
         return cast(dict[str, Any], thaw(self.record))

@@ -62,6 +62,23 @@ class Press:
     samples: list[Sample] = field(default_factory=list)
 
 
+def scenario_and_entry(
+    library: LibraryData, name: str | None, behavior: str | None
+) -> tuple[str | None, str]:
+    """(the scenario declaration --scenario names, or None; the entry behavior to run): a
+    scenario's entry, the entry behavior named, or the behavior trained when it is one."""
+    if name is not None and name in library.scenario_table():
+        return name, library.scenario_table()[name].entry
+    if name is not None:
+        return None, name
+    if behavior is not None and behavior in library.entries:
+        return None, behavior
+    raise UsageError(
+        "name the entry behavior to run with --scenario NAME; entries "
+        "are: " + ", ".join(sorted(library.entries))
+    )
+
+
 class StudioSession:
     """One trainer's session: the library, the world, the behavior trained and its samples.
 

@@ -1,11 +1,20 @@
 """AST dataclasses for .hitab files. Every node keeps the span it was parsed from, so later
-phases can point at the exact token."""
+phases can point at the exact token.
+
+The classes are made by `hitabc.core.records.dataclass`, which gives what
+`dataclasses.dataclass` gives them at a tenth of the import time (and `__slots__`); type
+checkers see `dataclasses` itself."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from hitabc.core.errors import Span
+
+if TYPE_CHECKING:
+    from dataclasses import dataclass, field
+else:
+    from hitabc.core.records import dataclass, field
 
 
 @dataclass(frozen=True)

@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import os
 from importlib import resources
-from pathlib import Path
 
 from lark import Lark, Token
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
+from hitabc.core.cache import cache_folder
 from hitabc.core.errors import Diagnostic, SourceError, Span
 from hitabc.core.inputs import SPEC as SPEC_CAP
 from hitabc.syntax import ast
@@ -53,15 +52,8 @@ def _cache_file() -> str | bool:
     the LALR tables takes 0.17 s, loading them 0.01 s). The file is named by the grammar's
     digest; Lark rebuilds it when Lark or Python changes. False (no cache) when the folder
     cannot be made or HITABC_NO_CACHE is set."""
-    if os.environ.get("HITABC_NO_CACHE"):
-        return False
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    folder = Path(base) / "hitabc"
-    try:
-        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
-    except OSError:
-        return False
-    if not os.access(folder, os.W_OK):
+    folder = cache_folder()
+    if folder is None:
         return False
     digest = hashlib.sha256(grammar_text().encode("utf-8")).hexdigest()[:16]
     return str(folder / f"grammar-{digest}.lark-cache")

@@ -1,0 +1,42 @@
+"""The user's cache folder for what hitabc derives from its own sources and keeps between
+runs (the parser's tables, the record classes' compiled methods): `~/.cache/hitabc`, or
+`$XDG_CACHE_HOME/hitabc`. Nothing in it is needed: every entry is rebuilt when missing, and
+HITABC_NO_CACHE=1 turns the folder off."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from pathlib import Path
+
+
+def cache_folder() -> Path | None:
+    """The folder, made if needed (private to the user); None when HITABC_NO_CACHE is set or
+    the folder cannot be made or written."""
+    if os.environ.get("HITABC_NO_CACHE"):
+        return None
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    folder = Path(base) / "hitabc"
+    try:
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+    except OSError:
+        return None
+    if not os.access(folder, os.W_OK):
+        return None
+    return folder
+
+
+def write_atomically(path: Path, data: bytes) -> None:
+    """Replace `path` with `data` so that a reader sees the old file or the new one, never
+    half of one; a failure leaves the old file (a cache may always be missing)."""
+    import tempfile
+
+    with contextlib.suppress(OSError):
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".")
+        try:
+            with os.fdopen(fd, "wb") as out:
+                out.write(data)
+            os.replace(tmp, path)
+        except OSError:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)

@@ -288,15 +288,23 @@ def test_document_symbols(client: LspClient) -> None:
 
 
 def test_completion(client: LspClient) -> None:
-    reopen(client, COLUMN)
-    items = client.at(
-        "textDocument/completion", uri_of(COLUMN), line_of(COLUMN, "features TailProximal(H)"), 9
-    )["items"]
+    """Snippets with the parameters, signatures as details; tests/test_lsp_complete.py has
+    each context."""
+    reopen(client, BEHAVIORS)
+    line = line_of(BEHAVIORS, "features DistanceTo(X)")
+    items = client.at("textDocument/completion", uri_of(BEHAVIORS), line, 13)["items"]
     by_label = {i["label"]: i for i in items}
     assert by_label["DistanceTo"]["insertText"] == "DistanceTo(${1:X})"
     assert by_label["DistanceTo"]["detail"] == "feature DistanceTo(X)"
+    reopen(client, COLUMN)
+    line = line_of(COLUMN, "states   AlignTailCol(A)")
+    items = client.at("textDocument/completion", uri_of(COLUMN), line, 13)["items"]
+    by_label = {i["label"]: i for i in items}
     assert by_label["FormLine"]["detail"] == "behavior FormLine(A) for Line"
-    assert "transitions" in by_label and "A" in by_label  # a keyword; a parameter in scope
+    assert by_label["FormLine"]["insertText"] == "FormLine(${1:A})"
+    col = COLUMN.read_text().split("\n")[line].index("(A)") + 1
+    items = client.at("textDocument/completion", uri_of(COLUMN), line, col)["items"]
+    assert {"A", "Goal"} <= {i["label"] for i in items}  # a parameter in scope, a target
 
 
 def test_quick_fix_for_did_you_mean(client: LspClient) -> None:

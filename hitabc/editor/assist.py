@@ -11,6 +11,7 @@ from lsprotocol import types as lsp
 from pygls.uris import from_fs_path
 
 from hitabc.core.catalog import Catalog, PrimitiveKind
+from hitabc.editor.complete import Scope, context_items
 from hitabc.editor.index import signature
 from hitabc.model.check import CheckResult
 from hitabc.model.program import Program
@@ -63,10 +64,22 @@ _KIND_OF_KEY = {
 
 
 def completion_items(
-    result: CheckResult | None, path: str, line: int, catalog: Catalog
+    result: CheckResult | None,
+    path: str,
+    line: int,
+    catalog: Catalog,
+    before: str | None = None,
+    base: str = "",
 ) -> list[lsp.CompletionItem]:
-    """Keywords, the names of the program, primitives with their parameters as snippets,
-    and the parameters and states of the declaration around `line` (1-based) of `path`."""
+    """What fits where the cursor is (hitabc/editor/complete.py reads `before`, the buffer's
+    text up to the cursor); where no context applies: keywords, the names of the program,
+    primitives with their parameters as snippets, and the parameters and states of the
+    declaration around `line` (1-based) of `path`."""
+    if before is not None:
+        scope = Scope(result.program if result else None, catalog, path, base)
+        fitting = context_items(before, scope)
+        if fitting is not None:
+            return fitting
     items: list[lsp.CompletionItem] = [
         lsp.CompletionItem(k, kind=lsp.CompletionItemKind.Keyword) for k in KEYWORDS
     ]

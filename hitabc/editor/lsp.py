@@ -52,6 +52,16 @@ class Checked:
     path: str
 
 
+#: Buffers with no file (`untitled:` URIs), by the path that stands for them.
+_UNTITLED: dict[str, str] = {}
+
+
+def uri_for(path: str) -> str:
+    """The URI of a file, or of the buffer with no file that `path` stands for."""
+    full = os.path.abspath(path)
+    return _UNTITLED.get(full) or from_fs_path(full) or path
+
+
 def span_range(span: Span) -> lsp.Range:
     """An LSP range (0-based) from a Span (1-based, end exclusive; no end: one character)."""
     line, col = max(span.line - 1, 0), max(span.col - 1, 0)
@@ -65,9 +75,7 @@ def span_range(span: Span) -> lsp.Range:
 def to_lsp_diagnostic(d: Diagnostic) -> lsp.Diagnostic:
     message = d.message + (f"\nhint: {d.hint}" if d.hint else "")
     related = [
-        lsp.DiagnosticRelatedInformation(
-            lsp.Location(from_fs_path(os.path.abspath(s.file)) or s.file, span_range(s)), what
-        )
+        lsp.DiagnosticRelatedInformation(lsp.Location(uri_for(s.file), span_range(s)), what)
         for what, s in d.related
         if s.line > 0
     ]
@@ -96,11 +104,36 @@ class HitabLanguageServer(LanguageServer):
         self.pending: dict[str, asyncio.Task[None]] = {}
         self.parsed: dict[tuple[str, str], ast.SourceFile] = {}
 
+        #: The last check of each buffer whose own file parsed: what completion reads while
+        #: the line being typed does not parse.
+        self.parsed_ok: dict[str, Checked] = {}
+
     # -- checking -------------------------------------------------------------------------
+    def base_folder(self) -> str:
+        """Where a buffer with no file is taken to be: the first workspace folder, the root
+        the client gave, or the server's working folder."""
+        for f in self.workspace.folders.values():
+            path = to_fs_path(f.uri)
+            if path and os.path.isdir(path):
+                return path
+        root = self.workspace.root_path
+        return root if root and os.path.isdir(root) else os.getcwd()
+
+    def path_of(self, uri: str) -> str | None:
+        """The file of a buffer; for a buffer with no file (`untitled:Untitled-1`), a path in
+        the base folder that stands for it, so that its `use` lines resolve from there."""
+        path = to_fs_path(uri)
+        if path is not None or ":" not in uri or uri.startswith("file:"):
+            return path
+        name = uri.split(":", 1)[1].strip("/").replace("/", "_") or "untitled"
+        path = os.path.join(self.base_folder(), f"{uri.split(':', 1)[0]}:{name}")
+        _UNTITLED[os.path.abspath(path)] = uri
+        return path
+
     def overlay(self) -> dict[str, str]:
         out = {}
         for doc in self.workspace.text_documents.values():
-            path = to_fs_path(doc.uri)
+            path = self.path_of(doc.uri)
             if path:
                 out[str(Path(path).resolve())] = doc.source
         return out
@@ -113,7 +146,7 @@ class HitabLanguageServer(LanguageServer):
         return result
 
     def check_uri(self, uri: str) -> Checked | None:
-        path = to_fs_path(uri)
+        path = self.path_of(uri)
         if path is None:
             return None
         doc = self.workspace.text_documents.get(uri)
@@ -125,6 +158,8 @@ class HitabLanguageServer(LanguageServer):
             os.path.normpath(path),
         )
         self.checked[uri] = entry
+        if any(os.path.normpath(f.path) == entry.path for f in result.program.files):
+            self.parsed_ok[uri] = entry
         return entry
 
     def current(self, uri: str) -> Checked | None:
@@ -213,7 +248,7 @@ class HitabLanguageServer(LanguageServer):
                 entry = self.current(root)
                 index = entry.index if entry else None
             else:
-                path = to_fs_path(root)
+                path = self.path_of(root)
                 if path is None:
                     continue
                 index = build_index(self.check_path(path, overlay).program)
@@ -223,7 +258,7 @@ class HitabLanguageServer(LanguageServer):
                 place = (os.path.abspath(occ.span.file), occ.span.line, occ.span.col)
                 if place not in seen:
                     seen.add(place)
-                    out.append((from_fs_path(place[0]) or place[0], occ.span, occ.is_def))
+                    out.append((uri_for(place[0]), occ.span, occ.is_def))
         return out
 
 
@@ -235,7 +270,7 @@ def _position(entry: Checked, pos: lsp.Position) -> tuple[str, int, int]:
 
 
 def _location(span: Span) -> lsp.Location:
-    return lsp.Location(from_fs_path(os.path.abspath(span.file)) or span.file, span_range(span))
+    return lsp.Location(uri_for(span.file), span_range(span))
 
 
 @server.feature(lsp.INITIALIZE)
@@ -272,6 +307,7 @@ def did_close(ls: HitabLanguageServer, params: lsp.DidCloseTextDocumentParams) -
     if task is not None:
         task.cancel()
     ls.checked.pop(uri, None)
+    ls.parsed_ok.pop(uri, None)
     ls.text_document_publish_diagnostics(lsp.PublishDiagnosticsParams(uri=uri, diagnostics=[]))
 
 
@@ -382,15 +418,26 @@ def symbols(ls: HitabLanguageServer, params: lsp.DocumentSymbolParams) -> list[l
 
 
 @server.feature(
-    lsp.TEXT_DOCUMENT_COMPLETION, lsp.CompletionOptions(trigger_characters=["(", ",", " "])
+    lsp.TEXT_DOCUMENT_COMPLETION,
+    lsp.CompletionOptions(trigger_characters=["(", ",", " ", ">", '"', ":"]),
 )
 def completion(ls: HitabLanguageServer, params: lsp.CompletionParams) -> lsp.CompletionList:
-    entry = ls.current(params.text_document.uri)
+    uri, pos = params.text_document.uri, params.position
+    entry = ls.current(uri)
+    entry = ls.parsed_ok.get(uri, entry)
+    doc = ls.workspace.get_text_document(uri)
+    lines = doc.lines
+    before = "".join(lines[: pos.line]) + (
+        lines[pos.line][: pos.character] if pos.line < len(lines) else ""
+    )
+    path = entry.path if entry else (ls.path_of(uri) or "")
     items = completion_items(
         entry.result if entry else None,
-        entry.path if entry else "",
-        params.position.line + 1,
+        path,
+        pos.line + 1,
         ls.catalog,
+        before,
+        os.path.dirname(path) if path else ls.base_folder(),
     )
     return lsp.CompletionList(is_incomplete=False, items=items)
 

@@ -63,6 +63,15 @@ def edits(text: str, n: int) -> list[str]:
     return out
 
 
+def server_cpu(client: LspClient) -> float:
+    """CPU seconds (user + system) the server process has used so far (Linux: /proc)."""
+    try:
+        fields = Path(f"/proc/{client.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def ms(xs: list[float]) -> str:
     return f"median {statistics.median(xs) * 1000:.1f} ms, slowest {max(xs) * 1000:.1f} ms"
 
@@ -95,6 +104,7 @@ def main() -> None:
             uri = client.open(path)
             client.notification("textDocument/publishDiagnostics", uri=uri, version=1)
             e2e = []
+            before = server_cpu(client)
             for version, new in enumerate(edits(text, args.edits), start=2):
                 t = time.perf_counter()
                 client.change(uri, version, new)
@@ -104,7 +114,11 @@ def main() -> None:
                 e2e.append(time.perf_counter() - t)
                 errors = [d for d in note["diagnostics"] if d["severity"] == 1]
                 assert len(errors) == (2 if version % 2 else 0), note
-        print(f"end to end (didChange -> publishDiagnostics): {ms(e2e)}")
+            per_edit = (server_cpu(client) - before) / args.edits
+        print(
+            f"end to end (didChange -> publishDiagnostics): {ms(e2e)}; "
+            f"server CPU time {per_edit * 1000:.1f} ms per edit (mean)"
+        )
         across_files(tmp, env, args.edits)
 
 
@@ -121,15 +135,17 @@ def across_files(tmp: str, env: dict[str, str], n: int) -> None:
         uri = client.open(path)
         client.notification("textDocument/publishDiagnostics", uri=uri, version=1)
         times = []
+        before = server_cpu(client)
         for version in range(2, n + 2):
             new = text.replace("TailProximal(H) < 2.5", f"TailProximal(H) < 2.{version % 10}")
             t = time.perf_counter()
             client.change(uri, version, new)
             client.notification("textDocument/publishDiagnostics", uri=uri, version=version)
             times.append(time.perf_counter() - t)
+        per_edit = (server_cpu(client) - before) / n
     print(
         f"across files (trainer/column.hitab and its includes, {lines} lines), end to end: "
-        f"{ms(times)}"
+        f"{ms(times)}; server CPU time {per_edit * 1000:.1f} ms per edit (mean)"
     )
 
 

@@ -9,9 +9,15 @@ both see the same machine; the table gives both and their ratio.
 
 Each run is `python -c "from hitabc.cli import main; main()" ARGS` with PYTHONPATH set to
 the tree, from this checkout (its specs). Times are medians over the repeats (and the
-fastest); the first run of each tree is a warm-up (it fills the parser cache and the OS file
+fastest); the first run of each tree is a warm-up (it fills the cache folder and the OS file
 cache) and is not counted. The import total is the sum of every module's own time in one
 `-X importtime` run.
+
+The first run of a fresh install has no cache folder yet: --cold N also runs each command N
+times from this tree with an empty cache folder each time (XDG_CACHE_HOME set to a new
+temporary folder; that run builds the parser's tables and compiles the record classes, and
+writes both), and once with HITABC_NO_CACHE=1 (nothing read or written); each output must be
+the warm run's, byte for byte, with the same exit code.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -48,9 +55,11 @@ HEAVY = (
 PROGRAM = "import sys; from hitabc.cli import main; sys.argv[0] = 'hitabc'; main()"
 
 
-def run(tree: Path, args: list[str], importtime: bool = False) -> subprocess.CompletedProcess:
+def run(
+    tree: Path, args: list[str], importtime: bool = False, env_extra: dict[str, str] | None = None
+) -> subprocess.CompletedProcess:
     # -P: the current folder (this checkout) is not put before PYTHONPATH.
-    env = dict(os.environ, PYTHONPATH=str(tree))
+    env = dict(os.environ, PYTHONPATH=str(tree), **(env_extra or {}))
     flags = ["-X", "importtime"] if importtime else []
     return subprocess.run(
         [sys.executable, "-P", *flags, "-c", PROGRAM, *args],
@@ -68,12 +77,14 @@ def prepare(tree: Path) -> None:
         link.symlink_to(tree / "grammars", target_is_directory=True)
 
 
-def wall(tree: Path, args: list[str]) -> tuple[float, float]:
+def wall(
+    tree: Path, args: list[str], env_extra: dict[str, str] | None = None
+) -> tuple[float, float]:
     """(wall seconds, CPU seconds of the child: user + system). On a busy machine the CPU
     time is the steadier of the two."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    out = run(tree, args)
+    out = run(tree, args, env_extra=env_extra)
     elapsed = time.perf_counter() - t
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if out.returncode != 0:
@@ -96,9 +107,40 @@ def imports(tree: Path, args: list[str]) -> tuple[float, list[str]]:
     return total / 1e6, heavy
 
 
+def cold(n: int) -> None:
+    """Each command from this tree with no cache folder (a fresh install's first run)."""
+    print("\n| command | cache | wall, median (fastest) | CPU, median (least) | output as warm |")
+    print("|---|---|---|---|---|")
+    for label, cmd in COMMANDS.items():
+        warm = run(ROOT, cmd)
+        for name, runs in (("empty folder (first run)", n), ("off", 1)):
+            times, same = [], True
+            for _ in range(runs):
+                with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
+                    # one first run for the output, another for the time
+                    check_env, time_env = (
+                        ({"XDG_CACHE_HOME": a}, {"XDG_CACHE_HOME": b})
+                        if name != "off"
+                        else ({"HITABC_NO_CACHE": "1"}, {"HITABC_NO_CACHE": "1"})
+                    )
+                    out = run(ROOT, cmd, env_extra=check_env)
+                    same = same and (out.stdout, out.stderr, out.returncode) == (
+                        warm.stdout,
+                        warm.stderr,
+                        warm.returncode,
+                    )
+                    times.append(wall(ROOT, cmd, time_env))
+            walls, cpus = [w for w, _ in times], [c for _, c in times]
+            print(
+                f"| `{label}` | {name} | {statistics.median(walls):.3f} s ({min(walls):.3f} s) "
+                f"| {statistics.median(cpus):.3f} s ({min(cpus):.3f} s) | {'yes' if same else 'NO'} |"
+            )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--cold", type=int, default=0, help="runs with an empty cache folder")
     ap.add_argument("--before", type=Path, help="source tree of the hitabc to compare with")
     args = ap.parse_args()
     trees = {"after": ROOT}
@@ -153,6 +195,8 @@ def main() -> None:
                 f"{label}: before/after wall {b[2] / a[2]:.1f}x, CPU {b[4] / a[4]:.1f}x, "
                 f"imports {b[6] / a[6]:.1f}x"
             )
+    if args.cold:
+        cold(args.cold)
 
 
 if __name__ == "__main__":

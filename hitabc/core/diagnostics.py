@@ -3,7 +3,6 @@ tools (JSON)."""
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Mapping, Sequence
 
@@ -73,6 +72,8 @@ def render_text(diags: Sequence[Diagnostic], sources: Mapping[str, str]) -> str:
 
 
 def render_json(diags: Sequence[Diagnostic]) -> str:
+    import json  # here: text output, the usual one, does without it (start-up)
+
     errors = sum(d.is_error for d in diags)
     return json.dumps(
         {

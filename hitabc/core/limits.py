@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import re
-from decimal import Decimal, InvalidOperation
 
 from hitabc.core.errors import Diagnostic, Span, UsageError
 
@@ -61,6 +60,8 @@ def whole_number(text: str) -> int | None:
         return int(t)
     if not _SCIENTIFIC.fullmatch(t) or len(t) > 40:
         return None
+    from decimal import Decimal, InvalidOperation  # here: rarely needed, slow to import
+
     try:
         value = Decimal(t)
     except InvalidOperation:

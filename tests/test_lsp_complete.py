@@ -156,6 +156,17 @@ def test_top_level_and_behavior_keywords(client: LspClient) -> None:
     ]
     row, col = find(lines, "behavior AlignTailCol(A) for ")
     assert set(labels(complete(client, uri, row, col))) == {"Robot", "Line"}
+    row, col = find(lines, "# The column formation: the ")
+    assert complete(client, uri, row, col) == []  # nothing inside a comment
+    row, col = find(lines, 'use "line.')
+    item = next(i for i in complete(client, uri, row, col) if i["label"] == "line.hitab")
+    assert item["textEdit"] == {  # replaces what was typed inside the quotes
+        "range": {
+            "start": {"line": row, "character": col - 5},
+            "end": {"line": row, "character": col},
+        },
+        "newText": "line.hitab",
+    }
 
 
 def test_use_offers_spec_files(client: LspClient) -> None:

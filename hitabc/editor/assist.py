@@ -70,13 +70,14 @@ def completion_items(
     catalog: Catalog,
     before: str | None = None,
     base: str = "",
+    cursor: tuple[int, int] = (0, 0),
 ) -> list[lsp.CompletionItem]:
     """What fits where the cursor is (hitabc/editor/complete.py reads `before`, the buffer's
     text up to the cursor); where no context applies: keywords, the names of the program,
     primitives with their parameters as snippets, and the parameters and states of the
     declaration around `line` (1-based) of `path`."""
     if before is not None:
-        scope = Scope(result.program if result else None, catalog, path, base)
+        scope = Scope(result.program if result else None, catalog, path, base, cursor)
         fitting = context_items(before, scope)
         if fitting is not None:
             return fitting

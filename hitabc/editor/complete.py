@@ -145,6 +145,8 @@ class Scope:
     catalog: Catalog
     path: str
     base: str
+    #: the cursor (0-based line and character), for edits that replace what was typed
+    cursor: tuple[int, int] = (0, 0)
 
 
 def context_items(text: str, scope: Scope) -> list[lsp.CompletionItem] | None:
@@ -154,8 +156,9 @@ def context_items(text: str, scope: Scope) -> list[lsp.CompletionItem] | None:
     if use:
         return _use_files(scope, use.group(1))
     where = locate(text)
-    if '"' in where.line_text.replace('\\"', "") and where.line_text.count('"') % 2:
-        return []  # inside a string
+    outside = re.sub(r'"[^"]*"', "", where.line_text)
+    if '"' in outside or "#" in outside:
+        return []  # inside a string or a comment
     call = open_call(where.line)
     kind = where.blocks[-1][0] if where.blocks else ""
     if call is not None:
@@ -425,6 +428,8 @@ def _use_files(scope: Scope, typed: str) -> list[lsp.CompletionItem]:
     if not base or not os.path.isdir(base):
         return out
     here = os.path.abspath(scope.path) if scope.path else ""
+    line, char = scope.cursor
+    typed_range = lsp.Range(lsp.Position(line, char - len(typed)), lsp.Position(line, char))
     for folder, dirs, files in os.walk(base):
         dirs[:] = sorted(d for d in dirs if not d.startswith(".") and d != "node_modules")
         for f in sorted(files):
@@ -432,7 +437,7 @@ def _use_files(scope: Scope, typed: str) -> list[lsp.CompletionItem]:
             if not f.endswith(".hitab") or os.path.abspath(full) == here:
                 continue
             rel = os.path.relpath(full, base).replace(os.sep, "/")
-            out.append(_item(rel, K.File, "spec file", insert_text=rel[len(typed) :] or None))
+            out.append(_item(rel, K.File, "spec file", text_edit=lsp.TextEdit(typed_range, rel)))
             if len(out) >= MAX_USE_FILES:
                 return out
     return out

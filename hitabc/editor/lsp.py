@@ -438,6 +438,7 @@ def completion(ls: HitabLanguageServer, params: lsp.CompletionParams) -> lsp.Com
         ls.catalog,
         before,
         os.path.dirname(path) if path else ls.base_folder(),
+        (pos.line, pos.character),
     )
     return lsp.CompletionList(is_incomplete=False, items=items)
 

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from hitabc.cli.terminal import COLOR_CHOICES, echo_diagnostics, survive_any_encoding
+from hitabc.core import cache
 from hitabc.core.catalog import Catalog
 from hitabc.core.diagnostics import render_json, render_text
 from hitabc.core.errors import HitabError
@@ -148,6 +149,7 @@ def cli(debug: bool, color: str) -> None:
 
 def main() -> None:
     survive_any_encoding(sys.stdout, sys.stderr)
+    cache.KEEP_PARSED_FILES = True  # short runs of unchanged files: keep them parsed
     try:
         rv = cli.main(standalone_mode=False)
         sys.exit(rv if isinstance(rv, int) else EXIT_OK)

@@ -9,6 +9,11 @@ import contextlib
 import os
 from pathlib import Path
 
+#: Whether parsed .hitab files are kept in the cache folder (hitabc/syntax/ast_cache.py). The
+#: command line turns it on: its runs are short and mostly read unchanged files. Elsewhere
+#: (the language server, the API, the tests) a file is parsed each time it is read.
+KEEP_PARSED_FILES = False
+
 
 def cache_folder() -> Path | None:
     """The folder, made if needed (private to the user); None when HITABC_NO_CACHE is set or

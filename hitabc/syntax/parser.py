@@ -1,20 +1,26 @@
 """The .hitab parser: Lark LALR with an inline transformer that builds AST nodes carrying
-their source spans, and syntax errors rendered as diagnostics."""
+their source spans, and syntax errors rendered as diagnostics.
+
+Lark and the builder are imported when a file is first parsed: a command whose files are all
+in the cache of parsed files (hitabc/syntax/ast_cache.py) never imports them."""
 
 from __future__ import annotations
 
 import functools
 import hashlib
 from importlib import resources
+from typing import TYPE_CHECKING, Any
 
-from lark import Lark, Token
-from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
-
-from hitabc.core.cache import cache_folder
+from hitabc.core import cache
 from hitabc.core.errors import Diagnostic, SourceError, Span
 from hitabc.core.inputs import SPEC as SPEC_CAP
 from hitabc.syntax import ast
-from hitabc.syntax.builder import _Builder, _tok_span
+
+if TYPE_CHECKING:
+    from lark import Lark, Token
+    from lark.exceptions import UnexpectedInput
+
+    from hitabc.syntax.builder import _Builder
 
 SUPPORTED_VERSIONS = (1,)
 #: The default cap on a spec (HITABC_MAX_SPEC_BYTES raises it: hitabc/core/inputs.py).
@@ -44,7 +50,17 @@ def grammar_text() -> str:
     return resources.files("hitabc.grammars").joinpath("hitab.lark").read_text("utf-8")
 
 
-_BUILDER = _Builder("<string>")
+#: The transformer inlined into the parser (made with it); its path is set per file.
+_BUILDER: _Builder | None = None
+
+
+def __getattr__(name: str) -> Any:
+    """`_Builder`, imported on demand (benchmarks/compile_bench.py imports it from here)."""
+    if name == "_Builder":
+        from hitabc.syntax.builder import _Builder
+
+        return _Builder
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _cache_file() -> str | bool:
@@ -52,7 +68,7 @@ def _cache_file() -> str | bool:
     the LALR tables takes 0.17 s, loading them 0.01 s). The file is named by the grammar's
     digest; Lark rebuilds it when Lark or Python changes. False (no cache) when the folder
     cannot be made or HITABC_NO_CACHE is set."""
-    folder = cache_folder()
+    folder = cache.cache_folder()
     if folder is None:
         return False
     digest = hashlib.sha256(grammar_text().encode("utf-8")).hexdigest()[:16]
@@ -63,6 +79,12 @@ def _cache_file() -> str | bool:
 def _parser() -> Lark:
     # One parser per process with the AST builder inlined into the LALR reductions (faster
     # and a quarter of the memory of parse-then-transform); the builder's path is set per file.
+    global _BUILDER
+    from lark import Lark
+
+    from hitabc.syntax.builder import _Builder
+
+    _BUILDER = _Builder("<string>")
     return Lark(
         grammar_text(),
         parser="lalr",
@@ -105,9 +127,26 @@ def decode_source(data: bytes, path: str) -> str:
 
 
 def parse_source(text: str, path: str = "<string>") -> ast.SourceFile:
-    """Parse one file's text into a SourceFile, or raise SourceError with one diagnostic."""
+    """Parse one file's text into a SourceFile, or raise SourceError with one diagnostic.
+    Where parsed files are kept (the command line: hitabc.core.cache.KEEP_PARSED_FILES), a
+    text parsed before at this path comes from the cache folder instead."""
     text = text.replace("\r\n", "\n").replace("\r", "\n")
+    if not cache.KEEP_PARSED_FILES:
+        return _parse(text, path)
+    from hitabc.syntax import ast_cache
+
+    kept = ast_cache.load(text, path)
+    if kept is None:
+        kept = _parse(text, path)
+        ast_cache.store(text, path, kept)
+    return kept
+
+
+def _parse(text: str, path: str) -> ast.SourceFile:
+    from lark.exceptions import UnexpectedInput
+
     lark = _parser()
+    assert _BUILDER is not None
     _BUILDER.path = path
     try:
         result = lark.parse(text)
@@ -145,6 +184,10 @@ def _terminal_names() -> frozenset[str]:
 
 
 def _syntax_diagnostic(e: UnexpectedInput, text: str, path: str) -> Diagnostic:
+    from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedToken
+
+    from hitabc.syntax.builder import _tok_span
+
     expected = _expected(e)
     tail = f"; expected {_join(expected)}" if expected else ""
     if isinstance(e, UnexpectedCharacters):

@@ -13,6 +13,10 @@ fastest); the first run of each tree is a warm-up (it fills the cache folder and
 cache) and is not counted. The import total is the sum of every module's own time in one
 `-X importtime` run.
 
+The children write and read bytecode (__pycache__) as an installed copy does, whatever
+PYTHONDONTWRITEBYTECODE says; --dont-write-bytecode keeps it set, so that every run compiles
+every module of the tree from its source (otherwise the warm-up run writes the bytecode).
+
 The first run of a fresh install has no cache folder yet: --cold N also runs each command N
 times from this tree with an empty cache folder each time (XDG_CACHE_HOME set to a new
 temporary folder; that run builds the parser's tables and compiles the record classes, and
@@ -52,6 +56,8 @@ HEAVY = (
     "hitabc.render",
     "pygls",
 )
+#: --dont-write-bytecode: leave PYTHONDONTWRITEBYTECODE to the children.
+KEEP_DONT_WRITE_BYTECODE = False
 PROGRAM = "import sys; from hitabc.cli import main; sys.argv[0] = 'hitabc'; main()"
 
 
@@ -60,6 +66,8 @@ def run(
 ) -> subprocess.CompletedProcess:
     # -P: the current folder (this checkout) is not put before PYTHONPATH.
     env = dict(os.environ, PYTHONPATH=str(tree), **(env_extra or {}))
+    if not KEEP_DONT_WRITE_BYTECODE:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
     flags = ["-X", "importtime"] if importtime else []
     return subprocess.run(
         [sys.executable, "-P", *flags, "-c", PROGRAM, *args],
@@ -148,9 +156,10 @@ def main() -> None:
         trees = {"before": args.before.resolve(), "after": ROOT}
         prepare(trees["before"])
     load = os.getloadavg()[0]
+    bytecode = "compiled on every run" if KEEP_DONT_WRITE_BYTECODE else "read from __pycache__"
     print(
         f"python {sys.version.split()[0]}, {args.repeat} runs each, medians (fastest); "
-        f"load average {load:.1f} on {os.cpu_count()} CPUs\n"
+        f"load average {load:.1f} on {os.cpu_count()} CPUs; bytecode {bytecode}\n"
     )
     rows = []
     for label, cmd in COMMANDS.items():

@@ -101,7 +101,7 @@ def test_in_a_condition_the_features_in_scope(client: LspClient) -> None:
     row, col = find(lines, "FaceAway     -> FormLine     when ")
     got = labels(complete(client, uri, row, col))
     # FormCol runs on the Line controller: its group features, Done, the condition words
-    assert got[0] == "Done"
+    assert got[:2] == ["Done", "Finished"]
     assert {"HeadDone", "MidsBetween", "TailProximal", "TailAligned", "MidsDone"} <= set(got)
     assert {"and", "or", "not"} <= set(got)
     assert "DistanceTo" not in got and "behavior" not in got and "FormLine" not in got
@@ -109,7 +109,7 @@ def test_in_a_condition_the_features_in_scope(client: LspClient) -> None:
     uri, lines = opened(client, BEHAVIORS)
     row, col = find(lines, "    features ")
     got = labels(complete(client, uri, row, col))
-    assert got[:3] == ["Done", "DistanceTo", "AngleTo"] and "HeadDone" not in got
+    assert got[:4] == ["Done", "Finished", "DistanceTo", "AngleTo"] and "HeadDone" not in got
     assert "Forward" not in got  # an atomic primitive is no feature
 
 

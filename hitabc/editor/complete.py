@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from lsprotocol import types as lsp
 
 from hitabc.core.catalog import Catalog, PrimitiveKind, PrimitiveSpec
-from hitabc.core.vocabulary import DONE, START
+from hitabc.core.vocabulary import DONE, FINISHED, START
 from hitabc.editor.index import signature
 from hitabc.model.program import Program
 from hitabc.syntax import ast
@@ -197,9 +197,12 @@ def _states(scope: Scope, behavior: str) -> list[lsp.CompletionItem]:
 
 def _features(scope: Scope, behavior: str) -> list[lsp.CompletionItem]:
     """The features a behavior can read: its owner's feature primitives (an agent type) or
-    the group features on its controller, and Done."""
+    the group features on its controller, and the built-in Done and Finished."""
     p = scope.program
-    items = [_item(DONE, K.Constant, "built-in feature: the current state's behavior is done")]
+    items = [
+        _item(DONE, K.Constant, "built-in feature: the current state's behavior is done"),
+        _item(FINISHED, K.Constant, "built-in feature: this behavior has reached Done"),
+    ]
     decl = p.hfas.get(behavior) if p else None
     if p is None or decl is None:
         return items + [_prim(s.name, s.params, scope) for s in _catalog(scope, "feature")]

@@ -150,7 +150,14 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--cold", type=int, default=0, help="runs with an empty cache folder")
     ap.add_argument("--before", type=Path, help="source tree of the hitabc to compare with")
+    ap.add_argument(
+        "--dont-write-bytecode",
+        action="store_true",
+        help="keep PYTHONDONTWRITEBYTECODE for the children (each run compiles every module)",
+    )
     args = ap.parse_args()
+    global KEEP_DONT_WRITE_BYTECODE
+    KEEP_DONT_WRITE_BYTECODE = args.dont_write_bytecode
     trees = {"after": ROOT}
     if args.before:
         trees = {"before": args.before.resolve(), "after": ROOT}

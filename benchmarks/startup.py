@@ -15,7 +15,8 @@ cache) and is not counted. The import total is the sum of every module's own tim
 
 The children write and read bytecode (__pycache__) as an installed copy does, whatever
 PYTHONDONTWRITEBYTECODE says; --dont-write-bytecode keeps it set, so that every run compiles
-every module of the tree from its source (otherwise the warm-up run writes the bytecode).
+every module of the tree from its source (its __pycache__ folders are removed first, since
+Python still reads bytecode it finds; otherwise the warm-up run writes the bytecode).
 
 The first run of a fresh install has no cache folder yet: --cold N also runs each command N
 times from this tree with an empty cache folder each time (XDG_CACHE_HOME set to a new
@@ -30,6 +31,7 @@ import argparse
 import os
 import re
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -162,6 +164,13 @@ def main() -> None:
     if args.before:
         trees = {"before": args.before.resolve(), "after": ROOT}
         prepare(trees["before"])
+    if KEEP_DONT_WRITE_BYTECODE:
+        for tree in trees.values():
+            for folder in [
+                *tree.glob("hitabc/**/__pycache__"),
+                *tree.glob("runtime/**/__pycache__"),
+            ]:
+                shutil.rmtree(folder, ignore_errors=True)
     load = os.getloadavg()[0]
     bytecode = "compiled on every run" if KEEP_DONT_WRITE_BYTECODE else "read from __pycache__"
     print(

@@ -3,6 +3,7 @@ a child `python -m hitabc lsp`, as an editor drives it (docs/editors.md)."""
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -239,3 +240,18 @@ def test_a_buffer_with_no_file_is_checked(client: LspClient) -> None:
     client.change(UNTITLED, 2, fixed)
     assert client.notification(DIAGS, uri=UNTITLED, version=2)["diagnostics"] == []
     client.notify("textDocument/didClose", {"textDocument": {"uri": UNTITLED}})
+
+
+def test_the_server_keeps_no_parsed_files(tmp_path: Path) -> None:
+    """`hitabc lsp` runs through the command line, which keeps parsed files; the server
+    parses every version of a buffer in memory only."""
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path))
+    env.pop("HITABC_NO_CACHE", None)
+    with LspClient(cwd=str(ROOT), env=env) as c:
+        c.initialize(str(ROOT), {"debounce": 0})
+        uri = c.open(COLUMN, None, 1)
+        c.notification(DIAGS, uri=uri, version=1)
+        c.change(uri, 2, COLUMN.read_text().replace("hold 300", "hold 301"))
+        c.notification(DIAGS, uri=uri, version=2)
+    assert (tmp_path / "hitabc").is_dir()  # the parser's tables are kept
+    assert not (tmp_path / "hitabc" / "parsed").exists()

@@ -15,6 +15,7 @@ from pygls.lsp.server import LanguageServer
 from pygls.uris import from_fs_path, to_fs_path
 
 from hitabc import __version__
+from hitabc.core import cache
 from hitabc.core.catalog import Catalog
 from hitabc.core.errors import Diagnostic, Severity, Span
 from hitabc.editor.assist import KEYWORDS, NAME_RE, completion_items, quick_fixes
@@ -473,5 +474,7 @@ def formatting(
 
 
 def serve() -> None:
-    """Serve the protocol over stdin and stdout until the client says exit."""
+    """Serve the protocol over stdin and stdout until the client says exit. Buffers change
+    with every keystroke: they are parsed in memory (`parsed`), never kept on disk."""
+    cache.KEEP_PARSED_FILES = False
     server.start_io()

@@ -128,3 +128,15 @@ def test_second_run_of_validate_reads_the_kept_files(tmp_path: Path) -> None:
     assert last == "lark imported"
     assert second.stderr.strip().endswith("lark not imported")
     assert len(list((tmp_path / "cache" / "hitabc" / "parsed").iterdir())) == 4  # and its uses
+
+
+def test_a_folder_others_can_write_is_not_used(kept: Path) -> None:
+    """What the folder holds is loaded as objects: not from a folder anyone else can write."""
+    folder = kept.parent
+    folder.mkdir(parents=True)
+    folder.chmod(0o777)
+    assert cache.cache_folder() is None
+    tree = parser.parse_source("hitab 1\ntarget T = self\n", "t.hitab")
+    assert tree.decls[0].name.text == "T" and not kept.exists()
+    folder.chmod(0o700)
+    assert cache.cache_folder() == folder

@@ -718,9 +718,9 @@ def test_a_crafted_library_cannot_run_code(
 # ---- no module of ours can run code from data --------------------------------------------------
 #: Imports that load code or objects from data, and the one module allowed each.
 RISKY_IMPORTS = {
-    "pickle": set(),
+    "pickle": {"hitabc/syntax/ast_cache.py"},
     "cPickle": set(),
-    "marshal": set(),
+    "marshal": {"hitabc/core/records.py"},
     "shelve": set(),
     "dill": set(),
     "cloudpickle": set(),
@@ -734,6 +734,15 @@ SAFE_SUBMODULES = {"importlib.resources"}
 RISKY_CALLS = {"eval", "exec", "__import__", "import_module", "run_path", "run_module"}
 #: Bare calls only: compile(...) is the builtin, Compiler(...).compile() is ours.
 RISKY_BUILTINS = {"compile"}
+#: The cache folder's readers (hitabc/core/cache.py: the user's own folder, refused when anyone
+#: else can write it, as Lark's pickled tables in the same folder and the interpreter's
+#: __pycache__ are trusted): the node classes' methods, compiled from source hitabc generates
+#: from its own declarations and kept marshalled; the parsed trees of the command line, kept
+#: pickled. No input (spec, library, CSV) reaches either.
+CACHE_READERS = {
+    "hitabc/core/records.py": {"exec", "compile", "marshal.loads"},
+    "hitabc/syntax/ast_cache.py": {"pickle.loads"},
+}
 #: x.load(...) and x.loads(...) of these modules unpickle (numpy's with allow_pickle).
 UNPICKLERS = {
     "pickle",
@@ -793,8 +802,12 @@ def _risky(text: str, rel: str) -> list[str]:
                 or (bare and name in RISKY_BUILTINS)
                 or (name in ("load", "loads") and owner in UNPICKLERS)
             )
-            if risky and not (name == "import_module" and rel == "runtime/primitives.py"):
-                found.append(f"{rel}:{node.lineno}: calls {owner + '.' if owner else ''}{name}")
+            called = f"{owner + '.' if owner else ''}{name}"
+            allowed = (name == "import_module" and rel == "runtime/primitives.py") or (
+                called in CACHE_READERS.get(rel, set())
+            )
+            if risky and not allowed:
+                found.append(f"{rel}:{node.lineno}: calls {called}")
     return found
 
 

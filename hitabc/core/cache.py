@@ -16,8 +16,10 @@ KEEP_PARSED_FILES = False
 
 
 def cache_folder() -> Path | None:
-    """The folder, made if needed (private to the user); None when HITABC_NO_CACHE is set or
-    the folder cannot be made or written."""
+    """The folder, made if needed (private to the user); None when HITABC_NO_CACHE is set,
+    the folder cannot be made or written, or it is not safe to read: what it holds is loaded
+    as Python objects (pickled parser tables and trees, marshalled methods), so it must be the
+    user's own and writable by no one else."""
     if os.environ.get("HITABC_NO_CACHE"):
         return None
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
@@ -26,9 +28,21 @@ def cache_folder() -> Path | None:
         folder.mkdir(parents=True, exist_ok=True, mode=0o700)
     except OSError:
         return None
-    if not os.access(folder, os.W_OK):
+    if not os.access(folder, os.W_OK) or not _private(folder):
         return None
     return folder
+
+
+def _private(folder: Path) -> bool:
+    """Owned by this user and not writable by its group or others (POSIX)."""
+    getuid = getattr(os, "getuid", None)
+    if getuid is None:  # Windows: the user's profile folder is private already
+        return True
+    try:
+        st = folder.stat()
+    except OSError:
+        return False
+    return st.st_uid == getuid() and not st.st_mode & 0o022
 
 
 def write_atomically(path: Path, data: bytes) -> None:

@@ -19,7 +19,6 @@ import hashlib
 import os
 import pickle
 import sys
-from importlib.util import find_spec
 from pathlib import Path
 
 from hitabc.core import cache, errors, records
@@ -43,12 +42,20 @@ def _layout() -> bytes | None:
             h.update((here / name).read_bytes())
         for module in (errors, records):
             h.update(Path(module.__file__ or "").read_bytes())
-        lark = find_spec("lark")
-        h.update(Path(lark.origin if lark and lark.origin else "").read_bytes())
+        h.update(_lark_init().read_bytes())
     except OSError:
         return None
     h.update(grammar_text().encode("utf-8"))
     return h.digest()
+
+
+def _lark_init() -> Path:
+    """Lark's `__init__.py` (it holds its version), found without importing Lark."""
+    for folder in sys.path:
+        candidate = Path(folder or ".") / "lark" / "__init__.py"
+        if candidate.is_file():
+            return candidate
+    raise OSError("lark not found")
 
 
 def _entry(text: str, path: str) -> Path | None:
@@ -78,9 +85,13 @@ def store(text: str, path: str, tree: ast.SourceFile) -> None:
     entry = _entry(text, path)
     if entry is None:
         return
+    try:
+        data = pickle.dumps(tree, protocol=pickle.HIGHEST_PROTOCOL)
+    except (RecursionError, pickle.PicklingError):  # a tree nested too deep to pickle
+        return
     with contextlib.suppress(OSError):
         entry.parent.mkdir(mode=0o700, exist_ok=True)
-        cache.write_atomically(entry, pickle.dumps(tree, protocol=pickle.HIGHEST_PROTOCOL))
+        cache.write_atomically(entry, data)
         _prune(entry.parent)
 
 

@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 OUT     := out
 
-.PHONY: demo examples test test-slow test-browser chromium lint fuzz bench architecture clean
+.PHONY: demo examples test test-slow test-browser chromium neovim lint fuzz bench architecture clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -22,7 +22,7 @@ demo: $(STAMP)
 examples: $(STAMP)
 	bash scripts/examples.sh $(BIN) $(OUT)
 
-test: lint chromium
+test: lint chromium neovim
 	$(BIN)/python -m pytest -q
 
 # The studio's tests in a real browser (docs/studio.md): headless Chromium, about two minutes.
@@ -33,6 +33,11 @@ test-browser: $(STAMP) chromium
 chromium:
 	@test -x /usr/bin/chromium || (apt-get update && DEBIAN_FRONTEND=noninteractive \
 		apt-get install -y chromium)
+
+# Debian's Neovim, which tests/test_nvim.py drives against `hitabc lsp` (docs/editors.md).
+neovim:
+	@command -v nvim >/dev/null || (apt-get update && DEBIAN_FRONTEND=noninteractive \
+		apt-get install -y neovim)
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow

@@ -216,7 +216,7 @@ class Engine:
                 unknown[idx] = True
                 continue
             targets = [self.resolve(t, idx) for t in st.targets]
-            sp, tu = ACTIONS[st.primitive](self.world, idx, a.entered[idx], *targets)
+            sp, tu = ACTIONS[st.primitive](self.world, idx, a.entered[idx], *targets, *st.numbers)
             speed[idx], turn[idx] = sp, tu
         return speed, turn, unknown
 
@@ -353,7 +353,7 @@ class Engine:
                 if t not in shared:
                     shared[t] = self.resolve(t, idx)
                 targets.append(shared[t])
-        return FEATURES[primitive](self.world, idx, *targets)
+        return FEATURES[primitive](self.world, idx, *targets, *(f.numbers or ()))
 
     def controller_feature(self, f: Feature, idx: np.ndarray) -> np.ndarray:
         if f.kind in ("done", "finished"):

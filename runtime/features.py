@@ -1,5 +1,5 @@
-"""The built-in features, vectorised: f(world, idx, *targets) -> (k,) float64, one value a
-selected agent. Every feature reads 0.0 when any of its targets is missing (Resolved.valid
+"""The built-in features, vectorised: f(world, idx, *targets, *numbers) -> (k,) float64, one
+value a selected agent (numbers: the call's numeric arguments, plain floats). Every feature reads 0.0 when any of its targets is missing (Resolved.valid
 False)."""
 
 from __future__ import annotations
@@ -98,6 +98,12 @@ def RelativeDirection(
     angle = np.degrees(np.arctan2(cross, dot))
     angle = np.where(angle <= -180.0, 180.0, angle)  # the range is (-180, 180]
     return np.where(all_valid(a, b, c) & defined, angle, 0.0)
+
+
+@_builtin
+def Near(world: World, idx: np.ndarray, x: Resolved, d: float = 5.0) -> np.ndarray:
+    """1 where the agent is closer to X than d (DistanceTo(X) < d)."""
+    return (x.valid & (DistanceTo(world, idx, x) < d)).astype(np.float64)
 
 
 @_builtin

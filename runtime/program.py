@@ -24,6 +24,7 @@ class State:
     targets: tuple[str, ...] = ()
     child: int = -1
     members: tuple[int | str | None, ...] = ()
+    numbers: tuple[float, ...] = ()  # an atomic's numeric arguments, after its targets
 
 
 @dataclass
@@ -89,6 +90,7 @@ class RuntimeProgram:
                 s.targets or (),
                 -1 if s.instance is None else s.instance,
                 s.members or (),
+                s.numbers or (),
             )
             for s in d.states
         ]

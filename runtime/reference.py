@@ -123,7 +123,7 @@ class ReferenceEngine:
         if st.kind != ATOMIC:
             return 0.0, 0.0
         targets = [resolve_ref(self.world, self.program.targets[t], i) for t in st.targets]
-        return action_ref(st.primitive, self.world, i, node.entered, *targets)
+        return action_ref(st.primitive, self.world, i, node.entered, *targets, numbers=st.numbers)
 
     def transit(self, node: Node, who: tuple[str, int]) -> None:
         for level in reversed(range(len(node.stack))):
@@ -160,7 +160,7 @@ class ReferenceEngine:
         if f.kind in ("done", "finished"):
             return float(self.agents[i].flag(0))
         targets = [resolve_ref(self.world, self.program.targets[t], i) for t in f.targets or ()]
-        return feature_ref(f.primitive or "", self.world, i, *targets)
+        return feature_ref(f.primitive or "", self.world, i, *targets, numbers=f.numbers or ())
 
     def group_feature(self, f: Feature, c: int) -> float:
         values: list[float] = []

@@ -110,14 +110,20 @@ def _line_goal_ref(reach: float, a: RefTarget, b: RefTarget, clearance: float) -
     return a.x + t * abx, a.y + t * aby, t
 
 
-def feature_ref(name: str, world: World, i: int, *targets: RefTarget) -> float:
-    """The feature `name` for agent i; 0.0 when any target is missing."""
+def feature_ref(
+    name: str, world: World, i: int, *targets: RefTarget, numbers: tuple[float, ...] = ()
+) -> float:
+    """The feature `name` for agent i; 0.0 when any target is missing. `numbers` are the
+    call's numeric arguments."""
     if any(not t.valid for t in targets):
         return 0.0
     px, py = xy(world, i)
     h = float(world.heading[i])
     if name == "DistanceTo":
         return math.hypot(targets[0].x - px, targets[0].y - py)
+    if name == "Near":
+        near = numbers[0] if numbers else 5.0
+        return 1.0 if math.hypot(targets[0].x - px, targets[0].y - py) < near else 0.0
     if name == "AngleTo":
         return math.degrees(_bearing(targets[0].x - px, targets[0].y - py, h))
     if name == "HeadingDiff":
@@ -261,10 +267,16 @@ def _orbit(world: World, i: int, entered: bool, x: RefTarget, sense: float) -> t
 
 
 def action_ref(
-    name: str, world: World, i: int, entered: bool, *targets: RefTarget
+    name: str,
+    world: World,
+    i: int,
+    entered: bool,
+    *targets: RefTarget,
+    numbers: tuple[float, ...] = (),
 ) -> tuple[float, float]:
     """(speed, turn) of the atomic behavior `name` for agent i. Associate and Orbit write
-    the agent's association and memory as the vectorised versions do."""
+    the agent's association and memory as the vectorised versions do. `numbers` are the
+    call's numeric arguments (no built-in atomic behavior takes any yet)."""
     p = world.params
     simple = {
         "Forward": (p.speed, 0.0),

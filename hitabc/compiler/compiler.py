@@ -114,6 +114,8 @@ class Compiler:
         ok = True
         for param, arg in pairs:
             value = arg.value.text
+            if arg.number is not None:  # a primitive's number (numbers_of), not a target
+                continue
             if value in env:
                 out[param] = env[value]
             elif value in self.program.targets:
@@ -127,6 +129,26 @@ class Compiler:
                 )
                 ok = False
         return out if ok else None
+
+    def split_arguments(
+        self, call: ast.Call, params: tuple[str, ...], bound: Env
+    ) -> tuple[list[str], list[float]]:
+        """A primitive call's bound targets, then its numbers (an omitted number: its
+        default). `params` are the agent type's names for the primitive's parameters: its
+        targets first, then its numbers (hitabc.core.catalog.PrimitiveSpec.all_params)."""
+        spec = self.program.catalog.get(call.name.text)
+        arity = spec.arity if spec is not None else len(params)
+        given: dict[str, float] = {}
+        positional = [a for a in call.args if a.key is None]
+        for param, arg in zip(params, positional, strict=False):
+            if arg.number is not None:
+                given[param] = arg.number
+        given |= {a.key.text: a.number for a in call.args if a.key and a.number is not None}
+        numbers: list[float] = []
+        for q, n in zip(params[arity:], spec.numbers if spec else (), strict=False):
+            value = given.get(q, n.default)
+            numbers.append(float(value if value is not None else 0.0))
+        return [bound.get(q, "") for q in params[:arity]], numbers
 
     def resolve_alias(self, name: str, env: Env) -> tuple[str, Env] | None:
         """Follow bound aliases down to the HFA they rename, composing the bindings."""
@@ -193,11 +215,14 @@ class Compiler:
             return {"kind": "done"}
         atomics = p.agent_primitives(owner, PrimitiveKind.ATOMIC)
         if name in atomics:
-            bound = self.bind(call, tuple(q.text for q in atomics[name].params), env) or {}
+            params = tuple(q.text for q in atomics[name].params)
+            bound = self.bind(call, params, env) or {}
+            targets, numbers = self.split_arguments(call, params, bound)
             return {
                 "kind": "atomic",
                 "primitive": name,
-                "targets": [bound.get(q.text, "") for q in atomics[name].params],
+                "targets": targets,
+                **({"numbers": numbers} if numbers else {}),
             }
         if name in p.joints:
             return self.joint_action(call, env, owner)
@@ -227,20 +252,24 @@ class Compiler:
         atomics = self.program.agent_primitives(group_type, PrimitiveKind.ATOMIC)
         name = call.name.text
         if name in atomics:
-            bound = self.bind(call, tuple(q.text for q in atomics[name].params), jenv) or {}
-            return self.atomic_instance(
-                name, group_type, [bound.get(q.text, "") for q in atomics[name].params]
-            )
+            params = tuple(q.text for q in atomics[name].params)
+            bound = self.bind(call, params, jenv) or {}
+            return self.atomic_instance(name, group_type, *self.split_arguments(call, params, bound))
         callee_env = self.bind(call, self.program.behavior_params(name) or (), jenv)
         return self.instantiate(name, callee_env, group_type) if callee_env is not None else None
 
-    def atomic_instance(self, prim: str, owner: str, targets: list[str]) -> int:
-        key = (f"atomic:{prim}", tuple((str(i), t) for i, t in enumerate(targets)))
+    def atomic_instance(
+        self, prim: str, owner: str, targets: list[str], numbers: list[float] | None = None
+    ) -> int:
+        numbers = numbers or []
+        words = [*targets, *(ast.number_text(v) for v in numbers)]
+        key = (f"atomic:{prim}", tuple((str(i), t) for i, t in enumerate(words)))
         if key in self._ids:
             return self._ids[key]
         iid = len(self.instances)
         self._ids[key] = iid
-        label = f"{prim}({', '.join(targets)})" if targets else prim
+        label = f"{prim}({', '.join(words)})" if words else prim
+        state = {"name": prim, "kind": "atomic", "primitive": prim, "targets": targets}
         self.instances.append(
             _Instance(
                 key,
@@ -254,7 +283,7 @@ class Compiler:
                     "features": [],
                     "states": [
                         {"name": START, "kind": "start"},
-                        {"name": prim, "kind": "atomic", "primitive": prim, "targets": targets},
+                        {**state, **({"numbers": numbers} if numbers else {})},
                     ],
                 },
             )
@@ -270,10 +299,12 @@ class Compiler:
             feats = p.agent_primitives(owner, PrimitiveKind.FEATURE)
             params = tuple(q.text for q in feats[name].params)
             bound = self.bind(call, params, env) or {}
+            targets, numbers = self.split_arguments(call, params, bound)
             return {
                 "kind": "primitive",
                 "primitive": name,
-                "targets": [bound.get(q, "") for q in params],
+                "targets": targets,
+                **({"numbers": numbers} if numbers else {}),
             }
         gf = p.group_features[name]
         bound = self.bind(call, tuple(q.text for q in gf.params), env) or {}

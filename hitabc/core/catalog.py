@@ -14,18 +14,51 @@ class PrimitiveKind(enum.Enum):
 
 
 @dataclass(frozen=True)
+class NumberParam:
+    """A numeric parameter of a primitive: its name, the closed range its value must lie in
+    (None: unbounded on that side), and the value an omitted argument takes (None: required)."""
+
+    name: str
+    low: float | None = None
+    high: float | None = None
+    default: float | None = None
+
+    def out_of_range(self, value: float) -> str:
+        """Why `value` is not allowed ("" when it is)."""
+        if self.low is not None and value < self.low:
+            return f"at least {self.low:g}"
+        if self.high is not None and value > self.high:
+            return f"at most {self.high:g}"
+        return ""
+
+    def describe(self) -> str:
+        lo = "-inf" if self.low is None else f"{self.low:g}"
+        hi = "inf" if self.high is None else f"{self.high:g}"
+        default = "" if self.default is None else f", default {self.default:g}"
+        return f"{self.name}: a number in [{lo}, {hi}]{default}"
+
+
+@dataclass(frozen=True)
 class PrimitiveSpec:
-    """One primitive: its name, its target parameters, and a line of documentation."""
+    """One primitive: its name, its target parameters, then its numeric parameters (written
+    after the targets in a call), and a line of documentation."""
 
     name: str
     kind: PrimitiveKind
     params: tuple[str, ...] = ()
     doc: str = ""
     units: str = ""
+    numbers: tuple[NumberParam, ...] = ()
 
     @property
     def arity(self) -> int:
+        """The number of target parameters (numbers not counted)."""
         return len(self.params)
+
+    @property
+    def all_params(self) -> tuple[str, ...]:
+        """Every parameter's name in call order: the targets, then the numbers."""
+        return self.params + tuple(n.name for n in self.numbers)
 
 
 def _atomic(name: str, params: tuple[str, ...], doc: str) -> PrimitiveSpec:
@@ -117,6 +150,14 @@ BUILTIN_PRIMITIVES: tuple[PrimitiveSpec, ...] = (
         ("A", "B", "C"),
         "Signed angle from vector A->B to vector A->C; positive is counter-clockwise.",
         "degrees, (-180, 180]",
+    ),
+    PrimitiveSpec(
+        "Near",
+        PrimitiveKind.FEATURE,
+        ("X",),
+        "1 when the agent is closer to X than D (DistanceTo(X) < D), else 0.",
+        "0 or 1",
+        (NumberParam("D", low=0.0, default=5.0),),
     ),
     _feature(
         "Obstacle",

@@ -43,6 +43,8 @@ CODES: dict[str, str] = {
     # reuse (docs/language.md, Reuse)
     "E045": "bad agent type extension",
     "E046": "bad shared owner list or named member",
+    # numeric arguments of primitives (docs/primitives.md, Numeric parameters)
+    "E047": "number argument out of range",
     # scenarios (and E044 below)
     "E037": "position, size or count out of range",
     "E038": "unknown marker",

@@ -58,6 +58,10 @@ def _optional_names(values: Any) -> tuple[str, ...] | None:
     return None if values is None else _names(values)
 
 
+def _optional_numbers(values: Any) -> tuple[float, ...] | None:
+    return None if values is None else tuple(float(v) for v in values)
+
+
 @dataclass(frozen=True, slots=True)
 class AgentType(_Json):
     atomic: tuple[str, ...]
@@ -246,6 +250,8 @@ class InstanceState(_Json):
     bindings: Mapping[str, str] | None = field(default=None, metadata=OPTIONAL)
     #: a joint's members: an instance id, "done", or None (the group continues)
     members: tuple[int | str | None, ...] | None = field(default=None, metadata=OPTIONAL)
+    #: an atomic primitive's numeric arguments, after its targets (absent when it has none)
+    numbers: tuple[float, ...] | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> InstanceState:
@@ -259,6 +265,7 @@ class InstanceState(_Json):
             doc.get("joint"),
             None if bindings is None else MappingProxyType(dict(bindings)),
             None if members is None else tuple(members),
+            _optional_numbers(doc.get("numbers")),
         )
 
 
@@ -275,6 +282,8 @@ class Feature(_Json):
     aggregator: str | None = field(default=None, metadata=OPTIONAL)
     groups: tuple[int, ...] | None = field(default=None, metadata=OPTIONAL)
     per_group: Mapping[str, Feature] | None = field(default=None, metadata=OPTIONAL)
+    #: a primitive feature's numeric arguments, after its targets (absent when it has none)
+    numbers: tuple[float, ...] | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> Feature:
@@ -288,6 +297,7 @@ class Feature(_Json):
             doc.get("aggregator"),
             None if groups is None else tuple(groups),
             None if per_group is None else _map(per_group, Feature.from_json),
+            _optional_numbers(doc.get("numbers")),
         )
 
 

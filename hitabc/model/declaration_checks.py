@@ -4,10 +4,13 @@ feature references). The Validator (hitabc.model.validate) builds on them."""
 
 from __future__ import annotations
 
-from hitabc.core.catalog import PrimitiveKind
+from collections.abc import Mapping
+
+from hitabc.core.catalog import NumberParam, PrimitiveKind
 from hitabc.core.names import did_you_mean
 from hitabc.core.vocabulary import BUILTIN_FEATURES, DONE, RESERVED_STATES
 from hitabc.model.hierarchy_checks import HierarchyChecks
+from hitabc.model.number_args import argument_problem, numeric_params
 from hitabc.syntax import ast
 
 RESERVED = RESERVED_STATES
@@ -110,11 +113,11 @@ class DeclarationChecks(HierarchyChecks):
                 prim.name.span,
                 hint=f"list it under '{spec.kind.value}'",
             )
-        elif len(prim.params) != spec.arity:
+        elif len(prim.params) != len(spec.all_params):
             self.error(
                 "E017",
-                f"primitive '{name}' takes {spec.arity} parameter(s) "
-                f"({', '.join(spec.params) or 'none'}), not {len(prim.params)}",
+                f"primitive '{name}' takes {len(spec.all_params)} parameter(s) "
+                f"({', '.join(spec.all_params) or 'none'}), not {len(prim.params)}",
                 prim.span,
             )
 
@@ -202,9 +205,16 @@ class DeclarationChecks(HierarchyChecks):
 
     # -- calls and arguments --------------------------------------------------------------
     def check_args(
-        self, call: ast.Call, params: tuple[str, ...], scope: set[str], what: str
+        self,
+        call: ast.Call,
+        params: tuple[str, ...],
+        scope: set[str],
+        what: str,
+        numbers: Mapping[str, NumberParam] | None = None,
     ) -> None:
-        """Arguments of a call: count, keyword names, and each value a parameter or target."""
+        """Arguments of a call: count, keyword names, and each value a parameter or target
+        (or a number, for the parameters in `numbers`)."""
+        numbers = numbers or {}
         bound: set[str] = set()
         positional = [a for a in call.args if a.key is None]
         if len(positional) > len(params):
@@ -216,6 +226,7 @@ class DeclarationChecks(HierarchyChecks):
             )
             return
         bound.update(params[: len(positional)])
+        at = dict(zip((id(a) for a in positional), params, strict=False))
         for arg in call.args:
             if arg.key is not None:
                 key = arg.key.text
@@ -230,8 +241,14 @@ class DeclarationChecks(HierarchyChecks):
                 if key in bound:
                     self.error("E017", f"parameter '{key}' of {what} is bound twice", arg.key.span)
                 bound.add(key)
-            self.check_value(arg.value, scope)
-        missing = [p for p in params if p not in bound]
+            problem = argument_problem(arg, arg.key.text if arg.key else at[id(arg)], numbers, what)
+            if problem is not None:
+                self.diags.append(problem)
+            elif arg.number is None:
+                self.check_value(arg.value, scope)
+        missing = [
+            p for p in params if p not in bound and getattr(numbers.get(p), "default", None) is None
+        ]
         if missing:
             self.error(
                 "E017",
@@ -308,7 +325,9 @@ class DeclarationChecks(HierarchyChecks):
         name = call.name.text
         atomics = self.p.agent_primitives(owner, PrimitiveKind.ATOMIC)
         if name in atomics:
-            self.check_args(call, tuple(p.text for p in atomics[name].params), scope, f"'{name}'")
+            declared = tuple(p.text for p in atomics[name].params)
+            numbers = numeric_params(self.p.catalog, name, declared)
+            self.check_args(call, declared, scope, f"'{name}'", numbers)
             return None
         if name in self.p.joints:
             self.error(
@@ -383,7 +402,9 @@ class DeclarationChecks(HierarchyChecks):
         if self.p.owner_kind(owner) == "agent":
             feats = self.p.agent_primitives(owner, PrimitiveKind.FEATURE)
             if name in feats:
-                self.check_args(call, tuple(p.text for p in feats[name].params), scope, f"'{name}'")
+                declared = tuple(p.text for p in feats[name].params)
+                numbers = numeric_params(self.p.catalog, name, declared)
+                self.check_args(call, declared, scope, f"'{name}'", numbers)
                 return
             if name in self.p.group_features:
                 self.error(

@@ -26,12 +26,19 @@ class Name:
         return self.text
 
 
+def number_text(value: float) -> str:
+    """A number argument as calls and labels print it: `5`, `2.5`, `-0.25`."""
+    return str(int(value)) if value.is_integer() and abs(value) < 1e15 else repr(value)
+
+
 @dataclass(frozen=True)
 class Arg:
-    """A call argument: positional (`H`) or keyword (`X: H`)."""
+    """A call argument: positional (`H`) or keyword (`X: H`). A number literal (`2.5`,
+    `D: -1`) keeps its text in `value` and its value in `number`."""
 
     value: Name
     key: Name | None = None
+    number: float | None = None
 
     def __str__(self) -> str:
         return f"{self.key}: {self.value}" if self.key else str(self.value)

@@ -261,6 +261,14 @@ class _Builder(Transformer[Token, Any], ScenarioBuilder):
     def kw_arg(self, children: list[Any]) -> ast.Arg:
         return ast.Arg(self._name(children[1]), self._name(children[0]))
 
+    def num_arg(self, children: list[Any]) -> ast.Arg:
+        value, span = children[0]
+        return ast.Arg(ast.Name(ast.number_text(value), span), None, value)
+
+    def kw_num_arg(self, children: list[Any]) -> ast.Arg:
+        value, span = children[1]
+        return ast.Arg(ast.Name(ast.number_text(value), span), self._name(children[0]), value)
+
     # -- controllers ----------------------------------------------------------------
     def controller(self, children: list[Any]) -> ast.ControllerDecl:
         name, *groups = children

@@ -8,7 +8,13 @@ import importlib.util
 import sys
 from collections.abc import Callable, Sequence
 
-from hitabc.core.catalog import BUILTIN_PRIMITIVES, Catalog, PrimitiveKind, PrimitiveSpec
+from hitabc.core.catalog import (
+    BUILTIN_PRIMITIVES,
+    Catalog,
+    NumberParam,
+    PrimitiveKind,
+    PrimitiveSpec,
+)
 from hitabc.core.errors import HitabError, RunError
 from hitabc.runtime.actions import BUILTIN_ACTIONS, Action
 from hitabc.runtime.features import BUILTIN_FEATURES, Feature
@@ -21,6 +27,7 @@ __all__ = [
     "USER_SPECS",
     "Action",
     "Feature",
+    "NumberParam",
     "catalog_with_user_primitives",
     "load_user_module",
     "register_action",
@@ -54,18 +61,51 @@ def _register(spec: PrimitiveSpec, fn: Callable[..., object]) -> PrimitiveSpec:
     return spec
 
 
+def _numbers(
+    name: str, params: Sequence[str], numbers: Sequence[NumberParam]
+) -> tuple[NumberParam, ...]:
+    out = tuple(numbers)
+    for n in out:
+        if not isinstance(n, NumberParam) or not n.name.isidentifier():
+            raise RunError(f"primitive {name!r}: numbers must be NumberParam with identifier names")
+        if n.low is not None and n.high is not None and n.low > n.high:
+            raise RunError(f"primitive {name!r}: number {n.name!r} has low > high")
+        if n.default is not None and n.out_of_range(n.default):
+            raise RunError(f"primitive {name!r}: the default of {n.name!r} is out of its range")
+    names = [*params, *(n.name for n in out)]
+    if len(set(names)) != len(names):
+        raise RunError(f"primitive {name!r}: a parameter name is used twice")
+    return out
+
+
 def register_feature(
-    name: str, params: Sequence[str], fn: Feature, doc: str = "", units: str = ""
+    name: str,
+    params: Sequence[str],
+    fn: Feature,
+    doc: str = "",
+    units: str = "",
+    numbers: Sequence[NumberParam] = (),
 ) -> PrimitiveSpec:
-    """Add a feature `fn(world, idx, *targets) -> (k,) float64`; returns its spec."""
-    spec = _register(PrimitiveSpec(name, PrimitiveKind.FEATURE, tuple(params), doc, units), fn)
+    """Add a feature `fn(world, idx, *targets, *numbers) -> (k,) float64`; returns its spec.
+    `numbers` declares the numeric parameters written after the targets in a call."""
+    nums = _numbers(name, params, numbers)
+    spec = PrimitiveSpec(name, PrimitiveKind.FEATURE, tuple(params), doc, units, nums)
+    _register(spec, fn)
     FEATURES[name] = fn
     return spec
 
 
-def register_action(name: str, params: Sequence[str], fn: Action, doc: str = "") -> PrimitiveSpec:
-    """Add an atomic behavior `fn(world, idx, entered, *targets) -> (speed, turn)`."""
-    spec = _register(PrimitiveSpec(name, PrimitiveKind.ATOMIC, tuple(params), doc), fn)
+def register_action(
+    name: str,
+    params: Sequence[str],
+    fn: Action,
+    doc: str = "",
+    numbers: Sequence[NumberParam] = (),
+) -> PrimitiveSpec:
+    """Add an atomic behavior `fn(world, idx, entered, *targets, *numbers) -> (speed, turn)`."""
+    nums = _numbers(name, params, numbers)
+    spec = PrimitiveSpec(name, PrimitiveKind.ATOMIC, tuple(params), doc, "", nums)
+    _register(spec, fn)
     ACTIONS[name] = fn
     return spec
 

@@ -254,7 +254,9 @@ class Compiler:
         if name in atomics:
             params = tuple(q.text for q in atomics[name].params)
             bound = self.bind(call, params, jenv) or {}
-            return self.atomic_instance(name, group_type, *self.split_arguments(call, params, bound))
+            return self.atomic_instance(
+                name, group_type, *self.split_arguments(call, params, bound)
+            )
         callee_env = self.bind(call, self.program.behavior_params(name) or (), jenv)
         return self.instantiate(name, callee_env, group_type) if callee_env is not None else None
 

@@ -260,6 +260,13 @@ class DeclarationChecks(HierarchyChecks):
                 else "",
             )
 
+    def _check_primitive_args(self, call: ast.Call, decl: ast.PrimDecl, scope: set[str]) -> None:
+        """A primitive's call, under the parameter names its agent type declared."""
+        name = call.name.text
+        declared = tuple(p.text for p in decl.params)
+        numbers = numeric_params(self.p.catalog, name, declared)
+        self.check_args(call, declared, scope, f"'{name}'", numbers)
+
     def check_value(self, value: ast.Name, scope: set[str]) -> None:
         name = value.text
         if name in scope or name in self.p.targets:
@@ -325,9 +332,7 @@ class DeclarationChecks(HierarchyChecks):
         name = call.name.text
         atomics = self.p.agent_primitives(owner, PrimitiveKind.ATOMIC)
         if name in atomics:
-            declared = tuple(p.text for p in atomics[name].params)
-            numbers = numeric_params(self.p.catalog, name, declared)
-            self.check_args(call, declared, scope, f"'{name}'", numbers)
+            self._check_primitive_args(call, atomics[name], scope)
             return None
         if name in self.p.joints:
             self.error(
@@ -402,9 +407,7 @@ class DeclarationChecks(HierarchyChecks):
         if self.p.owner_kind(owner) == "agent":
             feats = self.p.agent_primitives(owner, PrimitiveKind.FEATURE)
             if name in feats:
-                declared = tuple(p.text for p in feats[name].params)
-                numbers = numeric_params(self.p.catalog, name, declared)
-                self.check_args(call, declared, scope, f"'{name}'", numbers)
+                self._check_primitive_args(call, feats[name], scope)
                 return
             if name in self.p.group_features:
                 self.error(

@@ -11,7 +11,9 @@ from hitabc.core.errors import Diagnostic
 from hitabc.syntax import ast
 
 
-def numeric_params(catalog: Catalog, name: str, declared: tuple[str, ...]) -> dict[str, NumberParam]:
+def numeric_params(
+    catalog: Catalog, name: str, declared: tuple[str, ...]
+) -> dict[str, NumberParam]:
     """The numeric parameters of primitive `name` under the names its agent type declared
     (a primitive's targets come first, then its numbers)."""
     spec = catalog.get(name)

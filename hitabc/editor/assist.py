@@ -132,16 +132,18 @@ def _primitive_items(catalog: Catalog) -> list[lsp.CompletionItem]:
             if spec.kind is PrimitiveKind.ATOMIC
             else lsp.CompletionItemKind.Field
         )
-        args = f"({', '.join(spec.params)})" if spec.params else ""
+        args = f"({', '.join(spec.all_params)})" if spec.all_params else ""
         items.append(
             lsp.CompletionItem(
                 spec.name,
                 kind=kind,
                 detail=f"{spec.kind.value} {spec.name}{args}",
                 documentation=spec.doc,
-                insert_text=_snippet(spec.name, list(spec.params)),
+                insert_text=_snippet(spec.name, list(spec.all_params)),
                 insert_text_format=(
-                    lsp.InsertTextFormat.Snippet if spec.params else lsp.InsertTextFormat.PlainText
+                    lsp.InsertTextFormat.Snippet
+                    if spec.all_params
+                    else lsp.InsertTextFormat.PlainText
                 ),
             )
         )
@@ -204,7 +206,9 @@ def quick_fixes(
         m = _ADD_TO_AGENT.search(diag.message)
         if m and result is not None:
             spec = catalog.get(m.group(1))
-            text = m.group(1) + (f"({', '.join(spec.params)})" if spec and spec.params else "")
+            text = m.group(1) + (
+                f"({', '.join(spec.all_params)})" if spec and spec.all_params else ""
+            )
             edit = _add_primitive(result, text, m.group(2), m.group(3))
             if edit is not None:
                 out.append(

@@ -284,7 +284,7 @@ def _params_of(scope: Scope, callee: str) -> list[str] | None:
             for q in agent.primitives:
                 if q.name.text == callee:
                     return [x.text for x in q.params]
-    return list(spec.params) if spec is not None else None
+    return list(spec.all_params) if spec is not None else None
 
 
 def _call_items(where: Where, scope: Scope, callee: str, index: int) -> list[lsp.CompletionItem]:

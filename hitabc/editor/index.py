@@ -396,7 +396,8 @@ def describe(
     if spec is not None:
         if decl is None:
             code.append(
-                f"{spec.kind.value} {name}" + (f"({', '.join(spec.params)})" if spec.params else "")
+                f"{spec.kind.value} {name}"
+                + (f"({', '.join(spec.all_params)})" if spec.all_params else "")
             )
         notes.append(spec.doc)
         if spec.kind is PrimitiveKind.FEATURE and spec.units:

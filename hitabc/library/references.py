@@ -298,6 +298,7 @@ class ReferenceCheck(SlotChecks):
                 self.fail(where, "only basic agents have atomic states")
                 return
             self.primitive(where, s.get("primitive"), s.get("targets"), owner, "atomic")
+            self.numbers(where, s.get("primitive"), s.get("numbers"))
         elif sk == "behavior":
             child = self.doc["instances"][s["instance"]]
             if not self.can_run(child, owner, kind):
@@ -375,12 +376,24 @@ class ReferenceCheck(SlotChecks):
         elif spec.arity != len(targets):
             self.fail(where, f"'{name}' takes {spec.arity} target(s), not {len(targets)}")
 
+    def numbers(self, where: str, name: Any, numbers: Any) -> None:
+        """A primitive's numeric arguments: one per numeric parameter, each in its range."""
+        spec = self.catalog.get(name) if isinstance(name, str) else None
+        given = list(numbers or ())
+        if spec is None or not all(isinstance(v, int | float) for v in given):
+            return  # an unknown primitive or a non-number was reported already
+        bad = [n.describe() for n, v in zip(spec.numbers, given, strict=False) if n.out_of_range(v)]
+        if len(given) != len(spec.numbers) or bad:
+            wanted = "; ".join(n.describe() for n in spec.numbers) or "none"
+            self.fail(where, f"'{name}' takes the number(s) {wanted}, not {_r(given)}")
+
     def feature(self, where: str, f: Any, owner: str, kind: str) -> None:
         fk = f.get("kind") if isinstance(f, dict) else None
         if fk in ("done", "finished"):
             return
         if fk == "primitive" and kind == "agent":
             self.primitive(where, f.get("primitive"), f.get("targets"), owner, "feature")
+            self.numbers(where, f.get("primitive"), f.get("numbers"))
         elif fk == "group" and kind == "controller":
             self.group_feature(where, f, owner)
         else:

@@ -256,3 +256,60 @@ def test_a_user_primitive_declares_numbers(tmp_path: Path) -> None:
     finally:
         prim.unregister("Above")
     assert Catalog.builtin().get("Near") is not None
+
+
+CREEP = """\
+hitab 1
+agent Bot {{
+    atomic  Stop, Creep(X, F)
+    feature DistanceTo(X)
+}}
+target Home = marker "Home"
+behavior Go for Bot {{
+    states   Creep(Home, {fraction}), Stop
+    features DistanceTo(Home)
+    transitions {{ Start -> Creep }}
+}}
+scenario Walk {{
+    entry    Go
+    field    60 x 60
+    marker   Home at (50, 30)
+    place    Bot 1 in (4, 25) to (6, 35) line heading 0
+    steps    40
+}}
+"""
+
+
+@pytest.mark.parametrize(("fraction", "x"), [("0.2", "9.0"), ("F: 1", "25.0")])
+def test_the_documented_user_primitive_takes_its_number_from_the_command_line(
+    tmp_path: Path, fraction: str, x: str
+) -> None:
+    from click.testing import CliRunner
+
+    from hitabc.cli import cli
+
+    doc = (Path(__file__).parent.parent / "docs" / "primitives.md").read_text()
+    code = doc.split("```python\n# my_primitives.py\n", 1)[1].split("```", 1)[0]
+    module = tmp_path / "my_primitives.py"
+    module.write_text(code)
+    spec = write(tmp_path, CREEP.format(fraction=fraction))
+    trace = tmp_path / "trace.csv"
+    args = ["run", spec, "--primitives", str(module), "--scenario", "Walk", "--trace", str(trace)]
+    try:
+        result = CliRunner().invoke(cli, args)
+        # The scenario has no success test: the run ends at its step limit, a failure (1).
+        assert "Walk: failure after 40 ticks" in result.output and result.exit_code == 1
+        # Creep moves at F of full speed (0.5 a tick): from x = 5, 40 ticks.
+        assert trace.read_text().splitlines()[-1].split(",")[6] == x
+        prim.unregister("DistanceToWall")
+        prim.unregister("Creep")
+        bad = write(tmp_path, CREEP.format(fraction="2"), "bad.hitab")
+        result = CliRunner().invoke(cli, ["validate", bad, "--primitives", str(module)])
+        assert result.exit_code == 1
+        assert "bad.hitab:8:26: error[E047]: parameter 'F' of 'Creep' must be at most 1" in (
+            result.output
+        )
+    finally:
+        for name in ("DistanceToWall", "Creep"):
+            if name in prim.USER_SPECS:
+                prim.unregister(name)

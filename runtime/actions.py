@@ -86,6 +86,15 @@ def MoveToward(
 
 
 @_builtin
+def MoveTowardAt(
+    world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved, s: float = 1.0
+) -> tuple[np.ndarray, ...]:
+    """MoveToward at s times its speed (the turn is MoveToward's)."""
+    speed, turn = MoveToward(world, idx, entered, x)
+    return speed * s, turn
+
+
+@_builtin
 def Approach(
     world: World, idx: np.ndarray, entered: np.ndarray, x: Resolved
 ) -> tuple[np.ndarray, ...]:

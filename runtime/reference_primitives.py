@@ -276,7 +276,7 @@ def action_ref(
 ) -> tuple[float, float]:
     """(speed, turn) of the atomic behavior `name` for agent i. Associate and Orbit write
     the agent's association and memory as the vectorised versions do. `numbers` are the
-    call's numeric arguments (no built-in atomic behavior takes any yet)."""
+    call's numeric arguments (MoveTowardAt's speed fraction)."""
     p = world.params
     simple = {
         "Forward": (p.speed, 0.0),
@@ -297,6 +297,9 @@ def action_ref(
         world.memory[i] = _line_reach_ref(*xy(world, i), targets[0], targets[1])
     if name in ("Orbit", "OrbitNeg"):
         return _orbit(world, i, entered, targets[0], -1.0 if name == "Orbit" else 1.0)
+    if name == "MoveTowardAt":
+        speed, turn = action_ref("MoveToward", world, i, entered, *targets)
+        return speed * (numbers[0] if numbers else 1.0), turn
     if any(not t.valid for t in targets):
         return 0.0, 0.0
     return _steering_action(name, world, i, *targets)

@@ -313,3 +313,24 @@ def test_the_documented_user_primitive_takes_its_number_from_the_command_line(
         for name in ("DistanceToWall", "Creep"):
             if name in prim.USER_SPECS:
                 prim.unregister(name)
+
+
+def test_move_toward_at_scales_move_toward_and_agrees_with_its_reference() -> None:
+    from hitabc.runtime.actions import MoveToward, MoveTowardAt
+    from hitabc.runtime.reference_primitives import action_ref
+
+    world = World.from_arrays([[10.0, 10.0], [30.0, 12.0], [50.0, 50.0]], heading=[0.0, 2.0, 1.0])
+    idx, entered = np.arange(3), np.zeros(3, bool)
+    goal = Resolved(
+        np.tile([40.0, 10.0], (3, 1)), np.zeros(3), np.array([True, True, False]), np.full(3, -1)
+    )
+    full, turn = MoveToward(world, idx, entered, goal)
+    for s in (0.0, 0.3, 1.0):
+        speed, turn_at = MoveTowardAt(world, idx, entered, goal, s)
+        np.testing.assert_array_equal(speed, full * s)
+        np.testing.assert_array_equal(turn_at, turn)
+        for i in idx:
+            target = RefTarget(40.0, 10.0, 0.0, bool(goal.valid[i]), -1)
+            want = action_ref("MoveTowardAt", world, int(i), False, target, numbers=(s,))
+            assert (speed[i], turn_at[i]) == pytest.approx(want, abs=1e-12)
+    assert full[0] > 0.0 and full[2] == 0.0  # the last: its target is missing

@@ -81,6 +81,14 @@ BUILTIN_PRIMITIVES: tuple[PrimitiveSpec, ...] = (
     _atomic("TurnAway", ("X",), "Turn in place to face directly away from X."),
     _atomic("AlignWith", ("X",), "Turn in place toward X's heading."),
     _atomic("MoveToward", ("X",), "Steer toward X and move, avoiding agents ahead."),
+    PrimitiveSpec(
+        "MoveTowardAt",
+        PrimitiveKind.ATOMIC,
+        ("X",),
+        "MoveToward at S times its speed (S from 0 to 1, default 1: MoveToward itself).",
+        "",
+        (NumberParam("S", low=0.0, high=1.0, default=1.0),),
+    ),
     _atomic("Approach", ("X",), "Steer straight toward X and move, without avoidance."),
     _atomic("MoveAway", ("X",), "Steer directly away from X and move, avoiding agents ahead."),
     _atomic(

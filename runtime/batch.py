@@ -23,7 +23,7 @@ from hitabc.runtime.world import World
 _PER_AGENT = ("pos", "heading", "assoc_point", "assoc_valid", "memory")
 
 
-def _check_compatible(scenarios: Sequence[Scenario]) -> None:
+def check_compatible(scenarios: Sequence[Scenario]) -> None:
     """Episodes of one batch share the entry, the physics (but for the field size) and the
     obstacles: a RunError names the first that differs."""
     first = scenarios[0]
@@ -33,8 +33,15 @@ def _check_compatible(scenarios: Sequence[Scenario]) -> None:
             raise RunError(f"episode {k} runs '{sc.entry.name}', the batch '{first.entry.name}'")
         if {**sc.world.params.__dict__, "width": 0.0, "height": 0.0} != base:
             raise RunError(f"episode {k} has other world parameters than episode 0")
-        if not np.array_equal(sc.world.obstacles, first.world.obstacles):
+        if not np.array_equal(sc.world.obstacles, first.world.obstacles) or not np.array_equal(
+            sc.world.boxes, first.world.boxes
+        ):
             raise RunError(f"episode {k} has other obstacles than episode 0")
+        if first.world.params.toroidal and (
+            (sc.world.params.width, sc.world.params.height)
+            != (first.world.params.width, first.world.params.height)
+        ):
+            raise RunError(f"episode {k} has another toroidal field than episode 0")
         if set(sc.world.markers) != set(first.world.markers):
             raise RunError(f"episode {k} has other markers than episode 0")
 
@@ -45,7 +52,7 @@ def merge_scenarios(scenarios: Sequence[Scenario]) -> Scenario:
     way), with World.episode, field_hi and agent_markers set."""
     if not scenarios:
         raise RunError("a batch needs at least one episode")
-    _check_compatible(scenarios)
+    check_compatible(scenarios)
     worlds = [sc.world for sc in scenarios]
     sizes = [w.n for w in worlds]
     params = worlds[0].params
@@ -72,6 +79,7 @@ def merge_scenarios(scenarios: Sequence[Scenario]) -> Scenario:
         params=type(params)(**{**params.__dict__, "width": width, "height": height}),
         obstacles=worlds[0].obstacles,
     )
+    world.boxes = worlds[0].boxes
     for name in _PER_AGENT[2:]:
         getattr(world, name)[:] = np.concatenate([getattr(w, name) for w in worlds])
     world.episode = np.repeat(np.arange(len(worlds)), sizes)
@@ -97,6 +105,8 @@ class BatchEngine:
     #: and where each episode's run of them starts
     top: np.ndarray
     top_starts: np.ndarray
+    #: episode e's controllers are ctl_starts[e]:ctl_starts[e + 1] of the hierarchy
+    ctl_starts: np.ndarray
 
     @classmethod
     def build(cls, program: RuntimeProgram, scenarios: Sequence[Scenario]) -> BatchEngine:
@@ -115,7 +125,8 @@ class BatchEngine:
         if np.any(counts == 0):
             raise RunError("every episode of a batch needs a top-level agent or controller")
         top_starts = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
-        return cls(engine, starts, top, top_starts)
+        ctl_starts = np.concatenate(([0], np.cumsum([sc.hierarchy.n for sc in scenarios])))
+        return cls(engine, starts, top, top_starts, ctl_starts.astype(np.int64))
 
     @property
     def world(self) -> World:
@@ -126,6 +137,9 @@ class BatchEngine:
 
     def rows(self, e: int) -> slice:
         return slice(int(self.starts[e]), int(self.starts[e + 1]))
+
+    def ctl_rows(self, e: int) -> slice:
+        return slice(int(self.ctl_starts[e]), int(self.ctl_starts[e + 1]))
 
     def step(self) -> None:
         self.engine.step()
@@ -140,17 +154,9 @@ class BatchEngine:
         return self.engine.scenario.entry.owner_kind == "agent"
 
     def ctl_episode(self) -> np.ndarray:
-        """Per controller, its episode (its agents', or its parent's for one without)."""
-        h = self.engine.scenario.hierarchy
-        ep = np.full(h.n, -1, dtype=np.int64)
-        world = self.world
-        episode = world.episode if world.episode is not None else np.zeros(world.n, np.int64)
-        has = world.controller >= 0
-        ep[world.controller[has]] = episode[has]
-        for c in range(h.n):  # parents come before their sub-controllers
-            if ep[c] < 0 and h.ctl_parent[c] >= 0:
-                ep[c] = ep[h.ctl_parent[c]]
-        return ep
+        """Per controller, its episode (episodes' controllers are merged episode after
+        episode)."""
+        return np.repeat(np.arange(len(self)), np.diff(self.ctl_starts))
 
     def compact(self, keep: np.ndarray) -> BatchEngine:
         """A batch of only the episodes where `keep` (bool per episode) is True, in the same
@@ -190,7 +196,9 @@ class BatchEngine:
         top = remap[self.top[top_keep]]
         counts = np.bincount(top_owner[top_keep], minlength=len(keep))[keep]
         top_starts = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
-        return BatchEngine(engine, starts, top, top_starts)
+        ctl_sizes = np.diff(self.ctl_starts)[keep]
+        ctl_starts = np.concatenate(([0], np.cumsum(ctl_sizes))).astype(np.int64)
+        return BatchEngine(engine, starts, top, top_starts, ctl_starts)
 
 
 def _sliced_world(w: World, agents: np.ndarray) -> World:
@@ -206,6 +214,7 @@ def _sliced_world(w: World, agents: np.ndarray) -> World:
         markers=w.markers,
         obstacles=w.obstacles,
     )
+    world.boxes = w.boxes
     assoc = w.assoc_agent[agents]
     world.assoc_agent = np.where(assoc >= 0, new_index[np.maximum(assoc, 0)], -1)
     world.assoc_point = w.assoc_point[agents]

@@ -423,15 +423,14 @@ def judge_many(
     program: RuntimeProgram,
     episodes: Sequence[EpisodeSpec],
     on_done: Callable[[Outcome], None] | None = None,
+    batch_agents: int | None = None,
 ) -> list[Outcome]:
     """Run every episode and judge it by its scenario's tests with the hold; outcomes in the
-    order of `episodes`. `hitabc eval` runs all its episodes through here (a batch per
-    worker); the batched stepping of simulate_many does not judge scenarios yet, so this is
-    a loop over run_episode. `on_done` sees each outcome as it comes."""
-    out: list[Outcome] = []
-    for spec in episodes:
-        outcome, _ = run_episode(program, spec)
-        out.append(outcome)
-        if on_done is not None:
-            on_done(outcome)
-    return out
+    order of `episodes`, each as run_episode gives it alone (but for `seconds`). Episodes of
+    one scenario are stepped together in batches of about batch_agents agents
+    (runtime/judging.py; 0: one at a time). `hitabc eval` runs all its episodes through
+    here (a share per worker). `on_done` sees each outcome as its episode ends."""
+    from hitabc.runtime.judging import JUDGE_BATCH_AGENTS, judge_batched
+
+    size = JUDGE_BATCH_AGENTS if batch_agents is None else batch_agents
+    return judge_batched(program, episodes, on_done, size)

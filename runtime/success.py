@@ -19,24 +19,51 @@ DEFAULT_HOLD = 300
 
 
 class Judge:
-    """Evaluates a scenario's compiled tests against one engine."""
+    """Evaluates a scenario's compiled tests against one engine, or against one episode of a
+    batched engine (runtime/batch.py): its agent rows `agents` and controllers `ctls` (slices
+    of the engine's), with its own markers. Members are kept relative to the episode's first
+    row, so `rebase` follows the episode when a batch drops others."""
 
-    def __init__(self, engine: Engine, scenario: dict[str, Any] | None) -> None:
+    def __init__(
+        self,
+        engine: Engine,
+        scenario: dict[str, Any] | None,
+        agents: slice | None = None,
+        ctls: slice | None = None,
+        markers: dict[str, tuple[float, float]] | None = None,
+    ) -> None:
         self.engine = engine
         self.scenario = scenario or {}
         self.success = (self.scenario.get("success") or {}).get("test")
         self.failure = (self.scenario.get("failure") or {}).get("test")
-        self._agents, self._ctls = self._group_members()
+        a = agents or slice(0, engine.world.n)
+        c = ctls or slice(0, len(engine.ctl_parent))
+        self.markers = dict(engine.world.markers if markers is None else markers)
+        self._local_agents, self._local_ctls = self._group_members(a, c)
         self._names = [[s.name for s in inst.states] for inst in engine.program.instances]
         self.last_formation: FormationMetrics | None = None
         self.thresholds = Thresholds()
-        self._top = np.flatnonzero(engine.ctl_parent < 0)
+        self._local_top = np.flatnonzero(engine.ctl_parent[c] < 0)
+        self._local_top_agents = np.flatnonzero(engine.world.controller[a] < 0)
+        self.rebase(engine, a.start, c.start)
         for tree in (self.success, self.failure):
             if tree is not None:
                 self._check_markers(tree)
 
+    def rebase(self, engine: Engine, agent_start: int, ctl_start: int) -> None:
+        """Follow the episode to `engine`, where its rows start at agent_start and its
+        controllers at ctl_start."""
+        self.engine = engine
+        self._rows = slice(agent_start, agent_start + self._n)
+        self._agents = {k: v + agent_start for k, v in self._local_agents.items()}
+        self._ctls = {k: v + ctl_start for k, v in self._local_ctls.items()}
+        self._top = self._local_top + ctl_start
+        self._top_agents = self._local_top_agents + agent_start
+
     # -- the groups a test names -----------------------------------------------------------
-    def _group_members(self) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    def _group_members(
+        self, agents: slice, ctls: slice
+    ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         e = self.engine
         h = e.scenario.hierarchy
         program = e.program
@@ -48,18 +75,26 @@ class Judge:
             return groups[index].name if 0 <= index < len(groups) else ""
 
         w = e.world
-        for i in range(w.n):
+        self._n = agents.stop - agents.start
+        for i in range(agents.start, agents.stop):
             c = int(w.controller[i])
             name = e.scenario.type_names[i] if c < 0 else group_name(c, int(w.group[i]))
-            agent_names.setdefault(name, []).append(i)
-        for c in range(h.n):
+            agent_names.setdefault(name, []).append(i - agents.start)
+        for c in range(ctls.start, ctls.stop):
             p = h.ctl_parent[c]
             if p >= 0:
-                ctl_names.setdefault(group_name(p, h.ctl_group[c]), []).append(c)
+                ctl_names.setdefault(group_name(p, h.ctl_group[c]), []).append(c - ctls.start)
         return (
             {k: np.asarray(v, dtype=np.int64) for k, v in agent_names.items()},
             {k: np.asarray(v, dtype=np.int64) for k, v in ctl_names.items()},
         )
+
+    def top_done(self) -> bool:
+        """Whether every top-level node of the episode has finished (Engine.top_done)."""
+        e = self.engine
+        if e.scenario.entry.owner_kind == "agent":
+            return bool(np.all(e.agents.done[self._top_agents, 0]))
+        return bool(np.all(e.ctls.done[self._top, 0]))
 
     def _members(self, group: str) -> tuple[np.ndarray, np.ndarray]:
         empty = np.zeros(0, dtype=np.int64)
@@ -73,7 +108,7 @@ class Judge:
             marker = (node.get("distance") or {}).get("marker") or (
                 node.get("formation") or {}
             ).get("goal")
-            if marker is not None and marker not in self.engine.world.markers:
+            if marker is not None and marker not in self.markers:
                 raise RunError(
                     f"the scenario's test names the marker '{marker}', which this run does "
                     "not place"
@@ -83,7 +118,7 @@ class Judge:
     def met(self) -> bool:
         """Whether the success test holds now (without one: the entry behavior is Done)."""
         if self.success is None:
-            return self.engine.top_done()
+            return self.top_done()
         return self.value(self.success) != 0.0
 
     def failed(self) -> bool:
@@ -109,7 +144,7 @@ class Judge:
             agents, _ = self._members(d["group"])
             if len(agents) == 0:
                 return 0.0
-            goal = np.asarray(self.engine.world.markers[d["marker"]])
+            goal = np.asarray(self.markers[d["marker"]])
             return float(np.hypot(*(self.engine.world.pos[agents] - goal).T).max())
         if "formation" in node:
             return self._formation(node["formation"])
@@ -161,9 +196,14 @@ class Judge:
         tails, _ = self._members(f["tail"])
         if len(heads) != 1 or len(tails) != 1:
             return 0.0
-        w = self.engine.world
+        w, rows, a0 = self.engine.world, self._rows, self._rows.start
         m = formation_metrics(
-            w.pos, w.heading, int(heads[0]), int(tails[0]), w.markers[f["goal"]], f["angle"]
+            w.pos[rows],
+            w.heading[rows],
+            int(heads[0]) - a0,
+            int(tails[0]) - a0,
+            self.markers[f["goal"]],
+            f["angle"],
         )
         self.last_formation = m
         return float(m.ok(self.thresholds))

@@ -1,5 +1,6 @@
 """Batched episodes run exactly as the same runs one at a time: the same ticks, Done flags,
-final positions and headings, and the same evaluation rows."""
+final positions and headings, and the same judged outcomes (what `hitabc eval` reports) for
+formation scenarios and for the forage and guard scenarios."""
 
 from __future__ import annotations
 
@@ -10,11 +11,18 @@ import pytest
 
 from hitabc.compiler.pipeline import library_from
 from hitabc.core.errors import RunError
-from hitabc.formations.formation_eval import EvalJob, run_job, run_jobs
 from hitabc.runtime.batch import BatchEngine, merge_scenarios
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
-from hitabc.runtime.simulate import Episode, simulate, simulate_many
+from hitabc.runtime.simulate import (
+    Episode,
+    EpisodeSpec,
+    Outcome,
+    judge_many,
+    run_episode,
+    simulate,
+    simulate_many,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAINER = ROOT / "specs" / "formations" / "trainer" / "formations.hitab"
@@ -61,16 +69,48 @@ def test_a_one_episode_batch_is_simulate(program: RuntimeProgram) -> None:
     np.testing.assert_array_equal(r.pos, ref.engine.world.pos)
 
 
-def test_batched_evaluation_rows_equal_single_runs(lib: dict) -> None:
-    jobs = [EvalJob("column", m, s, 1500) for m, s in ((3, 0), (3, 1), (1, 4), (6, 2))]
-    jobs.append(EvalJob("row", 2, 5, 1500, check_every=7))
-    single = [run_job(lib, j) for j in jobs]
-    batched = run_jobs(lib, jobs, batch_agents=10_000)
-    drop = {"seconds"}
-    assert [{k: v for k, v in r.items() if k not in drop} for r in batched] == [
-        {k: v for k, v in r.items() if k not in drop} for r in single
+def _without_seconds(outcomes: list[Outcome]) -> list[dict]:
+    return [{k: v for k, v in vars(o).items() if k != "seconds"} for o in outcomes]
+
+
+def _judged_alone_and_together(program: RuntimeProgram, specs: list[EpisodeSpec]) -> list:
+    alone = [run_episode(program, sp)[0] for sp in specs]
+    seen: list[Outcome] = []
+    together = judge_many(program, specs, on_done=seen.append, batch_agents=10_000)
+    assert [o.spec for o in together] == specs
+    assert sorted(id(o) for o in seen) == sorted(id(o) for o in together)
+    assert _without_seconds(together) == _without_seconds(alone)
+    return alone
+
+
+def test_judged_formation_batches_equal_runs_alone(program: RuntimeProgram) -> None:
+    """Column and Row episodes of other sizes, seeds, limits and holds: some held, one never
+    held long enough; they end at different ticks, so the batch drops finished ones."""
+    specs = [
+        EpisodeSpec("Column", {"Mid": m}, seed=s, steps=1500, scenario="Column")
+        for m, s in ((3, 0), (3, 1), (1, 4), (6, 2))
     ]
-    assert any(r["success"] for r in single)
+    specs += [
+        EpisodeSpec("Column", {"Mid": 2}, seed=9, steps=700, scenario="Column", hold=5000),
+        EpisodeSpec("Column", {"Mid": 4}, seed=3, steps=900, scenario="Column", hold=20),
+        EpisodeSpec("Row", {"Mid": 2}, seed=5, steps=1500, scenario="Row"),
+    ]
+    alone = _judged_alone_and_together(program, specs)
+    assert any(o.success for o in alone) and not all(o.success for o in alone)
+    assert len({o.steps for o in alone}) > 3
+
+
+@pytest.mark.parametrize("name", ["forage", "guard"])
+def test_judged_scenario_batches_equal_runs_alone(name: str) -> None:
+    """Scenarios that lay out their own walled field, markers drawn from the seed, circle
+    and box obstacles and grid, line or random placements."""
+    lib = library_from(str(ROOT / "specs" / name / "trained.json"))
+    program = RuntimeProgram(lib)
+    scenario = name.capitalize()
+    entry = lib.scenario_table()[scenario].entry
+    specs = [EpisodeSpec(entry, {}, seed=s, scenario=scenario) for s in (0, 1, 5)]
+    alone = _judged_alone_and_together(program, specs)
+    assert all(o.success for o in alone)
 
 
 def test_dropping_finished_episodes_keeps_the_others_running(program: RuntimeProgram) -> None:

@@ -170,10 +170,22 @@ def row_key(row: dict[str, Any]) -> RunKey:
     )
 
 
-def run_batch(library: LibraryData, jobs: list[EvalJob]) -> list[dict[str, Any]]:
-    """One worker's share: its episodes through judge_many, as rows."""
+def run_batch(
+    library: LibraryData,
+    jobs: list[EvalJob],
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """One worker's share: its episodes through judge_many (stepped together in batches),
+    as rows; `on_row` sees each row as its run ends."""
     program = RuntimeProgram(library)
-    outcomes = judge_many(program, [j.episode() for j in jobs])
+    specs = [j.episode() for j in jobs]
+    job_of = {id(sp): j for sp, j in zip(specs, jobs, strict=True)}
+
+    def done(o: Outcome) -> None:
+        if on_row is not None:
+            on_row(row_of(job_of[id(o.spec)], o))
+
+    outcomes = judge_many(program, specs, on_done=done)
     return [row_of(j, o) for j, o in zip(jobs, outcomes, strict=True)]
 
 
@@ -212,9 +224,34 @@ def sort_rows(
     return sorted(rows, key=key)
 
 
+def _weight(job: EvalJob) -> int:
+    return sum(job.counts.values()) + 2
+
+
 def _batches(jobs: list[EvalJob], n: int) -> list[list[EvalJob]]:
-    size = max(1, math.ceil(len(jobs) / max(1, n)))
-    return [jobs[i : i + size] for i in range(0, len(jobs), size)]
+    """The jobs in at most n runs of consecutive jobs of about equal agents in all (a
+    share's episodes of one scenario are stepped together, so neighbours stay together)."""
+    if not jobs:
+        return []
+    total = sum(_weight(j) for j in jobs)
+    share = total / max(1, n)
+    out: list[list[EvalJob]] = [[]]
+    filled = 0.0
+    for j in jobs:
+        if out[-1] and filled + _weight(j) / 2 > share * len(out):
+            out.append([])
+        out[-1].append(j)
+        filled += _weight(j)
+    return out
+
+
+def _shares(jobs: list[EvalJob], workers: int) -> int:
+    """How many shares to cut the jobs into: a few per worker, and about one batch of
+    episodes (runtime/judging.py) each at most, so that no worker idles at the end."""
+    from hitabc.runtime.judging import JUDGE_BATCH_AGENTS
+
+    batches = math.ceil(sum(_weight(j) for j in jobs) / JUDGE_BATCH_AGENTS)
+    return max(workers * 2, batches)
 
 
 def _on_joblib(
@@ -228,12 +265,19 @@ def _on_joblib(
 
     rows: list[dict[str, Any]] = []
     if plan.jobs == 1:
-        batches = [[j] for j in jobs]  # one at a time: progress and runs.csv follow each run
-        results: Iterable[list[dict[str, Any]]] = (run_batch(library, b) for b in batches)
-    else:
-        batches = _batches(jobs, plan.jobs * 4)
-        parallel = Parallel(n_jobs=plan.jobs, return_as="generator_unordered")
-        results = parallel(delayed(run_batch)(library, b) for b in batches)
+
+        def one(r: dict[str, Any]) -> None:  # progress and runs.csv follow each run
+            rows.append(r)
+            if on_row:
+                on_row(r)
+            if progress:
+                progress(1)
+
+        run_batch(library, jobs, one)
+        return rows
+    batches = _batches(jobs, _shares(jobs, plan.jobs))
+    parallel = Parallel(n_jobs=plan.jobs, return_as="generator_unordered")
+    results = parallel(delayed(run_batch)(library, b) for b in batches)
     for batch_rows in results:
         for r in batch_rows:
             rows.append(r)
@@ -255,7 +299,7 @@ def _on_dask(library: LibraryData, jobs: list[EvalJob], plan: EvalPlan) -> list[
         raise RunError(f"cannot reach the dask scheduler at {plan.scheduler}: {e}") from e
     try:
         lib = client.scatter(library, broadcast=True)
-        batches = _batches(jobs, max(1, len(jobs)))
+        batches = _batches(jobs, _shares(jobs, 1))
         futures = client.map(run_batch, [lib] * len(batches), batches, pure=False)
         return [r for rows in client.gather(futures) for r in rows]
     finally:

@@ -105,3 +105,75 @@ def formation_metrics(
         and bool(np.all(along[others] > 0.0)),
         ideal_deviation=ideal,
     )
+
+
+#: 180 / pi as math.degrees multiplies by it.
+_DEG = 180.0 / math.pi
+
+
+def formation_ok(
+    pos: np.ndarray,
+    heading: np.ndarray,
+    head: int,
+    tail: int,
+    goal: tuple[float, float],
+    angle_deg: float,
+    t: Thresholds,
+) -> bool:
+    """formation_metrics(...).ok(t), criterion by criterion, cheapest first, stopping at the
+    first one that fails: a judge asks this every tick, and most ticks of a run fail one of
+    the first. Every criterion is computed by the same expressions as formation_metrics,
+    so the answer is the same bit for bit."""
+    hp = pos[head]
+    to_goal = np.asarray(goal, dtype=np.float64) - hp
+    g = math.atan2(to_goal[1], to_goal[0])
+    if not _angle_deg(float(heading[head]) - g) <= t.head_facing_deg:
+        return False
+    line = g + math.radians(angle_deg)
+    tv = pos[tail] - hp
+    moved = tv[0] != 0.0 or tv[1] != 0.0
+    line_angle = _angle_deg(math.atan2(tv[1], tv[0]) - line) if moved else 180.0
+    if not line_angle <= t.line_angle_deg:
+        return False
+    u = np.array([math.cos(line), math.sin(line)])
+    rel = pos - hp
+    along = rel @ u
+    others = np.arange(len(pos)) != head
+    tail_at_end = bool(along[tail] >= along[others].max(initial=-math.inf) - 1e-9) and bool(
+        np.all(along[others] > 0.0)
+    )
+    if not tail_at_end:
+        return False
+    length = math.hypot(tv[0], tv[1])
+    w = tv / length if length > 0 else u
+    deviation = float(np.abs(rel @ np.array([-w[1], w[0]]))[others].max(initial=0.0))
+    if not deviation <= t.line_deviation:
+        return False
+    gaps = np.diff(np.sort(along))
+    min_gap = float(gaps.min(initial=math.inf)) if len(gaps) else 0.0
+    if not min_gap >= t.min_gap:
+        return False
+    # gaps.mean() and gaps.std() as numpy computes them (the sum, over the count; the
+    # root of the summed squared deviations over the count), without their wrappers.
+    k = len(gaps)
+    mean = float(np.add.reduce(gaps)) / k if k else 0.0
+    if k > 1 and mean > 0:
+        dev = gaps - mean
+        cv = math.sqrt(float(np.add.reduce(dev * dev)) / k) / mean
+    else:
+        cv = 0.0 if k else 1.0
+    if not cv <= t.spacing_cv:
+        return False
+    return _orientation_within(heading, head, t.orientation_deg)
+
+
+def _orientation_within(heading: np.ndarray, head: int, limit: float) -> bool:
+    """max(_angle_deg(h - heading[head]) for h in heading) <= limit, as formation_metrics
+    computes it: a difference of at most pi is its own IEEE remainder by 2 pi, so its
+    angle is exactly |difference| * (180 / pi), the product math.degrees takes; only when
+    some difference is larger are the angles computed one by one."""
+    h0 = float(heading[head])
+    diff = np.abs(heading - h0)
+    if bool(np.all(diff <= math.pi)):
+        return bool(np.all(diff * _DEG <= limit))
+    return max((_angle_deg(float(h) - h0) for h in heading), default=0.0) <= limit

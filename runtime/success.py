@@ -11,7 +11,12 @@ import numpy as np
 
 from hitabc.core.errors import RunError
 from hitabc.runtime.engine import Engine, aggregate
-from hitabc.runtime.formation import FormationMetrics, Thresholds, formation_metrics
+from hitabc.runtime.formation import (
+    FormationMetrics,
+    Thresholds,
+    formation_metrics,
+    formation_ok,
+)
 from hitabc.runtime.transitions import evaluate_condition
 
 #: The hold of a success test that names none (docs/language.md).
@@ -191,13 +196,15 @@ class Judge:
         v = np.concatenate(values)
         return float(aggregate(o["aggregator"], v, np.zeros(len(v), dtype=np.int64), 1)[0])
 
-    def _formation(self, f: dict[str, Any]) -> float:
+    def _formation(self, f: dict[str, Any], keep: bool = False) -> float:
+        """1.0 when formation(...) holds now (formation_ok); with keep, its metrics are
+        computed in full and kept in last_formation."""
         heads, _ = self._members(f["head"])
         tails, _ = self._members(f["tail"])
         if len(heads) != 1 or len(tails) != 1:
             return 0.0
         w, rows, a0 = self.engine.world, self._rows, self._rows.start
-        m = formation_metrics(
+        args = (
             w.pos[rows],
             w.heading[rows],
             int(heads[0]) - a0,
@@ -205,6 +212,9 @@ class Judge:
             self.markers[f["goal"]],
             f["angle"],
         )
+        if not keep:
+            return float(formation_ok(*args, self.thresholds))
+        m = formation_metrics(*args)
         self.last_formation = m
         return float(m.ok(self.thresholds))
 
@@ -213,7 +223,7 @@ class Judge:
         node = _first(self.success, "formation") if self.success is not None else None
         if node is None:
             return None
-        self._formation(node)
+        self._formation(node, keep=True)
         return self.last_formation
 
 

@@ -3,7 +3,8 @@ replace: wrap_angle without np.mod, the nonzero test without np.hypot, the remem
 vector lengths, the shared neighbour query (pykdtree) asked in a spatial order with a
 cut-off and in chunks shared with a helper thread, the contact search with and without its tree rebuilt, and
 motion whose first contact search was prepared on the helper thread (from guessed commands,
-repaired where they were wrong)."""
+repaired where they were wrong), and the formation test that stops at its first failing
+criterion."""
 
 from __future__ import annotations
 
@@ -362,3 +363,38 @@ def test_unique_agents_is_np_unique(m: int) -> None:
     ids = np.random.default_rng(m).integers(0, 10_000, (m, 2))
     got, want = contacts_module._unique_agents(ids, 10_000), np.unique(ids)
     assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def test_the_formation_test_answers_as_the_full_metrics() -> None:
+    """formation_ok (criteria cheapest first, stopping at the first that fails) says what
+    formation_metrics(...).ok says, on lines near and far from formed, headings wrapped
+    past pi, coincident Head and Tail."""
+    import math
+
+    from hitabc.runtime.formation import Thresholds, formation_metrics, formation_ok
+
+    rng = np.random.default_rng(1)
+    t = Thresholds()
+    held = 0
+    for _ in range(4000):
+        n = int(rng.integers(2, 30))
+        angle = float(rng.choice([180.0, 90.0, 135.0, -135.0]))
+        goal = (50.0, 50.0)
+        head = int(rng.integers(n))
+        hp = rng.uniform(20, 40, 2)
+        g = math.atan2(goal[1] - hp[1], goal[0] - hp[0])
+        line = g + math.radians(angle)
+        u = np.array([math.cos(line), math.sin(line)])
+        along = np.sort(rng.uniform(0.5, 1, n)).cumsum() * rng.uniform(0.9, 2)
+        pos = hp + along[:, None] * u + rng.normal(0, rng.choice([0.0, 0.05, 0.3, 3.0]), (n, 2))
+        pos[head] = hp
+        tail = max(range(n), key=lambda i: -1.0 if i == head else float(along[i]))
+        if rng.random() < 0.2:
+            tail = int(rng.integers(n))
+        heading = g + rng.normal(0, rng.choice([0.01, 0.1, 0.2, 3.0]), n)
+        if rng.random() < 0.1:
+            heading = heading + 2 * math.pi * rng.integers(-1, 2, n)
+        expected = formation_metrics(pos, heading, head, tail, goal, angle).ok(t)
+        assert formation_ok(pos, heading, head, tail, goal, angle, t) == expected
+        held += expected
+    assert held > 50

@@ -225,8 +225,9 @@ def _sort_ties(index: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, ...]:
     if len(tied) == 0:
         return index, dist, key
     order = np.lexsort((index[tied], key[tied]), axis=-1)
+    rows = tied[:, None]  # the same permutation as take_along_axis, without its wrapper
     for a in (index, dist, key):
-        a[tied] = np.take_along_axis(a[tied], order, axis=1)
+        a[tied] = a[rows, order]
     return index, dist, key
 
 

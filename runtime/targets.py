@@ -75,9 +75,22 @@ def _gather(world: World, idx: np.ndarray, index: np.ndarray) -> Resolved:
     return Resolved(take_rows(world.pos, src), world.heading[src], valid, index)
 
 
+#: _pick_ranks sorts each row when there are at most this many (speed only).
+PICK_BY_SORT_MAX = 64
+
+
 def _pick_ranks(rows: np.ndarray, usable: np.ndarray, ranks: int) -> np.ndarray:
     """The 1st..ranks-th usable entry of each row (rows nearest first); -1 where a row has
-    fewer usable entries. Rows are short, so this walks columns, not rows."""
+    fewer usable entries. Rows are short, so this walks columns, not rows (but for a few
+    rows, where one stable sort per row costs fewer numpy calls)."""
+    if len(rows) <= PICK_BY_SORT_MAX:
+        # Usable entries first, each row's in column order; then the first `ranks` of them.
+        first = np.argsort(~usable, axis=1, kind="stable")[:, :ranks]
+        at = np.arange(len(rows))[:, None]
+        out = np.where(usable[at, first], rows[at, first], -1)
+        if out.shape[1] < ranks:
+            out = np.hstack([out, np.full((len(rows), ranks - out.shape[1]), -1, np.int64)])
+        return out
     out = np.full((len(rows), ranks), -1, dtype=np.int64)
     count = np.zeros(len(rows), dtype=np.int64)
     for c in range(rows.shape[1]):

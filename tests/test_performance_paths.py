@@ -398,3 +398,19 @@ def test_the_formation_test_answers_as_the_full_metrics() -> None:
         assert formation_ok(pos, heading, head, tail, goal, angle, t) == expected
         held += expected
     assert held > 50
+
+
+def test_picking_ranks_by_sorting_rows_matches_the_column_walk(monkeypatch) -> None:
+    """_pick_ranks sorts each row for a few rows and walks columns for many: the same
+    picks either way, -1 where a row has too few usable entries."""
+    from hitabc.runtime import targets
+
+    rng = np.random.default_rng(4)
+    for _ in range(2000):
+        m, c, r = int(rng.integers(1, 40)), int(rng.integers(1, 8)), int(rng.integers(1, 5))
+        rows = rng.integers(-1, 50, (m, c))
+        usable = rng.random((m, c)) < rng.random()
+        monkeypatch.setattr(targets, "PICK_BY_SORT_MAX", 64)
+        by_sort = targets._pick_ranks(rows, usable, r)
+        monkeypatch.setattr(targets, "PICK_BY_SORT_MAX", -1)
+        assert same_bits(by_sort, targets._pick_ranks(rows, usable, r))

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from hitabc.core.errors import RunError
+from hitabc.library.scenario_data import Scenario as ScenarioDecl
 from hitabc.runtime.batch import BatchEngine, check_compatible
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import Scenario, build_scenario
@@ -26,14 +27,14 @@ COMPACT_SHARE = 0.5
 OnDone = Callable[[Any], None]
 
 
-def limits(spec: Any, scenario: dict[str, Any] | None) -> tuple[int, int]:
+def limits(spec: Any, scenario: ScenarioDecl | None) -> tuple[int, int]:
     """An episode's step limit and hold: its own, else its scenario's, else the defaults."""
     from hitabc.runtime.simulate import DEFAULT_STEPS
 
-    limit = spec.steps or (scenario or {}).get("steps") or DEFAULT_STEPS
+    limit = spec.steps or (scenario.steps if scenario is not None else None) or DEFAULT_STEPS
     hold = spec.hold
-    if hold is None:
-        hold = ((scenario or {}).get("success") or {}).get("hold")
+    if hold is None and scenario is not None:
+        hold = scenario.hold
     return int(limit), int(DEFAULT_HOLD if hold is None else hold)
 
 
@@ -90,7 +91,7 @@ def judge_batched(
     return out
 
 
-def _built(program: RuntimeProgram, spec: Any, scenario: dict[str, Any] | None) -> Scenario:
+def _built(program: RuntimeProgram, spec: Any, scenario: ScenarioDecl | None) -> Scenario:
     return build_scenario(
         program,
         spec.entry,
@@ -105,7 +106,7 @@ def _built(program: RuntimeProgram, spec: Any, scenario: dict[str, Any] | None) 
 class _Run:
     """One episode of a batch: its spec, judge, hold tracker and (once ended) outcome."""
 
-    def __init__(self, spec: Any, index: int, scenario: dict[str, Any] | None) -> None:
+    def __init__(self, spec: Any, index: int, scenario: ScenarioDecl | None) -> None:
         self.spec = spec
         self.index = index
         self.limit, self.hold = limits(spec, scenario)
@@ -154,7 +155,7 @@ def _judge_one_batch(
     program: RuntimeProgram,
     scenarios: list[Scenario],
     runs: list[_Run],
-    scenario: dict[str, Any] | None,
+    scenario: ScenarioDecl | None,
 ) -> list[_Run]:
     """Step one batch until every episode has ended; the runs in the order they ended."""
     markers = [dict(sc.world.markers) for sc in scenarios]

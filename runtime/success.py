@@ -28,6 +28,7 @@ from hitabc.runtime.formation import (
     formation_metrics,
     formation_ok,
 )
+from hitabc.runtime.targets import shortest_displacement
 from hitabc.runtime.transitions import evaluate_condition
 
 #: The hold of a success test that names none (docs/language.md).
@@ -148,8 +149,11 @@ class Judge:
             agents, _ = self._members(node.group)
             if len(agents) == 0:
                 return 0.0
-            goal = np.asarray(self.markers[node.marker])
-            return float(np.hypot(*(self.engine.world.pos[agents] - goal).T).max())
+            world = self.engine.world
+            away = world.pos[agents] - np.asarray(self.markers[node.marker])
+            if world.params.toroidal:  # the short way round, as the agents sense it
+                away = shortest_displacement(world, away)
+            return float(np.hypot(*away.T).max())
         return self._formation(node)
 
     def _in_state(self, q: InState) -> float:

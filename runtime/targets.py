@@ -29,6 +29,9 @@ BRUTE_FORCE_MAX = 20_000
 
 PARENT = ("parent", -1)
 
+#: On a toroidal field, closest agents are ranked by brute force, this many queriers a time.
+TOROIDAL_CHUNK = 256
+
 TargetKey = tuple[Any, ...]
 ScopeKey = tuple[str, int]
 
@@ -123,6 +126,26 @@ def _count_per_row(mask: np.ndarray) -> np.ndarray:
     return out
 
 
+def shortest_displacement(world: World, d: np.ndarray) -> np.ndarray:
+    """Displacements (rows of dx, dy) on a toroidal field the short way round: each
+    component brought into [-side / 2, side / 2] (the minimum image)."""
+    size = np.array([world.params.width, world.params.height], dtype=np.float64)
+    return d - size * np.round(d / size)
+
+
+def nearest_image(world: World, at: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """The image of each position nearest the matching row of `at`, on a toroidal field."""
+    return at + shortest_displacement(world, pos - at)
+
+
+def grandparent_keys(world: World) -> np.ndarray:
+    """Per agent, the parent of its controller (-1: none, or no hierarchy known)."""
+    ctrl, up = world.controller, world.ctl_parent
+    if up is None or len(up) == 0:
+        return np.full(world.n, -1, dtype=np.int64)
+    return np.where(ctrl >= 0, up[np.clip(ctrl, 0, len(up) - 1)], -1)
+
+
 class _Scope:
     """Who may be found in one scope this tick. Every agent has a hierarchy key (-1 =
     outside); a candidate is found only by queriers with the same key: the controller for
@@ -131,7 +154,12 @@ class _Scope:
     def __init__(self, world: World, scope: str, group: int) -> None:
         ctrl, grp = world.controller, world.group
         member = (ctrl >= 0) & (grp >= 0)
-        if scope == "mine":
+        if scope == "grandparent":
+            # Keyed by the controller above each agent's controller: the agents of every
+            # sub-controller of one parent find each other.
+            self.key = grandparent_keys(world)
+            self.is_cand = self.key >= 0
+        elif scope == "mine":
             n_groups = int(grp.max()) + 1 if len(grp) else 1
             self.key = np.where(member, ctrl * n_groups + grp, -1)
             self.is_cand = member
@@ -252,6 +280,13 @@ class _ScopeAnswer:
         if self.scope.max_per_key <= 1:
             self.chosen[0][q] = self.scope.lookup(q)
             return
+        if self.world.params.toroidal:
+            # The trees measure straight across the field; on a torus every querier's
+            # candidates are ranked by their shortest distances round it.
+            for lo in range(0, len(q), TOROIDAL_CHUNK):
+                part = q[lo : lo + TOROIDAL_CHUNK]
+                self._choose(part, self._by_brute_force(part))
+            return
         parent = self.resolver.parent_rows(self.skey, self.ranks)
         if parent is not None:
             q = self._from_parent(q, parent)
@@ -304,6 +339,8 @@ class _ScopeAnswer:
         keep = cand != q[row]
         row, cand = row[keep], cand[keep]
         d = pos[cand] - pos[q[row]]
+        if self.world.params.toroidal:
+            d = shortest_displacement(self.world, d)
         order = np.lexsort((cand, tie_key(np.hypot(d[:, 0], d[:, 1])), row))
         row, cand = row[order], cand[order]
         counts = np.bincount(row, minlength=len(q))
@@ -356,6 +393,15 @@ class TargetResolver:
         return self.resolve_key(target_key(expr), np.asarray(idx, dtype=np.int64))
 
     def resolve_key(self, key: TargetKey, idx: np.ndarray) -> Resolved:
+        found = self._resolve_key(key, idx)
+        if not self.world.params.toroidal:
+            return found
+        # On a toroidal field each target is the image nearest the agent that asks, so that
+        # every feature and steering primitive reads the shortest way round.
+        pos = nearest_image(self.world, take_rows(self.world.pos, idx), found.pos)
+        return Resolved(pos, found.heading, found.valid, found.index)
+
+    def _resolve_key(self, key: TargetKey, idx: np.ndarray) -> Resolved:
         if self._tick != self.world.tick:
             self.new_tick()
         kind = key[0]
@@ -378,6 +424,8 @@ class TargetResolver:
         """The parent rows, when worth using for scope skey: always for the parent scope
         itself; for a dense enough derived scope, when the parent target is in use anyway
         or its rows come free from the world's shared neighbour query."""
+        if skey[0] == "grandparent":  # its candidates lie outside the querier's controller
+            return None
         parent_scope = self.scope(PARENT)
         if skey != PARENT:
             share = len(self.scope(skey).cand) / max(len(parent_scope.cand), 1)

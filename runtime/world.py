@@ -76,7 +76,9 @@ class WorldParams:
     #: controller stops the circling is never stepped over.
     orbit_step: float = math.radians(2.0)
     #: The field's edges wrap round (a scenario's `field W x H toroidal`): an agent leaving
-    #: one edge comes back at the opposite one. Sensing and distances do not wrap.
+    #: one edge comes back at the opposite one. Targets are sensed the short way round (the
+    #: resolver gives each the image nearest the agent, runtime/targets.py); collisions and
+    #: the obstacle sensing of steering do not wrap.
     toroidal: bool = False
 
 
@@ -161,6 +163,9 @@ class World:
     field_hi: np.ndarray | None = field(default=None, repr=False)
     #: Per agent, where each marker of its episode is ((N, 2) per name); None: `markers`.
     agent_markers: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    #: Per virtual controller, its parent controller (-1: a top one); None: no hierarchy
+    #: known. The `grandparent` target scope reads it (set with the run's hierarchy).
+    ctl_parent: np.ndarray | None = field(default=None, repr=False)
 
     # -- construction -------------------------------------------------------------------
 

@@ -161,11 +161,15 @@ def _pictures(
             trajectory,
             title=title,
             subtitle=subtitle,
+            obstacles=(world.obstacles, world.boxes),
         )
     if gif and trajectory is not None:
         from hitabc.runtime.plot import animate_run
 
-        animate_run(gif, trajectory, world.group, names, world.markers, title=title)
+        obstacles = (world.obstacles, world.boxes)
+        animate_run(
+            gif, trajectory, world.group, names, world.markers, title=title, obstacles=obstacles
+        )
 
 
 def draw_run(

@@ -64,7 +64,8 @@ def _serve(studio: Studio, port: int, no_browser: bool, what: str) -> None:
     "entry",
     default=None,
     metavar="NAME",
-    help="The entry behavior whose runs the studio shows (e.g. Column, GoHome).",
+    help="A scenario of the spec, laid out in its world (e.g. Forage), or an entry "
+    "behavior, in the paper's world (e.g. GoHome).",
 )
 @click.option(
     "--agents",
@@ -125,7 +126,7 @@ def studio(
     The studio serves a page on 127.0.0.1 only, behind a token printed in its URL."""
     from hitabc.api import compile as compile_specs
     from hitabc.studio.server import Studio
-    from hitabc.studio.session import StudioSession, load_session_demos
+    from hitabc.studio.session import StudioSession, load_session_demos, scenario_and_entry
 
     if not specs and not library_path:
         raise UsageError("give a SPEC to train, or --library LIB to watch")
@@ -136,14 +137,7 @@ def studio(
         library = library_from(library_path, primitives).data
     else:
         library = compile_specs(list(specs), primitives=primitives).data
-    if entry is None:
-        if behavior is not None and behavior in library.entries:
-            entry = behavior
-        else:
-            raise UsageError(
-                "name the entry behavior to run with --scenario NAME; entries "
-                "are: " + ", ".join(sorted(library.entries))
-            )
+    scenario, entry = scenario_and_entry(library, entry, behavior)
     loaded = None
     folder = None
     if not watch:
@@ -159,6 +153,7 @@ def studio(
         seed=seed,
         before=before,
         watch=watch,
+        scenario=scenario,
     )
     if not watch and loaded is not None and loaded.samples:
         click.echo(

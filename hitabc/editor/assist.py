@@ -32,6 +32,8 @@ KEYWORDS = (
     "group",
     "my",
     "parent",
+    "grandparent",
+    "extends",
     "behavior",
     "for",
     "states",

@@ -54,6 +54,10 @@ __all__ = [
 ]
 
 
+def _optional_names(values: Any) -> tuple[str, ...] | None:
+    return None if values is None else _names(values)
+
+
 @dataclass(frozen=True, slots=True)
 class AgentType(_Json):
     atomic: tuple[str, ...]
@@ -134,6 +138,8 @@ class Behavior(_Json):
     reads: Mapping[str, tuple[str, ...]] | None = field(default=None, metadata=OPTIONAL)
     #: the behavior's own learner setting (a `learner tree(prune: CF)` line); absent: none
     learner: BehaviorLearner | None = field(default=None, metadata=OPTIONAL)
+    #: every controller sharing it (`for A, B`), `owner` first
+    owners: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> Behavior:
@@ -151,6 +157,7 @@ class Behavior(_Json):
             transitions=_map(doc["transitions"], Slot.from_json),
             reads=None if reads is None else _map(reads, _names),
             learner=None if learner is None else BehaviorLearner.from_json(learner),
+            owners=_optional_names(doc.get("owners")),
         )
 
     def reads_of(self, state: str) -> tuple[str, ...] | None:
@@ -186,6 +193,10 @@ class Joint(_Json):
     params: tuple[str, ...]
     members: tuple[str | None, ...]
     requires: tuple[Requirement, ...]
+    #: every controller sharing it (`on A, B`), `controller` first
+    controllers: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
+    #: the group of each member when they are named (`Group: Behavior`)
+    member_groups: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> Joint:
@@ -194,6 +205,8 @@ class Joint(_Json):
             _names(doc["params"]),
             tuple(doc["members"]),
             tuple(Requirement(r["group"], r["param"], r["target"]) for r in doc["requires"]),
+            _optional_names(doc.get("controllers")),
+            _optional_names(doc.get("member_groups")),
         )
 
 
@@ -204,6 +217,8 @@ class GroupFeature(_Json):
     scope: str
     aggregator: str
     feature: str
+    #: every controller sharing it (`on A, B`), `controller` first
+    controllers: tuple[str, ...] | None = field(default=None, metadata=OPTIONAL)
 
     @classmethod
     def from_json(cls, doc: Mapping[str, Any]) -> GroupFeature:
@@ -213,6 +228,7 @@ class GroupFeature(_Json):
             doc["scope"],
             doc["aggregator"],
             doc["feature"],
+            _optional_names(doc.get("controllers")),
         )
 
 

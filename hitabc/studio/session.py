@@ -35,6 +35,7 @@ from hitabc.library.model import LibraryData
 from hitabc.render.dot import GraphvizError, dot_available, render_behavior, to_image
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
+from hitabc.runtime.simulate import scenario_of
 from hitabc.studio import view
 from hitabc.studio.engine import AGENT, CONTROLLER, TESTING, TRAINING, WATCH, StudioEngine
 from hitabc.studio.replay import Replay
@@ -61,6 +62,23 @@ class Press:
     samples: list[Sample] = field(default_factory=list)
 
 
+def scenario_and_entry(
+    library: LibraryData, name: str | None, behavior: str | None
+) -> tuple[str | None, str]:
+    """(the scenario declaration --scenario names, or None; the entry behavior to run): a
+    scenario's entry, the entry behavior named, or the behavior trained when it is one."""
+    if name is not None and name in library.scenario_table():
+        return name, library.scenario_table()[name].entry
+    if name is not None:
+        return None, name
+    if behavior is not None and behavior in library.entries:
+        return None, behavior
+    raise UsageError(
+        "name the entry behavior to run with --scenario NAME; entries "
+        "are: " + ", ".join(sorted(library.entries))
+    )
+
+
 class StudioSession:
     """One trainer's session: the library, the world, the behavior trained and its samples.
 
@@ -81,9 +99,15 @@ class StudioSession:
         learner: str = "tree",
         options: LearnOptions | None = None,
         watch: bool = False,
+        scenario: str | None = None,
     ) -> None:
         self.spec = library
         self.entry = entry
+        #: the scenario declaration whose world every episode is laid out in (its field,
+        #: markers, obstacles and placement, its counts under `counts`); None: the paper's
+        #: world for the entry
+        self.scenario_name = scenario
+        self.scenario = scenario_of(RuntimeProgram(library), scenario)
         self.counts = dict(counts)
         self.learner = learner
         self.options = options or LearnOptions()
@@ -168,7 +192,11 @@ class StudioSession:
             self.episode += 1
         self.seed = seed
         scenario = build_scenario(
-            self.program, self.entry, self.counts, np.random.default_rng(seed)
+            self.program,
+            self.entry,
+            self.counts,
+            np.random.default_rng(seed),
+            scenario=self.scenario,
         )
         self.engine = StudioEngine(self.program, scenario, self)
         self.recorder = PressRecorder(

@@ -22,7 +22,12 @@ from hitabc.library.scenario_data import (
     Scenario,
 )
 from hitabc.runtime.engine import Engine, aggregate
-from hitabc.runtime.formation import FormationMetrics, Thresholds, formation_metrics
+from hitabc.runtime.formation import (
+    FormationMetrics,
+    Thresholds,
+    formation_metrics,
+    formation_ok,
+)
 from hitabc.runtime.targets import shortest_displacement
 from hitabc.runtime.transitions import evaluate_condition
 
@@ -31,27 +36,54 @@ DEFAULT_HOLD = 300
 
 
 class Judge:
-    """Evaluates a scenario's compiled tests against one engine."""
+    """Evaluates a scenario's compiled tests against one engine, or against one episode of a
+    batched engine (runtime/batch.py): its agent rows `agents` and controllers `ctls` (slices
+    of the engine's), with its own markers. Members are kept relative to the episode's first
+    row, so `rebase` follows the episode when a batch drops others."""
 
-    def __init__(self, engine: Engine, scenario: Scenario | None) -> None:
+    def __init__(
+        self,
+        engine: Engine,
+        scenario: Scenario | None,
+        agents: slice | None = None,
+        ctls: slice | None = None,
+        markers: dict[str, tuple[float, float]] | None = None,
+    ) -> None:
         self.engine = engine
         self.scenario = scenario
         self.success = scenario.success if scenario is not None else None
         self.failure = scenario.failure if scenario is not None else None
-        self._agents, self._ctls = self._group_members()
+        a = agents or slice(0, engine.world.n)
+        c = ctls or slice(0, len(engine.ctl_parent))
+        self.markers = dict(engine.world.markers if markers is None else markers)
+        self._local_agents, self._local_ctls = self._group_members(a, c)
         self._names = [[s.name for s in inst.states] for inst in engine.program.instances]
         self.last_formation: FormationMetrics | None = None
         self.thresholds = Thresholds()
-        self._top = np.flatnonzero(engine.ctl_parent < 0)
+        self._local_top = np.flatnonzero(engine.ctl_parent[c] < 0)
+        self._local_top_agents = np.flatnonzero(engine.world.controller[a] < 0)
+        self.rebase(engine, a.start, c.start)
         for marker in scenario.test_markers() if scenario is not None else ():
-            if marker not in engine.world.markers:
+            if marker not in self.markers:
                 raise RunError(
                     f"the scenario's test names the marker '{marker}', which this run does "
                     "not place"
                 )
 
+    def rebase(self, engine: Engine, agent_start: int, ctl_start: int) -> None:
+        """Follow the episode to `engine`, where its rows start at agent_start and its
+        controllers at ctl_start."""
+        self.engine = engine
+        self._rows = slice(agent_start, agent_start + self._n)
+        self._agents = {k: v + agent_start for k, v in self._local_agents.items()}
+        self._ctls = {k: v + ctl_start for k, v in self._local_ctls.items()}
+        self._top = self._local_top + ctl_start
+        self._top_agents = self._local_top_agents + agent_start
+
     # -- the groups a test names -----------------------------------------------------------
-    def _group_members(self) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    def _group_members(
+        self, agents: slice, ctls: slice
+    ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         e = self.engine
         h = e.scenario.hierarchy
         program = e.program
@@ -63,18 +95,26 @@ class Judge:
             return groups[index].name if 0 <= index < len(groups) else ""
 
         w = e.world
-        for i in range(w.n):
+        self._n = agents.stop - agents.start
+        for i in range(agents.start, agents.stop):
             c = int(w.controller[i])
             name = e.scenario.type_names[i] if c < 0 else group_name(c, int(w.group[i]))
-            agent_names.setdefault(name, []).append(i)
-        for c in range(h.n):
+            agent_names.setdefault(name, []).append(i - agents.start)
+        for c in range(ctls.start, ctls.stop):
             p = h.ctl_parent[c]
             if p >= 0:
-                ctl_names.setdefault(group_name(p, h.ctl_group[c]), []).append(c)
+                ctl_names.setdefault(group_name(p, h.ctl_group[c]), []).append(c - ctls.start)
         return (
             {k: np.asarray(v, dtype=np.int64) for k, v in agent_names.items()},
             {k: np.asarray(v, dtype=np.int64) for k, v in ctl_names.items()},
         )
+
+    def top_done(self) -> bool:
+        """Whether every top-level node of the episode has finished (Engine.top_done)."""
+        e = self.engine
+        if e.scenario.entry.owner_kind == "agent":
+            return bool(np.all(e.agents.done[self._top_agents, 0]))
+        return bool(np.all(e.ctls.done[self._top, 0]))
 
     def _members(self, group: str) -> tuple[np.ndarray, np.ndarray]:
         empty = np.zeros(0, dtype=np.int64)
@@ -84,7 +124,7 @@ class Judge:
     def met(self) -> bool:
         """Whether the success test holds now (without one: the entry behavior is Done)."""
         if self.success is None:
-            return self.engine.top_done()
+            return self.top_done()
         return self.value(self.success) != 0.0
 
     def failed(self) -> bool:
@@ -110,7 +150,7 @@ class Judge:
             if len(agents) == 0:
                 return 0.0
             world = self.engine.world
-            away = world.pos[agents] - np.asarray(world.markers[node.marker])
+            away = world.pos[agents] - np.asarray(self.markers[node.marker])
             if world.params.toroidal:  # the short way round, as the agents sense it
                 away = shortest_displacement(world, away)
             return float(np.hypot(*away.T).max())
@@ -157,15 +197,25 @@ class Judge:
         v = np.concatenate(values)
         return float(aggregate(o.aggregator, v, np.zeros(len(v), dtype=np.int64), 1)[0])
 
-    def _formation(self, f: FormationCriterion) -> float:
+    def _formation(self, f: FormationCriterion, keep: bool = False) -> float:
+        """1.0 when formation(...) holds now (formation_ok); with keep, its metrics are
+        computed in full and kept in last_formation."""
         heads, _ = self._members(f.head)
         tails, _ = self._members(f.tail)
         if len(heads) != 1 or len(tails) != 1:
             return 0.0
-        w = self.engine.world
-        m = formation_metrics(
-            w.pos, w.heading, int(heads[0]), int(tails[0]), w.markers[f.goal], f.angle
+        w, rows, a0 = self.engine.world, self._rows, self._rows.start
+        args = (
+            w.pos[rows],
+            w.heading[rows],
+            int(heads[0]) - a0,
+            int(tails[0]) - a0,
+            self.markers[f.goal],
+            f.angle,
         )
+        if not keep:
+            return float(formation_ok(*args, self.thresholds))
+        m = formation_metrics(*args)
         self.last_formation = m
         return float(m.ok(self.thresholds))
 
@@ -174,7 +224,7 @@ class Judge:
         node = self.scenario.first_formation() if self.scenario is not None else None
         if node is None:
             return None
-        self._formation(node)
+        self._formation(node, keep=True)
         return self.last_formation
 
 

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from hitabc.core.errors import LibraryError
+from hitabc.core.vocabulary import FLAG_FEATURE_KINDS
 from hitabc.library.model import Feature
 from hitabc.runtime.primitives import ACTIONS, BUILTIN_NAMES, FEATURES
 from hitabc.runtime.program import ATOMIC, BEHAVIOR, JOINT, Instance, RuntimeProgram
@@ -342,7 +343,7 @@ class Engine:
         """Feature f of the agents idx. `shared` holds targets already resolved for the
         same agents; it is used and filled only for the built-in features, which read
         their targets and never write them (a user's feature gets targets of its own)."""
-        if f.kind in ("done", "finished"):  # a member's: its top level's flag
+        if f.kind in FLAG_FEATURE_KINDS:  # a member's: its top level's flag
             return self.agents.done[idx, 0].astype(np.float64)
         primitive, names = f.primitive or "", f.targets or ()
         if shared is None or primitive not in BUILTIN_NAMES:
@@ -356,7 +357,7 @@ class Engine:
         return FEATURES[primitive](self.world, idx, *targets, *(f.numbers or ()))
 
     def controller_feature(self, f: Feature, idx: np.ndarray) -> np.ndarray:
-        if f.kind in ("done", "finished"):
+        if f.kind in FLAG_FEATURE_KINDS:
             return self.ctls.done[idx, 0].astype(np.float64)
         return self.group_feature(f, idx)
 

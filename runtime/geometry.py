@@ -140,15 +140,7 @@ def _sense_boxes(
     v = near - p[:, None, :]
     b = wrap_angle(np.arctan2(v[..., 1], v[..., 0]) - h[:, None])
     seen = (surface <= reach) & (np.abs(b) <= cone)
-    surface = np.where(seen, surface, np.inf)
-    m = np.argmin(surface, axis=1)
-    rows = np.arange(len(p))
-    nearer = surface[rows, m] < dist
-    return (
-        np.where(nearer, surface[rows, m], dist),
-        np.where(nearer, b[rows, m], bearing),
-        np.where(nearer, -1, who),
-    )
+    return _keep_nearer(surface, seen, b, dist, bearing, who)
 
 
 def _sense_obstacles(
@@ -169,9 +161,22 @@ def _sense_obstacles(
     )
     b = wrap_angle(np.arctan2(v[..., 1], v[..., 0]) - h[:, None])
     seen = (surface <= reach) & (np.abs(b) <= cone + half_width)
+    return _keep_nearer(surface, seen, b, dist, bearing, who)
+
+
+def _keep_nearer(
+    surface: np.ndarray,
+    seen: np.ndarray,
+    b: np.ndarray,
+    dist: np.ndarray,
+    bearing: np.ndarray,
+    who: np.ndarray,
+) -> tuple[np.ndarray, ...]:
+    """Per agent (row), the nearest seen obstacle (column) where it is nearer than what was
+    sensed so far: its surface distance and bearing, and -1 (an obstacle) for who."""
     surface = np.where(seen, surface, np.inf)
     m = np.argmin(surface, axis=1)
-    rows = np.arange(len(p))
+    rows = np.arange(len(surface))
     nearer = surface[rows, m] < dist
     return (
         np.where(nearer, surface[rows, m], dist),

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from hitabc.core.vocabulary import FLAG_FEATURE_KINDS
 from hitabc.library.model import Feature
 from hitabc.runtime.engine import controller_levels
 from hitabc.runtime.program import ATOMIC, BEHAVIOR, JOINT, RuntimeProgram
@@ -157,7 +158,7 @@ class ReferenceEngine:
         return self.group_feature(f, who[1])
 
     def agent_feature(self, f: Feature, i: int) -> float:
-        if f.kind in ("done", "finished"):
+        if f.kind in FLAG_FEATURE_KINDS:
             return float(self.agents[i].flag(0))
         targets = [resolve_ref(self.world, self.program.targets[t], i) for t in f.targets or ()]
         return feature_ref(f.primitive or "", self.world, i, *targets, numbers=f.numbers or ())
@@ -174,7 +175,7 @@ class ReferenceEngine:
                 if self.parent[k] == c and self.ctl_group[k] == g:
                     values.append(
                         float(self.ctls[k].flag(0))
-                        if spec.kind in ("done", "finished")
+                        if spec.kind in FLAG_FEATURE_KINDS
                         else self.group_feature(spec, k)
                     )
         if not values:

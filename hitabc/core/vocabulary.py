@@ -13,6 +13,8 @@ RESERVED_STATES = (START, DONE)
 #: entered: a restart after finishing, not a first start). Each maps to its library kind.
 FINISHED = "Finished"
 BUILTIN_FEATURES = {DONE: "done", FINISHED: "finished"}
+#: Their library kinds: features that read a Done flag.
+FLAG_FEATURE_KINDS = tuple(BUILTIN_FEATURES.values())
 
 #: Group-feature aggregators (docs/language.md).
 AGGREGATORS = ("Max", "Min", "Average", "Range", "Sum", "Variation")

@@ -36,19 +36,9 @@ from hitabc.core.vocabulary import DONE, FINISHED, START
 from hitabc.editor.index import signature
 from hitabc.model.program import Program
 from hitabc.syntax import ast
+from hitabc.syntax.keywords import TOP_KEYWORDS
 
 K = lsp.CompletionItemKind
-TOP_KEYWORDS = (
-    "use",
-    "agent",
-    "target",
-    "behavior",
-    "controller",
-    "joint",
-    "group",
-    "transitions",
-    "scenario",
-)
 BEHAVIOR_KEYWORDS = ("states", "features", "reads", "start", "transitions", "learner")
 SCENARIO_KEYWORDS = ("entry", "field", "marker", "obstacle", "place", "success", "failure", "steps")
 TEST_WORDS = ("all", "any", "count", "distance", "formation", "and", "or", "not", "true", "false")

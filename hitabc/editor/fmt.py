@@ -20,6 +20,7 @@ from hitabc.core.diagnostics import render_text
 from hitabc.core.errors import Diagnostic, SourceError, Span
 from hitabc.core.fileio import write_text
 from hitabc.syntax import decode_source, parse_source
+from hitabc.syntax.keywords import TOP_KEYWORDS
 
 INDENT = "    "
 #: Width the keyword column of an agent body (`atomic`, `feature`) and of a behavior body
@@ -42,18 +43,7 @@ _TOKEN = re.compile(
     re.VERBOSE,
 )
 
-_TOP = {
-    "hitab",
-    "use",
-    "agent",
-    "target",
-    "behavior",
-    "controller",
-    "joint",
-    "group",
-    "transitions",
-    "scenario",
-}
+_TOP = {"hitab", *TOP_KEYWORDS}
 _STARTS = {
     "top": _TOP,
     "agent": {"atomic", "feature"},

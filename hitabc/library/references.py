@@ -11,6 +11,7 @@ from hitabc.core.catalog import Catalog, PrimitiveKind
 from hitabc.core.vocabulary import (
     AGGREGATORS,
     FEATURE_TYPES,
+    FLAG_FEATURE_KINDS,
     OWNER_KINDS,
     SCOPES,
     STATE_KINDS,
@@ -389,7 +390,7 @@ class ReferenceCheck(SlotChecks):
 
     def feature(self, where: str, f: Any, owner: str, kind: str) -> None:
         fk = f.get("kind") if isinstance(f, dict) else None
-        if fk in ("done", "finished"):
+        if fk in FLAG_FEATURE_KINDS:
             return
         if fk == "primitive" and kind == "agent":
             self.primitive(where, f.get("primitive"), f.get("targets"), owner, "feature")

@@ -1,6 +1,11 @@
 """Collisions of the runtime: the touching pairs of a tick (a k-d tree search, then square
 cells for the later, smaller searches), the pushes that separate them, and putting back the
-agents still jammed after the relaxation passes."""
+agents still jammed after the relaxation passes.
+
+resolve_collisions runs them as a few compiled calls (runtime/contact_kernels.py);
+resolve_collisions_numpy, separate_pairs, _ContactCells and _pressing are the same steps in
+numpy, the reference the kernels are tested against (tests/test_kernels.py), and the path
+of a world whose arrays are not in the layout the kernels take."""
 
 from __future__ import annotations
 
@@ -12,6 +17,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.spatial import cKDTree
 
+from hitabc.runtime.contact_kernels import (
+    NO_EPISODE,
+    NO_UNIT,
+    all_touching_pairs,
+    build_cells,
+    separate_kernel,
+    settle_kernel,
+    touching_pairs,
+)
 from hitabc.runtime.spatial import take_rows
 
 if TYPE_CHECKING:
@@ -29,6 +43,10 @@ REVERT_ROUNDS = 32
 #: cell for fields up to 1e6 wide), so the cells give a superset of the touching pairs,
 #: which the exact distance test then filters (speed only).
 CELL_WIDENING = 1.0 + 1e-6
+
+#: The tick's first contact search asks a k-d tree in worlds of at least this many agents,
+#: the contact cells' kernel in smaller ones (speed only: the same pairs).
+KDTREE_MIN = 2000
 
 #: Pushes separate a pair to (2 + PUSH_MARGIN) * radius, not just 2 * radius: an agent with
 #: several contacts gets partly cancelling pushes, and the margin absorbs that residue, so
@@ -75,6 +93,103 @@ def resolve_collisions(
     changed: np.ndarray | None = None,
 ) -> None:
     """Relaxation passes push every touching pair apart symmetrically, which lets agents
+    slide past each other. In a jam the passes cannot keep up; agents still touching
+    after them are put back where they started the tick (a clean state), repeatedly,
+    until no pair touches: a blocked agent simply does not move this tick. The steps of
+    resolve_collisions_numpy, each pass and the rounds after the last one a compiled call."""
+    if world.n < 2:
+        return
+    pos = world.pos
+    if not (_kernel_layout(pos) and _kernel_layout(before) and _kernel_layout(world._moving)):
+        resolve_collisions_numpy(world, before, prepared, changed)
+        return
+    reach = 2.0 * world.params.radius
+    episode = _episodes(world.episode)
+    pairs = _first_pairs(world, prepared, changed, reach)
+    inv_cell = 1.0 / (reach * CELL_WIDENING)
+    passes = world.params.collision_passes
+    for p in range(passes):
+        if len(pairs) == 0:
+            return
+        _separate(world, pairs)
+        world._keep_in_bounds()
+        rounds = REVERT_ROUNDS if p == passes - 1 else 0
+        pairs = settle_kernel(world.pos, before, pairs, inv_cell, reach**2, episode, True, rounds)
+    if passes == 0:
+        settle_kernel(world.pos, before, pairs, inv_cell, reach**2, episode, False, REVERT_ROUNDS)
+
+
+def _kernel_layout(a: np.ndarray) -> bool:
+    """An array as the kernels take it (one compiled version each): C order, and float64
+    positions or bool flags."""
+    return a.flags.c_contiguous and a.dtype in (np.float64, np.bool_)
+
+
+def _episodes(episode: np.ndarray | None) -> np.ndarray:
+    return NO_EPISODE if episode is None else np.ascontiguousarray(episode, dtype=np.int64)
+
+
+def _first_pairs(
+    world: World, prepared: PreparedMotion | None, changed: np.ndarray | None, reach: float
+) -> np.ndarray:
+    """The touching pairs of the tick's first search, ascending (i < j): the prepared ones
+    (repaired for the `changed` agents), or a search now. A job the helper thread has not
+    started yet (its core is busy) is done here."""
+    if prepared is not None and not prepared.job.cancel():
+        pairs = prepared.job.result()
+        if changed is not None and len(changed):
+            pairs = _repaired_pairs(pairs, world.pos, changed, reach, world.episode)
+        return np.ascontiguousarray(_sorted_pairs(pairs, world.n), dtype=np.int64)
+    return contact_search(world.pos, reach, world.episode, world.lift)
+
+
+def _separate(world: World, pairs: np.ndarray) -> None:
+    """separate_pairs(world, pairs) by its kernel; the push directions of coincident pairs
+    are numpy's cos and sin, as in separate_pairs."""
+    gap = (2.0 + PUSH_MARGIN) * world.params.radius
+    hold, moving = world.params.hold_ground, world._moving
+    if separate_kernel(world.pos, pairs, moving, hold, gap, NO_UNIT) == 0:
+        return
+    i, j = pairs[:, 0], pairs[:, 1]
+    d = world.pos[j] - world.pos[i]
+    a = i[(d[:, 0] == 0.0) & (d[:, 1] == 0.0)] * GOLDEN_ANGLE
+    unit = np.ascontiguousarray(np.column_stack((np.cos(a), np.sin(a))))
+    separate_kernel(world.pos, pairs, moving, hold, gap, unit)
+
+
+def contact_search(
+    pos: np.ndarray, reach: float, episode: np.ndarray | None, lift: float
+) -> np.ndarray:
+    """The pairs (i < j, ascending) of positions `pos` at most `reach` apart, of one
+    episode (World.lifted, by `lift`, for the k-d tree): the tick's first contact search (on the helper thread in large worlds: the
+    kernels run without the GIL). The cells' kernel, or a k-d tree in worlds of at least
+    KDTREE_MIN agents, where it is faster; the same pairs either way."""
+    if len(pos) >= KDTREE_MIN or not _kernel_layout(pos):
+        lifted = pos if episode is None else np.column_stack((pos, episode * lift))
+        pairs = _sorted_pairs(_contact_search(lifted, reach), len(pos))
+        return np.ascontiguousarray(pairs, dtype=np.int64)
+    inv_cell = 1.0 / (reach * CELL_WIDENING)
+    return all_touching_pairs(pos, inv_cell, reach * reach, _episodes(episode))
+
+
+def pairs_touching(
+    pos: np.ndarray, agents: np.ndarray, reach: float, episode: np.ndarray | None = None
+) -> np.ndarray:
+    """_ContactCells(pos, reach, episode).pairs_touching(pos, agents) by the kernels."""
+    ep = _episodes(episode)
+    inv_cell = 1.0 / (reach * CELL_WIDENING)
+    order, keys, stride, shift = build_cells(pos, inv_cell, ep)
+    agents = np.ascontiguousarray(agents, dtype=np.int64)
+    return touching_pairs(pos, agents, order, keys, stride, shift, inv_cell, reach**2, ep, False)
+
+
+def resolve_collisions_numpy(
+    world: World,
+    before: np.ndarray,
+    prepared: PreparedMotion | None = None,
+    changed: np.ndarray | None = None,
+) -> None:
+    """resolve_collisions in numpy (the reference of the kernels). Relaxation passes push every touching pair apart symmetrically, which lets agents
     slide past each other. In a jam the passes cannot keep up; agents still touching
     after them are put back where they started the tick (a clean state), repeatedly,
     until no pair touches: a blocked agent simply does not move this tick."""
@@ -164,7 +279,7 @@ def _repaired_pairs(
     mark = np.zeros(len(pos), dtype=bool)
     mark[changed] = True
     kept = pairs[~(mark[pairs[:, 0]] | mark[pairs[:, 1]])] if len(pairs) else pairs
-    found = _ContactCells(pos, reach, episode).pairs_touching(pos, changed)
+    found = pairs_touching(pos, changed, reach, episode)
     return np.concatenate((kept.reshape(-1, 2), found.reshape(-1, 2))).astype(np.intp)
 
 

@@ -9,7 +9,7 @@ plain Python (slow; for debugging)."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 import numba
 
@@ -19,5 +19,4 @@ F = TypeVar("F", bound=Callable[..., Any])
 def kernel(fn: F) -> F:
     """fn compiled in nopython mode at its first call, cached on disk, without the GIL (so
     the helper thread of runtime/spatial.py can run one while the main thread works)."""
-    compiled: F = numba.njit(cache=True, nogil=True)(fn)
-    return compiled
+    return cast(F, numba.njit(cache=True, nogil=True)(fn))

@@ -15,7 +15,7 @@ from hitabc.runtime.contacts import (
     GOLDEN_ANGLE,
     PUSH_MARGIN,
     PreparedMotion,
-    _contact_search,
+    contact_search,
     resolve_collisions,
 )
 from hitabc.runtime.contacts import REVERT_ROUNDS as REVERT_ROUNDS  # re-exported
@@ -394,7 +394,7 @@ class World:
             speed=speed,
             moved_heading=heading,
             moved=pos,
-            job=helper.submit(_contact_search, self.lifted(pos), 2.0 * self.params.radius),
+            job=helper.submit(contact_search, pos, 2 * self.params.radius, self.episode, self.lift),
         )
 
     def _moved(

@@ -2,6 +2,11 @@
 this checkout and that of another (`--base DIR`, e.g. a git worktree of an older commit).
 
     .venv/bin/python benchmarks/small_ab.py --base /tmp/base --mids 3,10,98 --repeat 5
+    .venv/bin/python benchmarks/small_ab.py --base /tmp/base --bench BenchMove,BenchSpread
+
+`--bench` times the runtime benchmark's workloads instead (benchmarks/specs/bench.hitab,
+built as benchmarks/runtime.py builds them: `--mids` Mids, spacing 16, seed 0), the spec
+compiled by each checkout's own compiler.
 
 Each measurement runs in its own process (the checkout's `hitabc` first on the path) and
 times `--ticks` ticks of the column formation of the shipped formations library after a
@@ -32,14 +37,24 @@ from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import build_scenario
 import hitabc.runtime.engine as where
 assert where.__file__.startswith(root), where.__file__
-doc = json.load(open(lib))
-try:  # a typed library where the checkout has one
+entry = sys.argv[5]
+if entry == "Column":
+    doc = json.load(open(lib))
+    try:  # a typed library where the checkout has one
+        from hitabc.library.model import LibraryData
+        doc = LibraryData.from_json(doc)
+    except ImportError:
+        pass
+    program = RuntimeProgram(doc)
+    scenario = build_scenario(program, "Column", {"Mid": mids}, np.random.default_rng(1))
+else:
+    from hitabc.compiler import compile_program
     from hitabc.library.model import LibraryData
-    doc = LibraryData.from_json(doc)
-except ImportError:
-    pass
-program = RuntimeProgram(doc)
-scenario = build_scenario(program, "Column", {"Mid": mids}, np.random.default_rng(1))
+    from hitabc.model.check import load_valid
+    doc = compile_program(load_valid([lib]).program)
+    program = RuntimeProgram(LibraryData.from_json(doc))
+    rng = np.random.default_rng(0)
+    scenario = build_scenario(program, entry, {"Mid": mids}, rng, spacing=16.0)
 engine = Engine(program, scenario)
 for _ in range(20):
     engine.step()
@@ -51,9 +66,10 @@ print(json.dumps({"agents": scenario.world.n, "wall": ticks / w, "cpu": ticks / 
 """
 
 
-def measure(root: Path, lib: Path, mids: int, ticks: int) -> dict:
+def measure(root: Path, lib: Path, mids: int, ticks: int, entry: str = "Column") -> dict:
+    args = [str(root), str(lib), str(mids), str(ticks), entry]
     out = subprocess.run(
-        [sys.executable, "-c", ONE, str(root), str(lib), str(mids), str(ticks)],
+        [sys.executable, "-c", ONE, *args],
         capture_output=True,
         text=True,
         check=True,
@@ -68,22 +84,26 @@ def main() -> None:
     ap.add_argument("--mids", default="3,10,98")
     ap.add_argument("--ticks", type=int, default=300)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--bench", default="", help="workloads of benchmarks/specs/bench.hitab")
     args = ap.parse_args()
+    cases = [("Column", args.library)]
+    if args.bench:
+        cases = [(e, HERE / "specs" / "bench.hitab") for e in args.bench.split(",")]
     print(
         f"{'agents':>6} {'base ticks/s':>13} {'new ticks/s':>12} {'ratio':>6}  (median wall; cpu)"
     )
-    for mids in (int(m) for m in args.mids.split(",")):
+    for (entry, lib), mids in ((c, int(m)) for c in cases for m in args.mids.split(",")):
         runs: dict[str, list[dict]] = {"base": [], "new": []}
         for _ in range(args.repeat):
-            runs["base"].append(measure(args.base, args.library, mids, args.ticks))
-            runs["new"].append(measure(ROOT, args.library, mids, args.ticks))
+            runs["base"].append(measure(args.base, lib, mids, args.ticks, entry))
+            runs["new"].append(measure(ROOT, lib, mids, args.ticks, entry))
         med = {
             k: {m: statistics.median(r[m] for r in v) for m in ("wall", "cpu")}
             for k, v in runs.items()
         }
         n = runs["new"][0]["agents"]
         print(
-            f"{n:>6} {med['base']['wall']:>13.0f} {med['new']['wall']:>12.0f} "
+            f"{entry} {n:>6} {med['base']['wall']:>13.0f} {med['new']['wall']:>12.0f} "
             f"{med['new']['wall'] / med['base']['wall']:>6.2f}  cpu: {med['base']['cpu']:.0f} -> "
             f"{med['new']['cpu']:.0f} ({med['new']['cpu'] / med['base']['cpu']:.2f}x)",
             flush=True,

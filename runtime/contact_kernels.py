@@ -57,8 +57,39 @@ def build_cells(
         stride = max(stride, c1[a])
     stride += 4
     key = c0 * stride + c1 + 1
-    order = np.argsort(key)
+    order = _order_of(key)
     return order, key[order], stride, shift
+
+
+@kernel
+def _order_of(key: np.ndarray) -> np.ndarray:
+    """A permutation that sorts the integers `key` (np.argsort(key, kind="stable")): a
+    radix sort of key - min(key), 11 bits a pass, two or three passes for the cells of a
+    field (a quicksort costs several times more at 100k agents)."""
+    n = len(key)
+    order = np.arange(n)
+    if n < 2:
+        return order
+    low = key.min()
+    span = key.max() - low
+    vals = key - low
+    other, other_vals = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    bits = 0
+    while span >> bits:
+        count = np.zeros(2049, dtype=np.int64)
+        for k in range(n):
+            count[((vals[k] >> bits) & 2047) + 1] += 1
+        for d in range(2048):
+            count[d + 1] += count[d]
+        for k in range(n):
+            d = (vals[k] >> bits) & 2047
+            other[count[d]] = order[k]
+            other_vals[count[d]] = vals[k]
+            count[d] += 1
+        order, other = other, order
+        vals, other_vals = other_vals, vals
+        bits += 11
+    return order
 
 
 @kernel
@@ -154,9 +185,65 @@ def all_touching_pairs(
     pos: np.ndarray, inv_cell: float, reach2: float, episode: np.ndarray
 ) -> np.ndarray:
     """Every pair (i < j) at most sqrt(reach2) apart (of one episode), in ascending order:
-    the first contact search of a tick by the cells, the pairs of cKDTree.query_pairs."""
+    the first contact search of a tick by the cells, the pairs of cKDTree.query_pairs.
+    The agents are walked in the order of their cells, each against the agents after it
+    in its cell, in the next cell of its row and in the three cells of the next row, whose
+    runs of keys only move forward (no binary searches): each pair is met once."""
     order, keys, stride, shift = build_cells(pos, inv_cell, episode)
-    return touching_pairs(pos, order, order, keys, stride, shift, inv_cell, reach2, episode, True)
+    n = len(order)
+    batched = len(episode) > 0
+    x, y = np.empty(n), np.empty(n)
+    for s in range(n):
+        x[s], y[s] = pos[order[s], 0], pos[order[s], 1]
+    buf = np.empty(2 * n + 16, dtype=np.int64)
+    m = 0
+    same_end, up_start, up_end = 0, 0, 0
+    for s in range(n):
+        key = keys[s]
+        while same_end < n and keys[same_end] <= key + 1:
+            same_end += 1
+        while up_start < n and keys[up_start] < key + stride - 1:
+            up_start += 1
+        up_end = max(up_end, up_start)
+        while up_end < n and keys[up_end] <= key + stride + 1:
+            up_end += 1
+        a = order[s]
+        for t in range(s + 1, same_end + up_end - up_start):
+            u = t if t < same_end else t - same_end + up_start
+            b = order[u]
+            d0, d1 = x[u] - x[s], y[u] - y[s]
+            if d0 * d0 + d1 * d1 <= reach2 and (not batched or episode[a] == episode[b]):
+                buf = _grown(buf, m)
+                buf[m] = min(a, b) * n + max(a, b)
+                m += 1
+    return _sorted_pair_keys(buf[:m], n)
+
+
+@kernel
+def _sorted_pair_keys(key: np.ndarray, n: int) -> np.ndarray:
+    """Distinct pair keys lo * n + hi as rows (lo, hi), ascending: bucketed by lo, each
+    bucket's few hi sorted by insertion."""
+    start = np.zeros(n + 1, dtype=np.int64)
+    for k in range(len(key)):
+        start[key[k] // n + 1] += 1
+    for a in range(n):
+        start[a + 1] += start[a]
+    out = np.empty((len(key), 2), dtype=np.int64)
+    fill = start[:n].copy()
+    for k in range(len(key)):
+        lo = key[k] // n
+        out[fill[lo], 0] = lo
+        out[fill[lo], 1] = key[k] % n
+        fill[lo] += 1
+    for a in range(n):
+        for t in range(start[a] + 1, start[a + 1]):
+            hi = out[t, 1]
+            u = t
+            while u > start[a] and out[u - 1, 1] > hi:
+                out[u, 1] = out[u - 1, 1]
+                u -= 1
+            out[u, 1] = hi
+    return out
 
 
 @kernel

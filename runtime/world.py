@@ -370,7 +370,7 @@ class World:
 
     def prepare_motion(self, speed_cmd: np.ndarray, turn_cmd: np.ndarray) -> None:
         """Start the first contact search of step_motion(speed_cmd, turn_cmd) on the helper
-        thread (a k-d tree of the moved agents and its touching pairs, 2.5 ms at 10k agents)
+        thread (the touching pairs of the moved agents, 0.3 ms at 10k agents)
         while the caller does other work that leaves the world as it is (the engine runs
         the transition functions, with commands guessed from the states before them).
         step_motion uses it only if the world is still the same, and redoes the search for
@@ -394,7 +394,7 @@ class World:
             speed=speed,
             moved_heading=heading,
             moved=pos,
-            job=helper.submit(contact_search, pos, 2 * self.params.radius, self.episode, self.lift),
+            job=helper.submit(contact_search, pos, 2.0 * self.params.radius, self.episode),
         )
 
     def _moved(

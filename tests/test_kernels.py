@@ -101,18 +101,17 @@ def sorted_kd_pairs(pos: np.ndarray, reach: float, episode: np.ndarray | None) -
     return np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
 
 
-@pytest.mark.parametrize("n", [0, 1, 2, 7, 50, 400, 3000])
-def test_first_search_by_cells_is_the_kd_tree_search(n: int, monkeypatch) -> None:
+@pytest.mark.parametrize("n", [0, 1, 2, 7, 50, 400, 3000, 30000])
+def test_first_search_by_cells_is_the_kd_tree_search(n: int) -> None:
     """The cells' first contact search gives the k-d tree's pairs in the same order, for
     crowds with pairs at exactly the contact distance and coincident agents, one episode or
     several."""
-    monkeypatch.setattr(contacts, "KDTREE_MIN", 10**9)
     rng = np.random.default_rng(n)
     for reach in (1.0, 0.6, 1.42):
         pos = crowd(rng, n, math.sqrt(n) + 1.0)
         episode = np.sort(rng.integers(0, 3, n)).astype(np.int64)
         for ep in (None, episode):
-            got = contacts.contact_search(pos, reach, ep, 1e6)
+            got = contacts.contact_search(pos, reach, ep)
             assert same_bits(got, sorted_kd_pairs(pos, reach, ep))
 
 
@@ -169,13 +168,3 @@ def test_kernels_leave_the_gil() -> None:
     (World.prepare_motion): its kernel is compiled without the GIL."""
     assert contacts.all_touching_pairs.targetoptions.get("nogil") is True
     assert contacts.settle_kernel.targetoptions.get("nogil") is True
-
-
-def test_kd_tree_and_cells_agree_at_the_switch(monkeypatch) -> None:
-    """contact_search gives the same pairs on both sides of KDTREE_MIN."""
-    rng = np.random.default_rng(9)
-    pos = crowd(rng, 2500, 40.0)
-    kd = contacts.contact_search(pos, 1.0, None, 1e6)
-    monkeypatch.setattr(contacts, "KDTREE_MIN", 10**9)
-    assert same_bits(contacts.contact_search(pos, 1.0, None, 1e6), kd)
-    assert same_bits(kd, sorted_kd_pairs(pos, 1.0, None))

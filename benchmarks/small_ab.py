@@ -104,8 +104,8 @@ def main() -> None:
         n = runs["new"][0]["agents"]
         print(
             f"{entry} {n:>6} {med['base']['wall']:>13.0f} {med['new']['wall']:>12.0f} "
-            f"{med['new']['wall'] / med['base']['wall']:>6.2f}  cpu: {med['base']['cpu']:.0f} -> "
-            f"{med['new']['cpu']:.0f} ({med['new']['cpu'] / med['base']['cpu']:.2f}x)",
+            f"{med['new']['wall'] / med['base']['wall']:>6.2f}  cpu: {med['base']['cpu']:.4g} -> "
+            f"{med['new']['cpu']:.4g} ({med['new']['cpu'] / med['base']['cpu']:.2f}x)",
             flush=True,
         )
 

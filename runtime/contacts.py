@@ -17,15 +17,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.spatial import cKDTree
 
-from hitabc.runtime.contact_kernels import (
-    NO_EPISODE,
-    NO_UNIT,
-    all_touching_pairs,
-    build_cells,
-    separate_kernel,
-    settle_kernel,
-    touching_pairs,
-)
 from hitabc.runtime.spatial import take_rows
 
 if TYPE_CHECKING:
@@ -92,9 +83,13 @@ def resolve_collisions(
     slide past each other. In a jam the passes cannot keep up; agents still touching
     after them are put back where they started the tick (a clean state), repeatedly,
     until no pair touches: a blocked agent simply does not move this tick. The steps of
-    resolve_collisions_numpy, each pass and the rounds after the last one a compiled call."""
+    resolve_collisions_numpy, each pass and the rounds after the last one a compiled call
+    (runtime/contact_kernels.py, imported with numba at the first call: commands that load
+    the runtime without running it do not pay for it)."""
     if world.n < 2:
         return
+    from hitabc.runtime.contact_kernels import settle_kernel
+
     pos = world.pos
     if not (_kernel_layout(pos) and _kernel_layout(before) and _kernel_layout(world._moving)):
         resolve_collisions_numpy(world, before, prepared, changed)
@@ -122,6 +117,8 @@ def _kernel_layout(a: np.ndarray) -> bool:
 
 
 def _episodes(episode: np.ndarray | None) -> np.ndarray:
+    from hitabc.runtime.contact_kernels import NO_EPISODE
+
     return NO_EPISODE if episode is None else np.ascontiguousarray(episode, dtype=np.int64)
 
 
@@ -142,6 +139,8 @@ def _first_pairs(
 def _separate(world: World, pairs: np.ndarray) -> None:
     """separate_pairs(world, pairs) by its kernel; the push directions of coincident pairs
     are numpy's cos and sin, as in separate_pairs."""
+    from hitabc.runtime.contact_kernels import NO_UNIT, separate_kernel
+
     gap = (2.0 + PUSH_MARGIN) * world.params.radius
     hold, moving = world.params.hold_ground, world._moving
     if separate_kernel(world.pos, pairs, moving, hold, gap, NO_UNIT) == 0:
@@ -158,6 +157,8 @@ def contact_search(pos: np.ndarray, reach: float, episode: np.ndarray | None) ->
     episode: the tick's first contact search (on the helper thread in large worlds: the
     kernel runs without the GIL), by the contact cells' kernel. The pairs of a k-d tree
     (_contact_search) in the same order, 6 to 18 times faster from 100 to 100k agents."""
+    from hitabc.runtime.contact_kernels import all_touching_pairs
+
     inv_cell = 1.0 / (reach * CELL_WIDENING)
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     return all_touching_pairs(pos, inv_cell, reach * reach, _episodes(episode))
@@ -167,6 +168,8 @@ def pairs_touching(
     pos: np.ndarray, agents: np.ndarray, reach: float, episode: np.ndarray | None = None
 ) -> np.ndarray:
     """_ContactCells(pos, reach, episode).pairs_touching(pos, agents) by the kernels."""
+    from hitabc.runtime.contact_kernels import build_cells, touching_pairs
+
     ep = _episodes(episode)
     inv_cell = 1.0 / (reach * CELL_WIDENING)
     order, keys, stride, shift = build_cells(pos, inv_cell, ep)

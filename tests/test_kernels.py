@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from hitabc.runtime import contact_kernels as kernels
 from hitabc.runtime import contacts
 from hitabc.runtime.world import World, WorldParams
 
@@ -126,7 +127,7 @@ def test_pairs_touching_are_the_cells_pairs(seed: int) -> None:
     reach = 1.0
     cells = contacts._ContactCells(pts, reach, episode)
     ep = contacts._episodes(episode)
-    order, keys, stride, shift = contacts.build_cells(
+    order, keys, stride, shift = kernels.build_cells(
         pts, 1.0 / (reach * contacts.CELL_WIDENING), ep
     )
     assert same_bits(order[np.argsort(order)], np.arange(n)) and same_bits(keys, cells.keys)
@@ -136,11 +137,11 @@ def test_pairs_touching_are_the_cells_pairs(seed: int) -> None:
     moved[asked[::2]] += rng.uniform(-2.0, 2.0, (len(asked[::2]), 2))
     inv = 1.0 / (reach * contacts.CELL_WIDENING)
     for pos in (pts, moved, pts[:0] if n == 0 else pts):
-        got = contacts.touching_pairs(pos, asked, order, keys, stride, shift, inv, 1.0, ep, False)
+        got = kernels.touching_pairs(pos, asked, order, keys, stride, shift, inv, 1.0, ep, False)
         want = cells.pairs_touching(pos, asked)
         assert same_bits(got, np.asarray(want, dtype=np.int64).reshape(-1, 2))
     empty = np.zeros(0, dtype=np.int64)
-    got = contacts.touching_pairs(pts, empty, order, keys, stride, shift, inv, 1.0, ep, False)
+    got = kernels.touching_pairs(pts, empty, order, keys, stride, shift, inv, 1.0, ep, False)
     assert got.shape == (0, 2)
 
 
@@ -166,5 +167,5 @@ def test_separate_is_separate_pairs(hold_ground: bool) -> None:
 def test_kernels_leave_the_gil() -> None:
     """The first contact search can run on the helper thread while the main thread works
     (World.prepare_motion): its kernel is compiled without the GIL."""
-    assert contacts.all_touching_pairs.targetoptions.get("nogil") is True
-    assert contacts.settle_kernel.targetoptions.get("nogil") is True
+    assert kernels.all_touching_pairs.targetoptions.get("nogil") is True
+    assert kernels.settle_kernel.targetoptions.get("nogil") is True

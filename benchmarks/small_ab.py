@@ -6,7 +6,10 @@ this checkout and that of another (`--base DIR`, e.g. a git worktree of an older
 Each measurement runs in its own process (the checkout's `hitabc` first on the path) and
 times `--ticks` ticks of the column formation of the shipped formations library after a
 warm-up, as wall time and as the process's CPU time: on a shared machine the CPU time moves
-less with the load. The medians of the repeats are printed, and their ratio new / base."""
+less with the load. The medians of the repeats are printed, and their ratio new / base;
+then the "best" rates, from the least CPU time each block of BLOCK ticks took over the
+repeats (other work on the machine only ever adds time), and a warning when the runs do
+not all end with the same positions and headings."""
 
 from __future__ import annotations
 
@@ -21,7 +24,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 ONE = r"""
-import sys, json, time
+import sys, json, time, hashlib
 root, lib, mids, ticks = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in type(f).__module__.lower()
                     and "editable" not in type(f).__name__.lower()]
@@ -43,17 +46,35 @@ scenario = build_scenario(program, "Column", {"Mid": mids}, np.random.default_rn
 engine = Engine(program, scenario)
 for _ in range(20):
     engine.step()
+blocks = []
 w0, c0 = time.perf_counter(), time.process_time()
-for _ in range(ticks):
-    engine.step()
+for b in range(0, ticks, BLOCK):
+    b0 = time.process_time()
+    for _ in range(min(BLOCK, ticks - b)):
+        engine.step()
+    blocks.append(time.process_time() - b0)
 w, c = time.perf_counter() - w0, time.process_time() - c0
-print(json.dumps({"agents": scenario.world.n, "wall": ticks / w, "cpu": ticks / c}))
+end = hashlib.sha256(engine.world.pos.tobytes() + engine.world.heading.tobytes()).hexdigest()
+print(json.dumps({"agents": scenario.world.n, "wall": ticks / w, "cpu": ticks / c,
+                  "blocks": blocks, "end": end}))
 """
+
+#: Ticks per block: each block's CPU time is kept, and the least over the repeats of each
+#: block (the run least disturbed by other work) is summed for the "best" rate.
+BLOCK = 25
 
 
 def measure(root: Path, lib: Path, mids: int, ticks: int) -> dict:
     out = subprocess.run(
-        [sys.executable, "-c", ONE, str(root), str(lib), str(mids), str(ticks)],
+        [
+            sys.executable,
+            "-c",
+            f"BLOCK = {BLOCK}\n" + ONE,
+            str(root),
+            str(lib),
+            str(mids),
+            str(ticks),
+        ],
         capture_output=True,
         text=True,
         check=True,
@@ -81,11 +102,18 @@ def main() -> None:
             k: {m: statistics.median(r[m] for r in v) for m in ("wall", "cpu")}
             for k, v in runs.items()
         }
+        best = {
+            k: args.ticks / sum(map(min, zip(*(r["blocks"] for r in v), strict=True)))
+            for k, v in runs.items()
+        }
+        same = len({r["end"] for v in runs.values() for r in v}) == 1
         n = runs["new"][0]["agents"]
         print(
             f"{n:>6} {med['base']['wall']:>13.0f} {med['new']['wall']:>12.0f} "
             f"{med['new']['wall'] / med['base']['wall']:>6.2f}  cpu: {med['base']['cpu']:.0f} -> "
-            f"{med['new']['cpu']:.0f} ({med['new']['cpu'] / med['base']['cpu']:.2f}x)",
+            f"{med['new']['cpu']:.0f} ({med['new']['cpu'] / med['base']['cpu']:.2f}x)  best cpu: "
+            f"{best['base']:.0f} -> {best['new']:.0f} ({best['new'] / best['base']:.2f}x)"
+            f"{'' if same else '  FINAL POSITIONS DIFFER'}",
             flush=True,
         )
 

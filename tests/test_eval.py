@@ -115,3 +115,23 @@ def test_resume_keeps_finished_runs_and_runs_the_others(tmp_path: Path) -> None:
     assert again["runs"] == 3 and again["resumed"] == 1
     with (out / "runs.csv").open() as fh:
         assert [r["seed"] for r in csv.DictReader(fh)] == ["0", "1", "2"]
+
+
+def test_shares_go_out_heaviest_first() -> None:
+    """Workers take the shares in turn: the large teams' shares (most agents, most ticks)
+    go first, so that no worker is left alone with a 100-Mid batch at the end."""
+    from hitabc.formations.evaluate import EvalJob, _batches, _heaviest_first
+
+    jobs = [
+        EvalJob("Column", "Column", {"Mid": mids}, seed)
+        for mids in (1, 5, 20, 100)
+        for seed in range(4)
+    ]
+    shares = _heaviest_first(_batches(jobs, 6))
+    sizes = [[j.counts["Mid"] for j in share] for share in shares]
+    assert sizes[:4] == [[100]] * 4
+    work = [sum((m + 2) ** 2 for m in s) for s in sizes]
+    assert work == sorted(work, reverse=True)
+    assert sorted(j.seed * 1000 + j.counts["Mid"] for s in shares for j in s) == sorted(
+        j.seed * 1000 + j.counts["Mid"] for j in jobs
+    )

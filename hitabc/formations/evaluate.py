@@ -245,6 +245,15 @@ def _batches(jobs: list[EvalJob], n: int) -> list[list[EvalJob]]:
     return out
 
 
+def _heaviest_first(shares: list[list[EvalJob]]) -> list[list[EvalJob]]:
+    """The shares ordered by their estimated work, largest first, so that workers taking
+    them in turn end at about the same time (longest-processing-time-first). A run's work
+    is its agents times its ticks, and larger teams take more ticks to finish their task
+    (the paper's 100-Mid lines run 4,000-6,000 ticks, one Mid 500), so a run counts as its
+    agents squared; ties keep the plan's order."""
+    return sorted(shares, key=lambda share: -sum(_weight(j) ** 2 for j in share))
+
+
 def _shares(jobs: list[EvalJob], workers: int) -> int:
     """How many shares to cut the jobs into: a few per worker, and about one batch of
     episodes (runtime/judging.py) each at most, so that no worker idles at the end."""
@@ -275,7 +284,7 @@ def _on_joblib(
 
         run_batch(library, jobs, one)
         return rows
-    batches = _batches(jobs, _shares(jobs, plan.jobs))
+    batches = _heaviest_first(_batches(jobs, _shares(jobs, plan.jobs)))
     parallel = Parallel(n_jobs=plan.jobs, return_as="generator_unordered")
     results = parallel(delayed(run_batch)(library, b) for b in batches)
     for batch_rows in results:
@@ -299,7 +308,7 @@ def _on_dask(library: LibraryData, jobs: list[EvalJob], plan: EvalPlan) -> list[
         raise RunError(f"cannot reach the dask scheduler at {plan.scheduler}: {e}") from e
     try:
         lib = client.scatter(library, broadcast=True)
-        batches = _batches(jobs, _shares(jobs, 1))
+        batches = _heaviest_first(_batches(jobs, _shares(jobs, 1)))
         futures = client.map(run_batch, [lib] * len(batches), batches, pure=False)
         return [r for rows in client.gather(futures) for r in rows]
     finally:

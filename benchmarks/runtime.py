@@ -275,9 +275,10 @@ def headline(results: list[dict[str, Any]], ev: dict[str, Any] | None, clock: st
     for size in (100, 10_000):
         mesa = median_of(results, cpu + "agent_steps_per_s", executor="mesa", agents=size)
         naive = median_of(results, cpu + "agent_steps_per_s", executor="naive", agents=size)
+        against_mesa = "Mesa not run" if mesa != mesa else f"{rate(size) / mesa:.1f}x"
         print(
             f"{size} agents: hitabc / naive {rate(size) / naive:.1f}x, "
-            f"hitabc / Mesa boids {rate(size) / mesa:.1f}x"
+            f"hitabc / Mesa boids {against_mesa}"
         )
     if ev is not None:
         print(f"paper eval: {ev['seconds']:.1f} s wall, {ev['cpu_seconds']:.1f} s CPU")

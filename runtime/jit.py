@@ -8,16 +8,43 @@ plain Python (slow; for debugging)."""
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
-from typing import Any, TypeVar
-
-import numba
+from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+
+class _Kernel:
+    """A function compiled at its first call. numba itself is imported then, not when the
+    runtime is: importing it costs about half a second, and loading the first compiled
+    function of a process from the cache about as much again, which a command that never
+    runs a kernel should not pay."""
+
+    def __init__(self, fn: Callable[..., Any]) -> None:
+        self.fn = fn
+        self.compiled: Callable[..., Any] | None = None
+        self.lock = threading.Lock()
+        self.__doc__ = fn.__doc__
+        self.__name__ = fn.__name__
+
+    def __call__(self, *args: Any) -> Any:
+        compiled = self.compiled
+        if compiled is None:
+            compiled = self.compile()
+        return compiled(*args)
+
+    def compile(self) -> Callable[..., Any]:
+        """The compiled function (compiled, or loaded from the cache, once per process)."""
+        with self.lock:  # the helper thread of runtime/spatial.py may call a kernel too
+            if self.compiled is None:
+                import numba
+
+                self.compiled = numba.njit(cache=True, nogil=True)(self.fn)
+            return self.compiled
 
 
 def kernel(fn: F) -> F:
     """fn compiled in nopython mode at its first call, cached on disk, without the GIL (so
     the helper thread of runtime/spatial.py can run one while the main thread works)."""
-    compiled: F = numba.njit(cache=True, nogil=True)(fn)
-    return compiled
+    return cast(F, _Kernel(fn))

@@ -13,7 +13,8 @@ import numpy as np
 from hitabc.core.errors import LibraryError
 from hitabc.core.vocabulary import SCOPES
 from hitabc.library.model import Target
-from hitabc.runtime.spatial import PointIndex, nearest_by_index, take_rows, tie_key
+from hitabc.runtime.ranking import rank_closest
+from hitabc.runtime.spatial import PointIndex, nearest_by_index, take_rows
 from hitabc.runtime.world import World
 
 #: Smallest separation of hierarchy keys along the k-d tree's third axis.
@@ -23,9 +24,11 @@ BIG_MIN = 1e6
 #: candidates are at least this share of the parent's; sparser ones get their own tree.
 DERIVE_MIN_SHARE = 0.5
 
-#: Queriers left over by the parent rows are ranked by brute force when they have at most
-#: this many candidates in all; more, and the scope builds its own tree.
-BRUTE_FORCE_MAX = 20_000
+#: A scope's queriers are ranked by brute force (runtime/ranking.py, compiled) when they
+#: have at most this many candidates in all: a small team's, or a batch of small teams'
+#: (20 episodes of 102 agents: 208,000); more, and they are read off the parent scope's
+#: neighbour rows or a tree of the scope's own.
+BRUTE_FORCE_MAX = 400_000
 
 PARENT = ("parent", -1)
 
@@ -287,6 +290,9 @@ class _ScopeAnswer:
                 part = q[lo : lo + TOROIDAL_CHUNK]
                 self._choose(part, self._by_brute_force(part))
             return
+        if int(self.scope.available[q].sum()) + len(q) <= BRUTE_FORCE_MAX:
+            self._choose(q, self._by_brute_force(q))
+            return
         parent = self.resolver.parent_rows(self.skey, self.ranks)
         if parent is not None:
             q = self._from_parent(q, parent)
@@ -327,28 +333,13 @@ class _ScopeAnswer:
             self.chosen[r][q] = picked[:, r]
 
     def _by_brute_force(self, q: np.ndarray) -> np.ndarray:
-        """Every querier against every candidate of its key, ranked by squared distance and
-        then index; cheaper than a tree for a few queriers with small groups."""
-        scope, pos = self.scope, self.world.pos
-        lo = np.searchsorted(scope.sorted_key, scope.key[q], side="left")
-        hi = np.searchsorted(scope.sorted_key, scope.key[q], side="right")
-        sizes = hi - lo
-        row = np.repeat(np.arange(len(q)), sizes)
-        within = np.arange(len(row)) - np.repeat(np.cumsum(sizes) - sizes, sizes)
-        cand = scope.sorted_cand[np.repeat(lo, sizes) + within]
-        keep = cand != q[row]
-        row, cand = row[keep], cand[keep]
-        d = pos[cand] - pos[q[row]]
-        if self.world.params.toroidal:
-            d = shortest_displacement(self.world, d)
-        order = np.lexsort((cand, tie_key(np.hypot(d[:, 0], d[:, 1])), row))
-        row, cand = row[order], cand[order]
-        counts = np.bincount(row, minlength=len(q))
-        place = np.arange(len(row)) - np.repeat(np.cumsum(counts) - counts, counts)
-        out = np.full((len(q), self.ranks), -1, dtype=np.int64)
-        first = place < self.ranks
-        out[row[first], place[first]] = cand[first]
-        return out
+        """Every querier against every candidate of its key, ranked by distance and then
+        index (runtime/ranking.py); cheaper than a tree for small groups."""
+        scope, params = self.scope, self.world.params
+        size = (params.width, params.height) if params.toroidal else None
+        return rank_closest(
+            q, scope.key, scope.sorted_key, scope.sorted_cand, self.world.pos, self.ranks, size
+        )
 
 
 class TargetResolver:

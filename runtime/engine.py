@@ -55,6 +55,12 @@ def group_by(keys: np.ndarray, idx: np.ndarray) -> Iterator[tuple[int, np.ndarra
         yield int(sk[lo]), idx[chunk]
 
 
+def _covers(computed: frozenset[int] | None, wanted: frozenset[int] | None) -> bool:
+    """Whether features computed for the columns `computed` (None: all) serve a caller who
+    wants `wanted` (None: all)."""
+    return computed is None or (wanted is not None and wanted <= computed)
+
+
 def controller_levels(scenario: Scenario) -> np.ndarray:
     """0 for controllers of basic agents, 1 + the highest sub-controller's level otherwise."""
     h = scenario.hierarchy
@@ -103,6 +109,8 @@ class Engine:
         self._ready: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._ready_for: tuple[Any, ...] | None = None
         self._state_stride = 1 + max((len(i.states) for i in program.instances), default=1)
+        #: Per (instance, states...): the feature columns their transition functions read.
+        self._reads: dict[tuple[int, ...], frozenset[int] | None] = {}
         if start:
             self._start(scenario.entry)
 
@@ -269,14 +277,15 @@ class Engine:
         inst = self.program.instances[iid]
         with_fn = [(s, sub) for s, sub in groups if inst.transitions[s] is not None]
         if len(with_fn) > 1:
+            columns = self._columns(inst, [s for s, _ in with_fn])
             X = self.features(
-                stacks, inst, level, np.concatenate([g for _, g in with_fn]), is_agent
+                stacks, inst, level, np.concatenate([g for _, g in with_fn]), is_agent, columns
             )
             start = 0
             for s, sub in with_fn:
                 self._ready[s] = (sub, X[start : start + len(sub)])
                 start += len(sub)
-            self._ready_for = (stacks, level, iid, is_agent)
+            self._ready_for = (stacks, level, iid, is_agent, columns)
         try:
             for s, sub in groups:
                 self._transit_group(stacks, sub, level, iid, s, is_agent)
@@ -291,7 +300,7 @@ class Engine:
         fn = inst.transitions[s]
         if fn is None:
             return
-        X = self.features(stacks, inst, level, idx, is_agent)
+        X = self.features(stacks, inst, level, idx, is_agent, self._columns(inst, [s]))
         choice = fn.next_states(X)
         mapping = np.asarray(inst.label_index[s] + [-1], dtype=np.int64)
         self.apply_next(stacks, idx, level, iid, s, mapping[np.where(choice >= 0, choice, -1)])
@@ -310,15 +319,45 @@ class Engine:
                 t = inst.start
             self._enter(stacks, sub, level, iid, t)
 
+    def _columns(self, inst: Instance, states: list[int]) -> frozenset[int] | None:
+        """The feature columns the transition functions of these states of inst read (None:
+        any of them)."""
+        key = (inst.id, *states)
+        if key not in self._reads:
+            reads: set[int] = set()
+            for s in states:
+                fn = inst.transitions[s]
+                if fn is None:
+                    continue
+                if fn.reads is None:
+                    self._reads[key] = None
+                    break
+                reads.update(fn.reads)
+            else:
+                self._reads[key] = frozenset(reads)
+        return self._reads[key]
+
     # -- features -------------------------------------------------------------------------
     def features(
-        self, stacks: Stacks, inst: Instance, level: int, idx: np.ndarray, is_agent: bool
+        self,
+        stacks: Stacks,
+        inst: Instance,
+        level: int,
+        idx: np.ndarray,
+        is_agent: bool,
+        columns: frozenset[int] | None = None,
     ) -> np.ndarray:
+        """The (len(idx), features) matrix of inst's features for the nodes idx. With
+        `columns`, only those are sure to be computed: a built-in feature no transition
+        function reads is left 0 (built-ins compute without side effects; a user's feature
+        is always computed, in case it keeps state of its own)."""
         ready = self._ready.get(int(stacks.state[idx[0], level])) if self._ready else None
         if (
             ready is not None
             and ready[0] is idx
-            and self._ready_for == (stacks, level, inst.id, is_agent)
+            and self._ready_for is not None
+            and self._ready_for[:4] == (stacks, level, inst.id, is_agent)
+            and _covers(self._ready_for[4], columns)
         ):
             return ready[1]  # evaluated with the instance's other groups (_transit_instance)
         X = np.zeros((len(idx), len(inst.features)))
@@ -327,6 +366,8 @@ class Engine:
         # changes the world while features are read.
         shared: dict[str, Resolved] = {}
         for j, f in enumerate(inst.features):
+            if columns is not None and j not in columns and self._builtin_feature(f):
+                continue
             if f.kind == "done":
                 X[:, j] = stacks.done[idx, level + 1]
             elif f.kind == "finished":
@@ -336,6 +377,16 @@ class Engine:
             else:
                 X[:, j] = self.group_feature(f, idx)
         return X
+
+    @staticmethod
+    def _builtin_feature(f: Feature) -> bool:
+        """A flag, or a feature whose primitives (its own, or its groups' members' for a
+        group feature) are all built in."""
+        if f.kind in ("done", "finished") or f.kind in FLAG_FEATURE_KINDS:
+            return True
+        if f.per_group:
+            return all(Engine._builtin_feature(spec) for spec in f.per_group.values())
+        return (f.primitive or "") in BUILTIN_NAMES
 
     def agent_feature(
         self, f: Feature, idx: np.ndarray, shared: dict[str, Resolved] | None = None

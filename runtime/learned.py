@@ -63,6 +63,22 @@ def predictor_from_slot(slot: Slot) -> Predictor:
     raise ValueError(f"unknown learner {learner!r}")
 
 
+def features_read(slot: Slot) -> tuple[int, ...] | None:
+    """The feature columns a trained slot's predictor reads (None: any): a tree those its
+    splits test, a constant none, k-NN all its inputs. Call on a slot predictor_from_slot
+    has accepted."""
+    inputs = slot.inputs or ()
+    if slot.learner == "constant":
+        return ()
+    if slot.learner == "tree" and slot.tree is not None:
+        tree = slot.tree
+        split = [f for f, child in zip(tree.feature, tree.children_left, strict=True) if child >= 0]
+        return tuple(sorted({inputs[f].feature for f in split}))
+    if slot.learner == "knn":
+        return tuple(sorted({spec.feature for spec in inputs}))
+    return None
+
+
 def _checked_inputs(inputs: Sequence[Input] | None) -> list[Input]:
     if inputs is None:
         raise ValueError("a trained slot needs its inputs")

@@ -113,7 +113,7 @@ class RuntimeProgram:
             where = f"behavior {d.behavior}, state {state.name}"
             fn = transition_function(slot, where) if slot else None
             if slot is None and base is None and s == 0 and len(states) > 1:
-                fn = TransitionFunction([states[1].name], _always_first, "implicit")
+                fn = TransitionFunction([states[1].name], _always_first, "implicit", ())
             inst.transitions.append(fn)
             labels = fn.labels if fn else []
             unknown = [x for x in labels if x not in names]

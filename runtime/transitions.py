@@ -54,15 +54,32 @@ def evaluate_condition(expr: Condition, X: np.ndarray) -> np.ndarray:
 
 class TransitionFunction:
     """One state's transition function: `next_states(X)` gives a label index per row, or -1
-    where the agent stays. `labels` are state labels of the behavior."""
+    where the agent stays. `labels` are state labels of the behavior; `reads` the feature
+    columns of X it reads (None: any), so that the engine computes only those."""
 
-    def __init__(self, labels: Sequence[str], predict: Predict, source: str) -> None:
+    def __init__(
+        self,
+        labels: Sequence[str],
+        predict: Predict,
+        source: str,
+        reads: Sequence[int] | None = None,
+    ) -> None:
         self.labels = list(labels)
         self.predict = predict
         self.source = source
+        self.reads = None if reads is None else tuple(sorted(set(reads)))
 
     def next_states(self, X: np.ndarray) -> np.ndarray:
         return self.predict(X)
+
+
+def condition_reads(expr: Condition) -> set[int]:
+    """The feature columns an authored condition reads."""
+    if isinstance(expr, FeatureAt):
+        return {expr.index}
+    if isinstance(expr, Const):
+        return set()
+    return set().union(*(condition_reads(a) for a in expr.args))
 
 
 def _authored(rules: Sequence[Rule]) -> TransitionFunction:
@@ -76,7 +93,8 @@ def _authored(rules: Sequence[Rule]) -> TransitionFunction:
             out = np.where((out < 0) & hit, i, out)
         return out
 
-    return TransitionFunction(labels, predict, "authored")
+    reads = set().union(*(condition_reads(r.when) for r in rules if r.when is not None))
+    return TransitionFunction(labels, predict, "authored", sorted(reads))
 
 
 def transition_function(slot: Slot, where: str) -> TransitionFunction | None:
@@ -87,11 +105,11 @@ def transition_function(slot: Slot, where: str) -> TransitionFunction | None:
     if source == "authored":
         return _authored(slot.rules) if slot.rules else None
     if source == "trained":
-        from hitabc.runtime.learned import predictor_from_slot
+        from hitabc.runtime.learned import features_read, predictor_from_slot
 
         try:
             predict = predictor_from_slot(slot)
         except (KeyError, TypeError, ValueError, IndexError) as e:
             raise LibraryError(f"{where}: malformed trained transition: {e}") from e
-        return TransitionFunction(slot.classes, predict, "trained")
+        return TransitionFunction(slot.classes, predict, "trained", features_read(slot))
     raise LibraryError(f"{where}: unknown transition source {source!r}")

@@ -16,6 +16,8 @@ from hitabc.runtime.spatial import TIE_DECIMALS, tie_key
 
 #: 10 ** TIE_DECIMALS, the factor np.round multiplies by before rounding to an integer.
 _TIE_SCALE = 10.0**TIE_DECIMALS
+#: One rounding step of a tie key.
+_STEP = 10.0**-TIE_DECIMALS
 
 
 @kernel
@@ -44,6 +46,14 @@ def _rank(  # pragma: no cover - compiled (tests/test_kernels.py runs it against
             if toroidal:
                 dx = dx - size[0] * np.rint(dx / size[0])
                 dy = dy - size[1] * np.rint(dy / size[1])
+            if found == ranks:
+                # A candidate farther than the last kept one's key plus a rounding step has
+                # a larger key (a key is its distance to within half a step): skipped
+                # before its distance is computed. The margin covers the rounding of the
+                # squares, so nothing that could be kept is skipped.
+                reach = (best[ranks - 1] + _STEP) * (1.0 + 1e-9)
+                if dx * dx + dy * dy > reach * reach:
+                    continue
             # tie_key: np.round(d, TIE_DECIMALS) multiplies, rounds half to even, divides.
             key = np.rint(math.hypot(dx, dy) * _TIE_SCALE) / _TIE_SCALE
             # Candidates come in ascending index: a later one displaces only a strictly

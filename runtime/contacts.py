@@ -26,6 +26,7 @@ from hitabc.runtime.contact_kernels import (
     settle_kernel,
     touching_pairs,
 )
+from hitabc.runtime.jit import KERNEL_MIN_AGENTS
 from hitabc.runtime.spatial import take_rows
 
 if TYPE_CHECKING:
@@ -96,7 +97,8 @@ def resolve_collisions(
     if world.n < 2:
         return
     pos = world.pos
-    if not (_kernel_layout(pos) and _kernel_layout(before) and _kernel_layout(world._moving)):
+    layout = _kernel_layout(pos) and _kernel_layout(before) and _kernel_layout(world._moving)
+    if world.n < KERNEL_MIN_AGENTS or not layout:
         resolve_collisions_numpy(world, before, prepared, changed)
         return
     reach = 2.0 * world.params.radius

@@ -14,6 +14,12 @@ from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+#: Worlds of fewer agents run the numpy forms of the kernels (the same bits): there a tick
+#: costs about the same either way (collisions are 5% of a 12-agent tick), and a process
+#: that never calls a kernel does not import numba or load its cache, about 0.8 s of CPU
+#: that a short run of a small team would not win back.
+KERNEL_MIN_AGENTS = 48
+
 
 class _Kernel:
     """A function compiled at its first call. numba itself is imported then, not when the

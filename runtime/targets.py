@@ -13,7 +13,8 @@ import numpy as np
 from hitabc.core.errors import LibraryError
 from hitabc.core.vocabulary import SCOPES
 from hitabc.library.model import Target
-from hitabc.runtime.ranking import rank_closest
+from hitabc.runtime.jit import KERNEL_MIN_AGENTS
+from hitabc.runtime.ranking import rank_closest, rank_numpy
 from hitabc.runtime.spatial import PointIndex, nearest_by_index, take_rows
 from hitabc.runtime.world import World
 
@@ -337,7 +338,8 @@ class _ScopeAnswer:
         index (runtime/ranking.py); cheaper than a tree for small groups."""
         scope, params = self.scope, self.world.params
         size = (params.width, params.height) if params.toroidal else None
-        return rank_closest(
+        rank = rank_closest if self.world.n >= KERNEL_MIN_AGENTS else rank_numpy
+        return rank(
             q, scope.key, scope.sorted_key, scope.sorted_cand, self.world.pos, self.ranks, size
         )
 

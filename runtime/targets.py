@@ -25,11 +25,15 @@ BIG_MIN = 1e6
 #: candidates are at least this share of the parent's; sparser ones get their own tree.
 DERIVE_MIN_SHARE = 0.5
 
-#: A scope's queriers are ranked by brute force (runtime/ranking.py, compiled) when they
-#: have at most this many candidates in all: a small team's, or a batch of small teams'
-#: (20 episodes of 102 agents: 208,000); more, and they are read off the parent scope's
-#: neighbour rows or a tree of the scope's own.
-BRUTE_FORCE_MAX = 400_000
+#: In worlds of KERNEL_MIN_AGENTS or more, a scope's queriers are ranked by the compiled
+#: brute force (runtime/ranking.py) when they have at most this many candidates in all: a
+#: team's, or a batch of teams' (20 episodes of 102 agents: 208,000); more, and they are
+#: read off the parent scope's neighbour rows or a tree of the scope's own.
+KERNEL_BRUTE_FORCE_MAX = 400_000
+
+#: Queriers left over by the parent rows are ranked by brute force when they have at most
+#: this many candidates in all; more, and the scope builds its own tree.
+BRUTE_FORCE_MAX = 20_000
 
 PARENT = ("parent", -1)
 
@@ -291,7 +295,10 @@ class _ScopeAnswer:
                 part = q[lo : lo + TOROIDAL_CHUNK]
                 self._choose(part, self._by_brute_force(part))
             return
-        if int(self.scope.available[q].sum()) + len(q) <= BRUTE_FORCE_MAX:
+        if (
+            self.world.n >= KERNEL_MIN_AGENTS
+            and int(self.scope.available[q].sum()) + len(q) <= KERNEL_BRUTE_FORCE_MAX
+        ):
             self._choose(q, self._by_brute_force(q))
             return
         parent = self.resolver.parent_rows(self.skey, self.ranks)

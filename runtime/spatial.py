@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 from pykdtree.kdtree import KDTree
 
+from hitabc.runtime.jit import kernel
+
 #: Distances are ranked after rounding to this many decimals (see tie_key).
 TIE_DECIMALS = 9
 
@@ -261,3 +263,191 @@ def _redo_tied_rows(
     index[row[keep], place[keep]] = cand[keep]
     dist[row[keep], place[keep]] = d[keep]
     return index, dist
+
+
+#: The shared query of a world of one episode (2-D points, no bound) with at least this many
+#: agents runs on a grid of cells (grid_knn) instead of a tree (speed only: the same rows).
+GRID_KNN_MIN = 2000
+
+#: Cells of grid_knn per point (about two points a cell).
+GRID_CELLS_PER_POINT = 0.5
+
+#: grid_knn gives up (the tree answers) when a cell holds more points than this: agents
+#: piled up in a few cells would make its search quadratic.
+GRID_MAX_PER_CELL = 64
+
+#: A ring of cells can be skipped when it lies this much beyond the k-th distance: far
+#: more than the rounding of tie_key, so nothing beyond it can tie with the k-th.
+_GRID_MARGIN = 1e-7
+
+#: tie_key as np.round computes it: times 10**TIE_DECIMALS, rint, divided back.
+_TIE_SCALE = 10.0**TIE_DECIMALS
+
+
+def grid_knn(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """nearest_by_index(PointIndex(points), points, k) of 2-D points, row for row, bit for
+    bit: each point's k nearest points (itself included), by tie_key of the distance and
+    then the lower index; -1 and inf where there are fewer than k points. The points are
+    binned into square cells (row after row, each cell's points by index) and each point
+    searches rings of cells around its own until the next ring lies beyond its k-th
+    distance. None when the points are not finite or too piled up for cells."""
+    n = len(points)
+    if n == 0 or k < 1:
+        return None
+    x = np.ascontiguousarray(points[:, 0])
+    y = np.ascontiguousarray(points[:, 1])
+    x0, y0, x1, y1 = x.min(), y.min(), x.max(), y.max()
+    corners = np.array([x0, y0, x1, y1])
+    if not np.isfinite(corners).all():
+        return None
+    w, h = max(x1 - x0, 1e-300), max(y1 - y0, 1e-300)
+    cells = GRID_CELLS_PER_POINT * n
+    side = max(math.sqrt(w * h / cells), max(w, h) / cells)
+    while (int(w / side) + 1) * (int(h / side) + 1) > 4 * n + 16:
+        side *= 2.0
+    nx, ny = int(w / side) + 1, int(h / side) + 1
+    # Beyond the rounding of tie_key, and of binning coordinates of this size.
+    margin = _GRID_MARGIN + 1e-9 * float(np.max(np.abs(corners)))
+    start, members = _grid_bins(x, y, x0, y0, side, nx, ny)
+    if np.max(np.diff(start)) > GRID_MAX_PER_CELL:
+        return None
+    x, y = x[members], y[members]  # cell after cell, as the search reads them
+    index = np.empty((n, k), dtype=np.int64)
+    dist = np.empty((n, k))
+    grid = (x, y, x0, y0, side, nx, ny, start, members, margin, index, dist)
+    helper = _helper_thread() if n >= SPLIT_QUERY_MIN else None
+    if helper is None:
+        _grid_rows(*grid, 0, n)
+        return index, dist
+    cuts = np.linspace(0, n, SPLIT_CHUNKS + 1).astype(np.int64).tolist()
+    chunks = iter(range(SPLIT_CHUNKS))
+    lock = threading.Lock()
+
+    def work() -> None:
+        while True:
+            with lock:
+                c = next(chunks, None)
+            if c is None:
+                return
+            _grid_rows(*grid, cuts[c], cuts[c + 1])
+
+    job = helper.submit(work)
+    try:
+        work()
+    finally:
+        if not job.cancel():
+            job.result()
+    return index, dist
+
+
+@kernel
+def _grid_bins(
+    x: np.ndarray, y: np.ndarray, x0: float, y0: float, side: float, nx: int, ny: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(start (nx * ny + 1,), members (n,)): the points of cell c (row cy, column cx,
+    c = cy * nx + cx) are members[start[c]:start[c + 1]], in increasing index."""
+    n = len(x)
+    cell = np.empty(n, dtype=np.int64)
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    for i in range(n):
+        cx = min(max(int((x[i] - x0) / side), 0), nx - 1)
+        cy = min(max(int((y[i] - y0) / side), 0), ny - 1)
+        cell[i] = cy * nx + cx
+        start[cell[i] + 1] += 1
+    for c in range(nx * ny):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    members = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        members[fill[cell[i]]] = i
+        fill[cell[i]] += 1
+    return start, members
+
+
+@kernel
+def _grid_rows(
+    x: np.ndarray,
+    y: np.ndarray,
+    x0: float,
+    y0: float,
+    side: float,
+    nx: int,
+    ny: int,
+    start: np.ndarray,
+    members: np.ndarray,
+    margin: float,
+    index: np.ndarray,
+    dist: np.ndarray,
+    lo: int,
+    hi: int,
+) -> None:
+    """The rows of grid_knn of the points members[lo:hi] (cell after cell). Each row is
+    kept sorted by (tie_key, index) while the candidates come (one insertion step each)."""
+    k = index.shape[1]
+    keys, row, drow = np.empty(k), np.empty(k, dtype=np.int64), np.empty(k)
+    for p in range(lo, hi):
+        i = members[p]
+        xi, yi = x[p], y[p]
+        cx = min(max(int((xi - x0) / side), 0), nx - 1)
+        cy = min(max(int((yi - y0) / side), 0), ny - 1)
+        filled, r, beyond = 0, 0, math.inf
+        while True:
+            for gy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
+                step = 1 if gy == cy - r or gy == cy + r else 2 * r
+                for gx in range(max(cx - r, 0), min(cx + r, nx - 1) + 1):
+                    if step > 1 and gx != cx - r and gx != cx + r:
+                        continue
+                    for q in range(start[gy * nx + gx], start[gy * nx + gx + 1]):
+                        dx, dy = x[q] - xi, y[q] - yi
+                        square = dx * dx + dy * dy
+                        if square > beyond:
+                            continue
+                        j, d = members[q], math.sqrt(square)
+                        key = np.rint(d * _TIE_SCALE) / _TIE_SCALE
+                        last = keys[k - 1]
+                        if filled == k and (key > last or (key == last and j > row[k - 1])):
+                            continue
+                        at = min(filled, k - 1)
+                        while at > 0 and (
+                            keys[at - 1] > key or (keys[at - 1] == key and row[at - 1] > j)
+                        ):
+                            keys[at], row[at], drow[at] = keys[at - 1], row[at - 1], drow[at - 1]
+                            at -= 1
+                        keys[at], row[at], drow[at] = key, j, d
+                        filled = min(filled + 1, k)
+                        if filled == k:
+                            beyond = (drow[k - 1] + margin) ** 2
+            reach = _grid_reach(xi, yi, x0, y0, side, nx, ny, cx, cy, r)
+            if reach == math.inf or (filled == k and reach > drow[k - 1] + margin):
+                break
+            r += 1
+        for c in range(k):
+            index[i, c] = row[c] if c < filled else -1
+            dist[i, c] = drow[c] if c < filled else math.inf
+
+
+@kernel
+def _grid_reach(
+    xi: float,
+    yi: float,
+    x0: float,
+    y0: float,
+    side: float,
+    nx: int,
+    ny: int,
+    cx: int,
+    cy: int,
+    r: int,
+) -> float:
+    """How far (xi, yi) in cell (cx, cy) is from every cell outside rings 0..r around it
+    (inf: none is left)."""
+    reach = math.inf
+    if cx - r > 0:
+        reach = min(reach, xi - (x0 + (cx - r) * side))
+    if cx + r < nx - 1:
+        reach = min(reach, x0 + (cx + r + 1) * side - xi)
+    if cy - r > 0:
+        reach = min(reach, yi - (y0 + (cy - r) * side))
+    if cy + r < ny - 1:
+        reach = min(reach, y0 + (cy + r + 1) * side - yi)
+    return reach

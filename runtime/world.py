@@ -20,10 +20,12 @@ from hitabc.runtime.contacts import (
 )
 from hitabc.runtime.contacts import REVERT_ROUNDS as REVERT_ROUNDS  # re-exported
 from hitabc.runtime.spatial import (
+    GRID_KNN_MIN,
     KNN_ORDER_MIN,
     KNN_ORDER_TICKS,
     PointIndex,
     _helper_thread,
+    grid_knn,
     nearest_by_index,
     spatial_order,
 )
@@ -313,6 +315,10 @@ class World:
         return index[:, :k], dist[:, :k]
 
     def _query_neighbours(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        if self.episode is None and self.n >= GRID_KNN_MIN:
+            found = grid_knn(self.pos, k)
+            if found is not None:
+                return found
         tree = self.tree()
         return nearest_by_index(
             tree, tree.data, k, bound=self.search_bound, order=self._query_order()

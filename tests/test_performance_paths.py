@@ -414,3 +414,56 @@ def test_picking_ranks_by_sorting_rows_matches_the_column_walk(monkeypatch) -> N
         by_sort = targets._pick_ranks(rows, usable, r)
         monkeypatch.setattr(targets, "PICK_BY_SORT_MAX", -1)
         assert same_bits(by_sort, targets._pick_ranks(rows, usable, r))
+
+
+def _grid_cases() -> list[tuple[np.ndarray, int]]:
+    """Points for the grid query: uniform, on a lattice (ties and coincident points), on a
+    line, clustered, in coincident triples, far from the origin; 1 to 9 neighbours."""
+    rng = np.random.default_rng(11)
+    cases = []
+    for trial in range(60):
+        n, k = int(rng.integers(1, 3000)), int(rng.integers(1, 10))
+        kind = trial % 6
+        if kind == 0:
+            p = rng.uniform(0.0, 1000.0, (n, 2))
+        elif kind == 1:
+            p = np.round(rng.uniform(0.0, 25.0, (n, 2)))
+        elif kind == 2:
+            p = np.column_stack((rng.uniform(0.0, 500.0, n), np.full(n, 3.0)))
+        elif kind == 3:
+            p = rng.normal(100.0, 5.0, (n, 2))
+        elif kind == 4:
+            p = np.repeat(rng.uniform(0.0, 100.0, (n // 3 + 1, 2)), 3, axis=0)
+        else:
+            p = rng.uniform(0.0, 1.0, (n, 2)) * 40.0 + 1e6
+        cases.append((p, k))
+    cases += [(np.array([[1.0, 2.0]]), 1), (np.array([[1.0, 2.0]]), 3), (np.zeros((2, 2)), 4)]
+    return cases
+
+
+def test_grid_query_is_the_tree_query_row_for_row() -> None:
+    for points, k in _grid_cases():
+        found = spatial_module.grid_knn(points, k)
+        assert found is not None
+        tree = PointIndex(points)
+        index, dist = nearest_by_index(tree, tree.data, k)
+        assert same_bits(found[0], index) and same_bits(found[1], dist)
+
+
+def test_grid_query_declines_what_cells_cannot_hold() -> None:
+    assert spatial_module.grid_knn(np.zeros((0, 2)), 3) is None
+    assert spatial_module.grid_knn(np.array([[0.0, 1.0], [np.nan, 2.0]]), 1) is None
+    piled = np.vstack([np.zeros((500, 2)), np.random.default_rng(0).uniform(0, 9, (500, 2))])
+    assert spatial_module.grid_knn(piled, 3) is None
+
+
+def test_world_neighbours_from_the_grid_are_the_trees(monkeypatch) -> None:
+    params = world_module.WorldParams(width=400.0, height=400.0)
+    world = World.scatter([6000], np.random.default_rng(3), params=params)
+    world.pos[:40] = world.pos[40:80]  # some coincident agents
+    world.pos[100:200] = np.round(world.pos[100:200])
+    grid = world.neighbours(6)
+    monkeypatch.setattr(world_module, "GRID_KNN_MIN", 10**9)
+    world.invalidate()
+    tree = world.neighbours(6)
+    assert same_bits(grid[0], tree[0]) and same_bits(grid[1], tree[1])

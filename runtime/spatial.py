@@ -393,11 +393,16 @@ def _grid_rows(
         filled, r, beyond = 0, 0, math.inf
         while True:
             for gy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
-                step = 1 if gy == cy - r or gy == cy + r else 2 * r
-                for gx in range(max(cx - r, 0), min(cx + r, nx - 1) + 1):
-                    if step > 1 and gx != cx - r and gx != cx + r:
+                # The ring's cells in this row as runs of consecutive cells, whose points
+                # are consecutive in members: the whole row at the top and bottom, else its
+                # two ends.
+                edge = gy == cy - r or gy == cy + r
+                for end in range(1 if edge else 2):
+                    a = max(cx - r, 0) if edge else (cx - r if end == 0 else cx + r)
+                    b = min(cx + r, nx - 1) if edge else a
+                    if a < 0 or b >= nx:
                         continue
-                    for q in range(start[gy * nx + gx], start[gy * nx + gx + 1]):
+                    for q in range(start[gy * nx + a], start[gy * nx + b + 1]):
                         dx, dy = x[q] - xi, y[q] - yi
                         square = dx * dx + dy * dy
                         if square > beyond:

@@ -314,7 +314,7 @@ def grid_knn(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray] | None
     x, y = x[members], y[members]  # cell after cell, as the search reads them
     index = np.empty((n, k), dtype=np.int64)
     dist = np.empty((n, k))
-    grid = (x, y, x0, y0, side, nx, ny, start, members, margin, index, dist)
+    grid = (x, y, (x0, y0, side, margin, nx, ny), start, members, index, dist)
     helper = _helper_thread() if n >= SPLIT_QUERY_MIN else None
     if helper is None:
         _grid_rows(*grid, 0, n)
@@ -368,21 +368,16 @@ def _grid_bins(
 def _grid_rows(
     x: np.ndarray,
     y: np.ndarray,
-    x0: float,
-    y0: float,
-    side: float,
-    nx: int,
-    ny: int,
+    box: tuple[float, float, float, float, int, int],
     start: np.ndarray,
     members: np.ndarray,
-    margin: float,
     index: np.ndarray,
     dist: np.ndarray,
     lo: int,
     hi: int,
 ) -> None:
-    """The rows of grid_knn of the points members[lo:hi] (cell after cell). Each row is
-    kept sorted by (tie_key, index) while the candidates come (one insertion step each)."""
+    """grid_knn's rows of the points members[lo:hi], each kept in (tie_key, index) order."""
+    x0, y0, side, margin, nx, ny = box
     k = index.shape[1]
     keys, row, drow = np.empty(k), np.empty(k, dtype=np.int64), np.empty(k)
     for p in range(lo, hi):
@@ -393,9 +388,8 @@ def _grid_rows(
         filled, r, beyond = 0, 0, math.inf
         while True:
             for gy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
-                # The ring's cells in this row as runs of consecutive cells, whose points
-                # are consecutive in members: the whole row at the top and bottom, else its
-                # two ends.
+                # The ring's cells in this row: the whole row at its top and bottom, else its
+                # two ends; the points of consecutive cells are consecutive in members.
                 edge = gy == cy - r or gy == cy + r
                 for end in range(1 if edge else 2):
                     a = max(cx - r, 0) if edge else (cx - r if end == 0 else cx + r)
@@ -409,50 +403,25 @@ def _grid_rows(
                             continue
                         j, d = members[q], math.sqrt(square)
                         key = np.rint(d * _TIE_SCALE) / _TIE_SCALE
-                        last = keys[k - 1]
-                        if filled == k and (key > last or (key == last and j > row[k - 1])):
+                        if filled == k and (key, j) > (keys[k - 1], row[k - 1]):
                             continue
                         at = min(filled, k - 1)
-                        while at > 0 and (
-                            keys[at - 1] > key or (keys[at - 1] == key and row[at - 1] > j)
-                        ):
+                        while at > 0 and (keys[at - 1], row[at - 1]) > (key, j):
                             keys[at], row[at], drow[at] = keys[at - 1], row[at - 1], drow[at - 1]
                             at -= 1
                         keys[at], row[at], drow[at] = key, j, d
                         filled = min(filled + 1, k)
                         if filled == k:
                             beyond = (drow[k - 1] + margin) ** 2
-            reach = _grid_reach(xi, yi, x0, y0, side, nx, ny, cx, cy, r)
+            reach = min(
+                xi - (x0 + (cx - r) * side) if cx - r > 0 else math.inf,
+                x0 + (cx + r + 1) * side - xi if cx + r < nx - 1 else math.inf,
+                yi - (y0 + (cy - r) * side) if cy - r > 0 else math.inf,
+                y0 + (cy + r + 1) * side - yi if cy + r < ny - 1 else math.inf,
+            )
+            # reach: how far every cell outside rings 0..r is (inf: none is left).
             if reach == math.inf or (filled == k and reach > drow[k - 1] + margin):
                 break
             r += 1
-        for c in range(k):
-            index[i, c] = row[c] if c < filled else -1
-            dist[i, c] = drow[c] if c < filled else math.inf
-
-
-@kernel
-def _grid_reach(
-    xi: float,
-    yi: float,
-    x0: float,
-    y0: float,
-    side: float,
-    nx: int,
-    ny: int,
-    cx: int,
-    cy: int,
-    r: int,
-) -> float:
-    """How far (xi, yi) in cell (cx, cy) is from every cell outside rings 0..r around it
-    (inf: none is left)."""
-    reach = math.inf
-    if cx - r > 0:
-        reach = min(reach, xi - (x0 + (cx - r) * side))
-    if cx + r < nx - 1:
-        reach = min(reach, x0 + (cx + r + 1) * side - xi)
-    if cy - r > 0:
-        reach = min(reach, yi - (y0 + (cy - r) * side))
-    if cy + r < ny - 1:
-        reach = min(reach, y0 + (cy + r + 1) * side - yi)
-    return reach
+        index[i, :filled], dist[i, :filled] = row[:filled], drow[:filled]
+        index[i, filled:], dist[i, filled:] = -1, math.inf

@@ -180,6 +180,19 @@ def nearest_by_index(
     return np.where(index < tree.n, index, -1), dist
 
 
+def query_order(
+    made: tuple[int, np.ndarray] | None, points: np.ndarray, tick: int
+) -> tuple[int, np.ndarray] | None:
+    """The order of a world's shared query as (tick made, spatial_order(points)): `made`
+    while it is younger than KNN_ORDER_TICKS ticks, as agents move little in between, else
+    made anew; None below KNN_ORDER_MIN points (speed only)."""
+    if len(points) < KNN_ORDER_MIN:
+        return None
+    if made is None or len(made[1]) != len(points) or tick - made[0] >= KNN_ORDER_TICKS:
+        made = (tick, spatial_order(points))
+    return made
+
+
 def spatial_order(points: np.ndarray) -> np.ndarray:
     """A permutation of 2-D points by square cells, row after row of cells, about one point
     a cell: queries asked in this order walk the same tree nodes one after another, which
@@ -284,15 +297,18 @@ _GRID_MARGIN = 1e-7
 _TIE_SCALE = 10.0**TIE_DECIMALS
 
 
-def grid_knn(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray] | None:
+def grid_knn(
+    points: np.ndarray, k: int, least: int | None = None
+) -> tuple[np.ndarray, np.ndarray] | None:
     """nearest_by_index(PointIndex(points), points, k) of 2-D points, row for row, bit for
     bit: each point's k nearest points (itself included), by tie_key of the distance and
     then the lower index; -1 and inf where there are fewer than k points. The points are
     binned into square cells (row after row, each cell's points by index) and each point
     searches rings of cells around its own until the next ring lies beyond its k-th
-    distance. None when the points are not finite or too piled up for cells."""
+    distance. None when there are fewer than `least` (default GRID_KNN_MIN) points, or
+    they are not finite or too piled up for cells."""
     n = len(points)
-    if n == 0 or k < 1:
+    if n == 0 or k < 1 or n < (GRID_KNN_MIN if least is None else least):
         return None
     x = np.ascontiguousarray(points[:, 0])
     y = np.ascontiguousarray(points[:, 1])

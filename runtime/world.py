@@ -19,17 +19,14 @@ from hitabc.runtime.contacts import (
     resolve_collisions,
 )
 from hitabc.runtime.contacts import REVERT_ROUNDS as REVERT_ROUNDS  # re-exported
+from hitabc.runtime.spatial import TIE_DECIMALS as TIE_DECIMALS  # re-exported
 from hitabc.runtime.spatial import (
-    GRID_KNN_MIN,
-    KNN_ORDER_MIN,
-    KNN_ORDER_TICKS,
     PointIndex,
     _helper_thread,
     grid_knn,
     nearest_by_index,
-    spatial_order,
+    query_order,
 )
-from hitabc.runtime.spatial import TIE_DECIMALS as TIE_DECIMALS  # re-exported
 from hitabc.runtime.spatial import take_rows as take_rows  # re-exported
 
 #: World.prepare_motion starts the contact search early only in worlds of at least this size.
@@ -315,24 +312,17 @@ class World:
         return index[:, :k], dist[:, :k]
 
     def _query_neighbours(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        if self.episode is None and self.n >= GRID_KNN_MIN:
-            found = grid_knn(self.pos, k)
-            if found is not None:
-                return found
+        found = grid_knn(self.pos, k) if self.episode is None else None
+        if found is not None:  # a large world of one episode
+            return found
         tree = self.tree()
         return nearest_by_index(
             tree, tree.data, k, bound=self.search_bound, order=self._query_order()
         )
 
     def _query_order(self) -> np.ndarray | None:
-        """The order of the shared query in large worlds: made anew every KNN_ORDER_TICKS
-        ticks, as agents move little in between (speed only)."""
-        if self.n < KNN_ORDER_MIN:
-            return None
-        made = self._knn_order
-        if made is None or len(made[1]) != self.n or self.tick - made[0] >= KNN_ORDER_TICKS:
-            made = self._knn_order = (self.tick, spatial_order(self.pos))
-        return made[1]
+        self._knn_order = query_order(self._knn_order, self.pos, self.tick)
+        return None if self._knn_order is None else self._knn_order[1]
 
     def nearest_neighbour(self) -> tuple[np.ndarray, np.ndarray]:
         """(index (N,), distance (N,)) of each agent's nearest other agent; -1 and inf when

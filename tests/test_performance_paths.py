@@ -443,7 +443,7 @@ def _grid_cases() -> list[tuple[np.ndarray, int]]:
 
 def test_grid_query_is_the_tree_query_row_for_row() -> None:
     for points, k in _grid_cases():
-        found = spatial_module.grid_knn(points, k)
+        found = spatial_module.grid_knn(points, k, least=1)
         assert found is not None
         tree = PointIndex(points)
         index, dist = nearest_by_index(tree, tree.data, k)
@@ -451,10 +451,11 @@ def test_grid_query_is_the_tree_query_row_for_row() -> None:
 
 
 def test_grid_query_declines_what_cells_cannot_hold() -> None:
-    assert spatial_module.grid_knn(np.zeros((0, 2)), 3) is None
-    assert spatial_module.grid_knn(np.array([[0.0, 1.0], [np.nan, 2.0]]), 1) is None
+    assert spatial_module.grid_knn(np.zeros((0, 2)), 3, least=0) is None
+    assert spatial_module.grid_knn(np.array([[0.0, 1.0], [np.nan, 2.0]]), 1, least=1) is None
     piled = np.vstack([np.zeros((500, 2)), np.random.default_rng(0).uniform(0, 9, (500, 2))])
-    assert spatial_module.grid_knn(piled, 3) is None
+    assert spatial_module.grid_knn(piled, 3, least=1) is None
+    assert spatial_module.grid_knn(piled[500:], 3) is None  # below GRID_KNN_MIN
 
 
 def test_world_neighbours_from_the_grid_are_the_trees(monkeypatch) -> None:
@@ -463,7 +464,7 @@ def test_world_neighbours_from_the_grid_are_the_trees(monkeypatch) -> None:
     world.pos[:40] = world.pos[40:80]  # some coincident agents
     world.pos[100:200] = np.round(world.pos[100:200])
     grid = world.neighbours(6)
-    monkeypatch.setattr(world_module, "GRID_KNN_MIN", 10**9)
+    monkeypatch.setattr(spatial_module, "GRID_KNN_MIN", 10**9)
     world.invalidate()
     tree = world.neighbours(6)
     assert same_bits(grid[0], tree[0]) and same_bits(grid[1], tree[1])

@@ -40,8 +40,28 @@ class _Kernel:
             if self.compiled is None:
                 import numba
 
+                _let_kernels_call_kernels()
                 self.compiled = numba.njit(cache=True, nogil=True)(self.fn)
             return self.compiled
+
+
+_calls_taught = False
+
+
+def _let_kernels_call_kernels() -> None:
+    """Teach numba that a kernel met inside another kernel is its compiled function, so the
+    kernels of runtime/contact_kernels.py can share their steps (once per process)."""
+    global _calls_taught
+    if _calls_taught:
+        return
+    import numba
+    from numba.extending import typeof_impl
+
+    @typeof_impl.register(_Kernel)
+    def _typeof_kernel(val: _Kernel, c: Any) -> Any:
+        return numba.typeof(val.compile())
+
+    _calls_taught = True
 
 
 def kernel(fn: F) -> F:

@@ -15,7 +15,7 @@ from hitabc.runtime.contacts import (
     GOLDEN_ANGLE,
     PUSH_MARGIN,
     PreparedMotion,
-    _contact_search,
+    contact_search,
     resolve_collisions,
 )
 from hitabc.runtime.contacts import REVERT_ROUNDS as REVERT_ROUNDS  # re-exported
@@ -366,7 +366,7 @@ class World:
 
     def prepare_motion(self, speed_cmd: np.ndarray, turn_cmd: np.ndarray) -> None:
         """Start the first contact search of step_motion(speed_cmd, turn_cmd) on the helper
-        thread (a k-d tree of the moved agents and its touching pairs, 2.5 ms at 10k agents)
+        thread (the touching pairs of the moved agents, 0.3 ms at 10k agents)
         while the caller does other work that leaves the world as it is (the engine runs
         the transition functions, with commands guessed from the states before them).
         step_motion uses it only if the world is still the same, and redoes the search for
@@ -390,7 +390,7 @@ class World:
             speed=speed,
             moved_heading=heading,
             moved=pos,
-            job=helper.submit(_contact_search, self.lifted(pos), 2.0 * self.params.radius),
+            job=helper.submit(contact_search, pos, 2.0 * self.params.radius, self.episode),
         )
 
     def _moved(

@@ -154,6 +154,14 @@ def grandparent_keys(world: World) -> np.ndarray:
     return np.where(ctrl >= 0, up[np.clip(ctrl, 0, len(up) - 1)], -1)
 
 
+def _one_key_per_episode(episode: np.ndarray | None, key: np.ndarray) -> bool:
+    """Whether the keys (all >= 0) and the episodes of a batch correspond one to one."""
+    if episode is None or len(key) == 0:
+        return False
+    pairs = np.unique(episode * (int(key.max()) + 1) + key)
+    return len(pairs) == len(np.unique(episode)) == len(np.unique(key))
+
+
 class _Scope:
     """Who may be found in one scope this tick. Every agent has a hierarchy key (-1 =
     outside); a candidate is found only by queriers with the same key: the controller for
@@ -184,6 +192,12 @@ class _Scope:
         self.max_per_key = int(per_key.max(initial=0))
         self.single_key = self.max_per_key > 0 and int(np.count_nonzero(per_key)) == 1
         self.only_key = int(cand_key[0]) if self.single_key else -1
+        #: Whether the world's shared neighbour rows are this scope's: every agent is a
+        #: candidate, and all have one key, or in a batch each episode's agents share a
+        #: key no other episode has (the shared query ranks within each episode).
+        self.whole_world = len(self.cand) == world.n and (
+            self.single_key or _one_key_per_episode(world.episode, self.key)
+        )
 
     @cached_property
     def sorted_key(self) -> np.ndarray:
@@ -213,7 +227,7 @@ class _Neighbours:
     def __init__(self, world: World, scope: _Scope) -> None:
         self.world, self.scope = world, scope
         self.big = max(BIG_MIN, 1e3 * float(np.hypot(world.params.width, world.params.height)))
-        self.shares_world_tree = scope.single_key and len(scope.cand) == world.n
+        self.shares_world_tree = scope.whole_world
         self.tree: PointIndex | None = None
 
     def rows(self, q: np.ndarray, k: int) -> np.ndarray:
@@ -295,9 +309,14 @@ class _ScopeAnswer:
                 part = q[lo : lo + TOROIDAL_CHUNK]
                 self._choose(part, self._by_brute_force(part))
             return
+        # The compiled brute force is cheaper than a tree of the scope's own, and than the
+        # parent rows while the candidates are few; the parent rows cost little when they
+        # are the world's own (and the query is asked anyway).
+        free = self.resolver.scope(PARENT).whole_world
+        limit = BRUTE_FORCE_MAX if free else KERNEL_BRUTE_FORCE_MAX
         if (
             self.world.n >= KERNEL_MIN_AGENTS
-            and int(self.scope.available[q].sum()) + len(q) <= KERNEL_BRUTE_FORCE_MAX
+            and int(self.scope.available[q].sum()) + len(q) <= limit
         ):
             self._choose(q, self._by_brute_force(q))
             return
@@ -429,7 +448,7 @@ class TargetResolver:
         parent_scope = self.scope(PARENT)
         if skey != PARENT:
             share = len(self.scope(skey).cand) / max(len(parent_scope.cand), 1)
-            cheap = parent_scope.single_key and len(parent_scope.cand) == self.world.n
+            cheap = parent_scope.whole_world
             if share < DERIVE_MIN_SHARE or not (PARENT in self._ranks or cheap):
                 return None
         k = self._parent_columns()

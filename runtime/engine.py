@@ -382,7 +382,7 @@ class Engine:
     def _builtin_feature(f: Feature) -> bool:
         """A flag, or a feature whose primitives (its own, or its groups' members' for a
         group feature) are all built in."""
-        if f.kind in ("done", "finished") or f.kind in FLAG_FEATURE_KINDS:
+        if f.kind in FLAG_FEATURE_KINDS:
             return True
         if f.per_group:
             return all(Engine._builtin_feature(spec) for spec in f.per_group.values())

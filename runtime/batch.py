@@ -94,6 +94,27 @@ def merge_scenarios(scenarios: Sequence[Scenario]) -> Scenario:
     return Scenario(world, hierarchy, scenarios[0].entry, type_names)
 
 
+def pack_batches(kinds: Sequence[Any], sizes: Sequence[int], batch_agents: int) -> list[list[int]]:
+    """Indices in batches: those of one kind together, in their order, up to about
+    batch_agents agents a batch (one larger than that runs alone)."""
+    by_kind: dict[Any, list[int]] = {}
+    for i, kind in enumerate(kinds):
+        by_kind.setdefault(kind, []).append(i)
+    batches: list[list[int]] = []
+    for members in by_kind.values():
+        current: list[int] = []
+        agents = 0
+        for i in members:
+            if current and agents + sizes[i] > batch_agents:
+                batches.append(current)
+                current, agents = [], 0
+            current.append(i)
+            agents += sizes[i]
+        if current:
+            batches.append(current)
+    return batches
+
+
 @dataclass
 class BatchEngine:
     """An Engine over merged episodes, with each episode's agent rows and Done state."""

@@ -182,10 +182,8 @@ def resolve_collisions_numpy(
     prepared: PreparedMotion | None = None,
     changed: np.ndarray | None = None,
 ) -> None:
-    """resolve_collisions in numpy (the reference of the kernels). Relaxation passes push every touching pair apart symmetrically, which lets agents
-    slide past each other. In a jam the passes cannot keep up; agents still touching
-    after them are put back where they started the tick (a clean state), repeatedly,
-    until no pair touches: a blocked agent simply does not move this tick."""
+    """resolve_collisions, step for step, in numpy: the reference of its kernels, and the
+    path of worlds under KERNEL_MIN_AGENTS agents."""
     if world.n < 2:
         return
     # A job the helper thread has not started yet (its core is busy) is done here.

@@ -13,7 +13,7 @@ import numpy as np
 
 from hitabc.core.errors import RunError
 from hitabc.library.scenario_data import Scenario as ScenarioDecl
-from hitabc.runtime.batch import BatchEngine, check_compatible
+from hitabc.runtime.batch import BatchEngine, check_compatible, pack_batches
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import Scenario, build_scenario
 from hitabc.runtime.success import DEFAULT_HOLD, HoldTracker, Judge
@@ -41,23 +41,9 @@ def limits(spec: Any, scenario: ScenarioDecl | None) -> tuple[int, int]:
 def plan_judged(specs: Sequence[Any], batch_agents: int) -> list[list[int]]:
     """Indices of specs in batches: specs of one scenario, entry and team count, in their
     order, up to about batch_agents agents a batch (a larger episode runs alone)."""
-    by_kind: dict[tuple[Any, ...], list[int]] = {}
-    for i, sp in enumerate(specs):
-        by_kind.setdefault((sp.scenario, sp.entry, sp.teams), []).append(i)
-    batches: list[list[int]] = []
-    for members in by_kind.values():
-        current: list[int] = []
-        agents = 0
-        for i in members:
-            size = specs[i].teams * (sum(specs[i].counts.values()) + 2)
-            if current and agents + size > batch_agents:
-                batches.append(current)
-                current, agents = [], 0
-            current.append(i)
-            agents += size
-        if current:
-            batches.append(current)
-    return batches
+    kinds = [(sp.scenario, sp.entry, sp.teams) for sp in specs]
+    sizes = [sp.teams * (sum(sp.counts.values()) + 2) for sp in specs]
+    return pack_batches(kinds, sizes, batch_agents)
 
 
 def judge_batched(

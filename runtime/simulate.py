@@ -162,23 +162,10 @@ def plan_batches(
 ) -> list[list[int]]:
     """Episode indices in batches: episodes of one entry and team count, in their order,
     up to about batch_agents agents a batch (an episode larger than that runs alone)."""
-    by_kind: dict[tuple[str, int], list[int]] = {}
-    for i, ep in enumerate(episodes):
-        by_kind.setdefault((ep.entry, ep.teams), []).append(i)
-    batches: list[list[int]] = []
-    for members in by_kind.values():
-        current: list[int] = []
-        agents = 0
-        for i in members:
-            size = _agents_of(episodes[i])
-            if current and agents + size > batch_agents:
-                batches.append(current)
-                current, agents = [], 0
-            current.append(i)
-            agents += size
-        if current:
-            batches.append(current)
-    return batches
+    from hitabc.runtime.batch import pack_batches
+
+    kinds = [(ep.entry, ep.teams) for ep in episodes]
+    return pack_batches(kinds, [_agents_of(ep) for ep in episodes], batch_agents)
 
 
 def _agents_of(ep: Episode) -> int:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -91,6 +92,20 @@ def query_knn(
     tree.build()  # once, before two threads use it
     dist = np.empty((m, k))
     index = np.empty((m, k), dtype=np.int64)
+
+    def rows(lo: int, hi: int) -> None:
+        dist[lo:hi], index[lo:hi] = tree.query(points[lo:hi], k, bound)
+
+    shared_with_helper(helper, m, rows)
+    return dist, index
+
+
+def shared_with_helper(
+    helper: ThreadPoolExecutor, m: int, rows: Callable[[int, int], None]
+) -> None:
+    """rows(lo, hi) over SPLIT_CHUNKS chunks of range(m), taken one at a time from a shared
+    counter by this thread and the helper thread (each chunk's rows independent of the
+    others'); returns when all are done."""
     cuts = np.linspace(0, m, SPLIT_CHUNKS + 1).astype(np.int64).tolist()
     chunks = iter(range(SPLIT_CHUNKS))
     lock = threading.Lock()
@@ -101,8 +116,7 @@ def query_knn(
                 c = next(chunks, None)
             if c is None:
                 return
-            lo, hi = cuts[c], cuts[c + 1]
-            dist[lo:hi], index[lo:hi] = tree.query(points[lo:hi], k, bound)
+            rows(cuts[c], cuts[c + 1])
 
     job = helper.submit(work)
     try:
@@ -111,7 +125,6 @@ def query_knn(
         # A helper that has not started yet finds nothing left: no need to wait for it.
         if not job.cancel():
             job.result()
-    return dist, index
 
 
 class PointIndex:
@@ -334,25 +347,8 @@ def grid_knn(
     helper = _helper_thread() if n >= SPLIT_QUERY_MIN else None
     if helper is None:
         _grid_rows(*grid, 0, n)
-        return index, dist
-    cuts = np.linspace(0, n, SPLIT_CHUNKS + 1).astype(np.int64).tolist()
-    chunks = iter(range(SPLIT_CHUNKS))
-    lock = threading.Lock()
-
-    def work() -> None:
-        while True:
-            with lock:
-                c = next(chunks, None)
-            if c is None:
-                return
-            _grid_rows(*grid, cuts[c], cuts[c + 1])
-
-    job = helper.submit(work)
-    try:
-        work()
-    finally:
-        if not job.cancel():
-            job.result()
+    else:
+        shared_with_helper(helper, n, lambda lo, hi: _grid_rows(*grid, lo, hi))
     return index, dist
 
 

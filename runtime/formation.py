@@ -169,11 +169,15 @@ def formation_ok(
 
 def _orientation_within(heading: np.ndarray, head: int, limit: float) -> bool:
     """max(_angle_deg(h - heading[head]) for h in heading) <= limit, as formation_metrics
-    computes it: a difference of at most pi is its own IEEE remainder by 2 pi, so its
-    angle is exactly |difference| * (180 / pi), the product math.degrees takes; only when
-    some difference is larger are the angles computed one by one."""
+    computes it, in a few array operations. math.remainder(d, 2 pi) is d itself when
+    |d| <= pi, and d -+ 2 pi when pi < |d| <= 3 pi (at 3 pi exactly it is -pi, of the same
+    magnitude); that subtraction is exact (Sterbenz: d lies within a factor of two of
+    2 pi), so each angle is |remainder| * (180 / pi), the product math.degrees takes. Only
+    headings more than 3 pi apart (never wrapped ones) are measured one by one."""
     h0 = float(heading[head])
-    diff = np.abs(heading - h0)
-    if bool(np.all(diff <= math.pi)):
-        return bool(np.all(diff * _DEG <= limit))
-    return max((_angle_deg(float(h) - h0) for h in heading), default=0.0) <= limit
+    d = heading - h0
+    mag = np.abs(d)
+    if not bool(np.all(mag <= 3.0 * math.pi)):
+        return max((_angle_deg(float(h) - h0) for h in heading), default=0.0) <= limit
+    wrapped = np.where(mag <= math.pi, mag, np.abs(mag - 2.0 * math.pi))
+    return bool(np.all(wrapped * _DEG <= limit))

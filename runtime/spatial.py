@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from pykdtree.kdtree import KDTree
 
-from hitabc.runtime.jit import kernel
+from hitabc.runtime.jit import KERNEL_MIN_AGENTS, kernel
 
 #: Distances are ranked after rounding to this many decimals (see tie_key).
 TIE_DECIMALS = 9
@@ -291,9 +291,12 @@ def _redo_tied_rows(
     return index, dist
 
 
-#: The shared query of a world of one episode (2-D points, no bound) with at least this many
-#: agents runs on a grid of cells (grid_knn) instead of a tree (speed only: the same rows).
-GRID_KNN_MIN = 2000
+#: The shared query of a world (or a batch) with at least this many agents runs on a grid of
+#: cells (grid_knn) instead of a tree (speed only: the same rows). The grid is the cheaper
+#: from a few dozen points up: 45 against 50 us at 48 points, 0.59 against 1.25 ms at 2,000,
+#: 0.64 against 1.36 ms for a batch of 20 episodes of 102 (the tree's build, order and
+#: tie sorting included); smaller worlds do not load the compiled kernels.
+GRID_KNN_MIN = KERNEL_MIN_AGENTS
 
 #: Cells of grid_knn per point (about two points a cell).
 GRID_CELLS_PER_POINT = 0.5
@@ -311,39 +314,37 @@ _TIE_SCALE = 10.0**TIE_DECIMALS
 
 
 def grid_knn(
-    points: np.ndarray, k: int, least: int | None = None
+    points: np.ndarray, k: int, least: int | None = None, key: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """nearest_by_index(PointIndex(points), points, k) of 2-D points, row for row, bit for
     bit: each point's k nearest points (itself included), by tie_key of the distance and
     then the lower index; -1 and inf where there are fewer than k points. The points are
     binned into square cells (row after row, each cell's points by index) and each point
     searches rings of cells around its own until the next ring lies beyond its k-th
-    distance. None when there are fewer than `least` (default GRID_KNN_MIN) points, or
-    they are not finite or too piled up for cells."""
+    distance. With `key` (one integer >= 0 per point: a batch's episodes), a point finds
+    only points of its own key, as the bounded query of points lifted by key does
+    (World.lifted): each key has cells of its own, over its own points' extent. None when
+    there are fewer than `least` (default GRID_KNN_MIN) points, or they are not finite or
+    too piled up for cells."""
     n = len(points)
     if n == 0 or k < 1 or n < (GRID_KNN_MIN if least is None else least):
         return None
     x = np.ascontiguousarray(points[:, 0])
     y = np.ascontiguousarray(points[:, 1])
-    x0, y0, x1, y1 = x.min(), y.min(), x.max(), y.max()
-    corners = np.array([x0, y0, x1, y1])
+    corners = np.array([x.min(), y.min(), x.max(), y.max()])
     if not np.isfinite(corners).all():
         return None
-    w, h = max(x1 - x0, 1e-300), max(y1 - y0, 1e-300)
-    cells = GRID_CELLS_PER_POINT * n
-    side = max(math.sqrt(w * h / cells), max(w, h) / cells)
-    while (int(w / side) + 1) * (int(h / side) + 1) > 4 * n + 16:
-        side *= 2.0
-    nx, ny = int(w / side) + 1, int(h / side) + 1
-    # Beyond the rounding of tie_key, and of binning coordinates of this size.
-    margin = _GRID_MARGIN + 1e-9 * float(np.max(np.abs(corners)))
-    start, members = _grid_bins(x, y, x0, y0, side, nx, ny)
+    group = np.zeros(n, dtype=np.int64) if key is None else np.ascontiguousarray(key, np.int64)
+    layout = _grid_layout(x, y, group, int(group.max()) + 1, GRID_CELLS_PER_POINT)
+    start, members = _grid_bins(x, y, group, *layout)
     if np.max(np.diff(start)) > GRID_MAX_PER_CELL:
         return None
     x, y = x[members], y[members]  # cell after cell, as the search reads them
     index = np.empty((n, k), dtype=np.int64)
     dist = np.empty((n, k))
-    grid = (x, y, (x0, y0, side, margin, nx, ny), start, members, index, dist)
+    # Beyond the rounding of tie_key, and of binning coordinates of this size.
+    margin = _GRID_MARGIN + 1e-9 * float(np.max(np.abs(corners)))
+    grid = (x, y, group, *layout, margin, start, members, index, dist)
     helper = _helper_thread() if n >= SPLIT_QUERY_MIN else None
     if helper is None:
         _grid_rows(*grid, 0, n)
@@ -353,20 +354,63 @@ def grid_knn(
 
 
 @kernel
+def _grid_layout(
+    x: np.ndarray, y: np.ndarray, group: np.ndarray, n_keys: int, per_point: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Each key's cells (x0, y0, side, nx, ny, base): square cells of side `side` over its
+    points' extent from (x0, y0), nx by ny of them, about `per_point` cells a point (at most
+    4 a point and 16 more); they are cells base .. base + nx * ny - 1 of all (base has one
+    more entry: the count of all cells)."""
+    x0, y0 = np.full(n_keys, np.inf), np.full(n_keys, np.inf)
+    x1, y1 = np.full(n_keys, -np.inf), np.full(n_keys, -np.inf)
+    count = np.zeros(n_keys, dtype=np.int64)
+    for i in range(len(x)):
+        g = group[i]
+        x0[g], y0[g] = min(x0[g], x[i]), min(y0[g], y[i])
+        x1[g], y1[g] = max(x1[g], x[i]), max(y1[g], y[i])
+        count[g] += 1
+    side = np.ones(n_keys)
+    nx, ny = np.ones(n_keys, dtype=np.int64), np.ones(n_keys, dtype=np.int64)
+    base = np.zeros(n_keys + 1, dtype=np.int64)
+    for g in range(n_keys):
+        if count[g] == 0:
+            x0[g] = y0[g] = 0.0
+        else:
+            w, h = max(x1[g] - x0[g], 1e-300), max(y1[g] - y0[g], 1e-300)
+            cells = per_point * count[g]
+            s = max(math.sqrt(w * h / cells), max(w, h) / cells)
+            while (int(w / s) + 1) * (int(h / s) + 1) > 4 * count[g] + 16:
+                s *= 2.0
+            side[g], nx[g], ny[g] = s, int(w / s) + 1, int(h / s) + 1
+        base[g + 1] = base[g] + nx[g] * ny[g]
+    return x0, y0, side, nx, ny, base
+
+
+@kernel
 def _grid_bins(
-    x: np.ndarray, y: np.ndarray, x0: float, y0: float, side: float, nx: int, ny: int
+    x: np.ndarray,
+    y: np.ndarray,
+    group: np.ndarray,
+    gx0: np.ndarray,
+    gy0: np.ndarray,
+    gside: np.ndarray,
+    gnx: np.ndarray,
+    gny: np.ndarray,
+    gbase: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(start (nx * ny + 1,), members (n,)): the points of cell c (row cy, column cx,
-    c = cy * nx + cx) are members[start[c]:start[c + 1]], in increasing index."""
+    """(start (cells + 1,), members (n,)): the points in cell c of key g (row cy, column cx
+    of its cells, c = gbase[g] + cy * nx + cx) are members[start[c]:start[c + 1]], in
+    increasing index."""
     n = len(x)
     cell = np.empty(n, dtype=np.int64)
-    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    start = np.zeros(gbase[-1] + 1, dtype=np.int64)
     for i in range(n):
-        cx = min(max(int((x[i] - x0) / side), 0), nx - 1)
-        cy = min(max(int((y[i] - y0) / side), 0), ny - 1)
-        cell[i] = cy * nx + cx
+        g = group[i]
+        cx = min(max(int((x[i] - gx0[g]) / gside[g]), 0), gnx[g] - 1)
+        cy = min(max(int((y[i] - gy0[g]) / gside[g]), 0), gny[g] - 1)
+        cell[i] = gbase[g] + cy * gnx[g] + cx
         start[cell[i] + 1] += 1
-    for c in range(nx * ny):
+    for c in range(gbase[-1]):
         start[c + 1] += start[c]
     fill = start[:-1].copy()
     members = np.empty(n, dtype=np.int64)
@@ -380,7 +424,14 @@ def _grid_bins(
 def _grid_rows(
     x: np.ndarray,
     y: np.ndarray,
-    box: tuple[float, float, float, float, int, int],
+    group: np.ndarray,
+    gx0: np.ndarray,
+    gy0: np.ndarray,
+    gside: np.ndarray,
+    gnx: np.ndarray,
+    gny: np.ndarray,
+    gbase: np.ndarray,
+    margin: float,
     start: np.ndarray,
     members: np.ndarray,
     index: np.ndarray,
@@ -389,12 +440,13 @@ def _grid_rows(
     hi: int,
 ) -> None:
     """grid_knn's rows of the points members[lo:hi], each kept in (tie_key, index) order."""
-    x0, y0, side, margin, nx, ny = box
     k = index.shape[1]
     keys, row, drow = np.empty(k), np.empty(k, dtype=np.int64), np.empty(k)
     for p in range(lo, hi):
         i = members[p]
         xi, yi = x[p], y[p]
+        g = group[i]  # i's key, and its cells
+        x0, y0, side, nx, ny, base = gx0[g], gy0[g], gside[g], gnx[g], gny[g], gbase[g]
         cx = min(max(int((xi - x0) / side), 0), nx - 1)
         cy = min(max(int((yi - y0) / side), 0), ny - 1)
         filled, r, beyond = 0, 0, math.inf
@@ -408,7 +460,7 @@ def _grid_rows(
                     b = min(cx + r, nx - 1) if edge else a
                     if a < 0 or b >= nx:
                         continue
-                    for q in range(start[gy * nx + a], start[gy * nx + b + 1]):
+                    for q in range(start[base + gy * nx + a], start[base + gy * nx + b + 1]):
                         dx, dy = x[q] - xi, y[q] - yi
                         square = dx * dx + dy * dy
                         if square > beyond:

@@ -312,8 +312,8 @@ class World:
         return index[:, :k], dist[:, :k]
 
     def _query_neighbours(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        found = grid_knn(self.pos, k) if self.episode is None else None
-        if found is not None:  # a large world of one episode
+        found = grid_knn(self.pos, k, key=self.episode)
+        if found is not None:  # a world of KERNEL_MIN_AGENTS or more, not piled up
             return found
         tree = self.tree()
         return nearest_by_index(

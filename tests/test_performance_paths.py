@@ -450,12 +450,28 @@ def test_grid_query_is_the_tree_query_row_for_row() -> None:
         assert same_bits(found[0], index) and same_bits(found[1], dist)
 
 
+def test_keyed_grid_query_is_the_bounded_query_of_lifted_points() -> None:
+    """With a key per point (a batch's episodes), each point finds only its own key's
+    points, as the tree of points lifted by key, bounded by half the lift, finds them: row
+    for row, bit for bit, with keys of one point, of fewer points than k, and of many."""
+    rng = np.random.default_rng(5)
+    for trial, (points, k) in enumerate(_grid_cases()):
+        n = len(points)
+        key = np.sort(rng.integers(0, 1 + trial % 7, n)) if trial % 2 else rng.integers(0, 4, n)
+        key = np.unique(key, return_inverse=True)[1].astype(np.int64)
+        found = spatial_module.grid_knn(points, k, least=1, key=key)
+        assert found is not None
+        tree = PointIndex(np.column_stack((points, key * 1e9)))
+        index, dist = nearest_by_index(tree, tree.data, k, bound=5e8)
+        assert same_bits(found[0], index) and same_bits(found[1], dist)
+
+
 def test_grid_query_declines_what_cells_cannot_hold() -> None:
     assert spatial_module.grid_knn(np.zeros((0, 2)), 3, least=0) is None
     assert spatial_module.grid_knn(np.array([[0.0, 1.0], [np.nan, 2.0]]), 1, least=1) is None
     piled = np.vstack([np.zeros((500, 2)), np.random.default_rng(0).uniform(0, 9, (500, 2))])
     assert spatial_module.grid_knn(piled, 3, least=1) is None
-    assert spatial_module.grid_knn(piled[500:], 3) is None  # below GRID_KNN_MIN
+    assert spatial_module.grid_knn(piled[500:520], 3) is None  # below GRID_KNN_MIN
 
 
 def test_world_neighbours_from_the_grid_are_the_trees(monkeypatch) -> None:
@@ -468,3 +484,30 @@ def test_world_neighbours_from_the_grid_are_the_trees(monkeypatch) -> None:
     world.invalidate()
     tree = world.neighbours(6)
     assert same_bits(grid[0], tree[0]) and same_bits(grid[1], tree[1])
+
+
+def test_the_orientation_criterion_is_the_largest_angle_measured_one_by_one() -> None:
+    """_orientation_within answers as max(_angle_deg(h - h_head)) <= limit, with the limit
+    set to that very maximum, for headings wrapped or not, and differences of exactly pi,
+    3 pi and their floating-point neighbours."""
+    import math
+
+    from hitabc.runtime.formation import _angle_deg, _orientation_within
+
+    rng = np.random.default_rng(3)
+    pi3 = 3 * math.pi
+    specials = [0.0, math.pi, -math.pi, 2 * math.pi, pi3, -pi3, np.nextafter(math.pi, 0.0)]
+    specials += [np.nextafter(math.pi, 4.0), np.nextafter(pi3, 0.0), np.nextafter(pi3, 10.0)]
+    for trial in range(3000):
+        n = int(rng.integers(1, 40))
+        if trial % 3 == 0:
+            h0 = rng.uniform(-7, 7)
+            heading = np.array([h0] + [h0 + rng.choice(specials) for _ in range(n - 1)])
+        elif trial % 3 == 1:
+            heading = rng.uniform(0, 2 * math.pi, n)
+        else:
+            heading = rng.normal(0, rng.choice([0.01, 0.2, 3.0, 8.0]), n)
+        head = int(rng.integers(n))
+        largest = max(_angle_deg(float(h) - float(heading[head])) for h in heading)
+        for limit in (12.0, 180.0, largest, float(np.nextafter(largest, 0.0))):
+            assert _orientation_within(heading, head, limit) == (largest <= limit)

@@ -9,8 +9,22 @@ from collections.abc import Sequence
 import numpy as np
 
 from hitabc.runtime.geometry import direction, nonzero, norm, sense_ahead
+from hitabc.runtime.jit import KERNEL_MIN_AGENTS
+from hitabc.runtime.steering_kernels import avoid_rows, steer_rows
 from hitabc.runtime.targets import Resolved
 from hitabc.runtime.world import CONTACT, World, row_dot, take_rows, wrap_angle
+
+
+def _compiled(world: World) -> bool:
+    """Whether steering runs its compiled forms (runtime/steering_kernels.py): in worlds of
+    KERNEL_MIN_AGENTS or more, without obstacle circles or boxes (the same bits)."""
+    return world.n >= KERNEL_MIN_AGENTS and not len(world.obstacles) and not len(world.boxes)
+
+
+def _per_agent(x: np.ndarray | float, k: int) -> np.ndarray:
+    """x as k contiguous floats (a scalar repeated), as the compiled forms take it."""
+    a = np.asarray(x, dtype=np.float64)
+    return np.full(k, float(a)) if a.ndim == 0 else np.ascontiguousarray(a)
 
 
 def steer(
@@ -19,6 +33,20 @@ def steer(
     """Turn toward the desired direction (at most the turn rate) and move at `speed` only
     while the heading is within the facing tolerance of it; otherwise turn in place."""
     p = world.params
+    if _compiled(world):
+        k = len(idx)
+        out_speed, out_turn = np.empty(k), np.empty(k)
+        steer_rows(
+            world.heading,
+            idx,
+            np.asarray(desired, np.float64),
+            _per_agent(speed, k),
+            p.facing_tolerance,
+            p.turn_rate,
+            out_speed,
+            out_turn,
+        )
+        return out_speed, out_turn
     error = wrap_angle(desired - world.heading[idx])
     # Facing exactly away, either way round is right; turn left, in both implementations.
     error = np.where(np.abs(error) > np.pi - 1e-9, np.pi, error)
@@ -58,8 +86,24 @@ def avoid_ahead(
     """Deflect the desired direction away from the nearest thing sensed ahead, when it is
     nearer than the goal and is not one of the agents in `ignore` (the goals themselves).
     The deflection grows linearly from 0 at sense_range to avoid_gain at contact."""
-    dist, bearing, who = sense_ahead(world, idx, desired)
     p = world.params
+    if _compiled(world):
+        k = len(idx)
+        nn, nd = world.nearest_neighbour()
+        out = np.empty(k)
+        avoid_rows(
+            world.pos,
+            idx,
+            np.asarray(desired, np.float64),
+            _per_agent(goal_dist, k),
+            np.array(ignore, dtype=np.int64).reshape(len(ignore), k),
+            nn,
+            nd,
+            (p.sense_range, p.sense_cone, p.avoid_gain, CONTACT * p.radius),
+            out,
+        )
+        return out
+    dist, bearing, who = sense_ahead(world, idx, desired)
     act = np.isfinite(dist) & (dist < goal_dist)
     for agents in ignore:
         act &= ~((who >= 0) & (who == agents))

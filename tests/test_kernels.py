@@ -220,3 +220,69 @@ def test_kernels_leave_the_gil() -> None:
     (World.prepare_motion): its kernel is compiled without the GIL."""
     for k in (kernels.all_touching_pairs, kernels.settle_kernel, kernels.separate_kernel):
         assert k.compile().targetoptions.get("nogil") is True
+
+
+# -- steering ---------------------------------------------------------------------------
+
+
+def steering_world(seed: int) -> tuple[World, np.ndarray, np.ndarray, np.ndarray]:
+    """A crowd with headings wrapped or not, and for a random subset of its agents a
+    desired direction (some far outside (-pi, pi], some exactly pi round), a goal distance
+    and the agents to ignore."""
+    from hitabc.runtime.steering_kernels import wrap_one  # noqa: F401 (compiled with the rest)
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.choice([48, 60, 100, 300]))
+    pts = crowd(rng, n, math.sqrt(n) * float(rng.uniform(0.5, 3.0)) + 1.0)
+    world = World.from_arrays(pts, params=WorldParams(width=200.0, height=200.0))
+    world.heading = rng.uniform(-1.0, 1.0, n) * float(rng.choice([math.pi, 3 * math.pi, 40.0]))
+    if seed % 4 == 0:
+        world.heading[: n // 4] = np.round(world.heading[: n // 4])
+    idx = np.sort(rng.permutation(n)[: int(rng.integers(1, n + 1))]).astype(np.int64)
+    k = len(idx)
+    desired = rng.uniform(-1.0, 1.0, k) * float(rng.choice([math.pi, 5 * math.pi, 100.0]))
+    desired[: k // 5] = world.heading[idx[: k // 5]] + math.pi * rng.choice([-1.0, 1.0])
+    goal_dist = np.where(rng.random(k) < 0.3, np.inf, rng.uniform(0.0, 6.0, k))
+    return world, idx, desired, goal_dist
+
+
+def test_steering_kernels_are_the_numpy_steering(monkeypatch) -> None:
+    """avoid_ahead and steer in their compiled forms give the numpy forms' bits on crowds
+    with coincident and touching agents, wrapped and unwrapped angles, agents to ignore,
+    scalar and per-agent goal distances and speeds."""
+    from hitabc.runtime import steering
+
+    deflected = moved = stood = 0
+    for seed in range(60):
+        world, idx, desired, goal_dist = steering_world(seed)
+        rng = np.random.default_rng(100 + seed)
+        nn, _ = world.nearest_neighbour()
+        ignore = [np.where(rng.random(len(idx)) < 0.5, nn[idx], -1) for _ in range(seed % 3)]
+        speed = rng.uniform(0.0, 1.0, len(idx)) if seed % 2 else 0.7
+        got = []
+        for compiled in (True, False):
+            monkeypatch.setattr(steering, "_compiled", lambda w, c=compiled: c)
+            avoided = steering.avoid_ahead(world, idx, desired, goal_dist, ignore)
+            far = steering.avoid_ahead(world, idx, desired, np.inf)
+            got.append((avoided, far, *steering.steer(world, idx, avoided, speed)))
+        for a, b in zip(*got, strict=True):
+            assert same_bits(a, b), seed
+        deflected += int(np.count_nonzero(got[1][1] != desired))
+        moved += int(np.count_nonzero(got[1][2] > 0.0))
+        stood += int(np.count_nonzero(got[1][2] == 0.0))
+    # The cases that matter happened: deflections and slides, moving and turning in place.
+    assert deflected > 100 and moved > 100 and stood > 100
+
+
+def test_wrap_one_is_wrap_angle() -> None:
+    from hitabc.runtime.steering_kernels import wrap_one
+    from hitabc.runtime.world import wrap_angle
+
+    rng = np.random.default_rng(7)
+    values = [0.0, -0.0, math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 1e300, -1e300]
+    values += [math.inf, -math.inf, math.nan, np.nextafter(math.pi, 0.0), 5 * math.pi]
+    a = np.concatenate([values, rng.normal(0, 10, 3000), rng.uniform(-13, 13, 3000)])
+    with np.errstate(invalid="ignore"):  # inf has no remainder: NaN, in both
+        want = wrap_angle(a)
+    got = np.array([wrap_one(float(v)) for v in a])
+    assert same_bits(got, want)

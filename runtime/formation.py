@@ -9,6 +9,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from hitabc.runtime.spatial import take_rows
+
 #: formation -> (entry behavior of the shipped specs, angle goal-Head-line in degrees, ccw)
 FORMATIONS: dict[str, tuple[str, float]] = {
     "column": ("Column", 180.0),
@@ -165,6 +167,109 @@ def formation_ok(
     if not cv <= t.spacing_cv:
         return False
     return _orientation_within(heading, head, t.orientation_deg)
+
+
+def _angles_deg(a: np.ndarray) -> np.ndarray:
+    """_angle_deg of each value, the same bits: |remainder(a, 2 pi)| is |a| up to pi and
+    ||a| - 2 pi| (exact, by Sterbenz) up to 3 pi (see _orientation_within); any other value
+    (NaN included) is measured by _angle_deg itself."""
+    mag = np.abs(a)
+    out = np.where(mag <= math.pi, mag, np.abs(mag - 2.0 * math.pi)) * _DEG
+    odd = np.flatnonzero(~(mag <= 3.0 * math.pi))
+    for i in odd.tolist():
+        out[i] = _angle_deg(float(a[i]))
+    return out
+
+
+def formation_ok_many(
+    pos: np.ndarray,
+    heading: np.ndarray,
+    starts: np.ndarray,
+    stops: np.ndarray,
+    heads: np.ndarray,
+    tails: np.ndarray,
+    goals: np.ndarray,
+    angle_deg: float,
+    t: Thresholds,
+) -> np.ndarray:
+    """formation_ok of many formations at once, the same answers: formation e is the agents
+    starts[e] .. stops[e] - 1 of pos and heading, with its Head heads[e] and Tail tails[e]
+    (indices into pos) and its goal goals[e]. A batch's judges ask this once a tick for all
+    their episodes. Each quantity is computed by formation_ok's own expressions (math.atan2
+    and math.cos of the same floats, each formation's own `rel @ u` and sums), so the
+    answers are the same bit for bit; the criteria are evaluated for all the formations
+    still in, array-wide where an operation is exact whatever the grouping (differences,
+    comparisons, sorting, maxima and minima per formation)."""
+    hp = take_rows(pos, heads)
+    to_goal = goals - hp
+    g = np.array([math.atan2(y, x) for x, y in to_goal.tolist()])
+    ok = _angles_deg(heading[heads] - g) <= t.head_facing_deg
+    line = g + math.radians(angle_deg)
+    tv = take_rows(pos, tails) - hp
+    moved = (tv[:, 0] != 0.0) | (tv[:, 1] != 0.0)
+    tail_dir = np.array([math.atan2(y, x) for x, y in tv.tolist()])
+    ok &= np.where(moved, _angles_deg(tail_dir - line), 180.0) <= t.line_angle_deg
+    if not ok.any():
+        return ok
+    sel = np.flatnonzero(ok)
+    lo, hi = starts[sel], stops[sel]
+    sizes = hi - lo
+    offset = np.concatenate(([0], np.cumsum(sizes)))
+    first = np.repeat(lo - offset[:-1], sizes)
+    rows = np.arange(int(offset[-1])) + first  # the agents of the formations in, in order
+    form = np.repeat(np.arange(len(sel)), sizes)
+    rel = take_rows(pos, rows) - take_rows(hp[sel], form)
+    along = np.empty(len(rows))
+    across = np.empty(len(rows))
+    for f, e in enumerate(sel.tolist()):
+        a, b = int(offset[f]), int(offset[f + 1])
+        u = np.array([math.cos(float(line[e])), math.sin(float(line[e]))])
+        x, y = float(tv[e, 0]), float(tv[e, 1])
+        length = math.hypot(x, y)
+        w = np.array([x, y]) / length if length > 0 else u
+        along[a:b] = rel[a:b] @ u
+        across[a:b] = rel[a:b] @ np.array([-w[1], w[0]])
+    head_row = heads[sel] - lo + offset[:-1]
+    tail_row = tails[sel] - lo + offset[:-1]
+    others = np.ones(len(rows), dtype=bool)
+    others[head_row] = False
+    # The Tail at the far end, every other agent ahead of the Head along the line.
+    starts_in = offset[:-1]
+    beyond = np.maximum.reduceat(np.where(others, along, -math.inf), starts_in)
+    ahead = np.add.reduceat((along > 0.0) | ~others, starts_in) == sizes
+    keep = (along[tail_row] >= beyond - 1e-9) & ahead
+    # Straightness: the largest distance from the Head-Tail line.
+    dev = np.maximum.reduceat(np.where(others, np.abs(across), 0.0), starts_in)
+    keep &= dev <= t.line_deviation
+    # Gaps between neighbours along the line, each formation's sorted on its own.
+    order = np.lexsort((along, form))
+    ranked = along[order]
+    gaps = ranked[1:] - ranked[:-1]
+    inner = form[order][1:] == form[order][:-1]  # gaps within one formation
+    gap_form = form[order][1:][inner]
+    gaps = gaps[inner]
+    min_gap = np.full(len(sel), math.inf)
+    np.minimum.at(min_gap, gap_form, gaps)
+    min_gap = np.where(sizes > 1, min_gap, 0.0)
+    keep &= min_gap >= t.min_gap
+    # Orientation: every agent's heading against the Head's.
+    turned = _angles_deg(heading[rows] - take_rows(heading[heads[sel]], form))
+    keep &= np.maximum.reduceat(turned, starts_in) <= t.orientation_deg
+    gap_start = np.concatenate(([0], np.cumsum(sizes - 1)))
+    for f in np.flatnonzero(keep).tolist():
+        k = int(sizes[f]) - 1
+        gf = gaps[int(gap_start[f]) : int(gap_start[f + 1])]
+        # formation_ok's spacing: the sum over the count, the root of the summed squared
+        # deviations over the count, over the mean.
+        mean = float(np.add.reduce(gf)) / k if k else 0.0
+        if k > 1 and mean > 0:
+            d = gf - mean
+            cv = math.sqrt(float(np.add.reduce(d * d)) / k) / mean
+        else:
+            cv = 0.0 if k else 1.0
+        keep[f] = cv <= t.spacing_cv
+    ok[sel] = keep
+    return ok
 
 
 def _orientation_within(heading: np.ndarray, head: int, limit: float) -> bool:

@@ -16,7 +16,7 @@ from hitabc.library.scenario_data import Scenario as ScenarioDecl
 from hitabc.runtime.batch import BatchEngine, check_compatible, pack_batches
 from hitabc.runtime.program import RuntimeProgram
 from hitabc.runtime.scenario import Scenario, build_scenario
-from hitabc.runtime.success import DEFAULT_HOLD, HoldTracker, Judge
+from hitabc.runtime.success import DEFAULT_HOLD, HoldTracker, Judge, SharedFormations
 
 #: A batch holds episodes up to about this many agents in all (speed only: beyond it a
 #: tick's fixed cost is small against its work, and finished episodes idle longer).
@@ -146,8 +146,15 @@ def _judge_one_batch(
     """Step one batch until every episode has ended; the runs in the order they ended."""
     markers = [dict(sc.world.markers) for sc in scenarios]
     batch = BatchEngine.build(program, scenarios)
+    # The judges of the episodes not ended yet share their formation answers, a tick's for
+    # all at once (the list is kept in place as episodes end).
+    live_judges: list[Judge] = []
+    shared = SharedFormations(live_judges)
     for e, run in enumerate(runs):
-        run.judge = Judge(batch.engine, scenario, batch.rows(e), batch.ctl_rows(e), markers[e])
+        judge = Judge(batch.engine, scenario, batch.rows(e), batch.ctl_rows(e), markers[e])
+        judge.shared = shared
+        run.judge = judge
+        live_judges.append(judge)
     ids = np.arange(len(runs))  # the run of each of the batch's current episodes
     ended: list[_Run] = []
     t0 = time.perf_counter()
@@ -171,4 +178,5 @@ def _judge_one_batch(
             if reason is not None:
                 run.finish(tick, reason, t0)
                 ended.append(run)
+                live_judges[:] = [j for j in live_judges if j is not run.judge]
     return ended

@@ -27,6 +27,7 @@ from hitabc.runtime.formation import (
     Thresholds,
     formation_metrics,
     formation_ok,
+    formation_ok_many,
 )
 from hitabc.runtime.targets import shortest_displacement
 from hitabc.runtime.transitions import evaluate_condition
@@ -60,6 +61,8 @@ class Judge:
         self._names = [[s.name for s in inst.states] for inst in engine.program.instances]
         self.last_formation: FormationMetrics | None = None
         self.thresholds = Thresholds()
+        #: The formation answers this judge's batch shares (None: computed here).
+        self.shared: SharedFormations | None = None
         self._local_top = np.flatnonzero(engine.ctl_parent[c] < 0)
         self._local_top_agents = np.flatnonzero(engine.world.controller[a] < 0)
         self.rebase(engine, a.start, c.start)
@@ -199,7 +202,10 @@ class Judge:
 
     def _formation(self, f: FormationCriterion, keep: bool = False) -> float:
         """1.0 when formation(...) holds now (formation_ok); with keep, its metrics are
-        computed in full and kept in last_formation."""
+        computed in full and kept in last_formation. A judge of a batch's episode reads the
+        answer its batch computed for all its episodes this tick (SharedFormations)."""
+        if self.shared is not None and not keep:
+            return self.shared.value(self, f)
         heads, _ = self._members(f.head)
         tails, _ = self._members(f.tail)
         if len(heads) != 1 or len(tails) != 1:
@@ -226,6 +232,52 @@ class Judge:
             return None
         self._formation(node, keep=True)
         return self.last_formation
+
+
+class SharedFormations:
+    """The formation(...) answers of every episode of a batch, computed once a tick for all
+    of them (formation_ok_many) when the first judge asks, for the judges in `judges` (the
+    batch's episodes not ended yet, in row order). Each answer is the one the judge would
+    compute alone."""
+
+    def __init__(self, judges: list[Judge]) -> None:
+        self.judges = judges
+        self._asked: tuple[int, FormationCriterion, int] | None = None
+        self._values: dict[int, float] = {}
+
+    def value(self, judge: Judge, f: FormationCriterion) -> float:
+        world = judge.engine.world
+        asked = (id(world), f, world.tick)
+        if asked != self._asked or id(judge) not in self._values:
+            self._values = self._compute(f)
+            self._asked = asked
+        return self._values[id(judge)]
+
+    def _compute(self, f: FormationCriterion) -> dict[int, float]:
+        values = {id(j): 0.0 for j in self.judges}
+        ask = []
+        for j in self.judges:
+            heads, _ = j._members(f.head)
+            tails, _ = j._members(f.tail)
+            if len(heads) == 1 and len(tails) == 1:
+                ask.append((j, int(heads[0]), int(tails[0])))
+        if not ask:
+            return values
+        world = ask[0][0].engine.world
+        ok = formation_ok_many(
+            world.pos,
+            world.heading,
+            np.array([j._rows.start for j, _, _ in ask], dtype=np.int64),
+            np.array([j._rows.stop for j, _, _ in ask], dtype=np.int64),
+            np.array([h for _, h, _ in ask], dtype=np.int64),
+            np.array([t for _, _, t in ask], dtype=np.int64),
+            np.array([j.markers[f.goal] for j, _, _ in ask], dtype=np.float64).reshape(-1, 2),
+            f.angle,
+            ask[0][0].thresholds,
+        )
+        for (j, _, _), v in zip(ask, ok.tolist(), strict=True):
+            values[id(j)] = float(v)
+        return values
 
 
 @dataclass

@@ -511,3 +511,71 @@ def test_the_orientation_criterion_is_the_largest_angle_measured_one_by_one() ->
         largest = max(_angle_deg(float(h) - float(heading[head])) for h in heading)
         for limit in (12.0, 180.0, largest, float(np.nextafter(largest, 0.0))):
             assert _orientation_within(heading, head, limit) == (largest <= limit)
+
+
+def _formation_case(
+    rng: np.random.Generator, angle: float
+) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """One formation at `angle` near formed or far from it (as the test of formation_ok
+    draws them): positions, headings, Head, Tail."""
+    import math
+
+    n = int(rng.integers(2, 30))
+    head = int(rng.integers(n))
+    hp = rng.uniform(20, 40, 2)
+    g = math.atan2(50.0 - hp[1], 50.0 - hp[0])
+    line = g + math.radians(angle)
+    u = np.array([math.cos(line), math.sin(line)])
+    along = np.sort(rng.uniform(0.5, 1, n)).cumsum() * rng.uniform(0.9, 2)
+    spread = rng.choice([0.0, 0.0, 0.01, 0.05, 0.3, 3.0])
+    pos = hp + along[:, None] * u + rng.normal(0, spread, (n, 2))
+    pos[head] = hp
+    tail = max(range(n), key=lambda i: -1.0 if i == head else float(along[i]))
+    if rng.random() < 0.1:
+        tail = int(rng.integers(n))
+    heading = g + rng.normal(0, rng.choice([0.001, 0.001, 0.01, 0.1, 3.0]), n)
+    if rng.random() < 0.1:
+        heading = heading + 2 * math.pi * rng.integers(-2, 3, n)
+    return pos, heading, head, tail
+
+
+def test_many_formations_are_tested_as_each_alone() -> None:
+    """formation_ok_many answers for each formation of a batch what formation_ok answers
+    for it alone, over batches of 1 to 40 formations of 2 to 29 agents, near formed and far
+    from it; some of them hold, most do not."""
+    from hitabc.runtime.formation import Thresholds, formation_ok, formation_ok_many
+
+    rng = np.random.default_rng(4)
+    t = Thresholds()
+    held = asked = 0
+    for _ in range(300):
+        angle = float(rng.choice([180.0, 90.0, 135.0, -135.0]))
+        cases = [_formation_case(rng, angle) for _ in range(int(rng.integers(1, 41)))]
+        gap = int(rng.integers(0, 3))  # rows of no formation between them
+        pos, heading, starts, stops, heads, tails, goals = [], [], [], [], [], [], []
+        at = 0
+        for p, h, head, tail in cases:
+            pos += [p, np.zeros((gap, 2))]
+            heading += [h, np.zeros(gap)]
+            starts.append(at)
+            stops.append(at + len(p))
+            heads.append(at + head)
+            tails.append(at + tail)
+            goals.append((50.0, 50.0))
+            at += len(p) + gap
+        got = formation_ok_many(
+            np.concatenate(pos),
+            np.concatenate(heading),
+            np.array(starts),
+            np.array(stops),
+            np.array(heads),
+            np.array(tails),
+            np.array(goals),
+            angle,
+            t,
+        )
+        want = [formation_ok(p, h, hd, tl, (50.0, 50.0), angle, t) for p, h, hd, tl in cases]
+        assert got.tolist() == want
+        held += sum(want)
+        asked += len(want)
+    assert 0.05 * asked < held < 0.9 * asked

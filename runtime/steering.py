@@ -10,15 +10,21 @@ import numpy as np
 
 from hitabc.runtime.geometry import direction, nonzero, norm, sense_ahead
 from hitabc.runtime.jit import KERNEL_MIN_AGENTS
-from hitabc.runtime.steering_kernels import avoid_rows, steer_rows
+from hitabc.runtime.steering_kernels import avoid_rows, libm_agrees, steer_rows
 from hitabc.runtime.targets import Resolved
 from hitabc.runtime.world import CONTACT, World, row_dot, take_rows, wrap_angle
 
 
 def _compiled(world: World) -> bool:
     """Whether steering runs its compiled forms (runtime/steering_kernels.py): in worlds of
-    KERNEL_MIN_AGENTS or more, without obstacle circles or boxes (the same bits)."""
-    return world.n >= KERNEL_MIN_AGENTS and not len(world.obstacles) and not len(world.boxes)
+    KERNEL_MIN_AGENTS or more, without obstacle circles or boxes, where the compiled
+    trigonometry gives numpy's bits (libm_agrees)."""
+    return (
+        world.n >= KERNEL_MIN_AGENTS
+        and not len(world.obstacles)
+        and not len(world.boxes)
+        and libm_agrees()
+    )
 
 
 def _per_agent(x: np.ndarray | float, k: int) -> np.ndarray:

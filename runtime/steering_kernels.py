@@ -47,6 +47,35 @@ def clip_one(x: float, lo: float, hi: float) -> float:  # pragma: no cover - com
 
 
 @kernel
+def _libm(x: np.ndarray, y: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    out = np.empty((4, len(x)))
+    for i in range(len(x)):
+        out[0, i] = math.atan2(y[i], x[i])
+        out[1, i] = math.cos(x[i])
+        out[2, i] = math.sin(x[i])
+        out[3, i] = math.hypot(x[i], y[i])
+    return out
+
+
+_agrees: bool | None = None
+
+
+def libm_agrees() -> bool:
+    """Whether the compiled atan2, cos, sin and hypot give numpy's bits on this machine,
+    tested once a process on a few thousand values. They do where numpy calls the C
+    library, as on this project's machines; a numpy that uses vector math of its own
+    (SVML on AVX-512) may not, and there steering keeps its numpy forms."""
+    global _agrees
+    if _agrees is None:
+        rng = np.random.default_rng(0)
+        x = np.concatenate([rng.normal(0.0, 4.0, 2000), rng.uniform(-1e3, 1e3, 2000)])
+        y = np.concatenate([rng.normal(0.0, 4.0, 2000), rng.uniform(-1e3, 1e3, 2000)])
+        want = np.stack([np.arctan2(y, x), np.cos(x), np.sin(x), np.hypot(x, y)])
+        _agrees = bool(np.array_equal(_libm(x, y), want))
+    return _agrees
+
+
+@kernel
 def avoid_rows(  # pragma: no cover - compiled
     pos: np.ndarray,
     idx: np.ndarray,

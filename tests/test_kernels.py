@@ -251,7 +251,10 @@ def test_steering_kernels_are_the_numpy_steering(monkeypatch) -> None:
     with coincident and touching agents, wrapped and unwrapped angles, agents to ignore,
     scalar and per-agent goal distances and speeds."""
     from hitabc.runtime import steering
+    from hitabc.runtime.steering_kernels import libm_agrees
 
+    if not libm_agrees():
+        pytest.skip("the compiled trigonometry is not numpy's here: steering keeps numpy")
     deflected = moved = stood = 0
     for seed in range(60):
         world, idx, desired, goal_dist = steering_world(seed)
@@ -286,3 +289,12 @@ def test_wrap_one_is_wrap_angle() -> None:
         want = wrap_angle(a)
     got = np.array([wrap_one(float(v)) for v in a])
     assert same_bits(got, want)
+
+
+def test_steering_keeps_numpy_where_the_compiled_trigonometry_differs(monkeypatch) -> None:
+    from hitabc.runtime import steering, steering_kernels
+
+    world = steering_world(0)[0]
+    assert steering._compiled(world) == steering_kernels.libm_agrees()
+    monkeypatch.setattr(steering_kernels, "_agrees", False)
+    assert not steering._compiled(world)

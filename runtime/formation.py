@@ -155,16 +155,8 @@ def formation_ok(
     min_gap = float(gaps.min(initial=math.inf)) if len(gaps) else 0.0
     if not min_gap >= t.min_gap:
         return False
-    # gaps.mean() and gaps.std() as numpy computes them (the sum, over the count; the
-    # root of the summed squared deviations over the count), without their wrappers.
-    k = len(gaps)
-    mean = float(np.add.reduce(gaps)) / k if k else 0.0
-    if k > 1 and mean > 0:
-        dev = gaps - mean
-        cv = math.sqrt(float(np.add.reduce(dev * dev)) / k) / mean
-    else:
-        cv = 0.0 if k else 1.0
-    if not cv <= t.spacing_cv:
+    # gaps.mean() and gaps.std() as numpy computes them, without their wrappers.
+    if not _spacing_cv(gaps) <= t.spacing_cv:
         return False
     return _orientation_within(heading, head, t.orientation_deg)
 
@@ -209,67 +201,87 @@ def formation_ok_many(
     moved = (tv[:, 0] != 0.0) | (tv[:, 1] != 0.0)
     tail_dir = np.array([math.atan2(y, x) for x, y in tv.tolist()])
     ok &= np.where(moved, _angles_deg(tail_dir - line), 180.0) <= t.line_angle_deg
-    if not ok.any():
-        return ok
-    sel = np.flatnonzero(ok)
-    lo, hi = starts[sel], stops[sel]
+    if ok.any():
+        sel = np.flatnonzero(ok)
+        ok[sel] = _line_criteria(
+            pos,
+            heading,
+            starts[sel],
+            stops[sel],
+            heads[sel],
+            tails[sel] - starts[sel],
+            hp[sel],
+            line[sel],
+            tv[sel],
+            t,
+        )
+    return ok
+
+
+def _line_criteria(
+    pos: np.ndarray,
+    heading: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    heads: np.ndarray,
+    tail_at: np.ndarray,
+    hp: np.ndarray,
+    line: np.ndarray,
+    tv: np.ndarray,
+    t: Thresholds,
+) -> np.ndarray:
+    """formation_ok's criteria after the first two, for the formations lo[f] .. hi[f] - 1
+    (Head heads[f], Tail tail_at[f] rows after lo[f]; hp, line and tv as formation_ok
+    computes them)."""
     sizes = hi - lo
     offset = np.concatenate(([0], np.cumsum(sizes)))
-    first = np.repeat(lo - offset[:-1], sizes)
-    rows = np.arange(int(offset[-1])) + first  # the agents of the formations in, in order
-    form = np.repeat(np.arange(len(sel)), sizes)
-    rel = take_rows(pos, rows) - take_rows(hp[sel], form)
-    along = np.empty(len(rows))
-    across = np.empty(len(rows))
-    for f, e in enumerate(sel.tolist()):
+    rows = np.arange(int(offset[-1])) + np.repeat(lo - offset[:-1], sizes)
+    form = np.repeat(np.arange(len(lo)), sizes)
+    rel = take_rows(pos, rows) - take_rows(hp, form)
+    along, across = np.empty(len(rows)), np.empty(len(rows))
+    for f in range(len(lo)):
         a, b = int(offset[f]), int(offset[f + 1])
-        u = np.array([math.cos(float(line[e])), math.sin(float(line[e]))])
-        x, y = float(tv[e, 0]), float(tv[e, 1])
+        u = np.array([math.cos(float(line[f])), math.sin(float(line[f]))])
+        x, y = float(tv[f, 0]), float(tv[f, 1])
         length = math.hypot(x, y)
         w = np.array([x, y]) / length if length > 0 else u
         along[a:b] = rel[a:b] @ u
         across[a:b] = rel[a:b] @ np.array([-w[1], w[0]])
-    head_row = heads[sel] - lo + offset[:-1]
-    tail_row = tails[sel] - lo + offset[:-1]
+    first = offset[:-1]
     others = np.ones(len(rows), dtype=bool)
-    others[head_row] = False
+    others[heads - lo + first] = False
     # The Tail at the far end, every other agent ahead of the Head along the line.
-    starts_in = offset[:-1]
-    beyond = np.maximum.reduceat(np.where(others, along, -math.inf), starts_in)
-    ahead = np.add.reduceat((along > 0.0) | ~others, starts_in) == sizes
-    keep = (along[tail_row] >= beyond - 1e-9) & ahead
+    beyond = np.maximum.reduceat(np.where(others, along, -math.inf), first)
+    keep = along[tail_at + first] >= beyond - 1e-9
+    keep &= np.add.reduceat((along > 0.0) | ~others, first) == sizes
     # Straightness: the largest distance from the Head-Tail line.
-    dev = np.maximum.reduceat(np.where(others, np.abs(across), 0.0), starts_in)
-    keep &= dev <= t.line_deviation
+    keep &= np.maximum.reduceat(np.where(others, np.abs(across), 0.0), first) <= t.line_deviation
     # Gaps between neighbours along the line, each formation's sorted on its own.
     order = np.lexsort((along, form))
-    ranked = along[order]
-    gaps = ranked[1:] - ranked[:-1]
-    inner = form[order][1:] == form[order][:-1]  # gaps within one formation
-    gap_form = form[order][1:][inner]
-    gaps = gaps[inner]
-    min_gap = np.full(len(sel), math.inf)
-    np.minimum.at(min_gap, gap_form, gaps)
-    min_gap = np.where(sizes > 1, min_gap, 0.0)
-    keep &= min_gap >= t.min_gap
+    ranked, ranked_form = along[order], form[order]
+    inner = ranked_form[1:] == ranked_form[:-1]  # gaps within one formation
+    gaps = (ranked[1:] - ranked[:-1])[inner]
+    min_gap = np.full(len(lo), math.inf)
+    np.minimum.at(min_gap, ranked_form[1:][inner], gaps)
+    keep &= np.where(sizes > 1, min_gap, 0.0) >= t.min_gap
     # Orientation: every agent's heading against the Head's.
-    turned = _angles_deg(heading[rows] - take_rows(heading[heads[sel]], form))
-    keep &= np.maximum.reduceat(turned, starts_in) <= t.orientation_deg
+    turned = _angles_deg(heading[rows] - take_rows(heading[heads], form))
+    keep &= np.maximum.reduceat(turned, first) <= t.orientation_deg
     gap_start = np.concatenate(([0], np.cumsum(sizes - 1)))
     for f in np.flatnonzero(keep).tolist():
-        k = int(sizes[f]) - 1
-        gf = gaps[int(gap_start[f]) : int(gap_start[f + 1])]
-        # formation_ok's spacing: the sum over the count, the root of the summed squared
-        # deviations over the count, over the mean.
-        mean = float(np.add.reduce(gf)) / k if k else 0.0
-        if k > 1 and mean > 0:
-            d = gf - mean
-            cv = math.sqrt(float(np.add.reduce(d * d)) / k) / mean
-        else:
-            cv = 0.0 if k else 1.0
-        keep[f] = cv <= t.spacing_cv
-    ok[sel] = keep
-    return ok
+        keep[f] = _spacing_cv(gaps[int(gap_start[f]) : int(gap_start[f + 1])]) <= t.spacing_cv
+    return keep
+
+
+def _spacing_cv(gaps: np.ndarray) -> float:
+    """formation_ok's spacing: the sum over the count, the root of the summed squared
+    deviations over the count, over the mean."""
+    k = len(gaps)
+    mean = float(np.add.reduce(gaps)) / k if k else 0.0
+    if k > 1 and mean > 0:
+        dev = gaps - mean
+        return math.sqrt(float(np.add.reduce(dev * dev)) / k) / mean
+    return 0.0 if k else 1.0
 
 
 def _orientation_within(heading: np.ndarray, head: int, limit: float) -> bool:

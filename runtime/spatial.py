@@ -344,7 +344,7 @@ def grid_knn(
     dist = np.empty((n, k))
     # Beyond the rounding of tie_key, and of binning coordinates of this size.
     margin = _GRID_MARGIN + 1e-9 * float(np.max(np.abs(corners)))
-    grid = (x, y, group, *layout, margin, start, members, index, dist)
+    grid = (x, y, group, layout, margin, start, members, index, dist)
     helper = _helper_thread() if n >= SPLIT_QUERY_MIN else None
     if helper is None:
         _grid_rows(*grid, 0, n)
@@ -421,16 +421,31 @@ def _grid_bins(
 
 
 @kernel
+def _keep_nearer(
+    keys: np.ndarray, row: np.ndarray, drow: np.ndarray, filled: int, j: int, square: float
+) -> int:  # pragma: no cover - compiled
+    """Put point j, at squared distance `square`, into the row of the `filled` nearest so
+    far (keys, row, drow: tie keys, indices, distances, in (tie_key, index) order), unless
+    the row is full and j comes after its last; the row's new count."""
+    k = len(row)
+    d = math.sqrt(square)
+    key = np.rint(d * _TIE_SCALE) / _TIE_SCALE
+    if filled == k and (key, j) > (keys[k - 1], row[k - 1]):
+        return filled
+    at = min(filled, k - 1)
+    while at > 0 and (keys[at - 1], row[at - 1]) > (key, j):
+        keys[at], row[at], drow[at] = keys[at - 1], row[at - 1], drow[at - 1]
+        at -= 1
+    keys[at], row[at], drow[at] = key, j, d
+    return min(filled + 1, k)
+
+
+@kernel
 def _grid_rows(
     x: np.ndarray,
     y: np.ndarray,
     group: np.ndarray,
-    gx0: np.ndarray,
-    gy0: np.ndarray,
-    gside: np.ndarray,
-    gnx: np.ndarray,
-    gny: np.ndarray,
-    gbase: np.ndarray,
+    layout: tuple[np.ndarray, ...],
     margin: float,
     start: np.ndarray,
     members: np.ndarray,
@@ -439,7 +454,9 @@ def _grid_rows(
     lo: int,
     hi: int,
 ) -> None:
-    """grid_knn's rows of the points members[lo:hi], each kept in (tie_key, index) order."""
+    """grid_knn's rows of the points members[lo:hi], each kept in (tie_key, index) order;
+    layout is _grid_layout's."""
+    gx0, gy0, gside, gnx, gny, gbase = layout
     k = index.shape[1]
     keys, row, drow = np.empty(k), np.empty(k, dtype=np.int64), np.empty(k)
     for p in range(lo, hi):
@@ -465,16 +482,7 @@ def _grid_rows(
                         square = dx * dx + dy * dy
                         if square > beyond:
                             continue
-                        j, d = members[q], math.sqrt(square)
-                        key = np.rint(d * _TIE_SCALE) / _TIE_SCALE
-                        if filled == k and (key, j) > (keys[k - 1], row[k - 1]):
-                            continue
-                        at = min(filled, k - 1)
-                        while at > 0 and (keys[at - 1], row[at - 1]) > (key, j):
-                            keys[at], row[at], drow[at] = keys[at - 1], row[at - 1], drow[at - 1]
-                            at -= 1
-                        keys[at], row[at], drow[at] = key, j, d
-                        filled = min(filled + 1, k)
+                        filled = _keep_nearer(keys, row, drow, filled, members[q], square)
                         if filled == k:
                             beyond = (drow[k - 1] + margin) ** 2
             reach = min(

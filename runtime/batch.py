@@ -95,21 +95,27 @@ def merge_scenarios(scenarios: Sequence[Scenario]) -> Scenario:
 
 
 def pack_batches(kinds: Sequence[Any], sizes: Sequence[int], batch_agents: int) -> list[list[int]]:
-    """Indices in batches: those of one kind together, in their order, up to about
-    batch_agents agents a batch (one larger than that runs alone)."""
+    """Indices in batches: those of one kind together, in their order, cut into the number
+    of batches of about batch_agents agents that their total is nearest to (at least one),
+    of about equal agents each. A kind of 2,040 agents is one batch rather than 2,000 and
+    40: a batch's tick costs a fixed part and a part per agent, and an episode left over in
+    a batch of its own would pay the whole fixed part alone."""
     by_kind: dict[Any, list[int]] = {}
     for i, kind in enumerate(kinds):
         by_kind.setdefault(kind, []).append(i)
     batches: list[list[int]] = []
     for members in by_kind.values():
+        total = sum(sizes[i] for i in members)
+        share = total / max(1, round(total / max(1, batch_agents)))
         current: list[int] = []
-        agents = 0
+        filled = 0.0  # agents of this kind's earlier batches and of `current`
+        cut = share  # where the current batch ends
         for i in members:
-            if current and agents + sizes[i] > batch_agents:
+            if current and filled + sizes[i] / 2 > cut:
                 batches.append(current)
-                current, agents = [], 0
+                current, cut = [], filled + share
             current.append(i)
-            agents += sizes[i]
+            filled += sizes[i]
         if current:
             batches.append(current)
     return batches

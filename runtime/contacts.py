@@ -10,8 +10,6 @@ of a world whose arrays are not in the layout the kernels take."""
 from __future__ import annotations
 
 import math
-from concurrent.futures import Future
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -30,7 +28,7 @@ from hitabc.runtime.jit import KERNEL_MIN_AGENTS
 from hitabc.runtime.spatial import take_rows
 
 if TYPE_CHECKING:
-    from hitabc.runtime.world import World, WorldParams
+    from hitabc.runtime.world import World
 
 #: Golden angle: spreads the push-apart directions of exactly coincident bodies.
 GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
@@ -83,12 +81,7 @@ def _unique_agents(ids: np.ndarray, n: int) -> np.ndarray:
     return np.flatnonzero(seen)
 
 
-def resolve_collisions(
-    world: World,
-    before: np.ndarray,
-    prepared: PreparedMotion | None = None,
-    changed: np.ndarray | None = None,
-) -> None:
+def resolve_collisions(world: World, before: np.ndarray) -> None:
     """Relaxation passes push every touching pair apart symmetrically, which lets agents
     slide past each other. In a jam the passes cannot keep up; agents still touching
     after them are put back where they started the tick (a clean state), repeatedly,
@@ -99,11 +92,11 @@ def resolve_collisions(
     pos = world.pos
     layout = _kernel_layout(pos) and _kernel_layout(before) and _kernel_layout(world._moving)
     if world.n < KERNEL_MIN_AGENTS or not layout:
-        resolve_collisions_numpy(world, before, prepared, changed)
+        resolve_collisions_numpy(world, before)
         return
     reach = 2.0 * world.params.radius
     episode = _episodes(world.episode)
-    pairs = _first_pairs(world, prepared, changed, reach)
+    pairs = contact_search(world.pos, reach, world.episode)
     inv_cell = 1.0 / (reach * CELL_WIDENING)
     passes = world.params.collision_passes
     for p in range(passes):
@@ -127,20 +120,6 @@ def _episodes(episode: np.ndarray | None) -> np.ndarray:
     return NO_EPISODE if episode is None else np.ascontiguousarray(episode, dtype=np.int64)
 
 
-def _first_pairs(
-    world: World, prepared: PreparedMotion | None, changed: np.ndarray | None, reach: float
-) -> np.ndarray:
-    """The touching pairs of the tick's first search, ascending (i < j): the prepared ones
-    (repaired for the `changed` agents), or a search now. A job the helper thread has not
-    started yet (its core is busy) is done here."""
-    if prepared is not None and not prepared.job.cancel():
-        pairs = prepared.job.result()
-        if changed is not None and len(changed):
-            pairs = _repaired_pairs(pairs, world.pos, changed, reach, world.episode)
-        return np.ascontiguousarray(_sorted_pairs(pairs, world.n), dtype=np.int64)
-    return contact_search(world.pos, reach, world.episode)
-
-
 def _separate(world: World, pairs: np.ndarray) -> None:
     """separate_pairs(world, pairs) by its kernel; the push directions of coincident pairs
     are numpy's cos and sin, as in separate_pairs."""
@@ -157,8 +136,7 @@ def _separate(world: World, pairs: np.ndarray) -> None:
 
 def contact_search(pos: np.ndarray, reach: float, episode: np.ndarray | None) -> np.ndarray:
     """The pairs (i < j, ascending) of positions `pos` at most `reach` apart, of one
-    episode: the tick's first contact search (on the helper thread in large worlds: the
-    kernel runs without the GIL), by the contact cells' kernel. The pairs of a k-d tree
+    episode: the tick's first contact search, by the contact cells' kernel. The pairs of a k-d tree
     (_contact_search) in the same order, 6 to 18 times faster from 100 to 100k agents."""
     inv_cell = 1.0 / (reach * CELL_WIDENING)
     pos = np.ascontiguousarray(pos, dtype=np.float64)
@@ -176,25 +154,14 @@ def pairs_touching(
     return touching_pairs(pos, agents, order, keys, stride, shift, inv_cell, reach**2, ep, False)
 
 
-def resolve_collisions_numpy(
-    world: World,
-    before: np.ndarray,
-    prepared: PreparedMotion | None = None,
-    changed: np.ndarray | None = None,
-) -> None:
+def resolve_collisions_numpy(world: World, before: np.ndarray) -> None:
     """resolve_collisions, step for step, in numpy: the reference of its kernels, and the
     path of worlds under KERNEL_MIN_AGENTS agents."""
     if world.n < 2:
         return
-    # A job the helper thread has not started yet (its core is busy) is done here.
     reach = 2.0 * world.params.radius
-    if prepared is not None and not prepared.job.cancel():
-        pairs = prepared.job.result()
-        if changed is not None and len(changed):
-            pairs = _repaired_pairs(pairs, world.pos, changed, reach, world.episode)
-    else:
-        pairs = _contact_search(world.lifted(world.pos), reach)
-    # One order for the pairs however they were found: the pushes are summed in it.
+    pairs = _contact_search(world.lifted(world.pos), reach)
+    # One order for the pairs (the kd-tree's is its own): the pushes are summed in it.
     pairs = _sorted_pairs(pairs, world.n)
     cells = None
     for _ in range(world.params.collision_passes):
@@ -259,66 +226,12 @@ def _contact_search(pos: np.ndarray, reach: float) -> np.ndarray:
     return tree.query_pairs(reach, output_type="ndarray")
 
 
-def _repaired_pairs(
-    pairs: np.ndarray,
-    pos: np.ndarray,
-    changed: np.ndarray,
-    reach: float,
-    episode: np.ndarray | None = None,
-) -> np.ndarray:
-    """The prepared contact pairs with those of the `changed` agents found again at their
-    real positions `pos` (every other agent is where the prepared search had it)."""
-    mark = np.zeros(len(pos), dtype=bool)
-    mark[changed] = True
-    kept = pairs[~(mark[pairs[:, 0]] | mark[pairs[:, 1]])] if len(pairs) else pairs
-    found = pairs_touching(pos, changed, reach, episode)
-    return np.concatenate((kept.reshape(-1, 2), found.reshape(-1, 2))).astype(np.intp)
-
-
 def _sorted_pairs(pairs: np.ndarray, n: int) -> np.ndarray:
     """Pairs (i < j) in ascending (i, j) order."""
     if len(pairs) < 2:
         return pairs
     key = np.sort(pairs[:, 0].astype(np.int64) * n + pairs[:, 1])
     return np.column_stack((key // n, key % n)).astype(np.intp)
-
-
-@dataclass(eq=False)
-class PreparedMotion:
-    """World.prepare_motion's snapshot: the world and the commands it was given, the motion
-    they give before collisions, and the helper thread's job that searches its contacts."""
-
-    tick: int
-    pos: np.ndarray
-    heading: np.ndarray
-    obstacles: np.ndarray
-    params: WorldParams
-    speed_cmd: np.ndarray
-    turn_cmd: np.ndarray
-    speed: np.ndarray
-    moved_heading: np.ndarray
-    moved: np.ndarray
-    job: Future
-
-    def changed_rows(
-        self, world: World, speed_cmd: np.ndarray, turn_cmd: np.ndarray
-    ) -> np.ndarray | None:
-        """The agents whose commands differ from the prepared ones, or None when the world
-        is no longer the one prepared for. Every other agent moves as prepared: the motion
-        before collisions is computed agent by agent."""
-        if not (
-            world.tick == self.tick
-            and world.obstacles is self.obstacles
-            and world.params is self.params
-            and np.array_equal(world.pos, self.pos)
-            and np.array_equal(world.heading, self.heading)
-        ):
-            return None
-        speed_cmd = np.asarray(speed_cmd, dtype=np.float64)
-        turn_cmd = np.asarray(turn_cmd, dtype=np.float64)
-        if speed_cmd.shape != self.speed_cmd.shape or turn_cmd.shape != self.turn_cmd.shape:
-            return None
-        return np.flatnonzero((speed_cmd != self.speed_cmd) | (turn_cmd != self.turn_cmd))
 
 
 class _ContactCells:

@@ -16,7 +16,7 @@ from hitabc.runtime.primitives import ACTIONS, BUILTIN_NAMES, FEATURES
 from hitabc.runtime.program import ATOMIC, BEHAVIOR, JOINT, Instance, RuntimeProgram
 from hitabc.runtime.scenario import Scenario
 from hitabc.runtime.targets import Resolved, TargetResolver
-from hitabc.runtime.world import PREPARE_MIN, World
+from hitabc.runtime.world import World
 
 
 class Stacks:
@@ -33,10 +33,6 @@ class Stacks:
     @property
     def levels(self) -> int:
         return self.inst.shape[1]
-
-
-#: Built-in actions that write the world even when not entered: never guessed.
-WRITERS = frozenset({"Associate"})
 
 
 def group_by(keys: np.ndarray, idx: np.ndarray) -> Iterator[tuple[int, np.ndarray]]:
@@ -171,28 +167,12 @@ class Engine:
 
     # -- one tick -------------------------------------------------------------------------
     def step(self) -> None:
-        # Sense, decide, act: the states chosen from this tick's world give its motion. In
-        # a large world the contact search of that motion starts first, on the helper
-        # thread, from the commands of the states before the transitions: most agents keep
-        # their state, and with it their command (the world is the same), so step_motion
-        # only repairs the search for the others.
-        a = self.agents
-        guessing = self.world.n >= PREPARE_MIN
-        if guessing:
-            before = self._leaf_keys()
-            speed, turn, unknown = self._commands(before, guess=True)
-            self.world.prepare_motion(speed, turn)
-        self._transit(a, np.arange(self.world.n), is_agent=True)
+        # Sense, decide, act: the states chosen from this tick's world give its motion.
+        self._transit(self.agents, np.arange(self.world.n), is_agent=True)
         for ctls in self.ctl_by_level:
             self._transit(self.ctls, ctls, is_agent=False)
-        keys = self._leaf_keys()
-        if guessing:
-            redo = np.flatnonzero((keys != before) | a.entered | unknown)
-            new_speed, new_turn, _ = self._commands(keys, redo)
-            speed[redo], turn[redo] = new_speed[redo], new_turn[redo]
-        else:
-            speed, turn, _ = self._commands(keys)
-        a.entered[:] = False
+        speed, turn = self._commands(self._leaf_keys())
+        self.agents.entered[:] = False
         self.world.step_motion(speed, turn)
         self.tick += 1
 
@@ -200,34 +180,22 @@ class Engine:
         for _ in range(steps):
             self.step()
 
-    def _commands(
-        self, keys: np.ndarray, nodes: np.ndarray | None = None, guess: bool = False
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(speed, turn, unknown): the motion command of every agent (or of `nodes`; 0 for
-        the others) from its leaf state, `keys` as _leaf_keys gives them. A guess (before
-        the transitions) runs only the built-in actions that change nothing in the world
-        when not entered, and marks the agents it could not guess as unknown."""
+    def _commands(self, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(speed, turn): the motion command of every agent from its leaf state, `keys` as
+        _leaf_keys gives them (0 for agents without an atomic leaf)."""
         n = self.world.n
         speed, turn = np.zeros(n), np.zeros(n)
-        unknown = np.zeros(n, dtype=bool)
         a = self.agents
-        active = np.flatnonzero(keys >= 0) if nodes is None else nodes[keys[nodes] >= 0]
+        active = np.flatnonzero(keys >= 0)
         for key, idx in group_by(keys[active], active):
             inst = self.program.instances[key // self._state_stride]
             st = inst.states[key % self._state_stride]
             if st.kind != ATOMIC:
                 continue
-            if guess and (
-                st.primitive not in BUILTIN_NAMES
-                or st.primitive in WRITERS
-                or np.any(a.entered[idx])
-            ):
-                unknown[idx] = True
-                continue
             targets = [self.resolve(t, idx) for t in st.targets]
             sp, tu = ACTIONS[st.primitive](self.world, idx, a.entered[idx], *targets, *st.numbers)
             speed[idx], turn[idx] = sp, tu
-        return speed, turn, unknown
+        return speed, turn
 
     def _leaf_keys(self) -> np.ndarray:
         """Each agent's leaf (instance, state) as one key; -1 with no behavior."""

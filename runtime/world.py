@@ -14,26 +14,17 @@ from hitabc.core.errors import RunError
 from hitabc.runtime.contacts import (
     GOLDEN_ANGLE,
     PUSH_MARGIN,
-    PreparedMotion,
-    contact_search,
     resolve_collisions,
 )
 from hitabc.runtime.contacts import REVERT_ROUNDS as REVERT_ROUNDS  # re-exported
 from hitabc.runtime.spatial import TIE_DECIMALS as TIE_DECIMALS  # re-exported
 from hitabc.runtime.spatial import (
     PointIndex,
-    _helper_thread,
     grid_knn,
     nearest_by_index,
     query_order,
 )
 from hitabc.runtime.spatial import take_rows as take_rows  # re-exported
-
-#: World.prepare_motion starts the contact search early only in worlds of at least this size.
-PREPARE_MIN = 2000
-#: step_motion repairs a prepared contact search for at most this share of the agents
-#: (their commands differ from the prepared ones); beyond it, it searches afresh.
-PATCH_MAX_SHARE = 0.1
 
 #: Centre distance, in radii, within which a steering agent slides along its nearest agent
 #: instead of pressing into it.
@@ -146,7 +137,6 @@ class World:
     #: The spatial order the shared query asks the agents in, and the tick it was made.
     _knn_order: tuple[int, np.ndarray] | None = field(default=None, init=False, repr=False)
     _nn: tuple[object, np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False)
-    _prepared: PreparedMotion | None = field(default=None, init=False, repr=False)
     #: Which agents were commanded to move this tick (collisions push them, not the others).
     _moving: np.ndarray = field(
         default_factory=lambda: np.zeros(0, dtype=bool), init=False, repr=False
@@ -344,54 +334,15 @@ class World:
     def step_motion(self, speed_cmd: np.ndarray, turn_cmd: np.ndarray) -> None:
         """Advance every agent one tick: turn (clipped to the turn rate), then move along the
         new heading (speed clipped to +-speed), stay in the field, and separate overlaps."""
-        prepared, self._prepared = self._prepared, None
-        changed = None
-        if prepared is not None:
-            changed = prepared.changed_rows(self, speed_cmd, turn_cmd)
-            if changed is None or len(changed) > self.n * PATCH_MAX_SHARE:
-                prepared.job.cancel()
-                prepared, changed = None, None
-        if prepared is not None and changed is not None and len(changed) == 0:
-            speed, heading, pos = prepared.speed, prepared.moved_heading, prepared.moved
-        else:
-            speed, heading, pos = self._moved(speed_cmd, turn_cmd)
+        speed, heading, pos = self._moved(speed_cmd, turn_cmd)
         before = self.pos.copy()
         self._moving = speed != 0.0
         # In place, so arrays handed out earlier (world.pos) stay this world's arrays.
         self.heading[:] = heading
         self.pos[:] = pos
         self.invalidate()
-        self._resolve_collisions(before, prepared, changed)
+        resolve_collisions(self, before)
         self.prev_pos = before
-
-    def prepare_motion(self, speed_cmd: np.ndarray, turn_cmd: np.ndarray) -> None:
-        """Start the first contact search of step_motion(speed_cmd, turn_cmd) on the helper
-        thread (the touching pairs of the moved agents, 0.3 ms at 10k agents)
-        while the caller does other work that leaves the world as it is (the engine runs
-        the transition functions, with commands guessed from the states before them).
-        step_motion uses it only if the world is still the same, and redoes the search for
-        the agents whose commands are not (at most PATCH_MAX_SHARE of them); nothing here
-        changes the world. Speed only: the pairs are the same either way."""
-        self._prepared = None
-        helper = _helper_thread() if self.n >= PREPARE_MIN else None
-        if helper is None:
-            return
-        speed_cmd = np.array(speed_cmd, dtype=np.float64)
-        turn_cmd = np.array(turn_cmd, dtype=np.float64)
-        speed, heading, pos = self._moved(speed_cmd, turn_cmd)
-        self._prepared = PreparedMotion(
-            tick=self.tick,
-            pos=self.pos.copy(),
-            heading=self.heading.copy(),
-            obstacles=self.obstacles,
-            params=self.params,
-            speed_cmd=speed_cmd,
-            turn_cmd=turn_cmd,
-            speed=speed,
-            moved_heading=heading,
-            moved=pos,
-            job=helper.submit(contact_search, pos, 2.0 * self.params.radius, self.episode),
-        )
 
     def _moved(
         self, speed_cmd: np.ndarray, turn_cmd: np.ndarray
@@ -422,14 +373,6 @@ class World:
             return
         np.clip(pos[:, 0], r, self.params.width - r, out=pos[:, 0])
         np.clip(pos[:, 1], r, self.params.height - r, out=pos[:, 1])
-
-    def _resolve_collisions(
-        self,
-        before: np.ndarray,
-        prepared: PreparedMotion | None = None,
-        changed: np.ndarray | None = None,
-    ) -> None:
-        resolve_collisions(self, before, prepared, changed)
 
     def _push_out_of_obstacles(self, pos: np.ndarray) -> None:
         """Agents inside an obstacle circle move radially onto its rim (O(N * M)); agents

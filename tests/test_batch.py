@@ -140,3 +140,23 @@ def test_episodes_of_other_entries_do_not_share_a_batch(program: RuntimeProgram)
         RunError, match=r"episode 1 runs 'FormRow\(A=Goal\)', the batch 'FormCol\(A=Goal\)'"
     ):
         merge_scenarios(mixed)
+
+
+def test_batches_are_cut_to_about_equal_agents() -> None:
+    """pack_batches cuts each kind into the number of batches its agents are nearest to,
+    of about equal agents, in order: no episode left over alone in a batch of its own."""
+    from hitabc.runtime.batch import pack_batches
+
+    def agents(sizes: list[int], limit: int = 2000, kinds: list[int] | None = None) -> list:
+        batches = pack_batches(kinds or [0] * len(sizes), sizes, limit)
+        assert sorted(i for b in batches for i in b) == list(range(len(sizes)))
+        assert all(b == sorted(b) for b in batches)
+        return [sum(sizes[i] for i in b) for b in batches]
+
+    assert agents([102] * 20) == [2040]
+    assert agents([102] * 30) == [1530, 1530]
+    assert agents([102] * 40) == [2040, 2040]
+    assert agents([5000, 10, 10]) == [5000, 20]
+    assert agents([1] * 5, limit=0) == [1] * 5
+    assert agents([10] * 1000) == [2000] * 5
+    assert agents([102] * 4, kinds=[0, 1, 0, 1]) == [204, 204]

@@ -216,8 +216,8 @@ def test_separate_is_separate_pairs(hold_ground: bool) -> None:
 
 
 def test_kernels_leave_the_gil() -> None:
-    """The first contact search can run on the helper thread while the main thread works
-    (World.prepare_motion): its kernel is compiled without the GIL."""
+    """The contact kernels are compiled without the GIL, as every kernel is (a helper
+    thread may run one while the main thread works)."""
     for k in (kernels.all_touching_pairs, kernels.settle_kernel, kernels.separate_kernel):
         assert k.compile().targetoptions.get("nogil") is True
 

@@ -1,16 +1,13 @@
 """Fast paths of the vectorised runtime give bit-for-bit the answers of the plain code they
 replace: wrap_angle without np.mod, the nonzero test without np.hypot, the remembered
 vector lengths, the shared neighbour query (pykdtree) asked in a spatial order with a
-cut-off and in chunks shared with a helper thread, the contact search with and without its tree rebuilt, and
-motion whose first contact search was prepared on the helper thread (from guessed commands,
-repaired where they were wrong), and the formation test that stops at its first failing
-criterion."""
+cut-off and in chunks shared with a helper thread, the contact search with and without its tree rebuilt, the
+grid query, and the formation tests (criterion by criterion, many formations at once)."""
 
 from __future__ import annotations
 
 import sys
 import warnings
-from concurrent.futures import Future
 
 import numpy as np
 import pytest
@@ -198,78 +195,6 @@ def test_split_query_matches_one_query(k: int, monkeypatch) -> None:
         monkeypatch.setattr(spatial_module, "SPLIT_CHUNKS", chunks)
         got = spatial_module.query_knn(tree, q, k, 2.0)
         assert same_bits(got[0], d) and same_bits(got[1], i)
-
-
-class _AtOnce:
-    """A stand-in for the helper thread that runs each job when it is submitted, so that
-    a prepared contact search is always ready (never cancelled and redone serially)."""
-
-    def submit(self, fn, *args):
-        done: Future = Future()
-        done.set_result(fn(*args))
-        return done
-
-
-def test_prepared_motion_is_the_same_as_plain_motion(monkeypatch) -> None:
-    """step_motion after prepare_motion (contact search on the helper thread) moves the
-    agents exactly as without it, and a stale preparation is not used."""
-    monkeypatch.setattr(world_module, "PREPARE_MIN", 2)
-    monkeypatch.setattr(world_module, "_helper_thread", _AtOnce)
-
-    def run(prepare: str) -> tuple[np.ndarray, np.ndarray]:
-        world = World.scatter([400], np.random.default_rng(12))
-        world.pos *= 0.25
-        world.invalidate()
-        rng, pick = np.random.default_rng(13), np.random.default_rng(14)
-        for _ in range(20):
-            speed, turn = rng.uniform(0.0, 0.5, world.n), rng.uniform(-0.3, 0.3, world.n)
-            if prepare == "same":
-                world.prepare_motion(speed, turn)
-            elif prepare == "stale":
-                world.prepare_motion(speed, -turn)
-            elif prepare == "partly":  # a few commands change after the preparation
-                guess = speed.copy()
-                guess[pick.choice(world.n, 12, replace=False)] = 0.0
-                world.prepare_motion(guess, turn)
-            world.step_motion(speed, turn)
-        return world.pos.copy(), world.heading.copy()
-
-    plain = run("none")
-    for how in ("same", "stale", "partly"):
-        got = run(how)
-        assert same_bits(got[0], plain[0]) and same_bits(got[1], plain[1])
-
-
-def test_guessed_commands_give_the_same_run(monkeypatch) -> None:
-    """The engine's contact search started from the commands of the states before the
-    transitions, repaired for the agents whose commands then differ, gives exactly the run
-    of the plain sense-decide-act tick; and the repair is exercised."""
-    from hitabc.compiler.pipeline import library_from
-    from hitabc.runtime import engine as engine_module
-    from hitabc.runtime.program import RuntimeProgram
-    from hitabc.runtime.simulate import simulate
-
-    program = RuntimeProgram(library_from("specs/formations/trainer/formations.hitab"))
-    repaired: list[int] = []
-    real = contacts_module._repaired_pairs
-
-    def counting(pairs, pos, changed, reach, episode=None):
-        repaired.append(len(changed))
-        return real(pairs, pos, changed, reach, episode)
-
-    monkeypatch.setattr(contacts_module, "_repaired_pairs", counting)
-    monkeypatch.setattr(world_module, "_helper_thread", _AtOnce)
-
-    def final(prepare_min: int) -> tuple[np.ndarray, np.ndarray]:
-        monkeypatch.setattr(world_module, "PREPARE_MIN", prepare_min)
-        monkeypatch.setattr(engine_module, "PREPARE_MIN", prepare_min)
-        w = simulate(program, "Column", {"Mid": 30}, 150, seed=2, until_done=False).engine.world
-        return w.pos.copy(), w.heading.copy()
-
-    guessed = final(2)
-    assert repaired and max(repaired) > 0
-    plain = final(10**9)
-    assert same_bits(guessed[0], plain[0]) and same_bits(guessed[1], plain[1])
 
 
 def test_row_dot_is_einsum() -> None:

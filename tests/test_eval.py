@@ -117,21 +117,28 @@ def test_resume_keeps_finished_runs_and_runs_the_others(tmp_path: Path) -> None:
         assert [r["seed"] for r in csv.DictReader(fh)] == ["0", "1", "2"]
 
 
-def test_shares_go_out_heaviest_first() -> None:
-    """Workers take the shares in turn: the large teams' shares (most agents, most ticks)
-    go first, so that no worker is left alone with a 100-Mid batch at the end."""
-    from hitabc.formations.evaluate import EvalJob, _batches, _heaviest_first
+def test_batches_go_out_heaviest_first() -> None:
+    """Workers take the batches in turn, the large teams' first (most agents, most ticks);
+    a scenario's runs stay together in batches of about equal agents, cut smaller only to
+    keep every worker busy, and every run is in one."""
+    from hitabc.formations.evaluate import EvalJob, _batches
 
     jobs = [
-        EvalJob("Column", "Column", {"Mid": mids}, seed)
-        for mids in (1, 5, 20, 100)
-        for seed in range(4)
+        EvalJob(name, name, {"Mid": mids}, seed)
+        for name in ("Column", "Row")
+        for mids in (1, 5, 20, 50, 100)
+        for seed in range(20)
     ]
-    shares = _heaviest_first(_batches(jobs, 6))
+    shares = _batches(jobs, 2)
+    agents = [sum(j.counts["Mid"] + 2 for j in share) for share in shares]
+    assert len(shares) == 4 and max(agents) < 1.1 * min(agents)
+    assert all(len({j.scenario for j in share}) == 1 for share in shares)
     sizes = [[j.counts["Mid"] for j in share] for share in shares]
-    assert sizes[:4] == [[100]] * 4
+    assert sizes[0] == sizes[1] and set(sizes[0]) == {100}
     work = [sum((m + 2) ** 2 for m in s) for s in sizes]
     assert work == sorted(work, reverse=True)
+    few = _batches(jobs[80:100], 2)  # one cell of 20 runs of 102 agents, two workers
+    assert [len(share) for share in few] == [10, 10]
     assert sorted(j.seed * 1000 + j.counts["Mid"] for s in shares for j in s) == sorted(
         j.seed * 1000 + j.counts["Mid"] for j in jobs
     )

@@ -228,39 +228,29 @@ def _weight(job: EvalJob) -> int:
     return sum(job.counts.values()) + 2
 
 
-def _batches(jobs: list[EvalJob], n: int) -> list[list[EvalJob]]:
-    """The jobs in at most n runs of consecutive jobs of about equal agents in all (a
-    share's episodes of one scenario are stepped together, so neighbours stay together)."""
-    if not jobs:
-        return []
-    total = sum(_weight(j) for j in jobs)
-    share = total / max(1, n)
-    out: list[list[EvalJob]] = [[]]
-    filled = 0.0
-    for j in jobs:
-        if out[-1] and filled + _weight(j) / 2 > share * len(out):
-            out.append([])
-        out[-1].append(j)
-        filled += _weight(j)
-    return out
+def _batches(jobs: list[EvalJob], workers: int) -> list[list[EvalJob]]:
+    """The jobs in the batches the workers step, heaviest first: the runs of one scenario
+    and entry together, cut as runtime.batch.pack_batches cuts them (about equal agents, at
+    most about JUDGE_BATCH_AGENTS a batch, and smaller when there are too few agents to
+    keep every worker busy). A worker steps its batch as one (runtime/judging.py), so no
+    run is cut off from its scenario's others into a batch of a few that pays a tick's
+    fixed cost for them alone."""
+    from hitabc.runtime.batch import pack_batches
+    from hitabc.runtime.judging import JUDGE_BATCH_AGENTS
+
+    sizes = [_weight(j) for j in jobs]
+    limit = min(JUDGE_BATCH_AGENTS, math.ceil(sum(sizes) / max(1, workers)))
+    groups = pack_batches([(j.scenario, j.entry) for j in jobs], sizes, limit)
+    return _heaviest_first([[jobs[i] for i in g] for g in groups])
 
 
 def _heaviest_first(shares: list[list[EvalJob]]) -> list[list[EvalJob]]:
-    """The shares ordered by their estimated work, largest first, so that workers taking
+    """The batches ordered by their estimated work, largest first, so that workers taking
     them in turn end at about the same time (longest-processing-time-first). A run's work
     is its agents times its ticks, and larger teams take more ticks to finish their task
     (the paper's 100-Mid lines run 4,000-6,000 ticks, one Mid 500), so a run counts as its
     agents squared; ties keep the plan's order."""
     return sorted(shares, key=lambda share: -sum(_weight(j) ** 2 for j in share))
-
-
-def _shares(jobs: list[EvalJob], workers: int) -> int:
-    """How many shares to cut the jobs into: a few per worker, and about one batch of
-    episodes (runtime/judging.py) each at most, so that no worker idles at the end."""
-    from hitabc.runtime.judging import JUDGE_BATCH_AGENTS
-
-    batches = math.ceil(sum(_weight(j) for j in jobs) / JUDGE_BATCH_AGENTS)
-    return max(workers * 2, batches)
 
 
 def _on_joblib(
@@ -284,7 +274,7 @@ def _on_joblib(
 
         run_batch(library, jobs, one)
         return rows
-    batches = _heaviest_first(_batches(jobs, _shares(jobs, plan.jobs)))
+    batches = _batches(jobs, plan.jobs)
     parallel = Parallel(n_jobs=plan.jobs, return_as="generator_unordered")
     results = parallel(delayed(run_batch)(library, b) for b in batches)
     for batch_rows in results:
@@ -308,7 +298,7 @@ def _on_dask(library: LibraryData, jobs: list[EvalJob], plan: EvalPlan) -> list[
         raise RunError(f"cannot reach the dask scheduler at {plan.scheduler}: {e}") from e
     try:
         lib = client.scatter(library, broadcast=True)
-        batches = _heaviest_first(_batches(jobs, _shares(jobs, 1)))
+        batches = _batches(jobs, 2)
         futures = client.map(run_batch, [lib] * len(batches), batches, pure=False)
         return [r for rows in client.gather(futures) for r in rows]
     finally:

@@ -238,15 +238,7 @@ def _line_criteria(
     rows = np.arange(int(offset[-1])) + np.repeat(lo - offset[:-1], sizes)
     form = np.repeat(np.arange(len(lo)), sizes)
     rel = take_rows(pos, rows) - take_rows(hp, form)
-    along, across = np.empty(len(rows)), np.empty(len(rows))
-    for f in range(len(lo)):
-        a, b = int(offset[f]), int(offset[f + 1])
-        u = np.array([math.cos(float(line[f])), math.sin(float(line[f]))])
-        x, y = float(tv[f, 0]), float(tv[f, 1])
-        length = math.hypot(x, y)
-        w = np.array([x, y]) / length if length > 0 else u
-        along[a:b] = rel[a:b] @ u
-        across[a:b] = rel[a:b] @ np.array([-w[1], w[0]])
+    along, across = _projections(rel, offset, line, tv)
     first = offset[:-1]
     others = np.ones(len(rows), dtype=bool)
     others[heads - lo + first] = False
@@ -271,6 +263,31 @@ def _line_criteria(
     for f in np.flatnonzero(keep).tolist():
         keep[f] = _spacing_cv(gaps[int(gap_start[f]) : int(gap_start[f + 1])]) <= t.spacing_cv
     return keep
+
+
+def _projections(
+    rel: np.ndarray, offset: np.ndarray, line: np.ndarray, tv: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of each formation f (rows offset[f] .. offset[f + 1] - 1 of rel): its offset
+    from the Head along the formation's line, `rel @ u`, and across the Head-Tail line,
+    `rel @ (-w1, w0)`, as formation_ok takes them. The formations of one size are one
+    stacked matmul, whose every (agents, 2) @ (2, 1) slice numpy computes as the (agents, 2)
+    @ (2,) product formation_ok asks for (tests/test_performance_paths.py)."""
+    cos = np.array([math.cos(v) for v in line.tolist()])
+    sin = np.array([math.sin(v) for v in line.tolist()])
+    length = np.array([math.hypot(x, y) for x, y in tv.tolist()])
+    u = np.column_stack((cos, sin))
+    w = np.where((length > 0)[:, None], tv / np.where(length > 0, length, 1.0)[:, None], u)
+    normal = np.column_stack((-w[:, 1], w[:, 0]))
+    along, across = np.empty(len(rel)), np.empty(len(rel))
+    sizes = np.diff(offset)
+    for size in np.unique(sizes).tolist():
+        forms = np.flatnonzero(sizes == size)
+        at = (offset[forms][:, None] + np.arange(size)).ravel()
+        block = take_rows(rel, at).reshape(len(forms), size, 2)
+        along[at] = (block @ u[forms][:, :, None]).ravel()
+        across[at] = (block @ normal[forms][:, :, None]).ravel()
+    return along, across
 
 
 def _spacing_cv(gaps: np.ndarray) -> float:

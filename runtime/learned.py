@@ -12,6 +12,7 @@ import numpy as np
 from hitabc.core.vocabulary import TRANSFORMS
 from hitabc.library.model import Input, Slot
 from hitabc.library.nodes import KnnArrays, TreeArrays
+from hitabc.runtime.jit import KERNEL_MIN_AGENTS, kernel
 
 #: f(X (k, features) float64) -> (k,) indices into the slot's "classes".
 Predictor = Callable[[np.ndarray], np.ndarray]
@@ -164,6 +165,10 @@ def _tree_predictor(tree: TreeArrays, inputs: list[Input], n_classes: int) -> Pr
         Z = transform_inputs(X, inputs).astype(np.float32)
         if len(Z) <= WALK_ROWS_MAX:
             return walk(Z)
+        if len(Z) >= KERNEL_MIN_AGENTS:
+            out = np.empty(len(Z), dtype=node_class.dtype)
+            walk_tree(Z, left, right, split_on, threshold, node_class, out)
+            return out
         node = np.zeros(len(Z), dtype=np.intp)
         rows = np.arange(len(Z))
         for _ in range(depth):  # one level of the tree for every row at once
@@ -178,6 +183,27 @@ def _tree_predictor(tree: TreeArrays, inputs: list[Input], n_classes: int) -> Pr
 #: Trees answer this few rows by walking each row down in Python: a dozen rows of a tree a
 #: few levels deep take a few microseconds that way, a level-at-a-time numpy walk tens.
 WALK_ROWS_MAX = 16
+
+
+@kernel
+def walk_tree(  # pragma: no cover - compiled
+    Z: np.ndarray,
+    left: np.ndarray,
+    right: np.ndarray,
+    split_on: np.ndarray,
+    threshold: np.ndarray,
+    node_class: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The tree's class of each row of Z (float32) into out, each row walked down from the
+    root; a float32 input compares with a float64 threshold as numpy compares them (both
+    exactly as doubles). Rows of at least KERNEL_MIN_AGENTS (a world that runs kernels)."""
+    for r in range(len(Z)):
+        node = 0
+        while left[node] >= 0:
+            go_left = np.float64(Z[r, split_on[node]]) <= threshold[node]
+            node = left[node] if go_left else right[node]
+        out[r] = node_class[node]
 
 
 def _row_walker(

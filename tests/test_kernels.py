@@ -298,3 +298,54 @@ def test_steering_keeps_numpy_where_the_compiled_trigonometry_differs(monkeypatc
     assert steering._compiled(world) == steering_kernels.libm_agrees()
     monkeypatch.setattr(steering_kernels, "_agrees", False)
     assert not steering._compiled(world)
+
+
+# -- decision trees ---------------------------------------------------------------------
+
+
+def _random_tree(rng: np.random.Generator, n_inputs: int, n_classes: int):
+    """A tree of up to about 60 nodes, children numbered after their parents."""
+    from hitabc.library.nodes import TreeArrays
+
+    left, right, feature, threshold, cls = [-1], [-1], [-2], [-2.0], [0]
+    frontier = [0]
+    while frontier and len(left) < 60:
+        node = frontier.pop(0)
+        if rng.random() < 0.25 and node:
+            cls[node] = int(rng.integers(n_classes))
+            continue
+        left[node], right[node] = len(left), len(left) + 1
+        feature[node] = int(rng.integers(n_inputs))
+        threshold[node] = float(np.float32(rng.normal()))  # thresholds on float32 values
+        if rng.random() < 0.3:
+            threshold[node] = float(rng.normal())
+        for _ in range(2):
+            left.append(-1), right.append(-1), feature.append(-2)
+            threshold.append(-2.0), cls.append(int(rng.integers(n_classes)))
+            frontier.append(len(left) - 1)
+    return TreeArrays(tuple(left), tuple(right), tuple(feature), tuple(threshold), tuple(cls))
+
+
+def test_the_compiled_tree_walk_is_the_numpy_walk() -> None:
+    """A tree predicts the same classes for 48 rows or more (the compiled walk) as for the
+    same rows a few at a time (the Python and numpy walks), inputs on the thresholds
+    included."""
+    from hitabc.library.model import Slot
+    from hitabc.runtime.learned import _tree_predictor
+
+    rng = np.random.default_rng(8)
+    inputs = [{"feature": f, "transform": "identity"} for f in range(3)]
+    slot = Slot.from_json(
+        {"source": "trained", "learner": "constant", "classes": ["A", "B", "C"], "inputs": inputs}
+    )
+    for _ in range(40):
+        tree = _random_tree(rng, 3, 3)
+        predict = _tree_predictor(tree, list(slot.inputs), 3)
+        X = rng.normal(size=(int(rng.integers(48, 300)), 3))
+        X[: len(X) // 4, 0] = np.array(tree.threshold)[
+            rng.integers(0, len(tree.threshold), len(X) // 4)
+        ]
+        X[:3, 1] = np.nan
+        whole = predict(X)
+        parts = np.concatenate([predict(X[i : i + 20]) for i in range(0, len(X), 20)])
+        assert same_bits(whole, parts)

@@ -504,3 +504,28 @@ def test_many_formations_are_tested_as_each_alone() -> None:
         held += sum(want)
         asked += len(want)
     assert 0.05 * asked < held < 0.9 * asked
+
+
+def test_the_stacked_projections_are_each_formations_own() -> None:
+    """_projections' stacked matmuls give, bit for bit, each formation's own rel @ u and
+    rel @ (-w1, w0), as formation_ok computes them (w = tv / |tv|, or u when tv is 0)."""
+    import math
+
+    from hitabc.runtime.formation import _projections
+
+    rng = np.random.default_rng(9)
+    for _ in range(200):
+        sizes = rng.integers(1, 30, int(rng.integers(1, 40)))
+        offset = np.concatenate(([0], np.cumsum(sizes)))
+        rel = rng.normal(0.0, 20.0, (int(offset[-1]), 2))
+        line = rng.uniform(-7.0, 7.0, len(sizes))
+        tv = rng.normal(0.0, 10.0, (len(sizes), 2))
+        tv[rng.random(len(sizes)) < 0.1] = 0.0
+        along, across = _projections(rel, offset, line, tv)
+        for f in range(len(sizes)):
+            a, b = int(offset[f]), int(offset[f + 1])
+            u = np.array([math.cos(float(line[f])), math.sin(float(line[f]))])
+            length = math.hypot(float(tv[f, 0]), float(tv[f, 1]))
+            w = tv[f] / length if length > 0 else u
+            assert same_bits(along[a:b], rel[a:b].copy() @ u)
+            assert same_bits(across[a:b], rel[a:b].copy() @ np.array([-w[1], w[0]]))

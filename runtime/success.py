@@ -242,15 +242,22 @@ class SharedFormations:
 
     def __init__(self, judges: list[Judge]) -> None:
         self.judges = judges
-        self._asked: tuple[int, FormationCriterion, int] | None = None
+        #: The world, tick and criterion the answers are of.
+        self._asked: tuple[Any, int, FormationCriterion] | None = None
         self._values: dict[int, float] = {}
 
     def value(self, judge: Judge, f: FormationCriterion) -> float:
         world = judge.engine.world
-        asked = (id(world), f, world.tick)
-        if asked != self._asked or id(judge) not in self._values:
+        asked = self._asked
+        if (
+            asked is None
+            or asked[0] is not world
+            or asked[1] != world.tick
+            or asked[2] != f
+            or id(judge) not in self._values
+        ):
             self._values = self._compute(f)
-            self._asked = asked
+            self._asked = (world, world.tick, f)
         return self._values[id(judge)]
 
     def _compute(self, f: FormationCriterion) -> dict[int, float]:

@@ -367,6 +367,16 @@ def test_the_installed_command_exits_by_the_table(
     assert "Traceback" not in done.stdout + done.stderr
 
 
+def _default_sigint() -> None:
+    """In the run's process, before it starts: SIGINT neither ignored nor blocked, as a
+    terminal's Ctrl-C finds a command. A suite started in the background by a shell
+    inherits SIGINT ignored, and a process forked while SIGINT is blocked (loky blocks it
+    while it starts its resource tracker) starts with it blocked; the run would keep
+    either and never see the Ctrl-C."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_during_a_run_is_exit_130_and_leaves_no_output(tmp_path: Path) -> None:
     trace = tmp_path / "trace.csv"
     trace.write_text("previous\n")
@@ -389,9 +399,7 @@ def test_ctrl_c_during_a_run_is_exit_130_and_leaves_no_output(tmp_path: Path) ->
         stderr=subprocess.PIPE,
         text=True,
         cwd=tmp_path,
-        # Ctrl-C as a terminal delivers it: a suite started in the background by a shell
-        # inherits SIGINT ignored, which Python (and so the run) would keep.
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        preexec_fn=_default_sigint,
     )
     deadline = time.monotonic() + 60
     seen = ""

@@ -19,10 +19,8 @@ from hitabc.runtime.contact_kernels import (
     NO_EPISODE,
     NO_UNIT,
     all_touching_pairs,
-    build_cells,
     separate_kernel,
     settle_kernel,
-    touching_pairs,
 )
 from hitabc.runtime.jit import KERNEL_MIN_AGENTS
 from hitabc.runtime.spatial import take_rows
@@ -141,17 +139,6 @@ def contact_search(pos: np.ndarray, reach: float, episode: np.ndarray | None) ->
     inv_cell = 1.0 / (reach * CELL_WIDENING)
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     return all_touching_pairs(pos, inv_cell, reach * reach, _episodes(episode))
-
-
-def pairs_touching(
-    pos: np.ndarray, agents: np.ndarray, reach: float, episode: np.ndarray | None = None
-) -> np.ndarray:
-    """_ContactCells(pos, reach, episode).pairs_touching(pos, agents) by the kernels."""
-    ep = _episodes(episode)
-    inv_cell = 1.0 / (reach * CELL_WIDENING)
-    order, keys, stride, shift = build_cells(pos, inv_cell, ep)
-    agents = np.ascontiguousarray(agents, dtype=np.int64)
-    return touching_pairs(pos, agents, order, keys, stride, shift, inv_cell, reach**2, ep, False)
 
 
 def resolve_collisions_numpy(world: World, before: np.ndarray) -> None:

@@ -162,9 +162,12 @@ def formation_ok(
 
 
 def _angles_deg(a: np.ndarray) -> np.ndarray:
-    """_angle_deg of each value, the same bits: |remainder(a, 2 pi)| is |a| up to pi and
-    ||a| - 2 pi| (exact, by Sterbenz) up to 3 pi (see _orientation_within); any other value
-    (NaN included) is measured by _angle_deg itself."""
+    """_angle_deg of each value, the same bits, in a few array operations.
+    math.remainder(a, 2 pi) is a itself when |a| <= pi, and a -+ 2 pi when pi < |a| <= 3 pi
+    (at 3 pi exactly it is -pi, of the same magnitude); that subtraction is exact (Sterbenz:
+    a lies within a factor of two of 2 pi), so each angle is |remainder| * (180 / pi), the
+    product math.degrees takes. Any other value (NaN included) is measured by _angle_deg
+    itself."""
     mag = np.abs(a)
     out = np.where(mag <= math.pi, mag, np.abs(mag - 2.0 * math.pi)) * _DEG
     odd = np.flatnonzero(~(mag <= 3.0 * math.pi))
@@ -303,15 +306,9 @@ def _spacing_cv(gaps: np.ndarray) -> float:
 
 def _orientation_within(heading: np.ndarray, head: int, limit: float) -> bool:
     """max(_angle_deg(h - heading[head]) for h in heading) <= limit, as formation_metrics
-    computes it, in a few array operations. math.remainder(d, 2 pi) is d itself when
-    |d| <= pi, and d -+ 2 pi when pi < |d| <= 3 pi (at 3 pi exactly it is -pi, of the same
-    magnitude); that subtraction is exact (Sterbenz: d lies within a factor of two of
-    2 pi), so each angle is |remainder| * (180 / pi), the product math.degrees takes. Only
-    headings more than 3 pi apart (never wrapped ones) are measured one by one."""
-    h0 = float(heading[head])
-    d = heading - h0
-    mag = np.abs(d)
-    if not bool(np.all(mag <= 3.0 * math.pi)):
-        return max((_angle_deg(float(h) - h0) for h in heading), default=0.0) <= limit
-    wrapped = np.where(mag <= math.pi, mag, np.abs(mag - 2.0 * math.pi))
-    return bool(np.all(wrapped * _DEG <= limit))
+    computes it, by _angles_deg (the same angles); with a NaN among them, by that very max
+    over them in order, as the loop would take it."""
+    angles = _angles_deg(heading - float(heading[head]))
+    if np.isnan(angles).any():
+        return max(angles.tolist()) <= limit
+    return bool(np.all(angles <= limit))
